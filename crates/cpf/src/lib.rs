@@ -1,0 +1,1 @@
+//! `cpf`: filters (being written).

@@ -1,0 +1,238 @@
+//! Shapes, poses and scene files (RON).
+//!
+//! A scene file has exactly this shape:
+//!
+//! ```ron
+//! (
+//!     camera: (width: 640, height: 480, fx: 580.0, fy: 580.0, cx: 320.0, cy: 240.0),
+//!     objects: [
+//!         (shape: Box(size: (0.10, 0.15, 0.20)),
+//!          pose: (translation: (0.05, -0.02, 1.20), rotation: (0.0, 0.3826834, 0.0, 0.9238795))),
+//!     ],
+//! )
+//! ```
+//!
+//! Poses are camera-from-object; `rotation` is a quaternion (x, y, z, w).
+//! **Quaternions**: a norm within [`QUATERNION_NORM_TOLERANCE`] of 1 is
+//! normalised (files carry rounded decimals); anything further from unit
+//! length, or non-finite, is rejected with an error naming the field.
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::camera::Camera;
+use crate::error::RenderError;
+
+/// How far from 1 a quaternion's norm may be before it is rejected.
+pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
+
+/// A rigid shape in its own frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Shape {
+    /// A box centred on the origin with full edge lengths `size` (metres)
+    /// along the object's x, y and z axes.
+    Box {
+        /// Full edge lengths (sx, sy, sz) in metres.
+        size: [f64; 3],
+    },
+}
+
+impl Shape {
+    /// Checks sizes are finite and positive; `field` prefixes the error.
+    pub fn validate(&self, field: &str) -> Result<(), RenderError> {
+        match self {
+            Shape::Box { size } => {
+                if size.iter().all(|s| s.is_finite() && *s > 0.0) {
+                    Ok(())
+                } else {
+                    Err(RenderError::invalid(
+                        format!("{field}.size"),
+                        format!("box edges must be finite and > 0, got {size:?}"),
+                    ))
+                }
+            }
+        }
+    }
+
+    /// Half extents of the box, as a vector.
+    pub fn half_extents(&self) -> Vector3<f64> {
+        match self {
+            Shape::Box { size } => Vector3::new(size[0], size[1], size[2]) * 0.5,
+        }
+    }
+}
+
+/// A pose as written in files: `(translation: (x, y, z), rotation: (x, y, z, w))`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PoseDef {
+    /// Translation in metres.
+    pub translation: [f64; 3],
+    /// Unit quaternion (x, y, z, w).
+    pub rotation: [f64; 4],
+}
+
+impl PoseDef {
+    /// Converts to an isometry, validating finiteness and the quaternion norm
+    /// (see the module docs); `field` names the pose in errors.
+    pub fn to_isometry(&self, field: &str) -> Result<Isometry3<f64>, RenderError> {
+        if !self.translation.iter().all(|v| v.is_finite()) {
+            return Err(RenderError::invalid(
+                format!("{field}.translation"),
+                format!("must be finite, got {:?}", self.translation),
+            ));
+        }
+        let [x, y, z, w] = self.rotation;
+        let q = Quaternion::new(w, x, y, z);
+        let n = q.norm();
+        if !n.is_finite() || (n - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+            return Err(RenderError::invalid(
+                format!("{field}.rotation"),
+                format!("must be a unit quaternion (x, y, z, w), got {:?} with norm {n}", self.rotation),
+            ));
+        }
+        let t = self.translation;
+        Ok(Isometry3::from_parts(
+            Translation3::new(t[0], t[1], t[2]),
+            UnitQuaternion::from_quaternion(q),
+        ))
+    }
+
+    /// The file form of an isometry.
+    pub fn from_isometry(iso: &Isometry3<f64>) -> Self {
+        let t = iso.translation.vector;
+        let q = iso.rotation.quaternion();
+        PoseDef {
+            translation: [t.x, t.y, t.z],
+            rotation: [q.i, q.j, q.k, q.w],
+        }
+    }
+}
+
+/// One object of a scene file.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SceneObjectDef {
+    /// Its shape.
+    pub shape: Shape,
+    /// Camera-from-object pose.
+    pub pose: PoseDef,
+}
+
+/// A scene file as written on disk.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneDef {
+    /// The camera.
+    pub camera: Camera,
+    /// The objects.
+    pub objects: Vec<SceneObjectDef>,
+}
+
+/// A validated scene: camera, shapes and camera-from-object poses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// The camera.
+    pub camera: Camera,
+    /// One shape per object.
+    pub shapes: Vec<Shape>,
+    /// One camera-from-object pose per object, in `shapes` order.
+    pub poses: Vec<Isometry3<f64>>,
+}
+
+impl Scene {
+    /// Parses and validates a scene from RON text; `origin` names the
+    /// source (a file name) in errors.
+    pub fn from_ron_str(text: &str, origin: &str) -> Result<Scene, RenderError> {
+        let def: SceneDef = ron::from_str(text).map_err(|e| RenderError::File {
+            path: origin.to_string(),
+            reason: format!("not a valid scene: {e}"),
+        })?;
+        Scene::from_def(&def).map_err(|e| RenderError::File {
+            path: origin.to_string(),
+            reason: e.to_string(),
+        })
+    }
+
+    /// Reads, parses and validates a scene file.
+    pub fn load(path: &Path) -> Result<Scene, RenderError> {
+        let text = std::fs::read_to_string(path).map_err(|e| RenderError::File {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        Scene::from_ron_str(&text, &path.display().to_string())
+    }
+
+    /// Validates a parsed scene definition.
+    pub fn from_def(def: &SceneDef) -> Result<Scene, RenderError> {
+        def.camera.validate()?;
+        let mut shapes = Vec::with_capacity(def.objects.len());
+        let mut poses = Vec::with_capacity(def.objects.len());
+        for (i, o) in def.objects.iter().enumerate() {
+            o.shape.validate(&format!("objects[{i}].shape"))?;
+            shapes.push(o.shape);
+            poses.push(o.pose.to_isometry(&format!("objects[{i}].pose"))?);
+        }
+        Ok(Scene {
+            camera: def.camera,
+            shapes,
+            poses,
+        })
+    }
+
+    /// The file form of this scene.
+    pub fn to_def(&self) -> SceneDef {
+        SceneDef {
+            camera: self.camera,
+            objects: self
+                .shapes
+                .iter()
+                .zip(&self.poses)
+                .map(|(s, p)| SceneObjectDef {
+                    shape: *s,
+                    pose: PoseDef::from_isometry(p),
+                })
+                .collect(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const EXAMPLE: &str = r#"(
+    camera: (width: 640, height: 480, fx: 580.0, fy: 580.0, cx: 320.0, cy: 240.0),
+    objects: [
+        (shape: Box(size: (0.10, 0.15, 0.20)),
+         pose: (translation: (0.05, -0.02, 1.20), rotation: (0.0, 0.3826834, 0.0, 0.9238795))),
+    ],
+)"#;
+
+    #[test]
+    fn parses_the_documented_example() {
+        let s = Scene::from_ron_str(EXAMPLE, "example").unwrap();
+        assert_eq!(s.shapes.len(), 1);
+        assert!((s.poses[0].rotation.angle() - std::f64::consts::FRAC_PI_4).abs() < 1e-6);
+    }
+
+    #[test]
+    fn rejects_non_unit_quaternion_and_bad_size() {
+        let bad = EXAMPLE.replace("0.9238795", "1.9238795");
+        let e = Scene::from_ron_str(&bad, "f.ron").unwrap_err().to_string();
+        assert!(e.contains("objects[0].pose.rotation"), "{e}");
+        let bad = EXAMPLE.replace("0.10, 0.15", "-0.10, 0.15");
+        let e = Scene::from_ron_str(&bad, "f.ron").unwrap_err().to_string();
+        assert!(e.contains("objects[0].shape.size"), "{e}");
+        let e = Scene::from_ron_str("(camera: ", "f.ron").unwrap_err().to_string();
+        assert!(e.starts_with("f.ron:"), "{e}");
+    }
+
+    #[test]
+    fn round_trips() {
+        let s = Scene::from_ron_str(EXAMPLE, "example").unwrap();
+        let text = ron::ser::to_string_pretty(&s.to_def(), Default::default()).unwrap();
+        let t = Scene::from_ron_str(&text, "again").unwrap();
+        assert_eq!(s.shapes, t.shapes);
+        assert!((s.poses[0].translation.vector - t.poses[0].translation.vector).norm() < 1e-12);
+    }
+}

@@ -1,0 +1,1 @@
+//! `kinect-sim`: Kinect v1 depth simulator (being written).

@@ -1,0 +1,54 @@
+//! `cpf-tracker`: the command-line front end of the workspace. A thin layer:
+//! parse flags, call the libraries, print, exit. Every user error prints one
+//! line `error: …` naming the file or flag and exits with code 2.
+
+use clap::{Parser, Subcommand};
+
+mod lg_cmd;
+mod render_cmd;
+mod simulate_cmd;
+mod track_cmd;
+
+/// Real-time multi-object depth tracking with the Coordinate Particle Filter
+/// (Wüthrich et al., ICRA 2015).
+#[derive(Parser)]
+#[command(name = "cpf-tracker", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a multi-box depth sequence (Kinect-like) with ground truth.
+    Simulate(simulate_cmd::Args),
+    /// Track the boxes of a recorded depth sequence.
+    Track(track_cmd::Args),
+    /// Render a scene file to a 16-bit depth PNG.
+    Render(render_cmd::Args),
+    /// Run one of the paper's experiments.
+    #[command(subcommand)]
+    Experiment(Experiment),
+}
+
+#[derive(Subcommand)]
+enum Experiment {
+    /// The paper's linear-Gaussian study: Kalman vs PF vs CPF (exact and Dirac).
+    LinearGaussian(lg_cmd::Args),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(a) => simulate_cmd::run(a),
+        Command::Track(a) => track_cmd::run(a),
+        Command::Render(a) => render_cmd::run(a),
+        Command::Experiment(Experiment::LinearGaussian(a)) => lg_cmd::run(a),
+    };
+    if let Err(e) = result {
+        // One line: the chain of contexts joined with ": ".
+        let msg = format!("{e:#}").replace('\n', " ");
+        eprintln!("error: {msg}");
+        std::process::exit(2);
+    }
+}

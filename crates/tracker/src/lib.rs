@@ -1,0 +1,1 @@
+//! `tracker`: rigid-body tracking with the CPF (being written).
