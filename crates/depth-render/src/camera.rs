@@ -49,12 +49,18 @@ impl Camera {
         }
         for (name, v) in [("camera.fx", self.fx), ("camera.fy", self.fy)] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(RenderError::invalid(name, format!("must be finite and > 0, got {v}")));
+                return Err(RenderError::invalid(
+                    name,
+                    format!("must be finite and > 0, got {v}"),
+                ));
             }
         }
         for (name, v) in [("camera.cx", self.cx), ("camera.cy", self.cy)] {
             if !v.is_finite() {
-                return Err(RenderError::invalid(name, format!("must be finite, got {v}")));
+                return Err(RenderError::invalid(
+                    name,
+                    format!("must be finite, got {v}"),
+                ));
             }
         }
         Ok(())
@@ -88,10 +94,7 @@ impl Camera {
     /// Projects a camera-frame point to pixel coordinates (col, row).
     /// Meaningful only for `p.z > 0`.
     pub fn project(&self, p: &Point3<f64>) -> Point2<f64> {
-        Point2::new(
-            self.fx * p.x / p.z + self.cx,
-            self.fy * p.y / p.z + self.cy,
-        )
+        Point2::new(self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy)
     }
 
     /// The camera-frame point at pixel `(col, row)` with camera z `depth`.

@@ -89,7 +89,10 @@ impl PoseDef {
         if !n.is_finite() || (n - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
             return Err(RenderError::invalid(
                 format!("{field}.rotation"),
-                format!("must be a unit quaternion (x, y, z, w), got {:?} with norm {n}", self.rotation),
+                format!(
+                    "must be a unit quaternion (x, y, z, w), got {:?} with norm {n}",
+                    self.rotation
+                ),
             ));
         }
         let t = self.translation;
@@ -223,7 +226,9 @@ mod tests {
         let bad = EXAMPLE.replace("0.10, 0.15", "-0.10, 0.15");
         let e = Scene::from_ron_str(&bad, "f.ron").unwrap_err().to_string();
         assert!(e.contains("objects[0].shape.size"), "{e}");
-        let e = Scene::from_ron_str("(camera: ", "f.ron").unwrap_err().to_string();
+        let e = Scene::from_ron_str("(camera: ", "f.ron")
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("f.ron:"), "{e}");
     }
 

@@ -1,10 +1,144 @@
-//! Placeholder: this subcommand is being written.
+//! `cpf-tracker simulate`: write a simulated multi-box depth sequence with
+//! ground truth (see `tracker::simulate`).
 
-/// Flags of this subcommand.
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use depth_render::Camera;
+use indicatif::{ProgressBar, ProgressStyle};
+use kinect_sim::KinectConfig;
+use tracker::simulate::{SimConfig, SimError, simulate_sequence};
+
+/// Flags of `cpf-tracker simulate`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Number of boxes (edges 6–25 cm, distinct within each box).
+    #[arg(long, default_value_t = 3)]
+    pub boxes: usize,
+    /// Number of frames.
+    #[arg(long, default_value_t = 90)]
+    pub frames: usize,
+    /// Seed of every random choice: box sizes, placement, motion, sensor noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Put a table below the boxes (the wall is always there).
+    #[arg(long)]
+    pub table: bool,
+    /// Output directory (created; an existing sequence there is replaced).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Frame rate in Hz (frame i is at time i / fps).
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Image width in pixels; the intrinsics are scaled to keep the Kinect v1
+    /// field of view (fx = 580·width/640, cx = width/2).
+    #[arg(long, default_value_t = 640)]
+    pub width: u32,
+    /// Image height in pixels (fy = 580·height/480, cy = height/2).
+    #[arg(long, default_value_t = 480)]
+    pub height: u32,
+    /// Write the ideal rendered depth instead of passing it through the
+    /// Kinect v1 simulator.
+    #[arg(long, conflicts_with = "kinect_config")]
+    pub no_kinect: bool,
+    /// Kinect simulator configuration (RON; fields left out take the
+    /// defaults of kinect-sim).
+    #[arg(long, value_name = "FILE")]
+    pub kinect_config: Option<PathBuf>,
+    /// Metres per PNG unit of the written depth (0.001 = millimetres).
+    #[arg(long, default_value_t = 0.001)]
+    pub depth_scale: f64,
+    /// Largest box speed in m/s.
+    #[arg(long, default_value_t = 0.3)]
+    pub max_speed: f64,
+    /// Largest box angular speed in degrees per second.
+    #[arg(long, default_value_t = 90.0)]
+    pub max_angular_speed: f64,
+    /// Do not show a progress bar or the summary line.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
 
-/// Runs the subcommand.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("this subcommand is not implemented yet")
+/// The camera of `width × height` with the Kinect v1 field of view.
+fn camera(width: u32, height: u32) -> Camera {
+    let k = Camera::KINECT_V1;
+    Camera {
+        width,
+        height,
+        fx: k.fx * width as f64 / k.width as f64,
+        fy: k.fy * height as f64 / k.height as f64,
+        cx: width as f64 / 2.0,
+        cy: height as f64 / 2.0,
+    }
+}
+
+/// Turns a configuration field name into its flag (`max_speed` → `--max-speed`).
+fn flag(field: &str) -> String {
+    match field {
+        "camera.width" => "--width".into(),
+        "camera.height" => "--height".into(),
+        "kinect" => "--kinect-config".into(),
+        f => format!("--{}", f.replace('_', "-")),
+    }
+}
+
+/// Runs `cpf-tracker simulate`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let kinect = if args.no_kinect {
+        None
+    } else if let Some(path) = &args.kinect_config {
+        Some(KinectConfig::load(path)?)
+    } else {
+        Some(KinectConfig::default())
+    };
+    let cfg = SimConfig {
+        boxes: args.boxes,
+        frames: args.frames,
+        seed: args.seed,
+        fps: args.fps,
+        camera: camera(args.width, args.height),
+        table: args.table,
+        kinect,
+        depth_scale: args.depth_scale,
+        max_speed: args.max_speed,
+        max_angular_speed: args.max_angular_speed.to_radians(),
+    };
+    let progress = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        let pb = ProgressBar::new(cfg.frames as u64);
+        pb.set_style(
+            ProgressStyle::with_template(
+                "simulating {bar:40} {pos}/{len} frames [{elapsed_precise}, eta {eta}]",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        pb
+    };
+    let start = Instant::now();
+    let result = simulate_sequence(&cfg, &args.out, &progress);
+    progress.finish_and_clear();
+    let seq = match result {
+        Ok(seq) => seq,
+        Err(SimError::Invalid { field, reason }) => {
+            anyhow::bail!("{}: {reason}", flag(&field))
+        }
+        Err(SimError::Placement { boxes, placed, .. }) => anyhow::bail!(
+            "--boxes: cannot place {boxes} boxes without collisions (only {placed} fit); use fewer boxes"
+        ),
+        Err(e) => return Err(e).with_context(|| format!("simulating into {}", args.out.display())),
+    };
+    if !args.quiet {
+        eprintln!(
+            "wrote {} frames of {} boxes ({}×{}) to {} in {:.1} s",
+            seq.frame_count(),
+            seq.objects().len(),
+            cfg.camera.width,
+            cfg.camera.height,
+            args.out.display(),
+            start.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
 }

@@ -1,0 +1,523 @@
+//! The coordinate particle filter (and, with a single block, the bootstrap
+//! particle filter), following the per-frame algorithm the authors ran:
+//!
+//! 1. remember each particle's state as `previous`; zero its accumulated
+//!    noise and its cached log-likelihood;
+//! 2. for each block b: draw N(0,1) for the block's noise coordinates only
+//!    (coordinate c of slot i from a stream keyed by (seed, frame, i, c))
+//!    (later coordinates stay 0: the Dirac approximation, unless the model
+//!    integrates them out); re-propagate from `previous`; score all particles
+//!    in one batch call; add `L_b − L_cached` to each log-weight and cache
+//!    `L_b`; resample if the criterion says so (a resampled particle takes its
+//!    parent's state, previous state, accumulated noise, cached
+//!    log-likelihood and aux; weights become uniform);
+//! 3. call the model's end-of-frame hook.
+//!
+//! Weights carry over between frames when no resampling happens.
+
+use rayon::prelude::*;
+
+use crate::FilterError;
+use crate::blocks::Blocks;
+use crate::estimate;
+use crate::model::{Batch, Model};
+use crate::resample::{Criterion, Scheme};
+use crate::rng::{frame_key, noise_normal, particle_key, resampling_stream};
+use crate::weights;
+
+/// What to do when every particle ends up with weight zero after a block
+/// (every log-likelihood −∞ or NaN, or finite only on zero-weight particles).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DegeneratePolicy {
+    /// Return [`FilterError::AllWeightsZero`]. The weights are left uniform
+    /// (never NaN) and the states as propagated so far in that frame: the
+    /// caller should re-initialise the filter with
+    /// [`CoordinateParticleFilter::reset`].
+    #[default]
+    Error,
+    /// Reset the weights to uniform and carry on: particles whose
+    /// log-likelihood was not finite get a cached log-likelihood of 0 (as at
+    /// the start of a frame). The block is flagged in the [`StepReport`] and
+    /// adds nothing to the log-evidence.
+    ResetUniform,
+}
+
+/// How a filter runs: blocks, resampling, seed.
+#[derive(Debug, Clone)]
+pub struct FilterConfig {
+    /// The sampling blocks (a single block = the bootstrap PF).
+    pub blocks: Blocks,
+    /// Resampling scheme (default multinomial, as the authors).
+    pub scheme: Scheme,
+    /// When to resample after a block (default KL > 2.0, as the authors).
+    pub criterion: Criterion,
+    /// Seed of every random draw.
+    pub seed: u64,
+    /// Behaviour when all weights are zero.
+    pub degenerate: DegeneratePolicy,
+    /// Propagate and copy particles in parallel with rayon. Results are
+    /// bit-identical either way; switch it off when the caller already runs
+    /// many small filters in parallel.
+    pub parallel: bool,
+}
+
+impl FilterConfig {
+    /// A configuration with the authors' defaults (multinomial, KL > 2.0),
+    /// seed 0, [`DegeneratePolicy::Error`], parallel.
+    pub fn new(blocks: Blocks) -> Self {
+        Self {
+            blocks,
+            scheme: Scheme::default(),
+            criterion: Criterion::default(),
+            seed: 0,
+            degenerate: DegeneratePolicy::default(),
+            parallel: true,
+        }
+    }
+
+    /// The bootstrap particle filter over a `dim`-dimensional noise.
+    pub fn bootstrap(dim: usize) -> Result<Self, FilterError> {
+        Ok(Self::new(Blocks::single(dim)?))
+    }
+
+    /// The paper's CPF: one block per noise coordinate.
+    pub fn per_coordinate(dim: usize) -> Result<Self, FilterError> {
+        Ok(Self::new(Blocks::per_coordinate(dim)?))
+    }
+
+    /// Sets the seed.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+
+    /// Sets the resampling scheme and criterion.
+    pub fn with_resampling(mut self, scheme: Scheme, criterion: Criterion) -> Self {
+        self.scheme = scheme;
+        self.criterion = criterion;
+        self
+    }
+
+    /// Sets the degenerate-weights policy.
+    pub fn with_degenerate(mut self, policy: DegeneratePolicy) -> Self {
+        self.degenerate = policy;
+        self
+    }
+
+    /// Switches rayon parallelism on or off.
+    pub fn with_parallel(mut self, parallel: bool) -> Self {
+        self.parallel = parallel;
+        self
+    }
+}
+
+/// Diagnostics of one block of one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlockReport {
+    /// Effective sample size after the weight update (before resampling).
+    pub ess: f64,
+    /// KL(w ‖ uniform) after the weight update (before resampling).
+    pub kl: f64,
+    /// Whether the particles were resampled after this block.
+    pub resampled: bool,
+    /// `log Σ w_i exp(L_b,i − L_cached,i)`: this block's log-evidence factor.
+    pub log_evidence: f64,
+    /// Whether all weights were zero and reset ([`DegeneratePolicy::ResetUniform`]).
+    pub degenerate: bool,
+}
+
+/// Diagnostics of one call of [`CoordinateParticleFilter::step`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepReport {
+    /// The frame index that was processed.
+    pub frame: u64,
+    /// One entry per block, in sampling order.
+    pub blocks: Vec<BlockReport>,
+}
+
+impl StepReport {
+    /// This frame's log-evidence estimate `log p̂(y_t | y_1:t−1)`.
+    pub fn log_evidence(&self) -> f64 {
+        self.blocks.iter().map(|b| b.log_evidence).sum()
+    }
+
+    /// How many blocks resampled.
+    pub fn resample_count(&self) -> usize {
+        self.blocks.iter().filter(|b| b.resampled).count()
+    }
+
+    /// How many blocks had all weights zero (and were reset).
+    pub fn degenerate_count(&self) -> usize {
+        self.blocks.iter().filter(|b| b.degenerate).count()
+    }
+
+    /// ESS after the last block's weight update.
+    pub fn final_ess(&self) -> f64 {
+        self.blocks.last().map_or(0.0, |b| b.ess)
+    }
+}
+
+/// A coordinate particle filter over states `S` with per-particle aux `A`.
+/// With [`Blocks::single`] it is the bootstrap particle filter.
+///
+/// ```
+/// use cpf::{CoordinateParticleFilter, FilterConfig, PartialLikelihood, RandomWalkModel, Blocks};
+/// let blocks = Blocks::per_coordinate(2).unwrap();
+/// let model = RandomWalkModel::equicorrelated(2, 0.3, PartialLikelihood::Exact, &blocks).unwrap();
+/// let mut f = CoordinateParticleFilter::from_states(
+///     FilterConfig::new(blocks).with_seed(1), vec![vec![0.0; 2]; 100]).unwrap();
+/// f.step(&model, &[0.5, -0.2][..]).unwrap();
+/// let mean = f.mean();
+/// assert_eq!(mean.len(), 2);
+/// ```
+#[derive(Debug, Clone)]
+pub struct CoordinateParticleFilter<S, A = ()> {
+    config: FilterConfig,
+    states: Vec<S>,
+    previous: Vec<S>,
+    aux: Vec<A>,
+    noise: Vec<f64>,
+    cached: Vec<f64>,
+    log_w: Vec<f64>,
+    w: Vec<f64>,
+    frame: u64,
+    log_evidence: f64,
+    // Scratch buffers reused across frames.
+    ll: Vec<f64>,
+    ancestors: Vec<usize>,
+    states_tmp: Vec<S>,
+    previous_tmp: Vec<S>,
+    aux_tmp: Vec<A>,
+    noise_tmp: Vec<f64>,
+    cached_tmp: Vec<f64>,
+}
+
+/// The bootstrap particle filter is the CPF with a single block.
+pub type ParticleFilter<S, A = ()> = CoordinateParticleFilter<S, A>;
+
+impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S, A> {
+    /// A filter whose particles start at `states` with aux `aux` (same
+    /// length, at least one), uniform weights, frame 0.
+    pub fn new(config: FilterConfig, states: Vec<S>, aux: Vec<A>) -> Result<Self, FilterError> {
+        config.criterion.validate()?;
+        let n = states.len();
+        if n == 0 {
+            return Err(FilterError::NoParticles);
+        }
+        if aux.len() != n {
+            return Err(FilterError::DimensionMismatch(format!(
+                "{n} states but {} aux entries",
+                aux.len()
+            )));
+        }
+        let d = config.blocks.dim();
+        let lw = -(n as f64).ln();
+        Ok(Self {
+            previous: states.clone(),
+            states_tmp: states.clone(),
+            previous_tmp: states.clone(),
+            aux_tmp: aux.clone(),
+            states,
+            aux,
+            noise: vec![0.0; n * d],
+            noise_tmp: vec![0.0; n * d],
+            cached: vec![0.0; n],
+            cached_tmp: vec![0.0; n],
+            log_w: vec![lw; n],
+            w: vec![1.0 / n as f64; n],
+            frame: 0,
+            log_evidence: 0.0,
+            ll: vec![0.0; n],
+            ancestors: vec![0; n],
+            config,
+        })
+    }
+
+    /// Re-initialises particles (any count), weights, frame counter and
+    /// log-evidence, keeping the configuration.
+    pub fn reset(&mut self, states: Vec<S>, aux: Vec<A>) -> Result<(), FilterError> {
+        *self = Self::new(self.config.clone(), states, aux)?;
+        Ok(())
+    }
+
+    /// Runs one frame: every block in order, then the model's end-of-frame
+    /// hook. See the module docs for the algorithm.
+    pub fn step<M>(&mut self, model: &M, obs: &M::Observation) -> Result<StepReport, FilterError>
+    where
+        M: Model<State = S, Aux = A>,
+    {
+        let d = self.config.blocks.dim();
+        if model.noise_dim() != d {
+            return Err(FilterError::DimensionMismatch(format!(
+                "model noise dimension {} but blocks cover {d}",
+                model.noise_dim()
+            )));
+        }
+        let n = self.states.len();
+        let parallel = self.config.parallel;
+        // 1. Start of frame.
+        for_each(parallel, &mut self.previous, |i, p| {
+            p.clone_from(&self.states[i])
+        });
+        self.noise.fill(0.0);
+        self.cached.fill(0.0);
+
+        let mut report = StepReport {
+            frame: self.frame,
+            blocks: Vec::with_capacity(self.config.blocks.len()),
+        };
+        let seed = self.config.seed;
+        let frame = self.frame;
+        let fkey = frame_key(seed, frame);
+        for b in 0..self.config.blocks.len() {
+            let coords = self.config.blocks.block(b);
+            // 2a–b. Sample this block's coordinates, re-propagate.
+            {
+                let previous = &self.previous;
+                let work = |i: usize, (state, row): (&mut S, &mut [f64])| {
+                    let pkey = particle_key(fkey, i as u64);
+                    for &c in coords {
+                        row[c] = noise_normal(pkey, c as u64);
+                    }
+                    model.propagate_into(&previous[i], row, state);
+                };
+                if parallel {
+                    self.states
+                        .par_iter_mut()
+                        .zip(self.noise.par_chunks_mut(d))
+                        .enumerate()
+                        .for_each(|(i, x)| work(i, x));
+                } else {
+                    self.states
+                        .iter_mut()
+                        .zip(self.noise.chunks_mut(d))
+                        .enumerate()
+                        .for_each(|(i, x)| work(i, x));
+                }
+            }
+            // 2c. Score all particles in one call.
+            self.ll.fill(f64::NEG_INFINITY);
+            let batch = Batch {
+                frame,
+                block: b,
+                num_blocks: self.config.blocks.len(),
+                coords,
+                sampled: self.config.blocks.sampled_after(b),
+                states: &self.states,
+                previous: &self.previous,
+                noise: &self.noise,
+                aux: &mut self.aux,
+            };
+            model
+                .log_likelihoods(obs, batch, &mut self.ll)
+                .map_err(FilterError::Model)?;
+            // Weight update in log space; non-finite scores count as −∞.
+            for i in 0..n {
+                let l = self.ll[i];
+                let l = if l.is_nan() || l == f64::INFINITY {
+                    f64::NEG_INFINITY
+                } else {
+                    l
+                };
+                let c = self.cached[i];
+                let inc = if l == f64::NEG_INFINITY {
+                    f64::NEG_INFINITY
+                } else if c == f64::NEG_INFINITY {
+                    l
+                } else {
+                    l - c
+                };
+                self.ll[i] = l;
+                self.log_w[i] += inc;
+                self.cached[i] = l;
+            }
+            let lse = weights::log_sum_exp(&self.log_w);
+            let uniform = -(n as f64).ln();
+            let mut block_report = BlockReport {
+                ess: 0.0,
+                kl: 0.0,
+                resampled: false,
+                log_evidence: 0.0,
+                degenerate: false,
+            };
+            if lse == f64::NEG_INFINITY || lse.is_nan() {
+                self.log_w.fill(uniform);
+                self.w.fill(1.0 / n as f64);
+                match self.config.degenerate {
+                    DegeneratePolicy::Error => {
+                        self.frame += 1;
+                        return Err(FilterError::AllWeightsZero { frame, block: b });
+                    }
+                    DegeneratePolicy::ResetUniform => {
+                        for c in &mut self.cached {
+                            if !c.is_finite() {
+                                *c = 0.0;
+                            }
+                        }
+                        block_report.degenerate = true;
+                        block_report.ess = n as f64;
+                        report.blocks.push(block_report);
+                        continue;
+                    }
+                }
+            }
+            for (lw, w) in self.log_w.iter_mut().zip(&mut self.w) {
+                *lw -= lse;
+                *w = lw.exp();
+            }
+            self.log_evidence += lse;
+            block_report.log_evidence = lse;
+            block_report.ess = weights::ess(&self.w);
+            block_report.kl = weights::kl_to_uniform(&self.w);
+            // 2d. Resample if the weights are too uneven.
+            if self
+                .config
+                .criterion
+                .should_resample(n, block_report.ess, block_report.kl)
+            {
+                let mut rng = resampling_stream(seed, frame, b as u64);
+                self.config
+                    .scheme
+                    .resample(&self.w, &mut rng, &mut self.ancestors);
+                self.apply_ancestors();
+                self.log_w.fill(uniform);
+                self.w.fill(1.0 / n as f64);
+                block_report.resampled = true;
+            }
+            report.blocks.push(block_report);
+        }
+        // 3. End of frame.
+        model
+            .end_frame(obs, &self.states, &mut self.aux)
+            .map_err(FilterError::Model)?;
+        self.frame += 1;
+        Ok(report)
+    }
+
+    /// Copies every particle's parent (`self.ancestors`) into double buffers
+    /// with `clone_from` (reusing allocations), then swaps them in.
+    fn apply_ancestors(&mut self) {
+        let d = self.config.blocks.dim();
+        let a = &self.ancestors;
+        let parallel = self.config.parallel;
+        let (states, previous, aux) = (&self.states, &self.previous, &self.aux);
+        for_each(parallel, &mut self.states_tmp, |i, s| {
+            s.clone_from(&states[a[i]])
+        });
+        for_each(parallel, &mut self.previous_tmp, |i, s| {
+            s.clone_from(&previous[a[i]])
+        });
+        for_each(parallel, &mut self.aux_tmp, |i, s| s.clone_from(&aux[a[i]]));
+        for (i, row) in self.noise_tmp.chunks_mut(d).enumerate() {
+            row.copy_from_slice(&self.noise[a[i] * d..(a[i] + 1) * d]);
+        }
+        for (i, c) in self.cached_tmp.iter_mut().enumerate() {
+            *c = self.cached[a[i]];
+        }
+        std::mem::swap(&mut self.states, &mut self.states_tmp);
+        std::mem::swap(&mut self.previous, &mut self.previous_tmp);
+        std::mem::swap(&mut self.aux, &mut self.aux_tmp);
+        std::mem::swap(&mut self.noise, &mut self.noise_tmp);
+        std::mem::swap(&mut self.cached, &mut self.cached_tmp);
+    }
+
+    /// The particles' states.
+    pub fn states(&self) -> &[S] {
+        &self.states
+    }
+
+    /// Mutable access to the states (e.g. to re-centre a reference pose).
+    /// Takes effect as the `previous` states of the next frame.
+    pub fn states_mut(&mut self) -> &mut [S] {
+        &mut self.states
+    }
+
+    /// The particles' auxiliary data.
+    pub fn aux(&self) -> &[A] {
+        &self.aux
+    }
+
+    /// Mutable access to the particles' auxiliary data.
+    pub fn aux_mut(&mut self) -> &mut [A] {
+        &mut self.aux
+    }
+
+    /// Normalised weights (sum 1).
+    pub fn weights(&self) -> &[f64] {
+        &self.w
+    }
+
+    /// Normalised log-weights (log-sum-exp 0).
+    pub fn log_weights(&self) -> &[f64] {
+        &self.log_w
+    }
+
+    /// The last frame's accumulated noise, row-major `N × D`.
+    pub fn noise(&self) -> &[f64] {
+        &self.noise
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.states.len()
+    }
+
+    /// Whether there are no particles (never, for a constructed filter).
+    pub fn is_empty(&self) -> bool {
+        self.states.is_empty()
+    }
+
+    /// Number of frames stepped so far.
+    pub fn frame(&self) -> u64 {
+        self.frame
+    }
+
+    /// Effective sample size of the current weights.
+    pub fn ess(&self) -> f64 {
+        weights::ess(&self.w)
+    }
+
+    /// KL(w ‖ uniform) of the current weights.
+    pub fn kl(&self) -> f64 {
+        weights::kl_to_uniform(&self.w)
+    }
+
+    /// Running log marginal-likelihood estimate `log p̂(y_1:t)`.
+    pub fn log_evidence(&self) -> f64 {
+        self.log_evidence
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &FilterConfig {
+        &self.config
+    }
+}
+
+impl<S: Clone + Send + Sync, A: Clone + Send + Sync + Default> CoordinateParticleFilter<S, A> {
+    /// A filter with `A::default()` aux for every particle.
+    pub fn from_states(config: FilterConfig, states: Vec<S>) -> Result<Self, FilterError> {
+        let aux = vec![A::default(); states.len()];
+        Self::new(config, states, aux)
+    }
+}
+
+impl<S: Clone + Send + Sync + AsRef<[f64]>, A: Clone + Send + Sync> CoordinateParticleFilter<S, A> {
+    /// Importance-weighted mean of vector states.
+    pub fn mean(&self) -> nalgebra::DVector<f64> {
+        estimate::weighted_mean(&self.states, &self.w)
+    }
+
+    /// Importance-weighted covariance of vector states.
+    pub fn covariance(&self) -> nalgebra::DMatrix<f64> {
+        estimate::weighted_covariance(&self.states, &self.w)
+    }
+}
+
+/// `f(i, &mut items[i])` for every item, in parallel or not.
+fn for_each<T: Send>(parallel: bool, items: &mut [T], f: impl Fn(usize, &mut T) + Sync + Send) {
+    if parallel {
+        items.par_iter_mut().enumerate().for_each(|(i, t)| f(i, t));
+    } else {
+        items.iter_mut().enumerate().for_each(|(i, t)| f(i, t));
+    }
+}

@@ -1,0 +1,452 @@
+//! Differential and behavioural tests of the filters against the Kalman
+//! reference and against each other.
+
+use cpf::*;
+use nalgebra::{DMatrix, SymmetricEigen};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn equicorrelated(d: usize, rho: f64) -> DMatrix<f64> {
+    let mut q = DMatrix::from_element(d, d, rho);
+    for k in 0..d {
+        q[(k, k)] = 1.0;
+    }
+    q
+}
+
+/// A simulated trajectory of the random walk and its observations.
+fn simulate(
+    model: &RandomWalkModel,
+    d: usize,
+    steps: usize,
+    seed: u64,
+) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut x = vec![0.0; d];
+    let (mut xs, mut ys) = (Vec::new(), Vec::new());
+    for _ in 0..steps {
+        x = model.sample_transition(&x, &mut rng);
+        ys.push(model.sample_observation(&x, &mut rng));
+        xs.push(x.clone());
+    }
+    (xs, ys)
+}
+
+#[test]
+fn kalman_reaches_closed_form_steady_state() {
+    for (d, rho) in [(1, 0.0), (3, 0.5), (5, -0.2), (4, 0.9)] {
+        let q = equicorrelated(d, rho);
+        let mut kf = KalmanFilter::new(nalgebra::DVector::zeros(d), DMatrix::zeros(d, d)).unwrap();
+        let y = vec![0.0; d];
+        for _ in 0..200 {
+            kf.step_random_walk(&q, &y).unwrap();
+        }
+        // P shares Q's eigenvectors; per eigenvalue λ of Q, p = (−1 + √(1+4λ))/2.
+        let lq = SymmetricEigen::new(q.clone()).eigenvalues;
+        let lp = SymmetricEigen::new(kf.cov.clone()).eigenvalues;
+        let mut expect: Vec<f64> = lq
+            .iter()
+            .map(|l| (-1.0 + (1.0 + 4.0 * l).sqrt()) / 2.0)
+            .collect();
+        let mut got: Vec<f64> = lp.iter().copied().collect();
+        expect.sort_by(f64::total_cmp);
+        got.sort_by(f64::total_cmp);
+        for (g, e) in got.iter().zip(&expect) {
+            assert!(
+                (g - e).abs() < 1e-9,
+                "d={d} rho={rho}: {got:?} vs {expect:?}"
+            );
+        }
+        // And P commutes with Q (same eigenvectors).
+        let comm = &kf.cov * &q - &q * &kf.cov;
+        assert!(comm.amax() < 1e-9);
+    }
+}
+
+fn run_filter(
+    d: usize,
+    rho: f64,
+    blocks: Blocks,
+    mode: PartialLikelihood,
+    n: usize,
+    steps: usize,
+) -> f64 {
+    let model = RandomWalkModel::equicorrelated(d, rho, mode, &blocks).unwrap();
+    let q = model.observation_cov().clone();
+    let (_, ys) = simulate(&model, d, steps, 11);
+    let config = FilterConfig::new(blocks)
+        .with_seed(5)
+        .with_resampling(Scheme::Systematic, Criterion::EssBelow(0.5));
+    let mut f = CoordinateParticleFilter::from_states(config, vec![vec![0.0; d]; n]).unwrap();
+    let mut kf = KalmanFilter::new(nalgebra::DVector::zeros(d), DMatrix::zeros(d, d)).unwrap();
+    let (mut ss, mut count) = (0.0, 0.0);
+    for y in &ys {
+        f.step(&model, y).unwrap();
+        kf.step_random_walk(&q, y).unwrap();
+        let m = f.mean();
+        for k in 0..d {
+            ss += (m[k] - kf.mean[k]).powi(2) / kf.cov[(k, k)];
+            count += 1.0;
+        }
+    }
+    // RMS error of the posterior mean, in posterior standard deviations.
+    (ss / count).sqrt()
+}
+
+#[test]
+fn pf_and_both_cpfs_agree_with_kalman_mean() {
+    let n = 20_000;
+    for d in 1..=3 {
+        for rho in [0.0, 0.6] {
+            let pf = run_filter(
+                d,
+                rho,
+                Blocks::single(d).unwrap(),
+                PartialLikelihood::Dirac,
+                n,
+                15,
+            );
+            let exact = run_filter(
+                d,
+                rho,
+                Blocks::per_coordinate(d).unwrap(),
+                PartialLikelihood::Exact,
+                n,
+                15,
+            );
+            let approx = run_filter(
+                d,
+                rho,
+                Blocks::per_coordinate(d).unwrap(),
+                PartialLikelihood::Dirac,
+                n,
+                15,
+            );
+            // RMS error in posterior sds. Measured (seed 5/11, 5 trajectories):
+            // ~0.02 (exact) to ~0.06 (Dirac, rho 0.6) at N = 20 000, falling
+            // as 1/sqrt(N); a wrong weight or mean gives O(0.3) or more.
+            for (name, e) in [("pf", pf), ("cpf_exact", exact), ("cpf_approx", approx)] {
+                assert!(
+                    e < 0.1,
+                    "d={d} rho={rho} {name}: RMS error {e} posterior sds"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn cpf_without_resampling_gives_the_pf_weights() {
+    let d = 4;
+    let rho = 0.3;
+    let n = 500;
+    let single = Blocks::single(d).unwrap();
+    let per = Blocks::per_coordinate(d).unwrap();
+    let pf_model =
+        RandomWalkModel::equicorrelated(d, rho, PartialLikelihood::Dirac, &single).unwrap();
+    let (_, ys) = simulate(&pf_model, d, 10, 3);
+    for mode in [PartialLikelihood::Dirac, PartialLikelihood::Exact] {
+        let cpf_model = RandomWalkModel::equicorrelated(d, rho, mode, &per).unwrap();
+        let never = |b: Blocks| {
+            FilterConfig::new(b)
+                .with_seed(9)
+                .with_resampling(Scheme::Multinomial, Criterion::Never)
+        };
+        let mut pf =
+            CoordinateParticleFilter::from_states(never(single.clone()), vec![vec![0.0; d]; n])
+                .unwrap();
+        let mut cpf =
+            CoordinateParticleFilter::from_states(never(per.clone()), vec![vec![0.0; d]; n])
+                .unwrap();
+        for y in &ys {
+            let rp = pf.step(&pf_model, y).unwrap();
+            let rc = cpf.step(&cpf_model, y).unwrap();
+            assert_eq!(rc.resample_count(), 0);
+            // Same noise, so the very same particles.
+            assert_eq!(pf.states(), cpf.states());
+            for (a, b) in pf.log_weights().iter().zip(cpf.log_weights()) {
+                assert!((a - b).abs() < 1e-9 * (1.0 + a.abs()), "{a} vs {b}");
+            }
+            // The per-block evidence factors telescope to the PF's.
+            assert!((rp.log_evidence() - rc.log_evidence()).abs() < 1e-9);
+        }
+    }
+}
+
+fn deterministic_run(
+    threads: usize,
+    parallel_model: bool,
+    seed: u64,
+) -> (Vec<Vec<f64>>, Vec<f64>, f64) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let d = 6;
+        let blocks = Blocks::grouped(d, 2).unwrap();
+        let model = RandomWalkModel::equicorrelated(d, 0.2, PartialLikelihood::Exact, &blocks)
+            .unwrap()
+            .with_parallel(parallel_model);
+        let (_, ys) = simulate(&model, d, 8, 1);
+        let config = FilterConfig::new(blocks)
+            .with_seed(seed)
+            .with_resampling(Scheme::Residual, Criterion::EssBelow(0.9));
+        let mut f =
+            CoordinateParticleFilter::from_states(config, vec![vec![0.0; d]; 3000]).unwrap();
+        for y in &ys {
+            f.step(&model, y).unwrap();
+        }
+        (
+            f.states().to_vec(),
+            f.log_weights().to_vec(),
+            f.log_evidence(),
+        )
+    })
+}
+
+#[test]
+fn same_seed_same_output_with_one_and_two_threads() {
+    let a = deterministic_run(1, true, 77);
+    let b = deterministic_run(2, true, 77);
+    let c = deterministic_run(2, false, 77);
+    assert_eq!(a, b);
+    assert_eq!(a, c);
+    // A different seed gives a different result (the comparison can fail).
+    let other = deterministic_run(2, true, 78);
+    assert_ne!(a.0, other.0);
+}
+
+/// A model whose log-likelihood is a fixed value (−∞ or NaN) for every
+/// particle, or only for particles with an odd index.
+struct Broken {
+    value: f64,
+    odd_only: bool,
+}
+
+impl Model for Broken {
+    type State = Vec<f64>;
+    type Aux = ();
+    type Observation = ();
+    fn noise_dim(&self) -> usize {
+        2
+    }
+    fn propagate(&self, previous: &Vec<f64>, noise: &[f64]) -> Vec<f64> {
+        previous.iter().zip(noise).map(|(a, b)| a + b).collect()
+    }
+    fn log_likelihoods(
+        &self,
+        _: &(),
+        batch: Batch<'_, Vec<f64>, ()>,
+        out: &mut [f64],
+    ) -> Result<(), BoxError> {
+        for (i, o) in out.iter_mut().enumerate().take(batch.len()) {
+            *o = if !self.odd_only || i % 2 == 1 {
+                self.value
+            } else {
+                -1.0
+            };
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn all_invalid_likelihoods_give_the_documented_behaviour() {
+    for value in [f64::NEG_INFINITY, f64::NAN, f64::INFINITY] {
+        // Default policy: a typed error, weights uniform, never NaN.
+        let mut f = CoordinateParticleFilter::from_states(
+            FilterConfig::per_coordinate(2).unwrap(),
+            vec![vec![0.0; 2]; 10],
+        )
+        .unwrap();
+        let err = f
+            .step(
+                &Broken {
+                    value,
+                    odd_only: false,
+                },
+                &(),
+            )
+            .unwrap_err();
+        assert!(
+            matches!(err, FilterError::AllWeightsZero { frame: 0, block: 0 }),
+            "{err}"
+        );
+        assert!(f.weights().iter().all(|w| (w - 0.1).abs() < 1e-15));
+        assert!(f.log_weights().iter().all(|w| w.is_finite()));
+
+        // Reset policy: carries on, flags every block, weights uniform.
+        let cfg = FilterConfig::per_coordinate(2)
+            .unwrap()
+            .with_degenerate(DegeneratePolicy::ResetUniform);
+        let mut f = CoordinateParticleFilter::from_states(cfg, vec![vec![0.0; 2]; 10]).unwrap();
+        for _ in 0..3 {
+            let r = f
+                .step(
+                    &Broken {
+                        value,
+                        odd_only: false,
+                    },
+                    &(),
+                )
+                .unwrap();
+            assert_eq!(r.degenerate_count(), 2);
+            assert!(f.weights().iter().all(|w| (w - 0.1).abs() < 1e-15));
+        }
+        assert_eq!(f.log_evidence(), 0.0);
+
+        // Invalid on half the particles: those get weight exactly zero.
+        let cfg = FilterConfig::single_never();
+        let mut f = CoordinateParticleFilter::from_states(cfg, vec![vec![0.0; 2]; 10]).unwrap();
+        f.step(
+            &Broken {
+                value,
+                odd_only: true,
+            },
+            &(),
+        )
+        .unwrap();
+        for (i, w) in f.weights().iter().enumerate() {
+            let expect = if i % 2 == 1 { 0.0 } else { 0.2 };
+            assert!((w - expect).abs() < 1e-12, "particle {i}: {w}");
+        }
+    }
+}
+
+trait SingleNever {
+    fn single_never() -> FilterConfig;
+}
+impl SingleNever for FilterConfig {
+    fn single_never() -> FilterConfig {
+        FilterConfig::bootstrap(2)
+            .unwrap()
+            .with_resampling(Scheme::Multinomial, Criterion::Never)
+    }
+}
+
+#[test]
+fn aux_travels_with_its_particle_and_end_frame_runs() {
+    /// State = particle's birth index; aux = a copy of it plus a frame count.
+    struct Tagged;
+    impl Model for Tagged {
+        type State = Vec<f64>;
+        type Aux = (f64, u32);
+        type Observation = ();
+        fn noise_dim(&self) -> usize {
+            1
+        }
+        fn propagate(&self, previous: &Vec<f64>, _noise: &[f64]) -> Vec<f64> {
+            previous.clone()
+        }
+        fn log_likelihoods(
+            &self,
+            _: &(),
+            batch: Batch<'_, Vec<f64>, (f64, u32)>,
+            out: &mut [f64],
+        ) -> Result<(), BoxError> {
+            for (i, o) in out.iter_mut().enumerate() {
+                assert_eq!(
+                    batch.states[i][0], batch.aux[i].0,
+                    "aux separated from its state"
+                );
+                *o = -batch.states[i][0]; // favour low tags
+            }
+            Ok(())
+        }
+        fn end_frame(
+            &self,
+            _: &(),
+            _: &[Vec<f64>],
+            aux: &mut [(f64, u32)],
+        ) -> Result<(), BoxError> {
+            for a in aux {
+                a.1 += 1;
+            }
+            Ok(())
+        }
+    }
+    let n = 50;
+    let states: Vec<Vec<f64>> = (0..n).map(|i| vec![i as f64 / 10.0]).collect();
+    let aux: Vec<(f64, u32)> = (0..n).map(|i| (i as f64 / 10.0, 0)).collect();
+    let cfg = FilterConfig::bootstrap(1)
+        .unwrap()
+        .with_resampling(Scheme::Systematic, Criterion::Always);
+    let mut f = CoordinateParticleFilter::new(cfg, states, aux).unwrap();
+    for _ in 0..3 {
+        let r = f.step(&Tagged, &()).unwrap();
+        assert_eq!(r.resample_count(), 1);
+    }
+    for (s, a) in f.states().iter().zip(f.aux()) {
+        assert_eq!(s[0], a.0);
+        assert_eq!(a.1, 3);
+    }
+    // Resampling favoured low tags.
+    let mean: f64 = f.states().iter().map(|s| s[0]).sum::<f64>() / n as f64;
+    assert!(mean < 2.45 - 0.5, "mean tag {mean}");
+}
+
+#[test]
+fn bad_configuration_is_rejected() {
+    let b = Blocks::per_coordinate(3).unwrap();
+    assert!(matches!(
+        CoordinateParticleFilter::<Vec<f64>>::from_states(FilterConfig::new(b.clone()), vec![]),
+        Err(FilterError::NoParticles)
+    ));
+    let cfg =
+        FilterConfig::new(b.clone()).with_resampling(Scheme::Systematic, Criterion::EssBelow(1.5));
+    assert!(CoordinateParticleFilter::<Vec<f64>>::from_states(cfg, vec![vec![0.0; 3]]).is_err());
+    // Model dimension must match the blocks.
+    let model = RandomWalkModel::equicorrelated(
+        2,
+        0.1,
+        PartialLikelihood::Dirac,
+        &Blocks::single(2).unwrap(),
+    )
+    .unwrap();
+    let mut f =
+        CoordinateParticleFilter::from_states(FilterConfig::new(b), vec![vec![0.0; 3]; 4]).unwrap();
+    assert!(matches!(
+        f.step(&model, &[0.0, 0.0][..]),
+        Err(FilterError::DimensionMismatch(_))
+    ));
+    // Exact model built for other blocks is refused, not silently wrong.
+    let exact = RandomWalkModel::equicorrelated(
+        3,
+        0.1,
+        PartialLikelihood::Exact,
+        &Blocks::grouped(3, 3).unwrap(),
+    )
+    .unwrap();
+    assert!(matches!(
+        f.step(&exact, &[0.0; 3][..]),
+        Err(FilterError::Model(_))
+    ));
+    // Equicorrelated rho outside (−1/(D−1), 1).
+    let b3 = Blocks::single(3).unwrap();
+    assert!(RandomWalkModel::equicorrelated(3, -0.5, PartialLikelihood::Dirac, &b3).is_err());
+    assert!(RandomWalkModel::equicorrelated(3, 1.0, PartialLikelihood::Dirac, &b3).is_err());
+    assert!(RandomWalkModel::equicorrelated(3, -0.49, PartialLikelihood::Dirac, &b3).is_ok());
+}
+
+#[test]
+fn dense_and_structured_models_score_alike() {
+    let d = 5;
+    let rho = 0.4;
+    let blocks = Blocks::per_coordinate(d).unwrap();
+    for mode in [PartialLikelihood::Dirac, PartialLikelihood::Exact] {
+        let s = RandomWalkModel::equicorrelated(d, rho, mode, &blocks).unwrap();
+        let dn = RandomWalkModel::new(equicorrelated(d, rho), mode, &blocks).unwrap();
+        let (_, ys) = simulate(&s, d, 5, 2);
+        let cfg = FilterConfig::new(blocks.clone()).with_seed(3);
+        let mut f1 =
+            CoordinateParticleFilter::from_states(cfg.clone(), vec![vec![0.0; d]; 200]).unwrap();
+        let mut f2 = CoordinateParticleFilter::from_states(cfg, vec![vec![0.0; d]; 200]).unwrap();
+        for y in &ys {
+            f1.step(&s, y).unwrap();
+            f2.step(&dn, y).unwrap();
+        }
+        let (m1, m2) = (f1.mean(), f2.mean());
+        assert!((m1 - m2).amax() < 1e-9);
+    }
+}

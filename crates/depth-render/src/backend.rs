@@ -1,0 +1,306 @@
+//! One API over the backends: [`BatchRenderer`], the [`Renderer`] that
+//! picks a backend ([`BackendChoice`]), what it reports ([`BackendInfo`]),
+//! and the per-pixel scoring function of GPU-side reductions ([`PixelFn`]).
+
+use std::borrow::Cow;
+use std::fmt;
+use std::str::FromStr;
+
+use crate::camera::Camera;
+use crate::cpu::CpuRenderer;
+use crate::error::RenderError;
+use crate::gpu::WgpuRenderer;
+use crate::pose::RenderPose;
+use crate::scene::Shape;
+
+/// Which backend rendered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backend {
+    /// The rayon CPU rasteriser.
+    Cpu,
+    /// wgpu (Vulkan, GL, Metal or DX12, on a hardware or software adapter).
+    Wgpu,
+}
+
+/// Which backend to use, as the user asks for it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BackendChoice {
+    /// wgpu on a hardware adapter; the CPU backend when the only adapter is
+    /// a software one (llvmpipe, lavapipe) or there is none.
+    #[default]
+    Auto,
+    /// Always the CPU backend.
+    Cpu,
+    /// Always wgpu (any adapter, software included); an error if none.
+    Wgpu,
+}
+
+impl FromStr for BackendChoice {
+    type Err = RenderError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "auto" => Ok(BackendChoice::Auto),
+            "cpu" => Ok(BackendChoice::Cpu),
+            "wgpu" | "gpu" => Ok(BackendChoice::Wgpu),
+            _ => Err(RenderError::invalid(
+                "backend",
+                format!("unknown backend {s:?} (expected auto, cpu or wgpu)"),
+            )),
+        }
+    }
+}
+
+impl fmt::Display for BackendChoice {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            BackendChoice::Auto => "auto",
+            BackendChoice::Cpu => "cpu",
+            BackendChoice::Wgpu => "wgpu",
+        })
+    }
+}
+
+/// What a renderer runs on.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BackendInfo {
+    /// The backend.
+    pub backend: Backend,
+    /// The adapter: `"cpu (rayon, N threads)"` or wgpu's adapter name.
+    pub adapter: String,
+    /// wgpu's graphics API (`"Vulkan"`, `"Gl"`, …); empty for the CPU.
+    pub api: String,
+    /// wgpu's device type (`"DiscreteGpu"`, `"Cpu"`, …); `"Cpu"` for the CPU backend.
+    pub device_type: String,
+    /// Why `auto` chose what it chose, if it had to choose.
+    pub note: Option<String>,
+}
+
+impl BackendInfo {
+    /// The CPU backend's description.
+    pub fn cpu() -> BackendInfo {
+        BackendInfo {
+            backend: Backend::Cpu,
+            adapter: format!("cpu (rayon, {} threads)", rayon::current_num_threads()),
+            api: String::new(),
+            device_type: "Cpu".to_string(),
+            note: None,
+        }
+    }
+}
+
+impl fmt::Display for BackendInfo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.backend {
+            Backend::Cpu => write!(f, "backend cpu, adapter {}", self.adapter)?,
+            Backend::Wgpu => write!(
+                f,
+                "backend wgpu ({}), adapter {} [{}]",
+                self.api, self.adapter, self.device_type
+            )?,
+        }
+        if let Some(n) = &self.note {
+            write!(f, " ({n})")?;
+        }
+        Ok(())
+    }
+}
+
+/// A per-pixel score `f(rendered, observed)` for reductions, given twice:
+/// as WGSL for the GPU and as a Rust closure for the CPU. Both must compute
+/// the same function.
+///
+/// The WGSL must define `fn pixel_score(rendered: f32, observed: f32) -> f32`
+/// (it may define helpers too; names starting with `cpf_` are reserved).
+///
+/// A reduction computes, per hypothesis, the sum of `f` over the pixels
+/// where the hypothesis renders a surface (pixels with [`crate::NO_SURFACE`]
+/// contribute nothing). Observed values that are not finite (no reading)
+/// are passed to `f` as `0.0`.
+#[derive(Debug, Clone)]
+pub struct PixelFn<F> {
+    wgsl: Cow<'static, str>,
+    cpu: F,
+}
+
+impl<F: Fn(f32, f32) -> f32 + Sync> PixelFn<F> {
+    /// A scoring function from its WGSL source and its Rust twin.
+    pub fn new(wgsl: impl Into<Cow<'static, str>>, cpu: F) -> PixelFn<F> {
+        PixelFn {
+            wgsl: wgsl.into(),
+            cpu,
+        }
+    }
+
+    /// The WGSL source.
+    pub fn wgsl(&self) -> &str {
+        &self.wgsl
+    }
+
+    /// Evaluates the Rust twin.
+    #[inline(always)]
+    pub fn eval(&self, rendered: f32, observed: f32) -> f32 {
+        (self.cpu)(rendered, observed)
+    }
+}
+
+/// A backend that renders batches of hypotheses.
+///
+/// A batch is `n` hypotheses sharing a camera and a shape list, differing in
+/// poses: `poses` is hypothesis-major, `shapes.len()` poses per hypothesis
+/// (pose `h · shapes.len() + i` places `shapes[i]` in hypothesis `h`).
+pub trait BatchRenderer {
+    /// What this renderer runs on.
+    fn info(&self) -> BackendInfo;
+
+    /// Largest image side (width or height of one hypothesis) accepted.
+    fn max_dimension(&self) -> u32;
+
+    /// Renders `n = out.len() / (width · height)` hypotheses into `out`
+    /// (hypothesis-major; each tile row-major), [`crate::NO_SURFACE`] where
+    /// nothing renders. Errors if `out.len()` is not a multiple of the tile
+    /// size or `poses.len() != n · shapes.len()`.
+    fn render_batch<P: RenderPose>(
+        &mut self,
+        camera: &Camera,
+        shapes: &[Shape],
+        poses: &[P],
+        out: &mut [f32],
+    ) -> Result<(), RenderError>;
+
+    /// Renders `n = out.len()` hypotheses and writes, per hypothesis, the sum
+    /// of `f(rendered, observed)` over its rendered pixels (see [`PixelFn`])
+    /// into `out`. `observed` is one `width × height` image.
+    fn reduce_batch<P: RenderPose, F: Fn(f32, f32) -> f32 + Sync>(
+        &mut self,
+        camera: &Camera,
+        shapes: &[Shape],
+        poses: &[P],
+        observed: &[f32],
+        f: &PixelFn<F>,
+        out: &mut [f32],
+    ) -> Result<(), RenderError>;
+}
+
+/// Validates a batch: shapes, pose count and output size. Returns `n`.
+pub(crate) fn check_batch(
+    camera: &Camera,
+    shapes: &[Shape],
+    n_poses: usize,
+    out_len: usize,
+) -> Result<usize, RenderError> {
+    camera.validate()?;
+    for (i, s) in shapes.iter().enumerate() {
+        s.validate(&format!("shapes[{i}]"))?;
+    }
+    let tile = camera.pixel_count();
+    if out_len % tile != 0 {
+        return Err(RenderError::invalid(
+            "out",
+            format!(
+                "length {out_len} is not a multiple of the {}×{} tile",
+                camera.width, camera.height
+            ),
+        ));
+    }
+    let n = out_len / tile;
+    if n_poses != n * shapes.len() {
+        return Err(RenderError::invalid(
+            "poses",
+            format!(
+                "{n_poses} poses, expected {n} hypotheses × {} objects = {}",
+                shapes.len(),
+                n * shapes.len()
+            ),
+        ));
+    }
+    Ok(n)
+}
+
+/// A renderer on whichever backend was chosen: the type applications hold.
+#[derive(Debug)]
+pub enum Renderer {
+    /// The CPU backend.
+    Cpu(CpuRenderer),
+    /// The wgpu backend.
+    Wgpu(Box<WgpuRenderer>),
+}
+
+impl Renderer {
+    /// A renderer on the chosen backend. `Auto` never fails: it falls back to
+    /// the CPU and says why in [`BackendInfo::note`]. `Wgpu` fails with an
+    /// error saying what to install when no adapter exists.
+    pub fn new(choice: BackendChoice) -> Result<Renderer, RenderError> {
+        match choice {
+            BackendChoice::Cpu => Ok(Renderer::Cpu(CpuRenderer::new())),
+            BackendChoice::Wgpu => Ok(Renderer::Wgpu(Box::new(WgpuRenderer::new()?))),
+            BackendChoice::Auto => Ok(Self::auto()),
+        }
+    }
+
+    /// The CPU backend.
+    pub fn cpu() -> Renderer {
+        Renderer::Cpu(CpuRenderer::new())
+    }
+
+    fn auto() -> Renderer {
+        match WgpuRenderer::new_hardware_only() {
+            Ok(Ok(g)) => Renderer::Wgpu(Box::new(g)),
+            Ok(Err(soft)) => Renderer::Cpu(CpuRenderer::new()).with_note(format!(
+                "auto: the only wgpu adapter is the software {soft}, the cpu backend is faster"
+            )),
+            Err(e) => Renderer::Cpu(CpuRenderer::new())
+                .with_note(format!("auto: no usable wgpu adapter ({e})")),
+        }
+    }
+
+    fn with_note(mut self, note: String) -> Renderer {
+        if let Renderer::Cpu(c) = &mut self {
+            c.note = Some(note);
+        }
+        self
+    }
+}
+
+impl BatchRenderer for Renderer {
+    fn info(&self) -> BackendInfo {
+        match self {
+            Renderer::Cpu(c) => c.info(),
+            Renderer::Wgpu(g) => g.info(),
+        }
+    }
+
+    fn max_dimension(&self) -> u32 {
+        match self {
+            Renderer::Cpu(c) => c.max_dimension(),
+            Renderer::Wgpu(g) => g.max_dimension(),
+        }
+    }
+
+    fn render_batch<P: RenderPose>(
+        &mut self,
+        camera: &Camera,
+        shapes: &[Shape],
+        poses: &[P],
+        out: &mut [f32],
+    ) -> Result<(), RenderError> {
+        match self {
+            Renderer::Cpu(c) => c.render_batch(camera, shapes, poses, out),
+            Renderer::Wgpu(g) => g.render_batch(camera, shapes, poses, out),
+        }
+    }
+
+    fn reduce_batch<P: RenderPose, F: Fn(f32, f32) -> f32 + Sync>(
+        &mut self,
+        camera: &Camera,
+        shapes: &[Shape],
+        poses: &[P],
+        observed: &[f32],
+        f: &PixelFn<F>,
+        out: &mut [f32],
+    ) -> Result<(), RenderError> {
+        match self {
+            Renderer::Cpu(c) => c.reduce_batch(camera, shapes, poses, observed, f, out),
+            Renderer::Wgpu(g) => g.reduce_batch(camera, shapes, poses, observed, f, out),
+        }
+    }
+}

@@ -1,0 +1,169 @@
+//! The CPU backend: hypotheses rendered as independent tiles in parallel
+//! with rayon, each with the single-hypothesis [`Rasterizer`].
+
+use rayon::prelude::*;
+
+use crate::NO_SURFACE;
+use crate::backend::{BackendInfo, BatchRenderer, PixelFn, check_batch};
+use crate::camera::Camera;
+use crate::error::RenderError;
+use crate::pose::RenderPose;
+use crate::raster::Rasterizer;
+use crate::scene::Shape;
+
+/// Largest image side the CPU backend accepts.
+pub const CPU_MAX_DIMENSION: u32 = 32768;
+/// Largest image (pixels) the CPU backend accepts.
+pub const CPU_MAX_PIXELS: usize = 1 << 28;
+
+/// Renders `n = out.len() / (width·height)` hypotheses into `out`
+/// (hypothesis-major, each a row-major `width × height` tile): hypothesis
+/// `h` draws `shapes[i]` at `poses[h · shapes.len() + i]`. Parallel over
+/// tiles (rayon); allocation-free.
+pub fn render_batch<P: RenderPose>(
+    camera: &Camera,
+    shapes: &[Shape],
+    poses: &[P],
+    out: &mut [f32],
+) -> Result<(), RenderError> {
+    check_cpu_size(camera)?;
+    check_batch(camera, shapes, poses.len(), out.len())?;
+    let r = Rasterizer::new(camera)?;
+    let tile = camera.pixel_count();
+    let n_obj = shapes.len();
+    let full = r.full_rect();
+    out.par_chunks_mut(tile).enumerate().for_each(|(h, t)| {
+        t.fill(NO_SURFACE);
+        for (o, s) in shapes.iter().enumerate() {
+            r.draw_box(s, &poses[h * n_obj + o], full, t);
+        }
+    });
+    Ok(())
+}
+
+/// Checks that `camera` fits the CPU backend's size limits.
+pub fn check_cpu_size(camera: &Camera) -> Result<(), RenderError> {
+    camera.validate()?;
+    for (field, v) in [
+        ("camera.width", camera.width),
+        ("camera.height", camera.height),
+    ] {
+        if v > CPU_MAX_DIMENSION {
+            return Err(RenderError::invalid(
+                field,
+                format!("{v} exceeds the cpu backend's maximum image side {CPU_MAX_DIMENSION}"),
+            ));
+        }
+    }
+    if camera.pixel_count() > CPU_MAX_PIXELS {
+        return Err(RenderError::invalid(
+            "camera",
+            format!(
+                "{}×{} exceeds the cpu backend's maximum of {CPU_MAX_PIXELS} pixels",
+                camera.width, camera.height
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The CPU backend as a [`BatchRenderer`]. Keeps one scratch buffer for
+/// [`BatchRenderer::reduce_batch`], grown on demand and reused.
+#[derive(Debug, Default)]
+pub struct CpuRenderer {
+    scratch: Vec<f32>,
+    pub(crate) note: Option<String>,
+}
+
+impl CpuRenderer {
+    /// A CPU renderer.
+    pub fn new() -> CpuRenderer {
+        CpuRenderer::default()
+    }
+}
+
+impl BatchRenderer for CpuRenderer {
+    fn info(&self) -> BackendInfo {
+        BackendInfo {
+            note: self.note.clone(),
+            ..BackendInfo::cpu()
+        }
+    }
+
+    fn max_dimension(&self) -> u32 {
+        CPU_MAX_DIMENSION
+    }
+
+    fn render_batch<P: RenderPose>(
+        &mut self,
+        camera: &Camera,
+        shapes: &[Shape],
+        poses: &[P],
+        out: &mut [f32],
+    ) -> Result<(), RenderError> {
+        render_batch(camera, shapes, poses, out)
+    }
+
+    fn reduce_batch<P: RenderPose, F: Fn(f32, f32) -> f32 + Sync>(
+        &mut self,
+        camera: &Camera,
+        shapes: &[Shape],
+        poses: &[P],
+        observed: &[f32],
+        f: &PixelFn<F>,
+        out: &mut [f32],
+    ) -> Result<(), RenderError> {
+        check_cpu_size(camera)?;
+        let tile = camera.pixel_count();
+        check_reduce(camera, observed, out.len())?;
+        check_batch(camera, shapes, poses.len(), out.len() * tile)?;
+        let r = Rasterizer::new(camera)?;
+        let need = out.len() * tile;
+        if self.scratch.len() < need {
+            self.scratch.resize(need, 0.0);
+        }
+        let n_obj = shapes.len();
+        let full = r.full_rect();
+        self.scratch[..need]
+            .par_chunks_mut(tile)
+            .zip(out.par_iter_mut())
+            .enumerate()
+            .for_each(|(h, (t, o))| {
+                t.fill(NO_SURFACE);
+                for (i, s) in shapes.iter().enumerate() {
+                    r.draw_box(s, &poses[h * n_obj + i], full, t);
+                }
+                let mut sum = 0.0f64;
+                for (&d, &y) in t.iter().zip(observed) {
+                    if d != NO_SURFACE {
+                        let y = if y.is_finite() { y } else { 0.0 };
+                        sum += f.eval(d, y) as f64;
+                    }
+                }
+                *o = sum as f32;
+            });
+        Ok(())
+    }
+}
+
+/// Checks the observed image and output of a reduction.
+pub(crate) fn check_reduce(
+    camera: &Camera,
+    observed: &[f32],
+    n_out: usize,
+) -> Result<(), RenderError> {
+    if observed.len() != camera.pixel_count() {
+        return Err(RenderError::invalid(
+            "observed",
+            format!(
+                "has {} values, the {}×{} camera needs {}",
+                observed.len(),
+                camera.width,
+                camera.height,
+                camera.pixel_count()
+            ),
+        ));
+    }
+    let _ = n_out;
+    Ok(())
+}

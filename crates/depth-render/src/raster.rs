@@ -1,0 +1,655 @@
+//! The CPU z-buffer rasteriser for one hypothesis, and the footprint query.
+//!
+//! This is the building block of the CPU backend and of the tracker's
+//! incremental likelihood: [`Rasterizer::render_rect`] re-renders only a
+//! pixel rectangle of a full-size depth buffer, and [`footprint`] says which
+//! rectangle an object covers. Nothing here allocates or spawns threads, so
+//! it can be called from the caller's own rayon loops.
+//!
+//! # How a box is drawn
+//! - Its 8 corners are transformed to the camera frame once.
+//! - If the whole box is in front of the near plane ([`Z_NEAR`]), only its
+//!   front faces are drawn (a closed convex box: back faces are always
+//!   hidden). If it crosses the near plane (a box partly behind the camera,
+//!   or the camera inside a box) all faces are drawn, each clipped against
+//!   `z = Z_NEAR` in camera space before projection, so that what the cut
+//!   opens (the inner walls) is seen, as a GPU without culling shows it.
+//! - Each face is a convex polygon (4 corners, 5 after clipping) filled
+//!   scanline by scanline. A pixel is covered iff its centre (integer
+//!   coordinates) lies inside the projected polygon, with the top-left fill
+//!   rule on the boundary: pixels exactly on a left or top edge are in,
+//!   on a right or bottom edge out, so faces sharing an edge never both
+//!   draw, nor both miss, a pixel.
+//! - Depth is exact: camera z of the face plane along the pixel's ray,
+//!   `z = d / (n · r)`, evaluated as `1/z`, which is linear in pixel
+//!   coordinates; the z-buffer keeps the minimum.
+
+use nalgebra::Vector3;
+
+use crate::NO_SURFACE;
+use crate::camera::Camera;
+use crate::error::RenderError;
+use crate::geometry::{BOX_EDGES, BOX_FACES, box_corners_camera};
+use crate::pose::{PoseMatrix, RenderPose};
+use crate::rect::PixelRect;
+use crate::scene::Shape;
+
+/// The near plane (metres, camera z) both backends clip against: surfaces
+/// closer than 1 mm to the camera plane are cut away. (The authors' CPU
+/// renderer dropped whole triangles with a vertex closer than 1 mm; clipping
+/// keeps the part in front.)
+pub const Z_NEAR: f64 = 1e-3;
+
+/// Most vertices a clipped face can have (a quad cut by one plane has ≤ 5).
+const MAX_POLY: usize = 8;
+
+/// A projected polygon vertex: pixel coordinates and camera z.
+#[derive(Debug, Clone, Copy, Default)]
+struct Vert {
+    x: f64,
+    y: f64,
+}
+
+/// A camera-space polygon vertex.
+#[derive(Debug, Clone, Copy, Default)]
+struct CamVert {
+    p: [f64; 3],
+}
+
+/// A non-horizontal polygon edge as `x(row) = ax + (row − ay)·dxdy`, with
+/// its endpoints in canonical order so that two faces sharing the edge
+/// compute bit-identical boundaries.
+#[derive(Debug, Clone, Copy, Default)]
+struct Edge {
+    ax: f64,
+    ay: f64,
+    dxdy: f64,
+}
+
+impl Edge {
+    #[inline(always)]
+    fn x_at(&self, row: f64) -> f64 {
+        self.ax + (row - self.ay) * self.dxdy
+    }
+}
+
+/// A single-hypothesis CPU rasteriser for one camera: cheap to create and
+/// `Copy`; all methods take `&self` and never allocate.
+#[derive(Debug, Clone, Copy)]
+pub struct Rasterizer {
+    camera: Camera,
+    width: usize,
+    height: usize,
+}
+
+impl Rasterizer {
+    /// A rasteriser for `camera` (validated: positive sizes and focal
+    /// lengths, finite intrinsics).
+    pub fn new(camera: &Camera) -> Result<Rasterizer, RenderError> {
+        camera.validate()?;
+        Ok(Rasterizer {
+            camera: *camera,
+            width: camera.width as usize,
+            height: camera.height as usize,
+        })
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// The whole image as a rectangle.
+    pub fn full_rect(&self) -> PixelRect {
+        PixelRect::full(&self.camera)
+    }
+
+    /// Checks that `depth` has `width · height` values.
+    pub fn check_buffer(&self, depth: &[f32]) -> Result<(), RenderError> {
+        let n = self.width * self.height;
+        if depth.len() == n {
+            Ok(())
+        } else {
+            Err(RenderError::invalid(
+                "depth",
+                format!(
+                    "buffer has {} values, the {}×{} camera needs {n}",
+                    depth.len(),
+                    self.width,
+                    self.height
+                ),
+            ))
+        }
+    }
+
+    /// Sets every pixel of `rect` (clipped to the image) to [`NO_SURFACE`].
+    ///
+    /// # Panics
+    /// If `depth.len() != width · height`.
+    pub fn clear(&self, rect: PixelRect, depth: &mut [f32]) {
+        assert_eq!(depth.len(), self.width * self.height, "depth buffer size");
+        let Some(r) = rect.intersect(&self.full_rect()) else {
+            return;
+        };
+        for row in r.y0 as usize..=r.y1 as usize {
+            let off = row * self.width;
+            depth[off + r.x0 as usize..=off + r.x1 as usize].fill(NO_SURFACE);
+        }
+    }
+
+    /// Clears `rect` and draws every object into it; pixels outside `rect`
+    /// are untouched. `shapes[i]` is drawn at `poses[i]`.
+    ///
+    /// Inside `rect` the result equals the same region of a full render.
+    pub fn render_rect<P: RenderPose>(
+        &self,
+        shapes: &[Shape],
+        poses: &[P],
+        rect: PixelRect,
+        depth: &mut [f32],
+    ) -> Result<(), RenderError> {
+        self.check_buffer(depth)?;
+        if shapes.len() != poses.len() {
+            return Err(RenderError::invalid(
+                "poses",
+                format!("{} poses for {} shapes", poses.len(), shapes.len()),
+            ));
+        }
+        self.clear(rect, depth);
+        for (s, p) in shapes.iter().zip(poses) {
+            self.draw_box(s, p, rect, depth);
+        }
+        Ok(())
+    }
+
+    /// Renders the whole image: [`Rasterizer::render_rect`] on the full rectangle.
+    pub fn render<P: RenderPose>(
+        &self,
+        shapes: &[Shape],
+        poses: &[P],
+        depth: &mut [f32],
+    ) -> Result<(), RenderError> {
+        self.render_rect(shapes, poses, self.full_rect(), depth)
+    }
+
+    /// Draws one box into `depth` (z-buffer minimum) touching only pixels of
+    /// `rect`. Does not clear. Non-finite poses or sizes draw nothing.
+    ///
+    /// # Panics
+    /// If `depth.len() != width · height`.
+    #[inline]
+    pub fn draw_box<P: RenderPose>(
+        &self,
+        shape: &Shape,
+        pose: &P,
+        rect: PixelRect,
+        depth: &mut [f32],
+    ) {
+        self.draw_box_matrix(&shape.half_extents(), &pose.pose_matrix(), rect, depth);
+    }
+
+    /// [`Rasterizer::draw_box`] with half extents and a pose already
+    /// converted (the form to use when drawing many boxes).
+    ///
+    /// # Panics
+    /// If `depth.len() != width · height`.
+    pub fn draw_box_matrix(
+        &self,
+        half: &Vector3<f64>,
+        pose: &PoseMatrix,
+        rect: PixelRect,
+        depth: &mut [f32],
+    ) {
+        assert_eq!(depth.len(), self.width * self.height, "depth buffer size");
+        let Some(rect) = rect.intersect(&self.full_rect()) else {
+            return;
+        };
+        if !(half.iter().all(|h| h.is_finite() && *h > 0.0) && pose.is_finite()) {
+            return;
+        }
+        let corners = box_corners_camera(half, pose);
+        let all_in_front = corners.iter().all(|c| c.z >= Z_NEAR);
+        if corners.iter().all(|c| c.z < Z_NEAR) {
+            return;
+        }
+        let t = pose.translation();
+        for face in &BOX_FACES {
+            let s = if face.positive { 1.0 } else { -1.0 };
+            let n = pose.column(face.axis) * s;
+            // Plane n·p = d through the face.
+            let d = n.dot(&t) + half[face.axis];
+            if all_in_front && d >= 0.0 {
+                continue; // back face of a box entirely in front of the camera
+            }
+            if d.abs() < 1e-12 {
+                continue; // plane through the camera centre: seen edge-on
+            }
+            let mut cam = [CamVert::default(); MAX_POLY];
+            let mut m = 0;
+            for &ci in &face.corners {
+                cam[m] = CamVert {
+                    p: [corners[ci].x, corners[ci].y, corners[ci].z],
+                };
+                m += 1;
+            }
+            let (cam, m) = if all_in_front {
+                (cam, m)
+            } else {
+                clip_near(&cam[..m])
+            };
+            if m < 3 {
+                continue;
+            }
+            self.fill_face(&cam[..m], &n, d, rect, depth);
+        }
+    }
+
+    /// Projects and fills one convex camera-space polygon on plane `n·p = d`.
+    #[inline]
+    fn fill_face(
+        &self,
+        cam: &[CamVert],
+        n: &Vector3<f64>,
+        d: f64,
+        rect: PixelRect,
+        depth: &mut [f32],
+    ) {
+        let c = &self.camera;
+        let mut v = [Vert::default(); MAX_POLY];
+        let m = cam.len();
+        let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
+        let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
+        let (mut zmin, mut zmax) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (o, p) in v.iter_mut().zip(cam) {
+            let [x, y, z] = p.p;
+            let iz = 1.0 / z;
+            *o = Vert {
+                x: c.fx * x * iz + c.cx,
+                y: c.fy * y * iz + c.cy,
+            };
+            xmin = xmin.min(o.x);
+            xmax = xmax.max(o.x);
+            ymin = ymin.min(o.y);
+            ymax = ymax.max(o.y);
+            zmin = zmin.min(z);
+            zmax = zmax.max(z);
+        }
+        // Quick reject against the rectangle.
+        if xmax < rect.x0 as f64 - 1.0
+            || xmin > rect.x1 as f64 + 1.0
+            || ymax < rect.y0 as f64 - 1.0
+            || ymin > rect.y1 as f64 + 1.0
+        {
+            return;
+        }
+        let v = &v[..m];
+        // Signed area (twice), in pixel coordinates.
+        let mut area = 0.0;
+        for i in 0..m {
+            let p = v[i];
+            let q = v[(i + 1) % m];
+            area += p.x * q.y - q.x * p.y;
+        }
+        if !(area.abs() > 1e-12) {
+            return;
+        }
+        let mut left = [Edge::default(); MAX_POLY];
+        let mut right = [Edge::default(); MAX_POLY];
+        let (mut nl, mut nr) = (0, 0);
+        let mut row_lo = ymin.ceil().max(rect.y0 as f64);
+        let mut row_hi = ymax.floor().min(rect.y1 as f64);
+        for i in 0..m {
+            let p = v[i];
+            let q = v[(i + 1) % m];
+            let dy = q.y - p.y;
+            if dy == 0.0 {
+                let dx = q.x - p.x;
+                if dx * area > 0.0 {
+                    // interior below: top edge, rows on it are in
+                    row_lo = row_lo.max(p.y.ceil());
+                } else {
+                    // bottom edge, rows on it are out
+                    row_hi = row_hi.min(p.y.ceil() - 1.0);
+                }
+                continue;
+            }
+            let (a, b) = if (p.y, p.x) < (q.y, q.x) {
+                (p, q)
+            } else {
+                (q, p)
+            };
+            let e = Edge {
+                ax: a.x,
+                ay: a.y,
+                dxdy: (b.x - a.x) / (b.y - a.y),
+            };
+            if -dy * area > 0.0 {
+                left[nl] = e;
+                nl += 1;
+            } else {
+                right[nr] = e;
+                nr += 1;
+            }
+        }
+        if !(row_lo <= row_hi) {
+            return;
+        }
+        // 1/z = A·col + B·row + C  (camera z of the plane along the pixel ray).
+        let inv_d = 1.0 / d;
+        let ca = n.x / (c.fx * d);
+        let cb = n.y / (c.fy * d);
+        let cc = (n.z - n.x * c.cx / c.fx - n.y * c.cy / c.fy) * inv_d;
+        let a32 = ca as f32;
+        let (zmin32, zmax32) = (zmin as f32, zmax as f32);
+        let (left, right) = (&left[..nl], &right[..nr]);
+        let col_lo_r = rect.x0 as f64;
+        let col_hi_r = rect.x1 as f64;
+        let w = self.width;
+        // Depth is evaluated relative to a reference column that depends on
+        // the polygon only (not on `rect`), so a rect-limited render is
+        // bit-identical to the full render.
+        let col_ref = xmin.floor().clamp(0.0, (w - 1) as f64);
+        let mut row = row_lo;
+        while row <= row_hi {
+            let mut lo = col_lo_r;
+            for e in left {
+                lo = lo.max(e.x_at(row).ceil());
+            }
+            let mut hi = col_hi_r;
+            for e in right {
+                hi = hi.min(e.x_at(row).ceil() - 1.0);
+            }
+            if lo <= hi {
+                let base = (ca * col_ref + cb * row + cc) as f32;
+                let off = row as usize * w;
+                let span = &mut depth[off + lo as usize..=off + hi as usize];
+                fill_span(span, base, a32, (lo - col_ref) as u32, zmin32, zmax32);
+            }
+            row += 1.0;
+        }
+    }
+
+    /// The inclusive pixel rectangle `shape` at `pose` may cover: every pixel
+    /// the rasteriser can draw for it lies inside (conservative), clipped to
+    /// the image. `None` if it is entirely off-screen or behind the near
+    /// plane, or the pose is not finite.
+    pub fn footprint<P: RenderPose>(&self, shape: &Shape, pose: &P) -> Option<PixelRect> {
+        footprint_matrix(&self.camera, &shape.half_extents(), &pose.pose_matrix())
+    }
+}
+
+/// Fills one span: `depth[k] = min(depth[k], 1 / (base + a·(k0 + k)))`, the
+/// depth clamped to the face's z range (guards rounding at grazing angles).
+#[inline(always)]
+fn fill_span(span: &mut [f32], base: f32, a: f32, k0: u32, zmin: f32, zmax: f32) {
+    for (k, d) in span.iter_mut().enumerate() {
+        let iz = base + a * ((k0 + k as u32) as f32);
+        let z = (1.0 / iz).max(zmin).min(zmax);
+        *d = d.min(z);
+    }
+}
+
+/// Sutherland–Hodgman clip of a convex polygon against `z >= Z_NEAR`. The
+/// crossing point of an edge is computed from its in-front endpoint, so two
+/// faces sharing the edge get the same point.
+fn clip_near(poly: &[CamVert]) -> ([CamVert; MAX_POLY], usize) {
+    let mut out = [CamVert::default(); MAX_POLY];
+    let mut m = 0;
+    let n = poly.len();
+    for i in 0..n {
+        let p = poly[i];
+        let q = poly[(i + 1) % n];
+        let p_in = p.p[2] >= Z_NEAR;
+        let q_in = q.p[2] >= Z_NEAR;
+        if p_in {
+            out[m] = p;
+            m += 1;
+        }
+        if p_in != q_in && m < MAX_POLY {
+            let (a, b) = if p_in { (p, q) } else { (q, p) };
+            out[m] = cross_near(&a.p, &b.p);
+            m += 1;
+        }
+    }
+    (out, m)
+}
+
+/// The point where segment a→b (a in front, b behind) crosses `z = Z_NEAR`.
+#[inline]
+fn cross_near(a: &[f64; 3], b: &[f64; 3]) -> CamVert {
+    let t = (a[2] - Z_NEAR) / (a[2] - b[2]);
+    CamVert {
+        p: [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), Z_NEAR],
+    }
+}
+
+/// The inclusive pixel rectangle a box covers (see [`Rasterizer::footprint`]).
+pub fn footprint<P: RenderPose>(camera: &Camera, shape: &Shape, pose: &P) -> Option<PixelRect> {
+    footprint_matrix(camera, &shape.half_extents(), &pose.pose_matrix())
+}
+
+/// [`footprint`] with half extents and a pose already converted.
+pub fn footprint_matrix(
+    camera: &Camera,
+    half: &Vector3<f64>,
+    pose: &PoseMatrix,
+) -> Option<PixelRect> {
+    if !(half.iter().all(|h| h.is_finite() && *h > 0.0) && pose.is_finite()) {
+        return None;
+    }
+    let corners = box_corners_camera(half, pose);
+    let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut add = |p: &[f64; 3]| {
+        let x = camera.fx * p[0] / p[2] + camera.cx;
+        let y = camera.fy * p[1] / p[2] + camera.cy;
+        xmin = xmin.min(x);
+        xmax = xmax.max(x);
+        ymin = ymin.min(y);
+        ymax = ymax.max(y);
+    };
+    let mut any = false;
+    for c in &corners {
+        if c.z >= Z_NEAR {
+            add(&[c.x, c.y, c.z]);
+            any = true;
+        }
+    }
+    if !any {
+        return None;
+    }
+    for [i, j] in BOX_EDGES {
+        let (a, b) = (corners[i], corners[j]);
+        let (a_in, b_in) = (a.z >= Z_NEAR, b.z >= Z_NEAR);
+        if a_in != b_in {
+            let (f, r) = if a_in { (a, b) } else { (b, a) };
+            add(&cross_near(&[f.x, f.y, f.z], &[r.x, r.y, r.z]).p);
+        }
+    }
+    // Pixel centres the rasteriser may cover lie in [ceil(min), floor(max)];
+    // a small margin absorbs rounding in the span computation.
+    const MARGIN: f64 = 1e-3;
+    let w = camera.width as f64 - 1.0;
+    let h = camera.height as f64 - 1.0;
+    let x0 = (xmin - MARGIN).ceil().max(0.0);
+    let x1 = (xmax + MARGIN).floor().min(w);
+    let y0 = (ymin - MARGIN).ceil().max(0.0);
+    let y1 = (ymax + MARGIN).floor().min(h);
+    if !(x0 <= x1 && y0 <= y1) {
+        return None;
+    }
+    PixelRect::new(x0 as u32, y0 as u32, x1 as u32, y1 as u32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+
+    fn cam(w: u32, h: u32) -> Camera {
+        Camera {
+            width: w,
+            height: h,
+            fx: 100.0,
+            fy: 100.0,
+            cx: (w as f64 - 1.0) / 2.0,
+            cy: (h as f64 - 1.0) / 2.0,
+        }
+    }
+
+    #[test]
+    fn face_on_box_depth_and_edges() {
+        // Camera with c = (40, 30); a box whose front face at z = 1 spans
+        // x ∈ [-0.105, 0.105], y ∈ [-0.055, 0.055] → columns 40 ± 10.5,
+        // rows 30 ± 5.5: columns 30..=50, rows 25..=35.
+        let camera = Camera {
+            width: 80,
+            height: 60,
+            fx: 100.0,
+            fy: 100.0,
+            cx: 40.0,
+            cy: 30.0,
+        };
+        let r = Rasterizer::new(&camera).unwrap();
+        let shape = Shape::Box {
+            size: [0.21, 0.11, 0.4],
+        };
+        let pose = Isometry3::translation(0.0, 0.0, 1.2);
+        let mut d = vec![0.0; camera.pixel_count()];
+        r.render(&[shape], &[pose], &mut d).unwrap();
+        for row in 0..60 {
+            for col in 0..80 {
+                let v = d[row * 80 + col];
+                let inside = (30..=50).contains(&col) && (25..=35).contains(&row);
+                if inside {
+                    assert!((v - 1.0).abs() < 1e-6, "({col},{row}) {v}");
+                } else {
+                    assert_eq!(v, NO_SURFACE, "({col},{row})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn exact_integer_edges_follow_top_left_rule() {
+        // Face edges exactly on pixel centres: x ∈ [30, 50], y ∈ [25, 35].
+        let camera = Camera {
+            width: 80,
+            height: 60,
+            fx: 100.0,
+            fy: 100.0,
+            cx: 40.0,
+            cy: 30.0,
+        };
+        let r = Rasterizer::new(&camera).unwrap();
+        let mut d = vec![0.0; camera.pixel_count()];
+        // A face spanning exactly [30, 50] × [25, 35] at z = 1:
+        let shape = Shape::Box {
+            size: [0.2, 0.1, 0.2],
+        };
+        let pose = Isometry3::translation(0.0, 0.0, 1.1);
+        r.render(&[shape], &[pose], &mut d).unwrap();
+        for row in 0..60 {
+            for col in 0..80 {
+                let v = d[row * 80 + col];
+                // left/top edges in, right/bottom out
+                let inside = (30..50).contains(&col) && (25..35).contains(&row);
+                assert_eq!(v.is_finite(), inside, "({col},{row}) {v}");
+            }
+        }
+    }
+
+    #[test]
+    fn rect_render_matches_full_render_inside() {
+        let camera = cam(64, 48);
+        let r = Rasterizer::new(&camera).unwrap();
+        let shapes = [
+            Shape::Box {
+                size: [0.2, 0.3, 0.1],
+            },
+            Shape::Box {
+                size: [0.5, 0.1, 0.3],
+            },
+        ];
+        let poses = [
+            Isometry3::from_parts(
+                Translation3::new(0.05, 0.02, 1.0),
+                UnitQuaternion::from_euler_angles(0.3, 0.5, 0.1),
+            ),
+            Isometry3::from_parts(
+                Translation3::new(-0.1, 0.0, 1.3),
+                UnitQuaternion::from_euler_angles(-0.2, 0.1, 0.7),
+            ),
+        ];
+        let mut full = vec![0.0; camera.pixel_count()];
+        r.render(&shapes, &poses, &mut full).unwrap();
+        let rect = PixelRect::new(10, 7, 40, 30).unwrap();
+        let mut part = vec![-1.0; camera.pixel_count()];
+        r.render_rect(&shapes, &poses, rect, &mut part).unwrap();
+        for row in 0..48 {
+            for col in 0..64 {
+                let i = row * 64 + col;
+                if rect.contains(col as u32, row as u32) {
+                    assert_eq!(part[i], full[i]);
+                } else {
+                    assert_eq!(part[i], -1.0);
+                }
+            }
+        }
+        // Footprints are conservative.
+        for (s, p) in shapes.iter().zip(&poses) {
+            let fp = r.footprint(s, p).unwrap();
+            let mut one = vec![0.0; camera.pixel_count()];
+            r.render(&[*s], &[*p], &mut one).unwrap();
+            for (i, v) in one.iter().enumerate() {
+                if v.is_finite() {
+                    assert!(fp.contains((i % 64) as u32, (i / 64) as u32));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn boxes_behind_and_around_the_camera_do_not_explode() {
+        let camera = cam(40, 30);
+        let r = Rasterizer::new(&camera).unwrap();
+        let mut d = vec![0.0; camera.pixel_count()];
+        // Entirely behind.
+        let behind = Isometry3::translation(0.0, 0.0, -2.0);
+        r.render(&[Shape::Box { size: [1.0; 3] }], &[behind], &mut d)
+            .unwrap();
+        assert!(d.iter().all(|v| *v == NO_SURFACE));
+        assert!(
+            r.footprint(&Shape::Box { size: [1.0; 3] }, &behind)
+                .is_none()
+        );
+        // Camera inside a 2 m cube: sees the inner far wall at z = 1.
+        let inside = Isometry3::translation(0.0, 0.0, 0.0);
+        r.render(&[Shape::Box { size: [2.0; 3] }], &[inside], &mut d)
+            .unwrap();
+        assert!(d.iter().all(|v| (v - 1.0).abs() < 1e-5), "{:?}", &d[..5]);
+        // A long box crossing the camera plane: finite, positive depths only.
+        let cross = Isometry3::from_parts(
+            Translation3::new(0.0, 0.08, 0.3),
+            UnitQuaternion::from_euler_angles(0.02, 0.03, 0.0),
+        );
+        r.render(
+            &[Shape::Box {
+                size: [0.1, 0.1, 3.0],
+            }],
+            &[cross],
+            &mut d,
+        )
+        .unwrap();
+        assert!(
+            d.iter()
+                .all(|v| *v == NO_SURFACE || (*v >= Z_NEAR as f32 && v.is_finite()))
+        );
+        assert!(d.iter().any(|v| v.is_finite()));
+        // NaN pose: nothing drawn, no panic.
+        let nan = Isometry3::translation(f64::NAN, 0.0, 1.0);
+        r.render(&[Shape::Box { size: [1.0; 3] }], &[nan], &mut d)
+            .unwrap();
+        assert!(d.iter().all(|v| *v == NO_SURFACE));
+    }
+}

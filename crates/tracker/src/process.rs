@@ -1,0 +1,268 @@
+//! The rigid-body process model: a damped velocity random walk per box, and
+//! the two-state Markov chain of per-pixel occlusion.
+//!
+//! Defaults are the authors' later published tracker defaults (see
+//! `shared/notes/reference-implementation.md`): per step of 1/30 s,
+//! `v' = 0.8·v + σ⊙w`, `pose' = pose + v'` with σ = 2.5 mm per translation
+//! axis and 0.02 rad per rotation axis; the rotation acts as a rotation
+//! vector about the object's centre ([`crate::pose::apply_delta`]).
+//!
+//! **Other frame intervals.** Velocity is kept per second. For an interval
+//! `dt = k · nominal_dt` the damping becomes `0.8^k` and the velocity kick's
+//! standard deviation scales with `√k` (a random walk's variance grows
+//! linearly in time); the pose moves by `v'·dt`. At `k = 1` this is exactly
+//! the published per-step law.
+
+use nalgebra::{Isometry3, Vector6};
+
+use crate::pose::apply_delta;
+
+/// Noise coordinates per box: x, y, z, rx, ry, rz (in this order).
+pub const NOISE_PER_BODY: usize = 6;
+
+/// Error for impossible parameter values.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: {reason}")]
+pub struct ParamError {
+    /// Which parameter.
+    pub field: &'static str,
+    /// What is wrong.
+    pub reason: String,
+}
+
+fn check(field: &'static str, v: f64, ok: bool, what: &str) -> Result<(), ParamError> {
+    if v.is_finite() && ok {
+        Ok(())
+    } else {
+        Err(ParamError {
+            field,
+            reason: format!("must be {what}, got {v}"),
+        })
+    }
+}
+
+/// Parameters of the damped velocity random walk.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProcessConfig {
+    /// Velocity kept per nominal step (published default 0.8).
+    pub damping_per_step: f64,
+    /// Std. dev. of the per-step displacement kick per axis, metres
+    /// (published default 0.0025).
+    pub sigma_translation: f64,
+    /// Std. dev. of the per-step rotation kick per axis, radians
+    /// (published default 0.02).
+    pub sigma_rotation: f64,
+    /// The step the constants refer to, seconds (1/30).
+    pub nominal_dt: f64,
+}
+
+impl Default for ProcessConfig {
+    fn default() -> Self {
+        ProcessConfig {
+            damping_per_step: 0.8,
+            sigma_translation: 0.0025,
+            sigma_rotation: 0.02,
+            nominal_dt: 1.0 / 30.0,
+        }
+    }
+}
+
+impl ProcessConfig {
+    /// Checks every field is finite and in range.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let d = self.damping_per_step;
+        check("process.damping_per_step", d, (0.0..=1.0).contains(&d), "in [0, 1]")?;
+        let s = self.sigma_translation;
+        check("process.sigma_translation", s, s >= 0.0, "≥ 0")?;
+        let s = self.sigma_rotation;
+        check("process.sigma_rotation", s, s >= 0.0, "≥ 0")?;
+        let t = self.nominal_dt;
+        check("process.nominal_dt", t, t > 0.0, "> 0")
+    }
+
+    /// The per-interval coefficients for an interval `dt` (seconds, ≥ 0).
+    pub fn step(&self, dt: f64) -> ProcessStep {
+        let k = (dt / self.nominal_dt).max(0.0);
+        let damping = self.damping_per_step.powf(k);
+        let kick = k.sqrt() / self.nominal_dt;
+        ProcessStep {
+            dt,
+            damping,
+            sigma: Vector6::new(
+                self.sigma_translation * kick,
+                self.sigma_translation * kick,
+                self.sigma_translation * kick,
+                self.sigma_rotation * kick,
+                self.sigma_rotation * kick,
+                self.sigma_rotation * kick,
+            ),
+        }
+    }
+}
+
+/// The process coefficients for one frame interval (see [`ProcessConfig::step`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProcessStep {
+    /// The interval, seconds.
+    pub dt: f64,
+    /// Velocity factor `damping_per_step^(dt/nominal_dt)`.
+    pub damping: f64,
+    /// Velocity kick std. dev. per coordinate, per second.
+    pub sigma: Vector6<f64>,
+}
+
+/// One rigid body's state: pose and velocity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyState {
+    /// Camera-from-object pose.
+    pub pose: Isometry3<f64>,
+    /// Velocity (m/s for x, y, z; rad/s rotation-vector rate for rx, ry, rz,
+    /// camera-frame axes about the object's centre).
+    pub velocity: Vector6<f64>,
+}
+
+impl BodyState {
+    /// A body at rest at `pose`.
+    pub fn at_rest(pose: Isometry3<f64>) -> Self {
+        BodyState {
+            pose,
+            velocity: Vector6::zeros(),
+        }
+    }
+
+    /// Propagates over one interval with the standard-normal noise `w`
+    /// (x, y, z, rx, ry, rz): `v' = a·v + σ⊙w`, `pose' = pose ⊕ v'·dt`.
+    pub fn propagate(&self, step: &ProcessStep, w: &[f64]) -> BodyState {
+        let mut v = self.velocity * step.damping;
+        for i in 0..NOISE_PER_BODY {
+            v[i] += step.sigma[i] * w[i];
+        }
+        BodyState {
+            pose: apply_delta(&self.pose, &(v * step.dt)),
+            velocity: v,
+        }
+    }
+}
+
+/// The per-pixel occlusion chain: two states (visible, occluded).
+///
+/// Published defaults per 1/30 s: p(occluded | visible) = 0.1,
+/// p(occluded | occluded) = 0.7, initial p(occluded) = 0.1 (the stationary
+/// probability is 0.25). For `dt = k · nominal_dt` the transition is the
+/// k-th matrix power, computed in closed form.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OcclusionConfig {
+    /// p(occluded at t+1 | visible at t) per nominal step.
+    pub p_occ_given_vis: f64,
+    /// p(occluded at t+1 | occluded at t) per nominal step.
+    pub p_occ_given_occ: f64,
+    /// p(occluded) before the first frame.
+    pub initial: f64,
+    /// The step the probabilities refer to, seconds (1/30).
+    pub nominal_dt: f64,
+}
+
+impl Default for OcclusionConfig {
+    fn default() -> Self {
+        OcclusionConfig {
+            p_occ_given_vis: 0.1,
+            p_occ_given_occ: 0.7,
+            initial: 0.1,
+            nominal_dt: 1.0 / 30.0,
+        }
+    }
+}
+
+impl OcclusionConfig {
+    /// Checks the probabilities are in range and the chain is not periodic.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let a = self.p_occ_given_vis;
+        check("occlusion.p_occ_given_vis", a, (0.0..=1.0).contains(&a), "in [0, 1]")?;
+        let b = self.p_occ_given_occ;
+        check("occlusion.p_occ_given_occ", b, (0.0..=1.0).contains(&b), "in [0, 1]")?;
+        let i = self.initial;
+        check("occlusion.initial", i, (0.0..=1.0).contains(&i), "in [0, 1]")?;
+        let t = self.nominal_dt;
+        check("occlusion.nominal_dt", t, t > 0.0, "> 0")?;
+        // The second eigenvalue b − a must be > 0 for fractional powers.
+        check(
+            "occlusion.p_occ_given_occ",
+            b,
+            b > a,
+            "> p_occ_given_vis (a non-oscillating chain)",
+        )
+    }
+
+    /// `(p(occ | vis), p(occ | occ))` over an interval `dt` (≥ 0).
+    pub fn transition(&self, dt: f64) -> (f64, f64) {
+        let a = self.p_occ_given_vis;
+        let b = self.p_occ_given_occ;
+        let k = (dt / self.nominal_dt).max(0.0);
+        let stationary = a / (1.0 - b + a);
+        let mu = (b - a).powf(k);
+        (stationary * (1.0 - mu), stationary + (1.0 - stationary) * mu)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+
+    #[test]
+    fn nominal_step_is_the_published_law() {
+        let cfg = ProcessConfig::default();
+        let step = cfg.step(1.0 / 30.0);
+        assert!((step.damping - 0.8).abs() < 1e-12);
+        let s = BodyState {
+            pose: Isometry3::from_parts(Translation3::new(0.0, 0.0, 1.0), UnitQuaternion::identity()),
+            // 1 mm per step along x, expressed per second.
+            velocity: Vector6::new(0.03, 0.0, 0.0, 0.0, 0.0, 0.0),
+        };
+        let w = [1.0, 0.0, -2.0, 0.0, 0.0, 1.0];
+        let n = s.propagate(&step, &w);
+        // Displacement per step: 0.8·1 mm + 2.5 mm·w.
+        let d = n.pose.translation.vector - s.pose.translation.vector;
+        assert!((d - Vector3::new(0.0008 + 0.0025, 0.0, -0.005)).norm() < 1e-12, "{d}");
+        assert!((n.pose.rotation.angle() - 0.02).abs() < 1e-12);
+    }
+
+    #[test]
+    fn two_half_steps_have_the_variance_of_one() {
+        let cfg = ProcessConfig::default();
+        let half = cfg.step(0.5 / 30.0);
+        let full = cfg.step(1.0 / 30.0);
+        // Velocity variance after two half steps from rest: σh²(a_h² + 1).
+        let var2 = half.sigma[0].powi(2) * (half.damping.powi(2) + 1.0);
+        let var1 = full.sigma[0].powi(2);
+        assert!((var2 / var1 - 1.0).abs() < 0.15, "{}", var2 / var1);
+        assert!((half.damping * half.damping - full.damping).abs() < 1e-12);
+    }
+
+    #[test]
+    fn occlusion_chain_powers() {
+        let c = OcclusionConfig::default();
+        let (a, b) = c.transition(1.0 / 30.0);
+        assert!((a - 0.1).abs() < 1e-12 && (b - 0.7).abs() < 1e-12);
+        // Two steps = matrix square: p(occ|vis) = 0.9·0.1 + 0.1·0.7.
+        let (a2, b2) = c.transition(2.0 / 30.0);
+        assert!((a2 - (0.9 * 0.1 + 0.1 * 0.7)).abs() < 1e-12);
+        assert!((b2 - (0.3 * 0.1 + 0.7 * 0.7)).abs() < 1e-12);
+        let (a0, b0) = c.transition(0.0);
+        assert!(a0.abs() < 1e-15 && (b0 - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn validation_names_fields() {
+        let cfg = ProcessConfig {
+            sigma_translation: f64::NAN,
+            ..Default::default()
+        };
+        assert_eq!(cfg.validate().unwrap_err().field, "process.sigma_translation");
+        let occ = OcclusionConfig {
+            initial: 1.5,
+            ..Default::default()
+        };
+        assert_eq!(occ.validate().unwrap_err().field, "occlusion.initial");
+    }
+}

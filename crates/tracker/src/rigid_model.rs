@@ -1,0 +1,841 @@
+//! The multi-box tracking model as a [`cpf::Model`]: process model, pixel
+//! likelihood with per-particle occlusion, and the incremental evaluation.
+//!
+//! # State and noise
+//! A particle is a [`RigidState`]: one [`BodyState`] (pose and velocity)
+//! per box. The noise vector has 6 coordinates per box (x, y, z, rx, ry,
+//! rz), object after object, so per-coordinate CPF blocks are
+//! `Blocks::per_coordinate(6·n)` and per-object blocks `Blocks::grouped(6·n, 6)`.
+//!
+//! # Per-particle caches
+//! Each particle owns a [`ParticleCache`] in a pool held by the model (the
+//! particle's `Aux` is just the index of its slot, so resampling copies an
+//! integer, not images). A cache holds the poses and footprint rectangles
+//! the particle was last scored with, its per-pixel log terms, its per-pixel
+//! occlusion probabilities and its total log-likelihood. When resampling
+//! duplicates a particle, both copies point at one slot; at the next
+//! scoring call the duplicate gets a free slot and a copy of the cache
+//! (only duplicates are copied; occlusion arrays are shared copy-on-write).
+//!
+//! # Incremental evaluation ([`LikelihoodMode::Incremental`], the default)
+//! A CPF block after the first one changes one object. The model finds the
+//! objects whose pose differs from the cached one, takes the rectangle
+//! `old ∪ new` footprint of each, re-renders that rectangle with every object
+//! whose footprint overlaps it, and re-scores only its pixels:
+//! `L_new = L_cached − Σ_rect old terms + Σ_rect new terms` (f64 sums of f32
+//! terms). The first block of a frame (every object moved with its velocity,
+//! and the observation changed) renders and scores the whole image.
+//! [`LikelihoodMode::Full`] renders and scores everything at every call (the
+//! reference; a test checks both agree).
+//!
+//! # Occlusion
+//! At the first block of a frame each particle's occlusion probabilities
+//! are propagated through the two-state chain for the frame interval; after
+//! the last block ([`cpf::Model::end_frame`]) they are replaced by the
+//! posterior `p_o·o / (p_v(1−o) + p_o·o)` at the pixels the particle renders.
+
+use std::cell::RefCell;
+use std::sync::{Arc, Mutex};
+
+use cpf::{Batch, BoxError, Model};
+use depth_render::pose::{PoseMatrix, RenderPose};
+use depth_render::raster::{Rasterizer, footprint_matrix};
+use depth_render::rect::PixelRect;
+use depth_render::{Camera, NO_SURFACE, Shape};
+use nalgebra::{Isometry3, Vector3};
+use rayon::prelude::*;
+
+use crate::likelihood::{FrameTerms, PixelModel, TermTables};
+use crate::process::{
+    BodyState, NOISE_PER_BODY, OcclusionConfig, ParamError, ProcessConfig, ProcessStep,
+};
+
+/// How the likelihood of a particle is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LikelihoodMode {
+    /// Re-render and re-score only what a block changed (the default).
+    #[default]
+    Incremental,
+    /// Re-render and re-score the whole image at every evaluation.
+    Full,
+}
+
+/// Every parameter of the tracking model.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ModelConfig {
+    /// The process model.
+    pub process: ProcessConfig,
+    /// The per-pixel occlusion chain.
+    pub occlusion: OcclusionConfig,
+    /// The pixel likelihood.
+    pub pixel: PixelModel,
+    /// Incremental or full evaluation.
+    pub mode: LikelihoodMode,
+}
+
+impl ModelConfig {
+    /// Validates every part.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        self.process.validate()?;
+        self.occlusion.validate()?;
+        self.pixel.validate()
+    }
+}
+
+/// How one body was last propagated, to skip re-propagating bodies whose
+/// inputs did not change (most of them, after the first block).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Memo {
+    from: BodyState,
+    noise: [f64; NOISE_PER_BODY],
+    step_id: u64,
+}
+
+/// One particle: the state of every box.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RigidState {
+    bodies: Vec<BodyState>,
+    memo: Vec<Option<Memo>>,
+}
+
+impl RigidState {
+    /// Every body at rest at `poses`.
+    pub fn at_rest(poses: &[Isometry3<f64>]) -> Self {
+        RigidState {
+            bodies: poses.iter().map(|p| BodyState::at_rest(*p)).collect(),
+            memo: vec![None; poses.len()],
+        }
+    }
+
+    /// The bodies, in object order.
+    pub fn bodies(&self) -> &[BodyState] {
+        &self.bodies
+    }
+
+    /// Pose of object `i`.
+    pub fn pose(&self, i: usize) -> &Isometry3<f64> {
+        &self.bodies[i].pose
+    }
+}
+
+/// A particle's handle into the model's cache pool (its `cpf` aux data).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CacheSlot(pub usize);
+
+/// What one particle was last scored with (see the module docs).
+#[derive(Debug, Clone)]
+pub struct ParticleCache {
+    isos: Vec<Isometry3<f64>>,
+    mats: Vec<PoseMatrix>,
+    rects: Vec<Option<PixelRect>>,
+    /// Per-pixel log term (incremental mode only; empty otherwise).
+    term: Vec<f32>,
+    /// Per-pixel occlusion probability, shared copy-on-write.
+    occ: Arc<Vec<f32>>,
+    loglik: f64,
+    /// Frame whose occlusion prediction has been applied.
+    predicted: Option<u64>,
+    /// Whether `isos`/`term`/`loglik` describe a scored state.
+    scored: bool,
+}
+
+impl ParticleCache {
+    /// The cached total log-likelihood.
+    pub fn log_likelihood(&self) -> f64 {
+        self.loglik
+    }
+
+    /// The per-pixel occlusion probabilities.
+    pub fn occlusion(&self) -> &[f32] {
+        &self.occ
+    }
+}
+
+thread_local! {
+    /// Per-thread depth scratch image (reused, never shrunk).
+    static SCRATCH: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+}
+
+/// The tracking model (see the module docs).
+pub struct RigidModel {
+    shapes: Vec<Shape>,
+    halves: Vec<Vector3<f64>>,
+    raster: Rasterizer,
+    width: usize,
+    height: usize,
+    config: ModelConfig,
+    tables: TermTables,
+    step: ProcessStep,
+    step_id: u64,
+    /// (p(occ | vis), p(occ | occ)) over the current frame interval.
+    occ_transition: (f32, f32),
+    pool: Mutex<Vec<ParticleCache>>,
+}
+
+/// Errors building the model.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// A parameter out of range.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// The camera or a shape is unusable.
+    #[error(transparent)]
+    Render(#[from] depth_render::RenderError),
+    /// Sizes that must agree do not.
+    #[error("{0}")]
+    Mismatch(String),
+}
+
+impl RigidModel {
+    /// A model for boxes `shapes` seen by `camera` (already downsampled),
+    /// with `particles` cache slots whose occlusion starts at
+    /// `config.occlusion.initial`. Call [`RigidModel::begin_frame`] before
+    /// each filter step.
+    pub fn new(
+        shapes: &[Shape],
+        camera: &Camera,
+        config: ModelConfig,
+        particles: usize,
+    ) -> Result<Self, ModelError> {
+        config.validate()?;
+        for (i, s) in shapes.iter().enumerate() {
+            s.validate(&format!("objects[{i}].shape"))?;
+        }
+        if shapes.is_empty() {
+            return Err(ModelError::Mismatch("there are no objects to track".into()));
+        }
+        let raster = Rasterizer::new(camera)?;
+        let (width, height) = (camera.width as usize, camera.height as usize);
+        let n_px = width * height;
+        let occ = Arc::new(vec![config.occlusion.initial as f32; n_px]);
+        let cache = ParticleCache {
+            isos: Vec::new(),
+            mats: Vec::new(),
+            rects: Vec::new(),
+            term: match config.mode {
+                LikelihoodMode::Incremental => vec![0.0; n_px],
+                LikelihoodMode::Full => Vec::new(),
+            },
+            occ,
+            loglik: 0.0,
+            predicted: None,
+            scored: false,
+        };
+        let mut model = RigidModel {
+            shapes: shapes.to_vec(),
+            halves: shapes.iter().map(|s| s.half_extents()).collect(),
+            raster,
+            width,
+            height,
+            config,
+            tables: TermTables::default(),
+            step: config.process.step(config.process.nominal_dt),
+            step_id: 0,
+            occ_transition: (0.0, 0.0),
+            pool: Mutex::new(vec![cache; particles.max(1)]),
+        };
+        model.begin_frame(config.process.nominal_dt);
+        Ok(model)
+    }
+
+    /// The aux data for `n` particles: slots `0..n`.
+    pub fn initial_aux(n: usize) -> Vec<CacheSlot> {
+        (0..n).map(CacheSlot).collect()
+    }
+
+    /// Sets the interval since the previous frame (seconds) for the next
+    /// filter step: process coefficients and occlusion transition.
+    pub fn begin_frame(&mut self, dt: f64) {
+        self.step = self.config.process.step(dt);
+        self.step_id += 1;
+        let (a, b) = self.config.occlusion.transition(dt);
+        self.occ_transition = (a as f32, b as f32);
+    }
+
+    /// The boxes.
+    pub fn shapes(&self) -> &[Shape] {
+        &self.shapes
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ModelConfig {
+        &self.config
+    }
+
+    /// Prepares one observed (downsampled) depth image for scoring.
+    pub fn observe(&self, depth: &[f32]) -> Result<FrameTerms, ModelError> {
+        if depth.len() != self.width * self.height {
+            return Err(ModelError::Mismatch(format!(
+                "observation has {} pixels, the {}×{} camera needs {}",
+                depth.len(),
+                self.width,
+                self.height,
+                self.width * self.height
+            )));
+        }
+        Ok(FrameTerms::new(
+            &self.config.pixel,
+            &self.tables,
+            self.width,
+            self.height,
+            depth,
+        ))
+    }
+
+    /// A copy of the cache of the particle with aux `slot`.
+    pub fn cache(&self, slot: CacheSlot) -> Option<ParticleCache> {
+        self.pool.lock().ok()?.get(slot.0).cloned()
+    }
+
+    /// Renders `poses` (full image) into `depth`.
+    pub fn render(&self, poses: &[Isometry3<f64>], depth: &mut [f32]) -> Result<(), ModelError> {
+        self.raster.render(&self.shapes, poses, depth)?;
+        Ok(())
+    }
+
+    fn lock_pool(&self) -> Result<std::sync::MutexGuard<'_, Vec<ParticleCache>>, BoxError> {
+        self.pool
+            .lock()
+            .map_err(|_| "the particle cache pool was poisoned by an earlier panic".into())
+    }
+
+    /// Gives every particle its own slot: duplicates left by resampling get
+    /// a free slot holding a copy of the shared cache.
+    fn unique_slots(pool: &mut Vec<ParticleCache>, aux: &mut [CacheSlot]) -> Result<(), BoxError> {
+        let mut used = vec![false; pool.len()];
+        let mut dups = Vec::new();
+        for (i, a) in aux.iter().enumerate() {
+            if a.0 >= pool.len() {
+                return Err(format!("particle {i} names cache slot {} of {}", a.0, pool.len()).into());
+            }
+            if used[a.0] {
+                dups.push(i);
+            } else {
+                used[a.0] = true;
+            }
+        }
+        let mut free = (0..pool.len()).filter(|&s| !used[s]).collect::<Vec<_>>().into_iter();
+        for i in dups {
+            let src = aux[i].0;
+            let dst = match free.next() {
+                Some(d) => {
+                    let (a, b) = if src < d {
+                        let (l, r) = pool.split_at_mut(d);
+                        (&l[src], &mut r[0])
+                    } else {
+                        let (l, r) = pool.split_at_mut(src);
+                        (&r[0], &mut l[d])
+                    };
+                    b.clone_from(a);
+                    d
+                }
+                None => {
+                    let c = pool[src].clone();
+                    pool.push(c);
+                    pool.len() - 1
+                }
+            };
+            aux[i] = CacheSlot(dst);
+        }
+        Ok(())
+    }
+
+    /// Runs `f(particle, cache)` for every particle in parallel.
+    fn for_each_particle<F>(
+        &self,
+        pool: &mut [ParticleCache],
+        aux: &[CacheSlot],
+        out: &mut [f64],
+        f: F,
+    ) where
+        F: Fn(usize, &mut ParticleCache) -> f64 + Sync,
+    {
+        let mut owner = vec![usize::MAX; pool.len()];
+        for (i, a) in aux.iter().enumerate() {
+            owner[a.0] = i;
+        }
+        let results: Vec<(usize, f64)> = pool
+            .par_iter_mut()
+            .enumerate()
+            .filter(|(s, _)| owner[*s] != usize::MAX)
+            .map(|(s, c)| (owner[s], f(owner[s], c)))
+            .collect();
+        for (i, v) in results {
+            out[i] = v;
+        }
+    }
+
+    fn set_poses(&self, cache: &mut ParticleCache, state: &RigidState) {
+        let n = self.shapes.len();
+        cache.isos.clear();
+        cache.mats.clear();
+        cache.rects.clear();
+        for i in 0..n {
+            let iso = state.bodies[i].pose;
+            let m = iso.pose_matrix();
+            cache.isos.push(iso);
+            cache.rects.push(footprint_matrix(self.raster.camera(), &self.halves[i], &m));
+            cache.mats.push(m);
+        }
+    }
+
+    /// Draws every cached object whose footprint overlaps `rect` into
+    /// `depth` (cleared in `rect` first).
+    fn render_rect(&self, cache: &ParticleCache, rect: PixelRect, depth: &mut [f32]) {
+        self.raster.clear(rect, depth);
+        for k in 0..self.shapes.len() {
+            if let Some(r) = cache.rects[k]
+                && r.overlaps(&rect)
+            {
+                self.raster
+                    .draw_box_matrix(&self.halves[k], &cache.mats[k], rect, depth);
+            }
+        }
+    }
+
+    /// The bounding rectangle of every object's footprint.
+    fn all_rect(cache: &ParticleCache) -> Option<PixelRect> {
+        cache
+            .rects
+            .iter()
+            .fold(None, |acc, r| PixelRect::union_opt(acc, *r))
+    }
+
+    /// Full render and score of `state`; at the first block of a frame also
+    /// applies the occlusion prediction. Writes terms in incremental mode.
+    fn score_full(
+        &self,
+        cache: &mut ParticleCache,
+        state: &RigidState,
+        obs: &FrameTerms,
+        frame: u64,
+    ) -> f64 {
+        self.set_poses(cache, state);
+        if cache.predicted != Some(frame) {
+            let (a, b) = self.occ_transition;
+            for o in Arc::make_mut(&mut cache.occ).iter_mut() {
+                *o = a + (b - a) * *o;
+            }
+            cache.predicted = Some(frame);
+        }
+        let incremental = self.config.mode == LikelihoodMode::Incremental;
+        if incremental {
+            cache.term.fill(0.0);
+        }
+        let Some(rect) = Self::all_rect(cache) else {
+            cache.loglik = 0.0;
+            cache.scored = true;
+            return 0.0;
+        };
+        let total = SCRATCH.with(|s| {
+            let mut depth = s.borrow_mut();
+            depth.resize(self.width * self.height, NO_SURFACE);
+            self.render_rect(cache, rect, &mut depth);
+            let occ = &cache.occ;
+            let mut total = 0.0f64;
+            for row in rect.y0 as usize..=rect.y1 as usize {
+                let lo = row * self.width + rect.x0 as usize;
+                let hi = row * self.width + rect.x1 as usize;
+                for i in lo..=hi {
+                    let t = obs.log_term(i, depth[i], occ[i]);
+                    if incremental {
+                        cache.term[i] = t;
+                    }
+                    total += t as f64;
+                }
+            }
+            total
+        });
+        cache.loglik = total;
+        cache.scored = true;
+        total
+    }
+
+    /// Incremental score: re-render and re-score only the rectangles of the
+    /// objects whose pose changed since the cached evaluation.
+    fn score_incremental(&self, cache: &mut ParticleCache, state: &RigidState, obs: &FrameTerms) -> f64 {
+        let mut dirty: Option<PixelRect> = None;
+        for i in 0..self.shapes.len() {
+            let iso = state.bodies[i].pose;
+            if iso == cache.isos[i] {
+                continue;
+            }
+            let m = iso.pose_matrix();
+            let r = footprint_matrix(self.raster.camera(), &self.halves[i], &m);
+            dirty = PixelRect::union_opt(dirty, PixelRect::union_opt(cache.rects[i], r));
+            cache.isos[i] = iso;
+            cache.mats[i] = m;
+            cache.rects[i] = r;
+        }
+        let Some(rect) = dirty else {
+            return cache.loglik;
+        };
+        let (old, new) = SCRATCH.with(|s| {
+            let mut depth = s.borrow_mut();
+            depth.resize(self.width * self.height, NO_SURFACE);
+            self.render_rect(cache, rect, &mut depth);
+            let occ = &cache.occ;
+            let (mut old, mut new) = (0.0f64, 0.0f64);
+            for row in rect.y0 as usize..=rect.y1 as usize {
+                let lo = row * self.width + rect.x0 as usize;
+                let hi = row * self.width + rect.x1 as usize;
+                for i in lo..=hi {
+                    old += cache.term[i] as f64;
+                    let t = obs.log_term(i, depth[i], occ[i]);
+                    cache.term[i] = t;
+                    new += t as f64;
+                }
+            }
+            (old, new)
+        });
+        cache.loglik = cache.loglik - old + new;
+        cache.loglik
+    }
+
+    fn check_obs(&self, obs: &FrameTerms) -> Result<(), BoxError> {
+        if obs.width() != self.width || obs.height() != self.height {
+            return Err(format!(
+                "observation is {}×{} but the model's camera is {}×{}",
+                obs.width(),
+                obs.height(),
+                self.width,
+                self.height
+            )
+            .into());
+        }
+        Ok(())
+    }
+}
+
+impl Model for RigidModel {
+    type State = RigidState;
+    type Aux = CacheSlot;
+    type Observation = FrameTerms;
+
+    fn noise_dim(&self) -> usize {
+        NOISE_PER_BODY * self.shapes.len()
+    }
+
+    fn propagate(&self, previous: &RigidState, noise: &[f64]) -> RigidState {
+        let mut out = previous.clone();
+        out.memo.iter_mut().for_each(|m| *m = None);
+        self.propagate_into(previous, noise, &mut out);
+        out
+    }
+
+    fn propagate_into(&self, previous: &RigidState, noise: &[f64], out: &mut RigidState) {
+        let n = previous.bodies.len();
+        if out.bodies.len() != n || out.memo.len() != n {
+            out.bodies.clone_from(&previous.bodies);
+            out.memo = vec![None; n];
+        }
+        for j in 0..n {
+            let mut w = [0.0; NOISE_PER_BODY];
+            w.copy_from_slice(&noise[j * NOISE_PER_BODY..(j + 1) * NOISE_PER_BODY]);
+            let from = previous.bodies[j];
+            let memo = Memo {
+                from,
+                noise: w,
+                step_id: self.step_id,
+            };
+            if out.memo[j] == Some(memo) {
+                continue;
+            }
+            out.bodies[j] = from.propagate(&self.step, &w);
+            out.memo[j] = Some(memo);
+        }
+    }
+
+    fn log_likelihoods(
+        &self,
+        obs: &FrameTerms,
+        batch: Batch<'_, RigidState, CacheSlot>,
+        out: &mut [f64],
+    ) -> Result<(), BoxError> {
+        self.check_obs(obs)?;
+        let mut pool = self.lock_pool()?;
+        Self::unique_slots(&mut pool, batch.aux)?;
+        let frame = batch.frame;
+        let first = batch.block == 0;
+        let states = batch.states;
+        let mode = self.config.mode;
+        self.for_each_particle(&mut pool, batch.aux, out, |i, cache| {
+            let state = &states[i];
+            if first || !cache.scored || mode == LikelihoodMode::Full || cache.predicted != Some(frame) {
+                self.score_full(cache, state, obs, frame)
+            } else {
+                self.score_incremental(cache, state, obs)
+            }
+        });
+        Ok(())
+    }
+
+    fn end_frame(
+        &self,
+        obs: &FrameTerms,
+        states: &[RigidState],
+        aux: &mut [CacheSlot],
+    ) -> Result<(), BoxError> {
+        self.check_obs(obs)?;
+        let mut pool = self.lock_pool()?;
+        Self::unique_slots(&mut pool, aux)?;
+        let mut scratch = vec![0.0; states.len()];
+        self.for_each_particle(&mut pool, aux, &mut scratch, |i, cache| {
+            // Poses of the final state (normally already cached).
+            self.set_poses(cache, &states[i]);
+            let Some(rect) = Self::all_rect(cache) else {
+                return 0.0;
+            };
+            SCRATCH.with(|s| {
+                let mut depth = s.borrow_mut();
+                depth.resize(self.width * self.height, NO_SURFACE);
+                self.render_rect(cache, rect, &mut depth);
+                let occ = Arc::make_mut(&mut cache.occ);
+                for row in rect.y0 as usize..=rect.y1 as usize {
+                    let lo = row * self.width + rect.x0 as usize;
+                    let hi = row * self.width + rect.x1 as usize;
+                    for i in lo..=hi {
+                        if let Some(r) = obs.ratios(i, depth[i]) {
+                            occ[i] = r.posterior(occ[i]);
+                        }
+                    }
+                }
+            });
+            // Terms and totals are recomputed at the next frame's first block.
+            cache.scored = false;
+            0.0
+        });
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cpf::{Blocks, CoordinateParticleFilter, Criterion, FilterConfig, Scheme};
+    use nalgebra::{Translation3, UnitQuaternion};
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn scene() -> (Vec<Shape>, Vec<Isometry3<f64>>, Camera) {
+        let shapes = vec![
+            Shape::Box { size: [0.12, 0.18, 0.09] },
+            Shape::Box { size: [0.20, 0.07, 0.15] },
+            Shape::Box { size: [0.10, 0.25, 0.14] },
+        ];
+        let poses = vec![
+            Isometry3::from_parts(
+                Translation3::new(-0.12, 0.02, 1.1),
+                UnitQuaternion::from_euler_angles(0.3, 0.4, 0.1),
+            ),
+            Isometry3::from_parts(
+                Translation3::new(0.05, 0.05, 1.4),
+                UnitQuaternion::from_euler_angles(-0.2, 0.1, 0.6),
+            ),
+            Isometry3::from_parts(
+                Translation3::new(0.0, -0.05, 1.6),
+                UnitQuaternion::from_euler_angles(0.1, -0.5, 0.2),
+            ),
+        ];
+        (shapes, poses, Camera::KINECT_V1.downsample(8))
+    }
+
+    /// The scene rendered with a wall and an unmodelled occluder, some
+    /// noise and some missing readings.
+    fn observation(shapes: &[Shape], poses: &[Isometry3<f64>], cam: &Camera, seed: u64) -> Vec<f32> {
+        let mut all = shapes.to_vec();
+        let mut ps = poses.to_vec();
+        all.push(Shape::Box { size: [4.0, 4.0, 0.1] });
+        ps.push(Isometry3::translation(0.0, 0.0, 2.2));
+        all.push(Shape::Box { size: [0.05, 0.3, 0.05] });
+        ps.push(Isometry3::translation(0.02, 0.0, 0.9));
+        let r = Rasterizer::new(cam).unwrap();
+        let mut d = vec![0.0; cam.pixel_count()];
+        r.render(&all, &ps, &mut d).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        for v in &mut d {
+            if rng.random_range(0.0..1.0) < 0.05 {
+                *v = NO_SURFACE;
+            } else {
+                *v += rng.random_range(-0.004f32..0.004);
+            }
+        }
+        d
+    }
+
+    fn jitter(poses: &[Isometry3<f64>], rng: &mut ChaCha8Rng, s: f64) -> Vec<Isometry3<f64>> {
+        poses
+            .iter()
+            .map(|p| {
+                let d = nalgebra::Vector6::from_fn(|_, _| rng.random_range(-s..s));
+                crate::pose::apply_delta(p, &d)
+            })
+            .collect()
+    }
+
+    fn batch_call(
+        model: &RigidModel,
+        obs: &FrameTerms,
+        frame: u64,
+        block: usize,
+        states: &[RigidState],
+        aux: &mut [CacheSlot],
+    ) -> Vec<f64> {
+        let d = model.noise_dim();
+        let noise = vec![0.0; states.len() * d];
+        let sampled = vec![false; d];
+        let mut out = vec![f64::NAN; states.len()];
+        model
+            .log_likelihoods(
+                obs,
+                Batch {
+                    frame,
+                    block,
+                    num_blocks: 3,
+                    coords: &[0],
+                    sampled: &sampled,
+                    states,
+                    previous: states,
+                    noise: &noise,
+                    aux,
+                },
+                &mut out,
+            )
+            .unwrap();
+        out
+    }
+
+    #[test]
+    fn incremental_and_full_log_likelihoods_agree() {
+        let (shapes, gt, cam) = scene();
+        let n = 12;
+        let cfg = |mode| ModelConfig {
+            mode,
+            ..Default::default()
+        };
+        let inc = RigidModel::new(&shapes, &cam, cfg(LikelihoodMode::Incremental), n).unwrap();
+        let full = RigidModel::new(&shapes, &cam, cfg(LikelihoodMode::Full), n).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut states: Vec<RigidState> =
+            (0..n).map(|_| RigidState::at_rest(&jitter(&gt, &mut rng, 0.01))).collect();
+        let mut aux_i = RigidModel::initial_aux(n);
+        let mut aux_f = RigidModel::initial_aux(n);
+        let mut checked = 0;
+        for frame in 0..3u64 {
+            let obs_depth = observation(&shapes, &gt, &cam, frame);
+            let obs_i = inc.observe(&obs_depth).unwrap();
+            let obs_f = full.observe(&obs_depth).unwrap();
+            for block in 0..8 {
+                if block > 0 {
+                    // Move one object per particle (as a CPF block does),
+                    // sometimes off-screen or onto another object.
+                    let j = block % shapes.len();
+                    for s in states.iter_mut() {
+                        let p = s.bodies[j].pose;
+                        let step = if block == 5 { 0.8 } else { 0.01 };
+                        s.bodies[j].pose = jitter(&[p], &mut rng, step)[0];
+                    }
+                }
+                let li = batch_call(&inc, &obs_i, frame, block, &states, &mut aux_i);
+                let lf = batch_call(&full, &obs_f, frame, block, &states, &mut aux_f);
+                for (a, b) in li.iter().zip(&lf) {
+                    assert!(b.is_finite());
+                    assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "frame {frame} block {block}: {a} vs {b}");
+                    checked += 1;
+                }
+                if block == 3 {
+                    // Resampling duplicates particles: particle i takes
+                    // particle i/2's state and slot.
+                    let parents: Vec<usize> = (0..n).map(|i| i / 2).collect();
+                    states = parents.iter().map(|&p| states[p].clone()).collect();
+                    aux_i = parents.iter().map(|&p| aux_i[p]).collect();
+                    aux_f = parents.iter().map(|&p| aux_f[p]).collect();
+                }
+            }
+            inc.end_frame(&obs_i, &states, &mut aux_i).unwrap();
+            full.end_frame(&obs_f, &states, &mut aux_f).unwrap();
+            for (a, b) in aux_i.iter().zip(&aux_f) {
+                let ca = inc.cache(*a).unwrap();
+                let cb = full.cache(*b).unwrap();
+                assert_eq!(ca.occlusion(), cb.occlusion());
+            }
+        }
+        assert_eq!(checked, 3 * 8 * n);
+        // The occlusion posterior moved off its prior where the occluder is.
+        let c = inc.cache(aux_i[0]).unwrap();
+        assert!(c.occlusion().iter().any(|&o| o > 0.5));
+    }
+
+    #[test]
+    fn likelihood_prefers_the_true_pose() {
+        let (shapes, gt, cam) = scene();
+        let model = RigidModel::new(&shapes, &cam, ModelConfig::default(), 2).unwrap();
+        let obs = model.observe(&observation(&shapes, &gt, &cam, 0)).unwrap();
+        let mut off = gt.clone();
+        off[1] = crate::pose::apply_delta(&gt[1], &nalgebra::Vector6::new(0.02, 0.0, 0.0, 0.0, 0.0, 0.0));
+        let states = vec![RigidState::at_rest(&gt), RigidState::at_rest(&off)];
+        let mut aux = RigidModel::initial_aux(2);
+        let l = batch_call(&model, &obs, 0, 0, &states, &mut aux);
+        assert!(l[0] > l[1] + 5.0, "{l:?}");
+    }
+
+    #[test]
+    fn cpf_without_resampling_weighs_like_the_pf() {
+        // With no resampling between blocks, the CPF's weights after a frame
+        // are those the bootstrap PF gives the same final particles:
+        // w ∝ exp(L(final state)), whatever the path through the blocks.
+        let (shapes, gt, cam) = scene();
+        let d = NOISE_PER_BODY * shapes.len();
+        let n = 16;
+        let mut model = RigidModel::new(&shapes, &cam, ModelConfig::default(), n).unwrap();
+        let cfg = FilterConfig::new(Blocks::per_coordinate(d).unwrap())
+            .with_seed(5)
+            .with_resampling(Scheme::default(), Criterion::Never);
+        let mut filter =
+            CoordinateParticleFilter::new(cfg, vec![RigidState::at_rest(&gt); n], RigidModel::initial_aux(n))
+                .unwrap();
+        let depth = observation(&shapes, &gt, &cam, 1);
+        model.begin_frame(1.0 / 30.0);
+        let obs = model.observe(&depth).unwrap();
+        filter.step(&model, &obs).unwrap();
+        // The PF's view: score the final particles afresh, in one batch.
+        let pf_model = RigidModel::new(
+            &shapes,
+            &cam,
+            ModelConfig {
+                mode: LikelihoodMode::Full,
+                ..Default::default()
+            },
+            n,
+        )
+        .unwrap();
+        let obs_pf = pf_model.observe(&depth).unwrap();
+        let mut aux = RigidModel::initial_aux(n);
+        let l = batch_call(&pf_model, &obs_pf, 0, 0, filter.states(), &mut aux);
+        let m = l.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let z: f64 = l.iter().map(|v| (v - m).exp()).sum();
+        for (w, v) in filter.weights().iter().zip(&l) {
+            let pf_w = (v - m).exp() / z;
+            assert!((w - pf_w).abs() < 1e-9, "{w} vs {pf_w}");
+        }
+        // And the particles did spread (the test is not vacuous).
+        assert!(filter.weights().iter().any(|&w| w < 0.5 / n as f64));
+    }
+
+    #[test]
+    fn propagation_skips_only_unchanged_bodies() {
+        let (shapes, gt, cam) = scene();
+        let model = RigidModel::new(&shapes, &cam, ModelConfig::default(), 1).unwrap();
+        let prev = RigidState::at_rest(&gt);
+        let mut noise = vec![0.0; model.noise_dim()];
+        noise[0] = 1.0;
+        let mut out = prev.clone();
+        model.propagate_into(&prev, &noise, &mut out);
+        assert_eq!(out, model.propagate(&prev, &noise));
+        noise[7] = -0.5;
+        model.propagate_into(&prev, &noise, &mut out);
+        let fresh = model.propagate(&prev, &noise);
+        assert_eq!(out.bodies, fresh.bodies);
+        assert!((out.bodies[0].pose.translation.x - gt[0].translation.x - 0.0025).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,43 @@
+//! The file form of a sequence: what `sequence.ron` holds, field for field.
+
+use depth_render::{Camera, PoseDef, Shape};
+use serde::{Deserialize, Serialize};
+
+/// One tracked object: a name (unique within the sequence) and its shape.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObjectDef {
+    /// Name used in outputs (`poses.csv`, `metrics.csv`); unique, non-empty.
+    pub name: String,
+    /// The object's shape, centred on its origin.
+    pub shape: Shape,
+}
+
+/// One frame: its time stamp and its depth image.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrameDef {
+    /// Time stamp in seconds; strictly increasing over the sequence.
+    pub time: f64,
+    /// Path of the 16-bit grey depth PNG, relative to the sequence directory
+    /// (an absolute path is used as is).
+    pub depth: String,
+}
+
+/// `sequence.ron` as written on disk (see the module docs of
+/// [`crate::sequence`] for the exact shape).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SequenceDef {
+    /// The depth camera's intrinsics and image size.
+    pub camera: Camera,
+    /// Metres per PNG unit (0.001 = millimetres; TUM RGB-D is 0.0002).
+    pub depth_scale: f64,
+    /// The tracked objects.
+    pub objects: Vec<ObjectDef>,
+    /// The frames, in time order.
+    pub frames: Vec<FrameDef>,
+    /// Camera-from-object pose of every object at the first frame, in
+    /// `objects` order.
+    pub initial_poses: Vec<PoseDef>,
+    /// Optional ground truth: one row per frame, one pose per object.
+    #[serde(default)]
+    pub ground_truth: Option<Vec<Vec<PoseDef>>>,
+}

@@ -1,0 +1,684 @@
+//! Recorded depth sequences on disk: `DIR/sequence.ron` plus `DIR/depth/*.png`.
+//!
+//! A sequence is a camera, the tracked objects, time-stamped depth frames,
+//! the objects' poses at the first frame and, optionally, ground truth. The
+//! file `sequence.ron` has exactly this shape:
+//!
+//! ```ron
+//! (
+//!     camera: (width: 640, height: 480, fx: 580.0, fy: 580.0, cx: 320.0, cy: 240.0),
+//!     depth_scale: 0.001,
+//!     objects: [(name: "box0", shape: Box(size: (0.10, 0.15, 0.20)))],
+//!     frames: [(time: 0.0, depth: "depth/000000.png"), (time: 0.0333, depth: "depth/000001.png")],
+//!     initial_poses: [(translation: (0.0, 0.0, 1.2), rotation: (0.0, 0.0, 0.0, 1.0))],
+//!     ground_truth: Some([
+//!         [(translation: (0.0, 0.0, 1.2), rotation: (0.0, 0.0, 0.0, 1.0))],
+//!         [(translation: (0.001, 0.0, 1.2), rotation: (0.0, 0.0, 0.0, 1.0))],
+//!     ]),
+//! )
+//! ```
+//!
+//! - Depth PNGs are 16-bit grey, metres = value × `depth_scale`, 0 = no
+//!   reading (read and written by [`depth_render::png`]). Paths are relative
+//!   to the sequence directory.
+//! - Poses are camera-from-object, quaternions (x, y, z, w); a norm within
+//!   [`depth_render::scene::QUATERNION_NORM_TOLERANCE`] of 1 is normalised.
+//! - `ground_truth` is optional: one row per frame, one pose per object in
+//!   `objects` order.
+//!
+//! [`Sequence::load`] validates `sequence.ron` eagerly (counts, times,
+//! quaternions, scale, that every frame file exists); the PNG contents
+//! (16-bit, size) are checked lazily by [`Sequence::load_frame`].
+//! [`Sequence::save`] and [`SequenceWriter`] write atomically: every file
+//! under a temporary name then renamed, `sequence.ron` last, so a
+//! half-written directory never looks like a finished sequence.
+//!
+//! A sequence can also live in memory ([`Sequence::in_memory`]), as the
+//! simulator produces it for tests and benchmarks; its depth is quantised to
+//! the `depth_scale` grid exactly as a PNG would be, so tracking an in-memory
+//! sequence and its saved copy gives the same numbers.
+
+mod error;
+mod file;
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use depth_render::png::{depth_to_u16, read_u16_png, u16_to_depth, write_u16_png};
+use depth_render::{Camera, PoseDef, RenderError};
+use nalgebra::Isometry3;
+
+pub use error::SequenceError;
+pub use file::{FrameDef, ObjectDef, SequenceDef};
+
+/// The name of the sequence description inside a sequence directory.
+pub const SEQUENCE_FILE: &str = "sequence.ron";
+
+/// The origin named in errors about in-memory sequences.
+const MEMORY: &str = "<memory>";
+
+/// Where the depth images of a sequence come from.
+#[derive(Debug, Clone)]
+enum DepthSource {
+    /// PNG files: the full path of each frame's image.
+    Files(Vec<PathBuf>),
+    /// Raw 16-bit values (already quantised by `depth_scale`), one per frame.
+    Memory(Vec<Arc<[u16]>>),
+}
+
+/// A validated depth sequence (see the module docs).
+///
+/// Construct with [`Sequence::load`] (from a directory) or
+/// [`Sequence::in_memory`]; read frames with [`Sequence::load_frame`].
+#[derive(Debug, Clone)]
+pub struct Sequence {
+    origin: String,
+    camera: Camera,
+    depth_scale: f64,
+    objects: Vec<ObjectDef>,
+    times: Vec<f64>,
+    initial_poses: Vec<Isometry3<f64>>,
+    ground_truth: Option<Vec<Vec<Isometry3<f64>>>>,
+    source: DepthSource,
+}
+
+/// The parts of a sequence other than its depth images (what
+/// [`Sequence::in_memory`] and [`SequenceWriter::finish`] take).
+#[derive(Debug, Clone)]
+pub struct SequenceMeta {
+    /// The depth camera.
+    pub camera: Camera,
+    /// Metres per PNG unit.
+    pub depth_scale: f64,
+    /// The tracked objects.
+    pub objects: Vec<ObjectDef>,
+    /// Time stamp of each frame in seconds (strictly increasing).
+    pub times: Vec<f64>,
+    /// Camera-from-object pose of each object at the first frame.
+    pub initial_poses: Vec<Isometry3<f64>>,
+    /// Optional ground truth: `[frame][object]`.
+    pub ground_truth: Option<Vec<Vec<Isometry3<f64>>>>,
+}
+
+/// Maps a renderer error about a field to a sequence error about `path`.
+fn from_render(path: &str, e: RenderError) -> SequenceError {
+    match e {
+        RenderError::Invalid { field, reason } => SequenceError::invalid(path, field, reason),
+        other => SequenceError::invalid(path, "?", other.to_string()),
+    }
+}
+
+/// Checks everything about `meta` that does not need the depth images.
+fn validate_meta(meta: &SequenceMeta, path: &str) -> Result<(), SequenceError> {
+    let inv = |field: &str, reason: String| SequenceError::invalid(path, field, reason);
+    meta.camera.validate().map_err(|e| from_render(path, e))?;
+    if !(meta.depth_scale.is_finite() && meta.depth_scale > 0.0) {
+        return Err(inv(
+            "depth_scale",
+            format!("must be finite and > 0, got {}", meta.depth_scale),
+        ));
+    }
+    if meta.objects.is_empty() {
+        return Err(inv("objects", "must list at least one object".into()));
+    }
+    let mut names = HashSet::new();
+    for (i, o) in meta.objects.iter().enumerate() {
+        if o.name.trim().is_empty() {
+            return Err(inv(
+                &format!("objects[{i}].name"),
+                "must not be empty".into(),
+            ));
+        }
+        if !names.insert(o.name.as_str()) {
+            return Err(inv(
+                &format!("objects[{i}].name"),
+                format!(
+                    "\"{}\" is used by an earlier object; names must be unique",
+                    o.name
+                ),
+            ));
+        }
+        o.shape
+            .validate(&format!("objects[{i}].shape"))
+            .map_err(|e| from_render(path, e))?;
+    }
+    if meta.times.is_empty() {
+        return Err(inv("frames", "must list at least one frame".into()));
+    }
+    for (i, &t) in meta.times.iter().enumerate() {
+        if !t.is_finite() {
+            return Err(inv(
+                &format!("frames[{i}].time"),
+                format!("must be finite, got {t}"),
+            ));
+        }
+        if i > 0 && t <= meta.times[i - 1] {
+            return Err(inv(
+                &format!("frames[{i}].time"),
+                format!(
+                    "times must increase strictly: {t} does not come after frames[{}].time = {}",
+                    i - 1,
+                    meta.times[i - 1]
+                ),
+            ));
+        }
+    }
+    if meta.initial_poses.len() != meta.objects.len() {
+        return Err(inv(
+            "initial_poses",
+            format!(
+                "has {} poses but there are {} objects",
+                meta.initial_poses.len(),
+                meta.objects.len()
+            ),
+        ));
+    }
+    if let Some(gt) = &meta.ground_truth {
+        if gt.len() != meta.times.len() {
+            return Err(inv(
+                "ground_truth",
+                format!(
+                    "has {} rows but there are {} frames",
+                    gt.len(),
+                    meta.times.len()
+                ),
+            ));
+        }
+        for (f, row) in gt.iter().enumerate() {
+            if row.len() != meta.objects.len() {
+                return Err(inv(
+                    &format!("ground_truth[{f}]"),
+                    format!(
+                        "has {} poses but there are {} objects",
+                        row.len(),
+                        meta.objects.len()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Converts file poses to isometries; `field` is the list's name in errors.
+fn poses_from_defs(
+    defs: &[PoseDef],
+    field: &str,
+    path: &str,
+) -> Result<Vec<Isometry3<f64>>, SequenceError> {
+    defs.iter()
+        .enumerate()
+        .map(|(i, p)| {
+            p.to_isometry(&format!("{field}[{i}]"))
+                .map_err(|e| from_render(path, e))
+        })
+        .collect()
+}
+
+/// Checks that in-memory poses are finite (file poses are checked by
+/// [`PoseDef::to_isometry`]).
+fn check_finite_poses(
+    poses: &[Isometry3<f64>],
+    field: &str,
+    path: &str,
+) -> Result<(), SequenceError> {
+    for (i, p) in poses.iter().enumerate() {
+        PoseDef::from_isometry(p)
+            .to_isometry(&format!("{field}[{i}]"))
+            .map_err(|e| from_render(path, e))?;
+    }
+    Ok(())
+}
+
+impl Sequence {
+    /// Reads and validates `dir/sequence.ron`: parses it, checks every field
+    /// (see the module docs) and that every frame's PNG exists. Errors name
+    /// the file and the field.
+    pub fn load(dir: &Path) -> Result<Sequence, SequenceError> {
+        let path = dir.join(SEQUENCE_FILE);
+        let text = std::fs::read_to_string(&path).map_err(|e| SequenceError::io(&path, e))?;
+        let def: SequenceDef = ron::from_str(&text).map_err(|e| SequenceError::Parse {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        Sequence::from_def(&def, dir, &path.display().to_string())
+    }
+
+    /// Validates a parsed sequence description whose frame paths are relative
+    /// to `dir`; `origin` names the description in errors.
+    pub fn from_def(
+        def: &SequenceDef,
+        dir: &Path,
+        origin: &str,
+    ) -> Result<Sequence, SequenceError> {
+        let initial_poses = poses_from_defs(&def.initial_poses, "initial_poses", origin)?;
+        let ground_truth = match &def.ground_truth {
+            None => None,
+            Some(gt) => Some(
+                gt.iter()
+                    .enumerate()
+                    .map(|(f, row)| poses_from_defs(row, &format!("ground_truth[{f}]"), origin))
+                    .collect::<Result<Vec<_>, _>>()?,
+            ),
+        };
+        let meta = SequenceMeta {
+            camera: def.camera,
+            depth_scale: def.depth_scale,
+            objects: def.objects.clone(),
+            times: def.frames.iter().map(|f| f.time).collect(),
+            initial_poses,
+            ground_truth,
+        };
+        validate_meta(&meta, origin)?;
+        let mut paths = Vec::with_capacity(def.frames.len());
+        for (i, f) in def.frames.iter().enumerate() {
+            if f.depth.trim().is_empty() {
+                return Err(SequenceError::invalid(
+                    origin,
+                    format!("frames[{i}].depth"),
+                    "must name a PNG file",
+                ));
+            }
+            let p = dir.join(&f.depth);
+            if !p.is_file() {
+                return Err(SequenceError::Depth {
+                    path: p.display().to_string(),
+                    frame: i,
+                    reason: format!("frames[{i}].depth: no such file"),
+                });
+            }
+            paths.push(p);
+        }
+        Ok(Sequence::from_parts(
+            origin.to_string(),
+            meta,
+            DepthSource::Files(paths),
+        ))
+    }
+
+    /// Builds an in-memory sequence from metadata and one depth image per
+    /// frame (row-major, metres, [`depth_render::NO_SURFACE`] = no reading).
+    /// Depths are quantised by `depth_scale` as a PNG would store them.
+    pub fn in_memory(meta: SequenceMeta, depths: &[Vec<f32>]) -> Result<Sequence, SequenceError> {
+        validate_meta(&meta, MEMORY)?;
+        check_finite_poses(&meta.initial_poses, "initial_poses", MEMORY)?;
+        if let Some(gt) = &meta.ground_truth {
+            for (f, row) in gt.iter().enumerate() {
+                check_finite_poses(row, &format!("ground_truth[{f}]"), MEMORY)?;
+            }
+        }
+        if depths.len() != meta.times.len() {
+            return Err(SequenceError::invalid(
+                MEMORY,
+                "frames",
+                format!(
+                    "{} depth images for {} time stamps",
+                    depths.len(),
+                    meta.times.len()
+                ),
+            ));
+        }
+        let raw = depths
+            .iter()
+            .enumerate()
+            .map(|(i, d)| quantise(d, &meta, i, MEMORY).map(Arc::from))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Sequence::from_parts(
+            MEMORY.to_string(),
+            meta,
+            DepthSource::Memory(raw),
+        ))
+    }
+
+    fn from_parts(origin: String, meta: SequenceMeta, source: DepthSource) -> Sequence {
+        Sequence {
+            origin,
+            camera: meta.camera,
+            depth_scale: meta.depth_scale,
+            objects: meta.objects,
+            times: meta.times,
+            initial_poses: meta.initial_poses,
+            ground_truth: meta.ground_truth,
+            source,
+        }
+    }
+
+    /// The depth camera (full resolution, as recorded).
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// Metres per PNG unit.
+    pub fn depth_scale(&self) -> f64 {
+        self.depth_scale
+    }
+
+    /// The tracked objects, in file order.
+    pub fn objects(&self) -> &[ObjectDef] {
+        &self.objects
+    }
+
+    /// Number of frames (at least 1).
+    pub fn frame_count(&self) -> usize {
+        self.times.len()
+    }
+
+    /// Time stamps in seconds, strictly increasing.
+    pub fn times(&self) -> &[f64] {
+        &self.times
+    }
+
+    /// Camera-from-object poses at the first frame, in `objects` order.
+    pub fn initial_poses(&self) -> &[Isometry3<f64>] {
+        &self.initial_poses
+    }
+
+    /// Ground truth `[frame][object]`, when the sequence has it.
+    pub fn ground_truth(&self) -> Option<&[Vec<Isometry3<f64>>]> {
+        self.ground_truth.as_deref()
+    }
+
+    /// Where the sequence came from (its `sequence.ron`, or `<memory>`).
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+
+    /// The metadata (everything but the depth images).
+    pub fn meta(&self) -> SequenceMeta {
+        SequenceMeta {
+            camera: self.camera,
+            depth_scale: self.depth_scale,
+            objects: self.objects.clone(),
+            times: self.times.clone(),
+            initial_poses: self.initial_poses.clone(),
+            ground_truth: self.ground_truth.clone(),
+        }
+    }
+
+    /// The raw 16-bit values of frame `i` (0 = no reading), checked to be a
+    /// 16-bit grey image of the camera's size.
+    pub fn load_frame_raw(&self, i: usize) -> Result<Vec<u16>, SequenceError> {
+        if i >= self.frame_count() {
+            return Err(SequenceError::FrameIndex {
+                index: i,
+                count: self.frame_count(),
+            });
+        }
+        match &self.source {
+            DepthSource::Memory(raw) => Ok(raw[i].to_vec()),
+            DepthSource::Files(paths) => {
+                let p = &paths[i];
+                let depth_err = |reason: String| SequenceError::Depth {
+                    path: p.display().to_string(),
+                    frame: i,
+                    reason,
+                };
+                let (w, h, values) = read_u16_png(p).map_err(|e| match e {
+                    // The PNG module's message already starts with the path.
+                    RenderError::File { reason, .. } => depth_err(reason),
+                    other => depth_err(other.to_string()),
+                })?;
+                if (w, h) != (self.camera.width, self.camera.height) {
+                    return Err(depth_err(format!(
+                        "image is {w}×{h} but the camera is {}×{}",
+                        self.camera.width, self.camera.height
+                    )));
+                }
+                Ok(values)
+            }
+        }
+    }
+
+    /// Depth of frame `i` in metres, row-major, `camera().width` ×
+    /// `camera().height`, [`depth_render::NO_SURFACE`] (+∞) where the PNG
+    /// says 0. Errors name the file: missing, corrupt, 8-bit or wrongly sized.
+    pub fn load_frame(&self, i: usize) -> Result<Vec<f32>, SequenceError> {
+        let raw = self.load_frame_raw(i)?;
+        u16_to_depth(&raw, self.depth_scale).map_err(|e| from_render(&self.origin, e))
+    }
+
+    /// The file form of this sequence, with frames named
+    /// `depth/000000.png`, `depth/000001.png`, ….
+    pub fn to_def(&self) -> SequenceDef {
+        let meta = self.meta();
+        meta_to_def(&meta)
+    }
+
+    /// Writes the sequence to `dir` (created if needed): every frame as
+    /// `dir/depth/NNNNNN.png`, then `dir/sequence.ron`, each atomically. An
+    /// existing `dir/sequence.ron` is removed first, so an interrupted save
+    /// never looks finished. Returns the sequence as loaded back from `dir`.
+    pub fn save(&self, dir: &Path) -> Result<Sequence, SequenceError> {
+        let w = SequenceWriter::create(dir, self.camera, self.depth_scale)?;
+        for i in 0..self.frame_count() {
+            w.write_raw_frame(i, self.load_frame_raw(i)?)?;
+        }
+        w.finish(&self.meta())
+    }
+}
+
+/// Quantises one depth image of frame `i` to PNG values, checking its size.
+fn quantise(
+    depth: &[f32],
+    meta: &SequenceMeta,
+    i: usize,
+    origin: &str,
+) -> Result<Vec<u16>, SequenceError> {
+    let n = meta.camera.pixel_count();
+    if depth.len() != n {
+        return Err(SequenceError::Depth {
+            path: origin.to_string(),
+            frame: i,
+            reason: format!(
+                "has {} values but the camera is {}×{} = {n}",
+                depth.len(),
+                meta.camera.width,
+                meta.camera.height
+            ),
+        });
+    }
+    let mut raw = vec![0u16; n];
+    depth_to_u16(depth, meta.depth_scale, &mut raw).map_err(|e| SequenceError::Depth {
+        path: origin.to_string(),
+        frame: i,
+        reason: e.to_string(),
+    })?;
+    Ok(raw)
+}
+
+/// The relative path of frame `i`'s PNG as [`SequenceWriter`] names it.
+pub fn frame_file_name(i: usize) -> String {
+    format!("depth/{i:06}.png")
+}
+
+/// The file form of `meta` with frames named by [`frame_file_name`].
+fn meta_to_def(meta: &SequenceMeta) -> SequenceDef {
+    SequenceDef {
+        camera: meta.camera,
+        depth_scale: meta.depth_scale,
+        objects: meta.objects.clone(),
+        frames: meta
+            .times
+            .iter()
+            .enumerate()
+            .map(|(i, &time)| FrameDef {
+                time,
+                depth: frame_file_name(i),
+            })
+            .collect(),
+        initial_poses: meta
+            .initial_poses
+            .iter()
+            .map(PoseDef::from_isometry)
+            .collect(),
+        ground_truth: meta.ground_truth.as_ref().map(|gt| {
+            gt.iter()
+                .map(|row| row.iter().map(PoseDef::from_isometry).collect())
+                .collect()
+        }),
+    }
+}
+
+/// Writes a sequence frame by frame (so a long simulation need not hold
+/// every image in memory), then `sequence.ron` last. Frames may be written
+/// from several threads at once.
+///
+/// ```no_run
+/// # use tracker::sequence::*;
+/// # fn demo(meta: SequenceMeta, frames: Vec<Vec<f32>>) -> Result<(), SequenceError> {
+/// let w = SequenceWriter::create(std::path::Path::new("out"), meta.camera, meta.depth_scale)?;
+/// for (i, depth) in frames.iter().enumerate() {
+///     w.write_frame(i, depth)?;
+/// }
+/// let seq = w.finish(&meta)?;
+/// # Ok(()) }
+/// ```
+#[derive(Debug)]
+pub struct SequenceWriter {
+    dir: PathBuf,
+    camera: Camera,
+    depth_scale: f64,
+    written: Mutex<Vec<bool>>,
+}
+
+impl SequenceWriter {
+    /// Prepares `dir` (creates it and `dir/depth`; removes an existing
+    /// `dir/sequence.ron` so the directory no longer looks finished).
+    pub fn create(dir: &Path, camera: Camera, depth_scale: f64) -> Result<Self, SequenceError> {
+        camera.validate().map_err(|e| from_render(MEMORY, e))?;
+        if !(depth_scale.is_finite() && depth_scale > 0.0) {
+            return Err(SequenceError::invalid(
+                MEMORY,
+                "depth_scale",
+                format!("must be finite and > 0, got {depth_scale}"),
+            ));
+        }
+        let depth_dir = dir.join("depth");
+        std::fs::create_dir_all(&depth_dir).map_err(|e| SequenceError::io(&depth_dir, e))?;
+        let ron_path = dir.join(SEQUENCE_FILE);
+        match std::fs::remove_file(&ron_path) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(SequenceError::io(&ron_path, e)),
+        }
+        Ok(SequenceWriter {
+            dir: dir.to_path_buf(),
+            camera,
+            depth_scale,
+            written: Mutex::new(Vec::new()),
+        })
+    }
+
+    /// Writes frame `i`'s depth (metres, row-major, camera size) as
+    /// `depth/NNNNNN.png`. Frames may be written in any order.
+    pub fn write_frame(&self, i: usize, depth: &[f32]) -> Result<(), SequenceError> {
+        let path = self.dir.join(frame_file_name(i));
+        let n = self.camera.pixel_count();
+        if depth.len() != n {
+            return Err(SequenceError::Depth {
+                path: path.display().to_string(),
+                frame: i,
+                reason: format!(
+                    "has {} values but the camera is {}×{} = {n}",
+                    depth.len(),
+                    self.camera.width,
+                    self.camera.height
+                ),
+            });
+        }
+        let mut raw = vec![0u16; n];
+        depth_to_u16(depth, self.depth_scale, &mut raw).map_err(|e| SequenceError::Depth {
+            path: path.display().to_string(),
+            frame: i,
+            reason: e.to_string(),
+        })?;
+        self.write_raw_frame(i, raw)
+    }
+
+    /// Writes frame `i` from raw 16-bit values (0 = no reading).
+    pub fn write_raw_frame(&self, i: usize, raw: Vec<u16>) -> Result<(), SequenceError> {
+        let path = self.dir.join(frame_file_name(i));
+        if raw.len() != self.camera.pixel_count() {
+            return Err(SequenceError::Depth {
+                path: path.display().to_string(),
+                frame: i,
+                reason: format!(
+                    "has {} values but the camera is {}×{}",
+                    raw.len(),
+                    self.camera.width,
+                    self.camera.height
+                ),
+            });
+        }
+        write_u16_png(&path, self.camera.width, self.camera.height, raw).map_err(|e| {
+            SequenceError::Io {
+                path: path.display().to_string(),
+                reason: match e {
+                    RenderError::File { reason, .. } => reason,
+                    other => other.to_string(),
+                },
+            }
+        })?;
+        let mut written = self.written.lock().unwrap_or_else(|p| p.into_inner());
+        if written.len() <= i {
+            written.resize(i + 1, false);
+        }
+        written[i] = true;
+        Ok(())
+    }
+
+    /// Validates `meta` (its camera and scale must be the writer's), checks
+    /// that every frame was written, writes `sequence.ron` atomically and
+    /// returns the sequence loaded back from the directory.
+    pub fn finish(self, meta: &SequenceMeta) -> Result<Sequence, SequenceError> {
+        let ron_path = self.dir.join(SEQUENCE_FILE);
+        let origin = ron_path.display().to_string();
+        validate_meta(meta, &origin)?;
+        if meta.camera != self.camera || meta.depth_scale != self.depth_scale {
+            return Err(SequenceError::invalid(
+                origin,
+                "camera/depth_scale",
+                "differ from those the frames were written with",
+            ));
+        }
+        let written = self.written.into_inner().unwrap_or_else(|p| p.into_inner());
+        if let Some(i) = (0..meta.times.len()).find(|&i| !written.get(i).copied().unwrap_or(false))
+        {
+            return Err(SequenceError::Depth {
+                path: self.dir.join(frame_file_name(i)).display().to_string(),
+                frame: i,
+                reason: "was never written".into(),
+            });
+        }
+        let def = meta_to_def(meta);
+        let text = ron::ser::to_string_pretty(&def, ron::ser::PrettyConfig::new().depth_limit(2))
+            .map_err(|e| SequenceError::Io {
+            path: origin.clone(),
+            reason: format!("cannot serialise: {e}"),
+        })?;
+        write_atomic(&ron_path, text.as_bytes())?;
+        Sequence::load(&self.dir)
+    }
+}
+
+/// Writes `bytes` to a temporary name next to `path`, then renames it.
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SequenceError> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let result = (|| -> std::io::Result<()> {
+        use std::io::Write;
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(SequenceError::io(path, e));
+    }
+    Ok(())
+}

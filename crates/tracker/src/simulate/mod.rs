@@ -1,0 +1,472 @@
+//! Simulated multi-box depth sequences with ground truth (`cpf-tracker simulate`).
+//!
+//! N boxes with distinct edges of 6–25 cm float in front of a wall (and
+//! optionally above a table) at 0.8–2.5 m from a Kinect-like camera. Each
+//! box moves smoothly and independently ([`motion`]: sums of sinusoids,
+//! at most [`SimConfig::max_speed`] and [`SimConfig::max_angular_speed`]),
+//! never interpenetrating another box, the wall or the table ([`collision`],
+//! parry3d): a step that would collide, or leave the working volume, is
+//! retried with that box's motion reversed, and if that collides too the box
+//! stays put for the frame. About half the boxes start in front of or behind
+//! an earlier one with overlapping image footprints, so they occlude each
+//! other. Frames are rendered by `depth-render`'s CPU rasteriser and passed
+//! through `kinect-sim` (or written ideal).
+//!
+//! Everything is fixed by [`SimConfig::seed`]: the same configuration gives
+//! byte-identical files, whatever the number of threads.
+//!
+//! ```no_run
+//! use tracker::simulate::{SimConfig, simulate_in_memory};
+//! let cfg = SimConfig { boxes: 3, frames: 30, ..SimConfig::default() };
+//! let seq = simulate_in_memory(&cfg, &indicatif::ProgressBar::hidden())?;
+//! assert_eq!(seq.objects().len(), 3);
+//! # Ok::<(), tracker::simulate::SimError>(())
+//! ```
+
+pub mod collision;
+pub mod layout;
+pub mod motion;
+
+use std::path::Path;
+
+use depth_render::raster::Rasterizer;
+use depth_render::{Camera, NO_SURFACE, Shape};
+use indicatif::ProgressBar;
+use kinect_sim::{KinectConfig, KinectSim};
+use nalgebra::{Isometry3, Point3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use thiserror::Error;
+
+use crate::sequence::{ObjectDef, Sequence, SequenceError, SequenceMeta, SequenceWriter};
+use layout::{MOTION_CLEARANCE, StaticBox, Workspace};
+use motion::BoxMotion;
+
+/// Everything that can go wrong simulating a sequence.
+#[derive(Debug, Error)]
+pub enum SimError {
+    /// A configuration value that cannot be used; `field` is the
+    /// [`SimConfig`] field (the CLI flag without `--`).
+    #[error("{field}: {reason}")]
+    Invalid {
+        /// The field.
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The boxes could not all be placed without collisions.
+    #[error(
+        "boxes: cannot place {boxes} boxes without collisions (placed {placed}, then {attempts} tries failed); use fewer boxes"
+    )]
+    Placement {
+        /// Boxes asked for.
+        boxes: usize,
+        /// Boxes placed before giving up.
+        placed: usize,
+        /// Tries made for the box that did not fit.
+        attempts: usize,
+    },
+    /// Rendering or the Kinect simulation failed.
+    #[error("{0}")]
+    Render(String),
+    /// Writing or validating the sequence failed.
+    #[error(transparent)]
+    Sequence(#[from] SequenceError),
+}
+
+impl SimError {
+    fn invalid(field: &str, reason: impl Into<String>) -> Self {
+        SimError::Invalid {
+            field: field.to_string(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// What to simulate. [`SimConfig::default`] is 3 boxes, 90 frames at 30 Hz,
+/// a Kinect v1 camera, a wall, no table, Kinect artefacts on, seed 0.
+#[derive(Debug, Clone)]
+pub struct SimConfig {
+    /// Number of boxes (≥ 1).
+    pub boxes: usize,
+    /// Number of frames (≥ 1).
+    pub frames: usize,
+    /// Seed of every random choice (sizes, placement, motion, sensor noise).
+    pub seed: u64,
+    /// Frame rate, Hz: frame `i` is at time `i / fps`.
+    pub fps: f64,
+    /// The camera (default [`Camera::KINECT_V1`]).
+    pub camera: Camera,
+    /// Put a table below the boxes.
+    pub table: bool,
+    /// Sensor model: `Some` passes every frame through `kinect-sim`, `None`
+    /// writes the ideal rendered depth.
+    pub kinect: Option<KinectConfig>,
+    /// Metres per PNG unit of the written depth.
+    pub depth_scale: f64,
+    /// Largest box speed, m/s.
+    pub max_speed: f64,
+    /// Largest box angular speed, rad/s.
+    pub max_angular_speed: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            boxes: 3,
+            frames: 90,
+            seed: 0,
+            fps: 30.0,
+            camera: Camera::KINECT_V1,
+            table: false,
+            kinect: Some(KinectConfig::default()),
+            depth_scale: 0.001,
+            max_speed: 0.3,
+            max_angular_speed: std::f64::consts::FRAC_PI_2,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Checks every field; the error names it.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if self.boxes == 0 {
+            return Err(SimError::invalid("boxes", "must be at least 1"));
+        }
+        if self.frames == 0 {
+            return Err(SimError::invalid("frames", "must be at least 1"));
+        }
+        if !(self.fps.is_finite() && self.fps > 0.0) {
+            return Err(SimError::invalid(
+                "fps",
+                format!("must be finite and > 0, got {}", self.fps),
+            ));
+        }
+        self.camera.validate().map_err(|e| match e {
+            depth_render::RenderError::Invalid { field, reason } => {
+                SimError::Invalid { field, reason }
+            }
+            other => SimError::Render(other.to_string()),
+        })?;
+        if !(self.depth_scale.is_finite() && self.depth_scale > 0.0) {
+            return Err(SimError::invalid(
+                "depth_scale",
+                format!("must be finite and > 0, got {}", self.depth_scale),
+            ));
+        }
+        for (name, v) in [
+            ("max_speed", self.max_speed),
+            ("max_angular_speed", self.max_angular_speed),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(SimError::invalid(
+                    name,
+                    format!("must be finite and >= 0, got {v}"),
+                ));
+            }
+        }
+        if let Some(k) = &self.kinect {
+            k.validate_for(&self.camera)
+                .map_err(|e| SimError::invalid("kinect", e.to_string()))?;
+        }
+        Ok(())
+    }
+}
+
+/// The simulated scene without images: box shapes, the static set, time
+/// stamps and every box's pose in every frame.
+#[derive(Debug, Clone)]
+pub struct SimMotion {
+    /// The tracked boxes' shapes.
+    pub shapes: Vec<Shape>,
+    /// The wall (first) and the table, if any: rendered, not tracked.
+    pub statics: Vec<StaticBox>,
+    /// Time of each frame, seconds.
+    pub times: Vec<f64>,
+    /// Camera-from-box poses, `[frame][box]`.
+    pub poses: Vec<Vec<Isometry3<f64>>>,
+}
+
+impl SimMotion {
+    /// Shapes of everything that is rendered: the boxes, then the statics.
+    pub fn render_shapes(&self) -> Vec<Shape> {
+        self.shapes
+            .iter()
+            .copied()
+            .chain(self.statics.iter().map(|s| s.shape))
+            .collect()
+    }
+
+    /// Poses of everything rendered in frame `f`, in [`SimMotion::render_shapes`] order.
+    pub fn render_poses(&self, f: usize) -> Vec<Isometry3<f64>> {
+        self.poses[f]
+            .iter()
+            .copied()
+            .chain(self.statics.iter().map(|s| s.pose))
+            .collect()
+    }
+
+    /// The sequence metadata: objects `box0`, `box1`, …, initial poses and
+    /// the ground truth.
+    pub fn meta(&self, camera: Camera, depth_scale: f64) -> SequenceMeta {
+        SequenceMeta {
+            camera,
+            depth_scale,
+            objects: self
+                .shapes
+                .iter()
+                .enumerate()
+                .map(|(i, s)| ObjectDef {
+                    name: format!("box{i}"),
+                    shape: *s,
+                })
+                .collect(),
+            times: self.times.clone(),
+            initial_poses: self.poses[0].clone(),
+            ground_truth: Some(self.poses.clone()),
+        }
+    }
+}
+
+/// The RNG seed of the scene (sizes, placement, motion) for a user seed.
+fn scene_seed(seed: u64) -> u64 {
+    // SplitMix64 finaliser of (seed, "scene"), so that the sensor noise
+    // (seeded by `seed` itself inside kinect-sim) is a different stream.
+    let mut z = seed ^ 0x5343_454e_455f_5345;
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Generates the boxes, the static set and the motion of every frame
+/// (no rendering). Deterministic for a configuration.
+pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
+    cfg.validate()?;
+    let mut rng = ChaCha8Rng::seed_from_u64(scene_seed(cfg.seed));
+    let statics = layout::environment(&cfg.camera, cfg.table);
+    let placed =
+        layout::place_boxes(&mut rng, cfg.boxes, &cfg.camera, &statics).map_err(|placed| {
+            SimError::Placement {
+                boxes: cfg.boxes,
+                placed,
+                attempts: layout::PLACEMENT_ATTEMPTS,
+            }
+        })?;
+    let shapes: Vec<Shape> = placed.iter().map(|(s, _)| *s).collect();
+    let mut motions: Vec<BoxMotion> = (0..cfg.boxes)
+        .map(|_| BoxMotion::random(&mut rng, cfg.max_speed, cfg.max_angular_speed))
+        .collect();
+    let times: Vec<f64> = (0..cfg.frames).map(|i| i as f64 / cfg.fps).collect();
+    let ws = Workspace::new(cfg.camera);
+    let mut current: Vec<Isometry3<f64>> = placed.iter().map(|(_, p)| *p).collect();
+    let mut poses = Vec::with_capacity(cfg.frames);
+    poses.push(current.clone());
+    for f in 1..cfg.frames {
+        let (t0, t1) = (times[f - 1], times[f]);
+        for i in 0..cfg.boxes {
+            let free = |cand: &Isometry3<f64>, current: &[Isometry3<f64>]| {
+                ws.contains(&Point3::from(cand.translation.vector))
+                    && layout::is_free(
+                        &shapes[i],
+                        cand,
+                        &statics,
+                        (0..cfg.boxes)
+                            .filter(|&j| j != i)
+                            .map(|j| (shapes[j], current[j])),
+                        MOTION_CLEARANCE,
+                    )
+            };
+            let cand = motions[i].step(&current[i], t0, t1);
+            if free(&cand, &current) {
+                current[i] = cand;
+                continue;
+            }
+            // Reverse this box's motion and retry; if that collides too,
+            // the box stays where it is for this frame (always free, since
+            // every other box was checked against its current pose).
+            motions[i].direction = -motions[i].direction;
+            let cand = motions[i].step(&current[i], t0, t1);
+            if free(&cand, &current) {
+                current[i] = cand;
+            }
+        }
+        poses.push(current.clone());
+    }
+    Ok(SimMotion {
+        shapes,
+        statics,
+        times,
+        poses,
+    })
+}
+
+/// Renders frame `f` (ideal depth, then the sensor model if configured).
+fn render_frame(
+    cfg: &SimConfig,
+    motion: &SimMotion,
+    shapes: &[Shape],
+    raster: &Rasterizer,
+    sensor: Option<&KinectSim>,
+    f: usize,
+    ws: &mut kinect_sim::Workspace,
+) -> Result<Vec<f32>, SimError> {
+    let mut ideal = vec![NO_SURFACE; cfg.camera.pixel_count()];
+    raster
+        .render(shapes, &motion.render_poses(f), &mut ideal)
+        .map_err(|e| SimError::Render(format!("rendering frame {f}: {e}")))?;
+    match sensor {
+        None => Ok(ideal),
+        Some(k) => {
+            let mut out = vec![NO_SURFACE; ideal.len()];
+            k.simulate_into(&ideal, cfg.seed, f as u64, &mut out, ws)
+                .map_err(|e| SimError::Render(format!("kinect-sim, frame {f}: {e}")))?;
+            Ok(out)
+        }
+    }
+}
+
+/// Frames rendered per parallel batch when streaming to disk (bounds memory).
+const BATCH: usize = 16;
+
+/// Renders every frame, handing each (in parallel, in batches) to `sink`.
+fn render_all<F>(
+    cfg: &SimConfig,
+    motion: &SimMotion,
+    progress: &ProgressBar,
+    sink: F,
+) -> Result<(), SimError>
+where
+    F: Fn(usize, Vec<f32>) -> Result<(), SimError> + Sync,
+{
+    let raster = Rasterizer::new(&cfg.camera).map_err(|e| SimError::Render(e.to_string()))?;
+    let sensor = match &cfg.kinect {
+        Some(k) => Some(
+            KinectSim::new(*k, cfg.camera)
+                .map_err(|e| SimError::invalid("kinect", e.to_string()))?,
+        ),
+        None => None,
+    };
+    let shapes = motion.render_shapes();
+    progress.set_length(cfg.frames as u64);
+    let frames: Vec<usize> = (0..cfg.frames).collect();
+    for batch in frames.chunks(BATCH) {
+        batch
+            .par_iter()
+            .try_for_each_init(kinect_sim::Workspace::new, |ws, &f| {
+                let depth = render_frame(cfg, motion, &shapes, &raster, sensor.as_ref(), f, ws)?;
+                sink(f, depth)?;
+                progress.inc(1);
+                Ok::<(), SimError>(())
+            })?;
+    }
+    Ok(())
+}
+
+/// Simulates a sequence in memory (for tests, benchmarks and experiments).
+/// Equal, frame for frame, to what [`simulate_sequence`] writes.
+pub fn simulate_in_memory(cfg: &SimConfig, progress: &ProgressBar) -> Result<Sequence, SimError> {
+    let motion = simulate_motion(cfg)?;
+    let slots: Vec<std::sync::Mutex<Vec<f32>>> = (0..cfg.frames)
+        .map(|_| std::sync::Mutex::new(Vec::new()))
+        .collect();
+    render_all(cfg, &motion, progress, |f, depth| {
+        *slots[f].lock().unwrap_or_else(|p| p.into_inner()) = depth;
+        Ok(())
+    })?;
+    let depths: Vec<Vec<f32>> = slots
+        .into_iter()
+        .map(|m| m.into_inner().unwrap_or_else(|p| p.into_inner()))
+        .collect();
+    Ok(Sequence::in_memory(
+        motion.meta(cfg.camera, cfg.depth_scale),
+        &depths,
+    )?)
+}
+
+/// Simulates a sequence and writes it to `out_dir` in the sequence format
+/// (frames streamed to disk, `sequence.ron` last). Returns the sequence as
+/// loaded back.
+pub fn simulate_sequence(
+    cfg: &SimConfig,
+    out_dir: &Path,
+    progress: &ProgressBar,
+) -> Result<Sequence, SimError> {
+    let motion = simulate_motion(cfg)?;
+    let writer = SequenceWriter::create(out_dir, cfg.camera, cfg.depth_scale)?;
+    render_all(cfg, &motion, progress, |f, depth| {
+        Ok(writer.write_frame(f, &depth)?)
+    })?;
+    Ok(writer.finish(&motion.meta(cfg.camera, cfg.depth_scale))?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small(boxes: usize, frames: usize, seed: u64) -> SimConfig {
+        SimConfig {
+            boxes,
+            frames,
+            seed,
+            ..SimConfig::default()
+        }
+    }
+
+    #[test]
+    fn motion_respects_speed_limits_and_never_interpenetrates() {
+        for seed in 0..3 {
+            let cfg = small(6, 200, seed);
+            let m = simulate_motion(&cfg).unwrap();
+            let dt = 1.0 / cfg.fps;
+            let mut moved = 0.0;
+            for f in 1..cfg.frames {
+                for i in 0..cfg.boxes {
+                    let (a, b) = (m.poses[f - 1][i], m.poses[f][i]);
+                    let v = (b.translation.vector - a.translation.vector).norm() / dt;
+                    let w = a.rotation.angle_to(&b.rotation) / dt;
+                    assert!(v <= cfg.max_speed + 1e-9, "speed {v}");
+                    assert!(w <= cfg.max_angular_speed + 1e-9, "angular speed {w}");
+                    moved += v * dt;
+                }
+            }
+            // They do move (on average several cm per box).
+            assert!(moved / cfg.boxes as f64 > 0.1, "moved {moved}");
+            for (f, row) in m.poses.iter().enumerate() {
+                for i in 0..cfg.boxes {
+                    for s in &m.statics {
+                        assert!(!collision::boxes_intersect(
+                            &m.shapes[i],
+                            &row[i],
+                            &s.shape,
+                            &s.pose,
+                            0.0
+                        ));
+                    }
+                    for j in i + 1..cfg.boxes {
+                        assert!(
+                            !collision::boxes_intersect(
+                                &m.shapes[i],
+                                &row[i],
+                                &m.shapes[j],
+                                &row[j],
+                                0.0
+                            ),
+                            "frame {f}: boxes {i} and {j} interpenetrate"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bad_configs_name_the_field() {
+        let e = simulate_motion(&small(0, 3, 0)).unwrap_err().to_string();
+        assert!(e.starts_with("boxes:"), "{e}");
+        let e = simulate_motion(&small(2, 0, 0)).unwrap_err().to_string();
+        assert!(e.starts_with("frames:"), "{e}");
+        let e = simulate_motion(&small(100_000, 1, 0)).unwrap_err();
+        assert!(matches!(e, SimError::Placement { .. }), "{e}");
+    }
+}

@@ -1,0 +1,349 @@
+//! Tracking a whole sequence end to end: [`track_sequence`].
+//!
+//! For each frame: load and downsample the depth (keep pixel (k·col, k·row),
+//! camera via [`Camera::downsample`]), set the frame interval from the time
+//! stamps, run one CPF (or PF) step with the [`RigidModel`], and take the
+//! weighted mean pose of every box ([`crate::pose::weighted_mean_pose`]).
+//! The first frame is treated as following the initial poses by one nominal
+//! interval, so the filter refines the given poses against it.
+//!
+//! The time reported ([`TrackResult::ms_per_frame`]) is tracking only:
+//! loading and decoding the PNGs is excluded.
+
+use std::time::Instant;
+
+use cpf::{Blocks, CoordinateParticleFilter, DegeneratePolicy, FilterConfig, equal_budget};
+use depth_render::{Camera, Shape};
+use nalgebra::Isometry3;
+
+use crate::metrics::{MetricsAccumulator, TrackingMetrics};
+use crate::pose::weighted_mean_pose;
+use crate::process::NOISE_PER_BODY;
+use crate::rigid_model::{CacheSlot, LikelihoodMode, ModelConfig, RigidModel, RigidState};
+use crate::sequence::{Sequence, SequenceError};
+
+/// Which filter runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FilterKind {
+    /// The coordinate particle filter (the default).
+    #[default]
+    Cpf,
+    /// The bootstrap particle filter (one block of everything).
+    Pf,
+}
+
+impl FilterKind {
+    /// The name used in CSV files and flags.
+    pub fn name(&self) -> &'static str {
+        match self {
+            FilterKind::Cpf => "cpf",
+            FilterKind::Pf => "pf",
+        }
+    }
+}
+
+/// How the CPF splits the noise coordinates into sampling blocks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BlockKind {
+    /// One block per scalar coordinate (the paper; 6 per box).
+    #[default]
+    Coordinate,
+    /// One block per box (6 coordinates; the authors' later tracker).
+    Object,
+}
+
+impl BlockKind {
+    /// The name used in CSV files and flags.
+    pub fn name(&self) -> &'static str {
+        match self {
+            BlockKind::Coordinate => "coordinate",
+            BlockKind::Object => "object",
+        }
+    }
+}
+
+/// Everything that configures a tracking run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackConfig {
+    /// CPF or PF.
+    pub filter: FilterKind,
+    /// CPF blocks (ignored for the PF).
+    pub blocks: BlockKind,
+    /// Likelihood evaluations per frame; particles = evals / blocks.
+    pub evals: usize,
+    /// Keep every k-th pixel of the observation (8: 640×480 → 80×60).
+    pub downsample: u32,
+    /// Seed of every random draw.
+    pub seed: u64,
+    /// Model parameters (process, occlusion, pixel likelihood, mode).
+    pub model: ModelConfig,
+    /// Run the filter's own loops with rayon (results are identical either way).
+    pub parallel: bool,
+}
+
+impl Default for TrackConfig {
+    fn default() -> Self {
+        TrackConfig {
+            filter: FilterKind::Cpf,
+            blocks: BlockKind::Coordinate,
+            evals: 2000,
+            downsample: 8,
+            seed: 0,
+            model: ModelConfig::default(),
+            parallel: true,
+        }
+    }
+}
+
+/// Everything that can stop a tracking run.
+#[derive(Debug, thiserror::Error)]
+pub enum TrackError {
+    /// An impossible setting: `field` names the flag or parameter.
+    #[error("{field}: {reason}")]
+    Config {
+        /// The flag or parameter.
+        field: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The sequence (or one of its frames) could not be read.
+    #[error(transparent)]
+    Sequence(#[from] SequenceError),
+    /// The model could not be built.
+    #[error(transparent)]
+    Model(#[from] crate::rigid_model::ModelError),
+    /// The filter failed.
+    #[error("frame {frame}: {source}")]
+    Filter {
+        /// The frame.
+        frame: usize,
+        /// The filter's error.
+        source: cpf::FilterError,
+    },
+}
+
+fn config_err(field: &str, reason: impl Into<String>) -> TrackError {
+    TrackError::Config {
+        field: field.to_string(),
+        reason: reason.into(),
+    }
+}
+
+/// The outcome of [`track_sequence`].
+#[derive(Debug, Clone)]
+pub struct TrackResult {
+    /// Estimated camera-from-object poses, `[frame][object]`.
+    pub poses: Vec<Vec<Isometry3<f64>>>,
+    /// Time stamp of each frame.
+    pub times: Vec<f64>,
+    /// Particles the filter ran with.
+    pub particles: usize,
+    /// Sampling blocks per frame.
+    pub blocks: usize,
+    /// Error metrics when the sequence has ground truth.
+    pub metrics: Option<TrackingMetrics>,
+    /// Total tracking time in seconds (excluding file loading).
+    pub tracking_seconds: f64,
+    /// How many blocks resampled, over the whole run.
+    pub resamples: usize,
+}
+
+impl TrackResult {
+    /// Tracking time per frame in milliseconds.
+    pub fn ms_per_frame(&self) -> f64 {
+        1e3 * self.tracking_seconds / self.poses.len().max(1) as f64
+    }
+}
+
+/// Keeps pixel (k·col, k·row) of a `width × height` image; the result is
+/// `ceil(width/k) × ceil(height/k)`, matching [`Camera::downsample`].
+///
+/// # Panics
+/// If `k == 0` or the image size does not match.
+pub fn downsample_depth(depth: &[f32], width: usize, height: usize, k: usize) -> Vec<f32> {
+    assert!(k > 0, "downsample factor must be > 0");
+    assert_eq!(depth.len(), width * height, "depth image size");
+    let (w, h) = (width.div_ceil(k), height.div_ceil(k));
+    let mut out = Vec::with_capacity(w * h);
+    for row in 0..h {
+        let base = row * k * width;
+        out.extend((0..w).map(|col| depth[base + col * k]));
+    }
+    out
+}
+
+/// The sampling blocks and particle count for `config` and `objects` boxes.
+pub fn blocks_and_particles(config: &TrackConfig, objects: usize) -> Result<(Blocks, usize), TrackError> {
+    let dim = NOISE_PER_BODY * objects;
+    let blocks = match (config.filter, config.blocks) {
+        (FilterKind::Pf, _) => Blocks::single(dim),
+        (FilterKind::Cpf, BlockKind::Coordinate) => Blocks::per_coordinate(dim),
+        (FilterKind::Cpf, BlockKind::Object) => Blocks::grouped(dim, NOISE_PER_BODY),
+    }
+    .map_err(|e| config_err("blocks", e.to_string()))?;
+    let particles = equal_budget(config.evals, &blocks).map_err(|_| {
+        config_err(
+            "evals",
+            format!(
+                "{} evaluations per frame is fewer than the {} sampling blocks ({} boxes, {} blocks)",
+                config.evals,
+                blocks.len(),
+                objects,
+                config.blocks.name()
+            ),
+        )
+    })?;
+    Ok((blocks, particles))
+}
+
+/// Tracks every box of `seq` through all its frames.
+///
+/// `progress(done, total)` is called after each frame. Errors name the
+/// flag, field or file: a corrupt frame mid-sequence stops the run with an
+/// error (nothing is returned half-done).
+pub fn track_sequence(
+    seq: &Sequence,
+    config: &TrackConfig,
+    progress: &mut (dyn FnMut(usize, usize) + Send),
+) -> Result<TrackResult, TrackError> {
+    // Run the frame loop on a rayon worker: the per-block parallel loops
+    // then start from inside the pool (cheap) instead of handing work from
+    // an outside thread and sleeping on it 72 times a frame.
+    rayon::scope(|_| track_in_pool(seq, config, progress))
+}
+
+fn track_in_pool(
+    seq: &Sequence,
+    config: &TrackConfig,
+    progress: &mut (dyn FnMut(usize, usize) + Send),
+) -> Result<TrackResult, TrackError> {
+    if config.downsample == 0 {
+        return Err(config_err("downsample", "must be ≥ 1"));
+    }
+    let full_cam = *seq.camera();
+    if config.downsample > full_cam.width.min(full_cam.height) {
+        return Err(config_err(
+            "downsample",
+            format!(
+                "{} is larger than the {}×{} image",
+                config.downsample, full_cam.width, full_cam.height
+            ),
+        ));
+    }
+    config
+        .model
+        .validate()
+        .map_err(|e| config_err(e.field, e.reason))?;
+    let shapes: Vec<Shape> = seq.objects().iter().map(|o| o.shape).collect();
+    let (blocks, particles) = blocks_and_particles(config, shapes.len())?;
+    let n_blocks = blocks.len();
+    let cam: Camera = full_cam.downsample(config.downsample);
+    let mut model = RigidModel::new(&shapes, &cam, config.model, particles)?;
+    let init = RigidState::at_rest(seq.initial_poses());
+    let filter_cfg = FilterConfig::new(blocks)
+        .with_seed(config.seed)
+        .with_degenerate(DegeneratePolicy::ResetUniform)
+        .with_parallel(config.parallel);
+    let mut filter: CoordinateParticleFilter<RigidState, CacheSlot> =
+        CoordinateParticleFilter::new(filter_cfg, vec![init; particles], RigidModel::initial_aux(particles))
+            .map_err(|e| TrackError::Filter { frame: 0, source: e })?;
+
+    let frames = seq.frame_count();
+    let times = seq.times().to_vec();
+    let mut poses = Vec::with_capacity(frames);
+    let mut metrics = seq.ground_truth().map(|_| MetricsAccumulator::new(&shapes));
+    let mut tracking = 0.0f64;
+    let mut resamples = 0;
+    let mut particle_poses = Vec::with_capacity(particles);
+    let k = config.downsample as usize;
+    for f in 0..frames {
+        let depth = seq.load_frame(f)?;
+        let small = downsample_depth(&depth, full_cam.width as usize, full_cam.height as usize, k);
+        drop(depth);
+        let t0 = Instant::now();
+        let dt = if f == 0 {
+            config.model.process.nominal_dt
+        } else {
+            times[f] - times[f - 1]
+        };
+        model.begin_frame(dt);
+        let obs = model.observe(&small)?;
+        let report = filter
+            .step(&model, &obs)
+            .map_err(|e| TrackError::Filter { frame: f, source: e })?;
+        resamples += report.resample_count();
+        let w = filter.weights();
+        let mut est = Vec::with_capacity(shapes.len());
+        for j in 0..shapes.len() {
+            particle_poses.clear();
+            particle_poses.extend(filter.states().iter().map(|s| *s.pose(j)));
+            let m = weighted_mean_pose(&particle_poses, w).ok_or_else(|| TrackError::Config {
+                field: "weights".into(),
+                reason: format!("frame {f}: the particle weights cannot be averaged"),
+            })?;
+            est.push(m);
+        }
+        tracking += t0.elapsed().as_secs_f64();
+        if let (Some(acc), Some(gt)) = (metrics.as_mut(), seq.ground_truth()) {
+            acc.add_frame(&est, &gt[f]);
+        }
+        poses.push(est);
+        progress(f + 1, frames);
+    }
+    Ok(TrackResult {
+        poses,
+        times,
+        particles,
+        blocks: n_blocks,
+        metrics: metrics.map(|m| m.finish()),
+        tracking_seconds: tracking,
+        resamples,
+    })
+}
+
+/// Whether this configuration uses the incremental likelihood.
+pub fn is_incremental(config: &TrackConfig) -> bool {
+    config.model.mode == LikelihoodMode::Incremental
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn downsample_keeps_every_kth_pixel() {
+        let (w, h) = (10, 7);
+        let img: Vec<f32> = (0..w * h).map(|i| i as f32).collect();
+        let s = downsample_depth(&img, w, h, 3);
+        assert_eq!(s.len(), 4 * 3);
+        // Pixel (col 1, row 2) of the result is (3, 6) of the original.
+        assert_eq!(s[2 * 4 + 1], (6 * w + 3) as f32);
+        let cam = Camera {
+            width: w as u32,
+            height: h as u32,
+            fx: 10.0,
+            fy: 10.0,
+            cx: 5.0,
+            cy: 3.0,
+        };
+        let c = cam.downsample(3);
+        assert_eq!((c.width, c.height), (4, 3));
+    }
+
+    #[test]
+    fn evals_below_blocks_is_a_config_error() {
+        let cfg = TrackConfig {
+            evals: 11,
+            ..Default::default()
+        };
+        let e = blocks_and_particles(&cfg, 2).unwrap_err().to_string();
+        assert!(e.starts_with("evals:"), "{e}");
+        let (b, n) = blocks_and_particles(&TrackConfig::default(), 12).unwrap();
+        assert_eq!((b.len(), n), (72, 27));
+        let pf = TrackConfig {
+            filter: FilterKind::Pf,
+            ..Default::default()
+        };
+        assert_eq!(blocks_and_particles(&pf, 12).unwrap().1, 2000);
+    }
+}

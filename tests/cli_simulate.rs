@@ -1,0 +1,325 @@
+//! `cpf-tracker simulate` end to end: it writes a loadable sequence with
+//! ground truth that respects the motion limits and never interpenetrates,
+//! the same seed gives identical files, and bad flags exit 2 with one line.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use depth_render::{NO_SURFACE, Shape};
+use indicatif::ProgressBar;
+use nalgebra::Vector3;
+use parry3d::query::intersection_test;
+use parry3d::shape::Cuboid;
+use tracker::sequence::Sequence;
+use tracker::simulate::{SimConfig, simulate_in_memory};
+
+fn simulate(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cpf-tracker"))
+        .arg("simulate")
+        .args(args)
+        .output()
+        .expect("run cpf-tracker")
+}
+
+/// Every file under `dir`, relative path → bytes, sorted.
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).unwrap().display().to_string();
+                out.push((rel, std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+fn cuboid(shape: &Shape) -> Cuboid {
+    Cuboid::new(shape.half_extents().cast::<f32>())
+}
+
+#[test]
+fn tiny_simulation_writes_a_loadable_sequence() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("seq");
+    let o = simulate(&[
+        "--boxes",
+        "2",
+        "--frames",
+        "3",
+        "--width",
+        "160",
+        "--height",
+        "120",
+        "--seed",
+        "5",
+        "--table",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let seq = Sequence::load(&out).unwrap();
+    assert_eq!(seq.objects().len(), 2);
+    assert_eq!(seq.frame_count(), 3);
+    assert_eq!((seq.camera().width, seq.camera().height), (160, 120));
+    assert!((seq.times()[1] - 1.0 / 30.0).abs() < 1e-12);
+    let gt = seq.ground_truth().expect("ground truth");
+    assert_eq!(gt.len(), 3);
+    for f in 0..3 {
+        let d = seq.load_frame(f).unwrap();
+        let seen = d.iter().filter(|&&z| z != NO_SURFACE).count();
+        // The wall fills the background: most pixels have a reading, and
+        // some don't (Kinect shadows and edge dropout).
+        assert!(
+            seen > d.len() / 2 && seen < d.len(),
+            "frame {f}: {seen} of {}",
+            d.len()
+        );
+        assert!(
+            d.iter()
+                .filter(|z| z.is_finite())
+                .all(|&z| (0.5..=6.0).contains(&z))
+        );
+    }
+    // The boxes are where the ground truth says: the depth at a box centre's
+    // pixel is in front of the wall (3 m), unless the other box hides it.
+    let cam = seq.camera();
+    let d0 = seq.load_frame(0).unwrap();
+    let mut in_front = 0;
+    for pose in &gt[0] {
+        let c = cam.project(&nalgebra::Point3::from(pose.translation.vector));
+        let (col, row) = (c.x.round() as usize, c.y.round() as usize);
+        let z = d0[row * cam.width as usize + col];
+        in_front += usize::from(z < 2.8);
+    }
+    assert!(in_front >= 1);
+}
+
+#[test]
+fn same_seed_same_files_other_seed_other_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |name: &str, seed: &str| {
+        let out = tmp.path().join(name);
+        let o = simulate(&[
+            "--boxes",
+            "3",
+            "--frames",
+            "4",
+            "--width",
+            "160",
+            "--height",
+            "120",
+            "--seed",
+            seed,
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(o.stderr.is_empty(), "--quiet prints nothing");
+        files(&out)
+    };
+    let a = run("a", "11");
+    let b = run("b", "11");
+    assert_eq!(a.len(), 5); // sequence.ron + 4 PNGs
+    assert!(a == b, "same seed must give identical files");
+    let c = run("c", "12");
+    assert!(a != c);
+}
+
+#[test]
+fn written_motion_respects_limits_and_never_interpenetrates() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("seq");
+    let o = simulate(&[
+        "--boxes",
+        "5",
+        "--frames",
+        "90",
+        "--width",
+        "64",
+        "--height",
+        "48",
+        "--no-kinect",
+        "--table",
+        "--seed",
+        "3",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let seq = Sequence::load(&out).unwrap();
+    let gt = seq.ground_truth().unwrap();
+    let shapes: Vec<Shape> = seq.objects().iter().map(|o| o.shape).collect();
+    for s in &shapes {
+        let Shape::Box { size } = s;
+        assert!(size.iter().all(|e| (0.06..=0.25).contains(e)), "{size:?}");
+        assert!(
+            (size[0] - size[1]).abs() > 0.01
+                && (size[1] - size[2]).abs() > 0.01
+                && (size[0] - size[2]).abs() > 0.01
+        );
+    }
+    let mut path = vec![0.0; shapes.len()];
+    for f in 0..seq.frame_count() {
+        for i in 0..shapes.len() {
+            let p = gt[f][i];
+            assert!(
+                (0.8..=2.5).contains(&p.translation.z),
+                "frame {f} box {i} at z {}",
+                p.translation.z
+            );
+            for j in i + 1..shapes.len() {
+                let hit = intersection_test(
+                    &p.cast::<f32>(),
+                    &cuboid(&shapes[i]),
+                    &gt[f][j].cast::<f32>(),
+                    &cuboid(&shapes[j]),
+                )
+                .unwrap();
+                assert!(!hit, "frame {f}: boxes {i} and {j} interpenetrate");
+            }
+            if f > 0 {
+                let dt = seq.times()[f] - seq.times()[f - 1];
+                let q = gt[f - 1][i];
+                // Poses pass through decimal text: allow its rounding.
+                let v = (p.translation.vector - q.translation.vector).norm() / dt;
+                let w = q.rotation.angle_to(&p.rotation) / dt;
+                assert!(v <= 0.3 + 1e-6, "frame {f} box {i}: {v} m/s");
+                assert!(
+                    w <= 90f64.to_radians() + 1e-5,
+                    "frame {f} box {i}: {} deg/s",
+                    w.to_degrees()
+                );
+                path[i] += v * dt;
+            }
+        }
+    }
+    // They really move: every box covers some distance in 3 s.
+    assert!(path.iter().all(|&l| l > 0.02), "{path:?}");
+    // The wall is behind every box.
+    let wall = Cuboid::new(Vector3::new(10.0f32, 10.0, 0.1));
+    let wall_pose = nalgebra::Isometry3::<f32>::translation(0.0, 0.0, 3.1);
+    for row in gt {
+        for (pose, s) in row.iter().zip(&shapes) {
+            assert!(
+                !intersection_test(&pose.cast::<f32>(), &cuboid(s), &wall_pose, &wall).unwrap()
+            );
+        }
+    }
+}
+
+#[test]
+fn library_in_memory_equals_the_cli_output() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("seq");
+    let o = simulate(&[
+        "--boxes",
+        "2",
+        "--frames",
+        "2",
+        "--width",
+        "160",
+        "--height",
+        "120",
+        "--seed",
+        "9",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let disk = Sequence::load(&out).unwrap();
+    let cfg = SimConfig {
+        boxes: 2,
+        frames: 2,
+        seed: 9,
+        camera: *disk.camera(),
+        ..SimConfig::default()
+    };
+    let mem = simulate_in_memory(&cfg, &ProgressBar::hidden()).unwrap();
+    for f in 0..2 {
+        assert!(
+            mem.load_frame(f).unwrap() == disk.load_frame(f).unwrap(),
+            "frame {f}"
+        );
+    }
+    assert_eq!(mem.objects(), disk.objects());
+}
+
+fn assert_fails(args: &[&str], want: &str) {
+    let o = simulate(args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(want), "{args:?}: got {err:?}, want {want:?}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err:?}");
+    assert!(
+        err.starts_with("error: ") && !err.contains("panicked"),
+        "{err}"
+    );
+}
+
+#[test]
+fn bad_flags_exit_2_with_one_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("x");
+    let o = out.to_str().unwrap();
+    assert_fails(&["--boxes", "0", "--frames", "3", "--out", o], "--boxes");
+    assert_fails(&["--boxes", "2", "--frames", "0", "--out", o], "--frames");
+    assert_fails(&["--frames", "2", "--fps", "0", "--out", o], "--fps");
+    assert_fails(&["--frames", "2", "--width", "0", "--out", o], "--width");
+    assert_fails(
+        &["--frames", "2", "--depth-scale", "NaN", "--out", o],
+        "--depth-scale",
+    );
+    assert_fails(
+        &["--frames", "2", "--max-speed=-1", "--out", o],
+        "--max-speed",
+    );
+    assert_fails(
+        &[
+            "--boxes", "400", "--frames", "1", "--width", "64", "--height", "48", "--out", o,
+        ],
+        "--boxes: cannot place 400 boxes",
+    );
+    // An output path under a regular file cannot be created.
+    let file = tmp.path().join("plain");
+    std::fs::write(&file, b"x").unwrap();
+    let under = file.join("seq");
+    assert_fails(
+        &[
+            "--boxes",
+            "1",
+            "--frames",
+            "1",
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--out",
+            under.to_str().unwrap(),
+        ],
+        "plain",
+    );
+    let missing = tmp.path().join("none.ron");
+    assert_fails(
+        &[
+            "--frames",
+            "1",
+            "--kinect-config",
+            missing.to_str().unwrap(),
+            "--out",
+            o,
+        ],
+        "none.ron",
+    );
+    // Nothing that looks like a finished sequence was left behind.
+    assert!(!out.join("sequence.ron").exists());
+}
