@@ -433,3 +433,15 @@ fn bad_in_memory_sequences_are_rejected() {
     let e = Sequence::in_memory(m, &depths).unwrap_err().to_string();
     assert!(e.contains("initial_poses[1].translation"), "{e}");
 }
+
+#[test]
+fn the_committed_sample_loads() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets/sample-1box");
+    let seq = Sequence::load(&dir).unwrap();
+    assert_eq!(seq.objects().len(), 1);
+    assert_eq!(seq.ground_truth().unwrap().len(), seq.frame_count());
+    for f in 0..seq.frame_count() {
+        let d = seq.load_frame(f).unwrap();
+        assert_eq!(d.len(), seq.camera().pixel_count());
+    }
+}

@@ -255,10 +255,9 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
         }
         let n = self.states.len();
         let parallel = self.config.parallel;
-        // 1. Start of frame.
-        for_each(parallel, &mut self.previous, |i, p| {
-            p.clone_from(&self.states[i])
-        });
+        // 1. Start of frame: the current states become `previous` (a swap:
+        //    every block re-propagates all of `states` from `previous`).
+        std::mem::swap(&mut self.states, &mut self.previous);
         self.noise.fill(0.0);
         self.cached.fill(0.0);
 
@@ -331,7 +330,16 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
                 self.log_w[i] += inc;
                 self.cached[i] = l;
             }
-            let lse = weights::log_sum_exp(&self.log_w);
+            // Normalise with one exp per particle: w = exp(lw − max) / Σ.
+            let max = self.log_w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let mut sum = 0.0;
+            if max.is_finite() {
+                for (lw, w) in self.log_w.iter().zip(&mut self.w) {
+                    *w = (lw - max).exp();
+                    sum += *w;
+                }
+            }
+            let lse = max + sum.ln();
             let uniform = -(n as f64).ln();
             let mut block_report = BlockReport {
                 ess: 0.0,
@@ -340,7 +348,7 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
                 log_evidence: 0.0,
                 degenerate: false,
             };
-            if lse == f64::NEG_INFINITY || lse.is_nan() {
+            if !lse.is_finite() {
                 self.log_w.fill(uniform);
                 self.w.fill(1.0 / n as f64);
                 match self.config.degenerate {
@@ -361,14 +369,22 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
                     }
                 }
             }
+            // ESS and entropy from the normalised weights and log-weights
+            // (H = −Σ w log w needs no logarithm here).
+            let inv = 1.0 / sum;
+            let (mut sq, mut h) = (0.0, 0.0);
             for (lw, w) in self.log_w.iter_mut().zip(&mut self.w) {
                 *lw -= lse;
-                *w = lw.exp();
+                *w *= inv;
+                sq += *w * *w;
+                if *w > 0.0 {
+                    h -= *w * *lw;
+                }
             }
             self.log_evidence += lse;
             block_report.log_evidence = lse;
-            block_report.ess = weights::ess(&self.w);
-            block_report.kl = weights::kl_to_uniform(&self.w);
+            block_report.ess = 1.0 / sq;
+            block_report.kl = ((n as f64).ln() - h).max(0.0);
             // 2d. Resample if the weights are too uneven.
             if self
                 .config
@@ -379,7 +395,7 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
                 self.config
                     .scheme
                     .resample(&self.w, &mut rng, &mut self.ancestors);
-                self.apply_ancestors();
+                self.apply_ancestors(b + 1 == self.config.blocks.len());
                 self.log_w.fill(uniform);
                 self.w.fill(1.0 / n as f64);
                 block_report.resampled = true;
@@ -396,7 +412,9 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
 
     /// Copies every particle's parent (`self.ancestors`) into double buffers
     /// with `clone_from` (reusing allocations), then swaps them in.
-    fn apply_ancestors(&mut self) {
+    /// After the last block `previous` is dead (the next frame replaces it),
+    /// so it is not copied.
+    fn apply_ancestors(&mut self, last_block: bool) {
         let d = self.config.blocks.dim();
         let a = &self.ancestors;
         let parallel = self.config.parallel;
@@ -404,9 +422,11 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
         for_each(parallel, &mut self.states_tmp, |i, s| {
             s.clone_from(&states[a[i]])
         });
-        for_each(parallel, &mut self.previous_tmp, |i, s| {
-            s.clone_from(&previous[a[i]])
-        });
+        if !last_block {
+            for_each(parallel, &mut self.previous_tmp, |i, s| {
+                s.clone_from(&previous[a[i]])
+            });
+        }
         for_each(parallel, &mut self.aux_tmp, |i, s| s.clone_from(&aux[a[i]]));
         for (i, row) in self.noise_tmp.chunks_mut(d).enumerate() {
             row.copy_from_slice(&self.noise[a[i] * d..(a[i] + 1) * d]);
@@ -415,7 +435,9 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
             *c = self.cached[a[i]];
         }
         std::mem::swap(&mut self.states, &mut self.states_tmp);
-        std::mem::swap(&mut self.previous, &mut self.previous_tmp);
+        if !last_block {
+            std::mem::swap(&mut self.previous, &mut self.previous_tmp);
+        }
         std::mem::swap(&mut self.aux, &mut self.aux_tmp);
         std::mem::swap(&mut self.noise, &mut self.noise_tmp);
         std::mem::swap(&mut self.cached, &mut self.cached_tmp);

@@ -90,7 +90,11 @@ impl TryRng for CounterRng {
 /// (see [`particle_key`]): one N(0, 1) draw (ziggurat).
 #[inline]
 pub fn noise_normal(particle_key: u64, coord: u64) -> f64 {
-    let mut rng = CounterRng::new(hash2(particle_key, coord));
+    // SplitMix64 with a second Weyl stride per coordinate: the generator of
+    // coordinate c starts at key + c·STRIDE and steps by GOLDEN, so one mixer
+    // call per draw (the ziggurat takes one draw ~99% of the time).
+    const STRIDE: u64 = 0xD1B5_4A32_D192_ED03;
+    let mut rng = CounterRng::new(particle_key.wrapping_add(coord.wrapping_mul(STRIDE)));
     StandardNormal.sample(&mut rng)
 }
 

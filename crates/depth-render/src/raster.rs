@@ -50,6 +50,14 @@ struct Vert {
     y: f64,
 }
 
+/// `1/z = a·col + b·row + c` of a plane along the pixel rays.
+#[derive(Debug, Clone, Copy, Default)]
+struct InvDepthPlane {
+    a: f64,
+    b: f64,
+    c: f64,
+}
+
 /// A camera-space polygon vertex.
 #[derive(Debug, Clone, Copy, Default)]
 struct CamVert {
@@ -213,66 +221,108 @@ impl Rasterizer {
             return;
         }
         let t = pose.translation();
-        for face in &BOX_FACES {
-            let s = if face.positive { 1.0 } else { -1.0 };
-            let n = pose.column(face.axis) * s;
-            // Plane n·p = d through the face.
-            let d = n.dot(&t) + half[face.axis];
-            if all_in_front && d >= 0.0 {
-                continue; // back face of a box entirely in front of the camera
+        let c = &self.camera;
+        if all_in_front {
+            // The box's image is the convex hull of its projected corners;
+            // the visible depth along a ray is where it enters the box: the
+            // largest z over the front-face planes, i.e. the smallest 1/z.
+            let mut proj = [Vert::default(); 8];
+            let (mut zmin, mut zmax) = (f64::INFINITY, f64::NEG_INFINITY);
+            for (o, p) in proj.iter_mut().zip(&corners) {
+                let iz = 1.0 / p.z;
+                *o = Vert {
+                    x: c.fx * p.x * iz + c.cx,
+                    y: c.fy * p.y * iz + c.cy,
+                };
+                zmin = fmin(zmin, p.z);
+                zmax = fmax(zmax, p.z);
             }
+            let mut planes = [InvDepthPlane::default(); 3];
+            let mut np = 0;
+            for face in &BOX_FACES {
+                let n = pose.column(face.axis) * if face.positive { 1.0 } else { -1.0 };
+                let d = n.dot(&t) + half[face.axis];
+                if d < 0.0 && np < 3 {
+                    planes[np] = self.inv_depth_plane(&n, d);
+                    np += 1;
+                }
+            }
+            if np == 0 {
+                return;
+            }
+            let (hull, m) = convex_hull8(&proj);
+            if m >= 3 {
+                self.fill_polygon(&hull[..m], &planes[..np], zmin, zmax, rect, depth);
+            }
+            return;
+        }
+        // The box crosses the near plane: every face, clipped, culling off.
+        for face in &BOX_FACES {
+            let n = pose.column(face.axis) * if face.positive { 1.0 } else { -1.0 };
+            let d = n.dot(&t) + half[face.axis];
             if d.abs() < 1e-12 {
                 continue; // plane through the camera centre: seen edge-on
             }
             let mut cam = [CamVert::default(); MAX_POLY];
-            let mut m = 0;
-            for &ci in &face.corners {
-                cam[m] = CamVert {
+            for (o, &ci) in cam.iter_mut().zip(&face.corners) {
+                *o = CamVert {
                     p: [corners[ci].x, corners[ci].y, corners[ci].z],
                 };
-                m += 1;
             }
-            let (cam, m) = if all_in_front {
-                (cam, m)
-            } else {
-                clip_near(&cam[..m])
-            };
+            let (cam, m) = clip_near(&cam[..4]);
             if m < 3 {
                 continue;
             }
-            self.fill_face(&cam[..m], &n, d, rect, depth);
+            let mut v = [Vert::default(); MAX_POLY];
+            let (mut zmin, mut zmax) = (f64::INFINITY, f64::NEG_INFINITY);
+            for (o, p) in v.iter_mut().zip(&cam[..m]) {
+                let [x, y, z] = p.p;
+                let iz = 1.0 / z;
+                *o = Vert {
+                    x: c.fx * x * iz + c.cx,
+                    y: c.fy * y * iz + c.cy,
+                };
+                zmin = fmin(zmin, z);
+                zmax = fmax(zmax, z);
+            }
+            let plane = [self.inv_depth_plane(&n, d)];
+            self.fill_polygon(&v[..m], &plane, zmin, zmax, rect, depth);
         }
     }
 
-    /// Projects and fills one convex camera-space polygon on plane `n·p = d`.
+    /// `1/z` of the camera-space plane `n·p = d` along pixel rays, as a
+    /// linear function of (col, row).
     #[inline]
-    fn fill_face(
+    fn inv_depth_plane(&self, n: &Vector3<f64>, d: f64) -> InvDepthPlane {
+        let c = &self.camera;
+        let inv_d = 1.0 / d;
+        InvDepthPlane {
+            a: n.x / c.fx * inv_d,
+            b: n.y / c.fy * inv_d,
+            c: (n.z - n.x * c.cx / c.fx - n.y * c.cy / c.fy) * inv_d,
+        }
+    }
+
+    /// Fills one projected convex polygon; the depth at a pixel is `1 /`
+    /// the smallest of the `planes`' `1/z` there, clamped to `[zmin, zmax]`.
+    #[inline]
+    fn fill_polygon(
         &self,
-        cam: &[CamVert],
-        n: &Vector3<f64>,
-        d: f64,
+        v: &[Vert],
+        planes: &[InvDepthPlane],
+        zmin: f64,
+        zmax: f64,
         rect: PixelRect,
         depth: &mut [f32],
     ) {
-        let c = &self.camera;
-        let mut v = [Vert::default(); MAX_POLY];
-        let m = cam.len();
+        let m = v.len();
         let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
         let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
-        let (mut zmin, mut zmax) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (o, p) in v.iter_mut().zip(cam) {
-            let [x, y, z] = p.p;
-            let iz = 1.0 / z;
-            *o = Vert {
-                x: c.fx * x * iz + c.cx,
-                y: c.fy * y * iz + c.cy,
-            };
-            xmin = xmin.min(o.x);
-            xmax = xmax.max(o.x);
-            ymin = ymin.min(o.y);
-            ymax = ymax.max(o.y);
-            zmin = zmin.min(z);
-            zmax = zmax.max(z);
+        for o in v {
+            xmin = fmin(xmin, o.x);
+            xmax = fmax(xmax, o.x);
+            ymin = fmin(ymin, o.y);
+            ymax = fmax(ymax, o.y);
         }
         // Quick reject against the rectangle.
         if xmax < rect.x0 as f64 - 1.0
@@ -282,7 +332,6 @@ impl Rasterizer {
         {
             return;
         }
-        let v = &v[..m];
         // Signed area (twice), in pixel coordinates.
         let mut area = 0.0;
         for i in 0..m {
@@ -296,8 +345,8 @@ impl Rasterizer {
         let mut left = [Edge::default(); MAX_POLY];
         let mut right = [Edge::default(); MAX_POLY];
         let (mut nl, mut nr) = (0, 0);
-        let mut row_lo = ymin.ceil().max(rect.y0 as f64);
-        let mut row_hi = ymax.floor().min(rect.y1 as f64);
+        let mut row_lo = fast_ceil(ymin.max(rect.y0 as f64 - 1.0)).max(rect.y0 as f64);
+        let mut row_hi = (-fast_ceil(-ymax.min(rect.y1 as f64 + 1.0))).min(rect.y1 as f64);
         for i in 0..m {
             let p = v[i];
             let q = v[(i + 1) % m];
@@ -306,10 +355,10 @@ impl Rasterizer {
                 let dx = q.x - p.x;
                 if dx * area > 0.0 {
                     // interior below: top edge, rows on it are in
-                    row_lo = row_lo.max(p.y.ceil());
+                    row_lo = row_lo.max(fast_ceil(p.y.clamp(-1.0, self.height as f64 + 1.0)));
                 } else {
                     // bottom edge, rows on it are out
-                    row_hi = row_hi.min(p.y.ceil() - 1.0);
+                    row_hi = row_hi.min(fast_ceil(p.y.clamp(-1.0, self.height as f64 + 1.0)) - 1.0);
                 }
                 continue;
             }
@@ -334,13 +383,12 @@ impl Rasterizer {
         if !(row_lo <= row_hi) {
             return;
         }
-        // 1/z = A·col + B·row + C  (camera z of the plane along the pixel ray).
-        let inv_d = 1.0 / d;
-        let ca = n.x / (c.fx * d);
-        let cb = n.y / (c.fy * d);
-        let cc = (n.z - n.x * c.cx / c.fx - n.y * c.cy / c.fy) * inv_d;
-        let a32 = ca as f32;
         let (zmin32, zmax32) = (zmin as f32, zmax as f32);
+        // Unused plane slots never win the minimum.
+        let mut a32 = [0.0f32; 3];
+        for (o, p) in a32.iter_mut().zip(planes) {
+            *o = p.a as f32;
+        }
         let (left, right) = (&left[..nl], &right[..nr]);
         let col_lo_r = rect.x0 as f64;
         let col_hi_r = rect.x1 as f64;
@@ -348,22 +396,40 @@ impl Rasterizer {
         // Depth is evaluated relative to a reference column that depends on
         // the polygon only (not on `rect`), so a rect-limited render is
         // bit-identical to the full render.
-        let col_ref = xmin.floor().clamp(0.0, (w - 1) as f64);
+        let col_ref = -fast_ceil(-xmin.clamp(0.0, (w - 1) as f64));
         let mut row = row_lo;
         while row <= row_hi {
-            let mut lo = col_lo_r;
+            // Left edges: col >= ceil(x); right edges: col <= ceil(x) - 1.
+            let mut xl = f64::NEG_INFINITY;
             for e in left {
-                lo = lo.max(e.x_at(row).ceil());
+                xl = fmax(xl, e.x_at(row));
             }
-            let mut hi = col_hi_r;
+            let mut xr = f64::INFINITY;
             for e in right {
-                hi = hi.min(e.x_at(row).ceil() - 1.0);
+                xr = fmin(xr, e.x_at(row));
             }
+            let lo = fmax(fast_ceil(fmax(xl, col_lo_r - 1.0)), col_lo_r);
+            let hi = fmin(fast_ceil(fmin(xr, col_hi_r + 1.0)) - 1.0, col_hi_r);
             if lo <= hi {
-                let base = (ca * col_ref + cb * row + cc) as f32;
+                let mut base = [f32::MAX; 3];
+                for (o, p) in base.iter_mut().zip(planes) {
+                    *o = (p.a * col_ref + p.b * row + p.c) as f32;
+                }
                 let off = row as usize * w;
                 let span = &mut depth[off + lo as usize..=off + hi as usize];
-                fill_span(span, base, a32, (lo - col_ref) as u32, zmin32, zmax32);
+                let k0 = (lo - col_ref) as i32;
+                match planes.len() {
+                    1 => fill_span::<1>(span, [base[0]], [a32[0]], k0, zmin32, zmax32),
+                    2 => fill_span::<2>(
+                        span,
+                        [base[0], base[1]],
+                        [a32[0], a32[1]],
+                        k0,
+                        zmin32,
+                        zmax32,
+                    ),
+                    _ => fill_span::<3>(span, base, a32, k0, zmin32, zmax32),
+                }
             }
             row += 1.0;
         }
@@ -378,15 +444,86 @@ impl Rasterizer {
     }
 }
 
-/// Fills one span: `depth[k] = min(depth[k], 1 / (base + a·(k0 + k)))`, the
-/// depth clamped to the face's z range (guards rounding at grazing angles).
+/// Fills one span: `depth[k] = min(depth[k], 1 / min_i(base_i + a_i·(k0 + k)))`,
+/// the depth clamped to `[zmin, zmax]` (guards rounding at grazing angles).
 #[inline(always)]
-fn fill_span(span: &mut [f32], base: f32, a: f32, k0: u32, zmin: f32, zmax: f32) {
+fn fill_span<const N: usize>(
+    span: &mut [f32],
+    base: [f32; N],
+    a: [f32; N],
+    k0: i32,
+    zmin: f32,
+    zmax: f32,
+) {
     for (k, d) in span.iter_mut().enumerate() {
-        let iz = base + a * ((k0 + k as u32) as f32);
-        let z = (1.0 / iz).max(zmin).min(zmax);
-        *d = d.min(z);
+        let kf = (k0 + k as i32) as f32;
+        let mut iz = base[0] + a[0] * kf;
+        for i in 1..N {
+            let v = base[i] + a[i] * kf;
+            iz = if v < iz { v } else { iz };
+        }
+        let z = 1.0 / iz;
+        let z = if z > zmin { z } else { zmin };
+        let z = if z < zmax { z } else { zmax };
+        *d = if z < *d { z } else { *d };
     }
+}
+
+/// The convex hull of 8 projected points, counter-clockwise in (x, y)
+/// (Andrew's monotone chain; collinear points dropped).
+fn convex_hull8(p: &[Vert; 8]) -> ([Vert; MAX_POLY], usize) {
+    let mut s = *p;
+    // Insertion sort by (x, y).
+    for i in 1..8 {
+        let mut j = i;
+        while j > 0 && (s[j].x < s[j - 1].x || (s[j].x == s[j - 1].x && s[j].y < s[j - 1].y)) {
+            s.swap(j, j - 1);
+            j -= 1;
+        }
+    }
+    let cross =
+        |o: &Vert, a: &Vert, b: &Vert| (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x);
+    let mut h = [Vert::default(); 17];
+    let mut k = 0;
+    for q in &s {
+        while k >= 2 && cross(&h[k - 2], &h[k - 1], q) <= 0.0 {
+            k -= 1;
+        }
+        h[k] = *q;
+        k += 1;
+    }
+    let lower = k + 1;
+    for q in s.iter().rev().skip(1) {
+        while k >= lower && cross(&h[k - 2], &h[k - 1], q) <= 0.0 {
+            k -= 1;
+        }
+        h[k] = *q;
+        k += 1;
+    }
+    let m = (k - 1).min(MAX_POLY); // the last point repeats the first
+    let mut out = [Vert::default(); MAX_POLY];
+    out[..m].copy_from_slice(&h[..m]);
+    (out, m)
+}
+
+/// `min` without NaN handling (a NaN `b` yields `a`): compiles to `minsd`.
+#[inline(always)]
+fn fmin(a: f64, b: f64) -> f64 {
+    if b < a { b } else { a }
+}
+
+/// `max` without NaN handling (a NaN `b` yields `a`): compiles to `maxsd`.
+#[inline(always)]
+fn fmax(a: f64, b: f64) -> f64 {
+    if b > a { b } else { a }
+}
+
+/// `ceil(x)` for |x| < 2⁶³ without a libm call (baseline x86-64 has no
+/// rounding instruction); callers clamp `x` to the image range first.
+#[inline(always)]
+fn fast_ceil(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t < x { t + 1.0 } else { t }
 }
 
 /// Sutherland–Hodgman clip of a convex polygon against `z >= Z_NEAR`. The

@@ -39,8 +39,17 @@ fn paint(img: &mut RgbImage, depth: &[f32], w: u32, ox: u32, oy: u32, lo: f32, h
     }
 }
 
-fn paint_crop(img: &mut RgbImage, depth: &[f32], w: u32, crop: (u32, u32, u32, u32), scale: u32, ox: u32, oy: u32, lo: f32, hi: f32) {
+/// A `scale`× crop with the colour map stretched to the crop's own depth
+/// range (2nd to 98th percentile), so that levels and noise show.
+fn paint_crop(img: &mut RgbImage, depth: &[f32], w: u32, crop: (u32, u32, u32, u32), scale: u32, ox: u32, oy: u32) {
     let (cx, cy, cw, ch) = crop;
+    let mut vals: Vec<f32> = (cy..cy + ch)
+        .flat_map(|y| (cx..cx + cw).map(move |x| (y, x)))
+        .map(|(y, x)| depth[(y * w + x) as usize])
+        .filter(|z| z.is_finite())
+        .collect();
+    vals.sort_by(f32::total_cmp);
+    let (lo, hi) = (vals[vals.len() / 50], vals[vals.len() * 49 / 50]);
     for y in 0..ch * scale {
         for x in 0..cw * scale {
             let z = depth[((cy + y / scale) * w + cx + x / scale) as usize];
@@ -77,14 +86,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     assert_eq!((rw, rh), (w, h), "the reference frame is 640x480");
     let gap = 8;
     let scale = 3;
-    let (crop_sim, crop_real) = ((150, 170, 106, 80), (300, 250, 106, 80));
+    let (crop_sim, crop_real) = ((80, 110, 106, 80), (100, 190, 106, 80));
     let crop_h = crop_sim.3 * scale;
     let mut img = RgbImage::from_pixel(2 * w + gap, h + gap + crop_h, Rgb([255, 255, 255]));
-    let (lo, hi) = (0.6, 3.0);
+    let (lo, hi) = (0.6, 1.8);
     paint(&mut img, &simulated, w, 0, 0, lo, hi);
     paint(&mut img, &real, w, w + gap, 0, lo, hi);
-    paint_crop(&mut img, &simulated, w, crop_sim, scale, 0, h + gap, lo, hi);
-    paint_crop(&mut img, &real, w, crop_real, scale, w + gap, h + gap, lo, hi);
+    paint_crop(&mut img, &simulated, w, crop_sim, scale, 0, h + gap);
+    paint_crop(&mut img, &real, w, crop_real, scale, w + gap, h + gap);
     // Mark the cropped regions.
     for (crop, ox) in [(crop_sim, 0), (crop_real, w + gap)] {
         let (cx, cy, cw, ch) = crop;

@@ -16,6 +16,8 @@ pub struct DotPattern {
     radius: usize,
     is_dot: Vec<bool>,
     window_dots: Vec<u16>,
+    next_dot: Vec<u32>,
+    dot_list: Vec<u32>,
 }
 
 impl DotPattern {
@@ -62,12 +64,27 @@ impl DotPattern {
                 window_dots[y * w + x] = n as u16;
             }
         }
+        // next_dot[p]: column of the first dot at or right of p in its row
+        // (the width if none).
+        let mut next_dot = vec![w as u32; w * h];
+        for y in 0..h {
+            let mut next = w as u32;
+            for x in (0..w).rev() {
+                if is_dot[y * w + x] {
+                    next = x as u32;
+                }
+                next_dot[y * w + x] = next;
+            }
+        }
+        let dot_list = (0..w * h).filter(|&p| is_dot[p]).map(|p| p as u32).collect();
         DotPattern {
+            dot_list,
             width: w,
             height: h,
             radius,
             is_dot,
             window_dots,
+            next_dot,
         }
     }
 
@@ -94,6 +111,17 @@ impl DotPattern {
     /// Number of dots in each pixel's window, clipped at the border.
     pub fn window_dots(&self) -> &[u16] {
         &self.window_dots
+    }
+
+    /// For each pixel, the column of the first dot at or right of it in its
+    /// row (the width if there is none).
+    pub fn next_dot(&self) -> &[u32] {
+        &self.next_dot
+    }
+
+    /// The dot pixels' indices, row-major order.
+    pub fn dot_list(&self) -> &[u32] {
+        &self.dot_list
     }
 
     /// Fraction of pixels that hold a dot.

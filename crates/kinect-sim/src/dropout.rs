@@ -19,12 +19,13 @@
 //! without a valid disparity; `fill_invalid` switches that on.) This is what eats depth edges and small structures
 //! and gives the blocky look of real frames.
 //!
-//! Counting the work: the dot test runs only at dot pixels (about one pixel
-//! in `dot_cell²`). A window whose disparities are all valid and span less
-//! than `inlier_px` passes at once (every weighted deviation is below
-//! `max − min`); the span comes from a horizontal running min/max and a
-//! vertical scan at the dot. Only the remaining windows, near edges or on
-//! slanted surfaces, do the full 2 × window² pass.
+//! Counting the work: the test runs only at dot pixels (about one pixel in
+//! `dot_cell²`, ~34 k of a 640×480 frame). Summed-area tables of the valid
+//! disparities, the valid pixels and the valid dots give each window's mean
+//! and valid-dot count in O(1); the agreement test then visits only the
+//! window's dots (about `window² / dot_cell²` = 9), found through a per-row
+//! "next dot" index. So a frame costs three O(pixels) table passes plus
+//! ~10 operations per dot, instead of 2 × 81 per dot.
 
 use crate::config::DropoutConfig;
 use crate::dots::DotPattern;
@@ -39,9 +40,9 @@ pub struct Dropout {
     cfg: DropoutConfig,
     weights: Vec<f32>,
     fill: Vec<(isize, isize, f32)>,
-    hmin: Vec<f32>,
-    hmax: Vec<f32>,
-    pad: Vec<f32>,
+    sat_sum: Vec<f64>,
+    /// Valid pixels (low 32 bits) and valid dots (high 32 bits), packed.
+    sat_counts: Vec<u64>,
     fill_weight: Vec<f32>,
 }
 
@@ -70,9 +71,8 @@ impl Dropout {
             cfg,
             weights,
             fill,
-            hmin: Vec::new(),
-            hmax: Vec::new(),
-            pad: Vec::new(),
+            sat_sum: Vec::new(),
+            sat_counts: Vec::new(),
             fill_weight: Vec::new(),
         }
     }
@@ -92,16 +92,13 @@ impl Dropout {
         let (w, h) = (dots.width(), dots.height());
         assert_eq!(disp.len(), w * h, "disparity size");
         assert_eq!(source.len(), w * h, "source size");
-        self.row_extrema(disp, w, h, dots.radius());
+        self.tables(disp, dots.is_dot(), w, h);
         accepted.clear();
-        let is_dot = dots.is_dot();
         let n_dots = dots.window_dots();
-        for y in 0..h {
-            for x in 0..w {
-                let p = y * w + x;
-                if is_dot[p] && disp[p].is_finite() && self.accept(disp, dots, x, y, n_dots[p]) {
-                    accepted.push(p as u32);
-                }
+        for &p in dots.dot_list() {
+            let p = p as usize;
+            if disp[p].is_finite() && self.accept(disp, dots, p % w, p / w, n_dots[p]) {
+                accepted.push(p as u32);
             }
         }
         // Fill: nearest accepted dot within the radius, first on ties.
@@ -109,8 +106,26 @@ impl Dropout {
         let fill_invalid = self.cfg.fill_invalid;
         self.fill_weight.clear();
         self.fill_weight.resize(w * h, f32::NEG_INFINITY);
+        let fr = self.cfg.fill_radius_px as usize;
+        let offsets: Vec<(isize, f32)> = self
+            .fill
+            .iter()
+            .map(|&(dx, dy, wt)| (dy * w as isize + dx, wt))
+            .collect();
         for &a in accepted.iter() {
             let (ax, ay) = ((a as usize % w) as isize, (a as usize / w) as isize);
+            let (ux, uy) = (ax as usize, ay as usize);
+            if ux >= fr && uy >= fr && ux + fr < w && uy + fr < h {
+                // Interior: no bounds to check.
+                for &(off, wt) in &offsets {
+                    let q = (a as isize + off) as usize;
+                    if self.fill_weight[q] < wt && (fill_invalid || disp[q].is_finite()) {
+                        self.fill_weight[q] = wt;
+                        source[q] = a;
+                    }
+                }
+                continue;
+            }
             for &(dx, dy, wt) in &self.fill {
                 let (x, y) = (ax + dx, ay + dy);
                 if x < 0 || y < 0 || x >= w as isize || y >= h as isize {
@@ -125,35 +140,25 @@ impl Dropout {
         }
     }
 
-    /// Horizontal running min and max over the window width, clipped at the
-    /// border (the padding is neutral: +∞ for min, −∞ for max).
-    fn row_extrema(&mut self, disp: &[f32], w: usize, h: usize, r: usize) {
-        self.hmin.resize(w * h, 0.0);
-        self.hmax.resize(w * h, 0.0);
-        self.pad.resize(w + 2 * r, 0.0);
+    /// Summed-area tables (one extra leading row and column of zeros) of
+    /// the valid disparities, the valid pixels and the valid dots.
+    fn tables(&mut self, disp: &[f32], is_dot: &[bool], w: usize, h: usize) {
+        let n = (w + 1) * (h + 1);
+        self.sat_sum.clear();
+        self.sat_sum.resize(n, 0.0);
+        self.sat_counts.clear();
+        self.sat_counts.resize(n, 0);
         for y in 0..h {
+            let (mut s, mut c) = (0.0f64, 0u64);
             let row = &disp[y * w..(y + 1) * w];
-            let pad = &mut self.pad;
-            // min
-            pad[..r].fill(f32::INFINITY);
-            pad[r + w..].fill(f32::INFINITY);
-            pad[r..r + w].copy_from_slice(row);
-            let out = &mut self.hmin[y * w..(y + 1) * w];
-            out.copy_from_slice(&pad[..w]);
-            for k in 1..=2 * r {
-                for (o, &v) in out.iter_mut().zip(&pad[k..k + w]) {
-                    *o = if v < *o { v } else { *o };
-                }
-            }
-            // max
-            pad[..r].fill(f32::NEG_INFINITY);
-            pad[r + w..].fill(f32::NEG_INFINITY);
-            let out = &mut self.hmax[y * w..(y + 1) * w];
-            out.copy_from_slice(&pad[..w]);
-            for k in 1..=2 * r {
-                for (o, &v) in out.iter_mut().zip(&pad[k..k + w]) {
-                    *o = if v > *o { v } else { *o };
-                }
+            let drow = &is_dot[y * w..(y + 1) * w];
+            let (above, here) = (y * (w + 1), (y + 1) * (w + 1));
+            for x in 0..w {
+                let ok = row[x].is_finite();
+                s += if ok { row[x] as f64 } else { 0.0 };
+                c += ok as u64 | (((ok && drow[x]) as u64) << 32);
+                self.sat_sum[here + x + 1] = self.sat_sum[above + x + 1] + s;
+                self.sat_counts[here + x + 1] = self.sat_counts[above + x + 1] + c;
             }
         }
     }
@@ -162,46 +167,30 @@ impl Dropout {
         let (w, h, r) = (dots.width(), dots.height(), dots.radius());
         let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
         let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
-        let inlier = self.cfg.inlier_px as f32;
         let need = self.cfg.min_fraction * n_dots as f64;
-        // Fast path: all valid and a span below the inlier distance.
-        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        for yy in y0..y1 {
-            lo = lo.min(self.hmin[yy * w + x]);
-            hi = hi.max(self.hmax[yy * w + x]);
-        }
-        if hi.is_finite() && hi - lo < inlier {
-            return n_dots as f64 > need;
-        }
-        // Full rule.
-        let is_dot = dots.is_dot();
-        let (mut sum, mut n_valid, mut valid_dots) = (0.0f64, 0u32, 0u32);
-        for yy in y0..y1 {
-            let row = &disp[yy * w + x0..yy * w + x1];
-            let drow = &is_dot[yy * w + x0..yy * w + x1];
-            for (&d, &dot) in row.iter().zip(drow) {
-                if d.is_finite() {
-                    sum += d as f64;
-                    n_valid += 1;
-                    valid_dots += dot as u32;
-                }
-            }
-        }
+        let ws = w + 1;
+        let (a, b, c, d) = (y0 * ws + x0, y0 * ws + x1, y1 * ws + x0, y1 * ws + x1);
+        let t = &self.sat_counts;
+        let counts = t[d] + t[a] - t[b] - t[c];
+        let (n_valid, valid_dots) = (counts & 0xffff_ffff, counts >> 32);
         if valid_dots as f64 <= need {
             return false;
         }
+        let sum = self.sat_sum[d] + self.sat_sum[a] - self.sat_sum[b] - self.sat_sum[c];
         let mean = (sum / n_valid as f64) as f32;
+        let inlier = self.cfg.inlier_px as f32;
         let side = 2 * r + 1;
+        let next_dot = dots.next_dot();
         let mut agree = 0u32;
         for yy in y0..y1 {
-            let wrow = (yy + r - y) * side;
-            for xx in x0..x1 {
-                let q = yy * w + xx;
-                let d = disp[q];
-                if is_dot[q] && d.is_finite() {
-                    let wt = self.weights[wrow + xx + r - x];
-                    agree += (((d - mean).abs() * wt) < inlier) as u32;
+            let wrow = (yy + r - y) * side + r;
+            let mut xx = next_dot[yy * w + x0] as usize;
+            while xx < x1 {
+                let dv = disp[yy * w + xx];
+                if dv.is_finite() {
+                    agree += (((dv - mean).abs() * self.weights[wrow + xx - x]) < inlier) as u32;
                 }
+                xx = if xx + 1 < w { next_dot[yy * w + xx + 1] as usize } else { w };
             }
         }
         agree as f64 > need

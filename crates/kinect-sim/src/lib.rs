@@ -43,6 +43,7 @@ pub mod config;
 pub mod dots;
 pub mod dropout;
 pub mod error;
+mod fastmath;
 mod hash;
 pub mod noise;
 pub mod shadow;

@@ -16,6 +16,7 @@
 use fastnoise_lite::{FastNoiseLite, FractalType, NoiseType};
 
 use crate::config::KinectConfig;
+use crate::fastmath::floor_i64;
 use crate::hash::{standard_normal, stream_key};
 
 /// Stream numbers of a frame's random draws (see [`crate::hash`]).
@@ -77,8 +78,8 @@ impl FrameNoise {
     /// The disparity noise (pixels) at pixel `(col, row)`.
     #[inline]
     pub fn at(&self, col: usize, row: usize) -> f64 {
-        let cx = (col as f64 / self.cell_px).floor();
-        let cy = (row as f64 / self.cell_px).floor();
+        let cx = floor_i64(col as f64 / self.cell_px) as f64;
+        let cy = floor_i64(row as f64 / self.cell_px) as f64;
         let mut v = 0.0;
         if let Some((key, sigma)) = self.gaussian {
             let cell = cy as u64 * self.cols + cx as u64;

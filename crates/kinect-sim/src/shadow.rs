@@ -21,6 +21,8 @@
 
 use depth_render::Camera;
 
+use crate::fastmath::{ceil_i64, floor_i64, round_i64};
+
 /// Consecutive samples of a row are taken to lie on one surface (and are
 /// joined by a chord in the shadow map) when their depths differ by at most
 /// this fraction of the nearer one; larger jumps are depth discontinuities.
@@ -37,8 +39,8 @@ pub struct ShadowMapper {
     proj_col: Vec<f64>,
     slope: Vec<f64>,
     connected: Vec<bool>,
-    best: Vec<f64>,
-    best_slope: Vec<f64>,
+    /// Per shadow-map cell: (nearest disparity, its slope per column).
+    best: Vec<(f32, f32)>,
 }
 
 impl ShadowMapper {
@@ -135,27 +137,24 @@ impl ShadowMapper {
         // Shadow map over projector columns [lo, w + 1), SUB cells per
         // column.
         let sub = SUB as f64;
-        let lo = (min_col.floor() as i64 - 1) * SUB;
+        let lo = (floor_i64(min_col) - 1) * SUB;
         let len = ((w as i64 + 2) * SUB - lo) as usize;
         self.best.clear();
-        self.best.resize(len, f64::NEG_INFINITY);
-        self.best_slope.clear();
-        self.best_slope.resize(len, 0.0);
+        self.best.resize(len, (f32::NEG_INFINITY, 0.0));
         let best = &mut self.best;
-        let best_slope = &mut self.best_slope;
-        // Writes the segment from projector column a (disparity da) with
-        // slope s (disparity per column) over columns [a, b].
+        // Writes the segment through projector column `anchor` (disparity
+        // da) with slope s (disparity per column) over columns [a, b].
         let mut span = |a: f64, b: f64, anchor: f64, da: f64, s: f64| {
-            let mut k = (a * sub).ceil() as i64;
-            let end = (b * sub).floor() as i64;
-            while k <= end {
-                let value = da + s * (k as f64 / sub - anchor);
-                let i = (k - lo) as usize;
-                if value > best[i] {
-                    best[i] = value;
-                    best_slope[i] = s;
+            let k0 = ceil_i64(a * sub);
+            let k1 = floor_i64(b * sub);
+            let cells = &mut best[(k0 - lo) as usize..=(k1 - lo) as usize];
+            let (s32, step) = (s as f32, (s / sub) as f32);
+            let mut value = (da + s * (k0 as f64 / sub - anchor)) as f32;
+            for cell in cells {
+                if value > cell.0 {
+                    *cell = (value, s32);
                 }
-                k += 1;
+                value += step;
             }
         };
         for u in 0..w {
@@ -166,8 +165,9 @@ impl ShadowMapper {
             // The sample's own footprint: half a column either side (at a
             // depth edge the surface ends half-way between two samples).
             span(up - 0.5, up + 0.5, up, d, self.slope[u]);
-            // The chord to the next sample of the same surface.
-            if self.connected[u] {
+            // The chord to the next sample of the same surface, where the
+            // two footprints leave a gap.
+            if self.connected[u] && (self.proj_col[u + 1] - up).abs() > 1.0 {
                 let (d2, up2) = (self.disp[u + 1], self.proj_col[u + 1]);
                 let (a, da, b, db) = if up <= up2 {
                     (up, d, up2, d2)
@@ -184,9 +184,10 @@ impl ShadowMapper {
             if !d.is_finite() || up < lowest {
                 continue;
             }
-            let k = (up * sub).round() as i64;
+            let k = round_i64(up * sub);
             let i = (k - lo) as usize;
-            let nearest = self.best[i] + self.best_slope[i] * (up - k as f64 / sub);
+            let (b, bs) = self.best[i];
+            let nearest = b as f64 + bs as f64 * (up - k as f64 / sub);
             out[u] = nearest - d > tol;
         }
     }

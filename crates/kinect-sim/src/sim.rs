@@ -19,6 +19,7 @@ use crate::config::KinectConfig;
 use crate::dots::DotPattern;
 use crate::dropout::{Dropout, NO_SOURCE};
 use crate::error::KinectError;
+use crate::fastmath::round_i64;
 use crate::hash::{standard_normal, stream_key};
 use crate::noise::{FrameNoise, streams};
 use crate::shadow::ShadowMapper;
@@ -129,8 +130,8 @@ impl KinectSim {
             for y in 0..h {
                 for x in 0..w {
                     let p = (y * w + x) as u64;
-                    let dx = (sigma * standard_normal(key, 2 * p)).round() as i64;
-                    let dy = (sigma * standard_normal(key, 2 * p + 1)).round() as i64;
+                    let dx = round_i64(sigma * standard_normal(key, 2 * p));
+                    let dy = round_i64(sigma * standard_normal(key, 2 * p + 1));
                     let sx = (x as i64 + dx).clamp(0, w as i64 - 1) as usize;
                     let sy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
                     ws.jittered[y * w + x] = depth[sy * w + sx];
@@ -163,7 +164,7 @@ impl KinectSim {
             if z.is_finite() && !s {
                 let mut v = fb / z as f64;
                 if let Some(q) = q {
-                    v = (v * q).round() / q;
+                    v = round_i64(v * q) as f64 / q;
                 }
                 if v > 0.0 {
                     *d = v as f32;
@@ -183,7 +184,7 @@ impl KinectSim {
                 if noise.is_active() {
                     d += noise.at(p % w, p / w);
                     if let Some(q) = q {
-                        d = (d * q).round() / q;
+                        d = round_i64(d * q) as f64 / q;
                     }
                 }
                 if d > 0.0 { (fb / d) as f32 } else { NO_SURFACE }

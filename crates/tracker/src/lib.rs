@@ -8,3 +8,6 @@ pub mod pose;
 pub mod process;
 pub mod rigid_model;
 pub mod track;
+pub mod experiments;
+pub mod plot;
+pub mod overlay;

@@ -20,8 +20,8 @@
 //!
 //! [`PixelModel`] holds the parameters and the exact f64 formulas (the
 //! reference). [`FrameTerms`] is the fast path: per frame it precomputes
-//! every pixel's `y`-dependent constants, so that one term costs two `exp`,
-//! one `ln` and one lookup in a fine `erfc` table, in f32. A unit test bounds
+//! every pixel's `y`-dependent constants, so that one term costs one `exp`,
+//! one fast `ln` and lookups in fine `erfc` and normaliser tables, in f32. A unit test bounds
 //! its difference from the exact formula.
 
 use std::f64::consts::{LN_2, PI, SQRT_2};
@@ -178,6 +178,66 @@ impl ErfcTable {
     }
 }
 
+/// `1 / (1 − e^{−λd})` on a grid of rendered depths, linearly
+/// interpolated; exact below [`NORM_TABLE_MIN`] and beyond the table.
+#[derive(Debug, Clone)]
+struct NormTable {
+    rate: f32,
+    values: Vec<f32>,
+}
+
+/// Below this depth (metres) the normaliser is computed exactly (it is
+/// steep there).
+const NORM_TABLE_MIN: f32 = 0.25;
+const NORM_TABLE_MAX: f32 = 12.0;
+const NORM_STEPS_PER_METRE: f32 = 256.0;
+
+impl NormTable {
+    fn new(rate: f64) -> Self {
+        let n = ((NORM_TABLE_MAX - NORM_TABLE_MIN) * NORM_STEPS_PER_METRE) as usize + 2;
+        let values = (0..n)
+            .map(|i| {
+                let d = NORM_TABLE_MIN as f64 + i as f64 / NORM_STEPS_PER_METRE as f64;
+                (1.0 / -(-rate * d).exp_m1()) as f32
+            })
+            .collect();
+        NormTable {
+            rate: rate as f32,
+            values,
+        }
+    }
+
+    #[inline(always)]
+    fn eval(&self, d: f32) -> f32 {
+        let t = (d - NORM_TABLE_MIN) * NORM_STEPS_PER_METRE;
+        if t >= 0.0 {
+            let i = t as usize;
+            if i + 1 < self.values.len() {
+                let f = t - i as f32;
+                let a = self.values[i];
+                return a + (self.values[i + 1] - a) * f;
+            }
+        }
+        1.0 / (1.0 - (-self.rate * d).exp())
+    }
+}
+
+/// Natural logarithm of a positive, finite, normal `x`, to about 1e-7
+/// absolute: `x = m·2^e` with `m ∈ [√½, √2)`, then
+/// `ln m = 2 atanh(t)`, `t = (m−1)/(m+1)`, by its series to `t⁷`.
+#[inline(always)]
+pub fn fast_ln(x: f32) -> f32 {
+    let bits = x.to_bits();
+    // Subtracting the bits of √½ puts m in [√½, √2).
+    let offset = bits.wrapping_sub(0x3f35_04f3);
+    let e = (offset as i32) >> 23;
+    let m = f32::from_bits(bits.wrapping_sub((e as u32) << 23));
+    let t = (m - 1.0) / (m + 1.0);
+    let t2 = t * t;
+    let series = t * (2.0 + t2 * (2.0 / 3.0 + t2 * (2.0 / 5.0 + t2 * (2.0 / 7.0))));
+    e as f32 * std::f32::consts::LN_2 + series
+}
+
 /// The per-pixel constants of one observed pixel (see [`FrameTerms`]).
 #[derive(Debug, Clone, Copy, Default)]
 struct PixelConsts {
@@ -201,9 +261,9 @@ struct PixelConsts {
 pub struct FrameTerms {
     width: usize,
     height: usize,
-    rate: f32,
     px: Vec<PixelConsts>,
     erfc: std::sync::Arc<ErfcTable>,
+    norm: std::sync::Arc<NormTable>,
 }
 
 /// The two likelihood ratios of a pixel for one rendered depth:
@@ -220,7 +280,7 @@ impl Ratios {
     /// The log term for occlusion probability `o`.
     #[inline(always)]
     pub fn log_term(&self, o: f32) -> f32 {
-        (self.visible + (self.occluded - self.visible) * o).ln()
+        fast_ln(self.visible + (self.occluded - self.visible) * o)
     }
 
     /// The occlusion posterior for prior `o`.
@@ -231,17 +291,27 @@ impl Ratios {
     }
 }
 
-/// A shared, immutable `erfc` table (built once, cloned cheaply).
+/// Shared, immutable lookup tables (`erfc` and the occluder normaliser for
+/// one occluder rate), built once and cloned cheaply.
 #[derive(Debug, Clone)]
 pub struct TermTables {
     erfc: std::sync::Arc<ErfcTable>,
+    norm: std::sync::Arc<NormTable>,
+}
+
+impl TermTables {
+    /// Tables for `model` (the normaliser depends on its occluder rate).
+    pub fn new(model: &PixelModel) -> Self {
+        TermTables {
+            erfc: std::sync::Arc::new(ErfcTable::new()),
+            norm: std::sync::Arc::new(NormTable::new(model.occluder_rate)),
+        }
+    }
 }
 
 impl Default for TermTables {
     fn default() -> Self {
-        TermTables {
-            erfc: std::sync::Arc::new(ErfcTable::new()),
-        }
+        TermTables::new(&PixelModel::default())
     }
 }
 
@@ -284,9 +354,9 @@ impl FrameTerms {
         FrameTerms {
             width,
             height,
-            rate: l as f32,
             px,
             erfc: tables.erfc.clone(),
+            norm: tables.norm.clone(),
         }
     }
 
@@ -315,10 +385,16 @@ impl FrameTerms {
             return None;
         }
         let u = (d - p.y) * p.inv_sigma;
-        let visible = p.c_tail + p.c_vis * (-0.5 * u * u).exp();
+        let u2 = u * u;
+        // Beyond |u| ≈ 7 the Gaussian is < 1e-11 of its peak: below f32
+        // resolution next to the tail constant.
+        let visible = if u2 < 50.0 {
+            p.c_tail + p.c_vis * (-0.5 * u2).exp()
+        } else {
+            p.c_tail
+        };
         let z = u * std::f32::consts::FRAC_1_SQRT_2 + p.z_off;
-        let occluded =
-            p.c_tail + p.c_occ * self.erfc.eval(-z) / (1.0 - (-self.rate * d).exp());
+        let occluded = p.c_tail + p.c_occ * self.erfc.eval(-z) * self.norm.eval(d);
         Some(Ratios { visible, occluded })
     }
 
@@ -404,6 +480,32 @@ mod tests {
         // scale of any decision (a term differs by ~1 between a good and a
         // bad pixel).
         assert!(worst < 2e-3, "worst |fast − exact| = {worst}");
+    }
+
+    #[test]
+    fn fast_ln_matches_ln() {
+        let mut worst: f64 = 0.0;
+        let mut x = 1e-30f32;
+        while x < 1e30 {
+            worst = worst.max((fast_ln(x) as f64 - (x as f64).ln()).abs());
+            x *= 1.000_37;
+        }
+        assert!(worst < 1e-5, "{worst}");
+        assert_eq!(fast_ln(1.0), 0.0);
+    }
+
+    #[test]
+    fn norm_table_matches_the_formula() {
+        let t = NormTable::new(LN_2);
+        let mut d = 0.01f32;
+        while d < 20.0 {
+            let exact = 1.0 / -(-(LN_2) * d as f64).exp_m1();
+            // Linear interpolation error h²/8·g'' is largest at the table's
+            // start (0.25 m: ≈ 6e-5 relative); a relative error ε in p_o
+            // moves a log term by at most ε.
+            assert!((t.eval(d) as f64 / exact - 1.0).abs() < 1e-4, "{d}");
+            d += 0.0007;
+        }
     }
 
     #[test]

@@ -228,7 +228,7 @@ impl RigidModel {
             width,
             height,
             config,
-            tables: TermTables::default(),
+            tables: TermTables::new(&config.pixel),
             step: config.process.step(config.process.nominal_dt),
             step_id: 0,
             occ_transition: (0.0, 0.0),

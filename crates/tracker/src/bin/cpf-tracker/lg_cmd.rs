@@ -1,10 +1,108 @@
-//! Placeholder: this subcommand is being written.
+//! `cpf-tracker experiment linear-gaussian`: the paper's linear-Gaussian
+//! study (Kalman vs PF vs CPF exact/Dirac over a D × ρ grid).
 
-/// Flags of this subcommand.
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use tracker::experiments::linear_gaussian::{self, LgConfig, LgError};
+
+/// Flags of `experiment linear-gaussian`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// State dimensions D, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,3,5,10,20,50")]
+    dims: Vec<String>,
+    /// Observation-noise correlations rho, comma-separated; each must lie in
+    /// (-1/(D-1), 1) for every D.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9",
+        allow_hyphen_values = true
+    )]
+    rhos: Vec<String>,
+    /// Independent trajectories per (D, rho) cell.
+    #[arg(long, default_value_t = 10)]
+    runs: usize,
+    /// Time steps per trajectory.
+    #[arg(long, default_value_t = 100)]
+    steps: usize,
+    /// Likelihood evaluations per time step, shared equally: the PF gets this
+    /// many particles, the CPF evals / D (must be at least the largest D).
+    #[arg(long, default_value_t = 2000)]
+    evals: usize,
+    /// Seed of every random draw.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output directory (created if missing): summary.csv, p_better.csv and
+    /// four PNG plots.
+    #[arg(long)]
+    out: PathBuf,
+}
 
-/// Runs the subcommand.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("this subcommand is not implemented yet")
+/// Parses a comma-separated list flag; one error line naming the flag.
+pub(crate) fn parse_list<T: std::str::FromStr>(flag: &str, items: &[String]) -> anyhow::Result<Vec<T>> {
+    let items: Vec<&str> = items.iter().map(|s| s.trim()).filter(|s| !s.is_empty()).collect();
+    if items.is_empty() {
+        anyhow::bail!("--{flag}: the list is empty");
+    }
+    items
+        .iter()
+        .map(|s| {
+            s.parse::<T>()
+                .map_err(|_| anyhow::anyhow!("--{flag}: cannot parse {s:?}"))
+        })
+        .collect()
+}
+
+/// Runs the study and writes its files.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let rhos: Vec<f64> = parse_list("rhos", &args.rhos)?;
+    if let Some(r) = rhos.iter().find(|r| !r.is_finite()) {
+        anyhow::bail!("--rhos: {r} is not a finite number");
+    }
+    let config = LgConfig {
+        dims: parse_list("dims", &args.dims)?,
+        rhos,
+        runs: args.runs,
+        steps: args.steps,
+        evals: args.evals,
+        seed: args.seed,
+    };
+    config.validate().map_err(flag_error)?;
+    let total = (config.dims.len() * config.rhos.len() * config.runs) as u64;
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} linear-Gaussian study [{elapsed_precise}] {bar:40} {pos}/{len} runs (eta {eta})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let start = Instant::now();
+    let results = linear_gaussian::run(&config, &|| bar.inc(1)).map_err(flag_error)?;
+    bar.finish_and_clear();
+    let elapsed = start.elapsed();
+    let written = linear_gaussian::write_outputs(&results, &args.out)
+        .with_context(|| format!("writing results to {}", args.out.display()))?;
+    println!(
+        "linear-Gaussian study: {} cells x {} runs x {} steps in {:.1} s",
+        results.cells.len(),
+        config.runs,
+        config.steps,
+        elapsed.as_secs_f64()
+    );
+    for p in written {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// Turns a config error into a message naming the CLI flag.
+fn flag_error(e: LgError) -> anyhow::Error {
+    match e {
+        LgError::Invalid { field, message } => anyhow::anyhow!("--{field}: {message}"),
+        other => anyhow::Error::new(other),
+    }
 }

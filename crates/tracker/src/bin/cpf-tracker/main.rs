@@ -4,6 +4,7 @@
 
 use clap::{Parser, Subcommand};
 
+mod boxes_cmd;
 mod lg_cmd;
 mod render_cmd;
 mod simulate_cmd;
@@ -35,15 +36,42 @@ enum Command {
 enum Experiment {
     /// The paper's linear-Gaussian study: Kalman vs PF vs CPF (exact and Dirac).
     LinearGaussian(lg_cmd::Args),
+    /// The paper's 1–12 box experiment: PF vs CPF at equal budget, RMSE vs dimensions.
+    Boxes(boxes_cmd::Args),
+}
+
+/// Help and version go to stdout with exit code 0; a flag error prints one
+/// line (clap's first line, which names the flag) and exits with code 2.
+fn exit_on_parse_error(e: clap::Error) -> ! {
+    use clap::error::ErrorKind;
+    match e.kind() {
+        ErrorKind::DisplayHelp
+        | ErrorKind::DisplayVersion
+        | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => e.exit(),
+        _ => {
+            let text = e.render().to_string();
+            let first = text
+                .lines()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("invalid arguments");
+            let first = first.strip_prefix("error: ").unwrap_or(first);
+            eprintln!("error: {first} (see --help)");
+            std::process::exit(2);
+        }
+    }
 }
 
 fn main() {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => exit_on_parse_error(e),
+    };
     let result = match cli.command {
         Command::Simulate(a) => simulate_cmd::run(a),
         Command::Track(a) => track_cmd::run(a),
         Command::Render(a) => render_cmd::run(a),
         Command::Experiment(Experiment::LinearGaussian(a)) => lg_cmd::run(a),
+        Command::Experiment(Experiment::Boxes(a)) => boxes_cmd::run(a),
     };
     if let Err(e) = result {
         // One line: the chain of contexts joined with ": ".

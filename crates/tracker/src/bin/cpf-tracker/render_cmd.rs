@@ -26,6 +26,17 @@ pub struct Args {
     /// 65535 units are written as 0 (no reading), not clamped.
     #[arg(long, default_value_t = 0.001)]
     pub depth_scale: f64,
+    /// Pass the rendered depth through the Kinect v1 simulator (kinect-sim): projector
+    /// shadows, 1/8-pixel disparity quantisation, edge dropout, disparity noise.
+    #[arg(long)]
+    pub kinect: bool,
+    /// Seed of the simulator's random draws (with --kinect); the same seed gives the same image.
+    #[arg(long, default_value_t = 0, requires = "kinect")]
+    pub seed: u64,
+    /// Simulator configuration file (RON, any subset of kinect-sim's KinectConfig fields; the
+    /// rest take the defaults). Implies --kinect.
+    #[arg(long, value_name = "FILE.ron")]
+    pub kinect_config: Option<PathBuf>,
 }
 
 /// Parses `--backend`.
@@ -88,6 +99,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let (depth, info) =
         render_scene(&scene, args.backend).with_context(|| format!("{}", args.scene.display()))?;
     let cam = scene.camera;
+    // Optional sensor simulation between rendering and writing.
+    let kinect = match &args.kinect_config {
+        Some(path) => Some(kinect_sim::KinectConfig::load(path)?),
+        None => args.kinect.then(kinect_sim::KinectConfig::default),
+    };
+    let depth = match kinect {
+        Some(cfg) => kinect_sim::KinectSim::new(cfg, cam)
+            .and_then(|sim| sim.simulate(&depth, args.seed, 0))
+            .with_context(|| format!("{}: Kinect simulation", args.scene.display()))?,
+        None => depth,
+    };
     write_png(&args.out, cam.width, cam.height, &depth, args.depth_scale)?;
     let covered = depth.iter().filter(|d| **d != NO_SURFACE).count();
     let too_far = depth
@@ -95,6 +117,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .filter(|d| d.is_finite() && (**d as f64 / args.depth_scale).round() > u16::MAX as f64)
         .count();
     println!("rendered with {info}");
+    if let Some(cfg) = &kinect {
+        let read = depth.iter().filter(|d| d.is_finite()).count();
+        println!(
+            "Kinect simulation (seed {}, baseline {} m): {read} of {} pixels with a reading",
+            args.seed,
+            cfg.baseline_m,
+            cam.pixel_count()
+        );
+    }
     println!(
         "{} → {}: {}×{}, {} objects, {covered} of {} pixels with a surface",
         args.scene.display(),

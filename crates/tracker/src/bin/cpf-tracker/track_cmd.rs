@@ -1,10 +1,286 @@
-//! Placeholder: this subcommand is being written.
+//! `cpf-tracker track`: track the boxes of a recorded sequence and write
+//! `poses.csv`, `metrics.csv` (with ground truth), `summary.csv` and, with
+//! `--overlay`, PNGs of the observed depth with the estimated boxes drawn.
+//! Every file is written under a temporary name and renamed when complete;
+//! `summary.csv` is written last.
 
-/// Flags of this subcommand.
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use clap::ValueEnum;
+use indicatif::{ProgressBar, ProgressStyle};
+use tracker::overlay::{draw_overlay, write_png_atomic};
+use tracker::rigid_model::LikelihoodMode;
+use tracker::sequence::Sequence;
+use tracker::track::{BlockKind, FilterKind, TrackConfig, TrackResult, track_sequence};
+
+/// `--filter`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum FilterArg {
+    /// Coordinate particle filter.
+    Cpf,
+    /// Bootstrap particle filter.
+    Pf,
+}
+
+/// `--blocks`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum BlocksArg {
+    /// One block per scalar coordinate (6 per box; the paper).
+    Coordinate,
+    /// One block per box.
+    Object,
+}
+
+/// `--renderer`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum RendererArg {
+    /// The CPU rasteriser (the only one the tracker uses so far).
+    Auto,
+    /// The CPU rasteriser.
+    Cpu,
+    /// wgpu (not wired into the tracking likelihood yet: an error).
+    Wgpu,
+}
+
+/// `--likelihood`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum LikelihoodArg {
+    /// Re-render and re-score only what each block changed.
+    Incremental,
+    /// Re-render and re-score the whole image at every evaluation.
+    Full,
+}
+
+/// Flags of `cpf-tracker track`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The sequence directory (holding sequence.ron and the depth PNGs).
+    pub dir: PathBuf,
+    /// Which filter runs.
+    #[arg(long, value_enum, default_value = "cpf")]
+    pub filter: FilterArg,
+    /// CPF sampling blocks (ignored by --filter pf).
+    #[arg(long, value_enum, default_value = "coordinate")]
+    pub blocks: BlocksArg,
+    /// Likelihood evaluations per frame; particles = evals / blocks.
+    #[arg(long, default_value_t = 2000)]
+    pub evals: usize,
+    /// Keep every k-th pixel of the depth images (8: 640×480 → 80×60).
+    #[arg(long, default_value_t = 8)]
+    pub downsample: u32,
+    /// Depth renderer for the likelihood.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub renderer: RendererArg,
+    /// How each evaluation is computed.
+    #[arg(long, value_enum, default_value = "incremental")]
+    pub likelihood: LikelihoodArg,
+    /// Seed of every random draw.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Also write OUT/overlay/NNNNNN.png: observed depth with the estimated boxes.
+    #[arg(long)]
+    pub overlay: bool,
+    /// Output directory (created if needed).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// No progress bar and no summary line.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
 
 /// Runs the subcommand.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("this subcommand is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if matches!(args.renderer, RendererArg::Wgpu) {
+        bail!(
+            "--renderer wgpu: the tracking likelihood runs on the CPU rasteriser only so far; use --renderer cpu or auto"
+        );
+    }
+    if args.downsample == 0 {
+        bail!("--downsample: must be ≥ 1");
+    }
+    if args.evals == 0 {
+        bail!("--evals: must be ≥ 1");
+    }
+    let seq = Sequence::load(&args.dir)?;
+    let mut config = TrackConfig {
+        filter: match args.filter {
+            FilterArg::Cpf => FilterKind::Cpf,
+            FilterArg::Pf => FilterKind::Pf,
+        },
+        blocks: match args.blocks {
+            BlocksArg::Coordinate => BlockKind::Coordinate,
+            BlocksArg::Object => BlockKind::Object,
+        },
+        evals: args.evals,
+        downsample: args.downsample,
+        seed: args.seed,
+        ..TrackConfig::default()
+    };
+    config.model.mode = match args.likelihood {
+        LikelihoodArg::Incremental => LikelihoodMode::Incremental,
+        LikelihoodArg::Full => LikelihoodMode::Full,
+    };
+    // Check the settings before creating anything.
+    tracker::track::blocks_and_particles(&config, seq.objects().len()).map_err(|e| flagged(e.to_string()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("{}: cannot create the output directory", args.out.display()))?;
+    // A previous run's finished marker must not survive a failed rerun.
+    for name in ["summary.csv", "poses.csv", "metrics.csv"] {
+        let p = args.out.join(name);
+        if p.exists() {
+            std::fs::remove_file(&p).with_context(|| format!("{}: cannot replace", p.display()))?;
+        }
+    }
+
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::new(seq.frame_count() as u64);
+        b.set_style(
+            ProgressStyle::with_template("tracking {bar:40} {pos}/{len} frames {elapsed} (eta {eta})")
+                .expect("valid template"),
+        );
+        b
+    };
+    let result = {
+        let bar = bar.clone();
+        track_sequence(&seq, &config, &mut move |done, _| bar.set_position(done as u64))
+    }
+    .map_err(|e| flagged(e.to_string()))?;
+    bar.finish_and_clear();
+
+    if args.overlay {
+        write_overlays(&seq, &result, &args.out, args.quiet)?;
+    }
+    write_poses(&args.out.join("poses.csv"), &seq, &result)?;
+    if let Some(m) = &result.metrics {
+        let mut rows = String::from("object,trans_rmse_mm,rot_rmse_deg\n");
+        for (o, s) in seq.objects().iter().zip(&m.per_object) {
+            rows += &format!(
+                "{},{:.4},{:.4}\n",
+                csv_field(&o.name),
+                s.trans_rmse_m * 1e3,
+                s.rot_rmse_rad.to_degrees()
+            );
+        }
+        rows += &format!(
+            "all,{:.4},{:.4}\n",
+            m.all.trans_rmse_m * 1e3,
+            m.all.rot_rmse_rad.to_degrees()
+        );
+        write_atomic(&args.out.join("metrics.csv"), rows.as_bytes())?;
+    }
+    let (t, r) = match &result.metrics {
+        Some(m) => (
+            format!("{:.4}", m.all.trans_rmse_m * 1e3),
+            format!("{:.4}", m.all.rot_rmse_rad.to_degrees()),
+        ),
+        None => (String::new(), String::new()),
+    };
+    let summary = format!(
+        "filter,blocks,evals,particles,frames,trans_rmse_mm,rot_rmse_deg,ms_per_frame\n{},{},{},{},{},{},{},{:.3}\n",
+        config.filter.name(),
+        match config.filter {
+            FilterKind::Pf => "single",
+            FilterKind::Cpf => config.blocks.name(),
+        },
+        config.evals,
+        result.particles,
+        result.poses.len(),
+        t,
+        r,
+        result.ms_per_frame()
+    );
+    write_atomic(&args.out.join("summary.csv"), summary.as_bytes())?;
+    if !args.quiet {
+        let acc = if t.is_empty() {
+            String::from("no ground truth")
+        } else {
+            format!("RMSE {t} mm, {r}°")
+        };
+        println!(
+            "tracked {} frames of {} boxes with {} particles: {acc}, {:.2} ms/frame -> {}",
+            result.poses.len(),
+            seq.objects().len(),
+            result.particles,
+            result.ms_per_frame(),
+            args.out.display()
+        );
+    }
+    Ok(())
+}
+
+/// Turns `evals: …`/`downsample: …` library messages into flag names.
+fn flagged(msg: String) -> anyhow::Error {
+    for f in ["evals", "downsample", "blocks"] {
+        if let Some(rest) = msg.strip_prefix(&format!("{f}:")) {
+            return anyhow::anyhow!("--{f}:{rest}");
+        }
+    }
+    anyhow::anyhow!(msg)
+}
+
+/// Quotes a CSV field when it needs it.
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file and a rename.
+fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let tmp = path.with_extension("csv.part");
+    let mut f = File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
+    f.write_all(bytes)
+        .and_then(|_| f.sync_all())
+        .with_context(|| format!("{}: cannot write", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot rename", path.display()))
+}
+
+fn write_poses(path: &Path, seq: &Sequence, result: &TrackResult) -> anyhow::Result<()> {
+    let mut s = String::from("frame,time,object,tx,ty,tz,qx,qy,qz,qw\n");
+    for (f, (poses, time)) in result.poses.iter().zip(&result.times).enumerate() {
+        for (o, p) in seq.objects().iter().zip(poses) {
+            let t = p.translation.vector;
+            let q = p.rotation.quaternion();
+            s += &format!(
+                "{f},{time},{},{:.6},{:.6},{:.6},{:.7},{:.7},{:.7},{:.7}\n",
+                csv_field(&o.name),
+                t.x,
+                t.y,
+                t.z,
+                q.i,
+                q.j,
+                q.k,
+                q.w
+            );
+        }
+    }
+    write_atomic(path, s.as_bytes())
+}
+
+fn write_overlays(seq: &Sequence, result: &TrackResult, out: &Path, quiet: bool) -> anyhow::Result<()> {
+    let dir = out.join("overlay");
+    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let shapes: Vec<_> = seq.objects().iter().map(|o| o.shape).collect();
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::new(result.poses.len() as u64);
+        b.set_style(ProgressStyle::with_template("overlays {bar:40} {pos}/{len}").expect("valid template"));
+        b
+    };
+    for (f, poses) in result.poses.iter().enumerate() {
+        let depth = seq.load_frame(f)?;
+        let img = draw_overlay(&depth, seq.camera(), &shapes, poses)?;
+        write_png_atomic(&img, &dir.join(format!("{f:06}.png")))?;
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok(())
 }

@@ -1,0 +1,145 @@
+//! `cpf-tracker experiment boxes`: the paper's 1–12 box experiment (PF vs
+//! CPF at an equal budget of likelihood evaluations, see
+//! `tracker::experiments::boxes`).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use tracker::experiments::boxes::{self, BoxFilter, BoxesConfig, BoxesError};
+use tracker::simulate::SimError;
+
+use crate::lg_cmd::parse_list;
+
+/// Flags of `experiment boxes`. Without `--paper` the defaults are the README
+/// scale (about 4 minutes on 2 cores); `--paper` selects the paper's grid.
+/// Flags given explicitly override either preset.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Box counts, comma-separated; the state has 6 dimensions per box
+    /// [default: 1,3,6,12; with --paper 1,3,6,9,12].
+    #[arg(long, value_delimiter = ',')]
+    boxes: Option<Vec<String>>,
+    /// Tracking runs per (box count, filter), each with its own seed, all on
+    /// the same simulated sequence [default: 3; with --paper 10].
+    #[arg(long)]
+    runs: Option<usize>,
+    /// Frames of each simulated sequence, at 30 Hz [default: 100; with
+    /// --paper 300].
+    #[arg(long)]
+    frames: Option<usize>,
+    /// Likelihood evaluations per frame, shared equally: pf gets this many
+    /// particles, cpf evals / (6·boxes), cpf-object evals / boxes.
+    #[arg(long, default_value_t = 2000)]
+    evals: usize,
+    /// Filters to compare, comma-separated: pf (bootstrap particle filter),
+    /// cpf (one block per coordinate, the paper), cpf-object (one block per
+    /// box).
+    #[arg(long, value_delimiter = ',', default_value = "pf,cpf,cpf-object")]
+    filters: Vec<String>,
+    /// Seed of every random draw (the sequences and every tracking run).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Keep every k-th pixel of the 640×480 depth images (8: 80×60, as the
+    /// paper).
+    #[arg(long, default_value_t = 8)]
+    downsample: u32,
+    /// The paper's full grid: boxes 1,3,6,9,12, 10 runs, 300 frames (hours on
+    /// 2 cores).
+    #[arg(long)]
+    paper: bool,
+    /// Start over when DIR holds a run with other parameters (deletes its
+    /// cells/, sequences/ and summaries).
+    #[arg(long)]
+    force: bool,
+    /// Output directory: params.ron, sequences/, cells/, summary.csv,
+    /// summary.md and rmse_vs_dims.png. Rerunning with the same flags
+    /// resumes: finished cells and sequences are kept.
+    #[arg(long)]
+    out: PathBuf,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+/// The configuration the flags describe.
+fn config(args: &Args) -> anyhow::Result<BoxesConfig> {
+    let base = if args.paper {
+        BoxesConfig::paper()
+    } else {
+        BoxesConfig::default()
+    };
+    let boxes = match &args.boxes {
+        Some(list) => parse_list("boxes", list)?,
+        None => base.boxes,
+    };
+    let filters = parse_list::<String>("filters", &args.filters)?
+        .iter()
+        .map(|name| {
+            BoxFilter::from_name(name).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "--filters: unknown filter {name:?} (expected pf, cpf or cpf-object)"
+                )
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    Ok(BoxesConfig {
+        boxes,
+        runs: args.runs.unwrap_or(base.runs),
+        frames: args.frames.unwrap_or(base.frames),
+        evals: args.evals,
+        filters,
+        seed: args.seed,
+        downsample: args.downsample,
+    })
+}
+
+/// Runs the experiment and writes its files.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let cfg = config(&args)?;
+    cfg.validate().map_err(flag_error)?;
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        let bar = ProgressBar::new(0);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "box experiment [{elapsed_precise}] {bar:40} {pos}/{len} frames (eta {eta}) {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar
+    };
+    let start = Instant::now();
+    let outcome = boxes::run(&cfg, &args.out, args.force, &bar);
+    bar.finish_and_clear();
+    let outcome = outcome.map_err(flag_error)?;
+    println!(
+        "box experiment: {} cells computed, {} skipped (already in {}), {} sequences simulated, {} reused, in {:.1} s",
+        outcome.computed,
+        outcome.skipped,
+        args.out.join("cells").display(),
+        outcome.simulated,
+        outcome.reused_sequences,
+        start.elapsed().as_secs_f64()
+    );
+    for p in &outcome.written {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// Turns a library error into a message naming the CLI flag.
+fn flag_error(e: BoxesError) -> anyhow::Error {
+    match e {
+        BoxesError::Invalid { field, message } => anyhow::anyhow!("--{field}: {message}"),
+        BoxesError::Mismatch { .. } => anyhow::anyhow!("--{e}"),
+        BoxesError::Simulate {
+            source: SimError::Placement { boxes, placed, .. },
+            ..
+        } => anyhow::anyhow!(
+            "--boxes: cannot place {boxes} boxes without collisions (only {placed} fit); use fewer boxes"
+        ),
+        other => anyhow::Error::new(other),
+    }
+}

@@ -1,0 +1,1155 @@
+//! The paper's box experiment ("Tracking 1 to 12 boxes"): the bootstrap PF
+//! against the CPF at an equal budget of likelihood evaluations per frame, as
+//! the tracked state grows from 6 (one box) to 72 (twelve boxes) dimensions.
+//!
+//! For each box count one sequence is simulated (all runs share it, as in the
+//! paper) and tracked `runs` times per filter with different seeds:
+//!
+//! | filter       | blocks          | particles            |
+//! |--------------|-----------------|----------------------|
+//! | `pf`         | 1               | evals                |
+//! | `cpf`        | 6·boxes (paper) | evals / (6·boxes)    |
+//! | `cpf-object` | boxes           | evals / boxes        |
+//!
+//! Start with [`BoxesConfig::default`] (the README scale) or
+//! [`BoxesConfig::paper`] (the full grid), then [`run`] with an output
+//! directory. The run is resumable: every finished (boxes, filter, run) cell
+//! is written atomically to `DIR/cells/` and skipped when the same
+//! configuration (recorded in `DIR/params.ron`) is run again; finished
+//! sequences under `DIR/sequences/<n>boxes/` are reused. [`run`] finishes by
+//! writing `summary.csv`, `summary.md` and `rmse_vs_dims.png`
+//! ([`write_outputs`]).
+
+use std::path::{Path, PathBuf};
+
+use indicatif::ProgressBar;
+use serde::{Deserialize, Serialize};
+
+use crate::experiments::linear_gaussian::{self, ErrorStats, LgError};
+use crate::plot::{self, LinePlot, PlotError, Series};
+use crate::process::NOISE_PER_BODY;
+use crate::sequence::{SEQUENCE_FILE, Sequence};
+use crate::simulate::{SimConfig, SimError, simulate_sequence};
+use crate::track::{
+    BlockKind, FilterKind, TrackConfig, TrackError, blocks_and_particles, track_sequence,
+};
+
+/// The header of `summary.csv` and of every cell file.
+pub const CSV_HEADER: &str = "boxes,dims,filter,blocks,run,trans_rmse_mm,rot_rmse_deg,ms_per_frame";
+
+/// The name of the parameter record inside the output directory.
+pub const PARAMS_FILE: &str = "params.ron";
+
+/// The files [`write_outputs`] writes, relative to the output directory.
+pub const OUTPUT_FILES: [&str; 3] = ["summary.csv", "summary.md", "rmse_vs_dims.png"];
+
+/// What can go wrong in the experiment.
+#[derive(Debug, thiserror::Error)]
+pub enum BoxesError {
+    /// A configuration value out of its domain; `field` is the
+    /// [`BoxesConfig`] field (the CLI flag of the same name).
+    #[error("{field}: {message}")]
+    Invalid {
+        /// Field (flag) name, e.g. `boxes`.
+        field: &'static str,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// The output directory holds a run with different parameters.
+    #[error(
+        "{field}: {path} was made with {field} = {recorded}, not {requested} (use --force to start over, or another --out)"
+    )]
+    Mismatch {
+        /// The field (flag) that differs.
+        field: &'static str,
+        /// The `params.ron` file.
+        path: PathBuf,
+        /// The recorded value.
+        recorded: String,
+        /// The requested value.
+        requested: String,
+    },
+    /// A file of the output directory is not what this experiment writes.
+    #[error("{path}: {message}")]
+    BadFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// Reading or writing a file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// Simulating a sequence failed.
+    #[error("simulating {boxes} boxes: {source}")]
+    Simulate {
+        /// The box count.
+        boxes: usize,
+        /// The simulator's error.
+        source: SimError,
+    },
+    /// Tracking failed.
+    #[error("tracking {boxes} boxes with {filter}, run {run}: {source}")]
+    Track {
+        /// The box count.
+        boxes: usize,
+        /// The filter's name.
+        filter: &'static str,
+        /// The run index.
+        run: usize,
+        /// The tracker's error.
+        source: TrackError,
+    },
+    /// Drawing the plot failed.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> BoxesError + '_ {
+    move |source| BoxesError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// The three filters of the experiment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum BoxFilter {
+    /// Bootstrap particle filter: one block, `evals` particles.
+    Pf,
+    /// CPF with one block per scalar coordinate (the paper).
+    Cpf,
+    /// CPF with one block per box (the authors' later tracker).
+    CpfObject,
+}
+
+impl BoxFilter {
+    /// Every filter, in output order.
+    pub const ALL: [BoxFilter; 3] = [BoxFilter::Pf, BoxFilter::Cpf, BoxFilter::CpfObject];
+
+    /// The name in flags and files: `pf`, `cpf`, `cpf-object`.
+    pub fn name(self) -> &'static str {
+        match self {
+            BoxFilter::Pf => "pf",
+            BoxFilter::Cpf => "cpf",
+            BoxFilter::CpfObject => "cpf-object",
+        }
+    }
+
+    /// The filter of this name, if any.
+    pub fn from_name(name: &str) -> Option<BoxFilter> {
+        BoxFilter::ALL.into_iter().find(|f| f.name() == name)
+    }
+
+    /// The tracker's filter and block settings.
+    pub fn kinds(self) -> (FilterKind, BlockKind) {
+        match self {
+            BoxFilter::Pf => (FilterKind::Pf, BlockKind::Coordinate),
+            BoxFilter::Cpf => (FilterKind::Cpf, BlockKind::Coordinate),
+            BoxFilter::CpfObject => (FilterKind::Cpf, BlockKind::Object),
+        }
+    }
+
+    /// A stable index mixed into the per-cell seed.
+    fn seed_word(self) -> u64 {
+        match self {
+            BoxFilter::Pf => 1,
+            BoxFilter::Cpf => 2,
+            BoxFilter::CpfObject => 3,
+        }
+    }
+}
+
+/// The experiment's grid and budget.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxesConfig {
+    /// Box counts; the state has 6 dimensions per box.
+    pub boxes: Vec<usize>,
+    /// Tracking runs per (box count, filter), each with its own seed.
+    pub runs: usize,
+    /// Frames of every simulated sequence (30 Hz).
+    pub frames: usize,
+    /// Likelihood evaluations per frame, shared equally by every filter.
+    pub evals: usize,
+    /// The filters compared, in output order.
+    pub filters: Vec<BoxFilter>,
+    /// Seed of every random draw (sequences and tracking).
+    pub seed: u64,
+    /// Keep every k-th pixel of the 640×480 observation.
+    pub downsample: u32,
+}
+
+impl Default for BoxesConfig {
+    /// The README scale: boxes 1, 3, 6, 12; 3 runs of 100 frames; 2000
+    /// evaluations per frame; PF, CPF and CPF with object blocks; images
+    /// downsampled by 8 (80×60); seed 0.
+    fn default() -> Self {
+        BoxesConfig {
+            boxes: vec![1, 3, 6, 12],
+            runs: 3,
+            frames: 100,
+            evals: 2000,
+            filters: BoxFilter::ALL.to_vec(),
+            seed: 0,
+            downsample: 8,
+        }
+    }
+}
+
+impl BoxesConfig {
+    /// The paper's grid: boxes 1, 3, 6, 9, 12; 10 runs of 300 frames; the
+    /// other fields as in [`BoxesConfig::default`].
+    pub fn paper() -> Self {
+        BoxesConfig {
+            boxes: vec![1, 3, 6, 9, 12],
+            runs: 10,
+            frames: 300,
+            ..BoxesConfig::default()
+        }
+    }
+
+    /// Checks every field; the error names the field.
+    pub fn validate(&self) -> Result<(), BoxesError> {
+        let bad = |field, message: String| Err(BoxesError::Invalid { field, message });
+        if self.boxes.is_empty() {
+            return bad("boxes", "the list is empty".into());
+        }
+        if self.boxes.contains(&0) {
+            return bad("boxes", "box counts must be at least 1".into());
+        }
+        if let Some(n) = first_duplicate(&self.boxes) {
+            return bad("boxes", format!("{n} is listed twice"));
+        }
+        if self.filters.is_empty() {
+            return bad("filters", "the list is empty".into());
+        }
+        if let Some(f) = first_duplicate(&self.filters) {
+            return bad("filters", format!("{} is listed twice", f.name()));
+        }
+        if self.runs == 0 {
+            return bad("runs", "must be at least 1".into());
+        }
+        if self.frames == 0 {
+            return bad("frames", "must be at least 1".into());
+        }
+        if self.downsample == 0 {
+            return bad("downsample", "must be at least 1".into());
+        }
+        if self.evals == 0 {
+            return bad("evals", "must be at least 1".into());
+        }
+        for &n in &self.boxes {
+            for &f in &self.filters {
+                let cfg = self.track_config(f, n, 0);
+                if blocks_and_particles(&cfg, n).is_err() {
+                    let blocks = blocks_of(f, n);
+                    return bad(
+                        "evals",
+                        format!(
+                            "{} evaluations per frame is fewer than the {blocks} blocks of {} at {n} boxes",
+                            self.evals,
+                            f.name()
+                        ),
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The tracker configuration of one cell (seed derived from the
+    /// experiment seed, the box count, the filter and the run).
+    pub fn track_config(&self, filter: BoxFilter, boxes: usize, run: usize) -> TrackConfig {
+        let (kind, blocks) = filter.kinds();
+        TrackConfig {
+            filter: kind,
+            blocks,
+            evals: self.evals,
+            downsample: self.downsample,
+            seed: track_seed(self.seed, boxes, filter, run),
+            ..TrackConfig::default()
+        }
+    }
+
+    /// The simulator configuration of the sequence of `boxes` boxes.
+    pub fn sim_config(&self, boxes: usize) -> SimConfig {
+        SimConfig {
+            boxes,
+            frames: self.frames,
+            seed: sequence_seed(self.seed, boxes),
+            ..SimConfig::default()
+        }
+    }
+
+    /// Number of (boxes, filter, run) cells.
+    pub fn cell_count(&self) -> usize {
+        self.boxes.len() * self.filters.len() * self.runs
+    }
+}
+
+fn first_duplicate<T: PartialEq + Copy>(items: &[T]) -> Option<T> {
+    items
+        .iter()
+        .enumerate()
+        .find(|(i, x)| items[..*i].contains(x))
+        .map(|(_, x)| *x)
+}
+
+/// Sampling blocks of `filter` for `boxes` boxes.
+pub fn blocks_of(filter: BoxFilter, boxes: usize) -> usize {
+    match filter {
+        BoxFilter::Pf => 1,
+        BoxFilter::Cpf => NOISE_PER_BODY * boxes,
+        BoxFilter::CpfObject => boxes,
+    }
+}
+
+/// The simulator seed of the sequence of `boxes` boxes.
+pub fn sequence_seed(seed: u64, boxes: usize) -> u64 {
+    cpf::rng::hash2(cpf::rng::hash2(seed, 0x0B0E_5E9), boxes as u64)
+}
+
+/// The tracking seed of one cell.
+pub fn track_seed(seed: u64, boxes: usize, filter: BoxFilter, run: usize) -> u64 {
+    let h = cpf::rng::hash2(cpf::rng::hash2(seed, 0x7EAC_4), boxes as u64);
+    cpf::rng::hash2(cpf::rng::hash2(h, filter.seed_word()), run as u64)
+}
+
+/// One row of `summary.csv`: the result of one (boxes, filter, run) cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellRow {
+    /// Box count.
+    pub boxes: usize,
+    /// State dimensions, 6·boxes.
+    pub dims: usize,
+    /// The filter.
+    pub filter: BoxFilter,
+    /// Sampling blocks per frame.
+    pub blocks: usize,
+    /// Run index (0-based).
+    pub run: usize,
+    /// Translation RMSE over every frame and box, millimetres.
+    pub trans_rmse_mm: f64,
+    /// Rotation RMSE over every frame and box, degrees (box symmetries
+    /// factored out).
+    pub rot_rmse_deg: f64,
+    /// Tracking time per frame, milliseconds (machine-dependent).
+    pub ms_per_frame: f64,
+}
+
+impl CellRow {
+    /// The CSV line (no newline): fixed decimals, so equal results give
+    /// equal text.
+    pub fn csv_line(&self) -> String {
+        format!(
+            "{},{},{},{},{},{:.4},{:.4},{:.3}",
+            self.boxes,
+            self.dims,
+            self.filter.name(),
+            self.blocks,
+            self.run,
+            self.trans_rmse_mm,
+            self.rot_rmse_deg,
+            self.ms_per_frame
+        )
+    }
+
+    /// Parses a line written by [`CellRow::csv_line`].
+    pub fn parse(line: &str) -> Result<CellRow, String> {
+        let f: Vec<&str> = line.trim().split(',').collect();
+        if f.len() != 8 {
+            return Err(format!(
+                "expected 8 comma-separated fields, found {}",
+                f.len()
+            ));
+        }
+        fn num<T: std::str::FromStr>(s: &str, what: &str) -> Result<T, String> {
+            s.trim()
+                .parse()
+                .map_err(|_| format!("{what}: cannot parse {s:?}"))
+        }
+        let filter = BoxFilter::from_name(f[2].trim())
+            .ok_or_else(|| format!("filter: unknown {:?}", f[2]))?;
+        let row = CellRow {
+            boxes: num(f[0], "boxes")?,
+            dims: num(f[1], "dims")?,
+            filter,
+            blocks: num(f[3], "blocks")?,
+            run: num(f[4], "run")?,
+            trans_rmse_mm: num(f[5], "trans_rmse_mm")?,
+            rot_rmse_deg: num(f[6], "rot_rmse_deg")?,
+            ms_per_frame: num(f[7], "ms_per_frame")?,
+        };
+        if ![row.trans_rmse_mm, row.rot_rmse_deg, row.ms_per_frame]
+            .iter()
+            .all(|v| v.is_finite())
+        {
+            return Err("a metric is not a finite number".into());
+        }
+        Ok(row)
+    }
+}
+
+/// The file name of a cell under `DIR/cells/`.
+pub fn cell_file_name(boxes: usize, filter: BoxFilter, run: usize) -> String {
+    format!("{boxes}boxes_{}_run{run}.csv", filter.name())
+}
+
+/// The directory of the sequence of `boxes` boxes under the output directory.
+pub fn sequence_dir(out: &Path, boxes: usize) -> PathBuf {
+    out.join("sequences").join(format!("{boxes}boxes"))
+}
+
+/// What [`run`] did.
+#[derive(Debug, Clone)]
+pub struct BoxesOutcome {
+    /// Every cell, in grid order (boxes, then filter, then run).
+    pub rows: Vec<CellRow>,
+    /// Cells tracked in this call.
+    pub computed: usize,
+    /// Cells read back from `DIR/cells/` (finished by an earlier call).
+    pub skipped: usize,
+    /// Sequences simulated in this call.
+    pub simulated: usize,
+    /// Finished sequences found on disk and reused.
+    pub reused_sequences: usize,
+    /// The files written by [`write_outputs`].
+    pub written: Vec<PathBuf>,
+}
+
+/// The on-disk form of the parameters (`DIR/params.ron`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct ParamsFile {
+    boxes: Vec<usize>,
+    runs: usize,
+    frames: usize,
+    evals: usize,
+    filters: Vec<String>,
+    seed: u64,
+    downsample: u32,
+}
+
+impl ParamsFile {
+    fn of(cfg: &BoxesConfig) -> Self {
+        ParamsFile {
+            boxes: cfg.boxes.clone(),
+            runs: cfg.runs,
+            frames: cfg.frames,
+            evals: cfg.evals,
+            filters: cfg.filters.iter().map(|f| f.name().to_string()).collect(),
+            seed: cfg.seed,
+            downsample: cfg.downsample,
+        }
+    }
+
+    /// The first field that differs: (name, recorded, requested).
+    fn first_difference(&self, want: &ParamsFile) -> Option<(&'static str, String, String)> {
+        let list = |v: &[usize]| {
+            v.iter()
+                .map(|x| x.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        let diffs = [
+            ("boxes", list(&self.boxes), list(&want.boxes)),
+            ("runs", self.runs.to_string(), want.runs.to_string()),
+            ("frames", self.frames.to_string(), want.frames.to_string()),
+            ("evals", self.evals.to_string(), want.evals.to_string()),
+            ("filters", self.filters.join(","), want.filters.join(",")),
+            ("seed", self.seed.to_string(), want.seed.to_string()),
+            (
+                "downsample",
+                self.downsample.to_string(),
+                want.downsample.to_string(),
+            ),
+        ];
+        diffs.into_iter().find(|(_, a, b)| a != b)
+    }
+}
+
+fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), BoxesError> {
+    linear_gaussian::write_atomic(dir, name, bytes).map_err(|e| match e {
+        LgError::Io { path, source } => BoxesError::Io { path, source },
+        other => BoxesError::BadFile {
+            path: dir.join(name),
+            message: other.to_string(),
+        },
+    })
+}
+
+/// Checks `DIR/params.ron` against `cfg` and (re)writes it. Without
+/// `force`, a recorded run with other parameters is an error naming the
+/// first field that differs, and leftovers of an unrecorded run
+/// (`cells/`, `sequences/` without `params.ron`) are an error too. With
+/// `force`, those leftovers are deleted and the run starts over.
+fn prepare_dir(cfg: &BoxesConfig, out: &Path, force: bool) -> Result<(), BoxesError> {
+    std::fs::create_dir_all(out).map_err(io_err(out))?;
+    let want = ParamsFile::of(cfg);
+    let path = out.join(PARAMS_FILE);
+    let mut start_over = false;
+    match std::fs::read_to_string(&path) {
+        Ok(text) => match ron::from_str::<ParamsFile>(&text) {
+            Ok(have) => {
+                if let Some((field, recorded, requested)) = have.first_difference(&want) {
+                    if !force {
+                        return Err(BoxesError::Mismatch {
+                            field,
+                            path,
+                            recorded,
+                            requested,
+                        });
+                    }
+                    start_over = true;
+                }
+            }
+            Err(e) => {
+                if !force {
+                    return Err(BoxesError::BadFile {
+                        path,
+                        message: format!(
+                            "not a parameter record of `experiment boxes` ({e}); use --force to start over, or another --out"
+                        ),
+                    });
+                }
+                start_over = true;
+            }
+        },
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            for leftover in ["cells", "sequences"] {
+                let p = out.join(leftover);
+                if p.exists() {
+                    if !force {
+                        return Err(BoxesError::BadFile {
+                            path: p,
+                            message: format!(
+                                "exists but {PARAMS_FILE} does not, so its parameters are unknown; use --force to start over, or another --out"
+                            ),
+                        });
+                    }
+                    start_over = true;
+                }
+            }
+        }
+        Err(e) => return Err(io_err(&path)(e)),
+    }
+    if start_over {
+        for leftover in ["cells", "sequences"] {
+            let p = out.join(leftover);
+            match std::fs::remove_dir_all(&p) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(io_err(&p)(e)),
+            }
+        }
+        for name in OUTPUT_FILES {
+            let p = out.join(name);
+            match std::fs::remove_file(&p) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(io_err(&p)(e)),
+            }
+        }
+    }
+    let text = ron::ser::to_string_pretty(&want, ron::ser::PrettyConfig::new()).map_err(|e| {
+        BoxesError::BadFile {
+            path: path.clone(),
+            message: format!("cannot serialise the parameters: {e}"),
+        }
+    })?;
+    write_atomic(out, PARAMS_FILE, text.as_bytes())?;
+    let cells = out.join("cells");
+    std::fs::create_dir_all(&cells).map_err(io_err(&cells))
+}
+
+/// Reads a finished cell file, checking it belongs to this cell.
+fn read_cell(
+    path: &Path,
+    boxes: usize,
+    filter: BoxFilter,
+    run: usize,
+) -> Result<CellRow, BoxesError> {
+    let bad = |message: String| BoxesError::BadFile {
+        path: path.to_path_buf(),
+        message: format!("{message} (delete it to recompute the cell)"),
+    };
+    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    let mut lines = text.lines();
+    if lines.next() != Some(CSV_HEADER) {
+        return Err(bad(format!(
+            "the first line is not the header {CSV_HEADER}"
+        )));
+    }
+    let row = CellRow::parse(lines.next().unwrap_or("")).map_err(bad)?;
+    if (row.boxes, row.filter, row.run) != (boxes, filter, run)
+        || row.dims != NOISE_PER_BODY * boxes
+        || row.blocks != blocks_of(filter, boxes)
+    {
+        return Err(bad(format!(
+            "holds the cell ({} boxes, {}, run {}), not ({boxes} boxes, {}, run {run})",
+            row.boxes,
+            row.filter.name(),
+            row.run,
+            filter.name()
+        )));
+    }
+    Ok(row)
+}
+
+/// Loads the finished sequence in `dir` if it matches `sim`, else `None`.
+fn existing_sequence(dir: &Path, sim: &SimConfig) -> Option<Sequence> {
+    if !dir.join(SEQUENCE_FILE).is_file() {
+        return None;
+    }
+    let seq = Sequence::load(dir).ok()?;
+    let ok = seq.frame_count() == sim.frames
+        && seq.objects().len() == sim.boxes
+        && seq.ground_truth().is_some()
+        && *seq.camera() == sim.camera;
+    ok.then_some(seq)
+}
+
+/// Runs the whole grid into `out` (see the module docs), resuming an
+/// earlier run with the same configuration, and writes the outputs.
+///
+/// `progress` is one bar for the whole grid, counted in frames (each
+/// simulated sequence counts its frames once, each tracked cell its
+/// frames); its message names the current cell. Pass
+/// [`ProgressBar::hidden`] for none.
+pub fn run(
+    cfg: &BoxesConfig,
+    out: &Path,
+    force: bool,
+    progress: &ProgressBar,
+) -> Result<BoxesOutcome, BoxesError> {
+    cfg.validate()?;
+    prepare_dir(cfg, out, force)?;
+    let cells_dir = out.join("cells");
+
+    // Which cells are done, and which sequences are needed.
+    let mut todo = 0usize;
+    let mut need_seq = vec![false; cfg.boxes.len()];
+    for (bi, &n) in cfg.boxes.iter().enumerate() {
+        for &f in &cfg.filters {
+            for r in 0..cfg.runs {
+                if !cells_dir.join(cell_file_name(n, f, r)).is_file() {
+                    todo += 1;
+                    need_seq[bi] = true;
+                }
+            }
+        }
+    }
+    let seq_total = need_seq.iter().filter(|&&b| b).count();
+    progress.set_length(((todo + seq_total) * cfg.frames) as u64);
+    progress.set_position(0);
+
+    let mut rows = Vec::with_capacity(cfg.cell_count());
+    let (mut computed, mut skipped, mut simulated, mut reused) = (0, 0, 0, 0);
+    for (bi, &n) in cfg.boxes.iter().enumerate() {
+        let seq = if need_seq[bi] {
+            let sim = cfg.sim_config(n);
+            let dir = sequence_dir(out, n);
+            let seq = match existing_sequence(&dir, &sim) {
+                Some(seq) => {
+                    reused += 1;
+                    seq
+                }
+                None => {
+                    progress.set_message(format!("simulating {n} boxes"));
+                    let seq = simulate_sequence(&sim, &dir, &ProgressBar::hidden())
+                        .map_err(|source| BoxesError::Simulate { boxes: n, source })?;
+                    simulated += 1;
+                    seq
+                }
+            };
+            progress.inc(cfg.frames as u64);
+            Some(seq)
+        } else {
+            None
+        };
+        for &f in &cfg.filters {
+            for r in 0..cfg.runs {
+                let name = cell_file_name(n, f, r);
+                let path = cells_dir.join(&name);
+                if path.is_file() {
+                    rows.push(read_cell(&path, n, f, r)?);
+                    skipped += 1;
+                    continue;
+                }
+                let Some(seq) = seq.as_ref() else {
+                    // Unreachable: a missing cell marks its sequence needed.
+                    return Err(BoxesError::BadFile {
+                        path,
+                        message: "disappeared while the experiment ran".into(),
+                    });
+                };
+                progress.set_message(format!(
+                    "{n} boxes, {}, run {}/{}",
+                    f.name(),
+                    r + 1,
+                    cfg.runs
+                ));
+                let row = track_cell(cfg, seq, n, f, r, progress)?;
+                let text = format!("{CSV_HEADER}\n{}\n", row.csv_line());
+                write_atomic(&cells_dir, &name, text.as_bytes())?;
+                rows.push(row);
+                computed += 1;
+            }
+        }
+    }
+    progress.set_message("writing the summary");
+    let written = write_outputs(cfg, &rows, out)?;
+    Ok(BoxesOutcome {
+        rows,
+        computed,
+        skipped,
+        simulated,
+        reused_sequences: reused,
+        written,
+    })
+}
+
+/// Tracks one cell.
+fn track_cell(
+    cfg: &BoxesConfig,
+    seq: &Sequence,
+    boxes: usize,
+    filter: BoxFilter,
+    run: usize,
+    progress: &ProgressBar,
+) -> Result<CellRow, BoxesError> {
+    let tc = cfg.track_config(filter, boxes, run);
+    let wrap = |source| BoxesError::Track {
+        boxes,
+        filter: filter.name(),
+        run,
+        source,
+    };
+    let result = track_sequence(seq, &tc, &mut |_, _| progress.inc(1)).map_err(wrap)?;
+    let metrics = result.metrics.as_ref().ok_or_else(|| {
+        wrap(TrackError::Config {
+            field: "sequence".into(),
+            reason: "has no ground truth".into(),
+        })
+    })?;
+    Ok(CellRow {
+        boxes,
+        dims: NOISE_PER_BODY * boxes,
+        filter,
+        blocks: result.blocks,
+        run,
+        trans_rmse_mm: metrics.all.trans_rmse_m * 1e3,
+        rot_rmse_deg: metrics.all.rot_rmse_rad.to_degrees(),
+        ms_per_frame: result.ms_per_frame(),
+    })
+}
+
+/// Mean and sample standard deviation over the runs of one (boxes, filter).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Aggregate {
+    /// Box count.
+    pub boxes: usize,
+    /// The filter.
+    pub filter: BoxFilter,
+    /// Sampling blocks.
+    pub blocks: usize,
+    /// Particles (evals / blocks).
+    pub particles: usize,
+    /// Translation RMSE over runs, mm.
+    pub trans_mm: ErrorStats,
+    /// Rotation RMSE over runs, degrees.
+    pub rot_deg: ErrorStats,
+    /// Mean tracking time per frame, ms.
+    pub ms_per_frame: f64,
+    /// Runs aggregated.
+    pub runs: usize,
+}
+
+/// Aggregates `rows` per (boxes, filter), in `cfg` order.
+pub fn aggregate(cfg: &BoxesConfig, rows: &[CellRow]) -> Vec<Aggregate> {
+    let mut out = Vec::new();
+    for &n in &cfg.boxes {
+        for &f in &cfg.filters {
+            let cell: Vec<&CellRow> = rows
+                .iter()
+                .filter(|r| r.boxes == n && r.filter == f)
+                .collect();
+            if cell.is_empty() {
+                continue;
+            }
+            let t: Vec<f64> = cell.iter().map(|r| r.trans_rmse_mm).collect();
+            let a: Vec<f64> = cell.iter().map(|r| r.rot_rmse_deg).collect();
+            let ms = cell.iter().map(|r| r.ms_per_frame).sum::<f64>() / cell.len() as f64;
+            let particles = blocks_and_particles(&cfg.track_config(f, n, 0), n)
+                .map(|(_, p)| p)
+                .unwrap_or(0);
+            out.push(Aggregate {
+                boxes: n,
+                filter: f,
+                blocks: cell[0].blocks,
+                particles,
+                trans_mm: linear_gaussian::stats(&t),
+                rot_deg: linear_gaussian::stats(&a),
+                ms_per_frame: ms,
+                runs: cell.len(),
+            });
+        }
+    }
+    out
+}
+
+/// The contents of `summary.csv`: [`CSV_HEADER`] and one line per row.
+pub fn summary_csv(rows: &[CellRow]) -> String {
+    let mut s = format!("{CSV_HEADER}\n");
+    for r in rows {
+        s += &r.csv_line();
+        s.push('\n');
+    }
+    s
+}
+
+/// The contents of `summary.md`: the configuration, then a Markdown table of
+/// mean ± std over runs per (boxes, filter).
+pub fn summary_md(cfg: &BoxesConfig, rows: &[CellRow]) -> String {
+    let filters: Vec<&str> = cfg.filters.iter().map(|f| f.name()).collect();
+    let boxes: Vec<String> = cfg.boxes.iter().map(|b| b.to_string()).collect();
+    let mut s = format!(
+        "Box experiment: boxes {}, {} runs per cell, {} frames per sequence, {} likelihood evaluations per frame, \
+         filters {}, observation downsampled by {}, seed {}. RMSE is over every frame and box of a run; \
+         mean ± sample std over runs. ms/frame is the tracker's own time (machine-dependent).\n\n",
+        boxes.join(", "),
+        cfg.runs,
+        cfg.frames,
+        cfg.evals,
+        filters.join(", "),
+        cfg.downsample,
+        cfg.seed
+    );
+    s += "| boxes | dims | filter | blocks | particles | translation RMSE (mm) | rotation RMSE (deg) | ms/frame |\n";
+    s += "|---:|---:|---|---:|---:|---:|---:|---:|\n";
+    for a in aggregate(cfg, rows) {
+        s += &format!(
+            "| {} | {} | {} | {} | {} | {:.2} ± {:.2} | {:.2} ± {:.2} | {:.1} |\n",
+            a.boxes,
+            NOISE_PER_BODY * a.boxes,
+            a.filter.name(),
+            a.blocks,
+            a.particles,
+            a.trans_mm.mean,
+            a.trans_mm.std,
+            a.rot_deg.mean,
+            a.rot_deg.std,
+            a.ms_per_frame
+        );
+    }
+    s
+}
+
+/// Draws `rmse_vs_dims.png`: translation (left) and rotation (right) RMSE,
+/// mean ± std over runs, against the state dimension, one line per filter.
+pub fn plot_rmse_vs_dims(
+    cfg: &BoxesConfig,
+    rows: &[CellRow],
+    path: &Path,
+) -> Result<(), BoxesError> {
+    let agg = aggregate(cfg, rows);
+    let x: Vec<f64> = cfg
+        .boxes
+        .iter()
+        .map(|&n| (NOISE_PER_BODY * n) as f64)
+        .collect();
+    let series = |pick: fn(&Aggregate) -> ErrorStats| -> Vec<Series> {
+        cfg.filters
+            .iter()
+            .map(|&f| {
+                let stats: Vec<ErrorStats> = cfg
+                    .boxes
+                    .iter()
+                    .map(|&n| {
+                        agg.iter().find(|a| a.boxes == n && a.filter == f).map_or(
+                            ErrorStats {
+                                mean: f64::NAN,
+                                std: 0.0,
+                            },
+                            pick,
+                        )
+                    })
+                    .collect();
+                Series {
+                    name: f.name().into(),
+                    mean: stats.iter().map(|s| s.mean).collect(),
+                    std: Some(stats.iter().map(|s| s.std).collect()),
+                }
+            })
+            .collect()
+    };
+    let panels = [
+        LinePlot {
+            title: format!("Translation RMSE, {} evals/frame", cfg.evals),
+            x_label: "state dimensions (6 x boxes)".into(),
+            y_label: "translation RMSE (mm), mean ± std".into(),
+            x: x.clone(),
+            log_x: false,
+            series: series(|a| a.trans_mm),
+        },
+        LinePlot {
+            title: format!("Rotation RMSE, {} evals/frame", cfg.evals),
+            x_label: "state dimensions (6 x boxes)".into(),
+            y_label: "rotation RMSE (deg), mean ± std".into(),
+            x,
+            log_x: false,
+            series: series(|a| a.rot_deg),
+        },
+    ];
+    side_by_side(path, &panels, (720, 520))
+}
+
+/// Draws each plot with [`plot::line_plot`] and joins them left to right
+/// into one PNG at `path` (temporary name, then rename).
+fn side_by_side(path: &Path, panels: &[LinePlot], size: (u32, u32)) -> Result<(), BoxesError> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "plot.png".into());
+    let parts: Vec<PathBuf> = (0..panels.len())
+        .map(|i| dir.join(format!(".{name}.panel{i}.png")))
+        .collect();
+    let result = (|| {
+        let mut canvas = image::RgbImage::new(size.0 * panels.len() as u32, size.1);
+        for (i, (p, part)) in panels.iter().zip(&parts).enumerate() {
+            plot::line_plot(part, p, size)?;
+            let img = image::open(part)
+                .map_err(|e| BoxesError::BadFile {
+                    path: part.clone(),
+                    message: e.to_string(),
+                })?
+                .to_rgb8();
+            image::imageops::replace(&mut canvas, &img, (i as u32 * size.0) as i64, 0);
+        }
+        let tmp = dir.join(format!(".{name}.tmp.png"));
+        canvas
+            .save_with_format(&tmp, image::ImageFormat::Png)
+            .map_err(|e| BoxesError::BadFile {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })?;
+        std::fs::rename(&tmp, path).map_err(io_err(path))
+    })();
+    for part in &parts {
+        let _ = std::fs::remove_file(part);
+    }
+    result
+}
+
+/// Writes `summary.csv`, `summary.md` and `rmse_vs_dims.png` into `out`;
+/// returns their paths.
+pub fn write_outputs(
+    cfg: &BoxesConfig,
+    rows: &[CellRow],
+    out: &Path,
+) -> Result<Vec<PathBuf>, BoxesError> {
+    std::fs::create_dir_all(out).map_err(io_err(out))?;
+    write_atomic(out, OUTPUT_FILES[0], summary_csv(rows).as_bytes())?;
+    write_atomic(out, OUTPUT_FILES[1], summary_md(cfg, rows).as_bytes())?;
+    plot_rmse_vs_dims(cfg, rows, &out.join(OUTPUT_FILES[2]))?;
+    Ok(OUTPUT_FILES.iter().map(|n| out.join(n)).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny() -> BoxesConfig {
+        BoxesConfig {
+            boxes: vec![1, 2],
+            runs: 1,
+            frames: 3,
+            evals: 60,
+            filters: BoxFilter::ALL.to_vec(),
+            seed: 5,
+            downsample: 16,
+        }
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let field = |c: BoxesConfig| match c.validate() {
+            Err(BoxesError::Invalid { field, .. }) => field,
+            other => panic!("expected an error, got {other:?}"),
+        };
+        let base = BoxesConfig::default();
+        assert!(base.validate().is_ok());
+        assert!(BoxesConfig::paper().validate().is_ok());
+        assert_eq!(
+            field(BoxesConfig {
+                boxes: vec![],
+                ..base.clone()
+            }),
+            "boxes"
+        );
+        assert_eq!(
+            field(BoxesConfig {
+                boxes: vec![1, 0],
+                ..base.clone()
+            }),
+            "boxes"
+        );
+        assert_eq!(
+            field(BoxesConfig {
+                boxes: vec![2, 2],
+                ..base.clone()
+            }),
+            "boxes"
+        );
+        assert_eq!(
+            field(BoxesConfig {
+                filters: vec![],
+                ..base.clone()
+            }),
+            "filters"
+        );
+        assert_eq!(
+            field(BoxesConfig {
+                runs: 0,
+                ..base.clone()
+            }),
+            "runs"
+        );
+        assert_eq!(
+            field(BoxesConfig {
+                frames: 0,
+                ..base.clone()
+            }),
+            "frames"
+        );
+        assert_eq!(
+            field(BoxesConfig {
+                downsample: 0,
+                ..base.clone()
+            }),
+            "downsample"
+        );
+        // 12 boxes need 72 blocks for the per-coordinate CPF.
+        assert_eq!(
+            field(BoxesConfig {
+                evals: 71,
+                ..base.clone()
+            }),
+            "evals"
+        );
+        assert!(
+            BoxesConfig {
+                evals: 72,
+                ..base.clone()
+            }
+            .validate()
+            .is_ok()
+        );
+        // ... but only 12 with object blocks.
+        let obj = BoxesConfig {
+            evals: 12,
+            filters: vec![BoxFilter::Pf, BoxFilter::CpfObject],
+            ..base
+        };
+        assert!(obj.validate().is_ok());
+    }
+
+    #[test]
+    fn csv_rows_round_trip_and_budgets_match_the_paper() {
+        let row = CellRow {
+            boxes: 12,
+            dims: 72,
+            filter: BoxFilter::CpfObject,
+            blocks: 12,
+            run: 2,
+            trans_rmse_mm: 3.25,
+            rot_rmse_deg: 1.5,
+            ms_per_frame: 4.0,
+        };
+        assert_eq!(row.csv_line(), "12,72,cpf-object,12,2,3.2500,1.5000,4.000");
+        assert_eq!(CellRow::parse(&row.csv_line()).unwrap(), row);
+        assert!(CellRow::parse("1,6,pf,1,0,nan,1,1").is_err());
+        assert!(CellRow::parse("1,6,kf,1,0,1,1,1").is_err());
+        let cfg = BoxesConfig::default();
+        let particles = |f, n| {
+            blocks_and_particles(&cfg.track_config(f, n, 0), n)
+                .unwrap()
+                .1
+        };
+        assert_eq!(particles(BoxFilter::Pf, 12), 2000);
+        assert_eq!(particles(BoxFilter::Cpf, 1), 333);
+        assert_eq!(particles(BoxFilter::Cpf, 12), 27);
+        assert_eq!(particles(BoxFilter::CpfObject, 12), 166);
+        // Seeds differ between runs, filters and box counts.
+        let s = |n, f, r| track_seed(0, n, f, r);
+        assert_ne!(s(1, BoxFilter::Pf, 0), s(1, BoxFilter::Pf, 1));
+        assert_ne!(s(1, BoxFilter::Pf, 0), s(1, BoxFilter::Cpf, 0));
+        assert_ne!(s(1, BoxFilter::Pf, 0), s(2, BoxFilter::Pf, 0));
+        assert_ne!(sequence_seed(0, 1), sequence_seed(0, 2));
+    }
+
+    #[test]
+    fn runs_resumes_and_refuses_other_parameters() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = tiny();
+        let hidden = ProgressBar::hidden();
+        let a = run(&cfg, dir.path(), false, &hidden).unwrap();
+        assert_eq!((a.computed, a.skipped, a.simulated), (6, 0, 2));
+        assert_eq!(a.rows.len(), 6);
+        for r in &a.rows {
+            assert_eq!(r.dims, 6 * r.boxes);
+            assert_eq!(r.blocks, blocks_of(r.filter, r.boxes));
+            assert!(r.trans_rmse_mm.is_finite() && r.trans_rmse_mm >= 0.0);
+        }
+        for name in OUTPUT_FILES {
+            assert!(dir.path().join(name).is_file(), "{name}");
+        }
+        let img = image::open(dir.path().join("rmse_vs_dims.png")).unwrap();
+        assert_eq!((img.width(), img.height()), (1440, 520));
+        // Rerun: nothing recomputed, same rows.
+        let b = run(&cfg, dir.path(), false, &hidden).unwrap();
+        assert_eq!((b.computed, b.skipped, b.simulated), (0, 6, 0));
+        assert_eq!(a.rows, b.rows);
+        // Delete one cell: only it is recomputed, with the same metrics,
+        // on the reused sequence.
+        std::fs::remove_file(
+            dir.path()
+                .join("cells")
+                .join(cell_file_name(2, BoxFilter::Cpf, 0)),
+        )
+        .unwrap();
+        let c = run(&cfg, dir.path(), false, &hidden).unwrap();
+        assert_eq!(
+            (c.computed, c.skipped, c.simulated, c.reused_sequences),
+            (1, 5, 0, 1)
+        );
+        let strip = |rows: &[CellRow]| -> Vec<CellRow> {
+            rows.iter()
+                .map(|r| CellRow {
+                    ms_per_frame: 0.0,
+                    ..r.clone()
+                })
+                .map(|r| CellRow::parse(&r.csv_line()).unwrap())
+                .collect()
+        };
+        assert_eq!(strip(&a.rows), strip(&c.rows));
+        // Other parameters: refused, naming the field; --force starts over.
+        let other = BoxesConfig {
+            frames: 4,
+            ..cfg.clone()
+        };
+        match run(&other, dir.path(), false, &hidden) {
+            Err(BoxesError::Mismatch {
+                field: "frames", ..
+            }) => {}
+            r => panic!("expected a frames mismatch, got {r:?}"),
+        }
+        let d = run(&other, dir.path(), true, &hidden).unwrap();
+        assert_eq!((d.computed, d.skipped, d.simulated), (6, 0, 2));
+    }
+}

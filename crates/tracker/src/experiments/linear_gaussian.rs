@@ -1,0 +1,567 @@
+//! The paper's linear-Gaussian study ("Application to a Linear Gaussian
+//! System"): `x_t = x_{t−1} + v_t, v ~ N(0, I_D)`, `y_t ~ N(x_t, Q)`,
+//! `Q = (1−ρ)I + ρ11ᵀ`, tracked by the Kalman filter (the optimum), the
+//! bootstrap PF, and the CPF with per-coordinate blocks and exact or Dirac
+//! partial likelihoods, all at an equal budget of likelihood evaluations.
+//!
+//! Start with [`LgConfig::default`] (the paper's grid), [`run`] and
+//! [`write_outputs`]. The trajectory starts at `x_0 = 0`, known to every
+//! filter. Error per step = RMS over dimensions of (posterior mean − true
+//! state); per (D, ρ) cell the mean and std over all steps and runs;
+//! `P(err_CPF < err_PF) = Φ((μ_pf − μ_cpf)/√(σ_pf² + σ_cpf²))`.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use cpf::{
+    Blocks, CoordinateParticleFilter, Criterion, FilterConfig, FilterError, KalmanFilter,
+    PartialLikelihood, RandomWalkModel, Scheme, equal_budget,
+};
+use nalgebra::{DMatrix, DVector};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::plot::{self, Heatmap, LinePlot, PlotError, Series};
+
+/// What can go wrong in the study.
+#[derive(Debug, thiserror::Error)]
+pub enum LgError {
+    /// A configuration value out of its domain; `field` is the config field
+    /// (the CLI flag of the same name).
+    #[error("{field}: {message}")]
+    Invalid {
+        /// Field (flag) name, e.g. `dims`.
+        field: &'static str,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A filter failed (should not happen for a validated config).
+    #[error("filter: {0}")]
+    Filter(#[from] FilterError),
+    /// Writing a result file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// Drawing a plot failed.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+}
+
+/// The study's grid and budget.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LgConfig {
+    /// State dimensions D.
+    pub dims: Vec<usize>,
+    /// Correlations ρ of the observation noise.
+    pub rhos: Vec<f64>,
+    /// Independent trajectories per (D, ρ) cell.
+    pub runs: usize,
+    /// Time steps per trajectory.
+    pub steps: usize,
+    /// Likelihood evaluations per time step (equal budget).
+    pub evals: usize,
+    /// Seed of every random draw.
+    pub seed: u64,
+}
+
+impl Default for LgConfig {
+    /// The paper's grid: D ∈ {1,2,3,5,10,20,50}, ρ ∈ {0, 0.1, …, 0.9},
+    /// 10 runs of 100 steps, 2000 evaluations per step, seed 0.
+    fn default() -> Self {
+        Self {
+            dims: vec![1, 2, 3, 5, 10, 20, 50],
+            rhos: (0..10).map(|k| k as f64 / 10.0).collect(),
+            runs: 10,
+            steps: 100,
+            evals: 2000,
+            seed: 0,
+        }
+    }
+}
+
+impl LgConfig {
+    /// Checks every field; the error names the field.
+    pub fn validate(&self) -> Result<(), LgError> {
+        let bad = |field, message: String| Err(LgError::Invalid { field, message });
+        if self.dims.is_empty() {
+            return bad("dims", "the list is empty".into());
+        }
+        if self.dims.contains(&0) {
+            return bad("dims", "dimensions must be at least 1".into());
+        }
+        if self.rhos.is_empty() {
+            return bad("rhos", "the list is empty".into());
+        }
+        if self.runs == 0 {
+            return bad("runs", "must be at least 1".into());
+        }
+        if self.steps == 0 {
+            return bad("steps", "must be at least 1".into());
+        }
+        let max_d = self.dims.iter().copied().max().unwrap_or(1);
+        if self.evals < max_d {
+            return bad(
+                "evals",
+                format!(
+                    "{} evaluations per step is fewer than the {max_d} blocks of the CPF at D = {max_d}",
+                    self.evals
+                ),
+            );
+        }
+        for &rho in &self.rhos {
+            for &d in &self.dims {
+                let lower = if d > 1 { -1.0 / (d as f64 - 1.0) } else { f64::NEG_INFINITY };
+                if !(rho > lower && rho < 1.0) {
+                    return bad(
+                        "rhos",
+                        format!(
+                            "rho = {rho} makes Q = (1-rho)I + rho*11^T not positive definite at D = {d} (need {} < rho < 1)",
+                            if d > 1 { format!("{lower:.4}") } else { "-inf".into() }
+                        ),
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The four filters of the study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FilterKind {
+    /// The Kalman filter (exact posterior).
+    Kalman,
+    /// Bootstrap particle filter with `evals` particles.
+    Pf,
+    /// CPF, per-coordinate blocks, unsampled coordinates integrated out.
+    CpfExact,
+    /// CPF, per-coordinate blocks, Dirac (zero) unsampled coordinates.
+    CpfApprox,
+}
+
+impl FilterKind {
+    /// Every filter, in output order.
+    pub const ALL: [FilterKind; 4] = [
+        FilterKind::Kalman,
+        FilterKind::Pf,
+        FilterKind::CpfExact,
+        FilterKind::CpfApprox,
+    ];
+
+    /// Name in the CSV files: `kalman`, `pf`, `cpf_exact`, `cpf_approx`.
+    pub fn name(self) -> &'static str {
+        match self {
+            FilterKind::Kalman => "kalman",
+            FilterKind::Pf => "pf",
+            FilterKind::CpfExact => "cpf_exact",
+            FilterKind::CpfApprox => "cpf_approx",
+        }
+    }
+}
+
+/// Mean and standard deviation of the per-step RMS error.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ErrorStats {
+    /// Mean over steps and runs.
+    pub mean: f64,
+    /// Sample standard deviation over steps and runs.
+    pub std: f64,
+}
+
+/// The results of one (D, ρ) cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellResult {
+    /// State dimension.
+    pub dim: usize,
+    /// Observation correlation.
+    pub rho: f64,
+    /// Error statistics per filter, in [`FilterKind::ALL`] order.
+    pub stats: [ErrorStats; 4],
+    /// P(err_cpf_exact < err_pf).
+    pub p_exact: f64,
+    /// P(err_cpf_approx < err_pf).
+    pub p_approx: f64,
+}
+
+impl CellResult {
+    /// The statistics of one filter.
+    pub fn stats_of(&self, kind: FilterKind) -> ErrorStats {
+        self.stats[FilterKind::ALL.iter().position(|&k| k == kind).unwrap_or(0)]
+    }
+}
+
+/// Everything the study produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LgResults {
+    /// The configuration that produced it.
+    pub config: LgConfig,
+    /// One entry per (D, ρ), dims outer, rhos inner, in config order.
+    pub cells: Vec<CellResult>,
+}
+
+impl LgResults {
+    /// The cell of dimension `dim` and correlation `rho`, if in the grid.
+    pub fn cell(&self, dim: usize, rho: f64) -> Option<&CellResult> {
+        self.cells.iter().find(|c| c.dim == dim && c.rho == rho)
+    }
+}
+
+/// The standard normal CDF Φ, via erfc (Numerical Recipes' Chebyshev fit,
+/// relative error < 1.2e-7).
+pub fn normal_cdf(x: f64) -> f64 {
+    let z = x.abs() / std::f64::consts::SQRT_2;
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let poly = -z * z - 1.265_512_23
+        + t * (1.000_023_68
+            + t * (0.374_091_96
+                + t * (0.096_784_18
+                    + t * (-0.186_288_06
+                        + t * (0.278_868_07
+                            + t * (-1.135_203_98
+                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
+    let erfc = t * poly.exp();
+    if x >= 0.0 { 1.0 - 0.5 * erfc } else { 0.5 * erfc }
+}
+
+/// The paper's `P(err_a < err_b) = Φ((μ_b − μ_a)/√(σ_a² + σ_b²))`.
+pub fn p_better(a: ErrorStats, b: ErrorStats) -> f64 {
+    let s = (a.std * a.std + b.std * b.std).sqrt();
+    if s > 0.0 {
+        normal_cdf((b.mean - a.mean) / s)
+    } else if a.mean < b.mean {
+        1.0
+    } else if a.mean > b.mean {
+        0.0
+    } else {
+        0.5
+    }
+}
+
+fn rms_error(mean: &[f64], truth: &[f64]) -> f64 {
+    let s: f64 = mean.iter().zip(truth).map(|(m, x)| (m - x).powi(2)).sum();
+    (s / truth.len() as f64).sqrt()
+}
+
+fn stream_seed(seed: u64, dim: usize, rho: f64, run: usize, what: u64) -> u64 {
+    let mut h = cpf::rng::hash2(seed, dim as u64);
+    h = cpf::rng::hash2(h, rho.to_bits());
+    h = cpf::rng::hash2(h, run as u64);
+    cpf::rng::hash2(h, what)
+}
+
+/// Runs one trajectory of one cell; returns the per-step errors of each
+/// filter (in [`FilterKind::ALL`] order).
+fn run_one(cfg: &LgConfig, dim: usize, rho: f64, run: usize) -> Result<[Vec<f64>; 4], LgError> {
+    let single = Blocks::single(dim)?;
+    let per = Blocks::per_coordinate(dim)?;
+    let dirac = RandomWalkModel::equicorrelated(dim, rho, PartialLikelihood::Dirac, &per)?;
+    let exact = RandomWalkModel::equicorrelated(dim, rho, PartialLikelihood::Exact, &per)?;
+    let q: DMatrix<f64> = dirac.observation_cov().clone();
+    // The authors' resampling: multinomial when KL(w‖uniform) > 2.0.
+    let config = |blocks: Blocks, what: u64| {
+        FilterConfig::new(blocks)
+            .with_seed(stream_seed(cfg.seed, dim, rho, run, what))
+            .with_resampling(Scheme::Multinomial, Criterion::KlAbove(2.0))
+            .with_parallel(false)
+    };
+    let n_pf = equal_budget(cfg.evals, &single)?;
+    let n_cpf = equal_budget(cfg.evals, &per)?;
+    let x0 = vec![0.0; dim];
+    let mut pf = CoordinateParticleFilter::from_states(config(single, 1), vec![x0.clone(); n_pf])?;
+    let mut cpf_exact =
+        CoordinateParticleFilter::from_states(config(per.clone(), 2), vec![x0.clone(); n_cpf])?;
+    let mut cpf_approx =
+        CoordinateParticleFilter::from_states(config(per, 3), vec![x0.clone(); n_cpf])?;
+    let mut kf = KalmanFilter::new(DVector::zeros(dim), DMatrix::zeros(dim, dim))?;
+    let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(cfg.seed, dim, rho, run, 0));
+    let mut x = x0;
+    let mut errors: [Vec<f64>; 4] = std::array::from_fn(|_| Vec::with_capacity(cfg.steps));
+    for _ in 0..cfg.steps {
+        x = dirac.sample_transition(&x, &mut rng);
+        let y = dirac.sample_observation(&x, &mut rng);
+        kf.step_random_walk(&q, &y)?;
+        pf.step(&dirac, &y)?;
+        cpf_exact.step(&exact, &y)?;
+        cpf_approx.step(&dirac, &y)?;
+        errors[0].push(rms_error(kf.mean.as_slice(), &x));
+        errors[1].push(rms_error(pf.mean().as_slice(), &x));
+        errors[2].push(rms_error(cpf_exact.mean().as_slice(), &x));
+        errors[3].push(rms_error(cpf_approx.mean().as_slice(), &x));
+    }
+    Ok(errors)
+}
+
+pub(crate) fn stats(values: &[f64]) -> ErrorStats {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = if values.len() > 1 {
+        values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    ErrorStats {
+        mean,
+        std: var.sqrt(),
+    }
+}
+
+/// Runs the whole grid, in parallel over (cell, run) pairs with rayon;
+/// `progress` is called once per finished trajectory (`cells × runs` calls).
+/// The result depends only on the config, not on the thread count.
+pub fn run(cfg: &LgConfig, progress: &(dyn Fn() + Sync)) -> Result<LgResults, LgError> {
+    cfg.validate()?;
+    let mut jobs: Vec<(usize, usize, usize)> = Vec::new(); // (dim index, rho index, run)
+    for di in 0..cfg.dims.len() {
+        for ri in 0..cfg.rhos.len() {
+            for run in 0..cfg.runs {
+                jobs.push((di, ri, run));
+            }
+        }
+    }
+    // Largest dimensions first, for load balance; results are re-ordered below.
+    jobs.sort_by_key(|&(di, ri, run)| (std::cmp::Reverse(cfg.dims[di]), di, ri, run));
+    let results: Vec<((usize, usize, usize), [Vec<f64>; 4])> = jobs
+        .par_iter()
+        .with_max_len(1)
+        .map(|&(di, ri, run)| {
+            let e = run_one(cfg, cfg.dims[di], cfg.rhos[ri], run)?;
+            progress();
+            Ok(((di, ri, run), e))
+        })
+        .collect::<Result<_, LgError>>()?;
+    let mut per_cell: Vec<[Vec<f64>; 4]> = (0..cfg.dims.len() * cfg.rhos.len())
+        .map(|_| std::array::from_fn(|_| Vec::new()))
+        .collect();
+    let mut sorted = results;
+    sorted.sort_by_key(|&(k, _)| k);
+    for ((di, ri, _), e) in sorted {
+        let cell = &mut per_cell[di * cfg.rhos.len() + ri];
+        for (acc, v) in cell.iter_mut().zip(e) {
+            acc.extend(v);
+        }
+    }
+    let mut cells = Vec::with_capacity(per_cell.len());
+    for (idx, errs) in per_cell.iter().enumerate() {
+        let st: [ErrorStats; 4] = std::array::from_fn(|k| stats(&errs[k]));
+        cells.push(CellResult {
+            dim: cfg.dims[idx / cfg.rhos.len()],
+            rho: cfg.rhos[idx % cfg.rhos.len()],
+            stats: st,
+            p_exact: p_better(st[2], st[1]),
+            p_approx: p_better(st[3], st[1]),
+        });
+    }
+    Ok(LgResults {
+        config: cfg.clone(),
+        cells,
+    })
+}
+
+/// Writes `bytes` to `dir/name` via a temporary name and a rename.
+pub(crate) fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), LgError> {
+    let path = dir.join(name);
+    let tmp = dir.join(format!(".{name}.tmp"));
+    let io = |source| LgError::Io {
+        path: path.clone(),
+        source,
+    };
+    let mut f = std::fs::File::create(&tmp).map_err(io)?;
+    f.write_all(bytes).map_err(io)?;
+    f.sync_all().map_err(io)?;
+    drop(f);
+    std::fs::rename(&tmp, &path).map_err(io)
+}
+
+/// The contents of `summary.csv`: `dim,rho,filter,rmse_mean,rmse_std`.
+pub fn summary_csv(results: &LgResults) -> String {
+    let mut s = String::from("dim,rho,filter,rmse_mean,rmse_std\n");
+    for c in &results.cells {
+        for (k, st) in FilterKind::ALL.iter().zip(&c.stats) {
+            s += &format!("{},{},{},{:.6},{:.6}\n", c.dim, c.rho, k.name(), st.mean, st.std);
+        }
+    }
+    s
+}
+
+/// The contents of `p_better.csv`: `dim,rho,exact,approx`.
+pub fn p_better_csv(results: &LgResults) -> String {
+    let mut s = String::from("dim,rho,exact,approx\n");
+    for c in &results.cells {
+        s += &format!("{},{},{:.4},{:.4}\n", c.dim, c.rho, c.p_exact, c.p_approx);
+    }
+    s
+}
+
+/// The files [`write_outputs`] writes, relative to the output directory.
+pub const OUTPUT_FILES: [&str; 6] = [
+    "summary.csv",
+    "p_better.csv",
+    "heatmap_exact.png",
+    "heatmap_approx.png",
+    "error_vs_rho_d5.png",
+    "error_vs_dim_rho0.4.png",
+];
+
+/// Writes the CSVs and plots into `dir` (created if missing). The two line
+/// plots are drawn when the grid holds D = 5 (resp. ρ = 0.4) and at least two
+/// points along the other axis; otherwise they are skipped. Returns the
+/// files written.
+pub fn write_outputs(results: &LgResults, dir: &Path) -> Result<Vec<PathBuf>, LgError> {
+    std::fs::create_dir_all(dir).map_err(|source| LgError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut written = Vec::new();
+    write_atomic(dir, "summary.csv", summary_csv(results).as_bytes())?;
+    written.push(dir.join("summary.csv"));
+    write_atomic(dir, "p_better.csv", p_better_csv(results).as_bytes())?;
+    written.push(dir.join("p_better.csv"));
+    let cfg = &results.config;
+    for (name, pick, label) in [
+        ("heatmap_exact.png", 0, "exact"),
+        ("heatmap_approx.png", 1, "Dirac approximation"),
+    ] {
+        let values: Vec<Vec<f64>> = cfg
+            .dims
+            .iter()
+            .map(|&d| {
+                cfg.rhos
+                    .iter()
+                    .map(|&r| {
+                        results.cell(d, r).map_or(f64::NAN, |c| {
+                            if pick == 0 { c.p_exact } else { c.p_approx }
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        let hm = Heatmap {
+            title: format!("P(err CPF < err PF), CPF {label}"),
+            x_label: "correlation rho".into(),
+            y_label: "dimension D".into(),
+            x_ticks: cfg.rhos.iter().map(|r| format!("{r}")).collect(),
+            y_ticks: cfg.dims.iter().map(|d| d.to_string()).collect(),
+            values,
+            range: (0.0, 1.0),
+            scale_label: "P(CPF better)".into(),
+            decimals: 2,
+        };
+        let path = dir.join(name);
+        plot::heatmap(&path, &hm, (820, 560))?;
+        written.push(path);
+    }
+    let series_over = |cells: &[&CellResult]| -> Vec<Series> {
+        FilterKind::ALL
+            .iter()
+            .map(|&k| Series {
+                name: k.name().into(),
+                mean: cells.iter().map(|c| c.stats_of(k).mean).collect(),
+                std: Some(cells.iter().map(|c| c.stats_of(k).std).collect()),
+            })
+            .collect()
+    };
+    let d5: Vec<&CellResult> = results.cells.iter().filter(|c| c.dim == 5).collect();
+    if d5.len() >= 2 {
+        let plot = LinePlot {
+            title: "RMS error vs correlation, D = 5".into(),
+            x_label: "correlation rho".into(),
+            y_label: "RMS error (mean ± std)".into(),
+            x: d5.iter().map(|c| c.rho).collect(),
+            log_x: false,
+            series: series_over(&d5),
+        };
+        let path = dir.join("error_vs_rho_d5.png");
+        plot::line_plot(&path, &plot, (820, 560))?;
+        written.push(path);
+    }
+    let r04: Vec<&CellResult> = results
+        .cells
+        .iter()
+        .filter(|c| (c.rho - 0.4).abs() < 1e-12)
+        .collect();
+    if r04.len() >= 2 {
+        let plot = LinePlot {
+            title: "RMS error vs dimension, rho = 0.4".into(),
+            x_label: "dimension D (log scale)".into(),
+            y_label: "RMS error (mean ± std)".into(),
+            x: r04.iter().map(|c| c.dim as f64).collect(),
+            log_x: true,
+            series: series_over(&r04),
+        };
+        let path = dir.join("error_vs_dim_rho0.4.png");
+        plot::line_plot(&path, &plot, (820, 560))?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn normal_cdf_known_values() {
+        assert!((normal_cdf(0.0) - 0.5).abs() < 1e-7);
+        assert!((normal_cdf(1.0) - 0.841_344_746).abs() < 1e-7);
+        assert!((normal_cdf(-1.96) - 0.024_997_895).abs() < 1e-7);
+        assert!((normal_cdf(3.0) - 0.998_650_102).abs() < 1e-7);
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let field = |c: LgConfig| match c.validate() {
+            Err(LgError::Invalid { field, .. }) => field,
+            other => panic!("expected an error, got {other:?}"),
+        };
+        let base = LgConfig::default();
+        assert!(base.validate().is_ok());
+        assert_eq!(field(LgConfig { dims: vec![0, 2], ..base.clone() }), "dims");
+        assert_eq!(field(LgConfig { dims: vec![], ..base.clone() }), "dims");
+        assert_eq!(field(LgConfig { rhos: vec![], ..base.clone() }), "rhos");
+        assert_eq!(field(LgConfig { rhos: vec![1.0], ..base.clone() }), "rhos");
+        assert_eq!(field(LgConfig { rhos: vec![-0.3], dims: vec![5], ..base.clone() }), "rhos");
+        assert!(LgConfig { rhos: vec![-0.2], dims: vec![5], ..base.clone() }.validate().is_ok());
+        assert_eq!(field(LgConfig { runs: 0, ..base.clone() }), "runs");
+        assert_eq!(field(LgConfig { evals: 49, ..base.clone() }), "evals");
+        assert_eq!(field(LgConfig { steps: 0, ..base }), "steps");
+    }
+
+    #[test]
+    fn tiny_grid_shows_kalman_lowest_and_is_deterministic() {
+        let cfg = LgConfig {
+            dims: vec![2, 10],
+            rhos: vec![0.0, 0.5],
+            runs: 2,
+            steps: 20,
+            evals: 500,
+            seed: 3,
+        };
+        let count = std::sync::atomic::AtomicUsize::new(0);
+        let tick = || {
+            count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        };
+        let a = run(&cfg, &tick).unwrap();
+        assert_eq!(count.into_inner(), 8);
+        assert_eq!(a.cells.len(), 4);
+        for c in &a.cells {
+            assert!((0.0..=1.0).contains(&c.p_exact) && (0.0..=1.0).contains(&c.p_approx));
+            // At D = 10 with 500 evaluations the particle filters' Monte Carlo
+            // error is large (PF ~1.0 vs Kalman ~0.75 RMS), so the optimum is
+            // lowest by a wide margin, not by luck of the seed.
+            if c.dim == 10 {
+                let k = c.stats_of(FilterKind::Kalman).mean;
+                for f in [FilterKind::Pf, FilterKind::CpfExact, FilterKind::CpfApprox] {
+                    assert!(k < c.stats_of(f).mean, "{c:?}");
+                }
+            }
+        }
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let b = pool.install(|| run(&cfg, &|| {})).unwrap();
+        assert_eq!(a, b);
+    }
+}

@@ -1,0 +1,5 @@
+//! The paper's experiments: each module runs one study end to end and writes
+//! its CSVs and plots.
+
+pub mod boxes;
+pub mod linear_gaussian;

@@ -1,0 +1,360 @@
+//! Generic PNG plots with plotters' bitmap backend: a heat map with a colour
+//! scale and the value printed in every cell, and a line plot of several
+//! named series with mean ± std error bars. Files are drawn under a
+//! temporary name and renamed when complete.
+
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+/// A plot could not be drawn or written.
+#[derive(Debug, thiserror::Error)]
+#[error("plot {path}: {message}")]
+pub struct PlotError {
+    /// The file being written.
+    pub path: PathBuf,
+    /// What went wrong.
+    pub message: String,
+}
+
+fn err(path: &Path, e: impl std::fmt::Display) -> PlotError {
+    PlotError {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// A heat map over a grid of categories.
+#[derive(Debug, Clone)]
+pub struct Heatmap {
+    /// Title above the plot.
+    pub title: String,
+    /// Label of the horizontal axis.
+    pub x_label: String,
+    /// Label of the vertical axis.
+    pub y_label: String,
+    /// Category names along x (columns).
+    pub x_ticks: Vec<String>,
+    /// Category names along y (rows, bottom to top).
+    pub y_ticks: Vec<String>,
+    /// `values[row][col]`; NaN cells are drawn grey and left blank.
+    pub values: Vec<Vec<f64>>,
+    /// Values mapped to the two ends of the colour scale.
+    pub range: (f64, f64),
+    /// Label of the colour scale.
+    pub scale_label: String,
+    /// Decimals of the numbers printed in the cells.
+    pub decimals: usize,
+}
+
+/// Diverging colour map: blue (t = 0) → white (t = 0.5) → red (t = 1).
+pub fn diverging(t: f64) -> RGBColor {
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.5 };
+    let (lo, mid, hi) = ((33.0, 102.0, 172.0), (247.0, 247.0, 247.0), (178.0, 24.0, 43.0));
+    let lerp = |a: f64, b: f64, s: f64| (a + (b - a) * s).round() as u8;
+    let (a, b, s): ((f64, f64, f64), (f64, f64, f64), f64) = if t < 0.5 {
+        (lo, mid, t * 2.0)
+    } else {
+        (mid, hi, (t - 0.5) * 2.0)
+    };
+    RGBColor(lerp(a.0, b.0, s), lerp(a.1, b.1, s), lerp(a.2, b.2, s))
+}
+
+/// Draws `hm` to a PNG at `path` (width × height pixels).
+pub fn heatmap(path: &Path, hm: &Heatmap, size: (u32, u32)) -> Result<(), PlotError> {
+    let (nx, ny) = (hm.x_ticks.len(), hm.y_ticks.len());
+    if nx == 0 || ny == 0 || hm.values.len() != ny || hm.values.iter().any(|r| r.len() != nx) {
+        return Err(err(path, "heat map values do not match the tick counts"));
+    }
+    let (lo, hi) = hm.range;
+    if !(hi > lo) {
+        return Err(err(path, "heat map range must be increasing"));
+    }
+    with_temp(path, |tmp| {
+        let root = BitMapBackend::new(tmp, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(path, e))?;
+        let (main, bar) = root.split_horizontally(size.0.saturating_sub(110));
+        let mut chart = ChartBuilder::on(&main)
+            .caption(&hm.title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(55)
+            .build_cartesian_2d((0..nx).into_segmented(), (0..ny).into_segmented())
+            .map_err(|e| err(path, e))?;
+        let label = |ticks: &[String], v: &SegmentValue<usize>| match v {
+            SegmentValue::CenterOf(i) => ticks.get(*i).cloned().unwrap_or_default(),
+            _ => String::new(),
+        };
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_labels(nx)
+            .y_labels(ny)
+            .x_label_formatter(&|v| label(&hm.x_ticks, v))
+            .y_label_formatter(&|v| label(&hm.y_ticks, v))
+            .x_desc(&hm.x_label)
+            .y_desc(&hm.y_label)
+            .label_style(("sans-serif", 15))
+            .draw()
+            .map_err(|e| err(path, e))?;
+        for (j, row) in hm.values.iter().enumerate() {
+            for (i, &v) in row.iter().enumerate() {
+                let colour = if v.is_finite() {
+                    diverging((v - lo) / (hi - lo))
+                } else {
+                    RGBColor(200, 200, 200)
+                };
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [
+                            (SegmentValue::Exact(i), SegmentValue::Exact(j)),
+                            (SegmentValue::Exact(i + 1), SegmentValue::Exact(j + 1)),
+                        ],
+                        colour.filled(),
+                    )))
+                    .map_err(|e| err(path, e))?;
+                if v.is_finite() {
+                    let font = ("sans-serif", 13).into_font().color(&BLACK);
+                    let style = font.pos(plotters::style::text_anchor::Pos::new(
+                        plotters::style::text_anchor::HPos::Center,
+                        plotters::style::text_anchor::VPos::Center,
+                    ));
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            format!("{v:.*}", hm.decimals),
+                            (SegmentValue::CenterOf(i), SegmentValue::CenterOf(j)),
+                            style,
+                        )))
+                        .map_err(|e| err(path, e))?;
+                }
+            }
+        }
+        colour_bar(&bar, lo, hi, &hm.scale_label).map_err(|e| err(path, e))?;
+        root.present().map_err(|e| err(path, e))
+    })
+}
+
+fn colour_bar(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    lo: f64,
+    hi: f64,
+    label: &str,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(45)
+        .margin_bottom(57)
+        .margin_right(10)
+        .y_label_area_size(0)
+        .right_y_label_area_size(50)
+        .build_cartesian_2d(0f64..1f64, lo..hi)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc(label)
+        .y_labels(6)
+        .label_style(("sans-serif", 13))
+        .draw()?;
+    let steps = 100;
+    chart.draw_series((0..steps).map(|k| {
+        let a = lo + (hi - lo) * k as f64 / steps as f64;
+        let b = lo + (hi - lo) * (k + 1) as f64 / steps as f64;
+        let t = (k as f64 + 0.5) / steps as f64;
+        Rectangle::new([(0.0, a), (1.0, b)], diverging(t).filled())
+    }))?;
+    Ok(())
+}
+
+/// One named curve of a line plot: mean values, optionally ± std bars.
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Legend name.
+    pub name: String,
+    /// Mean value per x position.
+    pub mean: Vec<f64>,
+    /// Standard deviation per x position (drawn as error bars), if any.
+    pub std: Option<Vec<f64>>,
+}
+
+/// A line plot of several series against shared x positions.
+#[derive(Debug, Clone)]
+pub struct LinePlot {
+    /// Title above the plot.
+    pub title: String,
+    /// Label of the horizontal axis.
+    pub x_label: String,
+    /// Label of the vertical axis.
+    pub y_label: String,
+    /// x value of each point (shared by every series).
+    pub x: Vec<f64>,
+    /// Draw x on a log scale (x must be positive).
+    pub log_x: bool,
+    /// The curves.
+    pub series: Vec<Series>,
+}
+
+/// Draws `plot` to a PNG at `path`.
+pub fn line_plot(path: &Path, plot: &LinePlot, size: (u32, u32)) -> Result<(), PlotError> {
+    let n = plot.x.len();
+    if n == 0
+        || plot.series.iter().any(|s| {
+            s.mean.len() != n || s.std.as_ref().is_some_and(|d| d.len() != n)
+        })
+    {
+        return Err(err(path, "every series needs one value per x position"));
+    }
+    if plot.log_x && plot.x.iter().any(|&x| !(x > 0.0)) {
+        return Err(err(path, "log-scale x values must be positive"));
+    }
+    let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
+    for s in &plot.series {
+        for k in 0..n {
+            let d = s.std.as_ref().map_or(0.0, |d| d[k]);
+            if s.mean[k].is_finite() && d.is_finite() {
+                ymin = ymin.min(s.mean[k] - d);
+                ymax = ymax.max(s.mean[k] + d);
+            }
+        }
+    }
+    if !ymin.is_finite() {
+        (ymin, ymax) = (0.0, 1.0);
+    }
+    let pad = ((ymax - ymin) * 0.06).max(1e-9);
+    let y_range = (ymin - pad).min(0.0f64.max(ymin - pad))..ymax + pad;
+    let xmin = plot.x.iter().copied().fold(f64::INFINITY, f64::min);
+    let xmax = plot.x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    with_temp(path, |tmp| {
+        let root = BitMapBackend::new(tmp, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(path, e))?;
+        let result = if plot.log_x {
+            let range = (xmin / 1.15..xmax * 1.15).log_scale();
+            draw_lines(&root, plot, range, y_range)
+        } else {
+            let pad = ((xmax - xmin) * 0.04).max(0.05);
+            draw_lines(&root, plot, xmin - pad..xmax + pad, y_range)
+        };
+        result.map_err(|e| err(path, e))?;
+        root.present().map_err(|e| err(path, e))
+    })
+}
+
+fn draw_lines<X>(
+    root: &DrawingArea<BitMapBackend<'_>, Shift>,
+    plot: &LinePlot,
+    x_range: X,
+    y_range: std::ops::Range<f64>,
+) -> Result<(), Box<dyn std::error::Error>>
+where
+    X: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
+    X::CoordDescType: plotters::coord::ranged1d::ValueFormatter<f64>,
+{
+    let mut chart = ChartBuilder::on(root)
+        .caption(&plot.title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x_range, y_range)?;
+    chart
+        .configure_mesh()
+        .x_desc(&plot.x_label)
+        .y_desc(&plot.y_label)
+        .label_style(("sans-serif", 15))
+        .draw()?;
+    for (i, s) in plot.series.iter().enumerate() {
+        let colour = Palette99::pick(i).to_rgba();
+        let pts: Vec<(f64, f64)> = plot.x.iter().copied().zip(s.mean.iter().copied()).collect();
+        chart
+            .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))?
+            .label(&s.name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled())))?;
+        if let Some(std) = &s.std {
+            chart.draw_series(plot.x.iter().zip(&s.mean).zip(std).map(|((&x, &m), &d)| {
+                ErrorBar::new_vertical(x, m - d, m, m + d, colour.stroke_width(1), 8)
+            }))?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 15))
+        .draw()?;
+    Ok(())
+}
+
+/// Runs `draw` on a temporary `.png` path next to `path`, then renames it.
+fn with_temp(
+    path: &Path,
+    draw: impl FnOnce(&Path) -> Result<(), PlotError>,
+) -> Result<(), PlotError> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "plot.png".into());
+    let tmp = path.with_file_name(format!(".{name}.tmp.png"));
+    let result = draw(&tmp);
+    match result {
+        Ok(()) => std::fs::rename(&tmp, path).map_err(|e| err(path, e)),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn colour_map_ends_and_middle() {
+        assert_eq!(diverging(0.5), RGBColor(247, 247, 247));
+        assert_eq!(diverging(0.0), RGBColor(33, 102, 172));
+        assert_eq!(diverging(2.0), diverging(1.0));
+        assert_eq!(diverging(f64::NAN), diverging(0.5));
+    }
+
+    #[test]
+    fn draws_both_plots_and_rejects_bad_shapes() {
+        let dir = tempfile::tempdir().unwrap();
+        let hm = Heatmap {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            x_ticks: vec!["a".into(), "b".into()],
+            y_ticks: vec!["1".into()],
+            values: vec![vec![0.2, f64::NAN]],
+            range: (0.0, 1.0),
+            scale_label: "P".into(),
+            decimals: 2,
+        };
+        let p = dir.path().join("h.png");
+        heatmap(&p, &hm, (400, 300)).unwrap();
+        let img = image::open(&p).unwrap();
+        assert_eq!((img.width(), img.height()), (400, 300));
+        let mut bad = hm.clone();
+        bad.values = vec![vec![0.1]];
+        assert!(heatmap(&dir.path().join("bad.png"), &bad, (400, 300)).is_err());
+        assert!(!dir.path().join("bad.png").exists());
+        let lp = LinePlot {
+            title: "l".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            x: vec![1.0, 2.0, 5.0],
+            log_x: true,
+            series: vec![Series {
+                name: "s".into(),
+                mean: vec![1.0, 2.0, 1.5],
+                std: Some(vec![0.1, 0.2, 0.1]),
+            }],
+        };
+        let p = dir.path().join("l.png");
+        line_plot(&p, &lp, (500, 350)).unwrap();
+        assert!(image::open(&p).is_ok());
+        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(names.len(), 2, "temporary files left behind");
+    }
+}

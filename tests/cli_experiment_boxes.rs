@@ -1,0 +1,224 @@
+//! `cpf-tracker experiment boxes` end to end on a tiny grid: the CSV schema
+//! and the other outputs, determinism, resuming after an interruption (only
+//! the missing cell is recomputed), refusing a directory made with other
+//! flags, and bad flags exiting 2 with one line naming the flag.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+const HEADER: &str = "boxes,dims,filter,blocks,run,trans_rmse_mm,rot_rmse_deg,ms_per_frame";
+
+/// The tiny grid: 2 box counts × 3 filters × 1 run, 4 frames at 40×30.
+const TINY: &[&str] = &[
+    "--boxes",
+    "1,2",
+    "--runs",
+    "1",
+    "--frames",
+    "4",
+    "--evals",
+    "60",
+    "--downsample",
+    "16",
+    "--seed",
+    "3",
+    "--quiet",
+];
+
+fn boxes(args: &[&str], out: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cpf-tracker"))
+        .args(["experiment", "boxes"])
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .expect("run cpf-tracker")
+}
+
+fn ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "exit {:?}\nstdout: {}\nstderr: {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// `summary.csv` without the machine-dependent ms_per_frame column.
+fn without_timing(csv: &str) -> Vec<String> {
+    csv.lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_string())
+        .collect()
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn tiny_grid_writes_the_schema_and_is_deterministic() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("a");
+    let stdout = ok(&boxes(TINY, &out));
+    assert!(stdout.contains("6 cells computed, 0 skipped"), "{stdout}");
+    assert!(stdout.contains("2 sequences simulated"), "{stdout}");
+
+    let csv = read(&out.join("summary.csv"));
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some(HEADER));
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    assert_eq!(rows.len(), 6, "{csv}");
+    let mut expected = Vec::new();
+    for n in [1usize, 2] {
+        for (filter, blocks) in [("pf", 1), ("cpf", 6 * n), ("cpf-object", n)] {
+            expected.push((n, filter.to_string(), blocks));
+        }
+    }
+    for (row, (n, filter, blocks)) in rows.iter().zip(&expected) {
+        assert_eq!(row.len(), 8, "{row:?}");
+        assert_eq!(row[0].parse::<usize>().unwrap(), *n);
+        assert_eq!(row[1].parse::<usize>().unwrap(), 6 * n);
+        assert_eq!(&row[2], filter);
+        assert_eq!(row[3].parse::<usize>().unwrap(), *blocks);
+        assert_eq!(row[4], "0");
+        for v in &row[5..] {
+            let x: f64 = v.parse().unwrap();
+            assert!(x.is_finite() && x >= 0.0, "{row:?}");
+        }
+        // A tracker that tracks: errors of a few cm / degrees at most.
+        assert!(row[5].parse::<f64>().unwrap() < 100.0, "{row:?}");
+    }
+
+    let md = read(&out.join("summary.md"));
+    assert!(md.contains("| boxes | dims | filter |"), "{md}");
+    let table_rows = md
+        .lines()
+        .filter(|l| l.starts_with("| ") && l.contains(" ± "))
+        .count();
+    assert_eq!(table_rows, 6, "{md}");
+    assert!(md.contains("| 2 | 12 | cpf | 12 | 5 |"), "{md}");
+    let img = image::open(out.join("rmse_vs_dims.png")).expect("a PNG plot");
+    assert!(img.width() > img.height(), "two panels side by side");
+    for n in [1, 2] {
+        let seq = out.join(format!("sequences/{n}boxes"));
+        assert!(seq.join("sequence.ron").is_file(), "{}", seq.display());
+    }
+    assert!(out.join("params.ron").is_file());
+    assert_eq!(std::fs::read_dir(out.join("cells")).unwrap().count(), 6);
+
+    // Same flags, fresh directory: the same numbers.
+    let out_b = dir.path().join("b");
+    ok(&boxes(TINY, &out_b));
+    assert_eq!(
+        without_timing(&csv),
+        without_timing(&read(&out_b.join("summary.csv")))
+    );
+}
+
+#[test]
+fn resume_recomputes_only_the_missing_cell() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    ok(&boxes(TINY, &out));
+    let first = read(&out.join("summary.csv"));
+    let cell = out.join("cells/2boxes_cpf_run0.csv");
+    let cell_before = read(&cell);
+
+    // An interrupted run: one cell and the summaries missing.
+    std::fs::remove_file(&cell).unwrap();
+    std::fs::remove_file(out.join("summary.csv")).unwrap();
+    std::fs::remove_file(out.join("summary.md")).unwrap();
+    let stdout = ok(&boxes(TINY, &out));
+    assert!(stdout.contains("1 cells computed, 5 skipped"), "{stdout}");
+    assert!(
+        stdout.contains("0 sequences simulated, 1 reused"),
+        "{stdout}"
+    );
+    assert_eq!(
+        without_timing(&first),
+        without_timing(&read(&out.join("summary.csv")))
+    );
+    assert_eq!(without_timing(&cell_before), without_timing(&read(&cell)));
+    assert!(out.join("summary.md").is_file());
+
+    // Nothing missing: nothing recomputed.
+    let stdout = ok(&boxes(TINY, &out));
+    assert!(stdout.contains("0 cells computed, 6 skipped"), "{stdout}");
+
+    // Other flags into the same directory: refused, naming the flag.
+    let mut other: Vec<&str> = TINY.to_vec();
+    let i = other.iter().position(|a| *a == "--frames").unwrap();
+    other[i + 1] = "5";
+    let o = boxes(&other, &out);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.starts_with("error: --frames:"), "{err}");
+    assert_eq!(
+        without_timing(&first),
+        without_timing(&read(&out.join("summary.csv")))
+    );
+    // ... unless --force, which starts over.
+    other.push("--force");
+    let stdout = ok(&boxes(&other, &out));
+    assert!(stdout.contains("6 cells computed, 0 skipped"), "{stdout}");
+    assert!(stdout.contains("2 sequences simulated"), "{stdout}");
+}
+
+#[test]
+fn bad_flags_exit_2_with_one_line_naming_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("never");
+    let cases: &[(&[&str], &str)] = &[
+        (&["--boxes", ""], "--boxes"),
+        (&["--boxes", "1,0"], "--boxes"),
+        (&["--boxes", "1,x"], "--boxes"),
+        (&["--boxes", "3,3"], "--boxes"),
+        (&["--runs", "0"], "--runs"),
+        (&["--frames", "0"], "--frames"),
+        (&["--filters", "pf,kf"], "--filters"),
+        (&["--filters", ""], "--filters"),
+        (&["--downsample", "0"], "--downsample"),
+        // 2 boxes need 12 blocks for the per-coordinate CPF.
+        (&["--boxes", "1,2", "--evals", "11"], "--evals"),
+        (&["--runs", "-1"], "--runs"),
+    ];
+    for (args, flag) in cases {
+        let o = boxes(args, &out);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+        assert!(
+            err.starts_with("error: ") && err.contains(flag),
+            "{args:?}: {err}"
+        );
+        assert!(!out.exists(), "{args:?} created the output directory");
+    }
+}
+
+#[test]
+fn help_describes_every_flag() {
+    let o = Command::new(env!("CARGO_BIN_EXE_cpf-tracker"))
+        .args(["experiment", "boxes", "--help"])
+        .output()
+        .unwrap();
+    let help = ok(&o);
+    for flag in [
+        "--boxes",
+        "--runs",
+        "--frames",
+        "--evals",
+        "--filters",
+        "--seed",
+        "--downsample",
+        "--paper",
+        "--force",
+        "--out",
+    ] {
+        assert!(help.contains(flag), "{flag} missing from\n{help}");
+    }
+}

@@ -1,0 +1,139 @@
+//! End-to-end tests of `cpf-tracker track`: a tiny simulated sequence is
+//! written with `cpf-tracker simulate`, tracked, and the outputs checked;
+//! bad input exits with code 2, one line, and leaves no finished-looking
+//! output behind.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_cpf-tracker"))
+}
+
+fn simulate(dir: &Path, boxes: usize, frames: usize) {
+    let out = bin()
+        .args(["simulate", "--boxes", &boxes.to_string(), "--frames", &frames.to_string()])
+        .args(["--seed", "4", "--quiet", "--out"])
+        .arg(dir)
+        .output()
+        .expect("run simulate");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+fn track(seq: &Path, out: &Path, extra: &[&str]) -> Output {
+    bin()
+        .arg("track")
+        .arg(seq)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .args(extra)
+        .output()
+        .expect("run track")
+}
+
+fn assert_fails_cleanly(o: &Output, needle: &str, out: &Path) {
+    assert_eq!(o.status.code(), Some(2), "stdout {}", String::from_utf8_lossy(&o.stdout));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(err.starts_with("error: ") && err.contains(needle), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!out.join("summary.csv").exists(), "no finished-looking summary");
+    assert!(!out.join("poses.csv").exists(), "no finished-looking poses");
+}
+
+fn seq_dir(tmp: &tempfile::TempDir) -> PathBuf {
+    let d = tmp.path().join("seq");
+    simulate(&d, 2, 6);
+    d
+}
+
+#[test]
+fn track_writes_poses_metrics_summary_and_overlays() {
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = seq_dir(&tmp);
+    let out = tmp.path().join("out");
+    let o = track(&seq, &out, &["--evals", "600", "--overlay", "--seed", "3"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let poses = std::fs::read_to_string(out.join("poses.csv")).unwrap();
+    let mut lines = poses.lines();
+    assert_eq!(lines.next(), Some("frame,time,object,tx,ty,tz,qx,qy,qz,qw"));
+    let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(String::from).collect()).collect();
+    assert_eq!(rows.len(), 6 * 2);
+    for r in &rows {
+        assert_eq!(r.len(), 10);
+        let q: Vec<f64> = r[6..10].iter().map(|v| v.parse().unwrap()).collect();
+        let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!((n - 1.0).abs() < 1e-5, "unit quaternion {q:?}");
+        let tz: f64 = r[5].parse().unwrap();
+        assert!((0.5..3.0).contains(&tz), "{tz}");
+    }
+
+    let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let m: Vec<&str> = metrics.lines().collect();
+    assert_eq!(m[0], "object,trans_rmse_mm,rot_rmse_deg");
+    assert_eq!(m.len(), 1 + 2 + 1);
+    assert!(m[3].starts_with("all,"));
+    let all_t: f64 = m[3].split(',').nth(1).unwrap().parse().unwrap();
+    // 6 frames from the true initial pose: far below the 2 cm pixel size
+    // at 80×60 and 1.5 m would be a loss of track.
+    assert!(all_t < 30.0, "{all_t} mm");
+
+    let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    let s: Vec<&str> = summary.lines().collect();
+    assert_eq!(s[0], "filter,blocks,evals,particles,frames,trans_rmse_mm,rot_rmse_deg,ms_per_frame");
+    let f: Vec<&str> = s[1].split(',').collect();
+    assert_eq!(&f[..5], &["cpf", "coordinate", "600", "50", "6"]);
+    assert!(f[7].parse::<f64>().unwrap() > 0.0);
+
+    for i in 0..6 {
+        let p = out.join("overlay").join(format!("{i:06}.png"));
+        let img = image::open(&p).unwrap().to_rgb8();
+        assert_eq!(img.dimensions(), (640, 480));
+    }
+    // No temporary files remain.
+    for e in std::fs::read_dir(&out).unwrap() {
+        let name = e.unwrap().file_name().into_string().unwrap();
+        assert!(!name.ends_with(".part"), "{name}");
+    }
+
+    // Same seed, same poses (and PF with object blocks runs too).
+    let out2 = tmp.path().join("out2");
+    let o = track(&seq, &out2, &["--evals", "600", "--seed", "3"]);
+    assert!(o.status.success());
+    assert_eq!(std::fs::read_to_string(out2.join("poses.csv")).unwrap(), poses);
+    let out3 = tmp.path().join("out3");
+    let o = track(&seq, &out3, &["--evals", "300", "--filter", "pf", "--likelihood", "full"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = std::fs::read_to_string(out3.join("summary.csv")).unwrap();
+    assert!(s.lines().nth(1).unwrap().starts_with("pf,single,300,300,6,"), "{s}");
+}
+
+#[test]
+fn bad_flags_exit_2_with_one_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = seq_dir(&tmp);
+    let out = tmp.path().join("out");
+    // 2 boxes, per-coordinate blocks: 12 blocks.
+    assert_fails_cleanly(&track(&seq, &out, &["--evals", "11"]), "--evals", &out);
+    assert_fails_cleanly(&track(&seq, &out, &["--downsample", "0"]), "--downsample", &out);
+    assert_fails_cleanly(&track(&seq, &out, &["--renderer", "wgpu"]), "--renderer", &out);
+    let missing = tmp.path().join("nope");
+    assert_fails_cleanly(&track(&missing, &out, &[]), "nope", &out);
+}
+
+#[test]
+fn corrupt_frame_mid_sequence_leaves_no_finished_output() {
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = seq_dir(&tmp);
+    let out = tmp.path().join("out");
+    // A finished earlier run must not survive a failed rerun.
+    let o = track(&seq, &out, &["--evals", "120"]);
+    assert!(o.status.success());
+    assert!(out.join("summary.csv").exists());
+    let frame = seq.join("depth").join("000003.png");
+    std::fs::write(&frame, b"not a png at all").unwrap();
+    let o = track(&seq, &out, &["--evals", "120"]);
+    assert_fails_cleanly(&o, "000003.png", &out);
+}
