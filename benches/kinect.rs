@@ -14,7 +14,8 @@ use depth_render::{BatchRenderer, Renderer, Scene};
 use kinect_sim::{KinectConfig, KinectSim, Workspace};
 
 fn bench(c: &mut Criterion) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/kinect-sim/examples/demo_scene.ron");
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/kinect-sim/examples/demo_scene.ron");
     let scene = Scene::load(&path).expect("demo scene");
     let cam = scene.camera;
     let mut ideal = vec![0.0f32; cam.pixel_count()];
@@ -22,7 +23,7 @@ fn bench(c: &mut Criterion) {
         .render_batch(&cam, &scene.shapes, &scene.poses, &mut ideal)
         .expect("render");
 
-    let mut only = |name: &str, f: fn(&mut KinectConfig)| {
+    let only = |name: &str, f: fn(&mut KinectConfig)| {
         let mut cfg = KinectConfig::all_off();
         f(&mut cfg);
         (name.to_string(), cfg)
@@ -47,7 +48,8 @@ fn bench(c: &mut Criterion) {
         group.bench_function(name, |b| {
             b.iter(|| {
                 frame += 1;
-                sim.simulate_into(&ideal, 7, frame, &mut out, &mut ws).expect("simulate");
+                sim.simulate_into(&ideal, 7, frame, &mut out, &mut ws)
+                    .expect("simulate");
                 std::hint::black_box(&out);
             })
         });

@@ -64,6 +64,7 @@ fn sizes() -> [(u32, Camera); 3] {
 
 fn bench_cpu(c: &mut Criterion) {
     let mut g = c.benchmark_group("render_cpu");
+    g.sample_size(20);
     let mut r = CpuRenderer::new();
     for (_, cam) in sizes() {
         for n in [1, 3, 12] {

@@ -38,10 +38,13 @@ fn bench(c: &mut Criterion) {
                 ..TrackConfig::default()
             };
             cfg.model.mode = mode;
-            let name = format!("{label}/{}", match mode {
-                LikelihoodMode::Incremental => "incremental",
-                LikelihoodMode::Full => "full",
-            });
+            let name = format!(
+                "{label}/{}",
+                match mode {
+                    LikelihoodMode::Incremental => "incremental",
+                    LikelihoodMode::Full => "full",
+                }
+            );
             group.bench_function(name, |b| {
                 b.iter_custom(|iters| {
                     let mut total = 0.0;

@@ -185,7 +185,7 @@ fn bad_flags_exit_2_with_one_line_naming_the_flag() {
         (&["--downsample", "0"], "--downsample"),
         // 2 boxes need 12 blocks for the per-coordinate CPF.
         (&["--boxes", "1,2", "--evals", "11"], "--evals"),
-        (&["--runs", "-1"], "--runs"),
+        (&["--runs=-1"], "--runs"),
     ];
     for (args, flag) in cases {
         let o = boxes(args, &out);

@@ -34,7 +34,11 @@ fn tiny_grid_writes_every_file() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("lg");
     let o = run_tiny(&out);
-    assert!(o.status.success(), "stderr: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     let mut lines = summary.lines();
@@ -43,7 +47,10 @@ fn tiny_grid_writes_every_file() {
     assert_eq!(rows.len(), 2 * 2 * 4);
     for r in &rows {
         assert_eq!(r.len(), 5);
-        assert!(["kalman", "pf", "cpf_exact", "cpf_approx"].contains(&r[2]), "{r:?}");
+        assert!(
+            ["kalman", "pf", "cpf_exact", "cpf_approx"].contains(&r[2]),
+            "{r:?}"
+        );
         let mean: f64 = r[3].parse().unwrap();
         let std: f64 = r[4].parse().unwrap();
         assert!(mean > 0.0 && mean.is_finite() && std >= 0.0);
@@ -82,7 +89,10 @@ fn tiny_grid_writes_every_file() {
     // Same seed, same numbers.
     let out2 = dir.path().join("lg2");
     assert!(run_tiny(&out2).status.success());
-    assert_eq!(summary, std::fs::read_to_string(out2.join("summary.csv")).unwrap());
+    assert_eq!(
+        summary,
+        std::fs::read_to_string(out2.join("summary.csv")).unwrap()
+    );
 }
 
 #[test]
@@ -90,10 +100,24 @@ fn line_plots_are_written_when_the_grid_has_them() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("lg");
     let o = cli(&[
-        "--dims", "2,5", "--rhos", "0.4,0.8", "--runs", "1", "--steps", "5", "--evals", "50",
-        "--out", out.to_str().unwrap(),
+        "--dims",
+        "2,5",
+        "--rhos",
+        "0.4,0.8",
+        "--runs",
+        "1",
+        "--steps",
+        "5",
+        "--evals",
+        "50",
+        "--out",
+        out.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "stderr: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     for f in ["error_vs_rho_d5.png", "error_vs_dim_rho0.4.png"] {
         assert!(image::open(out.join(f)).is_ok(), "{f}");
     }
@@ -122,8 +146,14 @@ fn bad_flags_exit_2_with_one_line_naming_the_flag() {
         assert_eq!(r.status.code(), Some(2), "{args:?}: {stderr}");
         let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
         assert_eq!(lines.len(), 1, "{args:?}: {stderr}");
-        assert!(lines[0].starts_with("error: ") && lines[0].contains(flag), "{args:?}: {stderr}");
+        assert!(
+            lines[0].starts_with("error: ") && lines[0].contains(flag),
+            "{args:?}: {stderr}"
+        );
         assert!(!stderr.contains("panicked"));
     }
-    assert!(!out.exists(), "a failed run must not create the output directory");
+    assert!(
+        !out.exists(),
+        "a failed run must not create the output directory"
+    );
 }

@@ -12,12 +12,22 @@ fn bin() -> Command {
 
 fn simulate(dir: &Path, boxes: usize, frames: usize) {
     let out = bin()
-        .args(["simulate", "--boxes", &boxes.to_string(), "--frames", &frames.to_string()])
+        .args([
+            "simulate",
+            "--boxes",
+            &boxes.to_string(),
+            "--frames",
+            &frames.to_string(),
+        ])
         .args(["--seed", "4", "--quiet", "--out"])
         .arg(dir)
         .output()
         .expect("run simulate");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 fn track(seq: &Path, out: &Path, extra: &[&str]) -> Output {
@@ -33,12 +43,20 @@ fn track(seq: &Path, out: &Path, extra: &[&str]) -> Output {
 }
 
 fn assert_fails_cleanly(o: &Output, needle: &str, out: &Path) {
-    assert_eq!(o.status.code(), Some(2), "stdout {}", String::from_utf8_lossy(&o.stdout));
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "stdout {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
     assert!(err.starts_with("error: ") && err.contains(needle), "{err}");
     assert!(!err.contains("panicked"), "{err}");
-    assert!(!out.join("summary.csv").exists(), "no finished-looking summary");
+    assert!(
+        !out.join("summary.csv").exists(),
+        "no finished-looking summary"
+    );
     assert!(!out.join("poses.csv").exists(), "no finished-looking poses");
 }
 
@@ -59,7 +77,9 @@ fn track_writes_poses_metrics_summary_and_overlays() {
     let poses = std::fs::read_to_string(out.join("poses.csv")).unwrap();
     let mut lines = poses.lines();
     assert_eq!(lines.next(), Some("frame,time,object,tx,ty,tz,qx,qy,qz,qw"));
-    let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(String::from).collect()).collect();
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
     assert_eq!(rows.len(), 6 * 2);
     for r in &rows {
         assert_eq!(r.len(), 10);
@@ -82,7 +102,10 @@ fn track_writes_poses_metrics_summary_and_overlays() {
 
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     let s: Vec<&str> = summary.lines().collect();
-    assert_eq!(s[0], "filter,blocks,evals,particles,frames,trans_rmse_mm,rot_rmse_deg,ms_per_frame");
+    assert_eq!(
+        s[0],
+        "filter,blocks,evals,particles,frames,trans_rmse_mm,rot_rmse_deg,ms_per_frame"
+    );
     let f: Vec<&str> = s[1].split(',').collect();
     assert_eq!(&f[..5], &["cpf", "coordinate", "600", "50", "6"]);
     assert!(f[7].parse::<f64>().unwrap() > 0.0);
@@ -102,12 +125,25 @@ fn track_writes_poses_metrics_summary_and_overlays() {
     let out2 = tmp.path().join("out2");
     let o = track(&seq, &out2, &["--evals", "600", "--seed", "3"]);
     assert!(o.status.success());
-    assert_eq!(std::fs::read_to_string(out2.join("poses.csv")).unwrap(), poses);
+    assert_eq!(
+        std::fs::read_to_string(out2.join("poses.csv")).unwrap(),
+        poses
+    );
     let out3 = tmp.path().join("out3");
-    let o = track(&seq, &out3, &["--evals", "300", "--filter", "pf", "--likelihood", "full"]);
+    let o = track(
+        &seq,
+        &out3,
+        &["--evals", "300", "--filter", "pf", "--likelihood", "full"],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = std::fs::read_to_string(out3.join("summary.csv")).unwrap();
-    assert!(s.lines().nth(1).unwrap().starts_with("pf,single,300,300,6,"), "{s}");
+    assert!(
+        s.lines()
+            .nth(1)
+            .unwrap()
+            .starts_with("pf,single,300,300,6,"),
+        "{s}"
+    );
 }
 
 #[test]
@@ -117,8 +153,16 @@ fn bad_flags_exit_2_with_one_line() {
     let out = tmp.path().join("out");
     // 2 boxes, per-coordinate blocks: 12 blocks.
     assert_fails_cleanly(&track(&seq, &out, &["--evals", "11"]), "--evals", &out);
-    assert_fails_cleanly(&track(&seq, &out, &["--downsample", "0"]), "--downsample", &out);
-    assert_fails_cleanly(&track(&seq, &out, &["--renderer", "wgpu"]), "--renderer", &out);
+    assert_fails_cleanly(
+        &track(&seq, &out, &["--downsample", "0"]),
+        "--downsample",
+        &out,
+    );
+    assert_fails_cleanly(
+        &track(&seq, &out, &["--renderer", "wgpu"]),
+        "--renderer",
+        &out,
+    );
     let missing = tmp.path().join("nope");
     assert_fails_cleanly(&track(&missing, &out, &[]), "nope", &out);
 }

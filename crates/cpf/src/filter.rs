@@ -25,6 +25,14 @@ use crate::resample::{Criterion, Scheme};
 use crate::rng::{frame_key, noise_normal, particle_key, resampling_stream};
 use crate::weights;
 
+/// Below this many particles a filter runs serially even when
+/// [`FilterConfig::parallel`] is set: rayon's per-call overhead (a few µs)
+/// would exceed the work (measured in `benches/filters.rs`).
+pub const PARALLEL_MIN_PARTICLES: usize = 512;
+
+/// Particles per rayon task.
+const PARALLEL_CHUNK: usize = 128;
+
 /// What to do when every particle ends up with weight zero after a block
 /// (every log-likelihood −∞ or NaN, or finite only on zero-weight particles).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -254,7 +262,7 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
             )));
         }
         let n = self.states.len();
-        let parallel = self.config.parallel;
+        let parallel = self.config.parallel && n >= PARALLEL_MIN_PARTICLES;
         // 1. Start of frame: the current states become `previous` (a swap:
         //    every block re-propagates all of `states` from `previous`).
         std::mem::swap(&mut self.states, &mut self.previous);
@@ -285,6 +293,7 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
                         .par_iter_mut()
                         .zip(self.noise.par_chunks_mut(d))
                         .enumerate()
+                        .with_min_len(PARALLEL_CHUNK)
                         .for_each(|(i, x)| work(i, x));
                 } else {
                     self.states
@@ -417,7 +426,7 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
     fn apply_ancestors(&mut self, last_block: bool) {
         let d = self.config.blocks.dim();
         let a = &self.ancestors;
-        let parallel = self.config.parallel;
+        let parallel = self.config.parallel && a.len() >= PARALLEL_MIN_PARTICLES;
         let (states, previous, aux) = (&self.states, &self.previous, &self.aux);
         for_each(parallel, &mut self.states_tmp, |i, s| {
             s.clone_from(&states[a[i]])
@@ -538,7 +547,11 @@ impl<S: Clone + Send + Sync + AsRef<[f64]>, A: Clone + Send + Sync> CoordinatePa
 /// `f(i, &mut items[i])` for every item, in parallel or not.
 fn for_each<T: Send>(parallel: bool, items: &mut [T], f: impl Fn(usize, &mut T) + Sync + Send) {
     if parallel {
-        items.par_iter_mut().enumerate().for_each(|(i, t)| f(i, t));
+        items
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(PARALLEL_CHUNK)
+            .for_each(|(i, t)| f(i, t));
     } else {
         items.iter_mut().enumerate().for_each(|(i, t)| f(i, t));
     }

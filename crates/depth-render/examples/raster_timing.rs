@@ -76,5 +76,34 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             out.len() as f64 / dt / 1e6
         );
     }
+    // CPU time (all threads; Linux only): robust to other processes' load.
+    if let Some(c0) = cpu_seconds() {
+        let t = Instant::now();
+        let reps = 30;
+        for _ in 0..reps {
+            cpu::render_batch(&cam, &shapes, &poses, &mut out)?;
+        }
+        let wall = t.elapsed().as_secs_f64();
+        if let Some(c1) = cpu_seconds() {
+            let pix = (reps * out.len()) as f64;
+            println!(
+                "{reps} batches: wall {:.0} Mpix/s; CPU time {:.2} s = {:.0} Mpix per CPU-second \
+                 ({:.0} ns of CPU per box)",
+                pix / wall / 1e6,
+                c1 - c0,
+                pix / (c1 - c0) / 1e6,
+                (c1 - c0) * 1e9 / (reps * hyps * n) as f64
+            );
+        }
+    }
     Ok(())
+}
+
+/// User + system CPU seconds of this process, from `/proc/self/stat`.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
 }

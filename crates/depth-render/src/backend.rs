@@ -193,7 +193,7 @@ pub(crate) fn check_batch(
         s.validate(&format!("shapes[{i}]"))?;
     }
     let tile = camera.pixel_count();
-    if out_len % tile != 0 {
+    if !out_len.is_multiple_of(tile) {
         return Err(RenderError::invalid(
             "out",
             format!(

@@ -1,6 +1,8 @@
 //! The CPU backend: hypotheses rendered as independent tiles in parallel
 //! with rayon, each with the single-hypothesis [`Rasterizer`].
 
+use std::cell::RefCell;
+
 use rayon::prelude::*;
 
 use crate::NO_SURFACE;
@@ -9,6 +11,7 @@ use crate::camera::Camera;
 use crate::error::RenderError;
 use crate::pose::RenderPose;
 use crate::raster::Rasterizer;
+use crate::rect::PixelRect;
 use crate::scene::Shape;
 
 /// Largest image side the CPU backend accepts.
@@ -33,12 +36,75 @@ pub fn render_batch<P: RenderPose>(
     let n_obj = shapes.len();
     let full = r.full_rect();
     out.par_chunks_mut(tile).enumerate().for_each(|(h, t)| {
-        t.fill(NO_SURFACE);
-        for (o, s) in shapes.iter().enumerate() {
-            r.draw_box(s, &poses[h * n_obj + o], full, t);
-        }
+        render_tile(&r, shapes, &poses[h * n_obj..(h + 1) * n_obj], full, t);
     });
     Ok(())
+}
+
+/// Tiles up to this many pixels are rendered in a per-thread scratch tile
+/// (cache-resident) and then streamed to the output with non-temporal
+/// stores, which halves the memory traffic of large batches (no
+/// read-for-ownership of the output).
+const SCRATCH_MAX_PIXELS: usize = 1 << 17;
+
+thread_local! {
+    static SCRATCH: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Renders one hypothesis into its tile `t` (cleared first).
+fn render_tile<P: RenderPose>(
+    r: &Rasterizer,
+    shapes: &[Shape],
+    poses: &[P],
+    full: PixelRect,
+    t: &mut [f32],
+) {
+    let draw = |buf: &mut [f32]| {
+        buf.fill(NO_SURFACE);
+        for (s, p) in shapes.iter().zip(poses) {
+            r.draw_box(s, p, full, buf);
+        }
+    };
+    if t.len() > SCRATCH_MAX_PIXELS {
+        draw(t);
+        return;
+    }
+    SCRATCH.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut scratch) => {
+            if scratch.len() < t.len() {
+                scratch.resize(t.len(), 0.0);
+            }
+            let s = &mut scratch[..t.len()];
+            draw(s);
+            stream_copy(t, s);
+        }
+        Err(_) => draw(t),
+    });
+}
+
+/// `dst.copy_from_slice(src)` with non-temporal stores where available.
+fn stream_copy(dst: &mut [f32], src: &[f32]) {
+    assert_eq!(dst.len(), src.len());
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_loadu_ps, _mm_sfence, _mm_stream_ps};
+        let head = dst.as_ptr().align_offset(16).min(dst.len());
+        dst[..head].copy_from_slice(&src[..head]);
+        let body = (dst.len() - head) / 4 * 4;
+        let (d, s) = (&mut dst[head..head + body], &src[head..head + body]);
+        for (dc, sc) in d.chunks_exact_mut(4).zip(s.chunks_exact(4)) {
+            // SAFETY: SSE is part of the x86_64 baseline; `dc` is 4 f32 at
+            // a 16-byte aligned address (head alignment, steps of 16 bytes)
+            // and `sc` is 4 readable f32 (unaligned load).
+            unsafe { _mm_stream_ps(dc.as_mut_ptr(), _mm_loadu_ps(sc.as_ptr())) };
+        }
+        dst[head + body..].copy_from_slice(&src[head + body..]);
+        // SAFETY: a store fence; makes the streamed stores visible before
+        // the tile is handed back to other threads.
+        unsafe { _mm_sfence() };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    dst.copy_from_slice(src);
 }
 
 /// Checks that `camera` fits the CPU backend's size limits.

@@ -88,6 +88,12 @@ pub struct Rasterizer {
     camera: Camera,
     width: usize,
     height: usize,
+    /// 1/fx, 1/fy, cx/fx, cy/fy: ray direction of pixel (col, row) is
+    /// (col·ifx − cxf, row·ify − cyf, 1).
+    ifx: f64,
+    ify: f64,
+    cxf: f64,
+    cyf: f64,
 }
 
 impl Rasterizer {
@@ -99,6 +105,10 @@ impl Rasterizer {
             camera: *camera,
             width: camera.width as usize,
             height: camera.height as usize,
+            ifx: 1.0 / camera.fx,
+            ify: 1.0 / camera.fy,
+            cxf: camera.cx / camera.fx,
+            cyf: camera.cy / camera.fy,
         })
     }
 
@@ -294,12 +304,11 @@ impl Rasterizer {
     /// linear function of (col, row).
     #[inline]
     fn inv_depth_plane(&self, n: &Vector3<f64>, d: f64) -> InvDepthPlane {
-        let c = &self.camera;
         let inv_d = 1.0 / d;
         InvDepthPlane {
-            a: n.x / c.fx * inv_d,
-            b: n.y / c.fy * inv_d,
-            c: (n.z - n.x * c.cx / c.fx - n.y * c.cy / c.fy) * inv_d,
+            a: n.x * self.ifx * inv_d,
+            b: n.y * self.ify * inv_d,
+            c: (n.z - n.x * self.cxf - n.y * self.cyf) * inv_d,
         }
     }
 
@@ -339,7 +348,7 @@ impl Rasterizer {
             let q = v[(i + 1) % m];
             area += p.x * q.y - q.x * p.y;
         }
-        if !(area.abs() > 1e-12) {
+        if area.is_nan() || area.abs() <= 1e-12 {
             return;
         }
         let mut left = [Edge::default(); MAX_POLY];
@@ -380,7 +389,7 @@ impl Rasterizer {
                 nr += 1;
             }
         }
-        if !(row_lo <= row_hi) {
+        if row_lo.is_nan() || row_hi.is_nan() || row_lo > row_hi {
             return;
         }
         let (zmin32, zmax32) = (zmin as f32, zmax as f32);
@@ -612,7 +621,7 @@ pub fn footprint_matrix(
     let x1 = (xmax + MARGIN).floor().min(w);
     let y0 = (ymin - MARGIN).ceil().max(0.0);
     let y1 = (ymax + MARGIN).floor().min(h);
-    if !(x0 <= x1 && y0 <= y1) {
+    if x0.is_nan() || x1.is_nan() || y0.is_nan() || y1.is_nan() || x0 > x1 || y0 > y1 {
         return None;
     }
     PixelRect::new(x0 as u32, y0 as u32, x1 as u32, y1 as u32)

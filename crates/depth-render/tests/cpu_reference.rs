@@ -47,7 +47,9 @@ fn random_scene(rng: &mut ChaCha8Rng, n: usize, near: bool) -> (Vec<Shape>, Vec<
             );
             Isometry3::from_parts(
                 t,
-                UnitQuaternion::from_scaled_axis(axis.normalize() * rng.random_range(0.0..3.14)),
+                UnitQuaternion::from_scaled_axis(
+                    axis.normalize() * rng.random_range(0.0..std::f64::consts::PI),
+                ),
             )
         })
         .collect();
@@ -133,7 +135,7 @@ fn rasteriser_matches_exact_ray_cast_on_random_scenes() {
     let cam = camera();
     let r = Rasterizer::new(&cam).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let (mut total, mut differ) = (0, 0);
+    let (mut total, mut differ, mut covered) = (0, 0, 0);
     for k in 0..40 {
         let near = k % 4 == 3; // every fourth scene has boxes at or behind the camera plane
         let (shapes, poses) = random_scene(&mut rng, 1 + k % 12, near);
@@ -142,12 +144,17 @@ fn rasteriser_matches_exact_ray_cast_on_random_scenes() {
         let reference = ray_cast(&cam, &shapes, &poses);
         differ += differences_on_edges(&cam, &reference, &d, 2e-5, &format!("scene {k}"));
         total += d.len();
+        covered += reference.iter().filter(|v| v.is_finite()).count();
         assert!(
             d.iter()
                 .all(|v| *v == NO_SURFACE || (*v >= Z_NEAR as f32 && v.is_finite()))
         );
     }
     eprintln!("cpu vs ray cast: {differ} of {total} pixels differ");
+    assert!(
+        covered * 10 > total,
+        "scenes are mostly empty: {covered} of {total}"
+    );
     assert!(differ * 10000 <= total, "{differ} of {total} pixels differ");
 }
 

@@ -26,7 +26,11 @@ fn colour(z: f32, lo: f32, hi: f32) -> Rgb<u8> {
         (0.75, [240.0, 220.0, 40.0]),
         (1.0, [220.0, 50.0, 30.0]),
     ];
-    let i = stops.iter().rposition(|s| s.0 <= t).unwrap_or(0).min(stops.len() - 2);
+    let i = stops
+        .iter()
+        .rposition(|s| s.0 <= t)
+        .unwrap_or(0)
+        .min(stops.len() - 2);
     let (a, b) = (stops[i], stops[i + 1]);
     let f = (t - a.0) / (b.0 - a.0);
     let c = |k: usize| (a.1[k] + f * (b.1[k] - a.1[k])) as u8;
@@ -41,7 +45,15 @@ fn paint(img: &mut RgbImage, depth: &[f32], w: u32, ox: u32, oy: u32, lo: f32, h
 
 /// A `scale`× crop with the colour map stretched to the crop's own depth
 /// range (2nd to 98th percentile), so that levels and noise show.
-fn paint_crop(img: &mut RgbImage, depth: &[f32], w: u32, crop: (u32, u32, u32, u32), scale: u32, ox: u32, oy: u32) {
+fn paint_crop(
+    img: &mut RgbImage,
+    depth: &[f32],
+    w: u32,
+    crop: (u32, u32, u32, u32),
+    scale: u32,
+    ox: u32,
+    oy: u32,
+) {
     let (cx, cy, cw, ch) = crop;
     let mut vals: Vec<f32> = (cy..cy + ch)
         .flat_map(|y| (cx..cx + cw).map(move |x| (y, x)))
@@ -79,7 +91,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let real: Vec<f32> = real_img
         .into_raw()
         .into_iter()
-        .map(|v| if v == 0 { f32::INFINITY } else { v as f32 / 1000.0 })
+        .map(|v| {
+            if v == 0 {
+                f32::INFINITY
+            } else {
+                v as f32 / 1000.0
+            }
+        })
         .collect();
 
     let (w, h) = (cam.width, cam.height);
@@ -110,7 +128,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         std::fs::create_dir_all(dir)?;
     }
     img.save(&out)?;
-    let holes = |d: &[f32]| d.iter().filter(|z| !z.is_finite()).count() as f64 / d.len() as f64 * 100.0;
+    let holes =
+        |d: &[f32]| d.iter().filter(|z| !z.is_finite()).count() as f64 / d.len() as f64 * 100.0;
     println!(
         "wrote {}: simulated frame {:.1} % no reading (ideal render {:.1} % empty), real frame {:.1} %",
         out.display(),

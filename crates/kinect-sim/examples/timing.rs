@@ -17,7 +17,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cam = scene.camera;
     let mut ideal = vec![0.0f32; cam.pixel_count()];
     Renderer::cpu().render_batch(&cam, &scene.shapes, &scene.poses, &mut ideal)?;
-    let mut cfgs = vec![("defaults", KinectConfig::default()), ("all off", KinectConfig::all_off())];
+    let mut cfgs = vec![
+        ("defaults", KinectConfig::default()),
+        ("all off", KinectConfig::all_off()),
+    ];
     let mut c = KinectConfig::all_off();
     c.shadows.enabled = true;
     cfgs.push(("shadows", c));

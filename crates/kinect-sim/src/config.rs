@@ -304,12 +304,9 @@ impl KinectConfig {
         // disparity zero and every depth infinite.
         finite_positive("baseline_m", self.baseline_m)?;
         finite_non_negative("shadows.tolerance_px", self.shadows.tolerance_px)?;
-        finite_positive(
-            "quantisation.steps_per_px",
-            self.quantisation.steps_per_px,
-        )?;
+        finite_positive("quantisation.steps_per_px", self.quantisation.steps_per_px)?;
         let d = &self.dropout;
-        if d.window == 0 || d.window % 2 == 0 {
+        if d.window == 0 || d.window.is_multiple_of(2) {
             return Err(KinectError::invalid(
                 "dropout.window",
                 format!("must be an odd number of pixels >= 1, got {}", d.window),
@@ -464,13 +461,23 @@ mod tests {
         assert!(e.contains("shadow"), "{e}");
         let mut c = KinectConfig::default();
         c.dropout.window = 8;
-        assert!(c.validate().unwrap_err().to_string().contains("dropout.window"));
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("dropout.window")
+        );
         c.dropout.window = 9;
         let small = Camera::KINECT_V1.downsample(80); // 8x6
         let e = c.validate_for(&small).unwrap_err().to_string();
         assert!(e.contains("dropout.window") && e.contains("8x6"), "{e}");
         c.perlin_noise.persistence = f64::NAN;
-        assert!(c.validate().unwrap_err().to_string().contains("perlin_noise.persistence"));
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("perlin_noise.persistence")
+        );
         let mut c = KinectConfig::default();
         c.range.min_m = 7.0;
         assert!(c.validate().unwrap_err().to_string().contains("range"));

@@ -28,7 +28,10 @@ impl DotPattern {
     /// # Panics
     /// If `cell` is 0 or `window` is even (validated configs never are).
     pub fn new(width: u32, height: u32, cell: u32, window: u32, seed: u64) -> Self {
-        assert!(cell > 0 && window % 2 == 1, "cell > 0, odd window");
+        assert!(
+            cell > 0 && !window.is_multiple_of(2),
+            "cell > 0, odd window"
+        );
         let (w, h, s) = (width as usize, height as usize, cell as usize);
         let key = stream_key(seed, 0, 0x444f_5453);
         let mut is_dot = vec![false; w * h];
@@ -76,7 +79,10 @@ impl DotPattern {
                 next_dot[y * w + x] = next;
             }
         }
-        let dot_list = (0..w * h).filter(|&p| is_dot[p]).map(|p| p as u32).collect();
+        let dot_list = (0..w * h)
+            .filter(|&p| is_dot[p])
+            .map(|p| p as u32)
+            .collect();
         DotPattern {
             dot_list,
             width: w,

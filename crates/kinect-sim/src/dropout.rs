@@ -190,7 +190,11 @@ impl Dropout {
                 if dv.is_finite() {
                     agree += (((dv - mean).abs() * self.weights[wrow + xx - x]) < inlier) as u32;
                 }
-                xx = if xx + 1 < w { next_dot[yy * w + xx + 1] as usize } else { w };
+                xx = if xx + 1 < w {
+                    next_dot[yy * w + xx + 1] as usize
+                } else {
+                    w
+                };
             }
         }
         agree as f64 > need

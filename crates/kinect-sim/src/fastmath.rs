@@ -35,7 +35,12 @@ mod tests {
     #[test]
     fn matches_std() {
         for i in -4000..4000 {
-            for x in [i as f64 / 8.0, i as f64 * 0.37 + 0.001, i as f64 - 0.5, i as f64 + 0.5] {
+            for x in [
+                i as f64 / 8.0,
+                i as f64 * 0.37 + 0.001,
+                i as f64 - 0.5,
+                i as f64 + 0.5,
+            ] {
                 assert_eq!(floor_i64(x), x.floor() as i64, "{x}");
                 assert_eq!(ceil_i64(x), x.ceil() as i64, "{x}");
                 assert_eq!(round_i64(x), x.round() as i64, "{x}");

@@ -179,8 +179,7 @@ impl ShadowMapper {
                 }
             }
         }
-        for u in 0..w {
-            let (d, up) = (self.disp[u], self.proj_col[u]);
+        for ((o, &d), &up) in out.iter_mut().zip(&self.disp).zip(&self.proj_col) {
             if !d.is_finite() || up < lowest {
                 continue;
             }
@@ -188,7 +187,7 @@ impl ShadowMapper {
             let i = (k - lo) as usize;
             let (b, bs) = self.best[i];
             let nearest = b as f64 + bs as f64 * (up - k as f64 / sub);
-            out[u] = nearest - d > tol;
+            *o = nearest - d > tol;
         }
     }
 }
@@ -228,7 +227,11 @@ mod tests {
         let c = cam(200, 4);
         // Fronto-parallel wall.
         let d = vec![1.3f32; 800];
-        assert!(!projector_shadow_mask(&d, &c, 0.075, 0.05).iter().any(|&s| s));
+        assert!(
+            !projector_shadow_mask(&d, &c, 0.075, 0.05)
+                .iter()
+                .any(|&s| s)
+        );
         // A plane slanted in x: inverse depth affine in the column, from 1 m
         // to 3 m across the row.
         let d: Vec<f32> = (0..800)
@@ -237,7 +240,11 @@ mod tests {
                 (1.0 / (1.0 - u / 200.0 * (1.0 - 1.0 / 3.0))) as f32
             })
             .collect();
-        assert!(!projector_shadow_mask(&d, &c, 0.075, 0.05).iter().any(|&s| s));
+        assert!(
+            !projector_shadow_mask(&d, &c, 0.075, 0.05)
+                .iter()
+                .any(|&s| s)
+        );
     }
 
     #[test]

@@ -157,7 +157,10 @@ impl KinectSim {
         }
 
         // 3. Disparity, quantised (+∞ = no valid disparity).
-        let q = cfg.quantisation.enabled.then_some(cfg.quantisation.steps_per_px);
+        let q = cfg
+            .quantisation
+            .enabled
+            .then_some(cfg.quantisation.steps_per_px);
         ws.disp.resize(n, f32::INFINITY);
         for ((d, &z), &s) in ws.disp.iter_mut().zip(src).zip(&ws.shadowed) {
             *d = f32::INFINITY;
@@ -176,7 +179,10 @@ impl KinectSim {
         ws.source.resize(n, NO_SOURCE);
         let through_disparity = q.is_some() || cfg.has_noise();
         let noise = FrameNoise::new(cfg, self.camera.width, seed, frame);
-        let range = cfg.range.enabled.then_some((cfg.range.min_m, cfg.range.max_m));
+        let range = cfg
+            .range
+            .enabled
+            .then_some((cfg.range.min_m, cfg.range.max_m));
         // 5.–6. The reading of a source pixel.
         let reading = |p: usize, disp: &[f32]| -> f32 {
             let z = if through_disparity {
@@ -234,7 +240,7 @@ fn check_input(depth: &[f32], w: usize, h: usize) -> Result<(), KinectError> {
             w * h
         )));
     }
-    if let Some(p) = depth.iter().position(|&z| !(z > 0.0)) {
+    if let Some(p) = depth.iter().position(|&z| z.is_nan() || z <= 0.0) {
         return Err(KinectError::Input(format!(
             "pixel (col {}, row {}) holds {}, expected a depth > 0 or +inf (no surface)",
             p % w,

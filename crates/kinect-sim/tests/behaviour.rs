@@ -8,8 +8,16 @@ use kinect_sim::{KinectConfig, KinectError, KinectSim, Workspace};
 
 fn box_scene(cam: &Camera) -> Vec<f32> {
     AnalyticScene::wall_tilted_in_x(cam, 1.2, 2.5)
-        .with_rect(Rect { z: 0.9, x: [-0.1, 0.12], y: [-0.15, 0.1] })
-        .with_rect(Rect { z: 0.4, x: [0.2, 0.25], y: [-0.3, 0.3] }) // nearer than the valid range
+        .with_rect(Rect {
+            z: 0.9,
+            x: [-0.1, 0.12],
+            y: [-0.15, 0.1],
+        })
+        .with_rect(Rect {
+            z: 0.4,
+            x: [0.2, 0.25],
+            y: [-0.3, 0.3],
+        }) // nearer than the valid range
         .render(cam)
 }
 
@@ -59,7 +67,12 @@ fn same_seed_same_output_other_frames_and_seeds_differ() {
 fn each_effect_does_its_own_thing() {
     let cam = Camera::KINECT_V1;
     let ideal = box_scene(&cam);
-    let run = |cfg: KinectConfig| KinectSim::new(cfg, cam).unwrap().simulate(&ideal, 1, 0).unwrap();
+    let run = |cfg: KinectConfig| {
+        KinectSim::new(cfg, cam)
+            .unwrap()
+            .simulate(&ideal, 1, 0)
+            .unwrap()
+    };
     let holes = |v: &[f32]| v.iter().filter(|z| !z.is_finite()).count();
     let base = holes(&ideal);
 
@@ -77,7 +90,11 @@ fn each_effect_does_its_own_thing() {
     let mut c = KinectConfig::all_off();
     c.range.enabled = true;
     let r = run(c);
-    let dropped = ideal.iter().zip(&r).filter(|(a, b)| a.is_finite() && !b.is_finite()).count();
+    let dropped = ideal
+        .iter()
+        .zip(&r)
+        .filter(|(a, b)| a.is_finite() && !b.is_finite())
+        .count();
     let near = ideal.iter().filter(|&&z| z < 0.5).count();
     assert_eq!(dropped, near);
     assert!(near > 1000);
@@ -87,7 +104,12 @@ fn each_effect_does_its_own_thing() {
     let mut c = KinectConfig::default();
     c.dropout.fill_invalid = true;
     let filled = run(c);
-    assert!(holes(&filled) < holes(&def), "{} vs {}", holes(&filled), holes(&def));
+    assert!(
+        holes(&filled) < holes(&def),
+        "{} vs {}",
+        holes(&filled),
+        holes(&def)
+    );
 
     // Lateral jitter keeps every reading one of the input depths.
     let mut c = KinectConfig::all_off();
@@ -106,7 +128,10 @@ fn bad_input_and_bad_configs_give_one_clear_error() {
     let sim = KinectSim::new(KinectConfig::default(), cam).unwrap();
     let mut ideal = vec![1.0f32; cam.pixel_count()];
     let e = sim.simulate(&ideal[..100], 0, 0).unwrap_err();
-    assert!(matches!(e, KinectError::Input(_)) && e.to_string().contains("640x480"), "{e}");
+    assert!(
+        matches!(e, KinectError::Input(_)) && e.to_string().contains("640x480"),
+        "{e}"
+    );
     ideal[640 * 3 + 5] = f32::NAN;
     let e = sim.simulate(&ideal, 0, 0).unwrap_err().to_string();
     assert!(e.contains("col 5, row 3") && e.contains("NaN"), "{e}");
@@ -115,33 +140,52 @@ fn bad_input_and_bad_configs_give_one_clear_error() {
     ideal[640 * 3 + 5] = 0.0;
     assert!(sim.simulate(&ideal, 0, 0).is_err());
 
-    let mut c = KinectConfig::default();
-    c.baseline_m = -0.075;
+    let c = KinectConfig {
+        baseline_m: -0.075,
+        ..KinectConfig::default()
+    };
     let e = KinectSim::new(c, cam).unwrap_err().to_string();
     assert!(e.starts_with("baseline_m:"), "{e}");
     let mut c = KinectConfig::default();
     c.dropout.window = 101;
-    let small = Camera { width: 80, height: 60, fx: 72.5, fy: 72.5, cx: 40.0, cy: 30.0 };
+    let small = Camera {
+        width: 80,
+        height: 60,
+        fx: 72.5,
+        fy: 72.5,
+        cx: 40.0,
+        cy: 30.0,
+    };
     let e = KinectSim::new(c, small).unwrap_err().to_string();
     assert!(e.starts_with("dropout.window:"), "{e}");
     let mut c = KinectConfig::default();
     c.dropout.window = 61;
     let e = KinectSim::new(c, small).unwrap_err().to_string();
-    assert!(e.starts_with("dropout.window:") && e.contains("80x60"), "{e}");
+    assert!(
+        e.starts_with("dropout.window:") && e.contains("80x60"),
+        "{e}"
+    );
     let mut c = KinectConfig::default();
     c.gaussian_noise.sigma_px = f64::NAN;
     let e = KinectSim::new(c, cam).unwrap_err().to_string();
     assert!(e.starts_with("gaussian_noise.sigma_px:"), "{e}");
     let mut bad_cam = cam;
     bad_cam.fx = f64::NAN;
-    let e = KinectSim::new(KinectConfig::default(), bad_cam).unwrap_err().to_string();
+    let e = KinectSim::new(KinectConfig::default(), bad_cam)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("camera.fx"), "{e}");
     // From a file: the file name leads.
     let e = KinectConfig::from_ron_str("(quantisation: (steps_per_px: 0.0))", "kinect.ron")
         .unwrap_err()
         .to_string();
-    assert!(e.starts_with("kinect.ron: quantisation.steps_per_px:"), "{e}");
-    let e = KinectConfig::load(std::path::Path::new("/nonexistent/k.ron")).unwrap_err().to_string();
+    assert!(
+        e.starts_with("kinect.ron: quantisation.steps_per_px:"),
+        "{e}"
+    );
+    let e = KinectConfig::load(std::path::Path::new("/nonexistent/k.ron"))
+        .unwrap_err()
+        .to_string();
     assert!(e.starts_with("/nonexistent/k.ron:"), "{e}");
 }
 
@@ -149,7 +193,10 @@ fn bad_input_and_bad_configs_give_one_clear_error() {
 fn works_on_a_downsampled_camera() {
     let cam = Camera::KINECT_V1.downsample(4);
     let ideal = box_scene(&cam);
-    let out = KinectSim::new(KinectConfig::default(), cam).unwrap().simulate(&ideal, 2, 0).unwrap();
+    let out = KinectSim::new(KinectConfig::default(), cam)
+        .unwrap()
+        .simulate(&ideal, 2, 0)
+        .unwrap();
     let seen = out.iter().filter(|z| z.is_finite()).count();
     assert!(seen > cam.pixel_count() / 2, "{seen}");
 }

@@ -9,7 +9,11 @@ use kinect_sim::{KinectConfig, KinectSim};
 
 /// Depths written to a 16-bit millimetre PNG, as the real frames were.
 fn to_mm(z: f32) -> f64 {
-    if z.is_finite() { (z as f64 * 1000.0).round() } else { 0.0 }
+    if z.is_finite() {
+        (z as f64 * 1000.0).round()
+    } else {
+        0.0
+    }
 }
 
 #[test]
@@ -24,13 +28,21 @@ fn quantisation_ladder_matches_the_real_frames() {
         let (mm, w, h) = load_reference_mm(file, unit);
         assert_eq!((w, h), (640, 480), "{file}");
         let (k, n, worst_gap) = ladder_constant(mm.iter().copied().filter(|&z| z > 0.0), lo, hi);
-        eprintln!("{file}: K = {k:.0} mm from {n} levels in [{lo}, {hi}] mm, worst gap {worst_gap:.2}");
-        assert!(worst_gap < 1.6, "{file}: a level is missing (gap {worst_gap:.2}), the estimate would be biased");
+        eprintln!(
+            "{file}: K = {k:.0} mm from {n} levels in [{lo}, {hi}] mm, worst gap {worst_gap:.2}"
+        );
+        assert!(
+            worst_gap < 1.6,
+            "{file}: a level is missing (gap {worst_gap:.2}), the estimate would be biased"
+        );
         real.push(k);
     }
     let k_real = real.iter().sum::<f64>() / real.len() as f64;
     for k in &real {
-        assert!((k / k_real - 1.0).abs() < 0.05, "real frames disagree: {real:?}");
+        assert!(
+            (k / k_real - 1.0).abs() < 0.05,
+            "real frames disagree: {real:?}"
+        );
     }
 
     // The simulator on a slanted flat wall from 1 m to 1.5 m, defaults
@@ -49,7 +61,11 @@ fn quantisation_ladder_matches_the_real_frames() {
     assert!((k_sim / 348_000.0 - 1.0).abs() < 1e-3, "{k_sim}");
     assert!(gap_mm < 1.6, "simulated ladder has a missing level");
     let rel = k_sim_mm / k_real - 1.0;
-    assert!(rel.abs() < 0.05, "simulated ladder {k_sim_mm:.0} mm vs real {k_real:.0} mm ({:+.1} %)", rel * 100.0);
+    assert!(
+        rel.abs() < 0.05,
+        "simulated ladder {k_sim_mm:.0} mm vs real {k_real:.0} mm ({:+.1} %)",
+        rel * 100.0
+    );
 }
 
 /// Nguyen, Izadi & Lovell (2012): axial noise of the Kinect v1.
@@ -85,15 +101,27 @@ fn noise_on_a_flat_wall_grows_like_z_squared_and_follows_nguyen() {
     let zs = [1.0, 2.0, 3.0];
     let s: Vec<f64> = zs.iter().map(|&z| wall_noise(cfg, z)).collect();
     for (z, s) in zs.iter().zip(&s) {
-        eprintln!("defaults: z = {z} m: sigma = {:.2} mm, Nguyen {:.2} mm, ratio {:.2}", s * 1e3, nguyen_sigma(*z) * 1e3, s / nguyen_sigma(*z));
+        eprintln!(
+            "defaults: z = {z} m: sigma = {:.2} mm, Nguyen {:.2} mm, ratio {:.2}",
+            s * 1e3,
+            nguyen_sigma(*z) * 1e3,
+            s / nguyen_sigma(*z)
+        );
     }
     let s1 = s[0];
     for (z, s) in zs.iter().zip(&s) {
         let ratio = s / nguyen_sigma(*z);
-        assert!((0.5..=2.0).contains(&ratio), "z = {z}: sigma {s} vs Nguyen {} (x{ratio:.2})", nguyen_sigma(*z));
+        assert!(
+            (0.5..=2.0).contains(&ratio),
+            "z = {z}: sigma {s} vs Nguyen {} (x{ratio:.2})",
+            nguyen_sigma(*z)
+        );
         // Growth like z²: sigma/z² the same at every distance within 25 %.
         let g = (s / (z * z)) / s1;
-        assert!((g - 1.0).abs() < 0.25, "sigma/z² at {z} m is {g:.2} times that at 1 m");
+        assert!(
+            (g - 1.0).abs() < 0.25,
+            "sigma/z² at {z} m is {g:.2} times that at 1 m"
+        );
     }
     // For the record: the authors' Gaussian alone.
     let mut g = KinectConfig::default();
@@ -101,6 +129,11 @@ fn noise_on_a_flat_wall_grows_like_z_squared_and_follows_nguyen() {
     g.gaussian_noise.enabled = true;
     for z in zs {
         let s = wall_noise(g, z);
-        eprintln!("gaussian 0.15 px only: z = {z} m: sigma = {:.2} mm, Nguyen {:.2} mm, ratio {:.2}", s * 1e3, nguyen_sigma(z) * 1e3, s / nguyen_sigma(z));
+        eprintln!(
+            "gaussian 0.15 px only: z = {z} m: sigma = {:.2} mm, Nguyen {:.2} mm, ratio {:.2}",
+            s * 1e3,
+            nguyen_sigma(z) * 1e3,
+            s / nguyen_sigma(z)
+        );
     }
 }

@@ -123,7 +123,7 @@ impl PixelModel {
     /// The exact log term `ln[(p_v(1−o) + p_o·o)/p_∞]` (0 for an invalid
     /// observation or an empty render).
     pub fn log_term(&self, y: f64, d: f64, o: f64) -> f64 {
-        if !self.is_valid_observation(y) || !(d.is_finite() && d > 0.0) {
+        if !(self.is_valid_observation(y) && d.is_finite() && d > 0.0) {
             return 0.0;
         }
         let pv = self.p_visible(y, d);
@@ -134,7 +134,7 @@ impl PixelModel {
     /// The exact occlusion posterior `p_o·o / (p_v(1−o) + p_o·o)` (`o`
     /// unchanged for an invalid observation or an empty render).
     pub fn occlusion_posterior(&self, y: f64, d: f64, o: f64) -> f64 {
-        if !self.is_valid_observation(y) || !(d.is_finite() && d > 0.0) {
+        if !(self.is_valid_observation(y) && d.is_finite() && d > 0.0) {
             return o;
         }
         let pv = self.p_visible(y, d);
@@ -434,7 +434,13 @@ mod tests {
     #[test]
     fn exact_formula_is_stable_far_from_the_surface() {
         let m = PixelModel::default();
-        for &(y, d) in &[(0.5, 5.9), (5.9, 0.5), (1.0, 1.0), (3.0, 0.01), (0.01, 20.0)] {
+        for &(y, d) in &[
+            (0.5, 5.9),
+            (5.9, 0.5),
+            (1.0, 1.0),
+            (3.0, 0.01),
+            (0.01, 20.0),
+        ] {
             for &o in &[0.0, 0.1, 1.0] {
                 let t = m.log_term(y, d, o);
                 assert!(t.is_finite(), "y={y} d={d} o={o}: {t}");

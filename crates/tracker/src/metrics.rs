@@ -117,7 +117,11 @@ impl MetricsAccumulator {
     /// If the slices do not have one pose per object.
     pub fn add_frame(&mut self, est: &[Isometry3<f64>], gt: &[Isometry3<f64>]) {
         assert_eq!(est.len(), self.count.len(), "one estimate per object");
-        assert_eq!(gt.len(), self.count.len(), "one ground-truth pose per object");
+        assert_eq!(
+            gt.len(),
+            self.count.len(),
+            "one ground-truth pose per object"
+        );
         for (i, (e, g)) in est.iter().zip(gt).enumerate() {
             let te = translation_error(e, g);
             let re = rotation_error(&e.rotation, &g.rotation, &self.symmetries[i]);
@@ -165,7 +169,11 @@ mod tests {
 
     #[test]
     fn symmetries_map_the_box_onto_itself() {
-        for shape in [boxed(0.1, 0.2, 0.3), boxed(0.1, 0.1, 0.3), boxed(0.2, 0.2, 0.2)] {
+        for shape in [
+            boxed(0.1, 0.2, 0.3),
+            boxed(0.1, 0.1, 0.3),
+            boxed(0.2, 0.2, 0.2),
+        ] {
             let Shape::Box { size } = shape;
             let h = Vector3::from(size) * 0.5;
             for s in symmetry_rotations(&shape) {
@@ -201,7 +209,9 @@ mod tests {
     fn rmse_over_frames_and_objects() {
         let shapes = [boxed(0.1, 0.2, 0.3), boxed(0.1, 0.2, 0.3)];
         let mut acc = MetricsAccumulator::new(&shapes);
-        let at = |x: f64| Isometry3::from_parts(Translation3::new(x, 0.0, 1.0), UnitQuaternion::identity());
+        let at = |x: f64| {
+            Isometry3::from_parts(Translation3::new(x, 0.0, 1.0), UnitQuaternion::identity())
+        };
         acc.add_frame(&[at(0.003), at(0.0)], &[at(0.0), at(0.0)]);
         acc.add_frame(&[at(0.004), at(0.0)], &[at(0.0), at(0.0)]);
         let m = acc.finish();

@@ -128,7 +128,9 @@ mod tests {
     fn boxes_are_outlined_over_grey_depth() {
         let cam = Camera::KINECT_V1.downsample(4);
         let depth = vec![1.5f32; cam.pixel_count()];
-        let shape = Shape::Box { size: [0.2, 0.2, 0.2] };
+        let shape = Shape::Box {
+            size: [0.2, 0.2, 0.2],
+        };
         let pose = Isometry3::translation(0.0, 0.0, 1.2);
         let img = draw_overlay(&depth, &cam, &[shape], &[pose]).unwrap();
         let red = Rgb(COLOURS[0]);

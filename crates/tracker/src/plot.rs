@@ -50,8 +50,16 @@ pub struct Heatmap {
 
 /// Diverging colour map: blue (t = 0) → white (t = 0.5) → red (t = 1).
 pub fn diverging(t: f64) -> RGBColor {
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.5 };
-    let (lo, mid, hi) = ((33.0, 102.0, 172.0), (247.0, 247.0, 247.0), (178.0, 24.0, 43.0));
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.5
+    };
+    let (lo, mid, hi) = (
+        (33.0, 102.0, 172.0),
+        (247.0, 247.0, 247.0),
+        (178.0, 24.0, 43.0),
+    );
     let lerp = |a: f64, b: f64, s: f64| (a + (b - a) * s).round() as u8;
     let (a, b, s): ((f64, f64, f64), (f64, f64, f64), f64) = if t < 0.5 {
         (lo, mid, t * 2.0)
@@ -68,7 +76,7 @@ pub fn heatmap(path: &Path, hm: &Heatmap, size: (u32, u32)) -> Result<(), PlotEr
         return Err(err(path, "heat map values do not match the tick counts"));
     }
     let (lo, hi) = hm.range;
-    if !(hi > lo) {
+    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
         return Err(err(path, "heat map range must be increasing"));
     }
     with_temp(path, |tmp| {
@@ -80,10 +88,16 @@ pub fn heatmap(path: &Path, hm: &Heatmap, size: (u32, u32)) -> Result<(), PlotEr
             .margin(12)
             .x_label_area_size(45)
             .y_label_area_size(55)
-            .build_cartesian_2d((0..nx).into_segmented(), (0..ny).into_segmented())
+            .build_cartesian_2d(
+                (0..nx as i32 - 1).into_segmented(),
+                (0..ny as i32 - 1).into_segmented(),
+            )
             .map_err(|e| err(path, e))?;
-        let label = |ticks: &[String], v: &SegmentValue<usize>| match v {
-            SegmentValue::CenterOf(i) => ticks.get(*i).cloned().unwrap_or_default(),
+        let label = |ticks: &[String], v: &SegmentValue<i32>| match v {
+            SegmentValue::CenterOf(i) => usize::try_from(*i)
+                .ok()
+                .and_then(|i| ticks.get(i).cloned())
+                .unwrap_or_default(),
             _ => String::new(),
         };
         chart
@@ -98,8 +112,8 @@ pub fn heatmap(path: &Path, hm: &Heatmap, size: (u32, u32)) -> Result<(), PlotEr
             .label_style(("sans-serif", 15))
             .draw()
             .map_err(|e| err(path, e))?;
-        for (j, row) in hm.values.iter().enumerate() {
-            for (i, &v) in row.iter().enumerate() {
+        for (j, row) in (0i32..).zip(&hm.values) {
+            for (i, &v) in (0i32..).zip(row) {
                 let colour = if v.is_finite() {
                     diverging((v - lo) / (hi - lo))
                 } else {
@@ -166,6 +180,16 @@ fn colour_bar(
     Ok(())
 }
 
+/// Line colours, in series order (colour-blind-safe Okabe–Ito hues).
+const SERIES_COLOURS: [RGBColor; 6] = [
+    RGBColor(0, 0, 0),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 114, 178),
+    RGBColor(0, 158, 115),
+    RGBColor(204, 121, 167),
+    RGBColor(230, 159, 0),
+];
+
 /// One named curve of a line plot: mean values, optionally ± std bars.
 #[derive(Debug, Clone)]
 pub struct Series {
@@ -198,13 +222,14 @@ pub struct LinePlot {
 pub fn line_plot(path: &Path, plot: &LinePlot, size: (u32, u32)) -> Result<(), PlotError> {
     let n = plot.x.len();
     if n == 0
-        || plot.series.iter().any(|s| {
-            s.mean.len() != n || s.std.as_ref().is_some_and(|d| d.len() != n)
-        })
+        || plot
+            .series
+            .iter()
+            .any(|s| s.mean.len() != n || s.std.as_ref().is_some_and(|d| d.len() != n))
     {
         return Err(err(path, "every series needs one value per x position"));
     }
-    if plot.log_x && plot.x.iter().any(|&x| !(x > 0.0)) {
+    if plot.log_x && plot.x.iter().any(|&x| x.is_nan() || x <= 0.0) {
         return Err(err(path, "log-scale x values must be positive"));
     }
     let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -228,7 +253,10 @@ pub fn line_plot(path: &Path, plot: &LinePlot, size: (u32, u32)) -> Result<(), P
         let root = BitMapBackend::new(tmp, size).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(path, e))?;
         let result = if plot.log_x {
-            let range = (xmin / 1.15..xmax * 1.15).log_scale();
+            // Log axis: ticks exactly at the data's x values.
+            let range = (xmin / 1.15..xmax * 1.15)
+                .log_scale()
+                .with_key_points(plot.x.clone());
             draw_lines(&root, plot, range, y_range)
         } else {
             let pad = ((xmax - xmin) * 0.04).max(0.05);
@@ -257,17 +285,21 @@ where
         .build_cartesian_2d(x_range, y_range)?;
     chart
         .configure_mesh()
+        .x_labels(plot.x.len().clamp(2, 12))
+        .x_label_formatter(&|v: &f64| format!("{}", (v * 1e6).round() / 1e6))
         .x_desc(&plot.x_label)
         .y_desc(&plot.y_label)
         .label_style(("sans-serif", 15))
         .draw()?;
     for (i, s) in plot.series.iter().enumerate() {
-        let colour = Palette99::pick(i).to_rgba();
+        let colour = SERIES_COLOURS[i % SERIES_COLOURS.len()].to_rgba();
         let pts: Vec<(f64, f64)> = plot.x.iter().copied().zip(s.mean.iter().copied()).collect();
         chart
             .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))?
             .label(&s.name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
         chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled())))?;
         if let Some(std) = &s.std {
             chart.draw_series(plot.x.iter().zip(&s.mean).zip(std).map(|((&x, &m), &d)| {

@@ -45,11 +45,14 @@ pub fn weighted_mean_pose(poses: &[Isometry3<f64>], weights: &[f64]) -> Option<I
         m += q * q.transpose() * w;
     }
     let eig = m.symmetric_eigen();
-    let (imax, _) = eig
-        .eigenvalues
-        .iter()
-        .enumerate()
-        .fold((0, f64::NEG_INFINITY), |acc, (i, &v)| if v > acc.1 { (i, v) } else { acc });
+    let (imax, _) =
+        eig.eigenvalues
+            .iter()
+            .enumerate()
+            .fold(
+                (0, f64::NEG_INFINITY),
+                |acc, (i, &v)| if v > acc.1 { (i, v) } else { acc },
+            );
     let v = eig.eigenvectors.column(imax).into_owned();
     // Coordinates are (i, j, k, w) in nalgebra's storage order.
     let q = nalgebra::Quaternion::new(v[3], v[0], v[1], v[2]);
@@ -109,7 +112,11 @@ mod tests {
             poses.push(Isometry3::from_parts(Translation3::new(a, 0.0, 1.0), r));
         }
         let m = weighted_mean_pose(&poses, &[1.0; 4]).unwrap();
-        assert!(m.rotation.angle_to(&base) < 1e-9, "{}", m.rotation.angle_to(&base));
+        assert!(
+            m.rotation.angle_to(&base) < 1e-9,
+            "{}",
+            m.rotation.angle_to(&base)
+        );
         assert!((m.translation.vector - Vector3::new(0.0, 0.0, 1.0)).norm() < 1e-12);
     }
 
@@ -140,7 +147,11 @@ mod tests {
         let m = weighted_mean_pose(&poses, &weights).unwrap();
         let expected = UnitQuaternion::from_scaled_axis(rv_mean) * base;
         // For a spread of 0.02 rad the two means agree to second order.
-        assert!(m.rotation.angle_to(&expected) < 1e-3, "{}", m.rotation.angle_to(&expected));
+        assert!(
+            m.rotation.angle_to(&expected) < 1e-3,
+            "{}",
+            m.rotation.angle_to(&expected)
+        );
     }
 
     #[test]

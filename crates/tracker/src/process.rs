@@ -71,7 +71,12 @@ impl ProcessConfig {
     /// Checks every field is finite and in range.
     pub fn validate(&self) -> Result<(), ParamError> {
         let d = self.damping_per_step;
-        check("process.damping_per_step", d, (0.0..=1.0).contains(&d), "in [0, 1]")?;
+        check(
+            "process.damping_per_step",
+            d,
+            (0.0..=1.0).contains(&d),
+            "in [0, 1]",
+        )?;
         let s = self.sigma_translation;
         check("process.sigma_translation", s, s >= 0.0, "≥ 0")?;
         let s = self.sigma_rotation;
@@ -177,11 +182,26 @@ impl OcclusionConfig {
     /// Checks the probabilities are in range and the chain is not periodic.
     pub fn validate(&self) -> Result<(), ParamError> {
         let a = self.p_occ_given_vis;
-        check("occlusion.p_occ_given_vis", a, (0.0..=1.0).contains(&a), "in [0, 1]")?;
+        check(
+            "occlusion.p_occ_given_vis",
+            a,
+            (0.0..=1.0).contains(&a),
+            "in [0, 1]",
+        )?;
         let b = self.p_occ_given_occ;
-        check("occlusion.p_occ_given_occ", b, (0.0..=1.0).contains(&b), "in [0, 1]")?;
+        check(
+            "occlusion.p_occ_given_occ",
+            b,
+            (0.0..=1.0).contains(&b),
+            "in [0, 1]",
+        )?;
         let i = self.initial;
-        check("occlusion.initial", i, (0.0..=1.0).contains(&i), "in [0, 1]")?;
+        check(
+            "occlusion.initial",
+            i,
+            (0.0..=1.0).contains(&i),
+            "in [0, 1]",
+        )?;
         let t = self.nominal_dt;
         check("occlusion.nominal_dt", t, t > 0.0, "> 0")?;
         // The second eigenvalue b − a must be > 0 for fractional powers.
@@ -200,7 +220,10 @@ impl OcclusionConfig {
         let k = (dt / self.nominal_dt).max(0.0);
         let stationary = a / (1.0 - b + a);
         let mu = (b - a).powf(k);
-        (stationary * (1.0 - mu), stationary + (1.0 - stationary) * mu)
+        (
+            stationary * (1.0 - mu),
+            stationary + (1.0 - stationary) * mu,
+        )
     }
 }
 
@@ -215,7 +238,10 @@ mod tests {
         let step = cfg.step(1.0 / 30.0);
         assert!((step.damping - 0.8).abs() < 1e-12);
         let s = BodyState {
-            pose: Isometry3::from_parts(Translation3::new(0.0, 0.0, 1.0), UnitQuaternion::identity()),
+            pose: Isometry3::from_parts(
+                Translation3::new(0.0, 0.0, 1.0),
+                UnitQuaternion::identity(),
+            ),
             // 1 mm per step along x, expressed per second.
             velocity: Vector6::new(0.03, 0.0, 0.0, 0.0, 0.0, 0.0),
         };
@@ -223,7 +249,10 @@ mod tests {
         let n = s.propagate(&step, &w);
         // Displacement per step: 0.8·1 mm + 2.5 mm·w.
         let d = n.pose.translation.vector - s.pose.translation.vector;
-        assert!((d - Vector3::new(0.0008 + 0.0025, 0.0, -0.005)).norm() < 1e-12, "{d}");
+        assert!(
+            (d - Vector3::new(0.0008 + 0.0025, 0.0, -0.005)).norm() < 1e-12,
+            "{d}"
+        );
         assert!((n.pose.rotation.angle() - 0.02).abs() < 1e-12);
     }
 
@@ -258,7 +287,10 @@ mod tests {
             sigma_translation: f64::NAN,
             ..Default::default()
         };
-        assert_eq!(cfg.validate().unwrap_err().field, "process.sigma_translation");
+        assert_eq!(
+            cfg.validate().unwrap_err().field,
+            "process.sigma_translation"
+        );
         let occ = OcclusionConfig {
             initial: 1.5,
             ..Default::default()

@@ -306,7 +306,9 @@ impl RigidModel {
         let mut dups = Vec::new();
         for (i, a) in aux.iter().enumerate() {
             if a.0 >= pool.len() {
-                return Err(format!("particle {i} names cache slot {} of {}", a.0, pool.len()).into());
+                return Err(
+                    format!("particle {i} names cache slot {} of {}", a.0, pool.len()).into(),
+                );
             }
             if used[a.0] {
                 dups.push(i);
@@ -314,7 +316,10 @@ impl RigidModel {
                 used[a.0] = true;
             }
         }
-        let mut free = (0..pool.len()).filter(|&s| !used[s]).collect::<Vec<_>>().into_iter();
+        let mut free = (0..pool.len())
+            .filter(|&s| !used[s])
+            .collect::<Vec<_>>()
+            .into_iter();
         for i in dups {
             let src = aux[i].0;
             let dst = match free.next() {
@@ -374,7 +379,9 @@ impl RigidModel {
             let iso = state.bodies[i].pose;
             let m = iso.pose_matrix();
             cache.isos.push(iso);
-            cache.rects.push(footprint_matrix(self.raster.camera(), &self.halves[i], &m));
+            cache
+                .rects
+                .push(footprint_matrix(self.raster.camera(), &self.halves[i], &m));
             cache.mats.push(m);
         }
     }
@@ -453,7 +460,12 @@ impl RigidModel {
 
     /// Incremental score: re-render and re-score only the rectangles of the
     /// objects whose pose changed since the cached evaluation.
-    fn score_incremental(&self, cache: &mut ParticleCache, state: &RigidState, obs: &FrameTerms) -> f64 {
+    fn score_incremental(
+        &self,
+        cache: &mut ParticleCache,
+        state: &RigidState,
+        obs: &FrameTerms,
+    ) -> f64 {
         let mut dirty: Option<PixelRect> = None;
         for i in 0..self.shapes.len() {
             let iso = state.bodies[i].pose;
@@ -561,7 +573,11 @@ impl Model for RigidModel {
         let mode = self.config.mode;
         self.for_each_particle(&mut pool, batch.aux, out, |i, cache| {
             let state = &states[i];
-            if first || !cache.scored || mode == LikelihoodMode::Full || cache.predicted != Some(frame) {
+            if first
+                || !cache.scored
+                || mode == LikelihoodMode::Full
+                || cache.predicted != Some(frame)
+            {
                 self.score_full(cache, state, obs, frame)
             } else {
                 self.score_incremental(cache, state, obs)
@@ -619,9 +635,15 @@ mod tests {
 
     fn scene() -> (Vec<Shape>, Vec<Isometry3<f64>>, Camera) {
         let shapes = vec![
-            Shape::Box { size: [0.12, 0.18, 0.09] },
-            Shape::Box { size: [0.20, 0.07, 0.15] },
-            Shape::Box { size: [0.10, 0.25, 0.14] },
+            Shape::Box {
+                size: [0.12, 0.18, 0.09],
+            },
+            Shape::Box {
+                size: [0.20, 0.07, 0.15],
+            },
+            Shape::Box {
+                size: [0.10, 0.25, 0.14],
+            },
         ];
         let poses = vec![
             Isometry3::from_parts(
@@ -642,12 +664,21 @@ mod tests {
 
     /// The scene rendered with a wall and an unmodelled occluder, some
     /// noise and some missing readings.
-    fn observation(shapes: &[Shape], poses: &[Isometry3<f64>], cam: &Camera, seed: u64) -> Vec<f32> {
+    fn observation(
+        shapes: &[Shape],
+        poses: &[Isometry3<f64>],
+        cam: &Camera,
+        seed: u64,
+    ) -> Vec<f32> {
         let mut all = shapes.to_vec();
         let mut ps = poses.to_vec();
-        all.push(Shape::Box { size: [4.0, 4.0, 0.1] });
+        all.push(Shape::Box {
+            size: [4.0, 4.0, 0.1],
+        });
         ps.push(Isometry3::translation(0.0, 0.0, 2.2));
-        all.push(Shape::Box { size: [0.05, 0.3, 0.05] });
+        all.push(Shape::Box {
+            size: [0.05, 0.3, 0.05],
+        });
         ps.push(Isometry3::translation(0.02, 0.0, 0.9));
         let r = Rasterizer::new(cam).unwrap();
         let mut d = vec![0.0; cam.pixel_count()];
@@ -716,8 +747,9 @@ mod tests {
         let inc = RigidModel::new(&shapes, &cam, cfg(LikelihoodMode::Incremental), n).unwrap();
         let full = RigidModel::new(&shapes, &cam, cfg(LikelihoodMode::Full), n).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let mut states: Vec<RigidState> =
-            (0..n).map(|_| RigidState::at_rest(&jitter(&gt, &mut rng, 0.01))).collect();
+        let mut states: Vec<RigidState> = (0..n)
+            .map(|_| RigidState::at_rest(&jitter(&gt, &mut rng, 0.01)))
+            .collect();
         let mut aux_i = RigidModel::initial_aux(n);
         let mut aux_f = RigidModel::initial_aux(n);
         let mut checked = 0;
@@ -740,7 +772,10 @@ mod tests {
                 let lf = batch_call(&full, &obs_f, frame, block, &states, &mut aux_f);
                 for (a, b) in li.iter().zip(&lf) {
                     assert!(b.is_finite());
-                    assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "frame {frame} block {block}: {a} vs {b}");
+                    assert!(
+                        (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                        "frame {frame} block {block}: {a} vs {b}"
+                    );
                     checked += 1;
                 }
                 if block == 3 {
@@ -772,7 +807,10 @@ mod tests {
         let model = RigidModel::new(&shapes, &cam, ModelConfig::default(), 2).unwrap();
         let obs = model.observe(&observation(&shapes, &gt, &cam, 0)).unwrap();
         let mut off = gt.clone();
-        off[1] = crate::pose::apply_delta(&gt[1], &nalgebra::Vector6::new(0.02, 0.0, 0.0, 0.0, 0.0, 0.0));
+        off[1] = crate::pose::apply_delta(
+            &gt[1],
+            &nalgebra::Vector6::new(0.02, 0.0, 0.0, 0.0, 0.0, 0.0),
+        );
         let states = vec![RigidState::at_rest(&gt), RigidState::at_rest(&off)];
         let mut aux = RigidModel::initial_aux(2);
         let l = batch_call(&model, &obs, 0, 0, &states, &mut aux);
@@ -791,9 +829,12 @@ mod tests {
         let cfg = FilterConfig::new(Blocks::per_coordinate(d).unwrap())
             .with_seed(5)
             .with_resampling(Scheme::default(), Criterion::Never);
-        let mut filter =
-            CoordinateParticleFilter::new(cfg, vec![RigidState::at_rest(&gt); n], RigidModel::initial_aux(n))
-                .unwrap();
+        let mut filter = CoordinateParticleFilter::new(
+            cfg,
+            vec![RigidState::at_rest(&gt); n],
+            RigidModel::initial_aux(n),
+        )
+        .unwrap();
         let depth = observation(&shapes, &gt, &cam, 1);
         model.begin_frame(1.0 / 30.0);
         let obs = model.observe(&depth).unwrap();

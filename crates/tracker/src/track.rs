@@ -173,7 +173,10 @@ pub fn downsample_depth(depth: &[f32], width: usize, height: usize, k: usize) ->
 }
 
 /// The sampling blocks and particle count for `config` and `objects` boxes.
-pub fn blocks_and_particles(config: &TrackConfig, objects: usize) -> Result<(Blocks, usize), TrackError> {
+pub fn blocks_and_particles(
+    config: &TrackConfig,
+    objects: usize,
+) -> Result<(Blocks, usize), TrackError> {
     let dim = NOISE_PER_BODY * objects;
     let blocks = match (config.filter, config.blocks) {
         (FilterKind::Pf, _) => Blocks::single(dim),
@@ -245,8 +248,15 @@ fn track_in_pool(
         .with_degenerate(DegeneratePolicy::ResetUniform)
         .with_parallel(config.parallel);
     let mut filter: CoordinateParticleFilter<RigidState, CacheSlot> =
-        CoordinateParticleFilter::new(filter_cfg, vec![init; particles], RigidModel::initial_aux(particles))
-            .map_err(|e| TrackError::Filter { frame: 0, source: e })?;
+        CoordinateParticleFilter::new(
+            filter_cfg,
+            vec![init; particles],
+            RigidModel::initial_aux(particles),
+        )
+        .map_err(|e| TrackError::Filter {
+            frame: 0,
+            source: e,
+        })?;
 
     let frames = seq.frame_count();
     let times = seq.times().to_vec();
@@ -268,9 +278,10 @@ fn track_in_pool(
         };
         model.begin_frame(dt);
         let obs = model.observe(&small)?;
-        let report = filter
-            .step(&model, &obs)
-            .map_err(|e| TrackError::Filter { frame: f, source: e })?;
+        let report = filter.step(&model, &obs).map_err(|e| TrackError::Filter {
+            frame: f,
+            source: e,
+        })?;
         resamples += report.resample_count();
         let w = filter.weights();
         let mut est = Vec::with_capacity(shapes.len());

@@ -33,7 +33,10 @@ impl AnalyticScene {
     /// Fronto-parallel wall at depth `z`.
     pub fn wall(z: f64) -> Self {
         AnalyticScene {
-            background: Some(Plane { n: [0.0, 0.0, 1.0], c: z }),
+            background: Some(Plane {
+                n: [0.0, 0.0, 1.0],
+                c: z,
+            }),
             rects: Vec::new(),
         }
     }
@@ -43,11 +46,17 @@ impl AnalyticScene {
     /// row, as for any plane).
     pub fn slanted_wall(cam: &Camera, z_top: f64, z_bottom: f64) -> Self {
         // 1/z = a + b·(row − cy)/fy  <=>  plane  z·a + y·b = 1.
-        let (t, bt) = ((0.0 - cam.cy) / cam.fy, (cam.height as f64 - 1.0 - cam.cy) / cam.fy);
+        let (t, bt) = (
+            (0.0 - cam.cy) / cam.fy,
+            (cam.height as f64 - 1.0 - cam.cy) / cam.fy,
+        );
         let b = (1.0 / z_bottom - 1.0 / z_top) / (bt - t);
         let a = 1.0 / z_top - b * t;
         AnalyticScene {
-            background: Some(Plane { n: [0.0, b, a], c: 1.0 }),
+            background: Some(Plane {
+                n: [0.0, b, a],
+                c: 1.0,
+            }),
             rects: Vec::new(),
         }
     }
@@ -148,7 +157,11 @@ pub fn load_reference_mm(name: &str, metres_per_unit: f64) -> (Vec<f64>, u32, u3
 /// K = (n − 1) / (1/z_min − 1/z_max). Also returns the number of levels and
 /// the largest gap between neighbouring levels relative to z²/K (a level
 /// missing from the data would show as a gap near 2).
-pub fn ladder_constant(depths: impl IntoIterator<Item = f64>, lo: f64, hi: f64) -> (f64, usize, f64) {
+pub fn ladder_constant(
+    depths: impl IntoIterator<Item = f64>,
+    lo: f64,
+    hi: f64,
+) -> (f64, usize, f64) {
     let mut levels: Vec<f64> = depths
         .into_iter()
         .filter(|z| z.is_finite() && *z >= lo && *z <= hi)
@@ -202,7 +215,8 @@ pub fn plane_fit_rms(depth: &[f32], w: usize, x0: usize, y0: usize, side: usize)
 
 fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> [f64; 3] {
     let det = |a: [[f64; 3]; 3]| {
-        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+            - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
             + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
     };
     let d = det(m);
@@ -221,11 +235,17 @@ impl AnalyticScene {
     /// A wall tilted about the y axis: depth `z_left` at column 0 and
     /// `z_right` at the last column.
     pub fn wall_tilted_in_x(cam: &Camera, z_left: f64, z_right: f64) -> Self {
-        let (l, r) = ((0.0 - cam.cx) / cam.fx, (cam.width as f64 - 1.0 - cam.cx) / cam.fx);
+        let (l, r) = (
+            (0.0 - cam.cx) / cam.fx,
+            (cam.width as f64 - 1.0 - cam.cx) / cam.fx,
+        );
         let b = (1.0 / z_right - 1.0 / z_left) / (r - l);
         let a = 1.0 / z_left - b * l;
         AnalyticScene {
-            background: Some(Plane { n: [b, 0.0, a], c: 1.0 }),
+            background: Some(Plane {
+                n: [b, 0.0, a],
+                c: 1.0,
+            }),
             rects: Vec::new(),
         }
     }

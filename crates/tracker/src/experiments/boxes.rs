@@ -311,12 +311,12 @@ pub fn blocks_of(filter: BoxFilter, boxes: usize) -> usize {
 
 /// The simulator seed of the sequence of `boxes` boxes.
 pub fn sequence_seed(seed: u64, boxes: usize) -> u64 {
-    cpf::rng::hash2(cpf::rng::hash2(seed, 0x0B0E_5E9), boxes as u64)
+    cpf::rng::hash2(cpf::rng::hash2(seed, 0x00B0_E5E9), boxes as u64)
 }
 
 /// The tracking seed of one cell.
 pub fn track_seed(seed: u64, boxes: usize, filter: BoxFilter, run: usize) -> u64 {
-    let h = cpf::rng::hash2(cpf::rng::hash2(seed, 0x7EAC_4), boxes as u64);
+    let h = cpf::rng::hash2(cpf::rng::hash2(seed, 0x0007_EAC4), boxes as u64);
     cpf::rng::hash2(cpf::rng::hash2(h, filter.seed_word()), run as u64)
 }
 
@@ -693,9 +693,18 @@ pub fn run(
                     r + 1,
                     cfg.runs
                 ));
-                let row = track_cell(cfg, seq, n, f, r, progress)?;
-                let text = format!("{CSV_HEADER}\n{}\n", row.csv_line());
-                write_atomic(&cells_dir, &name, text.as_bytes())?;
+                let line = track_cell(cfg, seq, n, f, r, progress)?.csv_line();
+                write_atomic(
+                    &cells_dir,
+                    &name,
+                    format!("{CSV_HEADER}\n{line}\n").as_bytes(),
+                )?;
+                // Keep the file's precision, so that a resumed run aggregates
+                // exactly the numbers a fresh one does.
+                let row = CellRow::parse(&line).map_err(|message| BoxesError::BadFile {
+                    path: path.clone(),
+                    message,
+                })?;
                 rows.push(row);
                 computed += 1;
             }
@@ -1134,10 +1143,11 @@ mod tests {
                     ms_per_frame: 0.0,
                     ..r.clone()
                 })
-                .map(|r| CellRow::parse(&r.csv_line()).unwrap())
                 .collect()
         };
         assert_eq!(strip(&a.rows), strip(&c.rows));
+        // The cells read back are exactly the ones computed before.
+        assert_eq!(a.rows[..4], c.rows[..4]);
         // Other parameters: refused, naming the field; --force starts over.
         let other = BoxesConfig {
             frames: 4,

@@ -115,13 +115,21 @@ impl LgConfig {
         }
         for &rho in &self.rhos {
             for &d in &self.dims {
-                let lower = if d > 1 { -1.0 / (d as f64 - 1.0) } else { f64::NEG_INFINITY };
+                let lower = if d > 1 {
+                    -1.0 / (d as f64 - 1.0)
+                } else {
+                    f64::NEG_INFINITY
+                };
                 if !(rho > lower && rho < 1.0) {
                     return bad(
                         "rhos",
                         format!(
                             "rho = {rho} makes Q = (1-rho)I + rho*11^T not positive definite at D = {d} (need {} < rho < 1)",
-                            if d > 1 { format!("{lower:.4}") } else { "-inf".into() }
+                            if d > 1 {
+                                format!("{lower:.4}")
+                            } else {
+                                "-inf".into()
+                            }
                         ),
                     );
                 }
@@ -225,7 +233,11 @@ pub fn normal_cdf(x: f64) -> f64 {
                             + t * (-1.135_203_98
                                 + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
     let erfc = t * poly.exp();
-    if x >= 0.0 { 1.0 - 0.5 * erfc } else { 0.5 * erfc }
+    if x >= 0.0 {
+        1.0 - 0.5 * erfc
+    } else {
+        0.5 * erfc
+    }
 }
 
 /// The paper's `P(err_a < err_b) = Φ((μ_b − μ_a)/√(σ_a² + σ_b²))`.
@@ -310,12 +322,15 @@ pub(crate) fn stats(values: &[f64]) -> ErrorStats {
     }
 }
 
+/// One trajectory of the grid: (dim index, rho index, run).
+type Job = (usize, usize, usize);
+
 /// Runs the whole grid, in parallel over (cell, run) pairs with rayon;
 /// `progress` is called once per finished trajectory (`cells × runs` calls).
 /// The result depends only on the config, not on the thread count.
 pub fn run(cfg: &LgConfig, progress: &(dyn Fn() + Sync)) -> Result<LgResults, LgError> {
     cfg.validate()?;
-    let mut jobs: Vec<(usize, usize, usize)> = Vec::new(); // (dim index, rho index, run)
+    let mut jobs: Vec<Job> = Vec::new();
     for di in 0..cfg.dims.len() {
         for ri in 0..cfg.rhos.len() {
             for run in 0..cfg.runs {
@@ -325,7 +340,7 @@ pub fn run(cfg: &LgConfig, progress: &(dyn Fn() + Sync)) -> Result<LgResults, Lg
     }
     // Largest dimensions first, for load balance; results are re-ordered below.
     jobs.sort_by_key(|&(di, ri, run)| (std::cmp::Reverse(cfg.dims[di]), di, ri, run));
-    let results: Vec<((usize, usize, usize), [Vec<f64>; 4])> = jobs
+    let results: Vec<(Job, [Vec<f64>; 4])> = jobs
         .par_iter()
         .with_max_len(1)
         .map(|&(di, ri, run)| {
@@ -382,7 +397,14 @@ pub fn summary_csv(results: &LgResults) -> String {
     let mut s = String::from("dim,rho,filter,rmse_mean,rmse_std\n");
     for c in &results.cells {
         for (k, st) in FilterKind::ALL.iter().zip(&c.stats) {
-            s += &format!("{},{},{},{:.6},{:.6}\n", c.dim, c.rho, k.name(), st.mean, st.std);
+            s += &format!(
+                "{},{},{},{:.6},{:.6}\n",
+                c.dim,
+                c.rho,
+                k.name(),
+                st.mean,
+                st.std
+            );
         }
     }
     s
@@ -433,9 +455,9 @@ pub fn write_outputs(results: &LgResults, dir: &Path) -> Result<Vec<PathBuf>, Lg
                 cfg.rhos
                     .iter()
                     .map(|&r| {
-                        results.cell(d, r).map_or(f64::NAN, |c| {
-                            if pick == 0 { c.p_exact } else { c.p_approx }
-                        })
+                        results
+                            .cell(d, r)
+                            .map_or(f64::NAN, |c| if pick == 0 { c.p_exact } else { c.p_approx })
                     })
                     .collect()
             })
@@ -520,14 +542,65 @@ mod tests {
         };
         let base = LgConfig::default();
         assert!(base.validate().is_ok());
-        assert_eq!(field(LgConfig { dims: vec![0, 2], ..base.clone() }), "dims");
-        assert_eq!(field(LgConfig { dims: vec![], ..base.clone() }), "dims");
-        assert_eq!(field(LgConfig { rhos: vec![], ..base.clone() }), "rhos");
-        assert_eq!(field(LgConfig { rhos: vec![1.0], ..base.clone() }), "rhos");
-        assert_eq!(field(LgConfig { rhos: vec![-0.3], dims: vec![5], ..base.clone() }), "rhos");
-        assert!(LgConfig { rhos: vec![-0.2], dims: vec![5], ..base.clone() }.validate().is_ok());
-        assert_eq!(field(LgConfig { runs: 0, ..base.clone() }), "runs");
-        assert_eq!(field(LgConfig { evals: 49, ..base.clone() }), "evals");
+        assert_eq!(
+            field(LgConfig {
+                dims: vec![0, 2],
+                ..base.clone()
+            }),
+            "dims"
+        );
+        assert_eq!(
+            field(LgConfig {
+                dims: vec![],
+                ..base.clone()
+            }),
+            "dims"
+        );
+        assert_eq!(
+            field(LgConfig {
+                rhos: vec![],
+                ..base.clone()
+            }),
+            "rhos"
+        );
+        assert_eq!(
+            field(LgConfig {
+                rhos: vec![1.0],
+                ..base.clone()
+            }),
+            "rhos"
+        );
+        assert_eq!(
+            field(LgConfig {
+                rhos: vec![-0.3],
+                dims: vec![5],
+                ..base.clone()
+            }),
+            "rhos"
+        );
+        assert!(
+            LgConfig {
+                rhos: vec![-0.2],
+                dims: vec![5],
+                ..base.clone()
+            }
+            .validate()
+            .is_ok()
+        );
+        assert_eq!(
+            field(LgConfig {
+                runs: 0,
+                ..base.clone()
+            }),
+            "runs"
+        );
+        assert_eq!(
+            field(LgConfig {
+                evals: 49,
+                ..base.clone()
+            }),
+            "evals"
+        );
         assert_eq!(field(LgConfig { steps: 0, ..base }), "steps");
     }
 
@@ -551,8 +624,8 @@ mod tests {
         for c in &a.cells {
             assert!((0.0..=1.0).contains(&c.p_exact) && (0.0..=1.0).contains(&c.p_approx));
             // At D = 10 with 500 evaluations the particle filters' Monte Carlo
-            // error is large (PF ~1.0 vs Kalman ~0.75 RMS), so the optimum is
-            // lowest by a wide margin, not by luck of the seed.
+            // error is large (measured: PF 0.92-1.07 vs Kalman 0.71-0.76 RMS), so
+            // the optimum is lowest by a wide margin, not by luck of the seed.
             if c.dim == 10 {
                 let k = c.stats_of(FilterKind::Kalman).mean;
                 for f in [FilterKind::Pf, FilterKind::CpfExact, FilterKind::CpfApprox] {
@@ -560,7 +633,10 @@ mod tests {
                 }
             }
         }
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
         let b = pool.install(|| run(&cfg, &|| {})).unwrap();
         assert_eq!(a, b);
     }

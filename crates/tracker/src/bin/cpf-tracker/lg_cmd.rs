@@ -43,8 +43,15 @@ pub struct Args {
 }
 
 /// Parses a comma-separated list flag; one error line naming the flag.
-pub(crate) fn parse_list<T: std::str::FromStr>(flag: &str, items: &[String]) -> anyhow::Result<Vec<T>> {
-    let items: Vec<&str> = items.iter().map(|s| s.trim()).filter(|s| !s.is_empty()).collect();
+pub(crate) fn parse_list<T: std::str::FromStr>(
+    flag: &str,
+    items: &[String],
+) -> anyhow::Result<Vec<T>> {
+    let items: Vec<&str> = items
+        .iter()
+        .map(|s| s.trim())
+        .filter(|s| !s.is_empty())
+        .collect();
     if items.is_empty() {
         anyhow::bail!("--{flag}: the list is empty");
     }

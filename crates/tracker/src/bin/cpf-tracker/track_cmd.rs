@@ -124,7 +124,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         LikelihoodArg::Full => LikelihoodMode::Full,
     };
     // Check the settings before creating anything.
-    tracker::track::blocks_and_particles(&config, seq.objects().len()).map_err(|e| flagged(e.to_string()))?;
+    tracker::track::blocks_and_particles(&config, seq.objects().len())
+        .map_err(|e| flagged(e.to_string()))?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create the output directory", args.out.display()))?;
     // A previous run's finished marker must not survive a failed rerun.
@@ -140,14 +141,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         let b = ProgressBar::new(seq.frame_count() as u64);
         b.set_style(
-            ProgressStyle::with_template("tracking {bar:40} {pos}/{len} frames {elapsed} (eta {eta})")
-                .expect("valid template"),
+            ProgressStyle::with_template(
+                "tracking {bar:40} {pos}/{len} frames {elapsed} (eta {eta})",
+            )
+            .expect("valid template"),
         );
         b
     };
     let result = {
         let bar = bar.clone();
-        track_sequence(&seq, &config, &mut move |done, _| bar.set_position(done as u64))
+        track_sequence(&seq, &config, &mut move |done, _| {
+            bar.set_position(done as u64)
+        })
     }
     .map_err(|e| flagged(e.to_string()))?;
     bar.finish_and_clear();
@@ -264,7 +269,12 @@ fn write_poses(path: &Path, seq: &Sequence, result: &TrackResult) -> anyhow::Res
     write_atomic(path, s.as_bytes())
 }
 
-fn write_overlays(seq: &Sequence, result: &TrackResult, out: &Path, quiet: bool) -> anyhow::Result<()> {
+fn write_overlays(
+    seq: &Sequence,
+    result: &TrackResult,
+    out: &Path,
+    quiet: bool,
+) -> anyhow::Result<()> {
     let dir = out.join("overlay");
     std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     let shapes: Vec<_> = seq.objects().iter().map(|o| o.shape).collect();
@@ -272,7 +282,9 @@ fn write_overlays(seq: &Sequence, result: &TrackResult, out: &Path, quiet: bool)
         ProgressBar::hidden()
     } else {
         let b = ProgressBar::new(result.poses.len() as u64);
-        b.set_style(ProgressStyle::with_template("overlays {bar:40} {pos}/{len}").expect("valid template"));
+        b.set_style(
+            ProgressStyle::with_template("overlays {bar:40} {pos}/{len}").expect("valid template"),
+        );
         b
     };
     for (f, poses) in result.poses.iter().enumerate() {
