@@ -109,10 +109,26 @@ fn vs(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> VOut 
     let m = poses[ii];
     let p = vec3<f32>(dot(m.r0, q), dot(m.r1, q), dot(m.r2, q));
     let tile = vec2<u32>((hyp % params.cols) * params.tile_w, (hyp / params.cols) * params.tile_h);
+    // Back faces of a box wholly in front of the near plane are hidden by
+    // its front faces: drop them (a clipped, degenerate triangle).
+    let h = halves[obj].xyz;
+    let face = vi / 6u;
+    let axis = face / 2u;
+    let sign = select(-1.0, 1.0, face % 2u == 0u);
+    let col = vec3<f32>(m.r0[axis], m.r1[axis], m.r2[axis]) * sign;
+    let t = vec3<f32>(m.r0.w, m.r1.w, m.r2.w);
+    let d = dot(col, t) + h[axis];
+    let min_z = t.z - dot(abs(m.r2.xyz), h);
+    var out: VOut;
+    if (min_z >= params.z_near && d >= 0.0) {{
+        out.pos = vec4<f32>(0.0, 0.0, -1.0, 1.0);
+        out.z = 0.0;
+        out.tile = tile;
+        return out;
+    }}
     // Framebuffer position times z: (fx·x/z + cx + 0.5 + tile) · z.
     let xw = params.fx * p.x + (params.cx + f32(tile.x)) * p.z;
     let yw = params.fy * p.y + (params.cy + f32(tile.y)) * p.z;
-    var out: VOut;
     out.pos = vec4<f32>(2.0 * xw / params.atlas_w - p.z, p.z - 2.0 * yw / params.atlas_h, params.z_near, p.z);
     out.z = p.z;
     out.tile = tile;

@@ -135,15 +135,19 @@ impl Default for GaussianNoiseConfig {
     }
 }
 
-/// Spatially coherent Perlin (fractal) noise on the disparity before the
-/// final rounding, a new field every frame.
+/// Perlin (fractal) noise on the disparity before the final rounding, a
+/// new field every frame. The lowest octave repeats every noise cell, so the
+/// noise varies from dot to dot and leaves no low-frequency bias.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PerlinNoiseConfig {
     /// Add Perlin disparity noise.
     pub enabled: bool,
-    /// Multiplies the (unnormalised) octave sum, pixels; the authors'
-    /// "scale" 0.4.
+    /// Multiplies the (unnormalised, libnoise-scaled) octave sum, pixels.
+    /// The authors' "scale" was 0.4; at the notes' frequency that is a
+    /// disparity noise of 0.21 px, about 3 times Nguyen's law and 4 times
+    /// the real reference frames, so the default is 0.1 (0.051 px; see the
+    /// crate README).
     pub scale_px: f64,
     /// Amplitude ratio between octaves; the authors' 0.7.
     pub persistence: f64,
@@ -151,8 +155,10 @@ pub struct PerlinNoiseConfig {
     pub octaves: u32,
     /// Frequency ratio between octaves; libnoise's default 2.
     pub lacunarity: f64,
-    /// Period of the lowest octave in noise cells; the authors mapped 640
-    /// cells onto 4 lattice units (160 cells per unit).
+    /// Period of the lowest octave in noise cells (of
+    /// [`KinectConfig::noise_cell_px`] pixels). The default 1 is libnoise's
+    /// default frequency 1 sampled at pixel / 1.5, as the notes give it:
+    /// high-frequency noise, not a large-scale warp of the depth.
     pub period_cells: f64,
 }
 
@@ -160,11 +166,11 @@ impl Default for PerlinNoiseConfig {
     fn default() -> Self {
         PerlinNoiseConfig {
             enabled: true,
-            scale_px: 0.4,
+            scale_px: 0.1,
             persistence: 0.7,
             octaves: 6,
             lacunarity: 2.0,
-            period_cells: 160.0,
+            period_cells: 1.0,
         }
     }
 }
@@ -229,7 +235,8 @@ pub struct KinectConfig {
     /// Perlin disparity noise.
     pub perlin_noise: PerlinNoiseConfig,
     /// Both noises are sampled at pixel coordinates divided by this (the
-    /// authors' 1.5): pixel (c, r) uses noise cell (⌊c/1.5⌋, ⌊r/1.5⌋).
+    /// authors' 1.5): pixel (c, r) takes the Gaussian draw of noise cell
+    /// (⌊c/1.5⌋, ⌊r/1.5⌋) and the Perlin field at (c/1.5, r/1.5).
     pub noise_cell_px: f64,
     /// Valid range.
     pub range: RangeConfig,

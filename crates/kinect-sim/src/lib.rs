@@ -12,8 +12,8 @@
 //! - **edge and thin-structure dropout**: a 9×9 window over a fixed
 //!   speckle-dot pattern with the authors' acceptance rule ([`dropout`],
 //!   [`dots`]);
-//! - **disparity noise**: Gaussian and spatially coherent Perlin noise,
-//!   new every frame ([`noise`]);
+//! - **disparity noise**: high-frequency Perlin noise (and optional
+//!   Gaussian), new every frame ([`noise`]);
 //! - **valid range** [0.5, 6.0] m and optional lateral jitter.
 //!
 //! Start with [`KinectSim`]:

@@ -137,3 +137,82 @@ fn noise_on_a_flat_wall_grows_like_z_squared_and_follows_nguyen() {
         );
     }
 }
+
+/// RMS of (simulated − true depth) over every pixel with a reading of a
+/// flat fronto-parallel wall at `z`, over several frames. Unlike a plane
+/// fit, this sees a low-frequency bias (a slowly varying warp) as error.
+fn wall_error_vs_truth(cfg: KinectConfig, z: f64) -> f64 {
+    let cam = Camera::KINECT_V1;
+    let ideal = AnalyticScene::wall(z).render(&cam);
+    let sim = KinectSim::new(cfg, cam).unwrap();
+    let (mut n, mut ss) = (0usize, 0.0f64);
+    for frame in 0..4 {
+        let out = sim.simulate(&ideal, 13, frame).unwrap();
+        for &o in out.iter().filter(|o| o.is_finite()) {
+            n += 1;
+            ss += (o as f64 - z).powi(2);
+        }
+    }
+    assert!(
+        n > 4 * cam.pixel_count() * 9 / 10,
+        "too few readings at {z} m: {n}"
+    );
+    (ss / n as f64).sqrt()
+}
+
+#[test]
+fn error_against_the_true_depth_follows_nguyen_and_grows_like_z_squared() {
+    let zs = [1.0, 2.0, 3.0];
+    let cfg = KinectConfig::default();
+    let e: Vec<f64> = zs.iter().map(|&z| wall_error_vs_truth(cfg, z)).collect();
+    for (z, e) in zs.iter().zip(&e) {
+        eprintln!(
+            "defaults: z = {z} m: RMS vs truth = {:.2} mm, Nguyen {:.2} mm, ratio {:.2}, \
+             RMS/z² = {:.2} mm/m²",
+            e * 1e3,
+            nguyen_sigma(*z) * 1e3,
+            e / nguyen_sigma(*z),
+            e / (z * z) * 1e3
+        );
+    }
+    let e1 = e[0];
+    for (z, e) in zs.iter().zip(&e) {
+        let ratio = e / nguyen_sigma(*z);
+        assert!(
+            (0.5..=2.0).contains(&ratio),
+            "z = {z}: RMS vs truth {e} vs Nguyen {} (x{ratio:.2})",
+            nguyen_sigma(*z)
+        );
+        let g = (e / (z * z)) / e1;
+        assert!(
+            (g - 1.0).abs() < 0.25,
+            "RMS/z² at {z} m is {g:.2} times that at 1 m"
+        );
+    }
+    // For the record: the authors' scale 0.4, their Gaussian, and both
+    // noises together.
+    let mut a = KinectConfig::default();
+    a.perlin_noise.scale_px = 0.4;
+    let mut g = KinectConfig::default();
+    g.perlin_noise.enabled = false;
+    g.gaussian_noise.enabled = true;
+    let mut both = KinectConfig::default();
+    both.gaussian_noise.enabled = true;
+    let mut none = KinectConfig::default();
+    none.perlin_noise.enabled = false;
+    for (name, c) in [
+        ("perlin scale 0.4", a),
+        ("gaussian 0.15 px only", g),
+        ("defaults + gaussian 0.15 px", both),
+        ("no noise (quantisation only)", none),
+    ] {
+        for z in zs {
+            let e = wall_error_vs_truth(c, z);
+            eprintln!(
+                "{name}: z = {z} m: RMS vs truth = {:.2} mm, ratio to Nguyen {:.2}",
+                e * 1e3,
+                e / nguyen_sigma(z)
+            );
+        }
+    }
+}

@@ -35,6 +35,8 @@
 //! posterior `p_o·o / (p_v(1−o) + p_o·o)` at the pixels the particle renders.
 
 use std::cell::RefCell;
+pub static CNT: [std::sync::atomic::AtomicU64; 6] = [const { std::sync::atomic::AtomicU64::new(0) }; 6];
+fn bump(k: usize, n: u64) { CNT[k].fetch_add(n, std::sync::atomic::Ordering::Relaxed); }
 use std::sync::{Arc, Mutex};
 
 use cpf::{Batch, BoxError, Model};
@@ -122,6 +124,81 @@ impl RigidState {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CacheSlot(pub usize);
 
+/// Width of a cache tile, pixels.
+const TILE_W: usize = 32;
+/// Height of a cache tile, pixels.
+const TILE_H: usize = 8;
+/// Pixels in a cache tile.
+const TILE_LEN: usize = TILE_W * TILE_H;
+/// One tile of a [`TiledImage`], row-major.
+type Tile = [f32; TILE_LEN];
+
+/// A per-pixel `f32` image stored as 32×8 tiles, each shared copy-on-write:
+/// duplicating a particle's cache copies tile pointers, and a later write
+/// copies only the tiles it changes (resampling duplicates many particles
+/// per frame, and a full-image copy each is what dominated at 320×240).
+#[derive(Debug, Clone, Default)]
+struct TiledImage {
+    tiles_x: usize,
+    tiles: Vec<Arc<Tile>>,
+}
+
+impl TiledImage {
+    /// A `width × height` image of `value`.
+    fn new(width: usize, height: usize, value: f32) -> Self {
+        let tiles_x = width.div_ceil(TILE_W);
+        let tile = Arc::new([value; TILE_LEN]);
+        TiledImage {
+            tiles_x,
+            tiles: vec![tile; tiles_x * height.div_ceil(TILE_H)],
+        }
+    }
+
+    /// Sets every pixel to `value` (in place where a tile is not shared).
+    fn fill(&mut self, value: f32) {
+        for t in &mut self.tiles {
+            match Arc::get_mut(t) {
+                Some(t) => t.fill(value),
+                None => *t = Arc::new([value; TILE_LEN]),
+            }
+        }
+    }
+
+    /// Calls `f(tile, offset, x_first, x_last)` for the pieces of row `y`,
+    /// columns `x0..=x1`, split at tile boundaries, left to right; `offset`
+    /// is the index of `(x_first, y)` inside tile `tile`.
+    #[inline(always)]
+    fn row_segments(
+        tiles_x: usize,
+        y: usize,
+        x0: usize,
+        x1: usize,
+        mut f: impl FnMut(usize, usize, usize, usize),
+    ) {
+        let ty = y / TILE_H;
+        let ry = (y % TILE_H) * TILE_W;
+        let mut x = x0;
+        while x <= x1 {
+            let tx = x / TILE_W;
+            let last = x1.min(tx * TILE_W + TILE_W - 1);
+            f(ty * tiles_x + tx, ry + x % TILE_W, x, last);
+            x = last + 1;
+        }
+    }
+
+    /// Tile `k`, read-only.
+    #[inline(always)]
+    fn tile(&self, k: usize) -> &Tile {
+        &self.tiles[k]
+    }
+
+    /// Tile `k`, writable (copied first if shared).
+    #[inline(always)]
+    fn tile_mut(&mut self, k: usize) -> &mut Tile {
+        Arc::make_mut(&mut self.tiles[k])
+    }
+}
+
 /// What one particle was last scored with (see the module docs).
 #[derive(Debug, Clone)]
 pub struct ParticleCache {
@@ -129,7 +206,10 @@ pub struct ParticleCache {
     mats: Vec<PoseMatrix>,
     rects: Vec<Option<PixelRect>>,
     /// Per-pixel log term (incremental mode only; empty otherwise).
-    term: Vec<f32>,
+    term: TiledImage,
+    /// Per-pixel rendered depth the terms were computed for (incremental
+    /// mode only; empty otherwise).
+    depth: TiledImage,
     /// Per-pixel occlusion probability, shared copy-on-write.
     occ: Arc<Vec<f32>>,
     loglik: f64,
@@ -213,8 +293,12 @@ impl RigidModel {
             mats: Vec::new(),
             rects: Vec::new(),
             term: match config.mode {
-                LikelihoodMode::Incremental => vec![0.0; n_px],
-                LikelihoodMode::Full => Vec::new(),
+                LikelihoodMode::Incremental => TiledImage::new(width, height, 0.0),
+                LikelihoodMode::Full => TiledImage::default(),
+            },
+            depth: match config.mode {
+                LikelihoodMode::Incremental => TiledImage::new(width, height, NO_SURFACE),
+                LikelihoodMode::Full => TiledImage::default(),
             },
             occ,
             loglik: 0.0,
@@ -331,11 +415,13 @@ impl RigidModel {
                         let (l, r) = pool.split_at_mut(src);
                         (&r[0], &mut l[d])
                     };
+                    bump(4, 1);
                     b.clone_from(a);
                     d
                 }
                 None => {
-                    let c = pool[src].clone();
+                    bump(4, 1);
+            let c = pool[src].clone();
                     pool.push(c);
                     pool.len() - 1
                 }
@@ -428,6 +514,7 @@ impl RigidModel {
         let incremental = self.config.mode == LikelihoodMode::Incremental;
         if incremental {
             cache.term.fill(0.0);
+            cache.depth.fill(NO_SURFACE);
         }
         let Some(rect) = Self::all_rect(cache) else {
             cache.loglik = 0.0;
@@ -439,16 +526,28 @@ impl RigidModel {
             depth.resize(self.width * self.height, NO_SURFACE);
             self.render_rect(cache, rect, &mut depth);
             let occ = &cache.occ;
+            let (term, stored) = (&mut cache.term, &mut cache.depth);
+            let tiles_x = term.tiles_x;
+            let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
             let mut total = 0.0f64;
             for row in rect.y0 as usize..=rect.y1 as usize {
-                let lo = row * self.width + rect.x0 as usize;
-                let hi = row * self.width + rect.x1 as usize;
-                for i in lo..=hi {
-                    let t = obs.log_term(i, depth[i], occ[i]);
-                    if incremental {
-                        cache.term[i] = t;
+                let base = row * self.width;
+                if incremental {
+                    TiledImage::row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
+                        let (tt, dt) = (term.tile_mut(k), stored.tile_mut(k));
+                        for (j, i) in (base + a..=base + b).enumerate() {
+                            let d = depth[i];
+                            bump(3, 1);
+                            let t = obs.log_term(i, d, occ[i]);
+                            tt[off + j] = t;
+                            dt[off + j] = d;
+                            total += t as f64;
+                        }
+                    });
+                } else {
+                    for i in base + x0..=base + x1 {
+                        total += obs.log_term(i, depth[i], occ[i]) as f64;
                     }
-                    total += t as f64;
                 }
             }
             total
@@ -487,16 +586,43 @@ impl RigidModel {
             depth.resize(self.width * self.height, NO_SURFACE);
             self.render_rect(cache, rect, &mut depth);
             let occ = &cache.occ;
+            let (term, stored) = (&mut cache.term, &mut cache.depth);
+            let tiles_x = term.tiles_x;
+            let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
             let (mut old, mut new) = (0.0f64, 0.0f64);
             for row in rect.y0 as usize..=rect.y1 as usize {
-                let lo = row * self.width + rect.x0 as usize;
-                let hi = row * self.width + rect.x1 as usize;
-                for i in lo..=hi {
-                    old += cache.term[i] as f64;
-                    let t = obs.log_term(i, depth[i], occ[i]);
-                    cache.term[i] = t;
-                    new += t as f64;
-                }
+                let base = row * self.width;
+                TiledImage::row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
+                    let fresh = &depth[base + a..=base + b];
+                    let n = fresh.len();
+                    bump(0, n as u64);
+                    let same = fresh
+                        .iter()
+                        .zip(&stored.tile(k)[off..off + n])
+                        .all(|(x, y)| x == y);
+                    if same {
+                        // Same depth, observation and occlusion: same terms,
+                        // and the tiles stay shared.
+                        for &t in &term.tile(k)[off..off + n] {
+                            old += t as f64;
+                            new += t as f64;
+                        }
+                        return;
+                    }
+                    bump(2, 1);
+                    let (tt, dt) = (term.tile_mut(k), stored.tile_mut(k));
+                    for (j, &d) in fresh.iter().enumerate() {
+                        let o = off + j;
+                        old += tt[o] as f64;
+                        if d != dt[o] {
+                            bump(1, 1);
+                            let i = base + a + j;
+                            tt[o] = obs.log_term(i, d, occ[i]);
+                            dt[o] = d;
+                        }
+                        new += tt[o] as f64;
+                    }
+                });
             }
             (old, new)
         });
@@ -593,6 +719,8 @@ impl Model for RigidModel {
         aux: &mut [CacheSlot],
     ) -> Result<(), BoxError> {
         self.check_obs(obs)?;
+        let c: Vec<u64> = CNT.iter().map(|c| c.swap(0, std::sync::atomic::Ordering::Relaxed)).collect();
+        eprintln!("CNT inc_px {} changed {} seg_copied {} full_px {} dups {}", c[0], c[1], c[2], c[3], c[4]);
         let mut pool = self.lock_pool()?;
         Self::unique_slots(&mut pool, aux)?;
         let mut scratch = vec![0.0; states.len()];
