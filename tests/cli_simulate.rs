@@ -323,3 +323,157 @@ fn bad_flags_exit_2_with_one_line() {
     // Nothing that looks like a finished sequence was left behind.
     assert!(!out.join("sequence.ron").exists());
 }
+
+/// Visible fractions measured independently of the simulator's own check,
+/// with `depth-render` alone and at the full resolution of `cam`: per box,
+/// pixels of the image where it is the nearest surface, over the pixels of
+/// its whole silhouette on a canvas padded by half an image on every side
+/// (so the part outside the image counts as hidden; inside the working
+/// volume no silhouette reaches that far out).
+fn full_resolution_fractions(
+    cam: &depth_render::Camera,
+    shapes: &[Shape],
+    poses: &[nalgebra::Isometry3<f64>],
+    statics: &[(Shape, nalgebra::Isometry3<f64>)],
+) -> Vec<f64> {
+    use depth_render::{Camera, PixelRect, Rasterizer};
+    let (px, py) = (cam.width / 2, cam.height / 2);
+    let canvas = Camera {
+        width: cam.width + 2 * px,
+        height: cam.height + 2 * py,
+        cx: cam.cx + px as f64,
+        cy: cam.cy + py as f64,
+        ..*cam
+    };
+    let r = Rasterizer::new(&canvas).unwrap();
+    let image = PixelRect::new(px, py, px + cam.width - 1, py + cam.height - 1).unwrap();
+    let all_shapes: Vec<Shape> = shapes
+        .iter()
+        .copied()
+        .chain(statics.iter().map(|s| s.0))
+        .collect();
+    let all_poses: Vec<_> = poses
+        .iter()
+        .copied()
+        .chain(statics.iter().map(|s| s.1))
+        .collect();
+    let mut scene = vec![NO_SURFACE; canvas.pixel_count()];
+    r.render_rect(&all_shapes, &all_poses, image, &mut scene)
+        .unwrap();
+    let mut alone = vec![NO_SURFACE; canvas.pixel_count()];
+    let w = canvas.width as usize;
+    shapes
+        .iter()
+        .zip(poses)
+        .map(|(s, p)| {
+            let Some(rect) = r.footprint(s, p) else {
+                return 0.0;
+            };
+            // The silhouette must not be clipped by the padded canvas.
+            assert!(
+                rect.x0 > 0
+                    && rect.y0 > 0
+                    && rect.x1 < canvas.width - 1
+                    && rect.y1 < canvas.height - 1,
+                "silhouette reaches the canvas border: {rect:?}"
+            );
+            r.render_rect(&[*s], &[*p], rect, &mut alone).unwrap();
+            let (mut own, mut seen) = (0usize, 0usize);
+            for row in rect.y0..=rect.y1 {
+                for col in rect.x0..=rect.x1 {
+                    let k = row as usize * w + col as usize;
+                    if alone[k].is_finite() {
+                        own += 1;
+                        let inside = (image.y0..=image.y1).contains(&row)
+                            && (image.x0..=image.x1).contains(&col);
+                        seen += usize::from(inside && alone[k] <= scene[k]);
+                    }
+                }
+            }
+            assert!(own > 0, "every box covers pixels at full resolution");
+            seen as f64 / own as f64
+        })
+        .collect()
+}
+
+/// Tolerance between the simulator's check (at a quarter of 640×480,
+/// 160×120) and this full-resolution measurement. A visible fraction is a
+/// ratio of two pixel counts of regions bounded by a few straight edges;
+/// sampled at a 4× coarser pitch each count can be off by about half a
+/// coarse pixel along every boundary, which for the smallest silhouettes
+/// (6 cm edges at 2.5 m, ≈ 3.5 coarse pixels across) is several per cent of
+/// the area. Measured over seeds 0–7 × {3, 6, 12} boxes × 300 frames (table
+/// on odd seeds): the two measurements of any box in any frame differed by
+/// at most 0.051, and no box fell below 0.486 at full resolution with
+/// `min_visible = 0.5`. 0.06 covers that with a little room.
+const QUARTER_RESOLUTION_TOLERANCE: f64 = 0.06;
+
+#[test]
+fn every_box_stays_at_least_min_visible_in_every_frame() {
+    use tracker::simulate::simulate_motion;
+    let mut worst = f64::INFINITY;
+    for (boxes, seed) in [(3, 0), (6, 0), (12, 0), (6, 1)] {
+        let cfg = SimConfig {
+            boxes,
+            frames: 90,
+            seed,
+            ..SimConfig::default()
+        };
+        assert_eq!(cfg.min_visible, 0.5, "the documented default");
+        let m = simulate_motion(&cfg).unwrap();
+        let statics: Vec<_> = m.statics.iter().map(|s| (s.shape, s.pose)).collect();
+        for (f, row) in m.poses.iter().enumerate() {
+            let vis = full_resolution_fractions(&cfg.camera, &m.shapes, row, &statics);
+            for (i, v) in vis.iter().enumerate() {
+                worst = worst.min(*v);
+                assert!(
+                    *v >= cfg.min_visible - QUARTER_RESOLUTION_TOLERANCE,
+                    "{boxes} boxes, seed {seed}, frame {f}: box {i} only {v:.3} visible"
+                );
+            }
+        }
+        // The constraint does not freeze the scene: most steps are taken.
+        let s = m.stats;
+        assert!(s.held * 10 < (boxes * 89) as u64, "{s:?}");
+        eprintln!("{boxes} boxes, seed {seed}: {s:?}");
+    }
+    eprintln!("least visible fraction at full resolution: {worst:.3}");
+    // Boxes still occlude each other: partial occlusion, not none.
+    assert!(worst < 0.9, "{worst}");
+}
+
+#[test]
+fn without_the_constraint_boxes_do_get_hidden() {
+    // The check is what keeps boxes visible: with --min-visible 0 the same
+    // scene hides some box far more (this is the sequence the box
+    // experiment found unusable).
+    use tracker::simulate::simulate_motion;
+    let cfg = SimConfig {
+        boxes: 6,
+        frames: 90,
+        min_visible: 0.0,
+        ..SimConfig::default()
+    };
+    let m = simulate_motion(&cfg).unwrap();
+    let statics: Vec<_> = m.statics.iter().map(|s| (s.shape, s.pose)).collect();
+    let worst = m
+        .poses
+        .iter()
+        .flat_map(|row| full_resolution_fractions(&cfg.camera, &m.shapes, row, &statics))
+        .fold(f64::INFINITY, f64::min);
+    assert!(worst < 0.3, "{worst}");
+}
+
+#[test]
+fn bad_min_visible_exits_2_naming_the_flag() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = tmp.path().join("x");
+    let o = o.to_str().unwrap();
+    for bad in [
+        "--min-visible=1.5",
+        "--min-visible=-0.1",
+        "--min-visible=NaN",
+    ] {
+        assert_fails(&["--frames", "2", bad, "--out", o], "--min-visible");
+    }
+}

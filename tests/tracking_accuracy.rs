@@ -79,11 +79,10 @@ fn one_box_kinect() {
     check("1 box kinect", &r, 30.0, 12.0);
 }
 
-/// Known failure, kept visible rather than loosened: with Kinect artefacts
-/// the third box (seed 2) drifts to ≈ 46 mm / 11° RMSE while the other two
-/// stay at 14–20 mm. Run with `--ignored` to reproduce.
+/// Three boxes through the Kinect v1 simulator. (Ignored while kinect-sim's
+/// noise was too strong, when box 2 of seed 2 drifted to ≈ 46 mm; with the
+/// corrected noise every box stays within 2–4 mm and 1–3°.)
 #[test]
-#[ignore = "known: box 2 of seed 2 drifts to ~46 mm RMSE under kinect-sim artefacts"]
 fn three_boxes_kinect() {
     let r = run(&sequence(3, 30, 2, true), &TrackConfig::default());
     check("3 boxes kinect", &r, 30.0, 12.0);

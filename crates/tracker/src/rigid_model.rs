@@ -11,11 +11,14 @@
 //! Each particle owns a [`ParticleCache`] in a pool held by the model (the
 //! particle's `Aux` is just the index of its slot, so resampling copies an
 //! integer, not images). A cache holds the poses and footprint rectangles
-//! the particle was last scored with, its per-pixel log terms, its per-pixel
-//! occlusion probabilities and its total log-likelihood. When resampling
-//! duplicates a particle, both copies point at one slot; at the next
-//! scoring call the duplicate gets a free slot and a copy of the cache
-//! (only duplicates are copied; occlusion arrays are shared copy-on-write).
+//! the particle was last scored with, its per-pixel log terms and the
+//! rendered depths they were computed for, its per-pixel occlusion
+//! probabilities and its total log-likelihood. When resampling duplicates a
+//! particle, both copies point at one slot; at the next scoring call the
+//! duplicate gets a free slot and a copy of the cache. Terms and depths are
+//! stored as 64×16-pixel tiles shared copy-on-write, so that copy is a copy
+//! of tile pointers and a later write copies only the tiles it changes;
+//! occlusion arrays are shared copy-on-write whole (they change once a frame).
 //!
 //! # Incremental evaluation ([`LikelihoodMode::Incremental`], the default)
 //! A CPF block after the first one changes one object. The model finds the
@@ -23,7 +26,11 @@
 //! `old ∪ new` footprint of each, re-renders that rectangle with every object
 //! whose footprint overlaps it, and re-scores only its pixels:
 //! `L_new = L_cached − Σ_rect old terms + Σ_rect new terms` (f64 sums of f32
-//! terms). The first block of a frame (every object moved with its velocity,
+//! terms). A pixel whose rendered depth did not change keeps its cached term
+//! (same depth, observation and occlusion give the same term), so only the
+//! pixels the moved object covered or now covers are re-scored, and tiles
+//! with no such pixel are not copied. After the last block the occlusion
+//! posterior reuses the cached depths instead of re-rendering. The first block of a frame (every object moved with its velocity,
 //! and the observation changed) renders and scores the whole image.
 //! [`LikelihoodMode::Full`] renders and scores everything at every call (the
 //! reference; a test checks both agree).
@@ -35,8 +42,6 @@
 //! posterior `p_o·o / (p_v(1−o) + p_o·o)` at the pixels the particle renders.
 
 use std::cell::RefCell;
-pub static CNT: [std::sync::atomic::AtomicU64; 6] = [const { std::sync::atomic::AtomicU64::new(0) }; 6];
-fn bump(k: usize, n: u64) { CNT[k].fetch_add(n, std::sync::atomic::Ordering::Relaxed); }
 use std::sync::{Arc, Mutex};
 
 use cpf::{Batch, BoxError, Model};
@@ -125,9 +130,9 @@ impl RigidState {
 pub struct CacheSlot(pub usize);
 
 /// Width of a cache tile, pixels.
-const TILE_W: usize = 32;
+const TILE_W: usize = 64;
 /// Height of a cache tile, pixels.
-const TILE_H: usize = 8;
+const TILE_H: usize = 16;
 /// Pixels in a cache tile.
 const TILE_LEN: usize = TILE_W * TILE_H;
 /// One tile of a [`TiledImage`], row-major.
@@ -200,7 +205,7 @@ impl TiledImage {
 }
 
 /// What one particle was last scored with (see the module docs).
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct ParticleCache {
     isos: Vec<Isometry3<f64>>,
     mats: Vec<PoseMatrix>,
@@ -217,6 +222,38 @@ pub struct ParticleCache {
     predicted: Option<u64>,
     /// Whether `isos`/`term`/`loglik` describe a scored state.
     scored: bool,
+}
+
+impl Clone for ParticleCache {
+    fn clone(&self) -> Self {
+        ParticleCache {
+            isos: self.isos.clone(),
+            mats: self.mats.clone(),
+            rects: self.rects.clone(),
+            term: self.term.clone(),
+            depth: self.depth.clone(),
+            occ: self.occ.clone(),
+            loglik: self.loglik,
+            predicted: self.predicted,
+            scored: self.scored,
+        }
+    }
+
+    /// Reuses `self`'s allocations (resampling copies caches into slots
+    /// that already hold one).
+    fn clone_from(&mut self, src: &Self) {
+        self.isos.clone_from(&src.isos);
+        self.mats.clone_from(&src.mats);
+        self.rects.clone_from(&src.rects);
+        self.term.tiles_x = src.term.tiles_x;
+        self.term.tiles.clone_from(&src.term.tiles);
+        self.depth.tiles_x = src.depth.tiles_x;
+        self.depth.tiles.clone_from(&src.depth.tiles);
+        self.occ.clone_from(&src.occ);
+        self.loglik = src.loglik;
+        self.predicted = src.predicted;
+        self.scored = src.scored;
+    }
 }
 
 impl ParticleCache {
@@ -415,13 +452,11 @@ impl RigidModel {
                         let (l, r) = pool.split_at_mut(src);
                         (&r[0], &mut l[d])
                     };
-                    bump(4, 1);
                     b.clone_from(a);
                     d
                 }
                 None => {
-                    bump(4, 1);
-            let c = pool[src].clone();
+                    let c = pool[src].clone();
                     pool.push(c);
                     pool.len() - 1
                 }
@@ -537,7 +572,6 @@ impl RigidModel {
                         let (tt, dt) = (term.tile_mut(k), stored.tile_mut(k));
                         for (j, i) in (base + a..=base + b).enumerate() {
                             let d = depth[i];
-                            bump(3, 1);
                             let t = obs.log_term(i, d, occ[i]);
                             tt[off + j] = t;
                             dt[off + j] = d;
@@ -595,7 +629,6 @@ impl RigidModel {
                 TiledImage::row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
                     let fresh = &depth[base + a..=base + b];
                     let n = fresh.len();
-                    bump(0, n as u64);
                     let same = fresh
                         .iter()
                         .zip(&stored.tile(k)[off..off + n])
@@ -609,13 +642,11 @@ impl RigidModel {
                         }
                         return;
                     }
-                    bump(2, 1);
                     let (tt, dt) = (term.tile_mut(k), stored.tile_mut(k));
                     for (j, &d) in fresh.iter().enumerate() {
                         let o = off + j;
                         old += tt[o] as f64;
                         if d != dt[o] {
-                            bump(1, 1);
                             let i = base + a + j;
                             tt[o] = obs.log_term(i, d, occ[i]);
                             dt[o] = d;
@@ -719,17 +750,44 @@ impl Model for RigidModel {
         aux: &mut [CacheSlot],
     ) -> Result<(), BoxError> {
         self.check_obs(obs)?;
-        let c: Vec<u64> = CNT.iter().map(|c| c.swap(0, std::sync::atomic::Ordering::Relaxed)).collect();
-        eprintln!("CNT inc_px {} changed {} seg_copied {} full_px {} dups {}", c[0], c[1], c[2], c[3], c[4]);
         let mut pool = self.lock_pool()?;
         Self::unique_slots(&mut pool, aux)?;
         let mut scratch = vec![0.0; states.len()];
         self.for_each_particle(&mut pool, aux, &mut scratch, |i, cache| {
-            // Poses of the final state (normally already cached).
-            self.set_poses(cache, &states[i]);
+            // Poses of the final state (normally already cached, and then so
+            // is its depth, in incremental mode).
+            let cached = self.config.mode == LikelihoodMode::Incremental
+                && cache.scored
+                && cache.isos.len() == states[i].bodies.len()
+                && cache
+                    .isos
+                    .iter()
+                    .zip(&states[i].bodies)
+                    .all(|(a, b)| *a == b.pose);
+            if !cached {
+                self.set_poses(cache, &states[i]);
+            }
             let Some(rect) = Self::all_rect(cache) else {
                 return 0.0;
             };
+            if cached {
+                let stored = &cache.depth;
+                let occ = Arc::make_mut(&mut cache.occ);
+                for row in rect.y0 as usize..=rect.y1 as usize {
+                    let base = row * self.width;
+                    let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
+                    TiledImage::row_segments(stored.tiles_x, row, x0, x1, |k, off, a, b| {
+                        let dt = &stored.tile(k)[off..=off + (b - a)];
+                        for (i, &d) in (base + a..=base + b).zip(dt) {
+                            if let Some(r) = obs.ratios(i, d) {
+                                occ[i] = r.posterior(occ[i]);
+                            }
+                        }
+                    });
+                }
+                cache.scored = false;
+                return 0.0;
+            }
             SCRATCH.with(|s| {
                 let mut depth = s.borrow_mut();
                 depth.resize(self.width * self.height, NO_SURFACE);
@@ -989,6 +1047,40 @@ mod tests {
         }
         // And the particles did spread (the test is not vacuous).
         assert!(filter.weights().iter().any(|&w| w < 0.5 / n as f64));
+    }
+
+    #[test]
+    fn tiles_cover_each_pixel_once_and_copy_on_write() {
+        let (w, h) = (150, 37);
+        let mut img = TiledImage::new(w, h, 0.0);
+        let mut seen = vec![0u32; w * h];
+        for y in 0..h {
+            TiledImage::row_segments(img.tiles_x, y, 3, 141, |k, off, a, b| {
+                assert!(off + (b - a) < TILE_LEN && b >= a);
+                for (j, x) in (a..=b).enumerate() {
+                    seen[y * w + x] += 1;
+                    img.tile_mut(k)[off + j] = (y * w + x) as f32;
+                }
+            });
+        }
+        for y in 0..h {
+            for x in 0..w {
+                assert_eq!(seen[y * w + x], u32::from((3..=141).contains(&x)));
+            }
+        }
+        // A copy shares every tile; writing one tile copies only that one.
+        let mut dup = img.clone();
+        TiledImage::row_segments(dup.tiles_x, 20, 100, 100, |k, off, _, _| {
+            dup.tile_mut(k)[off] = -1.0;
+        });
+        let shared = (0..img.tiles.len())
+            .filter(|&k| Arc::ptr_eq(&img.tiles[k], &dup.tiles[k]))
+            .count();
+        assert_eq!(shared, img.tiles.len() - 1);
+        TiledImage::row_segments(img.tiles_x, 20, 100, 100, |k, off, _, _| {
+            assert_eq!(img.tile(k)[off], (20 * w + 100) as f32);
+            assert_eq!(dup.tile(k)[off], -1.0);
+        });
     }
 
     #[test]

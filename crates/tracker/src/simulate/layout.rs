@@ -1,12 +1,13 @@
 //! The simulated set: a wall (and optionally a table), the working volume
 //! the boxes move in, random box sizes and collision-free initial placement.
 
-use depth_render::{Camera, NO_SURFACE, Rasterizer, Shape};
+use depth_render::{Camera, Shape};
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
 use rand::RngExt;
 use rand_distr::StandardNormal;
 
 use super::collision::boxes_intersect;
+use super::visibility::VisibilityCheck;
 
 /// Shortest and longest box edge, metres.
 pub const EDGE_RANGE: (f64, f64) = (0.06, 0.25);
@@ -25,14 +26,10 @@ pub const PLACEMENT_CLEARANCE: f64 = 0.02;
 pub const MOTION_CLEARANCE: f64 = 0.002;
 /// Placement attempts per box before giving up.
 pub const PLACEMENT_ATTEMPTS: usize = 2000;
-/// Least fraction of each box's own silhouette left visible by the others
-/// at the first frame (later frames may hide a box completely).
+/// Least visible fraction of every box at the first frame, whatever
+/// `min_visible` is (with `min_visible = 0` later frames may hide a box
+/// completely).
 pub const MIN_INITIAL_VISIBLE: f64 = 0.3;
-/// Downsampling of the camera used for the initial visibility check (when
-/// the image stays at least [`VISIBILITY_MIN_WIDTH`] wide).
-const VISIBILITY_DOWNSAMPLE: u32 = 4;
-/// Narrowest image the visibility check is downsampled to.
-const VISIBILITY_MIN_WIDTH: u32 = 160;
 /// Fraction of the image kept free at each border for box centres.
 const IMAGE_MARGIN: f64 = 0.08;
 
@@ -154,60 +151,28 @@ pub fn is_free(
             .all(|(s, p)| !boxes_intersect(shape, pose, &s, &p, clearance))
 }
 
-/// For every box, the fraction of the pixels it would cover alone that it
-/// still covers in the full scene (boxes and statics), as seen by `camera`.
-/// A box too small to cover any pixel counts as fully visible (nothing can
-/// be said about it at this resolution).
+/// For every box, its visible fraction in the full scene (boxes and
+/// statics) as seen by `camera`: the pixels it covers in the image over the
+/// pixels of its whole silhouette, inside the image or not (see
+/// [`super::visibility`]). A box too small to cover any pixel counts as
+/// fully visible (nothing can be said about it at this resolution).
 pub fn visible_fractions(
     camera: &Camera,
     boxes: &[(Shape, Isometry3<f64>)],
     statics: &[StaticBox],
 ) -> Vec<f64> {
-    let Ok(raster) = Rasterizer::new(camera) else {
-        return vec![0.0; boxes.len()];
-    };
-    let full = raster.full_rect();
-    let mut scene = vec![NO_SURFACE; camera.pixel_count()];
-    for (s, p) in boxes {
-        raster.draw_box(s, p, full, &mut scene);
+    match VisibilityCheck::new(camera) {
+        Ok(mut check) => check.fractions(boxes, statics),
+        Err(_) => vec![0.0; boxes.len()],
     }
-    for s in statics {
-        raster.draw_box(&s.shape, &s.pose, full, &mut scene);
-    }
-    let mut alone = vec![NO_SURFACE; camera.pixel_count()];
-    let w = camera.width as usize;
-    boxes
-        .iter()
-        .map(|(s, p)| {
-            let Some(rect) = raster.footprint(s, p) else {
-                return 1.0;
-            };
-            raster.clear(rect, &mut alone);
-            raster.draw_box(s, p, rect, &mut alone);
-            let (mut own, mut seen) = (0usize, 0usize);
-            for row in rect.y0 as usize..=rect.y1 as usize {
-                for col in rect.x0 as usize..=rect.x1 as usize {
-                    let d = alone[row * w + col];
-                    if d.is_finite() {
-                        own += 1;
-                        seen += usize::from(d <= scene[row * w + col]);
-                    }
-                }
-            }
-            if own == 0 {
-                1.0
-            } else {
-                seen as f64 / own as f64
-            }
-        })
-        .collect()
 }
 
 /// Places `count` random boxes without collisions. About half of the boxes
 /// after the first are put in front of or behind an earlier one with
 /// overlapping image footprints, so that they occlude one another; but
-/// every box keeps at least [`MIN_INITIAL_VISIBLE`] of its silhouette
-/// visible in the first frame, so that it can be told where it starts.
+/// every box keeps at least `min_visible` (and at least
+/// [`MIN_INITIAL_VISIBLE`]) of its silhouette visible in the first frame,
+/// as measured by `check`, so that it can be told where it starts.
 ///
 /// Returns `Err(placed)` with the number placed when a box could not be put
 /// anywhere in [`PLACEMENT_ATTEMPTS`] tries.
@@ -216,13 +181,11 @@ pub fn place_boxes<R: rand::Rng>(
     count: usize,
     camera: &Camera,
     statics: &[StaticBox],
+    check: &mut VisibilityCheck,
+    min_visible: f64,
 ) -> Result<Vec<(Shape, Isometry3<f64>)>, usize> {
     let ws = Workspace::new(*camera);
-    let small = if camera.width / VISIBILITY_DOWNSAMPLE >= VISIBILITY_MIN_WIDTH {
-        camera.downsample(VISIBILITY_DOWNSAMPLE)
-    } else {
-        *camera
-    };
+    let min_visible = min_visible.max(MIN_INITIAL_VISIBLE);
     let mut placed: Vec<(Shape, Isometry3<f64>)> = Vec::with_capacity(count);
     for i in 0..count {
         let mut found = None;
@@ -260,9 +223,9 @@ pub fn place_boxes<R: rand::Rng>(
                 continue;
             }
             placed.push((shape, pose));
-            let visible = visible_fractions(&small, &placed, statics);
+            let visible = check.all_at_least(&placed, statics, min_visible, i);
             placed.pop();
-            if visible.iter().all(|&v| v >= MIN_INITIAL_VISIBLE) {
+            if visible {
                 found = Some((shape, pose));
                 break;
             }
@@ -303,7 +266,8 @@ mod tests {
         let cam = Camera::KINECT_V1;
         let set = environment(&cam, true);
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let boxes = place_boxes(&mut rng, 12, &cam, &set).unwrap();
+        let mut check = VisibilityCheck::reduced(&cam).unwrap();
+        let boxes = place_boxes(&mut rng, 12, &cam, &set, &mut check, 0.0).unwrap();
         for (i, (s, p)) in boxes.iter().enumerate() {
             assert!(Workspace::new(cam).contains(&Point3::from(p.translation.vector)));
             assert!(is_free(s, p, &set, boxes[..i].iter().copied(), 0.0));
@@ -319,6 +283,6 @@ mod tests {
         assert!(vis.iter().any(|&v| v < 0.99), "{vis:?}");
         // The working volume has no room for a thousand boxes.
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        assert!(place_boxes(&mut rng, 1000, &cam, &set).is_err());
+        assert!(place_boxes(&mut rng, 1000, &cam, &set, &mut check, 0.0).is_err());
     }
 }

@@ -5,11 +5,13 @@
 //! box moves smoothly and independently ([`motion`]: sums of sinusoids,
 //! at most [`SimConfig::max_speed`] and [`SimConfig::max_angular_speed`]),
 //! never interpenetrating another box, the wall or the table ([`collision`],
-//! parry3d): a step that would collide, or leave the working volume, is
-//! retried with that box's motion reversed, and if that collides too the box
+//! parry3d) and never hiding any box below [`SimConfig::min_visible`] of
+//! its silhouette ([`visibility`]; behind other boxes or outside the image):
+//! a step that would collide, leave the working volume or hide a box is
+//! retried with that box's motion reversed, and if that fails too the box
 //! stays put for the frame. About half the boxes start in front of or behind
-//! an earlier one with overlapping image footprints, so they occlude each
-//! other. Frames are rendered by `depth-render`'s CPU rasteriser and passed
+//! an earlier one with overlapping image footprints, so they partly occlude
+//! each other. Frames are rendered by `depth-render`'s CPU rasteriser and passed
 //! through `kinect-sim` (or written ideal).
 //!
 //! Everything is fixed by [`SimConfig::seed`]: the same configuration gives
@@ -26,6 +28,7 @@
 pub mod collision;
 pub mod layout;
 pub mod motion;
+pub mod visibility;
 
 use std::path::Path;
 
@@ -42,6 +45,7 @@ use thiserror::Error;
 use crate::sequence::{ObjectDef, Sequence, SequenceError, SequenceMeta, SequenceWriter};
 use layout::{MOTION_CLEARANCE, StaticBox, Workspace};
 use motion::BoxMotion;
+use visibility::{VisibilityCheck, VisibilityStats};
 
 /// Everything that can go wrong simulating a sequence.
 #[derive(Debug, Error)]
@@ -109,6 +113,14 @@ pub struct SimConfig {
     pub max_speed: f64,
     /// Largest box angular speed, rad/s.
     pub max_angular_speed: f64,
+    /// Least visible fraction of every box in every frame, in [0, 1]: the
+    /// pixels it covers in the image over the pixels of its whole
+    /// silhouette (in the image or not), measured at the camera downsampled
+    /// by [`visibility::VISIBILITY_DOWNSAMPLE`]. A step that would hide a
+    /// box more is rejected like a collision. 0 turns the constraint off
+    /// (boxes then only start at least [`layout::MIN_INITIAL_VISIBLE`]
+    /// visible).
+    pub min_visible: f64,
 }
 
 impl Default for SimConfig {
@@ -124,6 +136,7 @@ impl Default for SimConfig {
             depth_scale: 0.001,
             max_speed: 0.3,
             max_angular_speed: std::f64::consts::FRAC_PI_2,
+            min_visible: 0.5,
         }
     }
 }
@@ -166,6 +179,12 @@ impl SimConfig {
                 ));
             }
         }
+        if !(0.0..=1.0).contains(&self.min_visible) {
+            return Err(SimError::invalid(
+                "min_visible",
+                format!("must be in [0, 1], got {}", self.min_visible),
+            ));
+        }
         if let Some(k) = &self.kinect {
             k.validate_for(&self.camera)
                 .map_err(|e| SimError::invalid("kinect", e.to_string()))?;
@@ -186,6 +205,25 @@ pub struct SimMotion {
     pub times: Vec<f64>,
     /// Camera-from-box poses, `[frame][box]`.
     pub poses: Vec<Vec<Isometry3<f64>>>,
+    /// What generating the motion took and how often the constraints bit.
+    pub stats: MotionStats,
+}
+
+/// Counts from [`simulate_motion`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct MotionStats {
+    /// Steps tried (each box in each frame after the first: one, or two when
+    /// the first was rejected).
+    pub steps_tried: u64,
+    /// Steps rejected for a collision or for leaving the working volume.
+    pub rejected_collision: u64,
+    /// Steps rejected because some box would have been less than
+    /// [`SimConfig::min_visible`] visible.
+    pub rejected_visibility: u64,
+    /// Box-frames in which both tries were rejected and the box stayed put.
+    pub held: u64,
+    /// Rendering done by the visibility checks (placement included).
+    pub visibility: VisibilityStats,
 }
 
 impl SimMotion {
@@ -245,59 +283,89 @@ pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
     cfg.validate()?;
     let mut rng = ChaCha8Rng::seed_from_u64(scene_seed(cfg.seed));
     let statics = layout::environment(&cfg.camera, cfg.table);
-    let placed =
-        layout::place_boxes(&mut rng, cfg.boxes, &cfg.camera, &statics).map_err(|placed| {
-            SimError::Placement {
-                boxes: cfg.boxes,
-                placed,
-                attempts: layout::PLACEMENT_ATTEMPTS,
-            }
-        })?;
+    let mut check =
+        VisibilityCheck::reduced(&cfg.camera).map_err(|e| SimError::Render(e.to_string()))?;
+    let placed = layout::place_boxes(
+        &mut rng,
+        cfg.boxes,
+        &cfg.camera,
+        &statics,
+        &mut check,
+        cfg.min_visible,
+    )
+    .map_err(|placed| SimError::Placement {
+        boxes: cfg.boxes,
+        placed,
+        attempts: layout::PLACEMENT_ATTEMPTS,
+    })?;
     let shapes: Vec<Shape> = placed.iter().map(|(s, _)| *s).collect();
     let mut motions: Vec<BoxMotion> = (0..cfg.boxes)
         .map(|_| BoxMotion::random(&mut rng, cfg.max_speed, cfg.max_angular_speed))
         .collect();
     let times: Vec<f64> = (0..cfg.frames).map(|i| i as f64 / cfg.fps).collect();
     let ws = Workspace::new(cfg.camera);
-    let mut current: Vec<Isometry3<f64>> = placed.iter().map(|(_, p)| *p).collect();
+    let mut current: Vec<(Shape, Isometry3<f64>)> = placed;
     let mut poses = Vec::with_capacity(cfg.frames);
-    poses.push(current.clone());
+    poses.push(current.iter().map(|(_, p)| *p).collect::<Vec<_>>());
+    let mut stats = MotionStats::default();
     for f in 1..cfg.frames {
         let (t0, t1) = (times[f - 1], times[f]);
         for i in 0..cfg.boxes {
-            let free = |cand: &Isometry3<f64>, current: &[Isometry3<f64>]| {
-                ws.contains(&Point3::from(cand.translation.vector))
+            // Whether moving box i to `cand` keeps every constraint. The
+            // current configuration always keeps them all (the first frame
+            // by placement, later ones because only such steps are taken),
+            // so holding a box still is always allowed.
+            let mut accept = |cand: Isometry3<f64>,
+                              current: &mut [(Shape, Isometry3<f64>)],
+                              stats: &mut MotionStats| {
+                stats.steps_tried += 1;
+                let free = ws.contains(&Point3::from(cand.translation.vector))
                     && layout::is_free(
                         &shapes[i],
-                        cand,
+                        &cand,
                         &statics,
-                        (0..cfg.boxes)
-                            .filter(|&j| j != i)
-                            .map(|j| (shapes[j], current[j])),
+                        (0..cfg.boxes).filter(|&j| j != i).map(|j| current[j]),
                         MOTION_CLEARANCE,
-                    )
+                    );
+                if !free {
+                    stats.rejected_collision += 1;
+                    return false;
+                }
+                if cfg.min_visible > 0.0 {
+                    let old = current[i].1;
+                    current[i].1 = cand;
+                    let visible = check.all_at_least(current, &statics, cfg.min_visible, i);
+                    if !visible {
+                        current[i].1 = old;
+                        stats.rejected_visibility += 1;
+                    }
+                    visible
+                } else {
+                    current[i].1 = cand;
+                    true
+                }
             };
-            let cand = motions[i].step(&current[i], t0, t1);
-            if free(&cand, &current) {
-                current[i] = cand;
+            let cand = motions[i].step(&current[i].1, t0, t1);
+            if accept(cand, &mut current, &mut stats) {
                 continue;
             }
-            // Reverse this box's motion and retry; if that collides too,
-            // the box stays where it is for this frame (always free, since
-            // every other box was checked against its current pose).
+            // Reverse this box's motion and retry; if that fails too, the
+            // box stays where it is for this frame.
             motions[i].direction = -motions[i].direction;
-            let cand = motions[i].step(&current[i], t0, t1);
-            if free(&cand, &current) {
-                current[i] = cand;
+            let cand = motions[i].step(&current[i].1, t0, t1);
+            if !accept(cand, &mut current, &mut stats) {
+                stats.held += 1;
             }
         }
-        poses.push(current.clone());
+        poses.push(current.iter().map(|(_, p)| *p).collect());
     }
+    stats.visibility = check.stats();
     Ok(SimMotion {
         shapes,
         statics,
         times,
         poses,
+        stats,
     })
 }
 

@@ -55,6 +55,16 @@ pub struct Args {
     /// Largest box angular speed in degrees per second.
     #[arg(long, default_value_t = 90.0)]
     pub max_angular_speed: f64,
+    /// Least visible fraction of every box in every frame, 0–1: pixels it
+    /// covers in the image over the pixels of its whole silhouette (parts
+    /// behind other boxes or outside the image count as hidden), checked on
+    /// the image downsampled to about 160 pixels wide (a quarter of 640×480).
+    /// A step that would hide any box
+    /// more is retried reversed, then the box waits a frame, as for
+    /// collisions. 0 turns the check off (boxes then only start ≥ 30 %
+    /// visible).
+    #[arg(long, default_value_t = 0.5)]
+    pub min_visible: f64,
     /// Do not show a progress bar or the summary line.
     #[arg(long, short)]
     pub quiet: bool,
@@ -103,6 +113,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         depth_scale: args.depth_scale,
         max_speed: args.max_speed,
         max_angular_speed: args.max_angular_speed.to_radians(),
+        min_visible: args.min_visible,
     };
     let progress = if args.quiet {
         ProgressBar::hidden()
