@@ -14,6 +14,7 @@ use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use indicatif::ProgressBar;
+use tracker::likelihood::{FrameTerms, PixelModel, TermTables};
 use tracker::rigid_model::LikelihoodMode;
 use tracker::simulate::{SimConfig, simulate_in_memory};
 use tracker::track::{TrackConfig, track_sequence};
@@ -60,5 +61,62 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+/// The cost of one pixel term: 76 800 pixels (320×240) of a synthetic frame,
+/// rendered depths within a few σ of the observation and some far from it,
+/// as the incremental evaluation sees them.
+fn pixel_term(c: &mut Criterion) {
+    let (w, h) = (320usize, 240usize);
+    let model = PixelModel::default();
+    let tables = TermTables::new(&model);
+    let mut state = 0x9e37_79b9_u32;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 17;
+        state ^= state << 5;
+        state as f32 / u32::MAX as f32
+    };
+    let ys: Vec<f32> = (0..w * h).map(|_| 0.8 + 1.7 * next()).collect();
+    let ds: Vec<f32> = ys
+        .iter()
+        .map(|&y| {
+            if next() < 0.7 {
+                y + 0.02 * (next() - 0.5)
+            } else {
+                0.8 + 1.7 * next()
+            }
+        })
+        .collect();
+    let occ: Vec<f32> = (0..w * h).map(|_| 0.1 * next()).collect();
+    let frame = FrameTerms::new(&model, &tables, w, h, &ys);
+    let mut group = c.benchmark_group("pixel_term");
+    group.throughput(Throughput::Elements((w * h) as u64));
+    group.bench_function("log_term_320x240", |b| {
+        b.iter(|| {
+            let mut total = 0.0f64;
+            for (i, (&d, &o)) in ds.iter().zip(&occ).enumerate() {
+                total += frame.log_term(i, d, o) as f64;
+            }
+            std::hint::black_box(total)
+        })
+    });
+    let mut out = vec![0.0f32; w * h];
+    group.bench_function("log_terms_row_320x240", |b| {
+        b.iter(|| {
+            let mut total = 0.0f64;
+            for r in 0..h {
+                let span = r * w..(r + 1) * w;
+                total += frame.log_terms_row(
+                    r * w,
+                    &ds[span.clone()],
+                    &occ[span.clone()],
+                    &mut out[span],
+                );
+            }
+            std::hint::black_box(total)
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench, pixel_term);
 criterion_main!(benches);

@@ -20,9 +20,11 @@
 //!
 //! [`PixelModel`] holds the parameters and the exact f64 formulas (the
 //! reference). [`FrameTerms`] is the fast path: per frame it precomputes
-//! every pixel's `y`-dependent constants, so that one term costs one `exp`,
-//! one fast `ln` and lookups in fine `erfc` and normaliser tables, in f32. A unit test bounds
-//! its difference from the exact formula.
+//! every pixel's `y`-dependent constants, so that one term costs one inlined
+//! polynomial `exp` for the Gaussian, one for the occluder normaliser, one
+//! fast `ln` and a lookup in a fine `erfc` table, in f32; over a row span
+//! ([`FrameTerms::log_terms_row`]) everything but the table reads is
+//! vectorised. A unit test bounds its difference from the exact formula.
 
 use std::f64::consts::{LN_2, PI, SQRT_2};
 
@@ -161,64 +163,20 @@ impl ErfcTable {
         ErfcTable { values }
     }
 
+    /// The table coordinate of `x`, clamped so that the table ends (which
+    /// hold erfc(∓6): 2 and 2·10⁻¹⁷, the limits to f32 resolution next to
+    /// the tail constant they are added to) stand for everything beyond.
     #[inline(always)]
-    fn eval(&self, x: f32) -> f32 {
-        let t = (x + ERFC_RANGE) * ERFC_STEPS_PER_UNIT;
-        if t <= 0.0 {
-            return 2.0;
-        }
+    fn coord(&self, x: f32) -> f32 {
+        let last = (self.values.len() - 2) as f32;
+        ((x + ERFC_RANGE) * ERFC_STEPS_PER_UNIT).clamp(0.0, last)
+    }
+
+    /// The two table values bracketing coordinate `t` (from [`Self::coord`]).
+    #[inline(always)]
+    fn pair(&self, t: f32) -> (f32, f32) {
         let i = t as usize;
-        if i + 1 >= self.values.len() {
-            return 0.0;
-        }
-        let f = t - i as f32;
-        let a = self.values[i];
-        let b = self.values[i + 1];
-        a + (b - a) * f
-    }
-}
-
-/// `1 / (1 − e^{−λd})` on a grid of rendered depths, linearly
-/// interpolated; exact below [`NORM_TABLE_MIN`] and beyond the table.
-#[derive(Debug, Clone)]
-struct NormTable {
-    rate: f32,
-    values: Vec<f32>,
-}
-
-/// Below this depth (metres) the normaliser is computed exactly (it is
-/// steep there).
-const NORM_TABLE_MIN: f32 = 0.25;
-const NORM_TABLE_MAX: f32 = 12.0;
-const NORM_STEPS_PER_METRE: f32 = 256.0;
-
-impl NormTable {
-    fn new(rate: f64) -> Self {
-        let n = ((NORM_TABLE_MAX - NORM_TABLE_MIN) * NORM_STEPS_PER_METRE) as usize + 2;
-        let values = (0..n)
-            .map(|i| {
-                let d = NORM_TABLE_MIN as f64 + i as f64 / NORM_STEPS_PER_METRE as f64;
-                (1.0 / -(-rate * d).exp_m1()) as f32
-            })
-            .collect();
-        NormTable {
-            rate: rate as f32,
-            values,
-        }
-    }
-
-    #[inline(always)]
-    fn eval(&self, d: f32) -> f32 {
-        let t = (d - NORM_TABLE_MIN) * NORM_STEPS_PER_METRE;
-        if t >= 0.0 {
-            let i = t as usize;
-            if i + 1 < self.values.len() {
-                let f = t - i as f32;
-                let a = self.values[i];
-                return a + (self.values[i + 1] - a) * f;
-            }
-        }
-        1.0 / (1.0 - (-self.rate * d).exp())
+        (self.values[i], self.values[i + 1])
     }
 }
 
@@ -238,21 +196,43 @@ pub fn fast_ln(x: f32) -> f32 {
     e as f32 * std::f32::consts::LN_2 + series
 }
 
-/// The per-pixel constants of one observed pixel (see [`FrameTerms`]).
-#[derive(Debug, Clone, Copy, Default)]
+/// `e^x` for `x ≤ 0` (clamped below at −87, where `e^x` is still a normal
+/// f32), to about 2·10⁻⁷ relative, branch-free and inlined:
+/// `x = n·ln 2 + r` with `n` rounded to nearest (the 1.5·2²³ trick, no
+/// `round` call) and `|r| ≤ ½ ln 2`, `e^r` by its Taylor series to `r⁶`,
+/// `2ⁿ` written into the exponent bits.
+#[inline(always)]
+pub fn fast_exp_neg(x: f32) -> f32 {
+    const SHIFTER: f32 = 12_582_912.0;
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    let x = x.clamp(-87.0, 0.0);
+    let n = (x * std::f32::consts::LOG2_E + SHIFTER) - SHIFTER;
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    p * scale
+}
+
+/// The per-pixel constants of one observed frame, one array per quantity
+/// (so that a row span of each is contiguous and loads as SIMD vectors).
+#[derive(Debug, Clone, Default)]
 struct PixelConsts {
     /// Observed depth; 0 marks an invalid pixel.
-    y: f32,
-    /// 1/σ(y).
-    inv_sigma: f32,
+    y: Vec<f32>,
+    /// 1/σ(y) (0 at invalid pixels).
+    inv_sigma: Vec<f32>,
     /// (w/T) / p_∞.
-    c_tail: f32,
+    c_tail: Vec<f32>,
     /// (1−w) / (√(2π) σ p_∞).
-    c_vis: f32,
+    c_vis: Vec<f32>,
     /// (1−w) λ exp(−λy + λ²σ²/2) / (2 p_∞).
-    c_occ: f32,
+    c_occ: Vec<f32>,
     /// λσ/√2 (the erfc argument's offset).
-    z_off: f32,
+    z_off: Vec<f32>,
 }
 
 /// One observed frame, prepared for fast scoring: the per-pixel constants
@@ -261,9 +241,10 @@ struct PixelConsts {
 pub struct FrameTerms {
     width: usize,
     height: usize,
-    px: Vec<PixelConsts>,
+    px: PixelConsts,
     erfc: std::sync::Arc<ErfcTable>,
-    norm: std::sync::Arc<NormTable>,
+    /// The occluder rate λ (f32), for the normaliser `1/(1 − e^{−λd})`.
+    rate: f32,
 }
 
 /// The two likelihood ratios of a pixel for one rendered depth:
@@ -291,20 +272,20 @@ impl Ratios {
     }
 }
 
-/// Shared, immutable lookup tables (`erfc` and the occluder normaliser for
-/// one occluder rate), built once and cloned cheaply.
+/// Shared, immutable lookup tables (`erfc`) and the occluder rate, built
+/// once and cloned cheaply.
 #[derive(Debug, Clone)]
 pub struct TermTables {
     erfc: std::sync::Arc<ErfcTable>,
-    norm: std::sync::Arc<NormTable>,
+    rate: f32,
 }
 
 impl TermTables {
-    /// Tables for `model` (the normaliser depends on its occluder rate).
+    /// Tables for `model` (the occluder normaliser uses its rate).
     pub fn new(model: &PixelModel) -> Self {
         TermTables {
             erfc: std::sync::Arc::new(ErfcTable::new()),
-            norm: std::sync::Arc::new(NormTable::new(model.occluder_rate)),
+            rate: model.occluder_rate as f32,
         }
     }
 }
@@ -330,33 +311,37 @@ impl FrameTerms {
     ) -> Self {
         assert_eq!(depth.len(), width * height, "depth image size");
         let l = model.occluder_rate;
-        let px = depth
-            .iter()
-            .map(|&y| {
-                let y = y as f64;
-                if !model.is_valid_observation(y) {
-                    return PixelConsts::default();
-                }
-                let s = model.sigma(y);
-                let pinf = model.p_nothing(y);
-                let w = model.tail_weight;
-                PixelConsts {
-                    y: y as f32,
-                    inv_sigma: (1.0 / s) as f32,
-                    c_tail: (model.tail() / pinf) as f32,
-                    c_vis: ((1.0 - w) / ((2.0 * PI).sqrt() * s * pinf)) as f32,
-                    c_occ: ((1.0 - w) * l * (-l * y + 0.5 * l * l * s * s).exp() / (2.0 * pinf))
-                        as f32,
-                    z_off: (l * s / SQRT_2) as f32,
-                }
-            })
-            .collect();
+        let n = depth.len();
+        let mut px = PixelConsts {
+            y: vec![0.0; n],
+            inv_sigma: vec![0.0; n],
+            c_tail: vec![0.0; n],
+            c_vis: vec![0.0; n],
+            c_occ: vec![0.0; n],
+            z_off: vec![0.0; n],
+        };
+        for (i, &y) in depth.iter().enumerate() {
+            let y = y as f64;
+            if !model.is_valid_observation(y) {
+                continue;
+            }
+            let s = model.sigma(y);
+            let pinf = model.p_nothing(y);
+            let w = model.tail_weight;
+            px.y[i] = y as f32;
+            px.inv_sigma[i] = (1.0 / s) as f32;
+            px.c_tail[i] = (model.tail() / pinf) as f32;
+            px.c_vis[i] = ((1.0 - w) / ((2.0 * PI).sqrt() * s * pinf)) as f32;
+            px.c_occ[i] =
+                ((1.0 - w) * l * (-l * y + 0.5 * l * l * s * s).exp() / (2.0 * pinf)) as f32;
+            px.z_off[i] = (l * s / SQRT_2) as f32;
+        }
         FrameTerms {
             width,
             height,
             px,
             erfc: tables.erfc.clone(),
-            norm: tables.norm.clone(),
+            rate: tables.rate,
         }
     }
 
@@ -373,39 +358,153 @@ impl FrameTerms {
     /// Whether pixel `i` (row-major index) has a valid observation.
     #[inline(always)]
     pub fn is_valid(&self, i: usize) -> bool {
-        self.px[i].y > 0.0
+        self.px.y[i] > 0.0
+    }
+
+    /// Stage 1 of a term (branch-free, vectorisable): whether the pixel
+    /// takes part, the standardised residual `u = (d − y)/σ` and the erfc
+    /// table coordinate of `−(u/√2 + λσ/√2)`, clamped to the table. A depth
+    /// that does not take part is replaced by 1 m so everything stays finite.
+    #[inline(always)]
+    fn stage1(&self, y: f32, inv_sigma: f32, z_off: f32, d: f32) -> (bool, f32, f32, f32) {
+        let keep = y > 0.0 && d > 0.0 && d < f32::INFINITY;
+        let d = if keep { d } else { 1.0 };
+        let u = (d - y) * inv_sigma;
+        let z = u * std::f32::consts::FRAC_1_SQRT_2 + z_off;
+        (keep, d, u, self.erfc.coord(-z))
+    }
+
+    /// Stage 3 of a term (branch-free, vectorisable): the two ratios from
+    /// the residual, the erfc table values `a`, `b` bracketing coordinate
+    /// `t`, and the normaliser computed with [`fast_exp_neg`].
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn stage3(
+        &self,
+        c_tail: f32,
+        c_vis: f32,
+        c_occ: f32,
+        d: f32,
+        u: f32,
+        t: f32,
+        a: f32,
+        b: f32,
+    ) -> Ratios {
+        let f = t - (t as i32) as f32;
+        let erfc = a + (b - a) * f;
+        let norm = self.normaliser(d);
+        Ratios {
+            visible: c_tail + c_vis * fast_exp_neg(-0.5 * u * u),
+            occluded: c_tail + c_occ * erfc * norm,
+        }
+    }
+
+    /// The occluder normaliser `1/(1 − e^{−λd})` for a rendered depth `d`
+    /// (computed, not tabulated: about 2·10⁻⁷/(λd) relative error, 3·10⁻⁵ at
+    /// 1 cm).
+    #[inline(always)]
+    fn normaliser(&self, d: f32) -> f32 {
+        1.0 / (1.0 - fast_exp_neg(-self.rate * d))
     }
 
     /// The ratios at pixel `i` for rendered depth `d`, or `None` when the
     /// pixel has no valid observation or `d` is not a finite positive depth.
     #[inline(always)]
     pub fn ratios(&self, i: usize, d: f32) -> Option<Ratios> {
-        let p = &self.px[i];
-        if !(p.y > 0.0 && d > 0.0 && d < f32::INFINITY) {
+        let p = &self.px;
+        let (keep, d, u, t) = self.stage1(p.y[i], p.inv_sigma[i], p.z_off[i], d);
+        if !keep {
             return None;
         }
-        let u = (d - p.y) * p.inv_sigma;
-        let u2 = u * u;
-        // Beyond |u| ≈ 7 the Gaussian is < 1e-11 of its peak: below f32
-        // resolution next to the tail constant.
-        let visible = if u2 < 50.0 {
-            p.c_tail + p.c_vis * (-0.5 * u2).exp()
-        } else {
-            p.c_tail
-        };
-        let z = u * std::f32::consts::FRAC_1_SQRT_2 + p.z_off;
-        let occluded = p.c_tail + p.c_occ * self.erfc.eval(-z) * self.norm.eval(d);
-        Some(Ratios { visible, occluded })
+        let (a, b) = self.erfc.pair(t);
+        Some(self.stage3(p.c_tail[i], p.c_vis[i], p.c_occ[i], d, u, t, a, b))
     }
 
     /// The log term at pixel `i` for rendered depth `d` and occlusion
     /// probability `o` (0 where the pixel does not take part).
+    ///
+    /// Bit-identical to what [`FrameTerms::log_terms_row`] gives for the
+    /// same pixel (the same f32 operations in the same order).
     #[inline(always)]
     pub fn log_term(&self, i: usize, d: f32, o: f32) -> f32 {
         match self.ratios(i, d) {
             Some(r) => r.log_term(o),
             None => 0.0,
         }
+    }
+
+    /// The log terms of the contiguous pixels `start..start + d.len()` for
+    /// rendered depths `d` and occlusion probabilities `o`, written to
+    /// `out`; returns their f64 sum (in pixel order). Only the erfc table
+    /// reads run per pixel; the rest runs over chunks that the compiler
+    /// vectorises (SSE2).
+    ///
+    /// # Panics
+    /// If the slices' lengths differ or the span leaves the image.
+    pub fn log_terms_row(&self, start: usize, d: &[f32], o: &[f32], out: &mut [f32]) -> f64 {
+        const CHUNK: usize = 16;
+        let n = d.len();
+        assert!(o.len() == n && out.len() == n, "row slice lengths");
+        let p = &self.px;
+        let end = start + n;
+        let (y, inv_s, z_off) = (
+            &p.y[start..end],
+            &p.inv_sigma[start..end],
+            &p.z_off[start..end],
+        );
+        let (c_tail, c_vis, c_occ) = (
+            &p.c_tail[start..end],
+            &p.c_vis[start..end],
+            &p.c_occ[start..end],
+        );
+        let mut total = 0.0f64;
+        let mut keep = [false; CHUNK];
+        let mut ds = [0.0f32; CHUNK];
+        let mut u = [0.0f32; CHUNK];
+        let mut t = [0.0f32; CHUNK];
+        let mut a = [0.0f32; CHUNK];
+        let mut b = [0.0f32; CHUNK];
+        let mut c0 = 0;
+        while c0 < n {
+            let m = CHUNK.min(n - c0);
+            let r = c0..c0 + m;
+            let (yc, ic, zc, dc) = (
+                &y[r.clone()],
+                &inv_s[r.clone()],
+                &z_off[r.clone()],
+                &d[r.clone()],
+            );
+            for j in 0..m {
+                (keep[j], ds[j], u[j], t[j]) = self.stage1(yc[j], ic[j], zc[j], dc[j]);
+            }
+            let outc = &mut out[r.clone()];
+            if !keep[..m].iter().any(|&k| k) {
+                // Nothing rendered or nothing observed here (common: the
+                // background of a footprint rectangle).
+                outc.fill(0.0);
+                c0 += m;
+                continue;
+            }
+            for j in 0..m {
+                (a[j], b[j]) = self.erfc.pair(t[j]);
+            }
+            let (tc, vc, oc_, occ) = (
+                &c_tail[r.clone()],
+                &c_vis[r.clone()],
+                &c_occ[r.clone()],
+                &o[r.clone()],
+            );
+            for j in 0..m {
+                let rt = self.stage3(tc[j], vc[j], oc_[j], ds[j], u[j], t[j], a[j], b[j]);
+                let v = rt.log_term(occ[j]);
+                outc[j] = if keep[j] { v } else { 0.0 };
+            }
+            for &v in outc.iter() {
+                total += v as f64;
+            }
+            c0 += m;
+        }
+        total
     }
 }
 
@@ -489,6 +588,63 @@ mod tests {
     }
 
     #[test]
+    fn row_terms_equal_pixel_terms_bit_for_bit() {
+        let m = PixelModel::default();
+        let tables = TermTables::default();
+        let n = 203;
+        let ys: Vec<f32> = (0..n)
+            .map(|i| match i % 17 {
+                3 => 0.0,
+                5 => f32::NAN,
+                _ => 0.5 + 0.013 * i as f32,
+            })
+            .collect();
+        let ds: Vec<f32> = (0..n)
+            .map(|i| match i % 13 {
+                2 => f32::INFINITY,
+                7 => 0.3 + 0.021 * i as f32,
+                _ => ys[i] + 0.004 * ((i % 9) as f32 - 4.0),
+            })
+            .collect();
+        let os: Vec<f32> = (0..n).map(|i| (i % 11) as f32 / 10.0).collect();
+        let frame = FrameTerms::new(&m, &tables, n, 1, &ys);
+        for start in [0usize, 1, 40] {
+            let len = n - start - 3;
+            let mut out = vec![f32::NAN; len];
+            let span = start..start + len;
+            let total = frame.log_terms_row(start, &ds[span.clone()], &os[span], &mut out);
+            let mut sum = 0.0f64;
+            for (j, &t) in out.iter().enumerate() {
+                let i = start + j;
+                assert_eq!(
+                    t.to_bits(),
+                    frame.log_term(i, ds[i], os[i]).to_bits(),
+                    "{i}"
+                );
+                sum += t as f64;
+            }
+            assert_eq!(total, sum);
+            assert!(out.contains(&0.0) && out.iter().any(|&t| t != 0.0));
+        }
+    }
+
+    #[test]
+    fn fast_exp_neg_matches_exp() {
+        let mut worst: f64 = 0.0;
+        let mut x = 0.0f32;
+        while x > -87.0 {
+            let exact = (x as f64).exp();
+            worst = worst.max((fast_exp_neg(x) as f64 / exact - 1.0).abs());
+            x -= 0.000_731;
+        }
+        assert!(worst < 5e-7, "worst relative error {worst}");
+        assert_eq!(fast_exp_neg(0.0), 1.0);
+        // Clamped below: still a small positive normal number.
+        let tiny = fast_exp_neg(-1000.0);
+        assert!(tiny > 0.0 && tiny < 2e-38 && tiny.is_normal(), "{tiny}");
+    }
+
+    #[test]
     fn fast_ln_matches_ln() {
         let mut worst: f64 = 0.0;
         let mut x = 1e-30f32;
@@ -501,15 +657,16 @@ mod tests {
     }
 
     #[test]
-    fn norm_table_matches_the_formula() {
-        let t = NormTable::new(LN_2);
+    fn normaliser_matches_the_formula() {
+        let m = PixelModel::default();
+        let t = FrameTerms::new(&m, &TermTables::new(&m), 1, 1, &[1.0]);
         let mut d = 0.01f32;
         while d < 20.0 {
             let exact = 1.0 / -(-(LN_2) * d as f64).exp_m1();
-            // Linear interpolation error h²/8·g'' is largest at the table's
-            // start (0.25 m: ≈ 6e-5 relative); a relative error ε in p_o
-            // moves a log term by at most ε.
-            assert!((t.eval(d) as f64 / exact - 1.0).abs() < 1e-4, "{d}");
+            // fast_exp_neg's error (≈ 2e-7 relative) is amplified by
+            // 1/(λd) in 1 − e^{−λd}: ≈ 3e-5 at 1 cm; a relative error ε in
+            // p_o moves a log term by at most ε.
+            assert!((t.normaliser(d) as f64 / exact - 1.0).abs() < 1e-4, "{d}");
             d += 0.0007;
         }
     }

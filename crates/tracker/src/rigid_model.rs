@@ -271,6 +271,8 @@ impl ParticleCache {
 thread_local! {
     /// Per-thread depth scratch image (reused, never shrunk).
     static SCRATCH: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+    /// Per-thread row of terms for full mode (reused, never shrunk).
+    static ROW: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
 }
 
 /// The tracking model (see the module docs).
@@ -570,18 +572,23 @@ impl RigidModel {
                 if incremental {
                     TiledImage::row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
                         let (tt, dt) = (term.tile_mut(k), stored.tile_mut(k));
-                        for (j, i) in (base + a..=base + b).enumerate() {
-                            let d = depth[i];
-                            let t = obs.log_term(i, d, occ[i]);
-                            tt[off + j] = t;
-                            dt[off + j] = d;
-                            total += t as f64;
-                        }
+                        let (lo, hi) = (base + a, base + b + 1);
+                        let n = hi - lo;
+                        total += obs.log_terms_row(
+                            lo,
+                            &depth[lo..hi],
+                            &occ[lo..hi],
+                            &mut tt[off..off + n],
+                        );
+                        dt[off..off + n].copy_from_slice(&depth[lo..hi]);
                     });
                 } else {
-                    for i in base + x0..=base + x1 {
-                        total += obs.log_term(i, depth[i], occ[i]) as f64;
-                    }
+                    let (lo, hi) = (base + x0, base + x1 + 1);
+                    ROW.with(|r| {
+                        let mut buf = r.borrow_mut();
+                        buf.resize(hi - lo, 0.0);
+                        total += obs.log_terms_row(lo, &depth[lo..hi], &occ[lo..hi], &mut buf);
+                    });
                 }
             }
             total
@@ -642,13 +649,18 @@ impl RigidModel {
                         }
                         return;
                     }
+                    // Score the whole segment at once (vectorised; the same
+                    // bits as pixel by pixel), keep the changed pixels' terms.
+                    let lo = base + a;
+                    let mut buf = [0.0f32; TILE_W];
+                    let buf = &mut buf[..n];
+                    obs.log_terms_row(lo, fresh, &occ[lo..lo + n], buf);
                     let (tt, dt) = (term.tile_mut(k), stored.tile_mut(k));
-                    for (j, &d) in fresh.iter().enumerate() {
+                    for (j, (&d, &t)) in fresh.iter().zip(buf.iter()).enumerate() {
                         let o = off + j;
                         old += tt[o] as f64;
                         if d != dt[o] {
-                            let i = base + a + j;
-                            tt[o] = obs.log_term(i, d, occ[i]);
+                            tt[o] = t;
                             dt[o] = d;
                         }
                         new += tt[o] as f64;
