@@ -1,6 +1,9 @@
 //! The CPU rasteriser against an independent exact reference (parry3d's
 //! cuboid ray cast), and the batch/rect/footprint APIs against each other.
 
+mod common;
+
+use common::differences_on_edges;
 use depth_render::{
     BatchRenderer, Camera, CpuRenderer, NO_SURFACE, PixelFn, PixelRect, Rasterizer, Shape, Z_NEAR,
     cpu, footprint,
@@ -84,50 +87,6 @@ fn ray_cast(cam: &Camera, shapes: &[Shape], poses: &[Isometry3<f64>]) -> Vec<f32
         }
     }
     out
-}
-
-/// Counts pixels where `a` and `b` differ and checks each is on an edge of
-/// `a` (see the parity test in `wgpu_parity.rs` for the definition).
-fn differences_on_edges(cam: &Camera, a: &[f32], b: &[f32], rel: f32, what: &str) -> usize {
-    let (w, h) = (cam.width as usize, cam.height as usize);
-    let mut n = 0;
-    for y in 0..h {
-        for x in 0..w {
-            let (u, v) = (a[y * w + x], b[y * w + x]);
-            let differs = if u == NO_SURFACE || v == NO_SURFACE {
-                u != v
-            } else {
-                (u - v).abs() > rel * u.max(1.0)
-            };
-            if !differs {
-                continue;
-            }
-            n += 1;
-            let (mut lo, mut hi, mut covered, mut empty) = (f32::INFINITY, 0.0f32, false, false);
-            for yy in y.saturating_sub(1)..(y + 2).min(h) {
-                for xx in x.saturating_sub(1)..(x + 2).min(w) {
-                    let q = a[yy * w + xx];
-                    if q == NO_SURFACE {
-                        empty = true;
-                    } else {
-                        covered = true;
-                        lo = lo.min(q);
-                        hi = hi.max(q);
-                    }
-                }
-            }
-            let jump = if u.is_finite() && v.is_finite() {
-                (u - v).abs()
-            } else {
-                0.0
-            };
-            assert!(
-                (covered && empty) || hi - lo >= 0.5 * jump,
-                "{what}: pixel ({x},{y}) differs off an edge: {u} vs {v}"
-            );
-        }
-    }
-    n
 }
 
 #[test]

@@ -5,6 +5,8 @@
 //! Mesa's llvmpipe or lavapipe). With `CPF_REQUIRE_WGPU=1` (CI) a missing
 //! adapter fails the tests; otherwise they print a loud message and skip.
 
+mod common;
+
 use std::sync::{LazyLock, Mutex};
 
 use depth_render::{
@@ -85,51 +87,9 @@ fn random_shapes(rng: &mut ChaCha8Rng, n: usize) -> Vec<Shape> {
         .collect()
 }
 
-/// Counts pixels that differ; panics on a difference that is not on an edge.
-/// A pixel differs if coverage differs or depths differ by > 1e-4 m · z.
-/// It is on an edge if the CPU image's 3×3 neighbourhood mixes covered and
-/// uncovered pixels or spans at least half the difference in depth.
+/// The parity check: differences only on edges, at 1e-4 relative depth.
 fn count_differences(cam: &Camera, cpu: &[f32], gpu: &[f32], what: &str) -> usize {
-    let (w, h) = (cam.width as usize, cam.height as usize);
-    let mut n = 0;
-    for y in 0..h {
-        for x in 0..w {
-            let (a, b) = (cpu[y * w + x], gpu[y * w + x]);
-            let differs = if a == NO_SURFACE || b == NO_SURFACE {
-                a != b
-            } else {
-                (a - b).abs() > 1e-4 * a.max(1.0)
-            };
-            if !differs {
-                continue;
-            }
-            n += 1;
-            let (mut lo, mut hi, mut covered, mut empty) = (f32::INFINITY, 0.0f32, false, false);
-            for yy in y.saturating_sub(1)..(y + 2).min(h) {
-                for xx in x.saturating_sub(1)..(x + 2).min(w) {
-                    let v = cpu[yy * w + xx];
-                    if v == NO_SURFACE {
-                        empty = true;
-                    } else {
-                        covered = true;
-                        lo = lo.min(v);
-                        hi = hi.max(v);
-                    }
-                }
-            }
-            let jump = if a.is_finite() && b.is_finite() {
-                (a - b).abs()
-            } else {
-                0.0
-            };
-            let edge = (covered && empty) || hi - lo >= 0.5 * jump;
-            assert!(
-                edge,
-                "{what}: pixel ({x},{y}) differs off an edge: cpu {a}, gpu {b}"
-            );
-        }
-    }
-    n
+    common::differences_on_edges(cam, cpu, gpu, 1e-4, what)
 }
 
 #[test]
