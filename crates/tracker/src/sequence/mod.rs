@@ -322,7 +322,7 @@ impl Sequence {
         let raw = depths
             .iter()
             .enumerate()
-            .map(|(i, d)| quantise(d, &meta, i, MEMORY).map(Arc::from))
+            .map(|(i, d)| quantise(d, &meta.camera, meta.depth_scale, i, MEMORY).map(Arc::from))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Sequence::from_parts(
             MEMORY.to_string(),
@@ -461,11 +461,12 @@ impl Sequence {
 /// Quantises one depth image of frame `i` to PNG values, checking its size.
 fn quantise(
     depth: &[f32],
-    meta: &SequenceMeta,
+    camera: &Camera,
+    depth_scale: f64,
     i: usize,
     origin: &str,
 ) -> Result<Vec<u16>, SequenceError> {
-    let n = meta.camera.pixel_count();
+    let n = camera.pixel_count();
     if depth.len() != n {
         return Err(SequenceError::Depth {
             path: origin.to_string(),
@@ -473,13 +474,13 @@ fn quantise(
             reason: format!(
                 "has {} values but the camera is {}×{} = {n}",
                 depth.len(),
-                meta.camera.width,
-                meta.camera.height
+                camera.width,
+                camera.height
             ),
         });
     }
     let mut raw = vec![0u16; n];
-    depth_to_u16(depth, meta.depth_scale, &mut raw).map_err(|e| SequenceError::Depth {
+    depth_to_u16(depth, depth_scale, &mut raw).map_err(|e| SequenceError::Depth {
         path: origin.to_string(),
         frame: i,
         reason: e.to_string(),
@@ -574,25 +575,13 @@ impl SequenceWriter {
     /// `depth/NNNNNN.png`. Frames may be written in any order.
     pub fn write_frame(&self, i: usize, depth: &[f32]) -> Result<(), SequenceError> {
         let path = self.dir.join(frame_file_name(i));
-        let n = self.camera.pixel_count();
-        if depth.len() != n {
-            return Err(SequenceError::Depth {
-                path: path.display().to_string(),
-                frame: i,
-                reason: format!(
-                    "has {} values but the camera is {}×{} = {n}",
-                    depth.len(),
-                    self.camera.width,
-                    self.camera.height
-                ),
-            });
-        }
-        let mut raw = vec![0u16; n];
-        depth_to_u16(depth, self.depth_scale, &mut raw).map_err(|e| SequenceError::Depth {
-            path: path.display().to_string(),
-            frame: i,
-            reason: e.to_string(),
-        })?;
+        let raw = quantise(
+            depth,
+            &self.camera,
+            self.depth_scale,
+            i,
+            &path.display().to_string(),
+        )?;
         self.write_raw_frame(i, raw)
     }
 
