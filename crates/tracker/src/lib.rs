@@ -15,11 +15,12 @@
 //! - [`track`]: run a filter over a sequence, [`metrics`] to score it,
 //!   [`overlay`] to draw it;
 //! - [`experiments`] (the paper's linear-Gaussian study and box experiment)
-//!   and [`plot`].
+//!   and [`plot`]; [`atomic`] writes every result file via a temporary name.
 //!
 //! Start with [`track::track_sequence`] on a [`sequence::Sequence`]; the
 //! `cpf-tracker` binary is a thin command-line layer over these modules.
 
+pub mod atomic;
 pub mod experiments;
 pub mod likelihood;
 pub mod metrics;

@@ -10,7 +10,6 @@
 //! state); per (D, ρ) cell the mean and std over all steps and runs;
 //! `P(err_CPF < err_PF) = Φ((μ_pf − μ_cpf)/√(σ_pf² + σ_cpf²))`.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use cpf::{
@@ -377,19 +376,10 @@ pub fn run(cfg: &LgConfig, progress: &(dyn Fn() + Sync)) -> Result<LgResults, Lg
     })
 }
 
-/// Writes `bytes` to `dir/name` via a temporary name and a rename.
+/// Writes `bytes` to `dir/name` atomically ([`crate::atomic`]).
 pub(crate) fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), LgError> {
     let path = dir.join(name);
-    let tmp = dir.join(format!(".{name}.tmp"));
-    let io = |source| LgError::Io {
-        path: path.clone(),
-        source,
-    };
-    let mut f = std::fs::File::create(&tmp).map_err(io)?;
-    f.write_all(bytes).map_err(io)?;
-    f.sync_all().map_err(io)?;
-    drop(f);
-    std::fs::rename(&tmp, &path).map_err(io)
+    crate::atomic::write_atomic(&path, bytes).map_err(|source| LgError::Io { path, source })
 }
 
 /// The contents of `summary.csv`: `dim,rho,filter,rmse_mean,rmse_std`.

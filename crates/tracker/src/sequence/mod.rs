@@ -651,23 +651,7 @@ impl SequenceWriter {
     }
 }
 
-/// Writes `bytes` to a temporary name next to `path`, then renames it.
+/// Writes `bytes` atomically ([`crate::atomic`]), naming `path` on error.
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SequenceError> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    let result = (|| -> std::io::Result<()> {
-        use std::io::Write;
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(SequenceError::io(path, e));
-    }
-    Ok(())
+    crate::atomic::write_atomic(path, bytes).map_err(|e| SequenceError::io(path, e))
 }
