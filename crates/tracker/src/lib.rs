@@ -9,19 +9,23 @@
 //!   Rao-Blackwellised occlusion probability per pixel and particle;
 //! - [`rigid_model`]: the [`cpf::Model`] of N boxes, with a full and an
 //!   incremental (re-render only what a block moved) likelihood;
+//! - [`gpu_scoring`]: the same full likelihood with every particle rendered
+//!   in one wgpu batch per block (`--renderer wgpu`);
 //! - [`sequence`]: depth sequences on disk (`sequence.ron` + 16-bit PNGs);
 //! - [`simulate`]: moving, non-interpenetrating boxes rendered by
 //!   `depth-render` and passed through `kinect-sim`;
 //! - [`track`]: run a filter over a sequence, [`metrics`] to score it,
 //!   [`overlay`] to draw it;
 //! - [`experiments`] (the paper's linear-Gaussian study and box experiment)
-//!   and [`plot`]; [`atomic`] writes every result file via a temporary name.
+//!   and [`plot`]; [`atomic`] writes every result file via a temporary name;
+//!   [`team`] runs the per-block particle loops on spinning threads.
 //!
 //! Start with [`track::track_sequence`] on a [`sequence::Sequence`]; the
 //! `cpf-tracker` binary is a thin command-line layer over these modules.
 
 pub mod atomic;
 pub mod experiments;
+pub mod gpu_scoring;
 pub mod likelihood;
 pub mod metrics;
 pub mod overlay;
@@ -31,4 +35,5 @@ pub mod process;
 pub mod rigid_model;
 pub mod sequence;
 pub mod simulate;
+pub mod team;
 pub mod track;

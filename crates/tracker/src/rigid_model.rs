@@ -50,12 +50,13 @@ use depth_render::raster::{Rasterizer, footprint_matrix};
 use depth_render::rect::PixelRect;
 use depth_render::{Camera, NO_SURFACE, Shape};
 use nalgebra::{Isometry3, Vector3};
-use rayon::prelude::*;
 
+use crate::gpu_scoring::GpuScoring;
 use crate::likelihood::{FrameTerms, PixelModel, TermTables};
 use crate::process::{
     BodyState, NOISE_PER_BODY, OcclusionConfig, ParamError, ProcessConfig, ProcessStep,
 };
+use crate::team::Team;
 
 /// How the likelihood of a particle is evaluated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -289,6 +290,11 @@ pub struct RigidModel {
     /// (p(occ | vis), p(occ | occ)) over the current frame interval.
     occ_transition: (f32, f32),
     pool: Mutex<Vec<ParticleCache>>,
+    /// Batch-renderer (wgpu) scoring, when set: replaces the CPU paths of
+    /// `log_likelihoods` and `end_frame` (see [`crate::gpu_scoring`]).
+    gpu: Option<GpuScoring>,
+    /// Threads that score particles (as many as the rayon pool has).
+    team: Team,
 }
 
 /// Errors building the model.
@@ -356,9 +362,41 @@ impl RigidModel {
             step_id: 0,
             occ_transition: (0.0, 0.0),
             pool: Mutex::new(vec![cache; particles.max(1)]),
+            gpu: None,
+            team: Team::like_rayon(),
         };
         model.begin_frame(config.process.nominal_dt);
         Ok(model)
+    }
+
+    /// Like [`RigidModel::new`], but every evaluation renders all particles'
+    /// whole images with `renderer` (one batch per block, normally wgpu) and
+    /// scores them on the CPU as [`LikelihoodMode::Full`] does (see
+    /// [`crate::gpu_scoring`]). `config.mode` must be `Full`.
+    pub fn with_renderer(
+        shapes: &[Shape],
+        camera: &Camera,
+        config: ModelConfig,
+        particles: usize,
+        renderer: depth_render::Renderer,
+    ) -> Result<Self, ModelError> {
+        if config.mode != LikelihoodMode::Full {
+            return Err(ModelError::Mismatch(
+                "likelihood: a batch renderer scores with the full likelihood only; the incremental one runs on the CPU rasteriser".into(),
+            ));
+        }
+        let mut model = Self::new(shapes, camera, config, particles)?;
+        let initial = config.occlusion.initial;
+        model.gpu = Some(GpuScoring::new(
+            renderer, camera, shapes, particles, initial,
+        )?);
+        Ok(model)
+    }
+
+    /// The batch-renderer scoring, when the model was built with
+    /// [`RigidModel::with_renderer`].
+    pub fn gpu(&self) -> Option<&GpuScoring> {
+        self.gpu.as_ref()
     }
 
     /// The aux data for `n` particles: slots `0..n`.
@@ -468,7 +506,8 @@ impl RigidModel {
         Ok(())
     }
 
-    /// Runs `f(particle, cache)` for every particle in parallel.
+    /// Runs `f(particle, cache)` for every particle in parallel on the
+    /// model's [`Team`].
     fn for_each_particle<F>(
         &self,
         pool: &mut [ParticleCache],
@@ -482,13 +521,15 @@ impl RigidModel {
         for (i, a) in aux.iter().enumerate() {
             owner[a.0] = i;
         }
-        let results: Vec<(usize, f64)> = pool
-            .par_iter_mut()
-            .enumerate()
-            .filter(|(s, _)| owner[*s] != usize::MAX)
-            .map(|(s, c)| (owner[s], f(owner[s], c)))
+        let mut jobs: Vec<(&mut ParticleCache, usize, f64)> = pool
+            .iter_mut()
+            .zip(owner)
+            .filter(|(_, o)| *o != usize::MAX)
+            .map(|(c, o)| (c, o, 0.0))
             .collect();
-        for (i, v) in results {
+        self.team
+            .for_each_mut(&mut jobs, |_, (cache, i, r)| *r = f(*i, cache));
+        for (_, i, v) in jobs {
             out[i] = v;
         }
     }
@@ -734,6 +775,9 @@ impl Model for RigidModel {
         out: &mut [f64],
     ) -> Result<(), BoxError> {
         self.check_obs(obs)?;
+        if let Some(gpu) = &self.gpu {
+            return gpu.log_likelihoods(obs, batch, self.occ_transition, out);
+        }
         let mut pool = self.lock_pool()?;
         Self::unique_slots(&mut pool, batch.aux)?;
         let frame = batch.frame;
@@ -762,6 +806,9 @@ impl Model for RigidModel {
         aux: &mut [CacheSlot],
     ) -> Result<(), BoxError> {
         self.check_obs(obs)?;
+        if let Some(gpu) = &self.gpu {
+            return gpu.end_frame(obs, states, aux);
+        }
         let mut pool = self.lock_pool()?;
         Self::unique_slots(&mut pool, aux)?;
         let mut scratch = vec![0.0; states.len()];
