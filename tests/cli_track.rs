@@ -159,7 +159,11 @@ fn bad_flags_exit_2_with_one_line() {
         &out,
     );
     assert_fails_cleanly(
-        &track(&seq, &out, &["--renderer", "wgpu"]),
+        &track(
+            &seq,
+            &out,
+            &["--renderer", "wgpu", "--likelihood", "incremental"],
+        ),
         "--renderer",
         &out,
     );

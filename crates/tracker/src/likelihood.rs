@@ -249,7 +249,7 @@ pub struct FrameTerms {
 
 /// The two likelihood ratios of a pixel for one rendered depth:
 /// `a = p_v/p_∞` and `b = p_o/p_∞`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Ratios {
     /// p_v / p_∞.
     pub visible: f32,
@@ -435,77 +435,171 @@ impl FrameTerms {
 
     /// The log terms of the contiguous pixels `start..start + d.len()` for
     /// rendered depths `d` and occlusion probabilities `o`, written to
-    /// `out`; returns their f64 sum (in pixel order). Only the erfc table
-    /// reads run per pixel; the rest runs over chunks that the compiler
-    /// vectorises (SSE2).
+    /// `out`; returns their f64 sum (see [`lane_sum`] for its order). Only
+    /// the erfc table reads run per pixel; the rest runs over 16-pixel
+    /// chunks that the compiler vectorises: with AVX2 when the CPU has it
+    /// (checked once at run time), SSE2 otherwise. Both give the same bits
+    /// (no fused multiply-add is used).
     ///
     /// # Panics
     /// If the slices' lengths differ or the span leaves the image.
     pub fn log_terms_row(&self, start: usize, d: &[f32], o: &[f32], out: &mut [f32]) -> f64 {
-        const CHUNK: usize = 16;
         let n = d.len();
         assert!(o.len() == n && out.len() == n, "row slice lengths");
-        let p = &self.px;
-        let end = start + n;
-        let (y, inv_s, z_off) = (
-            &p.y[start..end],
-            &p.inv_sigma[start..end],
-            &p.z_off[start..end],
-        );
-        let (c_tail, c_vis, c_occ) = (
-            &p.c_tail[start..end],
-            &p.c_vis[start..end],
-            &p.c_occ[start..end],
-        );
-        let mut total = 0.0f64;
-        let mut keep = [false; CHUNK];
-        let mut ds = [0.0f32; CHUNK];
-        let mut u = [0.0f32; CHUNK];
-        let mut t = [0.0f32; CHUNK];
-        let mut a = [0.0f32; CHUNK];
-        let mut b = [0.0f32; CHUNK];
+        assert!(start + n <= self.px.y.len(), "row span leaves the image");
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: the CPU supports AVX2 (checked above).
+            return unsafe { self.log_terms_row_avx2(start, d, o, out) };
+        }
+        self.log_terms_row_impl(start, d, o, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn log_terms_row_avx2(&self, start: usize, d: &[f32], o: &[f32], out: &mut [f32]) -> f64 {
+        self.log_terms_row_impl(start, d, o, out)
+    }
+
+    #[inline(always)]
+    fn log_terms_row_impl(&self, start: usize, d: &[f32], o: &[f32], out: &mut [f32]) -> f64 {
+        let n = d.len();
+        let mut lanes = [0.0f64; SUM_LANES];
         let mut c0 = 0;
         while c0 < n {
             let m = CHUNK.min(n - c0);
             let r = c0..c0 + m;
-            let (yc, ic, zc, dc) = (
-                &y[r.clone()],
-                &inv_s[r.clone()],
-                &z_off[r.clone()],
-                &d[r.clone()],
-            );
-            for j in 0..m {
-                (keep[j], ds[j], u[j], t[j]) = self.stage1(yc[j], ic[j], zc[j], dc[j]);
-            }
             let outc = &mut out[r.clone()];
-            if !keep[..m].iter().any(|&k| k) {
+            let mut ratios = [Ratios::default(); CHUNK];
+            let mut keep = [false; CHUNK];
+            if !self.ratios_chunk(start + c0, &d[r.clone()], &mut ratios, &mut keep) {
                 // Nothing rendered or nothing observed here (common: the
                 // background of a footprint rectangle).
                 outc.fill(0.0);
                 c0 += m;
                 continue;
             }
+            let occ = &o[r];
             for j in 0..m {
-                (a[j], b[j]) = self.erfc.pair(t[j]);
-            }
-            let (tc, vc, oc_, occ) = (
-                &c_tail[r.clone()],
-                &c_vis[r.clone()],
-                &c_occ[r.clone()],
-                &o[r.clone()],
-            );
-            for j in 0..m {
-                let rt = self.stage3(tc[j], vc[j], oc_[j], ds[j], u[j], t[j], a[j], b[j]);
-                let v = rt.log_term(occ[j]);
+                let v = ratios[j].log_term(occ[j]);
                 outc[j] = if keep[j] { v } else { 0.0 };
             }
-            for &v in outc.iter() {
-                total += v as f64;
+            for (j, &v) in outc.iter().enumerate() {
+                lanes[j % SUM_LANES] += v as f64;
             }
             c0 += m;
         }
-        total
+        lanes.iter().sum()
     }
+
+    /// The ratios of pixels `start..start + d.len()` (at most [`CHUNK`])
+    /// into `out`, whether each takes part into `keep`; returns whether any
+    /// does (if none, `out` is left as is).
+    #[inline(always)]
+    fn ratios_chunk(
+        &self,
+        start: usize,
+        d: &[f32],
+        out: &mut [Ratios; CHUNK],
+        keep: &mut [bool; CHUNK],
+    ) -> bool {
+        let p = &self.px;
+        let m = d.len();
+        let r = start..start + m;
+        let (yc, ic, zc) = (&p.y[r.clone()], &p.inv_sigma[r.clone()], &p.z_off[r.clone()]);
+        let mut ds = [0.0f32; CHUNK];
+        let mut u = [0.0f32; CHUNK];
+        let mut t = [0.0f32; CHUNK];
+        for j in 0..m {
+            (keep[j], ds[j], u[j], t[j]) = self.stage1(yc[j], ic[j], zc[j], d[j]);
+        }
+        if !keep[..m].iter().any(|&k| k) {
+            return false;
+        }
+        let mut a = [0.0f32; CHUNK];
+        let mut b = [0.0f32; CHUNK];
+        for j in 0..m {
+            (a[j], b[j]) = self.erfc.pair(t[j]);
+        }
+        let (tc, vc, oc) = (&p.c_tail[r.clone()], &p.c_vis[r.clone()], &p.c_occ[r]);
+        for j in 0..m {
+            out[j] = self.stage3(tc[j], vc[j], oc[j], ds[j], u[j], t[j], a[j], b[j]);
+        }
+        true
+    }
+
+    /// Replaces the occlusion probabilities `o` of pixels
+    /// `start..start + d.len()` by their posterior for rendered depths `d`
+    /// (pixels that do not take part keep theirs): the row form of
+    /// [`Ratios::posterior`], vectorised like [`FrameTerms::log_terms_row`]
+    /// and bit-identical to it pixel by pixel.
+    ///
+    /// # Panics
+    /// If the slices' lengths differ or the span leaves the image.
+    pub fn posterior_row(&self, start: usize, d: &[f32], o: &mut [f32]) {
+        assert!(o.len() == d.len(), "row slice lengths");
+        assert!(start + d.len() <= self.px.y.len(), "row span leaves the image");
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: the CPU supports AVX2 (checked above).
+            return unsafe { self.posterior_row_avx2(start, d, o) };
+        }
+        self.posterior_row_impl(start, d, o)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn posterior_row_avx2(&self, start: usize, d: &[f32], o: &mut [f32]) {
+        self.posterior_row_impl(start, d, o)
+    }
+
+    #[inline(always)]
+    fn posterior_row_impl(&self, start: usize, d: &[f32], o: &mut [f32]) {
+        let n = d.len();
+        let mut c0 = 0;
+        while c0 < n {
+            let m = CHUNK.min(n - c0);
+            let r = c0..c0 + m;
+            let mut ratios = [Ratios::default(); CHUNK];
+            let mut keep = [false; CHUNK];
+            if self.ratios_chunk(start + c0, &d[r.clone()], &mut ratios, &mut keep) {
+                let oc = &mut o[r];
+                for j in 0..m {
+                    let v = ratios[j].posterior(oc[j]);
+                    oc[j] = if keep[j] { v } else { oc[j] };
+                }
+            }
+            c0 += m;
+        }
+    }
+}
+
+/// Pixels per vectorised chunk of the row kernels.
+const CHUNK: usize = 16;
+
+/// Independent f64 accumulators of a row sum.
+pub const SUM_LANES: usize = 8;
+
+/// The f64 sum of `terms` in the order [`FrameTerms::log_terms_row`] uses:
+/// term `j` of each 16-pixel chunk is added to accumulator `j mod 8` (so the
+/// additions run in parallel instead of as one dependent chain), and the
+/// accumulators are added in order at the end.
+pub fn lane_sum(terms: &[f32]) -> f64 {
+    let mut lanes = [0.0f64; SUM_LANES];
+    for c in terms.chunks(CHUNK) {
+        for (j, &v) in c.iter().enumerate() {
+            lanes[j % SUM_LANES] += v as f64;
+        }
+    }
+    lanes.iter().sum()
+}
+
+/// Whether this CPU has AVX2 (detected once).
+#[cfg(target_arch = "x86_64")]
+fn has_avx2() -> bool {
+    use std::sync::OnceLock;
+    static AVX2: OnceLock<bool> = OnceLock::new();
+    *AVX2.get_or_init(|| std::arch::is_x86_feature_detected!("avx2"))
 }
 
 #[cfg(test)]
@@ -612,8 +706,7 @@ mod tests {
             let len = n - start - 3;
             let mut out = vec![f32::NAN; len];
             let span = start..start + len;
-            let total = frame.log_terms_row(start, &ds[span.clone()], &os[span], &mut out);
-            let mut sum = 0.0f64;
+            let total = frame.log_terms_row(start, &ds[span.clone()], &os[span.clone()], &mut out);
             for (j, &t) in out.iter().enumerate() {
                 let i = start + j;
                 assert_eq!(
@@ -621,9 +714,18 @@ mod tests {
                     frame.log_term(i, ds[i], os[i]).to_bits(),
                     "{i}"
                 );
-                sum += t as f64;
             }
-            assert_eq!(total, sum);
+            assert_eq!(total, lane_sum(&out));
+            let sequential: f64 = out.iter().map(|&t| t as f64).sum();
+            assert!((total - sequential).abs() <= 1e-12 * sequential.abs().max(1.0));
+            // The posterior row equals the per-pixel posterior.
+            let mut post = os[span.clone()].to_vec();
+            frame.posterior_row(start, &ds[span], &mut post);
+            for (j, &p) in post.iter().enumerate() {
+                let i = start + j;
+                let want = frame.ratios(i, ds[i]).map_or(os[i], |r| r.posterior(os[i]));
+                assert_eq!(p.to_bits(), want.to_bits(), "posterior {i}");
+            }
             assert!(out.contains(&0.0) && out.iter().any(|&t| t != 0.0));
         }
     }

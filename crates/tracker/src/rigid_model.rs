@@ -25,8 +25,8 @@
 //! objects whose pose differs from the cached one, takes the rectangle
 //! `old ∪ new` footprint of each, re-renders that rectangle with every object
 //! whose footprint overlaps it, and re-scores only its pixels:
-//! `L_new = L_cached − Σ_rect old terms + Σ_rect new terms` (f64 sums of f32
-//! terms). A pixel whose rendered depth did not change keeps its cached term
+//! `L_new = L_cached + Σ (new term − old term)` over the pixels whose
+//! rendered depth changed (f64 sums of f32 terms). A pixel whose rendered depth did not change keeps its cached term
 //! (same depth, observation and occlusion give the same term), so only the
 //! pixels the moved object covered or now covers are re-scored, and tiles
 //! with no such pixel are not copied. After the last block the occlusion
@@ -52,7 +52,7 @@ use depth_render::{Camera, NO_SURFACE, Shape};
 use nalgebra::{Isometry3, Vector3};
 
 use crate::gpu_scoring::GpuScoring;
-use crate::likelihood::{FrameTerms, PixelModel, TermTables};
+use crate::likelihood::{FrameTerms, PixelModel, SUM_LANES, TermTables};
 use crate::process::{
     BodyState, NOISE_PER_BODY, OcclusionConfig, ParamError, ProcessConfig, ProcessStep,
 };
@@ -663,7 +663,7 @@ impl RigidModel {
         let Some(rect) = dirty else {
             return cache.loglik;
         };
-        let (old, new) = SCRATCH.with(|s| {
+        let delta = SCRATCH.with(|s| {
             let mut depth = s.borrow_mut();
             depth.resize(self.width * self.height, NO_SURFACE);
             self.render_rect(cache, rect, &mut depth);
@@ -671,46 +671,50 @@ impl RigidModel {
             let (term, stored) = (&mut cache.term, &mut cache.depth);
             let tiles_x = term.tiles_x;
             let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
-            let (mut old, mut new) = (0.0f64, 0.0f64);
+            // Σ (new − old term) over the changed pixels, in SUM_LANES
+            // independent f64 accumulators (differences of two f32 are
+            // exact in f64; unchanged pixels add nothing).
+            let mut lanes = [0.0f64; SUM_LANES];
             for row in rect.y0 as usize..=rect.y1 as usize {
                 let base = row * self.width;
                 TiledImage::row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
                     let fresh = &depth[base + a..=base + b];
                     let n = fresh.len();
-                    let same = fresh
-                        .iter()
-                        .zip(&stored.tile(k)[off..off + n])
-                        .all(|(x, y)| x == y);
-                    if same {
-                        // Same depth, observation and occlusion: same terms,
-                        // and the tiles stay shared.
-                        for &t in &term.tile(k)[off..off + n] {
-                            old += t as f64;
-                            new += t as f64;
-                        }
+                    let old_d = &stored.tile(k)[off..off + n];
+                    // Same depth, observation and occlusion give the same
+                    // term: only the span from the first to the last changed
+                    // pixel is scored, and a segment without one is skipped
+                    // (its tiles stay shared).
+                    let Some(first) = fresh.iter().zip(old_d).position(|(x, y)| x != y) else {
                         return;
-                    }
-                    // Score the whole segment at once (vectorised; the same
-                    // bits as pixel by pixel), keep the changed pixels' terms.
-                    let lo = base + a;
+                    };
+                    let last = fresh
+                        .iter()
+                        .zip(old_d)
+                        .rposition(|(x, y)| x != y)
+                        .unwrap_or(first);
+                    let span = first..last + 1;
+                    let m = span.len();
+                    let lo = base + a + first;
                     let mut buf = [0.0f32; TILE_W];
-                    let buf = &mut buf[..n];
-                    obs.log_terms_row(lo, fresh, &occ[lo..lo + n], buf);
-                    let (tt, dt) = (term.tile_mut(k), stored.tile_mut(k));
-                    for (j, (&d, &t)) in fresh.iter().zip(buf.iter()).enumerate() {
-                        let o = off + j;
-                        old += tt[o] as f64;
-                        if d != dt[o] {
-                            tt[o] = t;
-                            dt[o] = d;
-                        }
-                        new += tt[o] as f64;
+                    let buf = &mut buf[..m];
+                    let fresh = &fresh[span];
+                    obs.log_terms_row(lo, fresh, &occ[lo..lo + m], buf);
+                    let o0 = off + first;
+                    let tt = &mut term.tile_mut(k)[o0..o0 + m];
+                    let dt = &mut stored.tile_mut(k)[o0..o0 + m];
+                    for j in 0..m {
+                        let changed = fresh[j] != dt[j];
+                        let t = if changed { buf[j] } else { tt[j] };
+                        lanes[j % SUM_LANES] += t as f64 - tt[j] as f64;
+                        tt[j] = t;
+                        dt[j] = fresh[j];
                     }
                 });
             }
-            (old, new)
+            lanes.iter().sum::<f64>()
         });
-        cache.loglik = cache.loglik - old + new;
+        cache.loglik += delta;
         cache.loglik
     }
 
@@ -837,11 +841,7 @@ impl Model for RigidModel {
                     let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
                     TiledImage::row_segments(stored.tiles_x, row, x0, x1, |k, off, a, b| {
                         let dt = &stored.tile(k)[off..=off + (b - a)];
-                        for (i, &d) in (base + a..=base + b).zip(dt) {
-                            if let Some(r) = obs.ratios(i, d) {
-                                occ[i] = r.posterior(occ[i]);
-                            }
-                        }
+                        obs.posterior_row(base + a, dt, &mut occ[base + a..=base + b]);
                     });
                 }
                 cache.scored = false;
@@ -855,11 +855,7 @@ impl Model for RigidModel {
                 for row in rect.y0 as usize..=rect.y1 as usize {
                     let lo = row * self.width + rect.x0 as usize;
                     let hi = row * self.width + rect.x1 as usize;
-                    for i in lo..=hi {
-                        if let Some(r) = obs.ratios(i, depth[i]) {
-                            occ[i] = r.posterior(occ[i]);
-                        }
-                    }
+                    obs.posterior_row(lo, &depth[lo..=hi], &mut occ[lo..=hi]);
                 }
             });
             // Terms and totals are recomputed at the next frame's first block.

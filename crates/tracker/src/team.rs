@@ -24,6 +24,9 @@ use std::time::{Duration, Instant};
 /// How long an idle worker spins before it parks.
 const SPIN: Duration = Duration::from_micros(2000);
 
+/// Spins between two `yield_now` calls while waiting.
+const YIELD_EVERY: u32 = 128;
+
 /// Bits of the ticket holding the next item index and the item count.
 const INDEX_BITS: u32 = 24;
 /// Largest item count one loop can take.
@@ -196,8 +199,17 @@ impl Team {
             s.wake.notify_all();
         }
         s.work();
+        // Wait for items still running on workers. Yield now and then: on a
+        // busy machine the worker may be descheduled, and spinning here
+        // would only delay it.
+        let mut spins = 0u32;
         while s.done.load(Ordering::Acquire) < n {
-            std::hint::spin_loop();
+            spins += 1;
+            if spins.is_multiple_of(YIELD_EVERY) {
+                std::thread::yield_now();
+            } else {
+                std::hint::spin_loop();
+            }
         }
         // SAFETY: every item is done and the ticket is exhausted.
         unsafe { *s.job.get() = None };
@@ -254,9 +266,11 @@ fn worker(s: &Shared) {
             continue;
         }
         if last_work.elapsed() < SPIN {
-            for _ in 0..64 {
+            for _ in 0..YIELD_EVERY {
                 std::hint::spin_loop();
             }
+            // Give the core away if anything else wants it.
+            std::thread::yield_now();
             continue;
         }
         let mut g = s.park.lock().unwrap_or_else(|e| e.into_inner());

@@ -8,12 +8,17 @@
 //! interval, so the filter refines the given poses against it.
 //!
 //! The time reported ([`TrackResult::ms_per_frame`]) is tracking only:
-//! loading and decoding the PNGs is excluded.
+//! loading and decoding the PNGs is excluded (and so is opening the wgpu
+//! device).
+//!
+//! [`TrackConfig::renderer`] picks the CPU rasteriser inside the model (the
+//! default) or wgpu ([`RendererKind::Wgpu`]: the full likelihood with every
+//! particle rendered in one batch per block, see [`crate::gpu_scoring`]).
 
 use std::time::Instant;
 
 use cpf::{Blocks, CoordinateParticleFilter, DegeneratePolicy, FilterConfig, equal_budget};
-use depth_render::{Camera, Shape};
+use depth_render::{BackendChoice, BatchRenderer, Camera, Renderer, Shape};
 use nalgebra::Isometry3;
 
 use crate::metrics::{MetricsAccumulator, TrackingMetrics};
@@ -62,6 +67,29 @@ impl BlockKind {
     }
 }
 
+/// Which renderer draws the particles' depth images for the likelihood.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RendererKind {
+    /// The CPU rasteriser inside the model (incremental or full; the default).
+    #[default]
+    Cpu,
+    /// wgpu (any adapter, software included): every particle's whole image
+    /// rendered in one batch per block, read back, and scored on the CPU
+    /// with the full likelihood (see [`crate::gpu_scoring`]). Requires
+    /// [`LikelihoodMode::Full`].
+    Wgpu,
+}
+
+impl RendererKind {
+    /// The name used in flags.
+    pub fn name(&self) -> &'static str {
+        match self {
+            RendererKind::Cpu => "cpu",
+            RendererKind::Wgpu => "wgpu",
+        }
+    }
+}
+
 /// Everything that configures a tracking run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackConfig {
@@ -79,6 +107,8 @@ pub struct TrackConfig {
     pub model: ModelConfig,
     /// Run the filter's own loops with rayon (results are identical either way).
     pub parallel: bool,
+    /// The renderer of the likelihood (CPU rasteriser or wgpu).
+    pub renderer: RendererKind,
 }
 
 impl Default for TrackConfig {
@@ -91,6 +121,7 @@ impl Default for TrackConfig {
             seed: 0,
             model: ModelConfig::default(),
             parallel: true,
+            renderer: RendererKind::Cpu,
         }
     }
 }
@@ -112,6 +143,9 @@ pub enum TrackError {
     /// The model could not be built.
     #[error(transparent)]
     Model(#[from] crate::rigid_model::ModelError),
+    /// The wgpu renderer could not be opened (no adapter, or no device).
+    #[error("renderer: {0}")]
+    Renderer(#[source] depth_render::RenderError),
     /// The filter failed.
     #[error("frame {frame}: {source}")]
     Filter {
@@ -146,6 +180,8 @@ pub struct TrackResult {
     pub tracking_seconds: f64,
     /// How many blocks resampled, over the whole run.
     pub resamples: usize,
+    /// What rendered the likelihood's depth images (backend and adapter).
+    pub renderer: String,
 }
 
 impl TrackResult {
@@ -241,7 +277,26 @@ fn track_in_pool(
     let (blocks, particles) = blocks_and_particles(config, shapes.len())?;
     let n_blocks = blocks.len();
     let cam: Camera = full_cam.downsample(config.downsample);
-    let mut model = RigidModel::new(&shapes, &cam, config.model, particles)?;
+    let (mut model, renderer) = match config.renderer {
+        RendererKind::Cpu => (
+            RigidModel::new(&shapes, &cam, config.model, particles)?,
+            "cpu rasteriser".to_string(),
+        ),
+        RendererKind::Wgpu => {
+            if config.model.mode != LikelihoodMode::Full {
+                return Err(config_err(
+                    "renderer",
+                    "wgpu scores with the full likelihood only; the incremental likelihood runs on the cpu renderer",
+                ));
+            }
+            let r = Renderer::new(BackendChoice::Wgpu).map_err(TrackError::Renderer)?;
+            let info = r.info().to_string();
+            (
+                RigidModel::with_renderer(&shapes, &cam, config.model, particles, r)?,
+                info,
+            )
+        }
+    };
     let init = RigidState::at_rest(seq.initial_poses());
     let filter_cfg = FilterConfig::new(blocks)
         .with_seed(config.seed)
@@ -309,6 +364,7 @@ fn track_in_pool(
         metrics: metrics.map(|m| m.finish()),
         tracking_seconds: tracking,
         resamples,
+        renderer,
     })
 }
 

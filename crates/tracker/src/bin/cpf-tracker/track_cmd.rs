@@ -12,7 +12,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use tracker::overlay::{draw_overlay, write_png_atomic};
 use tracker::rigid_model::LikelihoodMode;
 use tracker::sequence::Sequence;
-use tracker::track::{BlockKind, FilterKind, TrackConfig, TrackResult, track_sequence};
+use tracker::track::{
+    BlockKind, FilterKind, RendererKind, TrackConfig, TrackResult, track_sequence,
+};
 
 /// `--filter`.
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -35,11 +37,18 @@ pub enum BlocksArg {
 /// `--renderer`.
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum RendererArg {
-    /// The CPU rasteriser (the only one the tracker uses so far).
+    /// The CPU rasteriser, with the incremental likelihood by default: it
+    /// re-renders only the moved box's rectangle per block, while the wgpu
+    /// path re-renders every particle's whole image and reads it back at
+    /// every block (72 times a frame for 12 boxes). wgpu speed on real GPU
+    /// hardware has not been measured (none was available), so auto does
+    /// not pick it.
     Auto,
     /// The CPU rasteriser.
     Cpu,
-    /// wgpu (not wired into the tracking likelihood yet: an error).
+    /// wgpu (any adapter, software included): all particles rendered in one
+    /// batch per block, read back, and scored on the CPU with the full
+    /// likelihood; an error if no adapter exists.
     Wgpu,
 }
 
@@ -69,12 +78,17 @@ pub struct Args {
     /// Keep every k-th pixel of the depth images (8: 640×480 → 80×60).
     #[arg(long, default_value_t = 8)]
     pub downsample: u32,
-    /// Depth renderer for the likelihood.
+    /// Depth renderer for the likelihood. `auto` is the CPU rasteriser with
+    /// the incremental likelihood (fastest on the machines measured); `wgpu`
+    /// renders every particle's whole image per block on the GPU and scores
+    /// it with the full likelihood (its speed on real GPU hardware has not
+    /// been measured).
     #[arg(long, value_enum, default_value = "auto")]
     pub renderer: RendererArg,
-    /// How each evaluation is computed.
-    #[arg(long, value_enum, default_value = "incremental")]
-    pub likelihood: LikelihoodArg,
+    /// How each evaluation is computed [default: incremental; full with
+    /// --renderer wgpu, which supports only full].
+    #[arg(long, value_enum)]
+    pub likelihood: Option<LikelihoodArg>,
     /// Seed of every random draw.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -91,9 +105,10 @@ pub struct Args {
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    if matches!(args.renderer, RendererArg::Wgpu) {
+    let wgpu = matches!(args.renderer, RendererArg::Wgpu);
+    if wgpu && matches!(args.likelihood, Some(LikelihoodArg::Incremental)) {
         bail!(
-            "--renderer wgpu: the tracking likelihood runs on the CPU rasteriser only so far; use --renderer cpu or auto"
+            "--renderer wgpu --likelihood incremental: the wgpu renderer scores with the full likelihood only; drop --likelihood (or pass full), or use --renderer cpu"
         );
     }
     if args.downsample == 0 {
@@ -115,11 +130,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         evals: args.evals,
         downsample: args.downsample,
         seed: args.seed,
+        renderer: if wgpu {
+            RendererKind::Wgpu
+        } else {
+            RendererKind::Cpu
+        },
         ..TrackConfig::default()
     };
-    config.model.mode = match args.likelihood {
-        LikelihoodArg::Incremental => LikelihoodMode::Incremental,
-        LikelihoodArg::Full => LikelihoodMode::Full,
+    config.model.mode = match (args.likelihood, wgpu) {
+        (Some(LikelihoodArg::Full), _) | (None, true) => LikelihoodMode::Full,
+        (Some(LikelihoodArg::Incremental), _) | (None, false) => LikelihoodMode::Incremental,
     };
     // Check the settings before creating anything.
     tracker::track::blocks_and_particles(&config, seq.objects().len())
@@ -204,11 +224,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } else {
             format!("RMSE {t} mm, {r}°")
         };
+        let likelihood = match config.model.mode {
+            LikelihoodMode::Incremental => "incremental",
+            LikelihoodMode::Full => "full",
+        };
         println!(
-            "tracked {} frames of {} boxes with {} particles: {acc}, {:.2} ms/frame -> {}",
+            "tracked {} frames of {} boxes with {} particles ({likelihood} likelihood, {}): {acc}, {:.2} ms/frame -> {}",
             result.poses.len(),
             seq.objects().len(),
             result.particles,
+            result.renderer,
             result.ms_per_frame(),
             args.out.display()
         );
@@ -218,7 +243,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 /// Turns `evals: …`/`downsample: …` library messages into flag names.
 fn flagged(msg: String) -> anyhow::Error {
-    for f in ["evals", "downsample", "blocks"] {
+    for f in ["evals", "downsample", "blocks", "renderer"] {
         if let Some(rest) = msg.strip_prefix(&format!("{f}:")) {
             return anyhow::anyhow!("--{f}:{rest}");
         }
