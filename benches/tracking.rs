@@ -115,6 +115,21 @@ fn pixel_term(c: &mut Criterion) {
             std::hint::black_box(total)
         })
     });
+    // The scattered form over every pixel in a shuffled order (what the
+    // incremental evaluation hands it: the changed pixels of a rectangle).
+    let mut idx: Vec<u32> = (0..(w * h) as u32).collect();
+    for i in (1..idx.len()).rev() {
+        let j = (next() * i as f32) as usize;
+        idx.swap(i, j.min(i));
+    }
+    let dg: Vec<f32> = idx.iter().map(|&i| ds[i as usize]).collect();
+    let og: Vec<f32> = idx.iter().map(|&i| occ[i as usize]).collect();
+    group.bench_function("log_terms_at_320x240", |b| {
+        b.iter(|| {
+            frame.log_terms_at(&idx, &dg, &og, &mut out);
+            std::hint::black_box(out[0])
+        })
+    });
     group.finish();
 }
 

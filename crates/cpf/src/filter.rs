@@ -286,7 +286,11 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
                     for &c in coords {
                         row[c] = noise_normal(pkey, c as u64);
                     }
-                    model.propagate_into(&previous[i], row, state);
+                    if b == 0 {
+                        model.propagate_into(&previous[i], row, state);
+                    } else {
+                        model.propagate_block(&previous[i], row, coords, state);
+                    }
                 };
                 if parallel {
                     self.states

@@ -42,6 +42,24 @@ pub trait Model: Sync {
         *out = self.propagate(previous, noise);
     }
 
+    /// Re-propagates `out` after a block sampled the noise coordinates
+    /// `coords`. The filter calls it for every block after the first of a
+    /// frame, when `out` already is the propagation of `previous` with the
+    /// same `noise` except at `coords` (resampling copies state, previous
+    /// state and noise together). A model whose state splits into parts that
+    /// depend on disjoint noise coordinates can override it to recompute only
+    /// the parts `coords` touch; the default recomputes everything.
+    fn propagate_block(
+        &self,
+        previous: &Self::State,
+        noise: &[f64],
+        coords: &[usize],
+        out: &mut Self::State,
+    ) {
+        let _ = coords;
+        self.propagate_into(previous, noise, out);
+    }
+
     /// Writes into `out[i]` the log-likelihood of particle `i` of the batch
     /// (all particles). Called once per block, after the block's noise
     /// coordinates were sampled and every particle re-propagated. The model

@@ -210,6 +210,22 @@ impl Model for RandomWalkModel {
         out.extend(previous.iter().zip(noise).map(|(x, v)| x + v));
     }
 
+    /// Coordinate `c` of the state depends on noise coordinate `c` only.
+    fn propagate_block(
+        &self,
+        previous: &Vec<f64>,
+        noise: &[f64],
+        coords: &[usize],
+        out: &mut Vec<f64>,
+    ) {
+        if out.len() != previous.len() {
+            return self.propagate_into(previous, noise, out);
+        }
+        for &c in coords {
+            out[c] = previous[c] + noise[c];
+        }
+    }
+
     fn log_likelihoods(
         &self,
         obs: &[f64],

@@ -450,3 +450,62 @@ fn dense_and_structured_models_score_alike() {
         assert!((m1 - m2).amax() < 1e-9);
     }
 }
+
+/// A model that hides its inner model's `propagate_block` (so the filter
+/// falls back to the default: a full re-propagation at every block).
+struct FullPropagation(RandomWalkModel);
+
+impl Model for FullPropagation {
+    type State = Vec<f64>;
+    type Aux = ();
+    type Observation = [f64];
+
+    fn noise_dim(&self) -> usize {
+        self.0.noise_dim()
+    }
+
+    fn propagate(&self, previous: &Vec<f64>, noise: &[f64]) -> Vec<f64> {
+        self.0.propagate(previous, noise)
+    }
+
+    fn log_likelihoods(
+        &self,
+        obs: &[f64],
+        batch: Batch<'_, Vec<f64>, ()>,
+        out: &mut [f64],
+    ) -> Result<(), BoxError> {
+        self.0.log_likelihoods(obs, batch, out)
+    }
+}
+
+/// One filter step on an observation; returns how many blocks resampled.
+type StepFn<'a> = dyn Fn(&mut CoordinateParticleFilter<Vec<f64>, ()>, &[f64]) -> usize + 'a;
+
+#[test]
+fn block_propagation_gives_the_same_filter_as_full_propagation() {
+    let d = 8;
+    for blocks in [
+        Blocks::per_coordinate(d).unwrap(),
+        Blocks::grouped(d, 4).unwrap(),
+    ] {
+        let model =
+            RandomWalkModel::equicorrelated(d, 0.3, PartialLikelihood::Dirac, &blocks).unwrap();
+        let (_, ys) = simulate(&model, d, 6, 3);
+        let run = |m: &StepFn<'_>| {
+            let config = FilterConfig::new(blocks.clone())
+                .with_seed(9)
+                .with_resampling(Scheme::Systematic, Criterion::EssBelow(0.8));
+            let mut f =
+                CoordinateParticleFilter::from_states(config, vec![vec![0.0; d]; 200]).unwrap();
+            // Resampling between blocks must happen, or the test would not
+            // exercise the copied states.
+            let resampled: usize = ys.iter().map(|y| m(&mut f, y)).sum();
+            assert!(resampled > 0);
+            (f.states().to_vec(), f.log_weights().to_vec())
+        };
+        let block = run(&|f, y| f.step(&model, y).unwrap().resample_count());
+        let full_model = FullPropagation(model.clone());
+        let full = run(&|f, y| f.step(&full_model, y).unwrap().resample_count());
+        assert_eq!(block, full);
+    }
+}

@@ -175,9 +175,29 @@ impl ErfcTable {
     /// The two table values bracketing coordinate `t` (from [`Self::coord`]).
     #[inline(always)]
     fn pair(&self, t: f32) -> (f32, f32) {
-        let i = t as usize;
+        self.pair_at(table_index(t))
+    }
+
+    /// The table values at `i` and `i + 1` (`i = table_index(t)`; a separate step
+    /// so that the conversion vectorises over a chunk; the `min` lets the
+    /// compiler drop the bounds checks).
+    #[inline(always)]
+    fn pair_at(&self, i: i32) -> (f32, f32) {
+        let i = (i as usize).min(self.values.len() - 2);
         (self.values[i], self.values[i + 1])
     }
+}
+
+/// The table cell of coordinate `t ∈ [0, 2²²)`: `⌊t⌋`, except that an
+/// integer `t` may give `t − 1` (the interpolation weight is then 1, the
+/// same value). Computed with float bits (`t − ½` rounded by adding 2²³)
+/// instead of `as i32`, whose saturating conversion does not vectorise.
+/// The shift is 1.5·2²³ so that every sum, `t − ½ ≥ −½` included, lies in
+/// `[2²³, 2²⁴)`, where the f32 ulp is exactly 1.
+#[inline(always)]
+fn table_index(t: f32) -> i32 {
+    const SHIFT: f32 = 12_582_912.0; // 1.5·2²³
+    ((t - 0.5) + SHIFT).to_bits() as i32 - SHIFT.to_bits() as i32
 }
 
 /// Natural logarithm of a positive, finite, normal `x`, to about 1e-7
@@ -367,7 +387,8 @@ impl FrameTerms {
     /// that does not take part is replaced by 1 m so everything stays finite.
     #[inline(always)]
     fn stage1(&self, y: f32, inv_sigma: f32, z_off: f32, d: f32) -> (bool, f32, f32, f32) {
-        let keep = y > 0.0 && d > 0.0 && d < f32::INFINITY;
+        // `&`, not `&&`: no branch, so that chunks vectorise.
+        let keep = (y > 0.0) & (d > 0.0) & (d < f32::INFINITY);
         let d = if keep { d } else { 1.0 };
         let u = (d - y) * inv_sigma;
         let z = u * std::f32::consts::FRAC_1_SQRT_2 + z_off;
@@ -390,7 +411,7 @@ impl FrameTerms {
         a: f32,
         b: f32,
     ) -> Ratios {
-        let f = t - (t as i32) as f32;
+        let f = t - table_index(t) as f32;
         let erfc = a + (b - a) * f;
         let norm = self.normaliser(d);
         Ratios {
@@ -469,63 +490,164 @@ impl FrameTerms {
         while c0 < n {
             let m = CHUNK.min(n - c0);
             let r = c0..c0 + m;
-            let outc = &mut out[r.clone()];
-            let mut ratios = [Ratios::default(); CHUNK];
-            let mut keep = [false; CHUNK];
-            if !self.ratios_chunk(start + c0, &d[r.clone()], &mut ratios, &mut keep) {
+            let ch = self.chunk_row(start + c0, &d[r.clone()], &o[r.clone()]);
+            let outc = &mut out[r];
+            match self.chunk_terms(&ch) {
+                Some(t) => {
+                    outc.copy_from_slice(&t[..m]);
+                    for (j, &v) in t.iter().enumerate() {
+                        lanes[j % SUM_LANES] += v as f64;
+                    }
+                }
                 // Nothing rendered or nothing observed here (common: the
                 // background of a footprint rectangle).
-                outc.fill(0.0);
-                c0 += m;
-                continue;
-            }
-            let occ = &o[r];
-            for j in 0..m {
-                let v = ratios[j].log_term(occ[j]);
-                outc[j] = if keep[j] { v } else { 0.0 };
-            }
-            for (j, &v) in outc.iter().enumerate() {
-                lanes[j % SUM_LANES] += v as f64;
+                None => outc.fill(0.0),
             }
             c0 += m;
         }
         lanes.iter().sum()
     }
 
-    /// The ratios of pixels `start..start + d.len()` (at most [`CHUNK`])
-    /// into `out`, whether each takes part into `keep`; returns whether any
-    /// does (if none, `out` is left as is).
+    /// The inputs of pixels `start..start + d.len()` (at most [`CHUNK`]) as
+    /// one padded chunk.
     #[inline(always)]
-    fn ratios_chunk(
-        &self,
-        start: usize,
-        d: &[f32],
-        out: &mut [Ratios; CHUNK],
-        keep: &mut [bool; CHUNK],
-    ) -> bool {
+    fn chunk_row(&self, start: usize, d: &[f32], o: &[f32]) -> Chunk {
         let p = &self.px;
         let m = d.len();
         let r = start..start + m;
-        let (yc, ic, zc) = (&p.y[r.clone()], &p.inv_sigma[r.clone()], &p.z_off[r.clone()]);
+        let mut ch = Chunk::default();
+        for (dst, src) in ch.consts.iter_mut().zip([
+            &p.y[r.clone()],
+            &p.inv_sigma[r.clone()],
+            &p.z_off[r.clone()],
+            &p.c_tail[r.clone()],
+            &p.c_vis[r.clone()],
+            &p.c_occ[r],
+        ]) {
+            dst[..m].copy_from_slice(src);
+        }
+        ch.d[..m].copy_from_slice(d);
+        ch.o[..m].copy_from_slice(o);
+        ch
+    }
+
+    /// The inputs of pixels `idx` (at most [`CHUNK`]) as one padded chunk.
+    #[inline(always)]
+    fn chunk_at(&self, idx: &[u32], d: &[f32], o: &[f32]) -> Chunk {
+        let p = &self.px;
+        let m = idx.len();
+        let mut ch = Chunk::default();
+        for (j, &i) in idx.iter().enumerate() {
+            let i = i as usize;
+            ch.consts[0][j] = p.y[i];
+            ch.consts[1][j] = p.inv_sigma[i];
+            ch.consts[2][j] = p.z_off[i];
+            ch.consts[3][j] = p.c_tail[i];
+            ch.consts[4][j] = p.c_vis[i];
+            ch.consts[5][j] = p.c_occ[i];
+        }
+        ch.d[..m].copy_from_slice(d);
+        ch.o[..m].copy_from_slice(o);
+        ch
+    }
+
+    /// The two ratios of every lane of `ch` and whether it takes part, or
+    /// `None` if no lane does. Fixed-length loops, so that they vectorise.
+    #[inline(always)]
+    fn chunk_ratios(&self, ch: &Chunk) -> Option<ChunkRatios> {
+        let [yc, ic, zc, tc, vc, oc] = &ch.consts;
+        let mut keep = [false; CHUNK];
         let mut ds = [0.0f32; CHUNK];
         let mut u = [0.0f32; CHUNK];
         let mut t = [0.0f32; CHUNK];
-        for j in 0..m {
-            (keep[j], ds[j], u[j], t[j]) = self.stage1(yc[j], ic[j], zc[j], d[j]);
+        for j in 0..CHUNK {
+            (keep[j], ds[j], u[j], t[j]) = self.stage1(yc[j], ic[j], zc[j], ch.d[j]);
         }
-        if !keep[..m].iter().any(|&k| k) {
-            return false;
+        if !keep.iter().fold(false, |acc, &k| acc | k) {
+            return None;
+        }
+        let mut ti = [0i32; CHUNK];
+        for j in 0..CHUNK {
+            ti[j] = table_index(t[j]);
         }
         let mut a = [0.0f32; CHUNK];
         let mut b = [0.0f32; CHUNK];
-        for j in 0..m {
-            (a[j], b[j]) = self.erfc.pair(t[j]);
+        for j in 0..CHUNK {
+            (a[j], b[j]) = self.erfc.pair_at(ti[j]);
         }
-        let (tc, vc, oc) = (&p.c_tail[r.clone()], &p.c_vis[r.clone()], &p.c_occ[r]);
-        for j in 0..m {
-            out[j] = self.stage3(tc[j], vc[j], oc[j], ds[j], u[j], t[j], a[j], b[j]);
+        let mut r = ChunkRatios {
+            keep,
+            visible: [0.0; CHUNK],
+            occluded: [0.0; CHUNK],
+        };
+        for j in 0..CHUNK {
+            let x = self.stage3(tc[j], vc[j], oc[j], ds[j], u[j], t[j], a[j], b[j]);
+            r.visible[j] = x.visible;
+            r.occluded[j] = x.occluded;
         }
-        true
+        Some(r)
+    }
+
+    /// The log terms of the lanes of `ch` (0 where a lane does not take
+    /// part), or `None` if none does.
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane-indexed loops vectorise
+    fn chunk_terms(&self, ch: &Chunk) -> Option<[f32; CHUNK]> {
+        let r = self.chunk_ratios(ch)?;
+        let mut out = [0.0f32; CHUNK];
+        for j in 0..CHUNK {
+            let x = Ratios {
+                visible: r.visible[j],
+                occluded: r.occluded[j],
+            };
+            let v = x.log_term(ch.o[j]);
+            out[j] = if r.keep[j] { v } else { 0.0 };
+        }
+        Some(out)
+    }
+
+    /// The log terms of the pixels `idx` (row-major indices, any order) for
+    /// rendered depths `d` and occlusion probabilities `o`, written to
+    /// `out`: the scattered form of [`FrameTerms::log_terms_row`], for
+    /// callers that collected the few changed pixels of many short spans
+    /// (the per-pixel constants are gathered, the arithmetic then runs over
+    /// full 16-pixel chunks). Bit-identical to [`FrameTerms::log_term`].
+    ///
+    /// # Panics
+    /// If the slices' lengths differ or an index is outside the image.
+    pub fn log_terms_at(&self, idx: &[u32], d: &[f32], o: &[f32], out: &mut [f32]) {
+        let n = idx.len();
+        assert!(
+            d.len() == n && o.len() == n && out.len() == n,
+            "slice lengths"
+        );
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: the CPU supports AVX2 (checked above).
+            return unsafe { self.log_terms_at_avx2(idx, d, o, out) };
+        }
+        self.log_terms_at_impl(idx, d, o, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn log_terms_at_avx2(&self, idx: &[u32], d: &[f32], o: &[f32], out: &mut [f32]) {
+        self.log_terms_at_impl(idx, d, o, out)
+    }
+
+    #[inline(always)]
+    fn log_terms_at_impl(&self, idx: &[u32], d: &[f32], o: &[f32], out: &mut [f32]) {
+        let mut c0 = 0;
+        while c0 < idx.len() {
+            let m = CHUNK.min(idx.len() - c0);
+            let r = c0..c0 + m;
+            let ch = self.chunk_at(&idx[r.clone()], &d[r.clone()], &o[r.clone()]);
+            match self.chunk_terms(&ch) {
+                Some(t) => out[r].copy_from_slice(&t[..m]),
+                None => out[r].fill(0.0),
+            }
+            c0 += m;
+        }
     }
 
     /// Replaces the occlusion probabilities `o` of pixels
@@ -538,7 +660,10 @@ impl FrameTerms {
     /// If the slices' lengths differ or the span leaves the image.
     pub fn posterior_row(&self, start: usize, d: &[f32], o: &mut [f32]) {
         assert!(o.len() == d.len(), "row slice lengths");
-        assert!(start + d.len() <= self.px.y.len(), "row span leaves the image");
+        assert!(
+            start + d.len() <= self.px.y.len(),
+            "row span leaves the image"
+        );
         #[cfg(target_arch = "x86_64")]
         if has_avx2() {
             // SAFETY: the CPU supports AVX2 (checked above).
@@ -554,24 +679,48 @@ impl FrameTerms {
     }
 
     #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane-indexed loops vectorise
     fn posterior_row_impl(&self, start: usize, d: &[f32], o: &mut [f32]) {
         let n = d.len();
         let mut c0 = 0;
         while c0 < n {
             let m = CHUNK.min(n - c0);
             let r = c0..c0 + m;
-            let mut ratios = [Ratios::default(); CHUNK];
-            let mut keep = [false; CHUNK];
-            if self.ratios_chunk(start + c0, &d[r.clone()], &mut ratios, &mut keep) {
-                let oc = &mut o[r];
-                for j in 0..m {
-                    let v = ratios[j].posterior(oc[j]);
-                    oc[j] = if keep[j] { v } else { oc[j] };
+            let ch = self.chunk_row(start + c0, &d[r.clone()], &o[r.clone()]);
+            if let Some(x) = self.chunk_ratios(&ch) {
+                let mut post = [0.0f32; CHUNK];
+                for j in 0..CHUNK {
+                    let v = Ratios {
+                        visible: x.visible[j],
+                        occluded: x.occluded[j],
+                    }
+                    .posterior(ch.o[j]);
+                    post[j] = if x.keep[j] { v } else { ch.o[j] };
                 }
+                o[r].copy_from_slice(&post[..m]);
             }
             c0 += m;
         }
     }
+}
+
+/// The inputs of one chunk of pixels, padded to [`CHUNK`] lanes (padding
+/// lanes have `y = 0`: they do not take part): the per-pixel constants
+/// `[y, 1/σ, z_off, c_tail, c_vis, c_occ]`, rendered depths and occlusion
+/// probabilities.
+#[derive(Debug, Clone, Copy, Default)]
+struct Chunk {
+    consts: [[f32; CHUNK]; 6],
+    d: [f32; CHUNK],
+    o: [f32; CHUNK],
+}
+
+/// The ratios of one chunk, structure of arrays.
+#[derive(Debug, Clone, Copy)]
+struct ChunkRatios {
+    keep: [bool; CHUNK],
+    visible: [f32; CHUNK],
+    occluded: [f32; CHUNK],
 }
 
 /// Pixels per vectorised chunk of the row kernels.
@@ -605,6 +754,25 @@ fn has_avx2() -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn table_index_is_the_floor_or_one_below_at_integers() {
+        let table = ErfcTable::new();
+        let last = (table.values.len() - 2) as f32;
+        let mut t = 0.0f32;
+        while t <= last {
+            for probe in [t, t + 0.001, t + 0.25, t + 0.5, t + 0.75, t + 0.999] {
+                let probe = probe.min(last);
+                let i = table_index(probe);
+                let floor = probe.floor() as i32;
+                let ok = i == floor || (probe == probe.floor() && i == floor - 1 && i >= 0);
+                assert!(ok, "t = {probe}: index {i}, floor {floor}");
+                let f = probe - i as f32;
+                assert!((0.0..=1.0).contains(&f), "t = {probe}: weight {f}");
+            }
+            t += 1.0;
+        }
+    }
 
     #[test]
     fn exact_densities_are_normalised_over_y() {
@@ -718,6 +886,20 @@ mod tests {
             assert_eq!(total, lane_sum(&out));
             let sequential: f64 = out.iter().map(|&t| t as f64).sum();
             assert!((total - sequential).abs() <= 1e-12 * sequential.abs().max(1.0));
+            // The scattered form equals the per-pixel terms.
+            let idx: Vec<u32> = (start..start + len).rev().map(|i| i as u32).collect();
+            let dg: Vec<f32> = idx.iter().map(|&i| ds[i as usize]).collect();
+            let og: Vec<f32> = idx.iter().map(|&i| os[i as usize]).collect();
+            let mut at = vec![f32::NAN; len];
+            frame.log_terms_at(&idx, &dg, &og, &mut at);
+            for (j, &i) in idx.iter().enumerate() {
+                let i = i as usize;
+                assert_eq!(
+                    at[j].to_bits(),
+                    frame.log_term(i, ds[i], os[i]).to_bits(),
+                    "at {i}"
+                );
+            }
             // The posterior row equals the per-pixel posterior.
             let mut post = os[span.clone()].to_vec();
             frame.posterior_row(start, &ds[span], &mut post);

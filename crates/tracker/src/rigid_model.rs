@@ -90,20 +90,10 @@ impl ModelConfig {
     }
 }
 
-/// How one body was last propagated, to skip re-propagating bodies whose
-/// inputs did not change (most of them, after the first block).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Memo {
-    from: BodyState,
-    noise: [f64; NOISE_PER_BODY],
-    step_id: u64,
-}
-
 /// One particle: the state of every box.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RigidState {
     bodies: Vec<BodyState>,
-    memo: Vec<Option<Memo>>,
 }
 
 impl RigidState {
@@ -111,7 +101,6 @@ impl RigidState {
     pub fn at_rest(poses: &[Isometry3<f64>]) -> Self {
         RigidState {
             bodies: poses.iter().map(|p| BodyState::at_rest(*p)).collect(),
-            memo: vec![None; poses.len()],
         }
     }
 
@@ -269,9 +258,33 @@ impl ParticleCache {
     }
 }
 
+/// The pixels an incremental evaluation re-scores: row-major index, new
+/// rendered depth, occlusion probability, and (after scoring) new term.
+#[derive(Debug, Default)]
+struct Changed {
+    idx: Vec<u32>,
+    depth: Vec<f32>,
+    occ: Vec<f32>,
+    term: Vec<f32>,
+}
+
+impl Changed {
+    /// Makes every buffer at least `n` long (contents unspecified).
+    fn resize(&mut self, n: usize) {
+        if self.idx.len() < n {
+            self.idx.resize(n, 0);
+            self.depth.resize(n, 0.0);
+            self.occ.resize(n, 0.0);
+            self.term.resize(n, 0.0);
+        }
+    }
+}
+
 thread_local! {
     /// Per-thread depth scratch image (reused, never shrunk).
     static SCRATCH: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+    /// Per-thread list of changed pixels (reused, never shrunk).
+    static CHANGED: RefCell<Changed> = RefCell::new(Changed::default());
     /// Per-thread row of terms for full mode (reused, never shrunk).
     static ROW: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
 }
@@ -664,58 +677,96 @@ impl RigidModel {
             return cache.loglik;
         };
         let delta = SCRATCH.with(|s| {
-            let mut depth = s.borrow_mut();
-            depth.resize(self.width * self.height, NO_SURFACE);
-            self.render_rect(cache, rect, &mut depth);
-            let occ = &cache.occ;
-            let (term, stored) = (&mut cache.term, &mut cache.depth);
-            let tiles_x = term.tiles_x;
-            let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
-            // Σ (new − old term) over the changed pixels, in SUM_LANES
-            // independent f64 accumulators (differences of two f32 are
-            // exact in f64; unchanged pixels add nothing).
-            let mut lanes = [0.0f64; SUM_LANES];
-            for row in rect.y0 as usize..=rect.y1 as usize {
-                let base = row * self.width;
-                TiledImage::row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
-                    let fresh = &depth[base + a..=base + b];
-                    let n = fresh.len();
-                    let old_d = &stored.tile(k)[off..off + n];
-                    // Same depth, observation and occlusion give the same
-                    // term: only the span from the first to the last changed
-                    // pixel is scored, and a segment without one is skipped
-                    // (its tiles stay shared).
-                    let Some(first) = fresh.iter().zip(old_d).position(|(x, y)| x != y) else {
-                        return;
-                    };
-                    let last = fresh
-                        .iter()
-                        .zip(old_d)
-                        .rposition(|(x, y)| x != y)
-                        .unwrap_or(first);
-                    let span = first..last + 1;
-                    let m = span.len();
-                    let lo = base + a + first;
-                    let mut buf = [0.0f32; TILE_W];
-                    let buf = &mut buf[..m];
-                    let fresh = &fresh[span];
-                    obs.log_terms_row(lo, fresh, &occ[lo..lo + m], buf);
-                    let o0 = off + first;
-                    let tt = &mut term.tile_mut(k)[o0..o0 + m];
-                    let dt = &mut stored.tile_mut(k)[o0..o0 + m];
-                    for j in 0..m {
-                        let changed = fresh[j] != dt[j];
-                        let t = if changed { buf[j] } else { tt[j] };
-                        lanes[j % SUM_LANES] += t as f64 - tt[j] as f64;
-                        tt[j] = t;
-                        dt[j] = fresh[j];
-                    }
-                });
-            }
-            lanes.iter().sum::<f64>()
+            CHANGED.with(|c| {
+                let mut depth = s.borrow_mut();
+                depth.resize(self.width * self.height, NO_SURFACE);
+                self.render_rect(cache, rect, &mut depth);
+                let mut changed = c.borrow_mut();
+                self.rescore_changed(cache, rect, &depth, obs, &mut changed)
+            })
         });
         cache.loglik += delta;
         cache.loglik
+    }
+
+    /// Re-scores the pixels of `rect` whose rendered depth (`depth`, the
+    /// fresh render) differs from the cached one and stores their new terms
+    /// and depths; returns Σ (new − old term). Same depth, observation and
+    /// occlusion give the same term, so other pixels keep theirs (and tiles
+    /// without a changed pixel stay shared). The changed pixels of all the
+    /// rectangle's short row spans are collected first and scored in one
+    /// [`FrameTerms::log_terms_at`] call, so the vectorised chunks are full.
+    fn rescore_changed(
+        &self,
+        cache: &mut ParticleCache,
+        rect: PixelRect,
+        depth: &[f32],
+        obs: &FrameTerms,
+        changed: &mut Changed,
+    ) -> f64 {
+        let occ = &cache.occ;
+        let (term, stored) = (&mut cache.term, &mut cache.depth);
+        let tiles_x = term.tiles_x;
+        let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
+        let rows = rect.y0 as usize..=rect.y1 as usize;
+        // Collect, branch-free: every pixel is written at slot `n`, which
+        // advances only for a changed pixel (buffers sized for the whole
+        // rectangle, plus one slot for the final overwrite).
+        let cap = rect.width() as usize * rect.height() as usize + 1;
+        changed.resize(cap);
+        let mut n = 0;
+        for row in rows.clone() {
+            let base = row * self.width;
+            TiledImage::row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
+                let lo = base + a;
+                let fresh = &depth[lo..=base + b];
+                let old = &stored.tile(k)[off..off + fresh.len()];
+                let occ = &occ[lo..lo + fresh.len()];
+                for (j, ((&d, &e), &o)) in fresh.iter().zip(old).zip(occ).enumerate() {
+                    changed.idx[n] = (lo + j) as u32;
+                    changed.depth[n] = d;
+                    changed.occ[n] = o;
+                    n += (d != e) as usize;
+                }
+            });
+        }
+        if n == 0 {
+            return 0.0;
+        }
+        obs.log_terms_at(
+            &changed.idx[..n],
+            &changed.depth[..n],
+            &changed.occ[..n],
+            &mut changed.term[..n],
+        );
+        // Store them, in the same order; Σ (new − old) in SUM_LANES f64
+        // accumulators (a difference of two f32 is exact in f64). Also
+        // branch-free: an unchanged pixel gets its own term back.
+        let mut lanes = [0.0f64; SUM_LANES];
+        let mut next = 0;
+        let terms = &changed.term;
+        for row in rows {
+            let base = row * self.width;
+            TiledImage::row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
+                if next == n || changed.idx[next] as usize > base + b {
+                    return;
+                }
+                let fresh = &depth[base + a..=base + b];
+                let m = fresh.len();
+                let tt = &mut term.tile_mut(k)[off..off + m];
+                let dt = &mut stored.tile_mut(k)[off..off + m];
+                for (j, &d) in fresh.iter().enumerate() {
+                    let c = d != dt[j];
+                    let t = if c { terms[next.min(n - 1)] } else { tt[j] };
+                    lanes[j % SUM_LANES] += t as f64 - tt[j] as f64;
+                    tt[j] = t;
+                    dt[j] = d;
+                    next += c as usize;
+                }
+            });
+        }
+        debug_assert_eq!(next, n);
+        lanes.iter().sum()
     }
 
     fn check_obs(&self, obs: &FrameTerms) -> Result<(), BoxError> {
@@ -744,31 +795,43 @@ impl Model for RigidModel {
 
     fn propagate(&self, previous: &RigidState, noise: &[f64]) -> RigidState {
         let mut out = previous.clone();
-        out.memo.iter_mut().for_each(|m| *m = None);
         self.propagate_into(previous, noise, &mut out);
         out
     }
 
     fn propagate_into(&self, previous: &RigidState, noise: &[f64], out: &mut RigidState) {
-        let n = previous.bodies.len();
-        if out.bodies.len() != n || out.memo.len() != n {
-            out.bodies.clone_from(&previous.bodies);
-            out.memo = vec![None; n];
+        out.bodies.clear();
+        out.bodies.extend(
+            previous
+                .bodies
+                .iter()
+                .zip(noise.chunks_exact(NOISE_PER_BODY))
+                .map(|(b, w)| b.propagate(&self.step, w)),
+        );
+    }
+
+    /// Only the bodies that own a coordinate of `coords` move (the noise of
+    /// body `j` is coordinates `6j..6j+6`): one body per block for the
+    /// CPF's per-coordinate and per-object blocks.
+    fn propagate_block(
+        &self,
+        previous: &RigidState,
+        noise: &[f64],
+        coords: &[usize],
+        out: &mut RigidState,
+    ) {
+        if out.bodies.len() != previous.bodies.len() {
+            return self.propagate_into(previous, noise, out);
         }
-        for j in 0..n {
-            let mut w = [0.0; NOISE_PER_BODY];
-            w.copy_from_slice(&noise[j * NOISE_PER_BODY..(j + 1) * NOISE_PER_BODY]);
-            let from = previous.bodies[j];
-            let memo = Memo {
-                from,
-                noise: w,
-                step_id: self.step_id,
-            };
-            if out.memo[j] == Some(memo) {
+        let mut last = usize::MAX;
+        for &c in coords {
+            let j = c / NOISE_PER_BODY;
+            if j == last {
                 continue;
             }
-            out.bodies[j] = from.propagate(&self.step, &w);
-            out.memo[j] = Some(memo);
+            last = j;
+            let w = &noise[j * NOISE_PER_BODY..(j + 1) * NOISE_PER_BODY];
+            out.bodies[j] = previous.bodies[j].propagate(&self.step, w);
         }
     }
 
@@ -1139,7 +1202,7 @@ mod tests {
     }
 
     #[test]
-    fn propagation_skips_only_unchanged_bodies() {
+    fn block_propagation_equals_full_propagation() {
         let (shapes, gt, cam) = scene();
         let model = RigidModel::new(&shapes, &cam, ModelConfig::default(), 1).unwrap();
         let prev = RigidState::at_rest(&gt);
@@ -1148,10 +1211,19 @@ mod tests {
         let mut out = prev.clone();
         model.propagate_into(&prev, &noise, &mut out);
         assert_eq!(out, model.propagate(&prev, &noise));
-        noise[7] = -0.5;
-        model.propagate_into(&prev, &noise, &mut out);
-        let fresh = model.propagate(&prev, &noise);
-        assert_eq!(out.bodies, fresh.bodies);
         assert!((out.bodies[0].pose.translation.x - gt[0].translation.x - 0.0025).abs() < 1e-12);
+        // A later block samples coordinate 7 (body 1): only body 1 moves,
+        // and the result is what a full propagation gives.
+        noise[7] = -0.5;
+        let before = out.clone();
+        model.propagate_block(&prev, &noise, &[7], &mut out);
+        assert_eq!(out, model.propagate(&prev, &noise));
+        assert_ne!(out.bodies[1], before.bodies[1]);
+        assert_eq!(out.bodies[0], before.bodies[0]);
+        assert_eq!(out.bodies[2], before.bodies[2]);
+        // A per-object block (body 2's six coordinates).
+        noise[12..18].fill(0.3);
+        model.propagate_block(&prev, &noise, &[12, 13, 14, 15, 16, 17], &mut out);
+        assert_eq!(out, model.propagate(&prev, &noise));
     }
 }
