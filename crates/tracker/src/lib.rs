@@ -35,5 +35,7 @@ pub mod process;
 pub mod rigid_model;
 pub mod sequence;
 pub mod simulate;
+mod spans;
 pub mod team;
+mod tiles;
 pub mod track;

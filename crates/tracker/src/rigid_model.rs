@@ -15,10 +15,10 @@
 //! rendered depths they were computed for, its per-pixel occlusion
 //! probabilities and its total log-likelihood. When resampling duplicates a
 //! particle, both copies point at one slot; at the next scoring call the
-//! duplicate gets a free slot and a copy of the cache. Terms and depths are
-//! stored as 64×16-pixel tiles shared copy-on-write, so that copy is a copy
-//! of tile pointers and a later write copies only the tiles it changes;
-//! occlusion arrays are shared copy-on-write whole (they change once a frame).
+//! duplicate gets a free slot and a copy of the cache. Terms, depths and
+//! occlusion probabilities are stored as 64×16-pixel tiles shared
+//! copy-on-write ([`crate::tiles`]), so that copy is a copy of tile pointers
+//! and a later write copies only the tiles it changes.
 //!
 //! # Incremental evaluation ([`LikelihoodMode::Incremental`], the default)
 //! A CPF block after the first one changes one object. The model finds the
@@ -36,13 +36,17 @@
 //! reference; a test checks both agree).
 //!
 //! # Occlusion
-//! At the first block of a frame each particle's occlusion probabilities
-//! are propagated through the two-state chain for the frame interval; after
-//! the last block ([`cpf::Model::end_frame`]) they are replaced by the
+//! Each frame, each particle's occlusion probabilities are propagated
+//! through the two-state chain for the frame interval (the prior), and
+//! after the last block ([`cpf::Model::end_frame`]) replaced by the
 //! posterior `p_o·o / (p_v(1−o) + p_o·o)` at the pixels the particle renders.
+//! The prediction is applied lazily, per tile, when a tile is next read or
+//! updated ([`crate::tiles::OccImage`]), with the same f32 arithmetic as
+//! predicting every pixel every frame, so the result is the same to the bit
+//! while a frame touches only the tiles near the boxes.
 
 use std::cell::RefCell;
-use std::sync::{Arc, Mutex};
+use std::sync::Mutex;
 
 use cpf::{Batch, BoxError, Model};
 use depth_render::pose::{PoseMatrix, RenderPose};
@@ -56,7 +60,9 @@ use crate::likelihood::{FrameTerms, PixelModel, SUM_LANES, TermTables};
 use crate::process::{
     BodyState, NOISE_PER_BODY, OcclusionConfig, ParamError, ProcessConfig, ProcessStep,
 };
+use crate::spans::{Span, union_spans};
 use crate::team::Team;
+use crate::tiles::{OccChain, OccImage, TiledImage, predict};
 
 /// How the likelihood of a particle is evaluated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -119,97 +125,26 @@ impl RigidState {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CacheSlot(pub usize);
 
-/// Width of a cache tile, pixels.
-const TILE_W: usize = 64;
-/// Height of a cache tile, pixels.
-const TILE_H: usize = 16;
-/// Pixels in a cache tile.
-const TILE_LEN: usize = TILE_W * TILE_H;
-/// One tile of a [`TiledImage`], row-major.
-type Tile = [f32; TILE_LEN];
-
-/// A per-pixel `f32` image stored as 32×8 tiles, each shared copy-on-write:
-/// duplicating a particle's cache copies tile pointers, and a later write
-/// copies only the tiles it changes (resampling duplicates many particles
-/// per frame, and a full-image copy each is what dominated at 320×240).
-#[derive(Debug, Clone, Default)]
-struct TiledImage {
-    tiles_x: usize,
-    tiles: Vec<Arc<Tile>>,
-}
-
-impl TiledImage {
-    /// A `width × height` image of `value`.
-    fn new(width: usize, height: usize, value: f32) -> Self {
-        let tiles_x = width.div_ceil(TILE_W);
-        let tile = Arc::new([value; TILE_LEN]);
-        TiledImage {
-            tiles_x,
-            tiles: vec![tile; tiles_x * height.div_ceil(TILE_H)],
-        }
-    }
-
-    /// Sets every pixel to `value` (in place where a tile is not shared).
-    fn fill(&mut self, value: f32) {
-        for t in &mut self.tiles {
-            match Arc::get_mut(t) {
-                Some(t) => t.fill(value),
-                None => *t = Arc::new([value; TILE_LEN]),
-            }
-        }
-    }
-
-    /// Calls `f(tile, offset, x_first, x_last)` for the pieces of row `y`,
-    /// columns `x0..=x1`, split at tile boundaries, left to right; `offset`
-    /// is the index of `(x_first, y)` inside tile `tile`.
-    #[inline(always)]
-    fn row_segments(
-        tiles_x: usize,
-        y: usize,
-        x0: usize,
-        x1: usize,
-        mut f: impl FnMut(usize, usize, usize, usize),
-    ) {
-        let ty = y / TILE_H;
-        let ry = (y % TILE_H) * TILE_W;
-        let mut x = x0;
-        while x <= x1 {
-            let tx = x / TILE_W;
-            let last = x1.min(tx * TILE_W + TILE_W - 1);
-            f(ty * tiles_x + tx, ry + x % TILE_W, x, last);
-            x = last + 1;
-        }
-    }
-
-    /// Tile `k`, read-only.
-    #[inline(always)]
-    fn tile(&self, k: usize) -> &Tile {
-        &self.tiles[k]
-    }
-
-    /// Tile `k`, writable (copied first if shared).
-    #[inline(always)]
-    fn tile_mut(&mut self, k: usize) -> &mut Tile {
-        Arc::make_mut(&mut self.tiles[k])
-    }
-}
-
 /// What one particle was last scored with (see the module docs).
 #[derive(Debug)]
 pub struct ParticleCache {
     isos: Vec<Isometry3<f64>>,
     mats: Vec<PoseMatrix>,
     rects: Vec<Option<PixelRect>>,
+    /// Footprints of the render `depth` holds: every pixel outside them is
+    /// empty (no surface, term 0). Incremental mode only.
+    drawn: Vec<Option<PixelRect>>,
     /// Per-pixel log term (incremental mode only; empty otherwise).
     term: TiledImage,
     /// Per-pixel rendered depth the terms were computed for (incremental
     /// mode only; empty otherwise).
     depth: TiledImage,
-    /// Per-pixel occlusion probability, shared copy-on-write.
-    occ: Arc<Vec<f32>>,
+    /// Per-pixel occlusion probability, tiled copy-on-write, predicted
+    /// lazily (see [`crate::tiles`]).
+    occ: OccImage,
     loglik: f64,
-    /// Frame whose occlusion prediction has been applied.
-    predicted: Option<u64>,
+    /// Occlusion epoch (frame) the terms and `loglik` were computed in.
+    scored_epoch: u32,
     /// Whether `isos`/`term`/`loglik` describe a scored state.
     scored: bool,
 }
@@ -220,11 +155,12 @@ impl Clone for ParticleCache {
             isos: self.isos.clone(),
             mats: self.mats.clone(),
             rects: self.rects.clone(),
+            drawn: self.drawn.clone(),
             term: self.term.clone(),
             depth: self.depth.clone(),
             occ: self.occ.clone(),
             loglik: self.loglik,
-            predicted: self.predicted,
+            scored_epoch: self.scored_epoch,
             scored: self.scored,
         }
     }
@@ -235,13 +171,14 @@ impl Clone for ParticleCache {
         self.isos.clone_from(&src.isos);
         self.mats.clone_from(&src.mats);
         self.rects.clone_from(&src.rects);
+        self.drawn.clone_from(&src.drawn);
         self.term.tiles_x = src.term.tiles_x;
         self.term.tiles.clone_from(&src.term.tiles);
         self.depth.tiles_x = src.depth.tiles_x;
         self.depth.tiles.clone_from(&src.depth.tiles);
-        self.occ.clone_from(&src.occ);
+        self.occ.clone_from_image(&src.occ);
         self.loglik = src.loglik;
-        self.predicted = src.predicted;
+        self.scored_epoch = src.scored_epoch;
         self.scored = src.scored;
     }
 }
@@ -252,29 +189,40 @@ impl ParticleCache {
         self.loglik
     }
 
-    /// The per-pixel occlusion probabilities.
-    pub fn occlusion(&self) -> &[f32] {
-        &self.occ
+    /// The per-pixel occlusion probabilities, row-major, as of the model's
+    /// current frame (the posterior after [`cpf::Model::end_frame`]).
+    pub fn occlusion(&self) -> Vec<f32> {
+        self.occ.to_vec()
     }
 }
 
-/// The pixels an incremental evaluation re-scores: row-major index, new
-/// rendered depth, occlusion probability, and (after scoring) new term.
+/// The pixels an incremental evaluation re-scores: row-major index, cache
+/// tile and offset in it, new rendered depth, occlusion prior, old term and
+/// (after scoring) new term.
 #[derive(Debug, Default)]
 struct Changed {
     idx: Vec<u32>,
+    tile: Vec<u32>,
+    off: Vec<u16>,
     depth: Vec<f32>,
     occ: Vec<f32>,
+    old: Vec<f32>,
     term: Vec<f32>,
 }
+
+// Offsets inside a tile are stored as `u16`.
+const _: () = assert!(crate::tiles::TILE_LEN <= 1 << 16);
 
 impl Changed {
     /// Makes every buffer at least `n` long (contents unspecified).
     fn resize(&mut self, n: usize) {
         if self.idx.len() < n {
             self.idx.resize(n, 0);
+            self.tile.resize(n, 0);
+            self.off.resize(n, 0);
             self.depth.resize(n, 0.0);
             self.occ.resize(n, 0.0);
+            self.old.resize(n, 0.0);
             self.term.resize(n, 0.0);
         }
     }
@@ -285,8 +233,18 @@ thread_local! {
     static SCRATCH: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
     /// Per-thread list of changed pixels (reused, never shrunk).
     static CHANGED: RefCell<Changed> = RefCell::new(Changed::default());
-    /// Per-thread row of terms for full mode (reused, never shrunk).
-    static ROW: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+    /// Per-thread footprint list and row spans (reused, never shrunk).
+    static SPANS: RefCell<(Vec<PixelRect>, Vec<Span>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+    /// Per-thread row of terms and of occlusion priors (reused, never shrunk).
+    static ROW: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+}
+
+/// The particle caches and the occlusion chain they are predicted with.
+struct Pool {
+    caches: Vec<ParticleCache>,
+    chain: OccChain,
+    /// The filter frame of the chain's current epoch.
+    frame: Option<u64>,
 }
 
 /// The tracking model (see the module docs).
@@ -302,7 +260,7 @@ pub struct RigidModel {
     step_id: u64,
     /// (p(occ | vis), p(occ | occ)) over the current frame interval.
     occ_transition: (f32, f32),
-    pool: Mutex<Vec<ParticleCache>>,
+    pool: Mutex<Pool>,
     /// Batch-renderer (wgpu) scoring, when set: replaces the CPU paths of
     /// `log_likelihoods` and `end_frame` (see [`crate::gpu_scoring`]).
     gpu: Option<GpuScoring>,
@@ -344,12 +302,12 @@ impl RigidModel {
         }
         let raster = Rasterizer::new(camera)?;
         let (width, height) = (camera.width as usize, camera.height as usize);
-        let n_px = width * height;
-        let occ = Arc::new(vec![config.occlusion.initial as f32; n_px]);
+        let occ = OccImage::new(width, height, config.occlusion.initial as f32);
         let cache = ParticleCache {
             isos: Vec::new(),
             mats: Vec::new(),
             rects: Vec::new(),
+            drawn: Vec::new(),
             term: match config.mode {
                 LikelihoodMode::Incremental => TiledImage::new(width, height, 0.0),
                 LikelihoodMode::Full => TiledImage::default(),
@@ -360,7 +318,7 @@ impl RigidModel {
             },
             occ,
             loglik: 0.0,
-            predicted: None,
+            scored_epoch: 0,
             scored: false,
         };
         let mut model = RigidModel {
@@ -374,7 +332,11 @@ impl RigidModel {
             step: config.process.step(config.process.nominal_dt),
             step_id: 0,
             occ_transition: (0.0, 0.0),
-            pool: Mutex::new(vec![cache; particles.max(1)]),
+            pool: Mutex::new(Pool {
+                caches: vec![cache; particles.max(1)],
+                chain: OccChain::default(),
+                frame: None,
+            }),
             gpu: None,
             team: Team::like_rayon(),
         };
@@ -458,7 +420,10 @@ impl RigidModel {
 
     /// A copy of the cache of the particle with aux `slot`.
     pub fn cache(&self, slot: CacheSlot) -> Option<ParticleCache> {
-        self.pool.lock().ok()?.get(slot.0).cloned()
+        let pool = self.pool.lock().ok()?;
+        let mut c = pool.caches.get(slot.0).cloned()?;
+        c.occ.advance_all(&pool.chain);
+        Some(c)
     }
 
     /// Renders `poses` (full image) into `depth`.
@@ -467,7 +432,7 @@ impl RigidModel {
         Ok(())
     }
 
-    fn lock_pool(&self) -> Result<std::sync::MutexGuard<'_, Vec<ParticleCache>>, BoxError> {
+    fn lock_pool(&self) -> Result<std::sync::MutexGuard<'_, Pool>, BoxError> {
         self.pool
             .lock()
             .map_err(|_| "the particle cache pool was poisoned by an earlier panic".into())
@@ -585,70 +550,129 @@ impl RigidModel {
             .fold(None, |acc, r| PixelRect::union_opt(acc, *r))
     }
 
-    /// Full render and score of `state`; at the first block of a frame also
-    /// applies the occlusion prediction. Writes terms in incremental mode.
+    /// The occlusion prior of pixels `x0..=x1` of row `y` into `out`
+    /// (lazily predicted, see [`crate::tiles`]).
+    fn prior_row(
+        occ: &mut OccImage,
+        chain: &OccChain,
+        y: usize,
+        x0: usize,
+        x1: usize,
+        out: &mut [f32],
+    ) {
+        TiledImage::row_segments(occ.tiles_x(), y, x0, x1, |k, off, a, b| {
+            let (ot, pa, pb) = occ.prior_tile(k, chain);
+            for (dst, &o) in out[a - x0..=b - x0].iter_mut().zip(&ot[off..]) {
+                *dst = predict(pa, pb, o);
+            }
+        });
+    }
+
+    /// Full render and score of `state` over the bounding rectangle of every
+    /// object ([`LikelihoodMode::Full`], the reference).
     fn score_full(
         &self,
         cache: &mut ParticleCache,
         state: &RigidState,
         obs: &FrameTerms,
-        frame: u64,
+        chain: &OccChain,
     ) -> f64 {
         self.set_poses(cache, state);
-        if cache.predicted != Some(frame) {
-            let (a, b) = self.occ_transition;
-            for o in Arc::make_mut(&mut cache.occ).iter_mut() {
-                *o = a + (b - a) * *o;
-            }
-            cache.predicted = Some(frame);
-        }
-        let incremental = self.config.mode == LikelihoodMode::Incremental;
-        if incremental {
-            cache.term.fill(0.0);
-            cache.depth.fill(NO_SURFACE);
-        }
+        cache.scored_epoch = chain.epoch();
+        cache.scored = true;
         let Some(rect) = Self::all_rect(cache) else {
             cache.loglik = 0.0;
-            cache.scored = true;
             return 0.0;
         };
         let total = SCRATCH.with(|s| {
-            let mut depth = s.borrow_mut();
-            depth.resize(self.width * self.height, NO_SURFACE);
-            self.render_rect(cache, rect, &mut depth);
-            let occ = &cache.occ;
-            let (term, stored) = (&mut cache.term, &mut cache.depth);
-            let tiles_x = term.tiles_x;
-            let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
-            let mut total = 0.0f64;
-            for row in rect.y0 as usize..=rect.y1 as usize {
-                let base = row * self.width;
-                if incremental {
-                    TiledImage::row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
-                        let (tt, dt) = (term.tile_mut(k), stored.tile_mut(k));
-                        let (lo, hi) = (base + a, base + b + 1);
-                        let n = hi - lo;
-                        total += obs.log_terms_row(
-                            lo,
-                            &depth[lo..hi],
-                            &occ[lo..hi],
-                            &mut tt[off..off + n],
-                        );
-                        dt[off..off + n].copy_from_slice(&depth[lo..hi]);
-                    });
-                } else {
-                    let (lo, hi) = (base + x0, base + x1 + 1);
-                    ROW.with(|r| {
-                        let mut buf = r.borrow_mut();
-                        buf.resize(hi - lo, 0.0);
-                        total += obs.log_terms_row(lo, &depth[lo..hi], &occ[lo..hi], &mut buf);
-                    });
+            ROW.with(|r| {
+                let mut depth = s.borrow_mut();
+                depth.resize(self.width * self.height, NO_SURFACE);
+                self.render_rect(cache, rect, &mut depth);
+                let (row_terms, row_occ) = &mut *r.borrow_mut();
+                let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
+                row_terms.resize(x1 - x0 + 1, 0.0);
+                row_occ.resize(x1 - x0 + 1, 0.0);
+                let mut total = 0.0f64;
+                for row in rect.y0 as usize..=rect.y1 as usize {
+                    Self::prior_row(&mut cache.occ, chain, row, x0, x1, row_occ);
+                    let (lo, hi) = (row * self.width + x0, row * self.width + x1 + 1);
+                    total += obs.log_terms_row(lo, &depth[lo..hi], row_occ, row_terms);
                 }
-            }
-            total
+                total
+            })
         });
         cache.loglik = total;
+        total
+    }
+
+    /// The first evaluation of a frame in incremental mode: every object
+    /// may have moved, and the observation and occlusion prior changed, so
+    /// every pixel an object covered or now covers is re-rendered and
+    /// re-scored, visiting the row spans of the union of the old and new
+    /// footprints ([`crate::spans`]) rather than their bounding rectangle.
+    /// Every other pixel stays empty (no surface, term 0). Stores terms and
+    /// depths for the later blocks.
+    fn score_first(
+        &self,
+        cache: &mut ParticleCache,
+        state: &RigidState,
+        obs: &FrameTerms,
+        chain: &OccChain,
+    ) -> f64 {
+        self.set_poses(cache, state);
+        cache.scored_epoch = chain.epoch();
         cache.scored = true;
+        let w = self.width;
+        let total = SCRATCH.with(|s| {
+            ROW.with(|r| {
+                SPANS.with(|sp| {
+                    let (rects, spans) = &mut *sp.borrow_mut();
+                    rects.clear();
+                    rects.extend(cache.drawn.iter().chain(&cache.rects).flatten());
+                    union_spans(rects, spans);
+                    let mut depth = s.borrow_mut();
+                    depth.resize(w * self.height, NO_SURFACE);
+                    for sp in spans.iter() {
+                        depth[sp.y * w + sp.x0..=sp.y * w + sp.x1].fill(NO_SURFACE);
+                    }
+                    for (k, r) in cache.rects.iter().enumerate() {
+                        if let Some(r) = r {
+                            self.raster.draw_box_matrix(
+                                &self.halves[k],
+                                &cache.mats[k],
+                                *r,
+                                &mut depth,
+                            );
+                        }
+                    }
+                    let (row_terms, row_occ) = &mut *r.borrow_mut();
+                    let (term, stored) = (&mut cache.term, &mut cache.depth);
+                    let mut total = 0.0f64;
+                    for sp in spans.iter() {
+                        let (x0, x1) = (sp.x0, sp.x1);
+                        let n = x1 - x0 + 1;
+                        if row_terms.len() < n {
+                            row_terms.resize(n, 0.0);
+                            row_occ.resize(n, 0.0);
+                        }
+                        let (rt, ro) = (&mut row_terms[..n], &mut row_occ[..n]);
+                        Self::prior_row(&mut cache.occ, chain, sp.y, x0, x1, ro);
+                        let base = sp.y * w;
+                        let d = &depth[base + x0..=base + x1];
+                        total += obs.log_terms_row(base + x0, d, ro, rt);
+                        TiledImage::row_segments(term.tiles_x, sp.y, x0, x1, |k, off, a, b| {
+                            let m = b - a + 1;
+                            term.tile_mut(k)[off..off + m].copy_from_slice(&rt[a - x0..=b - x0]);
+                            stored.tile_mut(k)[off..off + m].copy_from_slice(&d[a - x0..=b - x0]);
+                        });
+                    }
+                    total
+                })
+            })
+        });
+        cache.drawn.clone_from(&cache.rects);
+        cache.loglik = total;
         total
     }
 
@@ -659,6 +683,7 @@ impl RigidModel {
         cache: &mut ParticleCache,
         state: &RigidState,
         obs: &FrameTerms,
+        chain: &OccChain,
     ) -> f64 {
         let mut dirty: Option<PixelRect> = None;
         for i in 0..self.shapes.len() {
@@ -682,9 +707,10 @@ impl RigidModel {
                 depth.resize(self.width * self.height, NO_SURFACE);
                 self.render_rect(cache, rect, &mut depth);
                 let mut changed = c.borrow_mut();
-                self.rescore_changed(cache, rect, &depth, obs, &mut changed)
+                self.rescore_changed(cache, rect, &depth, obs, chain, &mut changed)
             })
         });
+        cache.drawn.clone_from(&cache.rects);
         cache.loglik += delta;
         cache.loglik
     }
@@ -694,78 +720,95 @@ impl RigidModel {
     /// and depths; returns Σ (new − old term). Same depth, observation and
     /// occlusion give the same term, so other pixels keep theirs (and tiles
     /// without a changed pixel stay shared). The changed pixels of all the
-    /// rectangle's short row spans are collected first and scored in one
-    /// [`FrameTerms::log_terms_at`] call, so the vectorised chunks are full.
+    /// rectangle's short row spans are collected first (with where they
+    /// live in the tiles and their old terms), scored in one
+    /// [`FrameTerms::log_terms_at`] call so that the vectorised chunks are
+    /// full, summed, and written back by tile.
     fn rescore_changed(
         &self,
         cache: &mut ParticleCache,
         rect: PixelRect,
         depth: &[f32],
         obs: &FrameTerms,
+        chain: &OccChain,
         changed: &mut Changed,
     ) -> f64 {
-        let occ = &cache.occ;
+        let occ = &mut cache.occ;
         let (term, stored) = (&mut cache.term, &mut cache.depth);
         let tiles_x = term.tiles_x;
         let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
-        let rows = rect.y0 as usize..=rect.y1 as usize;
         // Collect, branch-free: every pixel is written at slot `n`, which
         // advances only for a changed pixel (buffers sized for the whole
         // rectangle, plus one slot for the final overwrite).
         let cap = rect.width() as usize * rect.height() as usize + 1;
         changed.resize(cap);
         let mut n = 0;
-        for row in rows.clone() {
+        for row in rect.y0 as usize..=rect.y1 as usize {
             let base = row * self.width;
             TiledImage::row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
                 let lo = base + a;
                 let fresh = &depth[lo..=base + b];
-                let old = &stored.tile(k)[off..off + fresh.len()];
-                let occ = &occ[lo..lo + fresh.len()];
-                for (j, ((&d, &e), &o)) in fresh.iter().zip(old).zip(occ).enumerate() {
+                let m = fresh.len();
+                let old_d = &stored.tile(k)[off..off + m];
+                let old_t = &term.tile(k)[off..off + m];
+                let (ot, pa, pb) = occ.prior_tile(k, chain);
+                let ot = &ot[off..off + m];
+                for j in 0..m {
+                    let d = fresh[j];
                     changed.idx[n] = (lo + j) as u32;
+                    changed.tile[n] = k as u32;
+                    changed.off[n] = (off + j) as u16;
                     changed.depth[n] = d;
-                    changed.occ[n] = o;
-                    n += (d != e) as usize;
+                    changed.occ[n] = predict(pa, pb, ot[j]);
+                    changed.old[n] = old_t[j];
+                    n += (d != old_d[j]) as usize;
                 }
             });
         }
         if n == 0 {
             return 0.0;
         }
+        let terms = &mut changed.term[..n];
         obs.log_terms_at(
             &changed.idx[..n],
             &changed.depth[..n],
             &changed.occ[..n],
-            &mut changed.term[..n],
+            terms,
         );
-        // Store them, in the same order; Σ (new − old) in SUM_LANES f64
-        // accumulators (a difference of two f32 is exact in f64). Also
-        // branch-free: an unchanged pixel gets its own term back.
+        // Σ (new − old) in SUM_LANES f64 accumulators (a difference of two
+        // f32 is exact in f64), in the fixed order of the list.
         let mut lanes = [0.0f64; SUM_LANES];
-        let mut next = 0;
-        let terms = &changed.term;
-        for row in rows {
-            let base = row * self.width;
-            TiledImage::row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
-                if next == n || changed.idx[next] as usize > base + b {
-                    return;
-                }
-                let fresh = &depth[base + a..=base + b];
-                let m = fresh.len();
-                let tt = &mut term.tile_mut(k)[off..off + m];
-                let dt = &mut stored.tile_mut(k)[off..off + m];
-                for (j, &d) in fresh.iter().enumerate() {
-                    let c = d != dt[j];
-                    let t = if c { terms[next.min(n - 1)] } else { tt[j] };
-                    lanes[j % SUM_LANES] += t as f64 - tt[j] as f64;
-                    tt[j] = t;
-                    dt[j] = d;
-                    next += c as usize;
-                }
-            });
+        let old = &changed.old[..n];
+        let mut new_c = terms.chunks_exact(SUM_LANES);
+        let mut old_c = old.chunks_exact(SUM_LANES);
+        for (t, o) in (&mut new_c).zip(&mut old_c) {
+            for l in 0..SUM_LANES {
+                lanes[l] += t[l] as f64 - o[l] as f64;
+            }
         }
-        debug_assert_eq!(next, n);
+        for (l, (t, o)) in new_c.remainder().iter().zip(old_c.remainder()).enumerate() {
+            lanes[l] += *t as f64 - *o as f64;
+        }
+        // Store, one tile run at a time (the list is in row order, so a run
+        // is one row segment).
+        let (tiles, offs, depths) = (&changed.tile[..n], &changed.off[..n], &changed.depth[..n]);
+        let mut i = 0;
+        while i < n {
+            let k = tiles[i];
+            let mut j = i + 1;
+            while j < n && tiles[j] == k {
+                j += 1;
+            }
+            let tt = term.tile_mut(k as usize);
+            for q in i..j {
+                tt[offs[q] as usize] = terms[q];
+            }
+            let dt = stored.tile_mut(k as usize);
+            for q in i..j {
+                dt[offs[q] as usize] = depths[q];
+            }
+            i = j;
+        }
         lanes.iter().sum()
     }
 
@@ -845,22 +888,27 @@ impl Model for RigidModel {
         if let Some(gpu) = &self.gpu {
             return gpu.log_likelihoods(obs, batch, self.occ_transition, out);
         }
-        let mut pool = self.lock_pool()?;
-        Self::unique_slots(&mut pool, batch.aux)?;
-        let frame = batch.frame;
+        let mut guard = self.lock_pool()?;
+        let pool = &mut *guard;
+        Self::unique_slots(&mut pool.caches, batch.aux)?;
+        if pool.frame != Some(batch.frame) {
+            // A new frame: a new occlusion epoch.
+            pool.chain.push(self.occ_transition);
+            pool.frame = Some(batch.frame);
+        }
+        let chain = &pool.chain;
+        let epoch = chain.epoch();
         let first = batch.block == 0;
         let states = batch.states;
         let mode = self.config.mode;
-        self.for_each_particle(&mut pool, batch.aux, out, |i, cache| {
+        self.for_each_particle(&mut pool.caches, batch.aux, out, |i, cache| {
             let state = &states[i];
-            if first
-                || !cache.scored
-                || mode == LikelihoodMode::Full
-                || cache.predicted != Some(frame)
-            {
-                self.score_full(cache, state, obs, frame)
+            if mode == LikelihoodMode::Full {
+                self.score_full(cache, state, obs, chain)
+            } else if first || !cache.scored || cache.scored_epoch != epoch {
+                self.score_first(cache, state, obs, chain)
             } else {
-                self.score_incremental(cache, state, obs)
+                self.score_incremental(cache, state, obs, chain)
             }
         });
         Ok(())
@@ -876,10 +924,12 @@ impl Model for RigidModel {
         if let Some(gpu) = &self.gpu {
             return gpu.end_frame(obs, states, aux);
         }
-        let mut pool = self.lock_pool()?;
-        Self::unique_slots(&mut pool, aux)?;
+        let mut guard = self.lock_pool()?;
+        let pool = &mut *guard;
+        Self::unique_slots(&mut pool.caches, aux)?;
+        let chain = &pool.chain;
         let mut scratch = vec![0.0; states.len()];
-        self.for_each_particle(&mut pool, aux, &mut scratch, |i, cache| {
+        self.for_each_particle(&mut pool.caches, aux, &mut scratch, |i, cache| {
             // Poses of the final state (normally already cached, and then so
             // is its depth, in incremental mode).
             let cached = self.config.mode == LikelihoodMode::Incremental
@@ -896,17 +946,28 @@ impl Model for RigidModel {
             let Some(rect) = Self::all_rect(cache) else {
                 return 0.0;
             };
+            let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
+            let tiles_x = cache.occ.tiles_x();
             if cached {
+                // Only the objects' footprints hold rendered pixels; the
+                // posterior elsewhere is the prior, which the lazy
+                // prediction gives without visiting them.
                 let stored = &cache.depth;
-                let occ = Arc::make_mut(&mut cache.occ);
-                for row in rect.y0 as usize..=rect.y1 as usize {
-                    let base = row * self.width;
-                    let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
-                    TiledImage::row_segments(stored.tiles_x, row, x0, x1, |k, off, a, b| {
-                        let dt = &stored.tile(k)[off..=off + (b - a)];
-                        obs.posterior_row(base + a, dt, &mut occ[base + a..=base + b]);
-                    });
-                }
+                let occ = &mut cache.occ;
+                SPANS.with(|sp| {
+                    let (rects, spans) = &mut *sp.borrow_mut();
+                    rects.clear();
+                    rects.extend(cache.rects.iter().flatten());
+                    union_spans(rects, spans);
+                    for sp in spans.iter() {
+                        let base = sp.y * self.width;
+                        TiledImage::row_segments(tiles_x, sp.y, sp.x0, sp.x1, |k, off, a, b| {
+                            let dt = &stored.tile(k)[off..=off + (b - a)];
+                            let ot = occ.posterior_tile(k, chain);
+                            obs.posterior_row(base + a, dt, &mut ot[off..=off + (b - a)]);
+                        });
+                    }
+                });
                 cache.scored = false;
                 return 0.0;
             }
@@ -914,11 +975,14 @@ impl Model for RigidModel {
                 let mut depth = s.borrow_mut();
                 depth.resize(self.width * self.height, NO_SURFACE);
                 self.render_rect(cache, rect, &mut depth);
-                let occ = Arc::make_mut(&mut cache.occ);
+                let occ = &mut cache.occ;
                 for row in rect.y0 as usize..=rect.y1 as usize {
-                    let lo = row * self.width + rect.x0 as usize;
-                    let hi = row * self.width + rect.x1 as usize;
-                    obs.posterior_row(lo, &depth[lo..=hi], &mut occ[lo..=hi]);
+                    let base = row * self.width;
+                    TiledImage::row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
+                        let ot = occ.posterior_tile(k, chain);
+                        let d = &depth[base + a..=base + b];
+                        obs.posterior_row(base + a, d, &mut ot[off..=off + (b - a)]);
+                    });
                 }
             });
             // Terms and totals are recomputed at the next frame's first block.
@@ -1165,40 +1229,6 @@ mod tests {
         }
         // And the particles did spread (the test is not vacuous).
         assert!(filter.weights().iter().any(|&w| w < 0.5 / n as f64));
-    }
-
-    #[test]
-    fn tiles_cover_each_pixel_once_and_copy_on_write() {
-        let (w, h) = (150, 37);
-        let mut img = TiledImage::new(w, h, 0.0);
-        let mut seen = vec![0u32; w * h];
-        for y in 0..h {
-            TiledImage::row_segments(img.tiles_x, y, 3, 141, |k, off, a, b| {
-                assert!(off + (b - a) < TILE_LEN && b >= a);
-                for (j, x) in (a..=b).enumerate() {
-                    seen[y * w + x] += 1;
-                    img.tile_mut(k)[off + j] = (y * w + x) as f32;
-                }
-            });
-        }
-        for y in 0..h {
-            for x in 0..w {
-                assert_eq!(seen[y * w + x], u32::from((3..=141).contains(&x)));
-            }
-        }
-        // A copy shares every tile; writing one tile copies only that one.
-        let mut dup = img.clone();
-        TiledImage::row_segments(dup.tiles_x, 20, 100, 100, |k, off, _, _| {
-            dup.tile_mut(k)[off] = -1.0;
-        });
-        let shared = (0..img.tiles.len())
-            .filter(|&k| Arc::ptr_eq(&img.tiles[k], &dup.tiles[k]))
-            .count();
-        assert_eq!(shared, img.tiles.len() - 1);
-        TiledImage::row_segments(img.tiles_x, 20, 100, 100, |k, off, _, _| {
-            assert_eq!(img.tile(k)[off], (20 * w + 100) as f32);
-            assert_eq!(dup.tile(k)[off], -1.0);
-        });
     }
 
     #[test]
