@@ -227,13 +227,18 @@ pub fn fast_exp_neg(x: f32) -> f32 {
     const LN2_HI: f32 = 0.693_145_75;
     const LN2_LO: f32 = 1.428_606_8e-6;
     let x = x.clamp(-87.0, 0.0);
-    let n = (x * std::f32::consts::LOG2_E + SHIFTER) - SHIFTER;
+    // `x·log2 e` rounded to an integer, both as a float and (from the bits
+    // of the shifted sum, whose ulp is 1) as an integer: no saturating
+    // float-to-int conversion, which does not vectorise well.
+    let shifted = x * std::f32::consts::LOG2_E + SHIFTER;
+    let n = shifted - SHIFTER;
+    let k = shifted.to_bits() as i32 - SHIFTER.to_bits() as i32;
     let r = (x - n * LN2_HI) - n * LN2_LO;
     let p = 1.0
         + r * (1.0
             + r * (0.5
                 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
-    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    let scale = f32::from_bits(((k + 127) as u32) << 23);
     p * scale
 }
 
