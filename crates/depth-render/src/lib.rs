@@ -59,7 +59,7 @@ pub use cpu::CpuRenderer;
 pub use error::RenderError;
 pub use gpu::WgpuRenderer;
 pub use pose::{PoseMatrix, RenderPose};
-pub use raster::{Rasterizer, Z_NEAR, footprint};
+pub use raster::{PreparedBox, Rasterizer, Z_NEAR, footprint};
 pub use rect::PixelRect;
 pub use scene::{PoseDef, Scene, SceneDef, SceneObjectDef, Shape};
 

@@ -58,6 +58,33 @@ struct InvDepthPlane {
     c: f64,
 }
 
+/// A box projected for drawing ([`Rasterizer::prepare_box_matrix`]): its
+/// image hull and front-face depth planes, so that drawing it into several
+/// rectangles transforms and projects it once. The default draws nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PreparedBox(Prepared);
+
+#[derive(Debug, Clone, Copy, Default)]
+enum Prepared {
+    /// Off-screen behind the camera, degenerate, or not finite.
+    #[default]
+    Nothing,
+    /// Entirely in front of the near plane: one convex polygon.
+    Convex {
+        hull: [Vert; 8],
+        m: u8,
+        planes: [InvDepthPlane; 3],
+        np: u8,
+        zmin: f64,
+        zmax: f64,
+    },
+    /// Crosses the near plane: drawn face by face, clipped.
+    NearClipped {
+        half: Vector3<f64>,
+        pose: PoseMatrix,
+    },
+}
+
 /// A camera-space polygon vertex.
 #[derive(Debug, Clone, Copy, Default)]
 struct CamVert {
@@ -218,55 +245,111 @@ impl Rasterizer {
         rect: PixelRect,
         depth: &mut [f32],
     ) {
+        self.draw_prepared(&self.prepare_box_matrix(half, pose), rect, depth);
+    }
+
+    /// Projects a box once for drawing it many times (into different
+    /// rectangles, as an incremental renderer redraws the unmoved boxes
+    /// around a moved one): the work of [`Rasterizer::draw_box_matrix`]
+    /// that does not depend on the rectangle. Non-finite poses or sizes
+    /// prepare a box that draws nothing.
+    pub fn prepare_box_matrix(&self, half: &Vector3<f64>, pose: &PoseMatrix) -> PreparedBox {
+        if !(half.iter().all(|h| h.is_finite() && *h > 0.0) && pose.is_finite()) {
+            return PreparedBox::default();
+        }
+        let corners = box_corners_camera(half, pose);
+        if corners.iter().all(|c| c.z < Z_NEAR) {
+            return PreparedBox::default();
+        }
+        if !corners.iter().all(|c| c.z >= Z_NEAR) {
+            return PreparedBox(Prepared::NearClipped {
+                half: *half,
+                pose: *pose,
+            });
+        }
+        // The box's image is the convex hull of its projected corners; the
+        // visible depth along a ray is where it enters the box: the largest
+        // z over the front-face planes, i.e. the smallest 1/z.
+        let t = pose.translation();
+        let c = &self.camera;
+        let mut proj = [Vert::default(); 8];
+        let (mut zmin, mut zmax) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (o, p) in proj.iter_mut().zip(&corners) {
+            let iz = 1.0 / p.z;
+            *o = Vert {
+                x: c.fx * p.x * iz + c.cx,
+                y: c.fy * p.y * iz + c.cy,
+            };
+            zmin = fmin(zmin, p.z);
+            zmax = fmax(zmax, p.z);
+        }
+        let mut planes = [InvDepthPlane::default(); 3];
+        let mut np = 0;
+        for face in &BOX_FACES {
+            let n = pose.column(face.axis) * if face.positive { 1.0 } else { -1.0 };
+            let d = n.dot(&t) + half[face.axis];
+            if d < 0.0 && np < 3 {
+                planes[np] = self.inv_depth_plane(&n, d);
+                np += 1;
+            }
+        }
+        let (hull, m) = convex_hull8(&proj);
+        if np == 0 || m < 3 {
+            return PreparedBox::default();
+        }
+        PreparedBox(Prepared::Convex {
+            hull,
+            m: m as u8,
+            planes,
+            np: np as u8,
+            zmin,
+            zmax,
+        })
+    }
+
+    /// Draws a [`PreparedBox`] into `depth` (z-buffer minimum) touching only
+    /// pixels of `rect`; the same pixels as [`Rasterizer::draw_box_matrix`]
+    /// with the box and pose it was prepared from. Does not clear.
+    ///
+    /// # Panics
+    /// If `depth.len() != width · height`.
+    pub fn draw_prepared(&self, b: &PreparedBox, rect: PixelRect, depth: &mut [f32]) {
         assert_eq!(depth.len(), self.width * self.height, "depth buffer size");
         let Some(rect) = rect.intersect(&self.full_rect()) else {
             return;
         };
-        if !(half.iter().all(|h| h.is_finite() && *h > 0.0) && pose.is_finite()) {
-            return;
+        match &b.0 {
+            Prepared::Nothing => {}
+            Prepared::Convex {
+                hull,
+                m,
+                planes,
+                np,
+                zmin,
+                zmax,
+            } => self.fill_polygon(
+                &hull[..*m as usize],
+                &planes[..*np as usize],
+                *zmin,
+                *zmax,
+                rect,
+                depth,
+            ),
+            Prepared::NearClipped { half, pose } => self.draw_near_clipped(half, pose, rect, depth),
         }
+    }
+
+    /// A box that crosses the near plane: every face, clipped, culling off.
+    fn draw_near_clipped(
+        &self,
+        half: &Vector3<f64>,
+        pose: &PoseMatrix,
+        rect: PixelRect,
+        depth: &mut [f32],
+    ) {
         let corners = box_corners_camera(half, pose);
-        let all_in_front = corners.iter().all(|c| c.z >= Z_NEAR);
-        if corners.iter().all(|c| c.z < Z_NEAR) {
-            return;
-        }
         let t = pose.translation();
         let c = &self.camera;
-        if all_in_front {
-            // The box's image is the convex hull of its projected corners;
-            // the visible depth along a ray is where it enters the box: the
-            // largest z over the front-face planes, i.e. the smallest 1/z.
-            let mut proj = [Vert::default(); 8];
-            let (mut zmin, mut zmax) = (f64::INFINITY, f64::NEG_INFINITY);
-            for (o, p) in proj.iter_mut().zip(&corners) {
-                let iz = 1.0 / p.z;
-                *o = Vert {
-                    x: c.fx * p.x * iz + c.cx,
-                    y: c.fy * p.y * iz + c.cy,
-                };
-                zmin = fmin(zmin, p.z);
-                zmax = fmax(zmax, p.z);
-            }
-            let mut planes = [InvDepthPlane::default(); 3];
-            let mut np = 0;
-            for face in &BOX_FACES {
-                let n = pose.column(face.axis) * if face.positive { 1.0 } else { -1.0 };
-                let d = n.dot(&t) + half[face.axis];
-                if d < 0.0 && np < 3 {
-                    planes[np] = self.inv_depth_plane(&n, d);
-                    np += 1;
-                }
-            }
-            if np == 0 {
-                return;
-            }
-            let (hull, m) = convex_hull8(&proj);
-            if m >= 3 {
-                self.fill_polygon(&hull[..m], &planes[..np], zmin, zmax, rect, depth);
-            }
-            return;
-        }
-        // The box crosses the near plane: every face, clipped, culling off.
         for face in &BOX_FACES {
             let n = pose.column(face.axis) * if face.positive { 1.0 } else { -1.0 };
             let d = n.dot(&t) + half[face.axis];

@@ -5,8 +5,8 @@ mod common;
 
 use common::differences_on_edges;
 use depth_render::{
-    BatchRenderer, Camera, CpuRenderer, NO_SURFACE, PixelFn, PixelRect, Rasterizer, Shape, Z_NEAR,
-    cpu, footprint,
+    BatchRenderer, Camera, CpuRenderer, NO_SURFACE, PixelFn, PixelRect, Rasterizer, RenderPose,
+    Shape, Z_NEAR, cpu, footprint,
 };
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use parry3d::query::{Ray, RayCast};
@@ -229,6 +229,51 @@ fn rect_renders_equal_the_full_render_and_footprints_are_conservative() {
             }
         }
     }
+}
+
+/// One prepared box reused for several rectangles (what the tracker's
+/// incremental renderer does): inside each, the pixels of the box's full
+/// render; outside, untouched.
+#[test]
+fn a_prepared_box_draws_its_full_render_into_any_rectangle() {
+    let cam = camera();
+    let r = Rasterizer::new(&cam).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(22);
+    for k in 0..40 {
+        // Every third scene has boxes crossing the near plane.
+        let (shapes, poses) = random_scene(&mut rng, 1 + k % 4, k % 3 == 0);
+        for (s, p) in shapes.iter().zip(&poses) {
+            let mut full = vec![0.0; cam.pixel_count()];
+            r.render(&[*s], &[*p], &mut full).unwrap();
+            let prepared = r.prepare_box_matrix(&s.half_extents(), &p.pose_matrix());
+            let stale: Vec<f32> = (0..cam.pixel_count())
+                .map(|i| 0.3 + i as f32 * 1e-3)
+                .collect();
+            for _ in 0..3 {
+                let x0 = rng.random_range(0..cam.width);
+                let y0 = rng.random_range(0..cam.height);
+                let x1 = rng.random_range(x0..cam.width);
+                let y1 = rng.random_range(y0..cam.height);
+                let rect = PixelRect::new(x0, y0, x1, y1).unwrap();
+                let mut d = stale.clone();
+                r.clear(rect, &mut d);
+                r.draw_prepared(&prepared, rect, &mut d);
+                for (i, v) in d.iter().enumerate() {
+                    let (c, rw) = (i as u32 % cam.width, i as u32 / cam.width);
+                    let want = if rect.contains(c, rw) {
+                        full[i]
+                    } else {
+                        stale[i]
+                    };
+                    assert_eq!(v.to_bits(), want.to_bits(), "scene {k}, pixel ({c},{rw})");
+                }
+            }
+        }
+    }
+    // The default prepared box draws nothing.
+    let mut d = vec![1.0f32; cam.pixel_count()];
+    r.draw_prepared(&Default::default(), PixelRect::full(&cam), &mut d);
+    assert!(d.iter().all(|&v| v == 1.0));
 }
 
 #[test]

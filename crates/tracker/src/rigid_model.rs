@@ -49,8 +49,8 @@ use std::cell::RefCell;
 use std::sync::Mutex;
 
 use cpf::{Batch, BoxError, Model};
-use depth_render::pose::{PoseMatrix, RenderPose};
-use depth_render::raster::{Rasterizer, footprint_matrix};
+use depth_render::pose::RenderPose;
+use depth_render::raster::{PreparedBox, Rasterizer, footprint_matrix};
 use depth_render::rect::PixelRect;
 use depth_render::{Camera, NO_SURFACE, Shape};
 use nalgebra::{Isometry3, Vector3};
@@ -129,7 +129,8 @@ pub struct CacheSlot(pub usize);
 #[derive(Debug)]
 pub struct ParticleCache {
     isos: Vec<Isometry3<f64>>,
-    mats: Vec<PoseMatrix>,
+    /// Each object projected for drawing at its cached pose.
+    boxes: Vec<PreparedBox>,
     rects: Vec<Option<PixelRect>>,
     /// Footprints of the render `depth` holds: every pixel outside them is
     /// empty (no surface, term 0). Incremental mode only.
@@ -153,7 +154,7 @@ impl Clone for ParticleCache {
     fn clone(&self) -> Self {
         ParticleCache {
             isos: self.isos.clone(),
-            mats: self.mats.clone(),
+            boxes: self.boxes.clone(),
             rects: self.rects.clone(),
             drawn: self.drawn.clone(),
             term: self.term.clone(),
@@ -169,7 +170,7 @@ impl Clone for ParticleCache {
     /// that already hold one).
     fn clone_from(&mut self, src: &Self) {
         self.isos.clone_from(&src.isos);
-        self.mats.clone_from(&src.mats);
+        self.boxes.clone_from(&src.boxes);
         self.rects.clone_from(&src.rects);
         self.drawn.clone_from(&src.drawn);
         self.term.tiles_x = src.term.tiles_x;
@@ -305,7 +306,7 @@ impl RigidModel {
         let occ = OccImage::new(width, height, config.occlusion.initial as f32);
         let cache = ParticleCache {
             isos: Vec::new(),
-            mats: Vec::new(),
+            boxes: Vec::new(),
             rects: Vec::new(),
             drawn: Vec::new(),
             term: match config.mode {
@@ -515,17 +516,27 @@ impl RigidModel {
     fn set_poses(&self, cache: &mut ParticleCache, state: &RigidState) {
         let n = self.shapes.len();
         cache.isos.clear();
-        cache.mats.clear();
+        cache.boxes.clear();
         cache.rects.clear();
         for i in 0..n {
             let iso = state.bodies[i].pose;
-            let m = iso.pose_matrix();
+            let (r, b) = self.place(i, &iso);
             cache.isos.push(iso);
-            cache
-                .rects
-                .push(footprint_matrix(self.raster.camera(), &self.halves[i], &m));
-            cache.mats.push(m);
+            cache.rects.push(r);
+            cache.boxes.push(b);
         }
+    }
+
+    /// Object `i` at `iso`: its footprint and, when it has one, the box
+    /// projected for drawing.
+    fn place(&self, i: usize, iso: &Isometry3<f64>) -> (Option<PixelRect>, PreparedBox) {
+        let m = iso.pose_matrix();
+        let r = footprint_matrix(self.raster.camera(), &self.halves[i], &m);
+        let b = match r {
+            Some(_) => self.raster.prepare_box_matrix(&self.halves[i], &m),
+            None => PreparedBox::default(),
+        };
+        (r, b)
     }
 
     /// Draws every cached object whose footprint overlaps `rect` into
@@ -536,8 +547,7 @@ impl RigidModel {
             if let Some(r) = cache.rects[k]
                 && r.overlaps(&rect)
             {
-                self.raster
-                    .draw_box_matrix(&self.halves[k], &cache.mats[k], rect, depth);
+                self.raster.draw_prepared(&cache.boxes[k], rect, depth);
             }
         }
     }
@@ -638,12 +648,7 @@ impl RigidModel {
                     }
                     for (k, r) in cache.rects.iter().enumerate() {
                         if let Some(r) = r {
-                            self.raster.draw_box_matrix(
-                                &self.halves[k],
-                                &cache.mats[k],
-                                *r,
-                                &mut depth,
-                            );
+                            self.raster.draw_prepared(&cache.boxes[k], *r, &mut depth);
                         }
                     }
                     let (row_terms, row_occ) = &mut *r.borrow_mut();
@@ -691,11 +696,10 @@ impl RigidModel {
             if iso == cache.isos[i] {
                 continue;
             }
-            let m = iso.pose_matrix();
-            let r = footprint_matrix(self.raster.camera(), &self.halves[i], &m);
+            let (r, b) = self.place(i, &iso);
             dirty = PixelRect::union_opt(dirty, PixelRect::union_opt(cache.rects[i], r));
             cache.isos[i] = iso;
-            cache.mats[i] = m;
+            cache.boxes[i] = b;
             cache.rects[i] = r;
         }
         let Some(rect) = dirty else {
