@@ -4,60 +4,19 @@
 //! output behind.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_cpf-tracker"))
-}
+mod common;
 
-fn simulate(dir: &Path, boxes: usize, frames: usize) {
-    let out = bin()
-        .args([
-            "simulate",
-            "--boxes",
-            &boxes.to_string(),
-            "--frames",
-            &frames.to_string(),
-        ])
-        .args(["--seed", "4", "--quiet", "--out"])
-        .arg(dir)
-        .output()
-        .expect("run simulate");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
+use common::simulate;
 
+/// `track` with `--quiet`.
 fn track(seq: &Path, out: &Path, extra: &[&str]) -> Output {
-    bin()
-        .arg("track")
-        .arg(seq)
-        .arg("--out")
-        .arg(out)
-        .arg("--quiet")
-        .args(extra)
-        .output()
-        .expect("run track")
+    common::track(seq, out, &[&["--quiet"], extra].concat())
 }
 
 fn assert_fails_cleanly(o: &Output, needle: &str, out: &Path) {
-    assert_eq!(
-        o.status.code(),
-        Some(2),
-        "stdout {}",
-        String::from_utf8_lossy(&o.stdout)
-    );
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
-    assert!(err.starts_with("error: ") && err.contains(needle), "{err}");
-    assert!(!err.contains("panicked"), "{err}");
-    assert!(
-        !out.join("summary.csv").exists(),
-        "no finished-looking summary"
-    );
-    assert!(!out.join("poses.csv").exists(), "no finished-looking poses");
+    common::assert_fails_cleanly(o, &[needle], out);
 }
 
 fn seq_dir(tmp: &tempfile::TempDir) -> PathBuf {

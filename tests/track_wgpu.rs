@@ -9,7 +9,6 @@
 //! print a loud message and skip.
 
 use std::path::Path;
-use std::process::{Command, Output};
 
 use indicatif::ProgressBar;
 use tracker::rigid_model::LikelihoodMode;
@@ -33,46 +32,12 @@ fn have_wgpu() -> bool {
     }
 }
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_cpf-tracker"))
-}
+mod common;
 
-fn track(seq: &Path, out: &Path, extra: &[&str]) -> Output {
-    bin()
-        .arg("track")
-        .arg(seq)
-        .arg("--out")
-        .arg(out)
-        .args(extra)
-        .output()
-        .expect("run track")
-}
+use common::{assert_fails_cleanly as assert_fails_with, bin, track};
 
 fn simulate(dir: &Path) {
-    let out = bin()
-        .args(["simulate", "--boxes", "2", "--frames", "4", "--seed", "4"])
-        .args(["--quiet", "--out"])
-        .arg(dir)
-        .output()
-        .expect("run simulate");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-fn assert_fails_with(o: &Output, needles: &[&str], out: &Path) {
-    assert_eq!(o.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
-    assert!(err.starts_with("error: "), "{err}");
-    for n in needles {
-        assert!(err.contains(n), "{n:?} in {err}");
-    }
-    assert!(!err.contains("panicked"), "{err}");
-    assert!(!out.join("summary.csv").exists());
-    assert!(!out.join("poses.csv").exists());
+    common::simulate(dir, 2, 4);
 }
 
 /// Translation (mm) and rotation (°) RMSE over all frames and objects.

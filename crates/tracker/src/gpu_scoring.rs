@@ -342,113 +342,12 @@ fn unique_slots(slots: &mut Vec<SlotState>, aux: &mut [CacheSlot]) -> Result<(),
 mod tests {
     use super::*;
     use crate::rigid_model::{LikelihoodMode, ModelConfig, RigidModel};
+    use crate::test_scene::{batch_call as scores, jitter, observation, scene};
     use cpf::Model;
-    use depth_render::{Rasterizer, WgpuRenderer};
-    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
-    use rand::{RngExt, SeedableRng};
+    use depth_render::WgpuRenderer;
+    use nalgebra::Isometry3;
+    use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
-
-    fn scene() -> (Vec<Shape>, Vec<Isometry3<f64>>, Camera) {
-        let shapes = vec![
-            Shape::Box {
-                size: [0.12, 0.18, 0.09],
-            },
-            Shape::Box {
-                size: [0.20, 0.07, 0.15],
-            },
-            Shape::Box {
-                size: [0.10, 0.25, 0.14],
-            },
-        ];
-        let poses = vec![
-            Isometry3::from_parts(
-                Translation3::new(-0.12, 0.02, 1.1),
-                UnitQuaternion::from_euler_angles(0.3, 0.4, 0.1),
-            ),
-            Isometry3::from_parts(
-                Translation3::new(0.05, 0.05, 1.4),
-                UnitQuaternion::from_euler_angles(-0.2, 0.1, 0.6),
-            ),
-            Isometry3::from_parts(
-                Translation3::new(0.0, -0.05, 1.6),
-                UnitQuaternion::from_euler_angles(0.1, -0.5, 0.2),
-            ),
-        ];
-        (shapes, poses, Camera::KINECT_V1.downsample(8))
-    }
-
-    /// The scene with a wall and an unmodelled occluder, noise and holes.
-    fn observation(
-        shapes: &[Shape],
-        poses: &[Isometry3<f64>],
-        cam: &Camera,
-        seed: u64,
-    ) -> Vec<f32> {
-        let mut all = shapes.to_vec();
-        let mut ps = poses.to_vec();
-        all.push(Shape::Box {
-            size: [4.0, 4.0, 0.1],
-        });
-        ps.push(Isometry3::translation(0.0, 0.0, 2.2));
-        all.push(Shape::Box {
-            size: [0.05, 0.3, 0.05],
-        });
-        ps.push(Isometry3::translation(0.02, 0.0, 0.9));
-        let r = Rasterizer::new(cam).unwrap();
-        let mut d = vec![0.0; cam.pixel_count()];
-        r.render(&all, &ps, &mut d).unwrap();
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        for v in &mut d {
-            if rng.random_range(0.0..1.0) < 0.05 {
-                *v = NO_SURFACE;
-            } else {
-                *v += rng.random_range(-0.004f32..0.004);
-            }
-        }
-        d
-    }
-
-    fn jitter(poses: &[Isometry3<f64>], rng: &mut ChaCha8Rng, s: f64) -> Vec<Isometry3<f64>> {
-        poses
-            .iter()
-            .map(|p| {
-                let d = nalgebra::Vector6::from_fn(|_, _| rng.random_range(-s..s));
-                crate::pose::apply_delta(p, &d)
-            })
-            .collect()
-    }
-
-    fn scores(
-        model: &RigidModel,
-        obs: &FrameTerms,
-        frame: u64,
-        block: usize,
-        states: &[RigidState],
-        aux: &mut [CacheSlot],
-    ) -> Vec<f64> {
-        let d = model.noise_dim();
-        let noise = vec![0.0; states.len() * d];
-        let sampled = vec![false; d];
-        let mut out = vec![f64::NAN; states.len()];
-        model
-            .log_likelihoods(
-                obs,
-                Batch {
-                    frame,
-                    block,
-                    num_blocks: 3,
-                    coords: &[0],
-                    sampled: &sampled,
-                    states,
-                    previous: states,
-                    noise: &noise,
-                    aux,
-                },
-                &mut out,
-            )
-            .unwrap();
-        out
-    }
 
     fn full_config() -> ModelConfig {
         ModelConfig {

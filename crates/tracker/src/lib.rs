@@ -37,5 +37,7 @@ pub mod sequence;
 pub mod simulate;
 mod spans;
 pub mod team;
+#[cfg(test)]
+mod test_scene;
 mod tiles;
 pub mod track;

@@ -578,6 +578,13 @@ impl RigidModel {
         });
     }
 
+    /// Caches the poses of `state` and marks the cache scored in this epoch.
+    fn begin_scoring(&self, cache: &mut ParticleCache, state: &RigidState, chain: &OccChain) {
+        self.set_poses(cache, state);
+        cache.scored_epoch = chain.epoch();
+        cache.scored = true;
+    }
+
     /// Full render and score of `state` over the bounding rectangle of every
     /// object ([`LikelihoodMode::Full`], the reference).
     fn score_full(
@@ -587,9 +594,7 @@ impl RigidModel {
         obs: &FrameTerms,
         chain: &OccChain,
     ) -> f64 {
-        self.set_poses(cache, state);
-        cache.scored_epoch = chain.epoch();
-        cache.scored = true;
+        self.begin_scoring(cache, state, chain);
         let Some(rect) = Self::all_rect(cache) else {
             cache.loglik = 0.0;
             return 0.0;
@@ -630,9 +635,7 @@ impl RigidModel {
         obs: &FrameTerms,
         chain: &OccChain,
     ) -> f64 {
-        self.set_poses(cache, state);
-        cache.scored_epoch = chain.epoch();
-        cache.scored = true;
+        self.begin_scoring(cache, state, chain);
         let w = self.width;
         let total = SCRATCH.with(|s| {
             ROW.with(|r| {
@@ -1000,113 +1003,10 @@ impl Model for RigidModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_scene::{batch_call, jitter, observation, scene};
     use cpf::{Blocks, CoordinateParticleFilter, Criterion, FilterConfig, Scheme};
-    use nalgebra::{Translation3, UnitQuaternion};
-    use rand::{RngExt, SeedableRng};
+    use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
-
-    fn scene() -> (Vec<Shape>, Vec<Isometry3<f64>>, Camera) {
-        let shapes = vec![
-            Shape::Box {
-                size: [0.12, 0.18, 0.09],
-            },
-            Shape::Box {
-                size: [0.20, 0.07, 0.15],
-            },
-            Shape::Box {
-                size: [0.10, 0.25, 0.14],
-            },
-        ];
-        let poses = vec![
-            Isometry3::from_parts(
-                Translation3::new(-0.12, 0.02, 1.1),
-                UnitQuaternion::from_euler_angles(0.3, 0.4, 0.1),
-            ),
-            Isometry3::from_parts(
-                Translation3::new(0.05, 0.05, 1.4),
-                UnitQuaternion::from_euler_angles(-0.2, 0.1, 0.6),
-            ),
-            Isometry3::from_parts(
-                Translation3::new(0.0, -0.05, 1.6),
-                UnitQuaternion::from_euler_angles(0.1, -0.5, 0.2),
-            ),
-        ];
-        (shapes, poses, Camera::KINECT_V1.downsample(8))
-    }
-
-    /// The scene rendered with a wall and an unmodelled occluder, some
-    /// noise and some missing readings.
-    fn observation(
-        shapes: &[Shape],
-        poses: &[Isometry3<f64>],
-        cam: &Camera,
-        seed: u64,
-    ) -> Vec<f32> {
-        let mut all = shapes.to_vec();
-        let mut ps = poses.to_vec();
-        all.push(Shape::Box {
-            size: [4.0, 4.0, 0.1],
-        });
-        ps.push(Isometry3::translation(0.0, 0.0, 2.2));
-        all.push(Shape::Box {
-            size: [0.05, 0.3, 0.05],
-        });
-        ps.push(Isometry3::translation(0.02, 0.0, 0.9));
-        let r = Rasterizer::new(cam).unwrap();
-        let mut d = vec![0.0; cam.pixel_count()];
-        r.render(&all, &ps, &mut d).unwrap();
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        for v in &mut d {
-            if rng.random_range(0.0..1.0) < 0.05 {
-                *v = NO_SURFACE;
-            } else {
-                *v += rng.random_range(-0.004f32..0.004);
-            }
-        }
-        d
-    }
-
-    fn jitter(poses: &[Isometry3<f64>], rng: &mut ChaCha8Rng, s: f64) -> Vec<Isometry3<f64>> {
-        poses
-            .iter()
-            .map(|p| {
-                let d = nalgebra::Vector6::from_fn(|_, _| rng.random_range(-s..s));
-                crate::pose::apply_delta(p, &d)
-            })
-            .collect()
-    }
-
-    fn batch_call(
-        model: &RigidModel,
-        obs: &FrameTerms,
-        frame: u64,
-        block: usize,
-        states: &[RigidState],
-        aux: &mut [CacheSlot],
-    ) -> Vec<f64> {
-        let d = model.noise_dim();
-        let noise = vec![0.0; states.len() * d];
-        let sampled = vec![false; d];
-        let mut out = vec![f64::NAN; states.len()];
-        model
-            .log_likelihoods(
-                obs,
-                Batch {
-                    frame,
-                    block,
-                    num_blocks: 3,
-                    coords: &[0],
-                    sampled: &sampled,
-                    states,
-                    previous: states,
-                    noise: &noise,
-                    aux,
-                },
-                &mut out,
-            )
-            .unwrap();
-        out
-    }
 
     #[test]
     fn incremental_and_full_log_likelihoods_agree() {
