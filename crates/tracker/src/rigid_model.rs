@@ -30,8 +30,13 @@
 //! (same depth, observation and occlusion give the same term), so only the
 //! pixels the moved object covered or now covers are re-scored, and tiles
 //! with no such pixel are not copied. After the last block the occlusion
-//! posterior reuses the cached depths instead of re-rendering. The first block of a frame (every object moved with its velocity,
-//! and the observation changed) renders and scores the whole image.
+//! posterior reuses the cached depths instead of re-rendering. The first
+//! block of a frame (every object moved with its velocity, and the
+//! observation changed) re-renders and re-scores the row spans of the union
+//! of every object's old and new footprints ([`crate::spans`]); nothing
+//! outside them holds a rendered pixel. Each object's projection is cached
+//! per pose ([`depth_render::PreparedBox`]), so redrawing the unmoved
+//! neighbours inside a moved object's rectangle skips it.
 //! [`LikelihoodMode::Full`] renders and scores everything at every call (the
 //! reference; a test checks both agree).
 //!
