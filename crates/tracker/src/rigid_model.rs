@@ -137,9 +137,6 @@ pub struct ParticleCache {
     /// Each object projected for drawing at its cached pose.
     boxes: Vec<PreparedBox>,
     rects: Vec<Option<PixelRect>>,
-    /// Footprints of the render `depth` holds: every pixel outside them is
-    /// empty (no surface, term 0). Incremental mode only.
-    drawn: Vec<Option<PixelRect>>,
     /// Per-pixel log term (incremental mode only; empty otherwise).
     term: TiledImage,
     /// Per-pixel rendered depth the terms were computed for (incremental
@@ -161,7 +158,6 @@ impl Clone for ParticleCache {
             isos: self.isos.clone(),
             boxes: self.boxes.clone(),
             rects: self.rects.clone(),
-            drawn: self.drawn.clone(),
             term: self.term.clone(),
             depth: self.depth.clone(),
             occ: self.occ.clone(),
@@ -177,12 +173,9 @@ impl Clone for ParticleCache {
         self.isos.clone_from(&src.isos);
         self.boxes.clone_from(&src.boxes);
         self.rects.clone_from(&src.rects);
-        self.drawn.clone_from(&src.drawn);
-        self.term.tiles_x = src.term.tiles_x;
-        self.term.tiles.clone_from(&src.term.tiles);
-        self.depth.tiles_x = src.depth.tiles_x;
-        self.depth.tiles.clone_from(&src.depth.tiles);
-        self.occ.clone_from_image(&src.occ);
+        self.term.clone_from(&src.term);
+        self.depth.clone_from(&src.depth);
+        self.occ.clone_from(&src.occ);
         self.loglik = src.loglik;
         self.scored_epoch = src.scored_epoch;
         self.scored = src.scored;
@@ -263,7 +256,6 @@ pub struct RigidModel {
     config: ModelConfig,
     tables: TermTables,
     step: ProcessStep,
-    step_id: u64,
     /// (p(occ | vis), p(occ | occ)) over the current frame interval.
     occ_transition: (f32, f32),
     pool: Mutex<Pool>,
@@ -313,7 +305,6 @@ impl RigidModel {
             isos: Vec::new(),
             boxes: Vec::new(),
             rects: Vec::new(),
-            drawn: Vec::new(),
             term: match config.mode {
                 LikelihoodMode::Incremental => TiledImage::new(width, height, 0.0),
                 LikelihoodMode::Full => TiledImage::default(),
@@ -336,7 +327,6 @@ impl RigidModel {
             config,
             tables: TermTables::new(&config.pixel),
             step: config.process.step(config.process.nominal_dt),
-            step_id: 0,
             occ_transition: (0.0, 0.0),
             pool: Mutex::new(Pool {
                 caches: vec![cache; particles.max(1)],
@@ -389,7 +379,6 @@ impl RigidModel {
     /// filter step: process coefficients and occlusion transition.
     pub fn begin_frame(&mut self, dt: f64) {
         self.step = self.config.process.step(dt);
-        self.step_id += 1;
         let (a, b) = self.config.occlusion.transition(dt);
         self.occ_transition = (a as f32, b as f32);
     }
@@ -557,6 +546,22 @@ impl RigidModel {
         }
     }
 
+    /// Renders the cached objects at the pixels of `spans` (which must
+    /// cover their footprints), clearing those pixels first; `depth` is
+    /// sized to the image if it is not.
+    fn render_spans(&self, cache: &ParticleCache, spans: &[Span], depth: &mut Vec<f32>) {
+        let w = self.width;
+        depth.resize(w * self.height, NO_SURFACE);
+        for sp in spans {
+            depth[sp.y * w + sp.x0..=sp.y * w + sp.x1].fill(NO_SURFACE);
+        }
+        for (b, r) in cache.boxes.iter().zip(&cache.rects) {
+            if let Some(r) = r {
+                self.raster.draw_prepared(b, *r, depth);
+            }
+        }
+    }
+
     /// The bounding rectangle of every object's footprint.
     fn all_rect(cache: &ParticleCache) -> Option<PixelRect> {
         cache
@@ -640,25 +645,20 @@ impl RigidModel {
         obs: &FrameTerms,
         chain: &OccChain,
     ) -> f64 {
-        self.begin_scoring(cache, state, chain);
         let w = self.width;
         let total = SCRATCH.with(|s| {
             ROW.with(|r| {
                 SPANS.with(|sp| {
+                    // The old footprints (where the cached render has pixels),
+                    // then the new ones.
                     let (rects, spans) = &mut *sp.borrow_mut();
                     rects.clear();
-                    rects.extend(cache.drawn.iter().chain(&cache.rects).flatten());
+                    rects.extend(cache.rects.iter().flatten());
+                    self.begin_scoring(cache, state, chain);
+                    rects.extend(cache.rects.iter().flatten());
                     union_spans(rects, spans);
                     let mut depth = s.borrow_mut();
-                    depth.resize(w * self.height, NO_SURFACE);
-                    for sp in spans.iter() {
-                        depth[sp.y * w + sp.x0..=sp.y * w + sp.x1].fill(NO_SURFACE);
-                    }
-                    for (k, r) in cache.rects.iter().enumerate() {
-                        if let Some(r) = r {
-                            self.raster.draw_prepared(&cache.boxes[k], *r, &mut depth);
-                        }
-                    }
+                    self.render_spans(cache, spans, &mut depth);
                     let (row_terms, row_occ) = &mut *r.borrow_mut();
                     let (term, stored) = (&mut cache.term, &mut cache.depth);
                     let mut total = 0.0f64;
@@ -684,7 +684,6 @@ impl RigidModel {
                 })
             })
         });
-        cache.drawn.clone_from(&cache.rects);
         cache.loglik = total;
         total
     }
@@ -722,7 +721,6 @@ impl RigidModel {
                 self.rescore_changed(cache, rect, &depth, obs, chain, &mut changed)
             })
         });
-        cache.drawn.clone_from(&cache.rects);
         cache.loglik += delta;
         cache.loglik
     }
@@ -952,50 +950,43 @@ impl Model for RigidModel {
                     .iter()
                     .zip(&states[i].bodies)
                     .all(|(a, b)| *a == b.pose);
+            let incremental = self.config.mode == LikelihoodMode::Incremental;
             if !cached {
-                self.set_poses(cache, &states[i]);
+                if incremental {
+                    // Keeps the cached render in step with the poses.
+                    self.score_first(cache, &states[i], obs, chain);
+                } else {
+                    self.set_poses(cache, &states[i]);
+                }
             }
-            let Some(rect) = Self::all_rect(cache) else {
-                return 0.0;
-            };
-            let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
-            let tiles_x = cache.occ.tiles_x();
-            if cached {
-                // Only the objects' footprints hold rendered pixels; the
-                // posterior elsewhere is the prior, which the lazy
-                // prediction gives without visiting them.
-                let stored = &cache.depth;
-                let occ = &mut cache.occ;
-                SPANS.with(|sp| {
+            // Only the objects' footprints hold rendered pixels; the
+            // posterior elsewhere is the prior, which the lazy prediction
+            // gives without visiting them.
+            SPANS.with(|sp| {
+                SCRATCH.with(|s| {
                     let (rects, spans) = &mut *sp.borrow_mut();
                     rects.clear();
                     rects.extend(cache.rects.iter().flatten());
                     union_spans(rects, spans);
+                    let mut depth = s.borrow_mut();
+                    if !incremental {
+                        self.render_spans(cache, spans, &mut depth);
+                    }
+                    let tiles_x = cache.occ.tiles_x();
+                    let (stored, occ) = (&cache.depth, &mut cache.occ);
                     for sp in spans.iter() {
                         let base = sp.y * self.width;
                         TiledImage::row_segments(tiles_x, sp.y, sp.x0, sp.x1, |k, off, a, b| {
-                            let dt = &stored.tile(k)[off..=off + (b - a)];
+                            let d = if incremental {
+                                &stored.tile(k)[off..=off + (b - a)]
+                            } else {
+                                &depth[base + a..=base + b]
+                            };
                             let ot = occ.posterior_tile(k, chain);
-                            obs.posterior_row(base + a, dt, &mut ot[off..=off + (b - a)]);
+                            obs.posterior_row(base + a, d, &mut ot[off..=off + (b - a)]);
                         });
                     }
-                });
-                cache.scored = false;
-                return 0.0;
-            }
-            SCRATCH.with(|s| {
-                let mut depth = s.borrow_mut();
-                depth.resize(self.width * self.height, NO_SURFACE);
-                self.render_rect(cache, rect, &mut depth);
-                let occ = &mut cache.occ;
-                for row in rect.y0 as usize..=rect.y1 as usize {
-                    let base = row * self.width;
-                    TiledImage::row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
-                        let ot = occ.posterior_tile(k, chain);
-                        let d = &depth[base + a..=base + b];
-                        obs.posterior_row(base + a, d, &mut ot[off..=off + (b - a)]);
-                    });
-                }
+                })
             });
             // Terms and totals are recomputed at the next frame's first block.
             cache.scored = false;
@@ -1076,6 +1067,50 @@ mod tests {
         // The occlusion posterior moved off its prior where the occluder is.
         let c = inc.cache(aux_i[0]).unwrap();
         assert!(c.occlusion().iter().any(|&o| o > 0.5));
+    }
+
+    /// `end_frame` with states other than the last scored ones (the path
+    /// that re-renders before the posterior): the occlusion equals the
+    /// full mode's, and the next frame's scores still agree.
+    #[test]
+    fn end_frame_with_unscored_states_matches_full_mode() {
+        let (shapes, gt, cam) = scene();
+        let n = 6;
+        let cfg = |mode| ModelConfig {
+            mode,
+            ..Default::default()
+        };
+        let inc = RigidModel::new(&shapes, &cam, cfg(LikelihoodMode::Incremental), n).unwrap();
+        let full = RigidModel::new(&shapes, &cam, cfg(LikelihoodMode::Full), n).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut states: Vec<RigidState> = (0..n)
+            .map(|_| RigidState::at_rest(&jitter(&gt, &mut rng, 0.01)))
+            .collect();
+        let (mut aux_i, mut aux_f) = (RigidModel::initial_aux(n), RigidModel::initial_aux(n));
+        for frame in 0..2u64 {
+            let depth = observation(&shapes, &gt, &cam, frame);
+            let (obs_i, obs_f) = (inc.observe(&depth).unwrap(), full.observe(&depth).unwrap());
+            let li = batch_call(&inc, &obs_i, frame, 0, &states, &mut aux_i);
+            let lf = batch_call(&full, &obs_f, frame, 0, &states, &mut aux_f);
+            for (a, b) in li.iter().zip(&lf) {
+                assert!(
+                    (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                    "frame {frame}: {a} vs {b}"
+                );
+            }
+            // Move every object before the posterior, without scoring.
+            for s in states.iter_mut() {
+                for b in s.bodies.iter_mut() {
+                    b.pose = jitter(&[b.pose], &mut rng, 0.02)[0];
+                }
+            }
+            inc.end_frame(&obs_i, &states, &mut aux_i).unwrap();
+            full.end_frame(&obs_f, &states, &mut aux_f).unwrap();
+            for (a, b) in aux_i.iter().zip(&aux_f) {
+                let (ca, cb) = (inc.cache(*a).unwrap(), full.cache(*b).unwrap());
+                assert_eq!(ca.occlusion(), cb.occlusion(), "frame {frame}");
+            }
+        }
     }
 
     #[test]

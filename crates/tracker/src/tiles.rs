@@ -24,10 +24,26 @@ pub(crate) type Tile = [f32; TILE_LEN];
 /// duplicating a particle's cache copies tile pointers, and a later write
 /// copies only the tiles it changes (resampling duplicates many particles
 /// per frame, and a full-image copy each is what dominated at 320×240).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Default)]
 pub(crate) struct TiledImage {
     pub(crate) tiles_x: usize,
-    pub(crate) tiles: Vec<Arc<Tile>>,
+    tiles: Vec<Arc<Tile>>,
+}
+
+impl Clone for TiledImage {
+    fn clone(&self) -> Self {
+        TiledImage {
+            tiles_x: self.tiles_x,
+            tiles: self.tiles.clone(),
+        }
+    }
+
+    /// Reuses `self`'s tile-pointer vector (resampling copies caches into
+    /// slots that already hold one).
+    fn clone_from(&mut self, src: &Self) {
+        self.tiles_x = src.tiles_x;
+        self.tiles.clone_from(&src.tiles);
+    }
 }
 
 impl TiledImage {
@@ -115,12 +131,31 @@ pub(crate) fn predict(a: f32, b: f32, o: f32) -> f32 {
 /// observed since (no box of the particle rendered there) has, at epoch
 /// `s + k`, the posterior of `s` predicted `k` times; that is applied when
 /// the tile is next used, not every frame.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Default)]
 pub(crate) struct OccImage {
     img: TiledImage,
     stamp: Vec<u32>,
     width: usize,
     height: usize,
+}
+
+impl Clone for OccImage {
+    fn clone(&self) -> Self {
+        OccImage {
+            img: self.img.clone(),
+            stamp: self.stamp.clone(),
+            width: self.width,
+            height: self.height,
+        }
+    }
+
+    /// Reuses `self`'s allocations.
+    fn clone_from(&mut self, src: &Self) {
+        self.img.clone_from(&src.img);
+        self.stamp.clone_from(&src.stamp);
+        self.width = src.width;
+        self.height = src.height;
+    }
 }
 
 impl OccImage {
@@ -139,15 +174,6 @@ impl OccImage {
     /// Tiles per image row.
     pub(crate) fn tiles_x(&self) -> usize {
         self.img.tiles_x
-    }
-
-    /// Copies `src` into `self`, reusing allocations.
-    pub(crate) fn clone_from_image(&mut self, src: &Self) {
-        self.img.tiles_x = src.img.tiles_x;
-        self.img.tiles.clone_from(&src.img.tiles);
-        self.stamp.clone_from(&src.stamp);
-        self.width = src.width;
-        self.height = src.height;
     }
 
     /// Brings tile `k` forward to epoch `to` by prediction alone (a no-op
@@ -175,7 +201,7 @@ impl OccImage {
     #[inline]
     pub(crate) fn prior_tile(&mut self, k: usize, chain: &OccChain) -> (&Tile, f32, f32) {
         let now = chain.epoch();
-        let (a, b) = if self.stamp[k] >= now || now == 0 {
+        let (a, b) = if self.stamp[k] >= now {
             (0.0, 1.0)
         } else {
             self.advance(k, now - 1, chain);
