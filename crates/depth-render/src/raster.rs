@@ -71,7 +71,7 @@ enum Prepared {
     Nothing,
     /// Entirely in front of the near plane: one convex polygon.
     Convex {
-        hull: [Vert; 8],
+        hull: [Vert; MAX_POLY],
         m: u8,
         planes: [InvDepthPlane; 3],
         np: u8,
