@@ -1004,20 +1004,32 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
-    #[test]
-    fn incremental_and_full_log_likelihoods_agree() {
-        let (shapes, gt, cam) = scene();
-        let n = 12;
+    /// An incremental and a full model of the same scene, `n` slots each.
+    fn both_modes(shapes: &[Shape], cam: &Camera, n: usize) -> (RigidModel, RigidModel) {
         let cfg = |mode| ModelConfig {
             mode,
             ..Default::default()
         };
-        let inc = RigidModel::new(&shapes, &cam, cfg(LikelihoodMode::Incremental), n).unwrap();
-        let full = RigidModel::new(&shapes, &cam, cfg(LikelihoodMode::Full), n).unwrap();
+        (
+            RigidModel::new(shapes, cam, cfg(LikelihoodMode::Incremental), n).unwrap(),
+            RigidModel::new(shapes, cam, cfg(LikelihoodMode::Full), n).unwrap(),
+        )
+    }
+
+    /// `n` particles at rest near `gt` (1 cm / 0.01 rad jitter).
+    fn jittered_states(gt: &[Isometry3<f64>], rng: &mut ChaCha8Rng, n: usize) -> Vec<RigidState> {
+        (0..n)
+            .map(|_| RigidState::at_rest(&jitter(gt, rng, 0.01)))
+            .collect()
+    }
+
+    #[test]
+    fn incremental_and_full_log_likelihoods_agree() {
+        let (shapes, gt, cam) = scene();
+        let n = 12;
+        let (inc, full) = both_modes(&shapes, &cam, n);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let mut states: Vec<RigidState> = (0..n)
-            .map(|_| RigidState::at_rest(&jitter(&gt, &mut rng, 0.01)))
-            .collect();
+        let mut states = jittered_states(&gt, &mut rng, n);
         let mut aux_i = RigidModel::initial_aux(n);
         let mut aux_f = RigidModel::initial_aux(n);
         let mut checked = 0;
@@ -1076,16 +1088,9 @@ mod tests {
     fn end_frame_with_unscored_states_matches_full_mode() {
         let (shapes, gt, cam) = scene();
         let n = 6;
-        let cfg = |mode| ModelConfig {
-            mode,
-            ..Default::default()
-        };
-        let inc = RigidModel::new(&shapes, &cam, cfg(LikelihoodMode::Incremental), n).unwrap();
-        let full = RigidModel::new(&shapes, &cam, cfg(LikelihoodMode::Full), n).unwrap();
+        let (inc, full) = both_modes(&shapes, &cam, n);
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let mut states: Vec<RigidState> = (0..n)
-            .map(|_| RigidState::at_rest(&jitter(&gt, &mut rng, 0.01)))
-            .collect();
+        let mut states = jittered_states(&gt, &mut rng, n);
         let (mut aux_i, mut aux_f) = (RigidModel::initial_aux(n), RigidModel::initial_aux(n));
         for frame in 0..2u64 {
             let depth = observation(&shapes, &gt, &cam, frame);
