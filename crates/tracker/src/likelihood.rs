@@ -541,15 +541,20 @@ impl FrameTerms {
     fn chunk_at(&self, idx: &[u32], d: &[f32], o: &[f32]) -> Chunk {
         let p = &self.px;
         let m = idx.len();
+        // Every array sliced to one length, so one bounds check per pixel
+        // serves all six loads.
+        let len = p.y.len();
+        let (y, is, zo) = (&p.y[..len], &p.inv_sigma[..len], &p.z_off[..len]);
+        let (ct, cv, co) = (&p.c_tail[..len], &p.c_vis[..len], &p.c_occ[..len]);
         let mut ch = Chunk::default();
         for (j, &i) in idx.iter().enumerate() {
             let i = i as usize;
-            ch.consts[0][j] = p.y[i];
-            ch.consts[1][j] = p.inv_sigma[i];
-            ch.consts[2][j] = p.z_off[i];
-            ch.consts[3][j] = p.c_tail[i];
-            ch.consts[4][j] = p.c_vis[i];
-            ch.consts[5][j] = p.c_occ[i];
+            ch.consts[0][j] = y[i];
+            ch.consts[1][j] = is[i];
+            ch.consts[2][j] = zo[i];
+            ch.consts[3][j] = ct[i];
+            ch.consts[4][j] = cv[i];
+            ch.consts[5][j] = co[i];
         }
         ch.d[..m].copy_from_slice(d);
         ch.o[..m].copy_from_slice(o);

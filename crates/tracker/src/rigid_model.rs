@@ -195,35 +195,37 @@ impl ParticleCache {
     }
 }
 
-/// The pixels an incremental evaluation re-scores: row-major index, cache
-/// tile and offset in it, new rendered depth, occlusion prior, old term and
-/// (after scoring) new term.
+/// The pixels an incremental evaluation re-scores: row-major index, offset
+/// in its cache tile, new rendered depth, occlusion prior, old term and
+/// (after scoring) new term; and the runs of the list that lie in one tile
+/// (`(tile, end)`: entries up to `end` from the previous run's end).
 #[derive(Debug, Default)]
 struct Changed {
     idx: Vec<u32>,
-    tile: Vec<u32>,
     off: Vec<u16>,
     depth: Vec<f32>,
     occ: Vec<f32>,
     old: Vec<f32>,
     term: Vec<f32>,
+    runs: Vec<(u32, u32)>,
 }
 
 // Offsets inside a tile are stored as `u16`.
 const _: () = assert!(crate::tiles::TILE_LEN <= 1 << 16);
 
 impl Changed {
-    /// Makes every buffer at least `n` long (contents unspecified).
-    fn resize(&mut self, n: usize) {
+    /// Makes every per-pixel buffer at least `n` long (contents
+    /// unspecified) and empties the runs.
+    fn reset(&mut self, n: usize) {
         if self.idx.len() < n {
             self.idx.resize(n, 0);
-            self.tile.resize(n, 0);
             self.off.resize(n, 0);
             self.depth.resize(n, 0.0);
             self.occ.resize(n, 0.0);
             self.old.resize(n, 0.0);
             self.term.resize(n, 0.0);
         }
+        self.runs.clear();
     }
 }
 
@@ -751,7 +753,18 @@ impl RigidModel {
         // advances only for a changed pixel (buffers sized for the whole
         // rectangle, plus one slot for the final overwrite).
         let cap = rect.width() as usize * rect.height() as usize + 1;
-        changed.resize(cap);
+        changed.reset(cap);
+        let Changed {
+            idx,
+            off: offs,
+            depth: new_d,
+            occ: prior,
+            old,
+            runs,
+            ..
+        } = &mut *changed;
+        let (idx, offs, new_d) = (&mut idx[..cap], &mut offs[..cap], &mut new_d[..cap]);
+        let (prior, old) = (&mut prior[..cap], &mut old[..cap]);
         let mut n = 0;
         for row in rect.y0 as usize..=rect.y1 as usize {
             let base = row * self.width;
@@ -763,15 +776,23 @@ impl RigidModel {
                 let old_t = &term.tile(k)[off..off + m];
                 let (ot, pa, pb) = occ.prior_tile(k, chain);
                 let ot = &ot[off..off + m];
+                let start = n;
                 for j in 0..m {
                     let d = fresh[j];
-                    changed.idx[n] = (lo + j) as u32;
-                    changed.tile[n] = k as u32;
-                    changed.off[n] = (off + j) as u16;
-                    changed.depth[n] = d;
-                    changed.occ[n] = predict(pa, pb, ot[j]);
-                    changed.old[n] = old_t[j];
+                    // SAFETY: `n` counts changed pixels among those visited
+                    // before this one, fewer than the rectangle's `cap − 1`
+                    // pixels, and every buffer is `cap` long.
+                    unsafe {
+                        *idx.get_unchecked_mut(n) = (lo + j) as u32;
+                        *offs.get_unchecked_mut(n) = (off + j) as u16;
+                        *new_d.get_unchecked_mut(n) = d;
+                        *prior.get_unchecked_mut(n) = predict(pa, pb, ot[j]);
+                        *old.get_unchecked_mut(n) = old_t[j];
+                    }
                     n += (d != old_d[j]) as usize;
+                }
+                if n > start {
+                    runs.push((k as u32, n as u32));
                 }
             });
         }
@@ -799,25 +820,21 @@ impl RigidModel {
         for (l, (t, o)) in new_c.remainder().iter().zip(old_c.remainder()).enumerate() {
             lanes[l] += *t as f64 - *o as f64;
         }
-        // Store, one tile run at a time (the list is in row order, so a run
-        // is one row segment).
-        let (tiles, offs, depths) = (&changed.tile[..n], &changed.off[..n], &changed.depth[..n]);
+        // Store, one tile run at a time (a run is the changed pixels of one
+        // row segment).
+        let (offs, depths) = (&changed.off[..n], &changed.depth[..n]);
         let mut i = 0;
-        while i < n {
-            let k = tiles[i];
-            let mut j = i + 1;
-            while j < n && tiles[j] == k {
-                j += 1;
-            }
+        for &(k, end) in &changed.runs {
+            let r = i..end as usize;
             let tt = term.tile_mut(k as usize);
-            for q in i..j {
-                tt[offs[q] as usize] = terms[q];
+            for (&o, &t) in offs[r.clone()].iter().zip(&terms[r.clone()]) {
+                tt[o as usize] = t;
             }
             let dt = stored.tile_mut(k as usize);
-            for q in i..j {
-                dt[offs[q] as usize] = depths[q];
+            for (&o, &d) in offs[r.clone()].iter().zip(&depths[r]) {
+                dt[o as usize] = d;
             }
-            i = j;
+            i = end as usize;
         }
         lanes.iter().sum()
     }
