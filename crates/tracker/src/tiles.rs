@@ -24,10 +24,24 @@ pub(crate) type Tile = [f32; TILE_LEN];
 /// duplicating a particle's cache copies tile pointers, and a later write
 /// copies only the tiles it changes (resampling duplicates many particles
 /// per frame, and a full-image copy each is what dominated at 320×240).
-#[derive(Debug, Default)]
+///
+/// A tile never written holds the image's initial value and is stored as
+/// no pointer at all (`None`, read through the one `fill` tile), so that
+/// duplicating a cache touches no reference count for the background: most
+/// of an image is background, and those counts, on one tile shared by
+/// every particle of both threads, were most of the duplication's cost.
+#[derive(Debug)]
 pub(crate) struct TiledImage {
     pub(crate) tiles_x: usize,
-    tiles: Vec<Arc<Tile>>,
+    tiles: Vec<Option<Arc<Tile>>>,
+    fill: Arc<Tile>,
+}
+
+impl Default for TiledImage {
+    /// An image with no pixels.
+    fn default() -> Self {
+        TiledImage::new(0, 0, 0.0)
+    }
 }
 
 impl Clone for TiledImage {
@@ -35,6 +49,7 @@ impl Clone for TiledImage {
         TiledImage {
             tiles_x: self.tiles_x,
             tiles: self.tiles.clone(),
+            fill: self.fill.clone(),
         }
     }
 
@@ -43,6 +58,9 @@ impl Clone for TiledImage {
     fn clone_from(&mut self, src: &Self) {
         self.tiles_x = src.tiles_x;
         self.tiles.clone_from(&src.tiles);
+        if !Arc::ptr_eq(&self.fill, &src.fill) {
+            self.fill = src.fill.clone();
+        }
     }
 }
 
@@ -50,10 +68,10 @@ impl TiledImage {
     /// A `width × height` image of `value`.
     pub(crate) fn new(width: usize, height: usize, value: f32) -> Self {
         let tiles_x = width.div_ceil(TILE_W);
-        let tile = Arc::new([value; TILE_LEN]);
         TiledImage {
             tiles_x,
-            tiles: vec![tile; tiles_x * height.div_ceil(TILE_H)],
+            tiles: vec![None; tiles_x * height.div_ceil(TILE_H)],
+            fill: Arc::new([value; TILE_LEN]),
         }
     }
 
@@ -79,16 +97,24 @@ impl TiledImage {
         }
     }
 
+    /// Number of tiles.
+    pub(crate) fn len(&self) -> usize {
+        self.tiles.len()
+    }
+
     /// Tile `k`, read-only.
     #[inline(always)]
     pub(crate) fn tile(&self, k: usize) -> &Tile {
-        &self.tiles[k]
+        self.tiles[k].as_deref().unwrap_or(&self.fill)
     }
 
-    /// Tile `k`, writable (copied first if shared).
+    /// Tile `k`, writable (copied first if shared or never written).
     #[inline(always)]
     pub(crate) fn tile_mut(&mut self, k: usize) -> &mut Tile {
-        Arc::make_mut(&mut self.tiles[k])
+        match &mut self.tiles[k] {
+            Some(t) => Arc::make_mut(t),
+            slot => Arc::make_mut(slot.insert(Arc::new(*self.fill))),
+        }
     }
 }
 
@@ -162,7 +188,7 @@ impl OccImage {
     /// A `width × height` image of `value`, the posterior of epoch 0.
     pub(crate) fn new(width: usize, height: usize, value: f32) -> Self {
         let img = TiledImage::new(width, height, value);
-        let stamp = vec![0; img.tiles.len()];
+        let stamp = vec![0; img.len()];
         OccImage {
             img,
             stamp,
@@ -272,10 +298,10 @@ mod tests {
         TiledImage::row_segments(dup.tiles_x, 20, 100, 100, |k, off, _, _| {
             dup.tile_mut(k)[off] = -1.0;
         });
-        let shared = (0..img.tiles.len())
-            .filter(|&k| Arc::ptr_eq(&img.tiles[k], &dup.tiles[k]))
+        let shared = (0..img.len())
+            .filter(|&k| std::ptr::eq(img.tile(k), dup.tile(k)))
             .count();
-        assert_eq!(shared, img.tiles.len() - 1);
+        assert_eq!(shared, img.len() - 1);
         TiledImage::row_segments(img.tiles_x, 20, 100, 100, |k, off, _, _| {
             assert_eq!(img.tile(k)[off], (20 * w + 100) as f32);
             assert_eq!(dup.tile(k)[off], -1.0);
