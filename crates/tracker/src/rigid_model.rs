@@ -51,7 +51,7 @@
 //! while a frame touches only the tiles near the boxes.
 
 use std::cell::RefCell;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 use cpf::{Batch, BoxError, Model};
 use depth_render::pose::RenderPose;
@@ -67,7 +67,7 @@ use crate::process::{
 };
 use crate::spans::{Span, union_spans};
 use crate::team::Team;
-use crate::tiles::{OccChain, OccImage, TiledImage, predict};
+use crate::tiles::{OccChain, OccImage, TileList, TiledImage, predict};
 
 /// How the likelihood of a particle is evaluated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -102,9 +102,22 @@ impl ModelConfig {
 }
 
 /// One particle: the state of every box.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct RigidState {
     bodies: Vec<BodyState>,
+}
+
+impl Clone for RigidState {
+    fn clone(&self) -> Self {
+        RigidState {
+            bodies: self.bodies.clone(),
+        }
+    }
+
+    /// Reuses `self`'s allocation (resampling copies states into states).
+    fn clone_from(&mut self, src: &Self) {
+        self.bodies.clone_from(&src.bodies);
+    }
 }
 
 impl RigidState {
@@ -150,6 +163,10 @@ pub struct ParticleCache {
     scored_epoch: u32,
     /// Whether `isos`/`term`/`loglik` describe a scored state.
     scored: bool,
+    /// Tile lists this slot held before [`ParticleCache::adopt`], dropped
+    /// when the slot is next scored (on the scoring threads, not during
+    /// resampling).
+    retired: Vec<Arc<TileList>>,
 }
 
 impl Clone for ParticleCache {
@@ -164,25 +181,42 @@ impl Clone for ParticleCache {
             loglik: self.loglik,
             scored_epoch: self.scored_epoch,
             scored: self.scored,
+            retired: Vec::new(),
         }
     }
 
     /// Reuses `self`'s allocations (resampling copies caches into slots
     /// that already hold one).
     fn clone_from(&mut self, src: &Self) {
-        self.isos.clone_from(&src.isos);
-        self.boxes.clone_from(&src.boxes);
-        self.rects.clone_from(&src.rects);
-        self.term.clone_from(&src.term);
-        self.depth.clone_from(&src.depth);
-        self.occ.clone_from(&src.occ);
-        self.loglik = src.loglik;
-        self.scored_epoch = src.scored_epoch;
-        self.scored = src.scored;
+        self.adopt(src);
+        self.retired.clear();
     }
 }
 
 impl ParticleCache {
+    /// Becomes a copy of `src` (resampling duplicated it), sharing its
+    /// tile lists; the lists this slot held are kept in `retired`, for
+    /// [`ParticleCache::release_retired`].
+    fn adopt(&mut self, src: &Self) {
+        self.isos.clone_from(&src.isos);
+        self.boxes.clone_from(&src.boxes);
+        self.rects.clone_from(&src.rects);
+        let old = [
+            self.term.share_from(&src.term),
+            self.depth.share_from(&src.depth),
+            self.occ.share_from(&src.occ),
+        ];
+        self.retired.extend(old);
+        self.loglik = src.loglik;
+        self.scored_epoch = src.scored_epoch;
+        self.scored = src.scored;
+    }
+
+    /// Drops the tile lists [`ParticleCache::adopt`] retired.
+    fn release_retired(&mut self) {
+        self.retired.clear();
+    }
+
     /// The cached total log-likelihood.
     pub fn log_likelihood(&self) -> f64 {
         self.loglik
@@ -197,8 +231,9 @@ impl ParticleCache {
 
 /// The pixels an incremental evaluation re-scores: row-major index, offset
 /// in its cache tile, new rendered depth, occlusion prior, old term and
-/// (after scoring) new term; and the runs of the list that lie in one tile
-/// (`(tile, end)`: entries up to `end` from the previous run's end).
+/// (after scoring) new term; the runs of the list that lie in one tile
+/// (`(tile, start, end)`: one row segment's changed pixels), and the tiles
+/// those runs lie in, each once.
 #[derive(Debug, Default)]
 struct Changed {
     idx: Vec<u32>,
@@ -207,7 +242,8 @@ struct Changed {
     occ: Vec<f32>,
     old: Vec<f32>,
     term: Vec<f32>,
-    runs: Vec<(u32, u32)>,
+    runs: Vec<(u32, u32, u32)>,
+    tiles: Vec<u32>,
 }
 
 // Offsets inside a tile are stored as `u16`.
@@ -215,7 +251,7 @@ const _: () = assert!(crate::tiles::TILE_LEN <= 1 << 16);
 
 impl Changed {
     /// Makes every per-pixel buffer at least `n` long (contents
-    /// unspecified) and empties the runs.
+    /// unspecified) and empties the runs and tiles.
     fn reset(&mut self, n: usize) {
         if self.idx.len() < n {
             self.idx.resize(n, 0);
@@ -226,6 +262,7 @@ impl Changed {
             self.term.resize(n, 0.0);
         }
         self.runs.clear();
+        self.tiles.clear();
     }
 }
 
@@ -319,6 +356,7 @@ impl RigidModel {
             loglik: 0.0,
             scored_epoch: 0,
             scored: false,
+            retired: Vec::new(),
         };
         let mut model = RigidModel {
             shapes: shapes.to_vec(),
@@ -436,7 +474,9 @@ impl RigidModel {
     }
 
     /// Gives every particle its own slot: duplicates left by resampling get
-    /// a free slot holding a copy of the shared cache.
+    /// a free slot holding a copy of the shared cache. (Copying on the
+    /// team's threads was measured slower: the threads then contend for
+    /// the shared tiles' reference counts.)
     fn unique_slots(pool: &mut Vec<ParticleCache>, aux: &mut [CacheSlot]) -> Result<(), BoxError> {
         let mut used = vec![false; pool.len()];
         let mut dups = Vec::new();
@@ -467,7 +507,7 @@ impl RigidModel {
                         let (l, r) = pool.split_at_mut(src);
                         (&r[0], &mut l[d])
                     };
-                    b.clone_from(a);
+                    b.adopt(a);
                     d
                 }
                 None => {
@@ -482,7 +522,8 @@ impl RigidModel {
     }
 
     /// Runs `f(particle, cache)` for every particle in parallel on the
-    /// model's [`Team`].
+    /// model's [`Team`] (each cache's retired tile lists are dropped there
+    /// first).
     fn for_each_particle<F>(
         &self,
         pool: &mut [ParticleCache],
@@ -502,8 +543,10 @@ impl RigidModel {
             .filter(|(_, o)| *o != usize::MAX)
             .map(|(c, o)| (c, o, 0.0))
             .collect();
-        self.team
-            .for_each_mut(&mut jobs, |_, (cache, i, r)| *r = f(*i, cache));
+        self.team.for_each_mut(&mut jobs, |_, (cache, i, r)| {
+            cache.release_retired();
+            *r = f(*i, cache)
+        });
         for (_, i, v) in jobs {
             out[i] = v;
         }
@@ -761,6 +804,7 @@ impl RigidModel {
             occ: prior,
             old,
             runs,
+            tiles,
             ..
         } = &mut *changed;
         let (idx, offs, new_d) = (&mut idx[..cap], &mut offs[..cap], &mut new_d[..cap]);
@@ -792,7 +836,11 @@ impl RigidModel {
                     n += (d != old_d[j]) as usize;
                 }
                 if n > start {
-                    runs.push((k as u32, n as u32));
+                    let k = k as u32;
+                    runs.push((k, start as u32, n as u32));
+                    if !tiles.contains(&k) {
+                        tiles.push(k);
+                    }
                 }
             });
         }
@@ -820,21 +868,22 @@ impl RigidModel {
         for (l, (t, o)) in new_c.remainder().iter().zip(old_c.remainder()).enumerate() {
             lanes[l] += *t as f64 - *o as f64;
         }
-        // Store, one tile run at a time (a run is the changed pixels of one
-        // row segment).
+        // Store, tile by tile: each tile is made writable once (a
+        // reference-count check, and a copy if shared), then every run in
+        // it (a run is the changed pixels of one row segment) is written.
         let (offs, depths) = (&changed.off[..n], &changed.depth[..n]);
-        let mut i = 0;
-        for &(k, end) in &changed.runs {
-            let r = i..end as usize;
+        for &k in &changed.tiles {
             let tt = term.tile_mut(k as usize);
-            for (&o, &t) in offs[r.clone()].iter().zip(&terms[r.clone()]) {
-                tt[o as usize] = t;
-            }
             let dt = stored.tile_mut(k as usize);
-            for (&o, &d) in offs[r.clone()].iter().zip(&depths[r]) {
-                dt[o as usize] = d;
+            for &(_, start, end) in changed.runs.iter().filter(|r| r.0 == k) {
+                let span = start as usize..end as usize;
+                for (&o, &t) in offs[span.clone()].iter().zip(&terms[span.clone()]) {
+                    tt[o as usize] = t;
+                }
+                for (&o, &d) in offs[span.clone()].iter().zip(&depths[span]) {
+                    dt[o as usize] = d;
+                }
             }
-            i = end as usize;
         }
         lanes.iter().sum()
     }
