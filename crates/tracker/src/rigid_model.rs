@@ -51,7 +51,7 @@
 //! while a frame touches only the tiles near the boxes.
 
 use std::cell::RefCell;
-use std::sync::{Arc, Mutex};
+use std::sync::Mutex;
 
 use cpf::{Batch, BoxError, Model};
 use depth_render::pose::RenderPose;
@@ -67,7 +67,7 @@ use crate::process::{
 };
 use crate::spans::{Span, union_spans};
 use crate::team::Team;
-use crate::tiles::{OccChain, OccImage, TileList, TiledImage, predict};
+use crate::tiles::{OccChain, OccImage, TiledImage, predict};
 
 /// How the likelihood of a particle is evaluated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -163,10 +163,6 @@ pub struct ParticleCache {
     scored_epoch: u32,
     /// Whether `isos`/`term`/`loglik` describe a scored state.
     scored: bool,
-    /// Tile lists this slot held before [`ParticleCache::adopt`], dropped
-    /// when the slot is next scored (on the scoring threads, not during
-    /// resampling).
-    retired: Vec<Arc<TileList>>,
 }
 
 impl Clone for ParticleCache {
@@ -181,42 +177,25 @@ impl Clone for ParticleCache {
             loglik: self.loglik,
             scored_epoch: self.scored_epoch,
             scored: self.scored,
-            retired: Vec::new(),
         }
     }
 
     /// Reuses `self`'s allocations (resampling copies caches into slots
     /// that already hold one).
     fn clone_from(&mut self, src: &Self) {
-        self.adopt(src);
-        self.retired.clear();
-    }
-}
-
-impl ParticleCache {
-    /// Becomes a copy of `src` (resampling duplicated it), sharing its
-    /// tile lists; the lists this slot held are kept in `retired`, for
-    /// [`ParticleCache::release_retired`].
-    fn adopt(&mut self, src: &Self) {
         self.isos.clone_from(&src.isos);
         self.boxes.clone_from(&src.boxes);
         self.rects.clone_from(&src.rects);
-        let old = [
-            self.term.share_from(&src.term),
-            self.depth.share_from(&src.depth),
-            self.occ.share_from(&src.occ),
-        ];
-        self.retired.extend(old);
+        self.term.clone_from(&src.term);
+        self.depth.clone_from(&src.depth);
+        self.occ.clone_from(&src.occ);
         self.loglik = src.loglik;
         self.scored_epoch = src.scored_epoch;
         self.scored = src.scored;
     }
+}
 
-    /// Drops the tile lists [`ParticleCache::adopt`] retired.
-    fn release_retired(&mut self) {
-        self.retired.clear();
-    }
-
+impl ParticleCache {
     /// The cached total log-likelihood.
     pub fn log_likelihood(&self) -> f64 {
         self.loglik
@@ -356,7 +335,6 @@ impl RigidModel {
             loglik: 0.0,
             scored_epoch: 0,
             scored: false,
-            retired: Vec::new(),
         };
         let mut model = RigidModel {
             shapes: shapes.to_vec(),
@@ -507,7 +485,7 @@ impl RigidModel {
                         let (l, r) = pool.split_at_mut(src);
                         (&r[0], &mut l[d])
                     };
-                    b.adopt(a);
+                    b.clone_from(a);
                     d
                 }
                 None => {
@@ -522,8 +500,7 @@ impl RigidModel {
     }
 
     /// Runs `f(particle, cache)` for every particle in parallel on the
-    /// model's [`Team`] (each cache's retired tile lists are dropped there
-    /// first).
+    /// model's [`Team`].
     fn for_each_particle<F>(
         &self,
         pool: &mut [ParticleCache],
@@ -543,10 +520,8 @@ impl RigidModel {
             .filter(|(_, o)| *o != usize::MAX)
             .map(|(c, o)| (c, o, 0.0))
             .collect();
-        self.team.for_each_mut(&mut jobs, |_, (cache, i, r)| {
-            cache.release_retired();
-            *r = f(*i, cache)
-        });
+        self.team
+            .for_each_mut(&mut jobs, |_, (cache, i, r)| *r = f(*i, cache));
         for (_, i, v) in jobs {
             out[i] = v;
         }

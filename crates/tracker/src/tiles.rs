@@ -20,28 +20,20 @@ pub(crate) const TILE_LEN: usize = TILE_W * TILE_H;
 /// One tile of a [`TiledImage`], row-major.
 pub(crate) type Tile = [f32; TILE_LEN];
 
-/// The tile list of a [`TiledImage`]: `None` for a tile never written.
-pub(crate) type TileList = Vec<Option<Arc<Tile>>>;
-
 /// A per-pixel `f32` image stored as 64×16 tiles, each shared copy-on-write:
 /// duplicating a particle's cache copies tile pointers, and a later write
 /// copies only the tiles it changes (resampling duplicates many particles
 /// per frame, and a full-image copy each is what dominated at 320×240).
 ///
-/// Two levels are shared: the tile list itself is shared copy-on-write
-/// too, so a duplicate costs one reference count at resampling (which runs
-/// on one thread) and the tile list is copied, with a count per tile, at
-/// the duplicate's first write, inside the parallel scoring.
-///
 /// A tile never written holds the image's initial value and is stored as
 /// no pointer at all (`None`, read through the one `fill` tile), so that
-/// copying a tile list touches no reference count for the background: most
+/// duplicating a cache touches no reference count for the background: most
 /// of an image is background, and those counts, on one tile shared by
 /// every particle of both threads, were most of the duplication's cost.
 #[derive(Debug)]
 pub(crate) struct TiledImage {
     pub(crate) tiles_x: usize,
-    tiles: Arc<TileList>,
+    tiles: Vec<Option<Arc<Tile>>>,
     fill: Arc<Tile>,
 }
 
@@ -61,8 +53,14 @@ impl Clone for TiledImage {
         }
     }
 
+    /// Reuses `self`'s tile-pointer vector (resampling copies caches into
+    /// slots that already hold one).
     fn clone_from(&mut self, src: &Self) {
-        drop(self.share_from(src));
+        self.tiles_x = src.tiles_x;
+        self.tiles.clone_from(&src.tiles);
+        if !Arc::ptr_eq(&self.fill, &src.fill) {
+            self.fill = src.fill.clone();
+        }
     }
 }
 
@@ -72,20 +70,9 @@ impl TiledImage {
         let tiles_x = width.div_ceil(TILE_W);
         TiledImage {
             tiles_x,
-            tiles: Arc::new(vec![None; tiles_x * height.div_ceil(TILE_H)]),
+            tiles: vec![None; tiles_x * height.div_ceil(TILE_H)],
             fill: Arc::new([value; TILE_LEN]),
         }
-    }
-
-    /// Makes `self` a copy of `src` (sharing its tile list) and returns the
-    /// tile list `self` held, for the caller to drop where it suits (its
-    /// last owner releases a count per tile).
-    pub(crate) fn share_from(&mut self, src: &Self) -> Arc<TileList> {
-        self.tiles_x = src.tiles_x;
-        if !Arc::ptr_eq(&self.fill, &src.fill) {
-            self.fill = src.fill.clone();
-        }
-        std::mem::replace(&mut self.tiles, src.tiles.clone())
     }
 
     /// Calls `f(tile, offset, x_first, x_last)` for the pieces of row `y`,
@@ -121,11 +108,10 @@ impl TiledImage {
         self.tiles[k].as_deref().unwrap_or(&self.fill)
     }
 
-    /// Tile `k`, writable (copied first if shared or never written; the
-    /// tile list too, if shared).
+    /// Tile `k`, writable (copied first if shared or never written).
     #[inline(always)]
     pub(crate) fn tile_mut(&mut self, k: usize) -> &mut Tile {
-        match &mut Arc::make_mut(&mut self.tiles)[k] {
+        match &mut self.tiles[k] {
             Some(t) => Arc::make_mut(t),
             slot => Arc::make_mut(slot.insert(Arc::new(*self.fill))),
         }
@@ -189,21 +175,16 @@ impl Clone for OccImage {
         }
     }
 
+    /// Reuses `self`'s allocations.
     fn clone_from(&mut self, src: &Self) {
-        drop(self.share_from(src));
+        self.img.clone_from(&src.img);
+        self.stamp.clone_from(&src.stamp);
+        self.width = src.width;
+        self.height = src.height;
     }
 }
 
 impl OccImage {
-    /// [`TiledImage::share_from`] for the occlusion image (the tile stamps
-    /// are copied).
-    pub(crate) fn share_from(&mut self, src: &Self) -> Arc<TileList> {
-        self.stamp.clone_from(&src.stamp);
-        self.width = src.width;
-        self.height = src.height;
-        self.img.share_from(&src.img)
-    }
-
     /// A `width × height` image of `value`, the posterior of epoch 0.
     pub(crate) fn new(width: usize, height: usize, value: f32) -> Self {
         let img = TiledImage::new(width, height, value);
