@@ -67,7 +67,7 @@ use crate::process::{
 };
 use crate::spans::{Span, union_spans};
 use crate::team::Team;
-use crate::tiles::{OccChain, OccImage, TiledImage, predict};
+use crate::tiles::{OccChain, OccImage, TILE_LEN, TermTile, TiledImage, predict, row_segments};
 
 /// How the likelihood of a particle is evaluated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -150,11 +150,9 @@ pub struct ParticleCache {
     /// Each object projected for drawing at its cached pose.
     boxes: Vec<PreparedBox>,
     rects: Vec<Option<PixelRect>>,
-    /// Per-pixel log term (incremental mode only; empty otherwise).
-    term: TiledImage,
-    /// Per-pixel rendered depth the terms were computed for (incremental
-    /// mode only; empty otherwise).
-    depth: TiledImage,
+    /// Per-pixel log term and the rendered depth it was computed for
+    /// (incremental mode only; empty otherwise).
+    pix: TiledImage<TermTile>,
     /// Per-pixel occlusion probability, tiled copy-on-write, predicted
     /// lazily (see [`crate::tiles`]).
     occ: OccImage,
@@ -171,8 +169,7 @@ impl Clone for ParticleCache {
             isos: self.isos.clone(),
             boxes: self.boxes.clone(),
             rects: self.rects.clone(),
-            term: self.term.clone(),
-            depth: self.depth.clone(),
+            pix: self.pix.clone(),
             occ: self.occ.clone(),
             loglik: self.loglik,
             scored_epoch: self.scored_epoch,
@@ -186,8 +183,7 @@ impl Clone for ParticleCache {
         self.isos.clone_from(&src.isos);
         self.boxes.clone_from(&src.boxes);
         self.rects.clone_from(&src.rects);
-        self.term.clone_from(&src.term);
-        self.depth.clone_from(&src.depth);
+        self.pix.clone_from(&src.pix);
         self.occ.clone_from(&src.occ);
         self.loglik = src.loglik;
         self.scored_epoch = src.scored_epoch;
@@ -224,6 +220,9 @@ struct Changed {
     runs: Vec<(u32, u32, u32)>,
     tiles: Vec<u32>,
 }
+
+/// Pixels compared at once when looking for changed ones.
+const SKIP: usize = 8;
 
 // Offsets inside a tile are stored as `u16`.
 const _: () = assert!(crate::tiles::TILE_LEN <= 1 << 16);
@@ -323,14 +322,17 @@ impl RigidModel {
             isos: Vec::new(),
             boxes: Vec::new(),
             rects: Vec::new(),
-            term: match config.mode {
-                LikelihoodMode::Incremental => TiledImage::new(width, height, 0.0),
-                LikelihoodMode::Full => TiledImage::default(),
-            },
-            depth: match config.mode {
-                LikelihoodMode::Incremental => TiledImage::new(width, height, NO_SURFACE),
-                LikelihoodMode::Full => TiledImage::default(),
-            },
+            pix: TiledImage::new(
+                match config.mode {
+                    LikelihoodMode::Incremental => width,
+                    LikelihoodMode::Full => 0,
+                },
+                height,
+                TermTile {
+                    term: [0.0; TILE_LEN],
+                    depth: [NO_SURFACE; TILE_LEN],
+                },
+            ),
             occ,
             loglik: 0.0,
             scored_epoch: 0,
@@ -600,7 +602,7 @@ impl RigidModel {
         x1: usize,
         out: &mut [f32],
     ) {
-        TiledImage::row_segments(occ.tiles_x(), y, x0, x1, |k, off, a, b| {
+        row_segments(occ.tiles_x(), y, x0, x1, |k, off, a, b| {
             let (ot, pa, pb) = occ.prior_tile(k, chain);
             for (dst, &o) in out[a - x0..=b - x0].iter_mut().zip(&ot[off..]) {
                 *dst = predict(pa, pb, o);
@@ -680,7 +682,7 @@ impl RigidModel {
                     let mut depth = s.borrow_mut();
                     self.render_spans(cache, spans, &mut depth);
                     let (row_terms, row_occ) = &mut *r.borrow_mut();
-                    let (term, stored) = (&mut cache.term, &mut cache.depth);
+                    let pix = &mut cache.pix;
                     let mut total = 0.0f64;
                     for sp in spans.iter() {
                         let (x0, x1) = (sp.x0, sp.x1);
@@ -694,10 +696,11 @@ impl RigidModel {
                         let base = sp.y * w;
                         let d = &depth[base + x0..=base + x1];
                         total += obs.log_terms_row(base + x0, d, ro, rt);
-                        TiledImage::row_segments(term.tiles_x, sp.y, x0, x1, |k, off, a, b| {
+                        row_segments(pix.tiles_x, sp.y, x0, x1, |k, off, a, b| {
                             let m = b - a + 1;
-                            term.tile_mut(k)[off..off + m].copy_from_slice(&rt[a - x0..=b - x0]);
-                            stored.tile_mut(k)[off..off + m].copy_from_slice(&d[a - x0..=b - x0]);
+                            let t = pix.tile_mut(k);
+                            t.term[off..off + m].copy_from_slice(&rt[a - x0..=b - x0]);
+                            t.depth[off..off + m].copy_from_slice(&d[a - x0..=b - x0]);
                         });
                     }
                     total
@@ -764,8 +767,8 @@ impl RigidModel {
         changed: &mut Changed,
     ) -> f64 {
         let occ = &mut cache.occ;
-        let (term, stored) = (&mut cache.term, &mut cache.depth);
-        let tiles_x = term.tiles_x;
+        let pix = &mut cache.pix;
+        let tiles_x = pix.tiles_x;
         let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
         // Collect, branch-free: every pixel is written at slot `n`, which
         // advances only for a changed pixel (buffers sized for the whole
@@ -787,16 +790,17 @@ impl RigidModel {
         let mut n = 0;
         for row in rect.y0 as usize..=rect.y1 as usize {
             let base = row * self.width;
-            TiledImage::row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
+            row_segments(tiles_x, row, x0, x1, |k, off, a, b| {
                 let lo = base + a;
                 let fresh = &depth[lo..=base + b];
                 let m = fresh.len();
-                let old_d = &stored.tile(k)[off..off + m];
-                let old_t = &term.tile(k)[off..off + m];
+                let cached = pix.tile(k);
+                let old_d = &cached.depth[off..off + m];
+                let old_t = &cached.term[off..off + m];
                 let (ot, pa, pb) = occ.prior_tile(k, chain);
                 let ot = &ot[off..off + m];
                 let start = n;
-                for j in 0..m {
+                let mut collect = |j: usize| {
                     let d = fresh[j];
                     // SAFETY: `n` counts changed pixels among those visited
                     // before this one, fewer than the rectangle's `cap − 1`
@@ -809,7 +813,21 @@ impl RigidModel {
                         *old.get_unchecked_mut(n) = old_t[j];
                     }
                     n += (d != old_d[j]) as usize;
+                };
+                // Groups of 8 pixels with no change (most of the rectangle
+                // outside the moved box) are skipped with one comparison.
+                let groups = m / SKIP;
+                for g in 0..groups {
+                    let r = g * SKIP..(g + 1) * SKIP;
+                    let same = fresh[r.clone()]
+                        .iter()
+                        .zip(&old_d[r.clone()])
+                        .fold(true, |acc, (a, b)| acc & (a == b));
+                    if !same {
+                        r.for_each(&mut collect);
+                    }
                 }
+                (groups * SKIP..m).for_each(collect);
                 if n > start {
                     let k = k as u32;
                     runs.push((k, start as u32, n as u32));
@@ -848,15 +866,16 @@ impl RigidModel {
         // it (a run is the changed pixels of one row segment) is written.
         let (offs, depths) = (&changed.off[..n], &changed.depth[..n]);
         for &k in &changed.tiles {
-            let tt = term.tile_mut(k as usize);
-            let dt = stored.tile_mut(k as usize);
+            let t = pix.tile_mut(k as usize);
             for &(_, start, end) in changed.runs.iter().filter(|r| r.0 == k) {
                 let span = start as usize..end as usize;
-                for (&o, &t) in offs[span.clone()].iter().zip(&terms[span.clone()]) {
-                    tt[o as usize] = t;
-                }
-                for (&o, &d) in offs[span.clone()].iter().zip(&depths[span]) {
-                    dt[o as usize] = d;
+                for ((&o, &v), &d) in offs[span.clone()]
+                    .iter()
+                    .zip(&terms[span.clone()])
+                    .zip(&depths[span])
+                {
+                    t.term[o as usize] = v;
+                    t.depth[o as usize] = d;
                 }
             }
         }
@@ -1014,12 +1033,12 @@ impl Model for RigidModel {
                         self.render_spans(cache, spans, &mut depth);
                     }
                     let tiles_x = cache.occ.tiles_x();
-                    let (stored, occ) = (&cache.depth, &mut cache.occ);
+                    let (pix, occ) = (&cache.pix, &mut cache.occ);
                     for sp in spans.iter() {
                         let base = sp.y * self.width;
-                        TiledImage::row_segments(tiles_x, sp.y, sp.x0, sp.x1, |k, off, a, b| {
+                        row_segments(tiles_x, sp.y, sp.x0, sp.x1, |k, off, a, b| {
                             let d = if incremental {
-                                &stored.tile(k)[off..=off + (b - a)]
+                                &pix.tile(k).depth[off..=off + (b - a)]
                             } else {
                                 &depth[base + a..=base + b]
                             };

@@ -1,5 +1,5 @@
 //! Per-pixel particle images stored as copy-on-write tiles: [`TiledImage`]
-//! (log terms, rendered depths) and [`OccImage`], the occlusion
+//! (log terms with rendered depths, [`TermTile`]) and [`OccImage`], the occlusion
 //! probabilities with the occlusion chain's prediction applied lazily, tile
 //! by tile, when a tile is next used (see [`OccChain`]).
 //!
@@ -17,13 +17,25 @@ pub(crate) const TILE_W: usize = 64;
 pub(crate) const TILE_H: usize = 16;
 /// Pixels in a cache tile.
 pub(crate) const TILE_LEN: usize = TILE_W * TILE_H;
-/// One tile of a [`TiledImage`], row-major.
+/// One tile of an `f32` image, row-major.
 pub(crate) type Tile = [f32; TILE_LEN];
 
-/// A per-pixel `f32` image stored as 64×16 tiles, each shared copy-on-write:
-/// duplicating a particle's cache copies tile pointers, and a later write
-/// copies only the tiles it changes (resampling duplicates many particles
-/// per frame, and a full-image copy each is what dominated at 320×240).
+/// One tile of a particle's log terms and the rendered depths they were
+/// computed for, kept together: read together, written together, and
+/// copied with one allocation and one reference count.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TermTile {
+    /// Per-pixel log term.
+    pub(crate) term: Tile,
+    /// Per-pixel rendered depth.
+    pub(crate) depth: Tile,
+}
+
+/// A per-pixel image stored as 64×16 tiles (`T`: one tile's pixels), each
+/// shared copy-on-write: duplicating a particle's cache copies tile
+/// pointers, and a later write copies only the tiles it changes
+/// (resampling duplicates many particles per frame, and a full-image copy
+/// each is what dominated at 320×240).
 ///
 /// A tile never written holds the image's initial value and is stored as
 /// no pointer at all (`None`, read through the one `fill` tile), so that
@@ -31,20 +43,13 @@ pub(crate) type Tile = [f32; TILE_LEN];
 /// of an image is background, and those counts, on one tile shared by
 /// every particle of both threads, were most of the duplication's cost.
 #[derive(Debug)]
-pub(crate) struct TiledImage {
+pub(crate) struct TiledImage<T = Tile> {
     pub(crate) tiles_x: usize,
-    tiles: Vec<Option<Arc<Tile>>>,
-    fill: Arc<Tile>,
+    tiles: Vec<Option<Arc<T>>>,
+    fill: Arc<T>,
 }
 
-impl Default for TiledImage {
-    /// An image with no pixels.
-    fn default() -> Self {
-        TiledImage::new(0, 0, 0.0)
-    }
-}
-
-impl Clone for TiledImage {
+impl<T> Clone for TiledImage<T> {
     fn clone(&self) -> Self {
         TiledImage {
             tiles_x: self.tiles_x,
@@ -64,36 +69,37 @@ impl Clone for TiledImage {
     }
 }
 
-impl TiledImage {
-    /// A `width × height` image of `value`.
-    pub(crate) fn new(width: usize, height: usize, value: f32) -> Self {
+/// Calls `f(tile, offset, x_first, x_last)` for the pieces of row `y`,
+/// columns `x0..=x1`, split at tile boundaries, left to right; `offset` is
+/// the index of `(x_first, y)` inside tile `tile` of an image `tiles_x`
+/// tiles wide.
+#[inline(always)]
+pub(crate) fn row_segments(
+    tiles_x: usize,
+    y: usize,
+    x0: usize,
+    x1: usize,
+    mut f: impl FnMut(usize, usize, usize, usize),
+) {
+    let ty = y / TILE_H;
+    let ry = (y % TILE_H) * TILE_W;
+    let mut x = x0;
+    while x <= x1 {
+        let tx = x / TILE_W;
+        let last = x1.min(tx * TILE_W + TILE_W - 1);
+        f(ty * tiles_x + tx, ry + x % TILE_W, x, last);
+        x = last + 1;
+    }
+}
+
+impl<T: Clone> TiledImage<T> {
+    /// A `width × height` image whose every tile is `fill`.
+    pub(crate) fn new(width: usize, height: usize, fill: T) -> Self {
         let tiles_x = width.div_ceil(TILE_W);
         TiledImage {
             tiles_x,
             tiles: vec![None; tiles_x * height.div_ceil(TILE_H)],
-            fill: Arc::new([value; TILE_LEN]),
-        }
-    }
-
-    /// Calls `f(tile, offset, x_first, x_last)` for the pieces of row `y`,
-    /// columns `x0..=x1`, split at tile boundaries, left to right; `offset`
-    /// is the index of `(x_first, y)` inside tile `tile`.
-    #[inline(always)]
-    pub(crate) fn row_segments(
-        tiles_x: usize,
-        y: usize,
-        x0: usize,
-        x1: usize,
-        mut f: impl FnMut(usize, usize, usize, usize),
-    ) {
-        let ty = y / TILE_H;
-        let ry = (y % TILE_H) * TILE_W;
-        let mut x = x0;
-        while x <= x1 {
-            let tx = x / TILE_W;
-            let last = x1.min(tx * TILE_W + TILE_W - 1);
-            f(ty * tiles_x + tx, ry + x % TILE_W, x, last);
-            x = last + 1;
+            fill: Arc::new(fill),
         }
     }
 
@@ -104,16 +110,16 @@ impl TiledImage {
 
     /// Tile `k`, read-only.
     #[inline(always)]
-    pub(crate) fn tile(&self, k: usize) -> &Tile {
+    pub(crate) fn tile(&self, k: usize) -> &T {
         self.tiles[k].as_deref().unwrap_or(&self.fill)
     }
 
     /// Tile `k`, writable (copied first if shared or never written).
     #[inline(always)]
-    pub(crate) fn tile_mut(&mut self, k: usize) -> &mut Tile {
+    pub(crate) fn tile_mut(&mut self, k: usize) -> &mut T {
         match &mut self.tiles[k] {
             Some(t) => Arc::make_mut(t),
-            slot => Arc::make_mut(slot.insert(Arc::new(*self.fill))),
+            slot => Arc::make_mut(slot.insert(Arc::new((*self.fill).clone()))),
         }
     }
 }
@@ -157,7 +163,7 @@ pub(crate) fn predict(a: f32, b: f32, o: f32) -> f32 {
 /// observed since (no box of the particle rendered there) has, at epoch
 /// `s + k`, the posterior of `s` predicted `k` times; that is applied when
 /// the tile is next used, not every frame.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub(crate) struct OccImage {
     img: TiledImage,
     stamp: Vec<u32>,
@@ -187,7 +193,7 @@ impl Clone for OccImage {
 impl OccImage {
     /// A `width × height` image of `value`, the posterior of epoch 0.
     pub(crate) fn new(width: usize, height: usize, value: f32) -> Self {
-        let img = TiledImage::new(width, height, value);
+        let img = TiledImage::new(width, height, [value; TILE_LEN]);
         let stamp = vec![0; img.len()];
         OccImage {
             img,
@@ -261,7 +267,7 @@ impl OccImage {
             return out;
         }
         for y in 0..self.height {
-            TiledImage::row_segments(self.img.tiles_x, y, 0, self.width - 1, |k, off, a, b| {
+            row_segments(self.img.tiles_x, y, 0, self.width - 1, |k, off, a, b| {
                 out[y * self.width + a..=y * self.width + b]
                     .copy_from_slice(&self.img.tile(k)[off..=off + (b - a)]);
             });
@@ -277,10 +283,10 @@ mod tests {
     #[test]
     fn tiles_cover_each_pixel_once_and_copy_on_write() {
         let (w, h) = (150, 37);
-        let mut img = TiledImage::new(w, h, 0.0);
+        let mut img = TiledImage::new(w, h, [0.0; TILE_LEN]);
         let mut seen = vec![0u32; w * h];
         for y in 0..h {
-            TiledImage::row_segments(img.tiles_x, y, 3, 141, |k, off, a, b| {
+            row_segments(img.tiles_x, y, 3, 141, |k, off, a, b| {
                 assert!(off + (b - a) < TILE_LEN && b >= a);
                 for (j, x) in (a..=b).enumerate() {
                     seen[y * w + x] += 1;
@@ -295,14 +301,14 @@ mod tests {
         }
         // A copy shares every tile; writing one tile copies only that one.
         let mut dup = img.clone();
-        TiledImage::row_segments(dup.tiles_x, 20, 100, 100, |k, off, _, _| {
+        row_segments(dup.tiles_x, 20, 100, 100, |k, off, _, _| {
             dup.tile_mut(k)[off] = -1.0;
         });
         let shared = (0..img.len())
             .filter(|&k| std::ptr::eq(img.tile(k), dup.tile(k)))
             .count();
         assert_eq!(shared, img.len() - 1);
-        TiledImage::row_segments(img.tiles_x, 20, 100, 100, |k, off, _, _| {
+        row_segments(img.tiles_x, 20, 100, 100, |k, off, _, _| {
             assert_eq!(img.tile(k)[off], (20 * w + 100) as f32);
             assert_eq!(dup.tile(k)[off], -1.0);
         });
@@ -338,7 +344,7 @@ mod tests {
             }
             // Lazy: read the prior (as scoring does), then the posterior.
             for y in y0..=y1 {
-                TiledImage::row_segments(lazy.tiles_x(), y, x0, x1, |k, off, a, b| {
+                row_segments(lazy.tiles_x(), y, x0, x1, |k, off, a, b| {
                     let (tile, pa, pb) = lazy.prior_tile(k, &chain);
                     for j in 0..=(b - a) {
                         let prior = predict(pa, pb, tile[off + j]);
@@ -346,7 +352,7 @@ mod tests {
                         assert_eq!(prior.to_bits(), want.to_bits(), "epoch {e}");
                     }
                 });
-                TiledImage::row_segments(lazy.tiles_x(), y, x0, x1, |k, off, a, b| {
+                row_segments(lazy.tiles_x(), y, x0, x1, |k, off, a, b| {
                     for o in &mut lazy.posterior_tile(k, &chain)[off..=off + (b - a)] {
                         *o *= 0.5;
                     }
