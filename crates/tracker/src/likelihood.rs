@@ -258,6 +258,10 @@ struct PixelConsts {
     c_occ: Vec<f32>,
     /// λσ/√2 (the erfc argument's offset).
     z_off: Vec<f32>,
+    /// The same six per pixel, `[y, 1/σ, z_off, c_tail, c_vis, c_occ, 0,
+    /// 0]`: one 32-byte load per pixel for the gathered kernel, which
+    /// transposes 8 of them into the six lane vectors.
+    packed: Vec<[f32; 8]>,
 }
 
 /// One observed frame, prepared for fast scoring: the per-pixel constants
@@ -344,6 +348,7 @@ impl FrameTerms {
             c_vis: vec![0.0; n],
             c_occ: vec![0.0; n],
             z_off: vec![0.0; n],
+            packed: Vec::new(),
         };
         for (i, &y) in depth.iter().enumerate() {
             let y = y as f64;
@@ -361,6 +366,21 @@ impl FrameTerms {
                 ((1.0 - w) * l * (-l * y + 0.5 * l * l * s * s).exp() / (2.0 * pinf)) as f32;
             px.z_off[i] = (l * s / SQRT_2) as f32;
         }
+        px.packed = (0..n)
+            .map(|i| {
+                let p = &px;
+                [
+                    p.y[i],
+                    p.inv_sigma[i],
+                    p.z_off[i],
+                    p.c_tail[i],
+                    p.c_vis[i],
+                    p.c_occ[i],
+                    0.0,
+                    0.0,
+                ]
+            })
+            .collect();
         FrameTerms {
             width,
             height,
@@ -636,28 +656,92 @@ impl FrameTerms {
             // SAFETY: the CPU supports AVX2 (checked above).
             return unsafe { self.log_terms_at_avx2(idx, d, o, out) };
         }
-        self.log_terms_at_impl(idx, d, o, out)
+        self.log_terms_at_impl(idx, d, o, out, Self::chunk_at)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn log_terms_at_avx2(&self, idx: &[u32], d: &[f32], o: &[f32], out: &mut [f32]) {
-        self.log_terms_at_impl(idx, d, o, out)
+        self.log_terms_at_impl(idx, d, o, out, |f, i, d, o| f.chunk_at_avx2(i, d, o))
     }
 
     #[inline(always)]
-    fn log_terms_at_impl(&self, idx: &[u32], d: &[f32], o: &[f32], out: &mut [f32]) {
+    fn log_terms_at_impl(
+        &self,
+        idx: &[u32],
+        d: &[f32],
+        o: &[f32],
+        out: &mut [f32],
+        gather: impl Fn(&Self, &[u32], &[f32], &[f32]) -> Chunk,
+    ) {
         let mut c0 = 0;
         while c0 < idx.len() {
             let m = CHUNK.min(idx.len() - c0);
             let r = c0..c0 + m;
-            let ch = self.chunk_at(&idx[r.clone()], &d[r.clone()], &o[r.clone()]);
+            let ch = gather(self, &idx[r.clone()], &d[r.clone()], &o[r.clone()]);
             match self.chunk_terms(&ch) {
                 Some(t) => out[r].copy_from_slice(&t[..m]),
                 None => out[r].fill(0.0),
             }
             c0 += m;
         }
+    }
+
+    /// [`FrameTerms::chunk_at`] with AVX2: each pixel's six constants are
+    /// one 32-byte load from `packed`, and 8 such rows are transposed in
+    /// registers into the lane vectors (assembling them from scalar
+    /// stores instead stalls every vector load that reads them back).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn chunk_at_avx2(&self, idx: &[u32], d: &[f32], o: &[f32]) -> Chunk {
+        use std::arch::x86_64::*;
+        let packed = &self.px.packed;
+        let m = idx.len();
+        let mut ch = Chunk::default();
+        let mut base = 0;
+        while base < m {
+            let mut r = [_mm256_setzero_ps(); 8];
+            for (j, row) in r.iter_mut().enumerate().take(m - base) {
+                let p: &[f32; 8] = &packed[idx[base + j] as usize];
+                // SAFETY: `p` points at 8 readable f32.
+                *row = unsafe { _mm256_loadu_ps(p.as_ptr()) };
+            }
+            let t0 = _mm256_unpacklo_ps(r[0], r[1]);
+            let t1 = _mm256_unpackhi_ps(r[0], r[1]);
+            let t2 = _mm256_unpacklo_ps(r[2], r[3]);
+            let t3 = _mm256_unpackhi_ps(r[2], r[3]);
+            let t4 = _mm256_unpacklo_ps(r[4], r[5]);
+            let t5 = _mm256_unpackhi_ps(r[4], r[5]);
+            let t6 = _mm256_unpacklo_ps(r[6], r[7]);
+            let t7 = _mm256_unpackhi_ps(r[6], r[7]);
+            let s0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+            let s1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
+            let s2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+            let s3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
+            let s4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+            let s5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
+            let s6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+            let s7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
+            // Column c of the 8 rows: constant c of the 8 pixels.
+            let cols = [
+                _mm256_permute2f128_ps::<0x20>(s0, s4),
+                _mm256_permute2f128_ps::<0x20>(s1, s5),
+                _mm256_permute2f128_ps::<0x20>(s2, s6),
+                _mm256_permute2f128_ps::<0x20>(s3, s7),
+                _mm256_permute2f128_ps::<0x31>(s0, s4),
+                _mm256_permute2f128_ps::<0x31>(s1, s5),
+            ];
+            for (dst, v) in ch.consts.iter_mut().zip(cols) {
+                let lanes: &mut [f32; 8] = (&mut dst[base..base + 8]).try_into().expect("8 lanes");
+                // SAFETY: `lanes` is 8 writable f32.
+                unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), v) };
+            }
+            base += 8;
+        }
+        ch.d[..m].copy_from_slice(d);
+        ch.o[..m].copy_from_slice(o);
+        ch
     }
 
     /// Replaces the occlusion probabilities `o` of pixels
@@ -880,7 +964,8 @@ mod tests {
             .collect();
         let os: Vec<f32> = (0..n).map(|i| (i % 11) as f32 / 10.0).collect();
         let frame = FrameTerms::new(&m, &tables, n, 1, &ys);
-        for start in [0usize, 1, 40] {
+        // Lengths 200, 199, 188 and 160: last chunks of 8, 7, 12 and 16 pixels.
+        for start in [0usize, 1, 12, 40] {
             let len = n - start - 3;
             let mut out = vec![f32::NAN; len];
             let span = start..start + len;
