@@ -149,6 +149,9 @@ impl PixelModel {
 #[derive(Debug, Clone)]
 struct ErfcTable {
     values: Vec<f32>,
+    /// `(values[i], values[i + 1])`: both bracketing values in one 8-byte
+    /// load (the AVX2 kernels load 8 lanes' pairs and deinterleave them).
+    pairs: Vec<[f32; 2]>,
 }
 
 const ERFC_RANGE: f32 = 6.0;
@@ -159,8 +162,9 @@ impl ErfcTable {
         let n = (2.0 * ERFC_RANGE * ERFC_STEPS_PER_UNIT) as usize + 2;
         let values = (0..n)
             .map(|i| libm::erfc(i as f64 / ERFC_STEPS_PER_UNIT as f64 - ERFC_RANGE as f64) as f32)
-            .collect();
-        ErfcTable { values }
+            .collect::<Vec<f32>>();
+        let pairs = values.windows(2).map(|w| [w[0], w[1]]).collect();
+        ErfcTable { values, pairs }
     }
 
     /// The table coordinate of `x`, clamped so that the table ends (which
@@ -185,6 +189,61 @@ impl ErfcTable {
     fn pair_at(&self, i: i32) -> (f32, f32) {
         let i = (i as usize).min(self.values.len() - 2);
         (self.values[i], self.values[i + 1])
+    }
+
+    /// [`Self::pair_at`] of every lane.
+    #[inline(always)]
+    fn pairs_of(&self, ti: &[i32; CHUNK]) -> ([f32; CHUNK], [f32; CHUNK]) {
+        let mut a = [0.0f32; CHUNK];
+        let mut b = [0.0f32; CHUNK];
+        for j in 0..CHUNK {
+            (a[j], b[j]) = self.pair_at(ti[j]);
+        }
+        (a, b)
+    }
+
+    /// [`Self::pairs_of`] with AVX2: each lane's pair is one 8-byte load,
+    /// and 8 lanes' pairs are deinterleaved in registers (lane arrays
+    /// assembled from scalar stores stall the vector loads that read them).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn pairs_avx2(&self, ti: &[i32; CHUNK]) -> ([f32; CHUNK], [f32; CHUNK]) {
+        use std::arch::x86_64::*;
+        let last = self.pairs.len() - 1;
+        let mut a = [0.0f32; CHUNK];
+        let mut b = [0.0f32; CHUNK];
+        for h in 0..CHUNK / 8 {
+            let p = |j: usize| -> *const f64 {
+                let pair: &[f32; 2] = &self.pairs[(ti[8 * h + j] as usize).min(last)];
+                pair.as_ptr().cast()
+            };
+            // SAFETY: each pointer addresses 8 readable bytes (one pair);
+            // these loads have no alignment requirement.
+            let (v0, v1, v2, v3) = unsafe {
+                (
+                    _mm_loadh_pd(_mm_load_sd(p(0)), p(1)),
+                    _mm_loadh_pd(_mm_load_sd(p(2)), p(3)),
+                    _mm_loadh_pd(_mm_load_sd(p(4)), p(5)),
+                    _mm_loadh_pd(_mm_load_sd(p(6)), p(7)),
+                )
+            };
+            // [a0 b0 a1 b1 | a4 b4 a5 b5] and [a2 b2 a3 b3 | a6 b6 a7 b7].
+            let lo = _mm256_castpd_ps(_mm256_set_m128d(v2, v0));
+            let hi = _mm256_castpd_ps(_mm256_set_m128d(v3, v1));
+            let va = _mm256_shuffle_ps::<0x88>(lo, hi);
+            let vb = _mm256_shuffle_ps::<0xDD>(lo, hi);
+            let (da, db): (&mut [f32; 8], &mut [f32; 8]) = (
+                (&mut a[8 * h..8 * h + 8]).try_into().expect("8 lanes"),
+                (&mut b[8 * h..8 * h + 8]).try_into().expect("8 lanes"),
+            );
+            // SAFETY: `da`, `db` are 8 writable f32 each.
+            unsafe {
+                _mm256_storeu_ps(da.as_mut_ptr(), va);
+                _mm256_storeu_ps(db.as_mut_ptr(), vb);
+            }
+        }
+        (a, b)
     }
 }
 
@@ -498,17 +557,23 @@ impl FrameTerms {
             // SAFETY: the CPU supports AVX2 (checked above).
             return unsafe { self.log_terms_row_avx2(start, d, o, out) };
         }
-        self.log_terms_row_impl(start, d, o, out)
+        self.log_terms_row_impl::<false>(start, d, o, out)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn log_terms_row_avx2(&self, start: usize, d: &[f32], o: &[f32], out: &mut [f32]) -> f64 {
-        self.log_terms_row_impl(start, d, o, out)
+        self.log_terms_row_impl::<true>(start, d, o, out)
     }
 
     #[inline(always)]
-    fn log_terms_row_impl(&self, start: usize, d: &[f32], o: &[f32], out: &mut [f32]) -> f64 {
+    fn log_terms_row_impl<const AVX2: bool>(
+        &self,
+        start: usize,
+        d: &[f32],
+        o: &[f32],
+        out: &mut [f32],
+    ) -> f64 {
         let n = d.len();
         let mut lanes = [0.0f64; SUM_LANES];
         let mut c0 = 0;
@@ -517,7 +582,7 @@ impl FrameTerms {
             let r = c0..c0 + m;
             let ch = self.chunk_row(start + c0, &d[r.clone()], &o[r.clone()]);
             let outc = &mut out[r];
-            match self.chunk_terms(&ch) {
+            match self.chunk_terms::<AVX2>(&ch) {
                 Some(t) => {
                     outc.copy_from_slice(&t[..m]);
                     for (j, &v) in t.iter().enumerate() {
@@ -583,8 +648,10 @@ impl FrameTerms {
 
     /// The two ratios of every lane of `ch` and whether it takes part, or
     /// `None` if no lane does. Fixed-length loops, so that they vectorise.
+    /// `AVX2`: called from a function compiled for AVX2 (table reads use
+    /// [`ErfcTable::pairs_avx2`]).
     #[inline(always)]
-    fn chunk_ratios(&self, ch: &Chunk) -> Option<ChunkRatios> {
+    fn chunk_ratios<const AVX2: bool>(&self, ch: &Chunk) -> Option<ChunkRatios> {
         let [yc, ic, zc, tc, vc, oc] = &ch.consts;
         let mut keep = [false; CHUNK];
         let mut ds = [0.0f32; CHUNK];
@@ -600,11 +667,7 @@ impl FrameTerms {
         for j in 0..CHUNK {
             ti[j] = table_index(t[j]);
         }
-        let mut a = [0.0f32; CHUNK];
-        let mut b = [0.0f32; CHUNK];
-        for j in 0..CHUNK {
-            (a[j], b[j]) = self.erfc.pair_at(ti[j]);
-        }
+        let (a, b) = self.erfc_pairs::<AVX2>(&ti);
         let mut r = ChunkRatios {
             keep,
             visible: [0.0; CHUNK],
@@ -618,12 +681,24 @@ impl FrameTerms {
         Some(r)
     }
 
+    /// The erfc table pairs of every lane.
+    #[inline(always)]
+    fn erfc_pairs<const AVX2: bool>(&self, ti: &[i32; CHUNK]) -> ([f32; CHUNK], [f32; CHUNK]) {
+        #[cfg(target_arch = "x86_64")]
+        if AVX2 {
+            // SAFETY: `AVX2` is set only by callers compiled for AVX2,
+            // which run only where the CPU has it.
+            return unsafe { self.erfc.pairs_avx2(ti) };
+        }
+        self.erfc.pairs_of(ti)
+    }
+
     /// The log terms of the lanes of `ch` (0 where a lane does not take
     /// part), or `None` if none does.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // lane-indexed loops vectorise
-    fn chunk_terms(&self, ch: &Chunk) -> Option<[f32; CHUNK]> {
-        let r = self.chunk_ratios(ch)?;
+    fn chunk_terms<const AVX2: bool>(&self, ch: &Chunk) -> Option<[f32; CHUNK]> {
+        let r = self.chunk_ratios::<AVX2>(ch)?;
         let mut out = [0.0f32; CHUNK];
         for j in 0..CHUNK {
             let x = Ratios {
@@ -656,17 +731,17 @@ impl FrameTerms {
             // SAFETY: the CPU supports AVX2 (checked above).
             return unsafe { self.log_terms_at_avx2(idx, d, o, out) };
         }
-        self.log_terms_at_impl(idx, d, o, out, Self::chunk_at)
+        self.log_terms_at_impl::<false>(idx, d, o, out, Self::chunk_at)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn log_terms_at_avx2(&self, idx: &[u32], d: &[f32], o: &[f32], out: &mut [f32]) {
-        self.log_terms_at_impl(idx, d, o, out, |f, i, d, o| f.chunk_at_avx2(i, d, o))
+        self.log_terms_at_impl::<true>(idx, d, o, out, |f, i, d, o| f.chunk_at_avx2(i, d, o))
     }
 
     #[inline(always)]
-    fn log_terms_at_impl(
+    fn log_terms_at_impl<const AVX2: bool>(
         &self,
         idx: &[u32],
         d: &[f32],
@@ -679,7 +754,7 @@ impl FrameTerms {
             let m = CHUNK.min(idx.len() - c0);
             let r = c0..c0 + m;
             let ch = gather(self, &idx[r.clone()], &d[r.clone()], &o[r.clone()]);
-            match self.chunk_terms(&ch) {
+            match self.chunk_terms::<AVX2>(&ch) {
                 Some(t) => out[r].copy_from_slice(&t[..m]),
                 None => out[r].fill(0.0),
             }
@@ -763,25 +838,25 @@ impl FrameTerms {
             // SAFETY: the CPU supports AVX2 (checked above).
             return unsafe { self.posterior_row_avx2(start, d, o) };
         }
-        self.posterior_row_impl(start, d, o)
+        self.posterior_row_impl::<false>(start, d, o)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn posterior_row_avx2(&self, start: usize, d: &[f32], o: &mut [f32]) {
-        self.posterior_row_impl(start, d, o)
+        self.posterior_row_impl::<true>(start, d, o)
     }
 
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // lane-indexed loops vectorise
-    fn posterior_row_impl(&self, start: usize, d: &[f32], o: &mut [f32]) {
+    fn posterior_row_impl<const AVX2: bool>(&self, start: usize, d: &[f32], o: &mut [f32]) {
         let n = d.len();
         let mut c0 = 0;
         while c0 < n {
             let m = CHUNK.min(n - c0);
             let r = c0..c0 + m;
             let ch = self.chunk_row(start + c0, &d[r.clone()], &o[r.clone()]);
-            if let Some(x) = self.chunk_ratios(&ch) {
+            if let Some(x) = self.chunk_ratios::<AVX2>(&ch) {
                 let mut post = [0.0f32; CHUNK];
                 for j in 0..CHUNK {
                     let v = Ratios {
