@@ -407,7 +407,7 @@ impl FrameTerms {
             c_vis: vec![0.0; n],
             c_occ: vec![0.0; n],
             z_off: vec![0.0; n],
-            packed: Vec::new(),
+            packed: vec![[0.0; 8]; n],
         };
         for (i, &y) in depth.iter().enumerate() {
             let y = y as f64;
@@ -417,29 +417,22 @@ impl FrameTerms {
             let s = model.sigma(y);
             let pinf = model.p_nothing(y);
             let w = model.tail_weight;
-            px.y[i] = y as f32;
-            px.inv_sigma[i] = (1.0 / s) as f32;
-            px.c_tail[i] = (model.tail() / pinf) as f32;
-            px.c_vis[i] = ((1.0 - w) / ((2.0 * PI).sqrt() * s * pinf)) as f32;
-            px.c_occ[i] =
-                ((1.0 - w) * l * (-l * y + 0.5 * l * l * s * s).exp() / (2.0 * pinf)) as f32;
-            px.z_off[i] = (l * s / SQRT_2) as f32;
+            let c = [
+                y as f32,
+                (1.0 / s) as f32,
+                (l * s / SQRT_2) as f32,
+                (model.tail() / pinf) as f32,
+                ((1.0 - w) / ((2.0 * PI).sqrt() * s * pinf)) as f32,
+                ((1.0 - w) * l * (-l * y + 0.5 * l * l * s * s).exp() / (2.0 * pinf)) as f32,
+            ];
+            px.y[i] = c[0];
+            px.inv_sigma[i] = c[1];
+            px.z_off[i] = c[2];
+            px.c_tail[i] = c[3];
+            px.c_vis[i] = c[4];
+            px.c_occ[i] = c[5];
+            px.packed[i][..6].copy_from_slice(&c);
         }
-        px.packed = (0..n)
-            .map(|i| {
-                let p = &px;
-                [
-                    p.y[i],
-                    p.inv_sigma[i],
-                    p.z_off[i],
-                    p.c_tail[i],
-                    p.c_vis[i],
-                    p.c_occ[i],
-                    0.0,
-                    0.0,
-                ]
-            })
-            .collect();
         FrameTerms {
             width,
             height,
