@@ -15,10 +15,11 @@
 //! rendered depths they were computed for, its per-pixel occlusion
 //! probabilities and its total log-likelihood. When resampling duplicates a
 //! particle, both copies point at one slot; at the next scoring call the
-//! duplicate gets a free slot and a copy of the cache. Terms, depths and
-//! occlusion probabilities are stored as 64×16-pixel tiles shared
-//! copy-on-write ([`crate::tiles`]), so that copy is a copy of tile pointers
-//! and a later write copies only the tiles it changes.
+//! duplicate gets a free slot and a copy of the cache. Terms with their
+//! depths (one tile holds both) and occlusion probabilities are stored as
+//! 64×16-pixel tiles shared copy-on-write ([`crate::tiles`]), so that copy
+//! is a copy of tile pointers (none for tiles never written) and a later
+//! write copies only the tiles it changes.
 //!
 //! # Incremental evaluation ([`LikelihoodMode::Incremental`], the default)
 //! A CPF block after the first one changes one object. The model finds the
