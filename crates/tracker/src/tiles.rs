@@ -59,10 +59,25 @@ impl<T> Clone for TiledImage<T> {
     }
 
     /// Reuses `self`'s tile-pointer vector (resampling copies caches into
-    /// slots that already hold one).
+    /// slots that already hold one), and leaves alone the tiles `self`
+    /// already shares with `src`: particles of one ancestry share most
+    /// tiles, and re-pointing those would touch two reference counts each.
     fn clone_from(&mut self, src: &Self) {
         self.tiles_x = src.tiles_x;
-        self.tiles.clone_from(&src.tiles);
+        if self.tiles.len() == src.tiles.len() {
+            for (d, s) in self.tiles.iter_mut().zip(&src.tiles) {
+                let same = match (&*d, s) {
+                    (Some(a), Some(b)) => Arc::ptr_eq(a, b),
+                    (None, None) => true,
+                    _ => false,
+                };
+                if !same {
+                    d.clone_from(s);
+                }
+            }
+        } else {
+            self.tiles.clone_from(&src.tiles);
+        }
         if !Arc::ptr_eq(&self.fill, &src.fill) {
             self.fill = src.fill.clone();
         }
