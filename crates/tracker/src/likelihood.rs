@@ -29,6 +29,7 @@
 use std::f64::consts::{LN_2, PI, SQRT_2};
 
 use crate::process::ParamError;
+use crate::team::Team;
 
 /// Parameters of the pixel likelihood.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -303,7 +304,7 @@ pub fn fast_exp_neg(x: f32) -> f32 {
 
 /// The per-pixel constants of one observed frame, one array per quantity
 /// (so that a row span of each is contiguous and loads as SIMD vectors).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 struct PixelConsts {
     /// Observed depth; 0 marks an invalid pixel.
     y: Vec<f32>,
@@ -384,6 +385,26 @@ impl Default for TermTables {
     }
 }
 
+/// The per-pixel constants of an observed depth `y` (metres), in the order
+/// of [`PixelConsts::packed`], or `None` for an invalid observation.
+fn pixel_consts(model: &PixelModel, y: f64) -> Option<[f32; 6]> {
+    if !model.is_valid_observation(y) {
+        return None;
+    }
+    let l = model.occluder_rate;
+    let s = model.sigma(y);
+    let pinf = model.p_nothing(y);
+    let w = model.tail_weight;
+    Some([
+        y as f32,
+        (1.0 / s) as f32,
+        (l * s / SQRT_2) as f32,
+        (model.tail() / pinf) as f32,
+        ((1.0 - w) / ((2.0 * PI).sqrt() * s * pinf)) as f32,
+        ((1.0 - w) * l * (-l * y + 0.5 * l * l * s * s).exp() / (2.0 * pinf)) as f32,
+    ])
+}
+
 impl FrameTerms {
     /// Prepares a `width × height` depth image (metres, row-major; 0, NaN,
     /// ∞ or beyond `model.max_depth` = no reading).
@@ -397,8 +418,35 @@ impl FrameTerms {
         height: usize,
         depth: &[f32],
     ) -> Self {
+        Self::build(model, tables, width, height, depth, None)
+    }
+
+    /// [`FrameTerms::new`] with the per-pixel constants computed in bands of
+    /// rows on `team`'s threads (the same values: each pixel's are computed
+    /// alone).
+    ///
+    /// # Panics
+    /// If `depth.len() != width · height`.
+    pub fn new_on(
+        model: &PixelModel,
+        tables: &TermTables,
+        width: usize,
+        height: usize,
+        depth: &[f32],
+        team: &Team,
+    ) -> Self {
+        Self::build(model, tables, width, height, depth, Some(team))
+    }
+
+    fn build(
+        model: &PixelModel,
+        tables: &TermTables,
+        width: usize,
+        height: usize,
+        depth: &[f32],
+        team: Option<&Team>,
+    ) -> Self {
         assert_eq!(depth.len(), width * height, "depth image size");
-        let l = model.occluder_rate;
         let n = depth.len();
         let mut px = PixelConsts {
             y: vec![0.0; n],
@@ -409,29 +457,32 @@ impl FrameTerms {
             z_off: vec![0.0; n],
             packed: vec![[0.0; 8]; n],
         };
-        for (i, &y) in depth.iter().enumerate() {
-            let y = y as f64;
-            if !model.is_valid_observation(y) {
-                continue;
+        // Bands of whole rows, 8 rows or more each.
+        let band = (8 * width).max(1);
+        let mut bands: Vec<_> = depth
+            .chunks(band)
+            .zip(px.y.chunks_mut(band))
+            .zip(px.inv_sigma.chunks_mut(band))
+            .zip(px.z_off.chunks_mut(band))
+            .zip(px.c_tail.chunks_mut(band))
+            .zip(px.c_vis.chunks_mut(band))
+            .zip(px.c_occ.chunks_mut(band))
+            .zip(px.packed.chunks_mut(band))
+            .map(|(((((((d, y), is), zo), ct), cv), co), pk)| (d, [y, is, zo, ct, cv, co], pk))
+            .collect();
+        let fill = |_: usize, (d, out, pk): &mut (&[f32], [&mut [f32]; 6], &mut [[f32; 8]])| {
+            for (i, &y) in d.iter().enumerate() {
+                if let Some(c) = pixel_consts(model, y as f64) {
+                    for (o, v) in out.iter_mut().zip(c) {
+                        o[i] = v;
+                    }
+                    pk[i][..6].copy_from_slice(&c);
+                }
             }
-            let s = model.sigma(y);
-            let pinf = model.p_nothing(y);
-            let w = model.tail_weight;
-            let c = [
-                y as f32,
-                (1.0 / s) as f32,
-                (l * s / SQRT_2) as f32,
-                (model.tail() / pinf) as f32,
-                ((1.0 - w) / ((2.0 * PI).sqrt() * s * pinf)) as f32,
-                ((1.0 - w) * l * (-l * y + 0.5 * l * l * s * s).exp() / (2.0 * pinf)) as f32,
-            ];
-            px.y[i] = c[0];
-            px.inv_sigma[i] = c[1];
-            px.z_off[i] = c[2];
-            px.c_tail[i] = c[3];
-            px.c_vis[i] = c[4];
-            px.c_occ[i] = c[5];
-            px.packed[i][..6].copy_from_slice(&c);
+        };
+        match team {
+            Some(t) => t.for_each_mut(&mut bands, fill),
+            None => bands.iter_mut().enumerate().for_each(|(i, b)| fill(i, b)),
         }
         FrameTerms {
             width,
@@ -1073,6 +1124,25 @@ mod tests {
             }
             assert!(out.contains(&0.0) && out.iter().any(|&t| t != 0.0));
         }
+    }
+
+    #[test]
+    fn constants_built_on_a_team_equal_the_serial_ones() {
+        let m = PixelModel::default();
+        let tables = TermTables::default();
+        let (w, h) = (37, 29); // bands of 8 rows: the last one is short
+        let ys: Vec<f32> = (0..w * h)
+            .map(|i| match i % 23 {
+                4 => 0.0,
+                9 => f32::NAN,
+                _ => 0.6 + 0.0011 * i as f32,
+            })
+            .collect();
+        let serial = FrameTerms::new(&m, &tables, w, h, &ys);
+        let team = Team::new(2);
+        let parallel = FrameTerms::new_on(&m, &tables, w, h, &ys, &team);
+        assert!(serial.px == parallel.px);
+        assert!(serial.px.y.iter().any(|&y| y > 0.0) && serial.px.y.contains(&0.0));
     }
 
     #[test]

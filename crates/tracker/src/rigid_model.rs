@@ -414,7 +414,8 @@ impl RigidModel {
         &self.config
     }
 
-    /// Prepares one observed (downsampled) depth image for scoring.
+    /// Prepares one observed (downsampled) depth image for scoring (on the
+    /// model's threads).
     pub fn observe(&self, depth: &[f32]) -> Result<FrameTerms, ModelError> {
         if depth.len() != self.width * self.height {
             return Err(ModelError::Mismatch(format!(
@@ -425,12 +426,13 @@ impl RigidModel {
                 self.width * self.height
             )));
         }
-        Ok(FrameTerms::new(
+        Ok(FrameTerms::new_on(
             &self.config.pixel,
             &self.tables,
             self.width,
             self.height,
             depth,
+            &self.team,
         ))
     }
 
