@@ -147,11 +147,11 @@ impl PixelModel {
 }
 
 /// `erfc` on a fine grid, linearly interpolated; exact limits outside.
+/// Stored as the pairs bracketing each cell, `[erfc(x_i), erfc(x_{i+1})]`,
+/// so that a lookup is one 8-byte load (the AVX2 kernels load 8 lanes'
+/// pairs and deinterleave them).
 #[derive(Debug, Clone)]
 struct ErfcTable {
-    values: Vec<f32>,
-    /// `(values[i], values[i + 1])`: both bracketing values in one 8-byte
-    /// load (the AVX2 kernels load 8 lanes' pairs and deinterleave them).
     pairs: Vec<[f32; 2]>,
 }
 
@@ -165,7 +165,7 @@ impl ErfcTable {
             .map(|i| libm::erfc(i as f64 / ERFC_STEPS_PER_UNIT as f64 - ERFC_RANGE as f64) as f32)
             .collect::<Vec<f32>>();
         let pairs = values.windows(2).map(|w| [w[0], w[1]]).collect();
-        ErfcTable { values, pairs }
+        ErfcTable { pairs }
     }
 
     /// The table coordinate of `x`, clamped so that the table ends (which
@@ -173,7 +173,7 @@ impl ErfcTable {
     /// the tail constant they are added to) stand for everything beyond.
     #[inline(always)]
     fn coord(&self, x: f32) -> f32 {
-        let last = (self.values.len() - 2) as f32;
+        let last = self.last_cell() as f32;
         ((x + ERFC_RANGE) * ERFC_STEPS_PER_UNIT).clamp(0.0, last)
     }
 
@@ -188,8 +188,14 @@ impl ErfcTable {
     /// compiler drop the bounds checks).
     #[inline(always)]
     fn pair_at(&self, i: i32) -> (f32, f32) {
-        let i = (i as usize).min(self.values.len() - 2);
-        (self.values[i], self.values[i + 1])
+        let [a, b] = self.pairs[(i as usize).min(self.last_cell())];
+        (a, b)
+    }
+
+    /// The last cell's index.
+    #[inline(always)]
+    fn last_cell(&self) -> usize {
+        self.pairs.len() - 1
     }
 
     /// [`Self::pair_at`] of every lane.
@@ -211,7 +217,7 @@ impl ErfcTable {
     #[inline]
     fn pairs_avx2(&self, ti: &[i32; CHUNK]) -> ([f32; CHUNK], [f32; CHUNK]) {
         use std::arch::x86_64::*;
-        let last = self.pairs.len() - 1;
+        let last = self.last_cell();
         let mut a = [0.0f32; CHUNK];
         let mut b = [0.0f32; CHUNK];
         for h in 0..CHUNK / 8 {
@@ -971,7 +977,7 @@ mod tests {
     #[test]
     fn table_index_is_the_floor_or_one_below_at_integers() {
         let table = ErfcTable::new();
-        let last = (table.values.len() - 2) as f32;
+        let last = table.last_cell() as f32;
         let mut t = 0.0f32;
         while t <= last {
             for probe in [t, t + 0.001, t + 0.25, t + 0.5, t + 0.75, t + 0.999] {
