@@ -1086,6 +1086,36 @@ mod tests {
             .collect()
     }
 
+    /// Asserts that the incremental scores `li` equal the full ones `lf`
+    /// (finite) to rounding; returns how many were compared.
+    fn assert_scores_agree(li: &[f64], lf: &[f64], what: &str) -> usize {
+        assert_eq!(li.len(), lf.len(), "{what}");
+        for (a, b) in li.iter().zip(lf) {
+            assert!(b.is_finite(), "{what}: {b}");
+            assert!(
+                (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                "{what}: {a} vs {b}"
+            );
+        }
+        li.len()
+    }
+
+    /// Ends the frame in both models (incremental, full) for `states` and
+    /// asserts that every particle's occlusion posterior is the same.
+    fn end_frames_agree(
+        ends: [(&RigidModel, &FrameTerms, &mut Vec<CacheSlot>); 2],
+        states: &[RigidState],
+        what: &str,
+    ) {
+        let [(inc, obs_i, aux_i), (full, obs_f, aux_f)] = ends;
+        inc.end_frame(obs_i, states, aux_i).unwrap();
+        full.end_frame(obs_f, states, aux_f).unwrap();
+        for (a, b) in aux_i.iter().zip(aux_f.iter()) {
+            let (ca, cb) = (inc.cache(*a).unwrap(), full.cache(*b).unwrap());
+            assert_eq!(ca.occlusion(), cb.occlusion(), "{what}");
+        }
+    }
+
     #[test]
     fn incremental_and_full_log_likelihoods_agree() {
         let (shapes, gt, cam) = scene();
@@ -1113,14 +1143,7 @@ mod tests {
                 }
                 let li = batch_call(&inc, &obs_i, frame, block, &states, &mut aux_i);
                 let lf = batch_call(&full, &obs_f, frame, block, &states, &mut aux_f);
-                for (a, b) in li.iter().zip(&lf) {
-                    assert!(b.is_finite());
-                    assert!(
-                        (a - b).abs() <= 1e-9 * b.abs().max(1.0),
-                        "frame {frame} block {block}: {a} vs {b}"
-                    );
-                    checked += 1;
-                }
+                checked += assert_scores_agree(&li, &lf, &format!("frame {frame} block {block}"));
                 if block == 3 {
                     // Resampling duplicates particles: particle i takes
                     // particle i/2's state and slot.
@@ -1130,13 +1153,8 @@ mod tests {
                     aux_f = parents.iter().map(|&p| aux_f[p]).collect();
                 }
             }
-            inc.end_frame(&obs_i, &states, &mut aux_i).unwrap();
-            full.end_frame(&obs_f, &states, &mut aux_f).unwrap();
-            for (a, b) in aux_i.iter().zip(&aux_f) {
-                let ca = inc.cache(*a).unwrap();
-                let cb = full.cache(*b).unwrap();
-                assert_eq!(ca.occlusion(), cb.occlusion());
-            }
+            let ends = [(&inc, &obs_i, &mut aux_i), (&full, &obs_f, &mut aux_f)];
+            end_frames_agree(ends, &states, &format!("frame {frame}"));
         }
         assert_eq!(checked, 3 * 8 * n);
         // The occlusion posterior moved off its prior where the occluder is.
@@ -1160,24 +1178,15 @@ mod tests {
             let (obs_i, obs_f) = (inc.observe(&depth).unwrap(), full.observe(&depth).unwrap());
             let li = batch_call(&inc, &obs_i, frame, 0, &states, &mut aux_i);
             let lf = batch_call(&full, &obs_f, frame, 0, &states, &mut aux_f);
-            for (a, b) in li.iter().zip(&lf) {
-                assert!(
-                    (a - b).abs() <= 1e-9 * b.abs().max(1.0),
-                    "frame {frame}: {a} vs {b}"
-                );
-            }
+            assert_scores_agree(&li, &lf, &format!("frame {frame}"));
             // Move every object before the posterior, without scoring.
             for s in states.iter_mut() {
                 for b in s.bodies.iter_mut() {
                     b.pose = jitter(&[b.pose], &mut rng, 0.02)[0];
                 }
             }
-            inc.end_frame(&obs_i, &states, &mut aux_i).unwrap();
-            full.end_frame(&obs_f, &states, &mut aux_f).unwrap();
-            for (a, b) in aux_i.iter().zip(&aux_f) {
-                let (ca, cb) = (inc.cache(*a).unwrap(), full.cache(*b).unwrap());
-                assert_eq!(ca.occlusion(), cb.occlusion(), "frame {frame}");
-            }
+            let ends = [(&inc, &obs_i, &mut aux_i), (&full, &obs_f, &mut aux_f)];
+            end_frames_agree(ends, &states, &format!("frame {frame}"));
         }
     }
 
