@@ -14,10 +14,9 @@
 
 use std::time::Duration;
 
+use cpf_tracker::experiments::boxes::BoxesConfig;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use indicatif::ProgressBar;
-use tracker::experiments::boxes::BoxesConfig;
-use tracker::simulate::simulate_in_memory;
+use scene_sim::simulate_in_memory;
 use tracker::track::track_sequence;
 
 const FRAMES: usize = 6;
@@ -31,7 +30,7 @@ fn bench(c: &mut Criterion) {
     group.throughput(Throughput::Elements(FRAMES as u64));
     group.sample_size(10);
     for &n in &cfg.boxes {
-        let seq = simulate_in_memory(&cfg.sim_config(n), &ProgressBar::hidden()).expect("simulate");
+        let seq = simulate_in_memory(&cfg.sim_config(n), &|_, _| {}).expect("simulate");
         for &f in &cfg.filters {
             let tc = cfg.track_config(f, n, 0);
             group.bench_function(format!("{n}boxes/{}", f.name()), |b| {

@@ -13,11 +13,9 @@
 use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use indicatif::ProgressBar;
+use scene_sim::{SimConfig, simulate_in_memory};
 use tracker::likelihood::{FrameTerms, PixelModel, TermTables};
-use tracker::rigid_model::LikelihoodMode;
-use tracker::simulate::{SimConfig, simulate_in_memory};
-use tracker::track::{TrackConfig, track_sequence};
+use tracker::track::{ScoringKind, TrackConfig, track_sequence};
 
 const FRAMES: usize = 20;
 
@@ -28,24 +26,18 @@ fn bench(c: &mut Criterion) {
         seed: 11,
         ..SimConfig::default()
     };
-    let seq = simulate_in_memory(&sim, &ProgressBar::hidden()).expect("simulate");
+    let seq = simulate_in_memory(&sim, &|_, _| {}).expect("simulate");
     let mut group = c.benchmark_group("track_12_boxes_2000_evals");
     group.throughput(Throughput::Elements(FRAMES as u64));
     group.sample_size(10);
     for (k, label) in [(8u32, "80x60"), (2, "320x240")] {
-        for mode in [LikelihoodMode::Incremental, LikelihoodMode::Full] {
-            let mut cfg = TrackConfig {
+        for scoring in [ScoringKind::Incremental, ScoringKind::Full] {
+            let cfg = TrackConfig {
                 downsample: k,
+                scoring,
                 ..TrackConfig::default()
             };
-            cfg.model.mode = mode;
-            let name = format!(
-                "{label}/{}",
-                match mode {
-                    LikelihoodMode::Incremental => "incremental",
-                    LikelihoodMode::Full => "full",
-                }
-            );
+            let name = format!("{label}/{}", scoring.likelihood_name());
             group.bench_function(name, |b| {
                 b.iter_custom(|iters| {
                     let mut total = 0.0;

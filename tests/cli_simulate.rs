@@ -6,12 +6,11 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 use depth_render::{NO_SURFACE, Shape};
-use indicatif::ProgressBar;
 use nalgebra::Vector3;
 use parry3d::query::intersection_test;
 use parry3d::shape::Cuboid;
-use tracker::sequence::Sequence;
-use tracker::simulate::{SimConfig, simulate_in_memory};
+use scene_sim::{SimConfig, simulate_in_memory};
+use sequence::Sequence;
 
 fn simulate(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_cpf-tracker"))
@@ -244,7 +243,7 @@ fn library_in_memory_equals_the_cli_output() {
         camera: *disk.camera(),
         ..SimConfig::default()
     };
-    let mem = simulate_in_memory(&cfg, &ProgressBar::hidden()).unwrap();
+    let mem = simulate_in_memory(&cfg, &|_, _| {}).unwrap();
     for f in 0..2 {
         assert!(
             mem.load_frame(f).unwrap() == disk.load_frame(f).unwrap(),
@@ -410,7 +409,7 @@ const QUARTER_RESOLUTION_TOLERANCE: f64 = 0.06;
 
 #[test]
 fn every_box_stays_at_least_min_visible_in_every_frame() {
-    use tracker::simulate::simulate_motion;
+    use scene_sim::simulate_motion;
     let mut worst = f64::INFINITY;
     for (boxes, seed) in [(3, 0), (6, 0), (12, 0), (6, 1)] {
         let cfg = SimConfig {
@@ -447,7 +446,7 @@ fn without_the_constraint_boxes_do_get_hidden() {
     // The check is what keeps boxes visible: with --min-visible 0 the same
     // scene hides some box far more (this is the sequence the box
     // experiment found unusable).
-    use tracker::simulate::simulate_motion;
+    use scene_sim::simulate_motion;
     let cfg = SimConfig {
         boxes: 6,
         frames: 90,

@@ -1,4 +1,4 @@
-//! The sequence format on disk (`tracker::sequence`): the documented example
+//! The sequence format on disk (`sequence`): the documented example
 //! loads, round trips are exact, and every kind of bad input gives an error
 //! naming the file or field.
 
@@ -7,7 +7,7 @@ use std::path::Path;
 use depth_render::png::write_depth_png;
 use depth_render::{Camera, NO_SURFACE, Shape};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
-use tracker::sequence::{ObjectDef, Sequence, SequenceMeta, SequenceWriter};
+use sequence::{ObjectDef, Sequence, SequenceMeta, SequenceWriter};
 
 /// The example of `datasets/README.md` and of the issue, verbatim.
 const EXAMPLE: &str = r#"(

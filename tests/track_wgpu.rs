@@ -10,10 +10,8 @@
 
 use std::path::Path;
 
-use indicatif::ProgressBar;
-use tracker::rigid_model::LikelihoodMode;
-use tracker::simulate::{SimConfig, simulate_in_memory};
-use tracker::track::{RendererKind, TrackConfig, TrackResult, track_sequence};
+use scene_sim::{SimConfig, simulate_in_memory};
+use tracker::track::{ScoringKind, TrackConfig, TrackResult, track_sequence};
 
 /// Whether a wgpu adapter exists; panics if none and `CPF_REQUIRE_WGPU` is set.
 fn have_wgpu() -> bool {
@@ -69,14 +67,14 @@ fn wgpu_track_is_close_to_the_cpu_full_track() {
         kinect: None,
         ..SimConfig::default()
     };
-    let seq = simulate_in_memory(&sim, &ProgressBar::hidden()).expect("simulate");
-    let mut cpu = TrackConfig {
+    let seq = simulate_in_memory(&sim, &|_, _| {}).expect("simulate");
+    let cpu = TrackConfig {
         evals: 600,
+        scoring: ScoringKind::Full,
         ..TrackConfig::default()
     };
-    cpu.model.mode = LikelihoodMode::Full;
     let gpu = TrackConfig {
-        renderer: RendererKind::Wgpu,
+        scoring: ScoringKind::Wgpu,
         ..cpu
     };
     let a = track_sequence(&seq, &cpu, &mut |_, _| {}).expect("cpu track");

@@ -21,11 +21,9 @@
 //!   lost box (measured: 1 box ≈ 6 mm; 3 boxes, seed 2: 14, 20 and 46 mm —
 //!   the last is over the bound, see `three_boxes_kinect`).
 
-use indicatif::ProgressBar;
-use tracker::rigid_model::LikelihoodMode;
-use tracker::sequence::Sequence;
-use tracker::simulate::{SimConfig, simulate_in_memory};
-use tracker::track::{FilterKind, TrackConfig, TrackResult, track_sequence};
+use scene_sim::{SimConfig, simulate_in_memory};
+use sequence::Sequence;
+use tracker::track::{FilterKind, ScoringKind, TrackConfig, TrackResult, track_sequence};
 
 fn sequence(boxes: usize, frames: usize, seed: u64, kinect: bool) -> Sequence {
     let mut sim = SimConfig {
@@ -37,7 +35,7 @@ fn sequence(boxes: usize, frames: usize, seed: u64, kinect: bool) -> Sequence {
     if !kinect {
         sim.kinect = None;
     }
-    simulate_in_memory(&sim, &ProgressBar::hidden()).expect("simulate")
+    simulate_in_memory(&sim, &|_, _| {}).expect("simulate")
 }
 
 fn run(seq: &Sequence, cfg: &TrackConfig) -> TrackResult {
@@ -105,8 +103,10 @@ fn incremental_and_full_track_identically() {
         evals: 600,
         ..Default::default()
     };
-    let mut full = inc;
-    full.model.mode = LikelihoodMode::Full;
+    let full = TrackConfig {
+        scoring: ScoringKind::Full,
+        ..inc
+    };
     let a = run(&seq, &inc);
     let b = run(&seq, &full);
     // Same terms, summed in another order (f64): the weights agree to

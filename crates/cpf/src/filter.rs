@@ -193,6 +193,10 @@ pub struct CoordinateParticleFilter<S, A = ()> {
     // Scratch buffers reused across frames.
     ll: Vec<f64>,
     ancestors: Vec<usize>,
+    /// Per particle: the first child of its parent at the last resampling.
+    first_child: Vec<bool>,
+    /// Per particle: has a child (scratch of `apply_ancestors`).
+    seen: Vec<bool>,
     states_tmp: Vec<S>,
     previous_tmp: Vec<S>,
     aux_tmp: Vec<A>,
@@ -237,6 +241,8 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
             log_evidence: 0.0,
             ll: vec![0.0; n],
             ancestors: vec![0; n],
+            first_child: Vec::with_capacity(n),
+            seen: Vec::with_capacity(n),
             config,
         })
     }
@@ -423,35 +429,37 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
         Ok(report)
     }
 
-    /// Copies every particle's parent (`self.ancestors`) into double buffers
-    /// with `clone_from` (reusing allocations), then swaps them in.
-    /// After the last block `previous` is dead (the next frame replaces it),
-    /// so it is not copied.
+    /// Makes every particle a copy of its parent (`self.ancestors`), through
+    /// double buffers: a parent's first child takes the parent's value
+    /// itself (a swap, nothing copied), every further child a `clone_from`
+    /// of it (reusing the buffer's allocations). So a model whose aux is a
+    /// large per-particle cache pays one copy per duplicate a resampling
+    /// made, and nothing for the particles it kept. After the last block
+    /// `previous` is dead (the next frame replaces it), so it is not copied.
     fn apply_ancestors(&mut self, last_block: bool) {
         let d = self.config.blocks.dim();
         let a = &self.ancestors;
-        let parallel = self.config.parallel && a.len() >= PARALLEL_MIN_PARTICLES;
-        let (states, previous, aux) = (&self.states, &self.previous, &self.aux);
-        for_each(parallel, &mut self.states_tmp, |i, s| {
-            s.clone_from(&states[a[i]])
-        });
-        if !last_block {
-            for_each(parallel, &mut self.previous_tmp, |i, s| {
-                s.clone_from(&previous[a[i]])
-            });
+        // first[i]: particle i is the first child of its parent.
+        self.first_child.clear();
+        self.first_child.resize(a.len(), false);
+        self.seen.clear();
+        self.seen.resize(a.len(), false);
+        for (i, &p) in a.iter().enumerate() {
+            self.first_child[i] = !self.seen[p];
+            self.seen[p] = true;
         }
-        for_each(parallel, &mut self.aux_tmp, |i, s| s.clone_from(&aux[a[i]]));
+        let first = &self.first_child;
+        copy_by_ancestry(&mut self.states, &mut self.states_tmp, a, first);
+        if !last_block {
+            copy_by_ancestry(&mut self.previous, &mut self.previous_tmp, a, first);
+        }
+        copy_by_ancestry(&mut self.aux, &mut self.aux_tmp, a, first);
         for (i, row) in self.noise_tmp.chunks_mut(d).enumerate() {
             row.copy_from_slice(&self.noise[a[i] * d..(a[i] + 1) * d]);
         }
         for (i, c) in self.cached_tmp.iter_mut().enumerate() {
             *c = self.cached[a[i]];
         }
-        std::mem::swap(&mut self.states, &mut self.states_tmp);
-        if !last_block {
-            std::mem::swap(&mut self.previous, &mut self.previous_tmp);
-        }
-        std::mem::swap(&mut self.aux, &mut self.aux_tmp);
         std::mem::swap(&mut self.noise, &mut self.noise_tmp);
         std::mem::swap(&mut self.cached, &mut self.cached_tmp);
     }
@@ -548,15 +556,25 @@ impl<S: Clone + Send + Sync + AsRef<[f64]>, A: Clone + Send + Sync> CoordinatePa
     }
 }
 
-/// `f(i, &mut items[i])` for every item, in parallel or not.
-fn for_each<T: Send>(parallel: bool, items: &mut [T], f: impl Fn(usize, &mut T) + Sync + Send) {
-    if parallel {
-        items
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(PARALLEL_CHUNK)
-            .for_each(|(i, t)| f(i, t));
-    } else {
-        items.iter_mut().enumerate().for_each(|(i, t)| f(i, t));
+/// Replaces `items` by `items[ancestors[i]]` for every `i`, using `tmp`
+/// (same length) as the second buffer: the duplicates are cloned first,
+/// while every parent is still in place, then each parent is swapped into
+/// its first child's place (`first[i]`), and the buffers are swapped.
+fn copy_by_ancestry<T: Clone>(
+    items: &mut Vec<T>,
+    tmp: &mut Vec<T>,
+    ancestors: &[usize],
+    first: &[bool],
+) {
+    for (i, &p) in ancestors.iter().enumerate() {
+        if !first[i] {
+            tmp[i].clone_from(&items[p]);
+        }
     }
+    for (i, &p) in ancestors.iter().enumerate() {
+        if first[i] {
+            std::mem::swap(&mut tmp[i], &mut items[p]);
+        }
+    }
+    std::mem::swap(items, tmp);
 }

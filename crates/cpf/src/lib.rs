@@ -42,6 +42,8 @@
 //! ([`FilterError::AllWeightsZero`], the default) or a reset to uniform
 //! weights flagged in the [`StepReport`]. NaN never reaches the weights.
 
+#![forbid(unsafe_code)]
+
 pub mod blocks;
 pub mod error;
 pub mod estimate;

@@ -9,6 +9,7 @@ use std::str::FromStr;
 use crate::camera::Camera;
 use crate::cpu::CpuRenderer;
 use crate::error::RenderError;
+#[cfg(feature = "wgpu")]
 use crate::gpu::WgpuRenderer;
 use crate::pose::RenderPose;
 use crate::scene::Shape;
@@ -216,12 +217,18 @@ pub(crate) fn check_batch(
     Ok(n)
 }
 
+/// Why `BackendChoice::Wgpu` fails in a build without the `wgpu` feature.
+#[cfg(not(feature = "wgpu"))]
+const NO_WGPU: &str =
+    "this build of depth-render has no wgpu backend (cargo feature `wgpu` is off)";
+
 /// A renderer on whichever backend was chosen: the type applications hold.
 #[derive(Debug)]
 pub enum Renderer {
     /// The CPU backend.
     Cpu(CpuRenderer),
-    /// The wgpu backend.
+    /// The wgpu backend (cargo feature `wgpu`).
+    #[cfg(feature = "wgpu")]
     Wgpu(Box<WgpuRenderer>),
 }
 
@@ -232,7 +239,10 @@ impl Renderer {
     pub fn new(choice: BackendChoice) -> Result<Renderer, RenderError> {
         match choice {
             BackendChoice::Cpu => Ok(Renderer::Cpu(CpuRenderer::new())),
+            #[cfg(feature = "wgpu")]
             BackendChoice::Wgpu => Ok(Renderer::Wgpu(Box::new(WgpuRenderer::new()?))),
+            #[cfg(not(feature = "wgpu"))]
+            BackendChoice::Wgpu => Err(RenderError::Gpu(NO_WGPU.into())),
             BackendChoice::Auto => Ok(Self::auto()),
         }
     }
@@ -242,6 +252,12 @@ impl Renderer {
         Renderer::Cpu(CpuRenderer::new())
     }
 
+    #[cfg(not(feature = "wgpu"))]
+    fn auto() -> Renderer {
+        Renderer::Cpu(CpuRenderer::new()).with_note(format!("auto: {NO_WGPU}"))
+    }
+
+    #[cfg(feature = "wgpu")]
     fn auto() -> Renderer {
         match WgpuRenderer::new_hardware_only() {
             Ok(Ok(g)) => Renderer::Wgpu(Box::new(g)),
@@ -253,6 +269,8 @@ impl Renderer {
         }
     }
 
+    // Without the `wgpu` feature the CPU is the only variant.
+    #[allow(irrefutable_let_patterns)]
     fn with_note(mut self, note: String) -> Renderer {
         if let Renderer::Cpu(c) = &mut self {
             c.note = Some(note);
@@ -265,6 +283,7 @@ impl BatchRenderer for Renderer {
     fn info(&self) -> BackendInfo {
         match self {
             Renderer::Cpu(c) => c.info(),
+            #[cfg(feature = "wgpu")]
             Renderer::Wgpu(g) => g.info(),
         }
     }
@@ -272,6 +291,7 @@ impl BatchRenderer for Renderer {
     fn max_dimension(&self) -> u32 {
         match self {
             Renderer::Cpu(c) => c.max_dimension(),
+            #[cfg(feature = "wgpu")]
             Renderer::Wgpu(g) => g.max_dimension(),
         }
     }
@@ -285,6 +305,7 @@ impl BatchRenderer for Renderer {
     ) -> Result<(), RenderError> {
         match self {
             Renderer::Cpu(c) => c.render_batch(camera, shapes, poses, out),
+            #[cfg(feature = "wgpu")]
             Renderer::Wgpu(g) => g.render_batch(camera, shapes, poses, out),
         }
     }
@@ -300,6 +321,7 @@ impl BatchRenderer for Renderer {
     ) -> Result<(), RenderError> {
         match self {
             Renderer::Cpu(c) => c.reduce_batch(camera, shapes, poses, observed, f, out),
+            #[cfg(feature = "wgpu")]
             Renderer::Wgpu(g) => g.reduce_batch(camera, shapes, poses, observed, f, out),
         }
     }

@@ -41,11 +41,13 @@
 //! # Ok::<(), depth_render::RenderError>(())
 //! ```
 
+pub mod atomic;
 pub mod backend;
 pub mod camera;
 pub mod cpu;
 pub mod error;
 pub mod geometry;
+#[cfg(feature = "wgpu")]
 pub mod gpu;
 pub mod png;
 pub mod pose;
@@ -57,6 +59,7 @@ pub use backend::{Backend, BackendChoice, BackendInfo, BatchRenderer, PixelFn, R
 pub use camera::Camera;
 pub use cpu::CpuRenderer;
 pub use error::RenderError;
+#[cfg(feature = "wgpu")]
 pub use gpu::WgpuRenderer;
 pub use pose::{PoseMatrix, RenderPose};
 pub use raster::{PreparedBox, Rasterizer, Z_NEAR, footprint};

@@ -18,9 +18,8 @@
 //! Reading accepts only 16-bit single-channel PNGs; 8-bit, colour and
 //! corrupt files are rejected with an error naming the file.
 
-use std::fs::File;
-use std::io::BufWriter;
-use std::path::{Path, PathBuf};
+use std::io;
+use std::path::Path;
 
 use image::{DynamicImage, ImageBuffer, ImageFormat, Luma};
 
@@ -88,15 +87,6 @@ pub fn u16_to_depth(values: &[u16], depth_scale: f64) -> Result<Vec<f32>, Render
         .collect())
 }
 
-/// The temporary name a file is written under before being renamed to `path`.
-fn temp_name(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "depth.png".to_string());
-    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
-}
-
 /// Writes a `width × height` depth image (row-major, metres) as a 16-bit grey
 /// PNG with metres = value × `depth_scale` (see the module docs for how
 /// "no surface", overflow and bad values are handled).
@@ -146,24 +136,12 @@ pub fn write_u16_png(
         .ok_or_else(|| {
             RenderError::invalid("values", format!("length does not match {width}×{height}"))
         })?;
-    let tmp = temp_name(path);
-    let result = (|| -> Result<(), String> {
-        let f = File::create(&tmp).map_err(|e| format!("cannot create file: {e}"))?;
-        let mut w = BufWriter::new(f);
+    crate::atomic::write_atomic_with(path, |w| {
         DynamicImage::ImageLuma16(img)
-            .write_to(&mut w, ImageFormat::Png)
-            .map_err(|e| format!("cannot write PNG: {e}"))?;
-        let f = w
-            .into_inner()
-            .map_err(|e| format!("cannot write PNG: {e}"))?;
-        f.sync_all().map_err(|e| format!("cannot write PNG: {e}"))?;
-        std::fs::rename(&tmp, path)
-            .map_err(|e| format!("cannot rename temporary file into place: {e}"))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(file_err)
+            .write_to(w, ImageFormat::Png)
+            .map_err(io::Error::other)
+    })
+    .map_err(|e| file_err(format!("cannot write PNG: {e}")))
 }
 
 /// Reads a 16-bit grey PNG written with [`write_depth_png`] (or any TUM/BOP

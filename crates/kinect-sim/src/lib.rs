@@ -39,6 +39,8 @@
 //! sensor gives no reading (output). Configurations load from RON with
 //! [`KinectConfig::load`]; any field left out takes its default.
 
+#![forbid(unsafe_code)]
+
 pub mod config;
 pub mod dots;
 pub mod dropout;

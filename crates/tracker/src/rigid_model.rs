@@ -7,21 +7,28 @@
 //! rz), object after object, so per-coordinate CPF blocks are
 //! `Blocks::per_coordinate(6·n)` and per-object blocks `Blocks::grouped(6·n, 6)`.
 //!
+//! # Scoring paths
+//! A model is built for one [`Scoring`] path, chosen once: incremental CPU
+//! (the default), full CPU (the reference), or a batch renderer (every
+//! particle's whole image in one call per block, normally wgpu; see
+//! [`crate::batch`]). All three keep the same per-particle cache and the
+//! same occlusion prediction; the batch path differs from the full one only
+//! in who renders the depth. The incremental likelihood runs on the CPU
+//! rasteriser only, so a batch renderer with it cannot be asked for.
+//!
 //! # Per-particle caches
-//! Each particle owns a [`ParticleCache`] in a pool held by the model (the
-//! particle's `Aux` is just the index of its slot, so resampling copies an
-//! integer, not images). A cache holds the poses and footprint rectangles
-//! the particle was last scored with, its per-pixel log terms and the
-//! rendered depths they were computed for, its per-pixel occlusion
-//! probabilities and its total log-likelihood. When resampling duplicates a
-//! particle, both copies point at one slot; at the next scoring call the
-//! duplicate gets a free slot and a copy of the cache. Terms with their
+//! Each particle's [`ParticleCache`] is its `cpf` aux data: the filter
+//! carries it through resampling, moving it to the parent's first child and
+//! cloning it only for the further duplicates. A cache holds the poses and
+//! footprint rectangles the particle was last scored with, its per-pixel
+//! log terms and the rendered depths they were computed for, its per-pixel
+//! occlusion probabilities and its total log-likelihood. Terms with their
 //! depths (one tile holds both) and occlusion probabilities are stored as
-//! 64×16-pixel tiles shared copy-on-write ([`crate::tiles`]), so that copy
-//! is a copy of tile pointers (none for tiles never written) and a later
+//! 64×16-pixel tiles shared copy-on-write ([`crate::tiles`]), so a clone is
+//! a copy of tile pointers (none for tiles never written) and a later
 //! write copies only the tiles it changes.
 //!
-//! # Incremental evaluation ([`LikelihoodMode::Incremental`], the default)
+//! # Incremental evaluation ([`Scoring::Incremental`], the default)
 //! A CPF block after the first one changes one object. The model finds the
 //! objects whose pose differs from the cached one, takes the rectangle
 //! `old ∪ new` footprint of each, re-renders that rectangle with every object
@@ -38,12 +45,13 @@
 //! outside them holds a rendered pixel. Each object's projection is cached
 //! per pose ([`depth_render::PreparedBox`]), so redrawing the unmoved
 //! neighbours inside a moved object's rectangle skips it.
-//! [`LikelihoodMode::Full`] renders and scores everything at every call (the
+//! [`Scoring::Full`] renders and scores everything at every call (the
 //! reference; a test checks both agree).
 //!
 //! # Occlusion
-//! Each frame, each particle's occlusion probabilities are propagated
-//! through the two-state chain for the frame interval (the prior), and
+//! Each frame ([`RigidModel::begin_frame`], once before every filter step),
+//! each particle's occlusion probabilities are propagated through the
+//! two-state chain for the frame interval (the prior), and
 //! after the last block ([`cpf::Model::end_frame`]) replaced by the
 //! posterior `p_o·o / (p_v(1−o) + p_o·o)` at the pixels the particle renders.
 //! The prediction is applied lazily, per tile, when a tile is next read or
@@ -52,16 +60,15 @@
 //! while a frame touches only the tiles near the boxes.
 
 use std::cell::RefCell;
-use std::sync::Mutex;
 
 use cpf::{Batch, BoxError, Model};
 use depth_render::pose::RenderPose;
 use depth_render::raster::{PreparedBox, Rasterizer, footprint_matrix};
 use depth_render::rect::PixelRect;
-use depth_render::{Camera, NO_SURFACE, Shape};
+use depth_render::{Camera, NO_SURFACE, Renderer, Shape};
 use nalgebra::{Isometry3, Vector3};
 
-use crate::gpu_scoring::GpuScoring;
+use crate::batch::BatchRender;
 use crate::likelihood::{FrameTerms, PixelModel, SUM_LANES, TermTables};
 use crate::process::{
     BodyState, NOISE_PER_BODY, OcclusionConfig, ParamError, ProcessConfig, ProcessStep,
@@ -70,14 +77,40 @@ use crate::spans::{Span, union_spans};
 use crate::team::Team;
 use crate::tiles::{OccChain, OccImage, TILE_LEN, TermTile, TiledImage, predict, row_segments};
 
-/// How the likelihood of a particle is evaluated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum LikelihoodMode {
-    /// Re-render and re-score only what a block changed (the default).
+/// How a model scores its particles: chosen once, when it is built (see
+/// the module docs).
+#[derive(Debug, Default)]
+pub enum Scoring {
+    /// CPU rasteriser; re-render and re-score only what a block changed
+    /// (the default).
     #[default]
     Incremental,
-    /// Re-render and re-score the whole image at every evaluation.
+    /// CPU rasteriser; re-render and re-score every object's footprints
+    /// at every evaluation (the reference).
     Full,
+    /// Every particle's whole image rendered in one batch per block by this
+    /// renderer (normally wgpu), and scored as [`Scoring::Full`] scores.
+    Batch(Renderer),
+}
+
+impl Scoring {
+    /// The name used in flags and CSV files: `incremental`, `full` or
+    /// `batch`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Scoring::Incremental => "incremental",
+            Scoring::Full => "full",
+            Scoring::Batch(_) => "batch",
+        }
+    }
+}
+
+/// The scoring path a built model runs (its [`Scoring`], with the batch
+/// renderer's buffers).
+enum Path {
+    Incremental,
+    Full,
+    Batch(BatchRender),
 }
 
 /// Every parameter of the tracking model.
@@ -89,8 +122,6 @@ pub struct ModelConfig {
     pub occlusion: OcclusionConfig,
     /// The pixel likelihood.
     pub pixel: PixelModel,
-    /// Incremental or full evaluation.
-    pub mode: LikelihoodMode,
 }
 
 impl ModelConfig {
@@ -140,11 +171,8 @@ impl RigidState {
     }
 }
 
-/// A particle's handle into the model's cache pool (its `cpf` aux data).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct CacheSlot(pub usize);
-
-/// What one particle was last scored with (see the module docs).
+/// What one particle was last scored with: its `cpf` aux data (see the
+/// module docs). Make them with [`RigidModel::initial_aux`].
 #[derive(Debug)]
 pub struct ParticleCache {
     isos: Vec<Isometry3<f64>>,
@@ -152,7 +180,7 @@ pub struct ParticleCache {
     boxes: Vec<PreparedBox>,
     rects: Vec<Option<PixelRect>>,
     /// Per-pixel log term and the rendered depth it was computed for
-    /// (incremental mode only; empty otherwise).
+    /// (incremental scoring only; empty otherwise).
     pix: TiledImage<TermTile>,
     /// Per-pixel occlusion probability, tiled copy-on-write, predicted
     /// lazily (see [`crate::tiles`]).
@@ -196,12 +224,6 @@ impl ParticleCache {
     /// The cached total log-likelihood.
     pub fn log_likelihood(&self) -> f64 {
         self.loglik
-    }
-
-    /// The per-pixel occlusion probabilities, row-major, as of the model's
-    /// current frame (the posterior after [`cpf::Model::end_frame`]).
-    pub fn occlusion(&self) -> Vec<f32> {
-        self.occ.to_vec()
     }
 }
 
@@ -256,14 +278,6 @@ thread_local! {
     static ROW: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
 }
 
-/// The particle caches and the occlusion chain they are predicted with.
-struct Pool {
-    caches: Vec<ParticleCache>,
-    chain: OccChain,
-    /// The filter frame of the chain's current epoch.
-    frame: Option<u64>,
-}
-
 /// The tracking model (see the module docs).
 pub struct RigidModel {
     shapes: Vec<Shape>,
@@ -276,10 +290,10 @@ pub struct RigidModel {
     step: ProcessStep,
     /// (p(occ | vis), p(occ | occ)) over the current frame interval.
     occ_transition: (f32, f32),
-    pool: Mutex<Pool>,
-    /// Batch-renderer (wgpu) scoring, when set: replaces the CPU paths of
-    /// `log_likelihoods` and `end_frame` (see [`crate::gpu_scoring`]).
-    gpu: Option<GpuScoring>,
+    /// One occlusion prediction per frame begun: the caches' tiles catch
+    /// up with it lazily.
+    chain: OccChain,
+    path: Path,
     /// Threads that score particles (as many as the rayon pool has).
     team: Team,
 }
@@ -300,14 +314,14 @@ pub enum ModelError {
 
 impl RigidModel {
     /// A model for boxes `shapes` seen by `camera` (already downsampled),
-    /// with `particles` cache slots whose occlusion starts at
-    /// `config.occlusion.initial`. Call [`RigidModel::begin_frame`] before
-    /// each filter step.
+    /// scored along `scoring`. Make the particles' aux data with
+    /// [`RigidModel::initial_aux`], and call [`RigidModel::begin_frame`]
+    /// before each filter step.
     pub fn new(
         shapes: &[Shape],
         camera: &Camera,
         config: ModelConfig,
-        particles: usize,
+        scoring: Scoring,
     ) -> Result<Self, ModelError> {
         config.validate()?;
         for (i, s) in shapes.iter().enumerate() {
@@ -317,91 +331,74 @@ impl RigidModel {
             return Err(ModelError::Mismatch("there are no objects to track".into()));
         }
         let raster = Rasterizer::new(camera)?;
-        let (width, height) = (camera.width as usize, camera.height as usize);
-        let occ = OccImage::new(width, height, config.occlusion.initial as f32);
+        let path = match scoring {
+            Scoring::Incremental => Path::Incremental,
+            Scoring::Full => Path::Full,
+            Scoring::Batch(r) => Path::Batch(BatchRender::new(r, camera, shapes)?),
+        };
+        let (a, b) = config.occlusion.transition(config.process.nominal_dt);
+        Ok(RigidModel {
+            shapes: shapes.to_vec(),
+            halves: shapes.iter().map(|s| s.half_extents()).collect(),
+            raster,
+            width: camera.width as usize,
+            height: camera.height as usize,
+            config,
+            tables: TermTables::new(&config.pixel),
+            step: config.process.step(config.process.nominal_dt),
+            occ_transition: (a as f32, b as f32),
+            chain: OccChain::default(),
+            path,
+            team: Team::like_rayon(),
+        })
+    }
+
+    /// What renders the likelihood's depth images: `"cpu rasteriser"`, or
+    /// the batch renderer's backend and adapter.
+    pub fn renderer_info(&self) -> String {
+        match &self.path {
+            Path::Batch(b) => b.info().to_string(),
+            Path::Incremental | Path::Full => "cpu rasteriser".into(),
+        }
+    }
+
+    /// Whether the model scores incrementally.
+    pub fn is_incremental(&self) -> bool {
+        matches!(self.path, Path::Incremental)
+    }
+
+    /// The aux data of `n` particles: caches that have scored nothing,
+    /// whose occlusion probabilities are `config.occlusion.initial`.
+    pub fn initial_aux(&self, n: usize) -> Vec<ParticleCache> {
+        let (w, h) = (self.width, self.height);
         let cache = ParticleCache {
             isos: Vec::new(),
             boxes: Vec::new(),
             rects: Vec::new(),
             pix: TiledImage::new(
-                match config.mode {
-                    LikelihoodMode::Incremental => width,
-                    LikelihoodMode::Full => 0,
-                },
-                height,
+                if self.is_incremental() { w } else { 0 },
+                h,
                 TermTile {
                     term: [0.0; TILE_LEN],
                     depth: [NO_SURFACE; TILE_LEN],
                 },
             ),
-            occ,
+            occ: OccImage::new(w, h, self.config.occlusion.initial as f32),
             loglik: 0.0,
             scored_epoch: 0,
             scored: false,
         };
-        let mut model = RigidModel {
-            shapes: shapes.to_vec(),
-            halves: shapes.iter().map(|s| s.half_extents()).collect(),
-            raster,
-            width,
-            height,
-            config,
-            tables: TermTables::new(&config.pixel),
-            step: config.process.step(config.process.nominal_dt),
-            occ_transition: (0.0, 0.0),
-            pool: Mutex::new(Pool {
-                caches: vec![cache; particles.max(1)],
-                chain: OccChain::default(),
-                frame: None,
-            }),
-            gpu: None,
-            team: Team::like_rayon(),
-        };
-        model.begin_frame(config.process.nominal_dt);
-        Ok(model)
+        vec![cache; n]
     }
 
-    /// Like [`RigidModel::new`], but every evaluation renders all particles'
-    /// whole images with `renderer` (one batch per block, normally wgpu) and
-    /// scores them on the CPU as [`LikelihoodMode::Full`] does (see
-    /// [`crate::gpu_scoring`]). `config.mode` must be `Full`.
-    pub fn with_renderer(
-        shapes: &[Shape],
-        camera: &Camera,
-        config: ModelConfig,
-        particles: usize,
-        renderer: depth_render::Renderer,
-    ) -> Result<Self, ModelError> {
-        if config.mode != LikelihoodMode::Full {
-            return Err(ModelError::Mismatch(
-                "likelihood: a batch renderer scores with the full likelihood only; the incremental one runs on the CPU rasteriser".into(),
-            ));
-        }
-        let mut model = Self::new(shapes, camera, config, particles)?;
-        let initial = config.occlusion.initial;
-        model.gpu = Some(GpuScoring::new(
-            renderer, camera, shapes, particles, initial,
-        )?);
-        Ok(model)
-    }
-
-    /// The batch-renderer scoring, when the model was built with
-    /// [`RigidModel::with_renderer`].
-    pub fn gpu(&self) -> Option<&GpuScoring> {
-        self.gpu.as_ref()
-    }
-
-    /// The aux data for `n` particles: slots `0..n`.
-    pub fn initial_aux(n: usize) -> Vec<CacheSlot> {
-        (0..n).map(CacheSlot).collect()
-    }
-
-    /// Sets the interval since the previous frame (seconds) for the next
-    /// filter step: process coefficients and occlusion transition.
+    /// Begins a frame `dt` seconds after the previous one (call it once
+    /// before every filter step): sets the process coefficients and the
+    /// occlusion transition, and starts the frame's occlusion prediction.
     pub fn begin_frame(&mut self, dt: f64) {
         self.step = self.config.process.step(dt);
         let (a, b) = self.config.occlusion.transition(dt);
         self.occ_transition = (a as f32, b as f32);
+        self.chain.push(self.occ_transition);
     }
 
     /// The boxes.
@@ -436,12 +433,13 @@ impl RigidModel {
         ))
     }
 
-    /// A copy of the cache of the particle with aux `slot`.
-    pub fn cache(&self, slot: CacheSlot) -> Option<ParticleCache> {
-        let pool = self.pool.lock().ok()?;
-        let mut c = pool.caches.get(slot.0).cloned()?;
-        c.occ.advance_all(&pool.chain);
-        Some(c)
+    /// The per-pixel occlusion probabilities of a particle's `cache`,
+    /// row-major, as of the current frame (the posterior after
+    /// [`cpf::Model::end_frame`]).
+    pub fn occlusion(&self, cache: &ParticleCache) -> Vec<f32> {
+        let mut occ = cache.occ.clone();
+        occ.advance_all(&self.chain);
+        occ.to_vec()
     }
 
     /// Renders `poses` (full image) into `depth`.
@@ -450,86 +448,15 @@ impl RigidModel {
         Ok(())
     }
 
-    fn lock_pool(&self) -> Result<std::sync::MutexGuard<'_, Pool>, BoxError> {
-        self.pool
-            .lock()
-            .map_err(|_| "the particle cache pool was poisoned by an earlier panic".into())
-    }
-
-    /// Gives every particle its own slot: duplicates left by resampling get
-    /// a free slot holding a copy of the shared cache. (Copying on the
-    /// team's threads was measured slower: the threads then contend for
-    /// the shared tiles' reference counts.)
-    fn unique_slots(pool: &mut Vec<ParticleCache>, aux: &mut [CacheSlot]) -> Result<(), BoxError> {
-        let mut used = vec![false; pool.len()];
-        let mut dups = Vec::new();
-        for (i, a) in aux.iter().enumerate() {
-            if a.0 >= pool.len() {
-                return Err(
-                    format!("particle {i} names cache slot {} of {}", a.0, pool.len()).into(),
-                );
-            }
-            if used[a.0] {
-                dups.push(i);
-            } else {
-                used[a.0] = true;
-            }
-        }
-        let mut free = (0..pool.len())
-            .filter(|&s| !used[s])
-            .collect::<Vec<_>>()
-            .into_iter();
-        for i in dups {
-            let src = aux[i].0;
-            let dst = match free.next() {
-                Some(d) => {
-                    let (a, b) = if src < d {
-                        let (l, r) = pool.split_at_mut(d);
-                        (&l[src], &mut r[0])
-                    } else {
-                        let (l, r) = pool.split_at_mut(src);
-                        (&r[0], &mut l[d])
-                    };
-                    b.clone_from(a);
-                    d
-                }
-                None => {
-                    let c = pool[src].clone();
-                    pool.push(c);
-                    pool.len() - 1
-                }
-            };
-            aux[i] = CacheSlot(dst);
-        }
-        Ok(())
-    }
-
-    /// Runs `f(particle, cache)` for every particle in parallel on the
-    /// model's [`Team`].
-    fn for_each_particle<F>(
-        &self,
-        pool: &mut [ParticleCache],
-        aux: &[CacheSlot],
-        out: &mut [f64],
-        f: F,
-    ) where
+    /// Runs `out[i] = f(i, &mut caches[i])` for every particle in parallel
+    /// on the model's [`Team`].
+    fn for_each_particle<F>(&self, caches: &mut [ParticleCache], out: &mut [f64], f: F)
+    where
         F: Fn(usize, &mut ParticleCache) -> f64 + Sync,
     {
-        let mut owner = vec![usize::MAX; pool.len()];
-        for (i, a) in aux.iter().enumerate() {
-            owner[a.0] = i;
-        }
-        let mut jobs: Vec<(&mut ParticleCache, usize, f64)> = pool
-            .iter_mut()
-            .zip(owner)
-            .filter(|(_, o)| *o != usize::MAX)
-            .map(|(c, o)| (c, o, 0.0))
-            .collect();
+        let mut jobs: Vec<(&mut ParticleCache, &mut f64)> = caches.iter_mut().zip(out).collect();
         self.team
-            .for_each_mut(&mut jobs, |_, (cache, i, r)| *r = f(*i, cache));
-        for (_, i, v) in jobs {
-            out[i] = v;
-        }
+            .for_each_mut(&mut jobs, |i, (cache, r)| **r = f(i, cache));
     }
 
     fn set_poses(&self, cache: &mut ParticleCache, state: &RigidState) {
@@ -621,13 +548,16 @@ impl RigidModel {
     }
 
     /// Full render and score of `state` over the bounding rectangle of every
-    /// object ([`LikelihoodMode::Full`], the reference).
+    /// object ([`Scoring::Full`], the reference). `rendered` is the
+    /// particle's whole image when a batch renderer drew it
+    /// ([`Scoring::Batch`]); otherwise the rectangle is drawn here.
     fn score_full(
         &self,
         cache: &mut ParticleCache,
         state: &RigidState,
         obs: &FrameTerms,
         chain: &OccChain,
+        rendered: Option<&[f32]>,
     ) -> f64 {
         self.begin_scoring(cache, state, chain);
         let Some(rect) = Self::all_rect(cache) else {
@@ -636,9 +566,15 @@ impl RigidModel {
         };
         let total = SCRATCH.with(|s| {
             ROW.with(|r| {
-                let mut depth = s.borrow_mut();
-                depth.resize(self.width * self.height, NO_SURFACE);
-                self.render_rect(cache, rect, &mut depth);
+                let mut scratch = s.borrow_mut();
+                let depth: &[f32] = match rendered {
+                    Some(d) => d,
+                    None => {
+                        scratch.resize(self.width * self.height, NO_SURFACE);
+                        self.render_rect(cache, rect, &mut scratch);
+                        &scratch
+                    }
+                };
                 let (row_terms, row_occ) = &mut *r.borrow_mut();
                 let (x0, x1) = (rect.x0 as usize, rect.x1 as usize);
                 row_terms.resize(x1 - x0 + 1, 0.0);
@@ -656,7 +592,7 @@ impl RigidModel {
         total
     }
 
-    /// The first evaluation of a frame in incremental mode: every object
+    /// The first evaluation of a frame in incremental scoring: every object
     /// may have moved, and the observation and occlusion prior changed, so
     /// every pixel an object covered or now covers is re-rendered and
     /// re-scored, visiting the row spans of the union of the old and new
@@ -885,7 +821,87 @@ impl RigidModel {
         lanes.iter().sum()
     }
 
-    fn check_obs(&self, obs: &FrameTerms) -> Result<(), BoxError> {
+    /// Replaces the occlusion probabilities of the particle's final `state`
+    /// by their posterior where it renders a surface (after the frame's
+    /// last block). `rendered` is its whole image when a batch renderer
+    /// drew it; otherwise the incremental cache's depths are used (normally
+    /// already those of `state`) or, in full scoring, the footprints are
+    /// drawn here.
+    fn posterior(
+        &self,
+        cache: &mut ParticleCache,
+        state: &RigidState,
+        obs: &FrameTerms,
+        rendered: Option<&[f32]>,
+    ) -> f64 {
+        let chain = &self.chain;
+        let incremental = self.is_incremental();
+        // Poses of the final state (normally already cached, and then so
+        // is its depth, in incremental scoring).
+        let cached = incremental
+            && cache.scored
+            && cache.isos.len() == state.bodies.len()
+            && cache
+                .isos
+                .iter()
+                .zip(&state.bodies)
+                .all(|(a, b)| *a == b.pose);
+        if !cached {
+            if incremental {
+                // Keeps the cached render in step with the poses.
+                self.score_first(cache, state, obs, chain);
+            } else {
+                self.set_poses(cache, state);
+            }
+        }
+        // Only the objects' footprints hold rendered pixels; the posterior
+        // elsewhere is the prior, which the lazy prediction gives without
+        // visiting them.
+        SPANS.with(|sp| {
+            SCRATCH.with(|s| {
+                let (rects, spans) = &mut *sp.borrow_mut();
+                rects.clear();
+                rects.extend(cache.rects.iter().flatten());
+                union_spans(rects, spans);
+                let mut scratch = s.borrow_mut();
+                let depth: &[f32] = match rendered {
+                    Some(d) => d,
+                    None if incremental => &[],
+                    None => {
+                        self.render_spans(cache, spans, &mut scratch);
+                        &scratch
+                    }
+                };
+                let tiles_x = cache.occ.tiles_x();
+                let (pix, occ) = (&cache.pix, &mut cache.occ);
+                for sp in spans.iter() {
+                    let base = sp.y * self.width;
+                    row_segments(tiles_x, sp.y, sp.x0, sp.x1, |k, off, a, b| {
+                        let d = if depth.is_empty() {
+                            &pix.tile(k).depth[off..=off + (b - a)]
+                        } else {
+                            &depth[base + a..=base + b]
+                        };
+                        let ot = occ.posterior_tile(k, chain);
+                        obs.posterior_row(base + a, d, &mut ot[off..=off + (b - a)]);
+                    });
+                }
+            })
+        });
+        // Terms and totals are recomputed at the next frame's first block.
+        cache.scored = false;
+        0.0
+    }
+
+    /// Checks that a batch of `states`, `caches` and outputs fits this
+    /// model and `obs`, and that a frame was begun.
+    fn check_batch(
+        &self,
+        obs: &FrameTerms,
+        states: &[RigidState],
+        caches: &[ParticleCache],
+        out: &[f64],
+    ) -> Result<(), BoxError> {
         if obs.width() != self.width || obs.height() != self.height {
             return Err(format!(
                 "observation is {}×{} but the model's camera is {}×{}",
@@ -896,13 +912,33 @@ impl RigidModel {
             )
             .into());
         }
+        let n = states.len();
+        if caches.len() != n || out.len() != n {
+            return Err(format!(
+                "{n} particles but {} caches and {} outputs",
+                caches.len(),
+                out.len()
+            )
+            .into());
+        }
+        let n_obj = self.shapes.len();
+        if let Some(i) = states.iter().position(|s| s.bodies.len() != n_obj) {
+            return Err(format!(
+                "particle {i} has {} bodies, the model tracks {n_obj}",
+                states[i].bodies.len()
+            )
+            .into());
+        }
+        if self.chain.epoch() == 0 {
+            return Err("no frame was begun: call RigidModel::begin_frame before each step".into());
+        }
         Ok(())
     }
 }
 
 impl Model for RigidModel {
     type State = RigidState;
-    type Aux = CacheSlot;
+    type Aux = ParticleCache;
     type Observation = FrameTerms;
 
     fn noise_dim(&self) -> usize {
@@ -954,36 +990,34 @@ impl Model for RigidModel {
     fn log_likelihoods(
         &self,
         obs: &FrameTerms,
-        batch: Batch<'_, RigidState, CacheSlot>,
+        batch: Batch<'_, RigidState, ParticleCache>,
         out: &mut [f64],
     ) -> Result<(), BoxError> {
-        self.check_obs(obs)?;
-        if let Some(gpu) = &self.gpu {
-            return gpu.log_likelihoods(obs, batch, self.occ_transition, out);
-        }
-        let mut guard = self.lock_pool()?;
-        let pool = &mut *guard;
-        Self::unique_slots(&mut pool.caches, batch.aux)?;
-        if pool.frame != Some(batch.frame) {
-            // A new frame: a new occlusion epoch.
-            pool.chain.push(self.occ_transition);
-            pool.frame = Some(batch.frame);
-        }
-        let chain = &pool.chain;
+        self.check_batch(obs, batch.states, batch.aux, out)?;
+        let chain = &self.chain;
         let epoch = chain.epoch();
-        let first = batch.block == 0;
-        let states = batch.states;
-        let mode = self.config.mode;
-        self.for_each_particle(&mut pool.caches, batch.aux, out, |i, cache| {
-            let state = &states[i];
-            if mode == LikelihoodMode::Full {
-                self.score_full(cache, state, obs, chain)
-            } else if first || !cache.scored || cache.scored_epoch != epoch {
-                self.score_first(cache, state, obs, chain)
-            } else {
-                self.score_incremental(cache, state, obs, chain)
-            }
-        });
+        let (first, states) = (batch.block == 0, batch.states);
+        match &self.path {
+            Path::Incremental => self.for_each_particle(batch.aux, out, |i, cache| {
+                if first || !cache.scored || cache.scored_epoch != epoch {
+                    self.score_first(cache, &states[i], obs, chain)
+                } else {
+                    self.score_incremental(cache, &states[i], obs, chain)
+                }
+            }),
+            Path::Full => self.for_each_particle(batch.aux, out, |i, cache| {
+                self.score_full(cache, &states[i], obs, chain, None)
+            }),
+            Path::Batch(r) => r.render_chunks(states, |range, tiles| {
+                let px = self.width * self.height;
+                let (caches, out) = (&mut batch.aux[range.clone()], &mut out[range.clone()]);
+                let states = &states[range];
+                self.for_each_particle(caches, out, |j, cache| {
+                    let depth = &tiles[j * px..(j + 1) * px];
+                    self.score_full(cache, &states[j], obs, chain, Some(depth))
+                });
+            })?,
+        }
         Ok(())
     }
 
@@ -991,70 +1025,25 @@ impl Model for RigidModel {
         &self,
         obs: &FrameTerms,
         states: &[RigidState],
-        aux: &mut [CacheSlot],
+        aux: &mut [ParticleCache],
     ) -> Result<(), BoxError> {
-        self.check_obs(obs)?;
-        if let Some(gpu) = &self.gpu {
-            return gpu.end_frame(obs, states, aux);
-        }
-        let mut guard = self.lock_pool()?;
-        let pool = &mut *guard;
-        Self::unique_slots(&mut pool.caches, aux)?;
-        let chain = &pool.chain;
         let mut scratch = vec![0.0; states.len()];
-        self.for_each_particle(&mut pool.caches, aux, &mut scratch, |i, cache| {
-            // Poses of the final state (normally already cached, and then so
-            // is its depth, in incremental mode).
-            let cached = self.config.mode == LikelihoodMode::Incremental
-                && cache.scored
-                && cache.isos.len() == states[i].bodies.len()
-                && cache
-                    .isos
-                    .iter()
-                    .zip(&states[i].bodies)
-                    .all(|(a, b)| *a == b.pose);
-            let incremental = self.config.mode == LikelihoodMode::Incremental;
-            if !cached {
-                if incremental {
-                    // Keeps the cached render in step with the poses.
-                    self.score_first(cache, &states[i], obs, chain);
-                } else {
-                    self.set_poses(cache, &states[i]);
-                }
-            }
-            // Only the objects' footprints hold rendered pixels; the
-            // posterior elsewhere is the prior, which the lazy prediction
-            // gives without visiting them.
-            SPANS.with(|sp| {
-                SCRATCH.with(|s| {
-                    let (rects, spans) = &mut *sp.borrow_mut();
-                    rects.clear();
-                    rects.extend(cache.rects.iter().flatten());
-                    union_spans(rects, spans);
-                    let mut depth = s.borrow_mut();
-                    if !incremental {
-                        self.render_spans(cache, spans, &mut depth);
-                    }
-                    let tiles_x = cache.occ.tiles_x();
-                    let (pix, occ) = (&cache.pix, &mut cache.occ);
-                    for sp in spans.iter() {
-                        let base = sp.y * self.width;
-                        row_segments(tiles_x, sp.y, sp.x0, sp.x1, |k, off, a, b| {
-                            let d = if incremental {
-                                &pix.tile(k).depth[off..=off + (b - a)]
-                            } else {
-                                &depth[base + a..=base + b]
-                            };
-                            let ot = occ.posterior_tile(k, chain);
-                            obs.posterior_row(base + a, d, &mut ot[off..=off + (b - a)]);
-                        });
-                    }
+        self.check_batch(obs, states, aux, &scratch)?;
+        match &self.path {
+            Path::Incremental | Path::Full => {
+                self.for_each_particle(aux, &mut scratch, |i, cache| {
+                    self.posterior(cache, &states[i], obs, None)
                 })
-            });
-            // Terms and totals are recomputed at the next frame's first block.
-            cache.scored = false;
-            0.0
-        });
+            }
+            Path::Batch(r) => r.render_chunks(states, |range, tiles| {
+                let px = self.width * self.height;
+                let (caches, out) = (&mut aux[range.clone()], &mut scratch[range.clone()]);
+                let states = &states[range];
+                self.for_each_particle(caches, out, |j, cache| {
+                    self.posterior(cache, &states[j], obs, Some(&tiles[j * px..(j + 1) * px]))
+                });
+            })?,
+        }
         Ok(())
     }
 }
@@ -1067,16 +1056,23 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
-    /// An incremental and a full model of the same scene, `n` slots each.
-    fn both_modes(shapes: &[Shape], cam: &Camera, n: usize) -> (RigidModel, RigidModel) {
-        let cfg = |mode| ModelConfig {
-            mode,
-            ..Default::default()
-        };
+    fn build(shapes: &[Shape], cam: &Camera, scoring: Scoring) -> RigidModel {
+        RigidModel::new(shapes, cam, ModelConfig::default(), scoring).unwrap()
+    }
+
+    /// An incremental and a full model of the same scene.
+    fn both_modes(shapes: &[Shape], cam: &Camera) -> (RigidModel, RigidModel) {
         (
-            RigidModel::new(shapes, cam, cfg(LikelihoodMode::Incremental), n).unwrap(),
-            RigidModel::new(shapes, cam, cfg(LikelihoodMode::Full), n).unwrap(),
+            build(shapes, cam, Scoring::Incremental),
+            build(shapes, cam, Scoring::Full),
         )
+    }
+
+    /// Begins a frame of 1/30 s in each model.
+    fn begin(models: [&mut RigidModel; 2]) {
+        for m in models {
+            m.begin_frame(1.0 / 30.0);
+        }
     }
 
     /// `n` particles at rest near `gt` (1 cm / 0.01 rad jitter).
@@ -1103,7 +1099,7 @@ mod tests {
     /// Ends the frame in both models (incremental, full) for `states` and
     /// asserts that every particle's occlusion posterior is the same.
     fn end_frames_agree(
-        ends: [(&RigidModel, &FrameTerms, &mut Vec<CacheSlot>); 2],
+        ends: [(&RigidModel, &FrameTerms, &mut Vec<ParticleCache>); 2],
         states: &[RigidState],
         what: &str,
     ) {
@@ -1111,8 +1107,7 @@ mod tests {
         inc.end_frame(obs_i, states, aux_i).unwrap();
         full.end_frame(obs_f, states, aux_f).unwrap();
         for (a, b) in aux_i.iter().zip(aux_f.iter()) {
-            let (ca, cb) = (inc.cache(*a).unwrap(), full.cache(*b).unwrap());
-            assert_eq!(ca.occlusion(), cb.occlusion(), "{what}");
+            assert_eq!(inc.occlusion(a), full.occlusion(b), "{what}");
         }
     }
 
@@ -1120,13 +1115,14 @@ mod tests {
     fn incremental_and_full_log_likelihoods_agree() {
         let (shapes, gt, cam) = scene();
         let n = 12;
-        let (inc, full) = both_modes(&shapes, &cam, n);
+        let (mut inc, mut full) = both_modes(&shapes, &cam);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let mut states = jittered_states(&gt, &mut rng, n);
-        let mut aux_i = RigidModel::initial_aux(n);
-        let mut aux_f = RigidModel::initial_aux(n);
+        let mut aux_i = inc.initial_aux(n);
+        let mut aux_f = full.initial_aux(n);
         let mut checked = 0;
         for frame in 0..3u64 {
+            begin([&mut inc, &mut full]);
             let obs_depth = observation(&shapes, &gt, &cam, frame);
             let obs_i = inc.observe(&obs_depth).unwrap();
             let obs_f = full.observe(&obs_depth).unwrap();
@@ -1149,8 +1145,8 @@ mod tests {
                     // particle i/2's state and slot.
                     let parents: Vec<usize> = (0..n).map(|i| i / 2).collect();
                     states = parents.iter().map(|&p| states[p].clone()).collect();
-                    aux_i = parents.iter().map(|&p| aux_i[p]).collect();
-                    aux_f = parents.iter().map(|&p| aux_f[p]).collect();
+                    aux_i = parents.iter().map(|&p| aux_i[p].clone()).collect();
+                    aux_f = parents.iter().map(|&p| aux_f[p].clone()).collect();
                 }
             }
             let ends = [(&inc, &obs_i, &mut aux_i), (&full, &obs_f, &mut aux_f)];
@@ -1158,8 +1154,7 @@ mod tests {
         }
         assert_eq!(checked, 3 * 8 * n);
         // The occlusion posterior moved off its prior where the occluder is.
-        let c = inc.cache(aux_i[0]).unwrap();
-        assert!(c.occlusion().iter().any(|&o| o > 0.5));
+        assert!(inc.occlusion(&aux_i[0]).iter().any(|&o| o > 0.5));
     }
 
     /// `end_frame` with states other than the last scored ones (the path
@@ -1169,11 +1164,12 @@ mod tests {
     fn end_frame_with_unscored_states_matches_full_mode() {
         let (shapes, gt, cam) = scene();
         let n = 6;
-        let (inc, full) = both_modes(&shapes, &cam, n);
+        let (mut inc, mut full) = both_modes(&shapes, &cam);
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let mut states = jittered_states(&gt, &mut rng, n);
-        let (mut aux_i, mut aux_f) = (RigidModel::initial_aux(n), RigidModel::initial_aux(n));
+        let (mut aux_i, mut aux_f) = (inc.initial_aux(n), full.initial_aux(n));
         for frame in 0..2u64 {
+            begin([&mut inc, &mut full]);
             let depth = observation(&shapes, &gt, &cam, frame);
             let (obs_i, obs_f) = (inc.observe(&depth).unwrap(), full.observe(&depth).unwrap());
             let li = batch_call(&inc, &obs_i, frame, 0, &states, &mut aux_i);
@@ -1193,7 +1189,8 @@ mod tests {
     #[test]
     fn likelihood_prefers_the_true_pose() {
         let (shapes, gt, cam) = scene();
-        let model = RigidModel::new(&shapes, &cam, ModelConfig::default(), 2).unwrap();
+        let mut model = build(&shapes, &cam, Scoring::Incremental);
+        model.begin_frame(1.0 / 30.0);
         let obs = model.observe(&observation(&shapes, &gt, &cam, 0)).unwrap();
         let mut off = gt.clone();
         off[1] = crate::pose::apply_delta(
@@ -1201,7 +1198,7 @@ mod tests {
             &nalgebra::Vector6::new(0.02, 0.0, 0.0, 0.0, 0.0, 0.0),
         );
         let states = vec![RigidState::at_rest(&gt), RigidState::at_rest(&off)];
-        let mut aux = RigidModel::initial_aux(2);
+        let mut aux = model.initial_aux(2);
         let l = batch_call(&model, &obs, 0, 0, &states, &mut aux);
         assert!(l[0] > l[1] + 5.0, "{l:?}");
     }
@@ -1214,14 +1211,14 @@ mod tests {
         let (shapes, gt, cam) = scene();
         let d = NOISE_PER_BODY * shapes.len();
         let n = 16;
-        let mut model = RigidModel::new(&shapes, &cam, ModelConfig::default(), n).unwrap();
+        let mut model = build(&shapes, &cam, Scoring::Incremental);
         let cfg = FilterConfig::new(Blocks::per_coordinate(d).unwrap())
             .with_seed(5)
             .with_resampling(Scheme::default(), Criterion::Never);
         let mut filter = CoordinateParticleFilter::new(
             cfg,
             vec![RigidState::at_rest(&gt); n],
-            RigidModel::initial_aux(n),
+            model.initial_aux(n),
         )
         .unwrap();
         let depth = observation(&shapes, &gt, &cam, 1);
@@ -1229,18 +1226,10 @@ mod tests {
         let obs = model.observe(&depth).unwrap();
         filter.step(&model, &obs).unwrap();
         // The PF's view: score the final particles afresh, in one batch.
-        let pf_model = RigidModel::new(
-            &shapes,
-            &cam,
-            ModelConfig {
-                mode: LikelihoodMode::Full,
-                ..Default::default()
-            },
-            n,
-        )
-        .unwrap();
+        let mut pf_model = build(&shapes, &cam, Scoring::Full);
+        pf_model.begin_frame(1.0 / 30.0);
         let obs_pf = pf_model.observe(&depth).unwrap();
-        let mut aux = RigidModel::initial_aux(n);
+        let mut aux = pf_model.initial_aux(n);
         let l = batch_call(&pf_model, &obs_pf, 0, 0, filter.states(), &mut aux);
         let m = l.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         let z: f64 = l.iter().map(|v| (v - m).exp()).sum();
@@ -1255,7 +1244,7 @@ mod tests {
     #[test]
     fn block_propagation_equals_full_propagation() {
         let (shapes, gt, cam) = scene();
-        let model = RigidModel::new(&shapes, &cam, ModelConfig::default(), 1).unwrap();
+        let model = build(&shapes, &cam, Scoring::Incremental);
         let prev = RigidState::at_rest(&gt);
         let mut noise = vec![0.0; model.noise_dim()];
         noise[0] = 1.0;
@@ -1276,5 +1265,31 @@ mod tests {
         noise[12..18].fill(0.3);
         model.propagate_block(&prev, &noise, &[12, 13, 14, 15, 16, 17], &mut out);
         assert_eq!(out, model.propagate(&prev, &noise));
+    }
+
+    #[test]
+    fn scoring_before_a_frame_was_begun_is_an_error() {
+        let (shapes, gt, cam) = scene();
+        let m = build(&shapes, &cam, Scoring::Incremental);
+        let obs = m.observe(&observation(&shapes, &gt, &cam, 0)).unwrap();
+        let states = vec![RigidState::at_rest(&gt); 2];
+        let (mut aux, mut out) = (m.initial_aux(2), vec![0.0; 2]);
+        let e = m.end_frame(&obs, &states, &mut aux).unwrap_err();
+        assert!(e.to_string().contains("begin_frame"), "{e}");
+        let d = m.noise_dim();
+        let (noise, sampled) = (vec![0.0; 2 * d], vec![false; d]);
+        let batch = Batch {
+            frame: 0,
+            block: 0,
+            num_blocks: 1,
+            coords: &[0],
+            sampled: &sampled,
+            states: &states,
+            previous: &states,
+            noise: &noise,
+            aux: &mut aux,
+        };
+        let e = m.log_likelihoods(&obs, batch, &mut out).unwrap_err();
+        assert!(e.to_string().contains("begin_frame"), "{e}");
     }
 }

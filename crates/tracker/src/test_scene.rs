@@ -1,4 +1,4 @@
-//! Test fixtures shared by the model tests (`rigid_model`, `gpu_scoring`):
+//! Test fixtures shared by the model tests (`rigid_model`, `batch`):
 //! a small box scene, its noisy observation, pose jitter and one batch call.
 
 use cpf::{Batch, Model};
@@ -8,7 +8,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::likelihood::FrameTerms;
-use crate::rigid_model::{CacheSlot, RigidModel, RigidState};
+use crate::rigid_model::{ParticleCache, RigidModel, RigidState};
 
 /// Three boxes in front of a Kinect camera downsampled to 80×60.
 pub fn scene() -> (Vec<Shape>, Vec<Isometry3<f64>>, Camera) {
@@ -90,7 +90,7 @@ pub fn batch_call(
     frame: u64,
     block: usize,
     states: &[RigidState],
-    aux: &mut [CacheSlot],
+    aux: &mut [ParticleCache],
 ) -> Vec<f64> {
     let d = model.noise_dim();
     let noise = vec![0.0; states.len() * d];

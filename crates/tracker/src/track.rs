@@ -11,21 +11,22 @@
 //! loading and decoding the PNGs is excluded (and so is opening the wgpu
 //! device).
 //!
-//! [`TrackConfig::renderer`] picks the CPU rasteriser inside the model (the
-//! default) or wgpu ([`RendererKind::Wgpu`]: the full likelihood with every
-//! particle rendered in one batch per block, see [`crate::gpu_scoring`]).
+//! [`TrackConfig::scoring`] picks the model's scoring path: the CPU
+//! rasteriser, incremental (the default) or full, or wgpu
+//! ([`ScoringKind::Wgpu`]: the full likelihood with every particle rendered
+//! in one batch per block, see [`crate::batch`]).
 
 use std::time::Instant;
 
 use cpf::{Blocks, CoordinateParticleFilter, DegeneratePolicy, FilterConfig, equal_budget};
-use depth_render::{BackendChoice, BatchRenderer, Camera, Renderer, Shape};
+use depth_render::{BackendChoice, Camera, Renderer, Shape};
 use nalgebra::Isometry3;
 
 use crate::metrics::{MetricsAccumulator, TrackingMetrics};
 use crate::pose::weighted_mean_pose;
 use crate::process::NOISE_PER_BODY;
-use crate::rigid_model::{CacheSlot, LikelihoodMode, ModelConfig, RigidModel, RigidState};
-use crate::sequence::{Sequence, SequenceError};
+use crate::rigid_model::{ModelConfig, ParticleCache, RigidModel, RigidState, Scoring};
+use sequence::{Sequence, SequenceError};
 
 /// Which filter runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -67,25 +68,29 @@ impl BlockKind {
     }
 }
 
-/// Which renderer draws the particles' depth images for the likelihood.
+/// Which scoring path the model runs (see [`crate::rigid_model::Scoring`]).
+/// The incremental likelihood runs on the CPU rasteriser only, so there is
+/// no way to ask for it on wgpu.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum RendererKind {
-    /// The CPU rasteriser inside the model (incremental or full; the default).
+pub enum ScoringKind {
+    /// CPU rasteriser, re-rendering only what a block moved (the default).
     #[default]
-    Cpu,
+    Incremental,
+    /// CPU rasteriser, re-rendering everything at every evaluation.
+    Full,
     /// wgpu (any adapter, software included): every particle's whole image
     /// rendered in one batch per block, read back, and scored on the CPU
-    /// with the full likelihood (see [`crate::gpu_scoring`]). Requires
-    /// [`LikelihoodMode::Full`].
+    /// with the full likelihood.
     Wgpu,
 }
 
-impl RendererKind {
-    /// The name used in flags.
-    pub fn name(&self) -> &'static str {
+impl ScoringKind {
+    /// The likelihood's name in CSV files: `incremental` or `full` (wgpu
+    /// scores with the full one).
+    pub fn likelihood_name(&self) -> &'static str {
         match self {
-            RendererKind::Cpu => "cpu",
-            RendererKind::Wgpu => "wgpu",
+            ScoringKind::Incremental => "incremental",
+            ScoringKind::Full | ScoringKind::Wgpu => "full",
         }
     }
 }
@@ -103,12 +108,12 @@ pub struct TrackConfig {
     pub downsample: u32,
     /// Seed of every random draw.
     pub seed: u64,
-    /// Model parameters (process, occlusion, pixel likelihood, mode).
+    /// Model parameters (process, occlusion, pixel likelihood).
     pub model: ModelConfig,
     /// Run the filter's own loops with rayon (results are identical either way).
     pub parallel: bool,
-    /// The renderer of the likelihood (CPU rasteriser or wgpu).
-    pub renderer: RendererKind,
+    /// The scoring path (incremental or full on the CPU rasteriser, or wgpu).
+    pub scoring: ScoringKind,
 }
 
 impl Default for TrackConfig {
@@ -121,7 +126,7 @@ impl Default for TrackConfig {
             seed: 0,
             model: ModelConfig::default(),
             parallel: true,
-            renderer: RendererKind::Cpu,
+            scoring: ScoringKind::Incremental,
         }
     }
 }
@@ -277,36 +282,25 @@ fn track_in_pool(
     let (blocks, particles) = blocks_and_particles(config, shapes.len())?;
     let n_blocks = blocks.len();
     let cam: Camera = full_cam.downsample(config.downsample);
-    let (mut model, renderer) = match config.renderer {
-        RendererKind::Cpu => (
-            RigidModel::new(&shapes, &cam, config.model, particles)?,
-            "cpu rasteriser".to_string(),
-        ),
-        RendererKind::Wgpu => {
-            if config.model.mode != LikelihoodMode::Full {
-                return Err(config_err(
-                    "renderer",
-                    "wgpu scores with the full likelihood only; the incremental likelihood runs on the cpu renderer",
-                ));
-            }
-            let r = Renderer::new(BackendChoice::Wgpu).map_err(TrackError::Renderer)?;
-            let info = r.info().to_string();
-            (
-                RigidModel::with_renderer(&shapes, &cam, config.model, particles, r)?,
-                info,
-            )
+    let scoring = match config.scoring {
+        ScoringKind::Incremental => Scoring::Incremental,
+        ScoringKind::Full => Scoring::Full,
+        ScoringKind::Wgpu => {
+            Scoring::Batch(Renderer::new(BackendChoice::Wgpu).map_err(TrackError::Renderer)?)
         }
     };
+    let mut model = RigidModel::new(&shapes, &cam, config.model, scoring)?;
+    let renderer = model.renderer_info();
     let init = RigidState::at_rest(seq.initial_poses());
     let filter_cfg = FilterConfig::new(blocks)
         .with_seed(config.seed)
         .with_degenerate(DegeneratePolicy::ResetUniform)
         .with_parallel(config.parallel);
-    let mut filter: CoordinateParticleFilter<RigidState, CacheSlot> =
+    let mut filter: CoordinateParticleFilter<RigidState, ParticleCache> =
         CoordinateParticleFilter::new(
             filter_cfg,
             vec![init; particles],
-            RigidModel::initial_aux(particles),
+            model.initial_aux(particles),
         )
         .map_err(|e| TrackError::Filter {
             frame: 0,
@@ -366,11 +360,6 @@ fn track_in_pool(
         resamples,
         renderer,
     })
-}
-
-/// Whether this configuration uses the incremental likelihood.
-pub fn is_incremental(config: &TrackConfig) -> bool {
-    config.model.mode == LikelihoodMode::Incremental
 }
 
 #[cfg(test)]

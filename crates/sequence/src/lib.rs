@@ -1,4 +1,6 @@
-//! Recorded depth sequences on disk: `DIR/sequence.ron` plus `DIR/depth/*.png`.
+//! `sequence`: recorded depth sequences on disk, `DIR/sequence.ron` plus
+//! `DIR/depth/*.png` — the format every other crate of the workspace reads
+//! and writes (the tracker reads it, the simulator writes it).
 //!
 //! A sequence is a camera, the tracked objects, time-stamped depth frames,
 //! the objects' poses at the first frame and, optionally, ground truth. The
@@ -37,6 +39,8 @@
 //! simulator produces it for tests and benchmarks; its depth is quantised to
 //! the `depth_scale` grid exactly as a PNG would be, so tracking an in-memory
 //! sequence and its saved copy gives the same numbers.
+
+#![forbid(unsafe_code)]
 
 mod error;
 mod file;
@@ -651,7 +655,7 @@ impl SequenceWriter {
     }
 }
 
-/// Writes `bytes` atomically ([`crate::atomic`]), naming `path` on error.
+/// Writes `bytes` atomically ([`depth_render::atomic`]), naming `path` on error.
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SequenceError> {
-    crate::atomic::write_atomic(path, bytes).map_err(|e| SequenceError::io(path, e))
+    depth_render::atomic::write_atomic(path, bytes).map_err(|e| SequenceError::io(path, e))
 }

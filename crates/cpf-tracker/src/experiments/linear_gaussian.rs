@@ -376,10 +376,10 @@ pub fn run(cfg: &LgConfig, progress: &(dyn Fn() + Sync)) -> Result<LgResults, Lg
     })
 }
 
-/// Writes `bytes` to `dir/name` atomically ([`crate::atomic`]).
+/// Writes `bytes` to `dir/name` atomically ([`depth_render::atomic`]).
 pub(crate) fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), LgError> {
     let path = dir.join(name);
-    crate::atomic::write_atomic(&path, bytes).map_err(|source| LgError::Io { path, source })
+    depth_render::atomic::write_atomic(&path, bytes).map_err(|source| LgError::Io { path, source })
 }
 
 /// The contents of `summary.csv`: `dim,rho,filter,rmse_mean,rmse_std`.

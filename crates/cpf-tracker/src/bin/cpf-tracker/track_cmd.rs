@@ -8,12 +8,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::ValueEnum;
+use cpf_tracker::overlay::{draw_overlay, write_png_atomic};
 use indicatif::{ProgressBar, ProgressStyle};
-use tracker::overlay::{draw_overlay, write_png_atomic};
-use tracker::rigid_model::LikelihoodMode;
-use tracker::sequence::Sequence;
+use sequence::Sequence;
 use tracker::track::{
-    BlockKind, FilterKind, RendererKind, TrackConfig, TrackResult, track_sequence,
+    BlockKind, FilterKind, ScoringKind, TrackConfig, TrackResult, track_sequence,
 };
 
 /// `--filter`.
@@ -105,12 +104,7 @@ pub struct Args {
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let wgpu = matches!(args.renderer, RendererArg::Wgpu);
-    if wgpu && matches!(args.likelihood, Some(LikelihoodArg::Incremental)) {
-        bail!(
-            "--renderer wgpu --likelihood incremental: the wgpu renderer scores with the full likelihood only; drop --likelihood (or pass full), or use --renderer cpu"
-        );
-    }
+    let scoring = scoring(args.renderer, args.likelihood)?;
     if args.downsample == 0 {
         bail!("--downsample: must be ≥ 1");
     }
@@ -118,7 +112,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--evals: must be ≥ 1");
     }
     let seq = Sequence::load(&args.dir)?;
-    let mut config = TrackConfig {
+    let config = TrackConfig {
         filter: match args.filter {
             FilterArg::Cpf => FilterKind::Cpf,
             FilterArg::Pf => FilterKind::Pf,
@@ -130,16 +124,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         evals: args.evals,
         downsample: args.downsample,
         seed: args.seed,
-        renderer: if wgpu {
-            RendererKind::Wgpu
-        } else {
-            RendererKind::Cpu
-        },
+        scoring,
         ..TrackConfig::default()
-    };
-    config.model.mode = match (args.likelihood, wgpu) {
-        (Some(LikelihoodArg::Full), _) | (None, true) => LikelihoodMode::Full,
-        (Some(LikelihoodArg::Incremental), _) | (None, false) => LikelihoodMode::Incremental,
     };
     // Check the settings before creating anything.
     tracker::track::blocks_and_particles(&config, seq.objects().len())
@@ -224,10 +210,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } else {
             format!("RMSE {t} mm, {r}°")
         };
-        let likelihood = match config.model.mode {
-            LikelihoodMode::Incremental => "incremental",
-            LikelihoodMode::Full => "full",
-        };
+        let likelihood = config.scoring.likelihood_name();
         println!(
             "tracked {} frames of {} boxes with {} particles ({likelihood} likelihood, {}): {acc}, {:.2} ms/frame -> {}",
             result.poses.len(),
@@ -239,6 +222,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// The scoring path `--renderer` and `--likelihood` ask for: the one place
+/// the combination is checked (the library cannot express wgpu with the
+/// incremental likelihood).
+fn scoring(
+    renderer: RendererArg,
+    likelihood: Option<LikelihoodArg>,
+) -> anyhow::Result<ScoringKind> {
+    Ok(match (renderer, likelihood) {
+        (RendererArg::Wgpu, Some(LikelihoodArg::Incremental)) => bail!(
+            "--renderer wgpu --likelihood incremental: the wgpu renderer scores with the full likelihood only; drop --likelihood (or pass full), or use --renderer cpu"
+        ),
+        (RendererArg::Wgpu, _) => ScoringKind::Wgpu,
+        (_, Some(LikelihoodArg::Full)) => ScoringKind::Full,
+        (_, None | Some(LikelihoodArg::Incremental)) => ScoringKind::Incremental,
+    })
 }
 
 /// Turns `evals: …`/`downsample: …` library messages into flag names.
@@ -260,9 +260,9 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-/// Writes `bytes` to `path` atomically (`tracker::atomic`).
+/// Writes `bytes` to `path` atomically (`depth_render::atomic`).
 fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    tracker::atomic::write_atomic(path, bytes)
+    depth_render::atomic::write_atomic(path, bytes)
         .with_context(|| format!("{}: cannot write", path.display()))
 }
 

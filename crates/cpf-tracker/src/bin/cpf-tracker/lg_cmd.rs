@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
+use cpf_tracker::experiments::linear_gaussian::{self, LgConfig, LgError};
 use indicatif::{ProgressBar, ProgressStyle};
-use tracker::experiments::linear_gaussian::{self, LgConfig, LgError};
 
 /// Flags of `experiment linear-gaussian`.
 #[derive(clap::Args)]

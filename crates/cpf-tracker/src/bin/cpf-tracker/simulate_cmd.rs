@@ -1,5 +1,5 @@
 //! `cpf-tracker simulate`: write a simulated multi-box depth sequence with
-//! ground truth (see `tracker::simulate`).
+//! ground truth (see the `scene-sim` crate).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -8,7 +8,7 @@ use anyhow::Context;
 use depth_render::Camera;
 use indicatif::{ProgressBar, ProgressStyle};
 use kinect_sim::KinectConfig;
-use tracker::simulate::{SimConfig, SimError, simulate_sequence};
+use scene_sim::{SimConfig, SimError, simulate_sequence};
 
 /// Flags of `cpf-tracker simulate`.
 #[derive(clap::Args)]
@@ -128,7 +128,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         pb
     };
     let start = Instant::now();
-    let result = simulate_sequence(&cfg, &args.out, &progress);
+    let result = simulate_sequence(&cfg, &args.out, &|done, total| {
+        progress.set_length(total as u64);
+        progress.set_position(done as u64);
+    });
     progress.finish_and_clear();
     let seq = match result {
         Ok(seq) => seq,

@@ -1,6 +1,6 @@
-//! The tracking likelihood with the depth images rendered on a batch
-//! renderer (wgpu): [`GpuScoring`], used by [`crate::rigid_model::RigidModel`]
-//! when it is built with [`crate::rigid_model::RigidModel::with_renderer`].
+//! The batch-renderer scoring path ([`crate::rigid_model::Scoring::Batch`]):
+//! every particle's depth image rendered by a [`BatchRenderer`] (normally
+//! wgpu) in one call per block, and scored on the CPU.
 //!
 //! # What runs where
 //! The pixel likelihood needs each particle's own per-pixel occlusion
@@ -10,28 +10,18 @@
 //! 1. every particle's boxes are rendered, whole image, in **one**
 //!    [`BatchRenderer::render_batch`] call (hypothesis-major: particle `i`'s
 //!    boxes are poses `i·n_obj .. (i+1)·n_obj`) and read back into a reused
-//!    buffer;
-//! 2. each particle is scored on the CPU (rayon, in parallel over particles)
-//!    exactly as the CPU full likelihood does
-//!    ([`crate::rigid_model::LikelihoodMode::Full`]): the occlusion prediction
-//!    at the frame's first evaluation, then [`FrameTerms::log_terms_row`] over
-//!    the rows of the particle's footprint rectangle (the union of its boxes'
-//!    footprints), summed in f64 row by row.
+//!    buffer ([`BatchRender::render_chunks`]);
+//! 2. each particle is scored on the model's threads exactly as the CPU
+//!    full likelihood scores it, with the same cache and the same lazy
+//!    occlusion prediction: only the depth comes from the batch.
 //!
-//! After the frame's last block ([`GpuScoring::end_frame`]) the final
-//! particles are rendered once more and each pixel of the footprint
-//! rectangle gets the occlusion posterior ([`FrameTerms::ratios`]).
+//! After the frame's last block the final particles are rendered once more
+//! for the occlusion posterior.
 //!
-//! The scores therefore equal the CPU full mode's wherever the two renderers
-//! produce the same depth; they differ only at the few edge pixels where the
-//! GPU's fill rule and the CPU rasteriser's disagree (about 0.002–0.007 % of
-//! pixels in depth-render's parity tests).
-//!
-//! # Particle state
-//! The occlusion arrays live here, one per cache slot ([`CacheSlot`], the
-//! particle's aux data), shared copy-on-write: resampling duplicates a slot,
-//! and at the next call the duplicate gets a free slot and a shared copy,
-//! as in the CPU model's cache pool.
+//! The scores therefore equal the CPU full path's wherever the two
+//! renderers produce the same depth; they differ only at the few edge
+//! pixels where the GPU's fill rule and the CPU rasteriser's disagree
+//! (about 0.002–0.007 % of pixels in depth-render's parity tests).
 //!
 //! # Cost
 //! Every block re-renders every particle's whole image and reads it back
@@ -40,18 +30,14 @@
 //! software adapters (llvmpipe, lavapipe) this is slower than the CPU paths;
 //! its speed on a real GPU has not been measured.
 
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::ops::Range;
+use std::sync::Mutex;
 
-use cpf::{Batch, BoxError};
+use cpf::BoxError;
 use depth_render::pose::{PoseMatrix, RenderPose};
-use depth_render::raster::footprint_matrix;
-use depth_render::rect::PixelRect;
 use depth_render::{BackendInfo, BatchRenderer, Camera, NO_SURFACE, RenderError, Renderer, Shape};
-use nalgebra::Vector3;
-use rayon::prelude::*;
 
-use crate::likelihood::FrameTerms;
-use crate::rigid_model::{CacheSlot, RigidState};
+use crate::rigid_model::RigidState;
 
 /// Most depth pixels read back per [`BatchRenderer::render_batch`] call
 /// (2²⁵ f32 = 128 MiB). A block whose particles need more (e.g. a
@@ -59,15 +45,7 @@ use crate::rigid_model::{CacheSlot, RigidState};
 /// size; a CPF block (tens of particles) is always one call.
 pub const MAX_READBACK_PIXELS: usize = 1 << 25;
 
-/// One cache slot's state: its occlusion probabilities and the frame whose
-/// occlusion prediction has been applied.
-#[derive(Debug, Clone)]
-struct SlotState {
-    occ: Arc<Vec<f32>>,
-    predicted: Option<u64>,
-}
-
-/// Everything behind the mutex (rendering takes `&mut`).
+/// What rendering needs exclusive access to.
 #[derive(Debug)]
 struct Inner {
     renderer: Renderer,
@@ -75,36 +53,30 @@ struct Inner {
     poses: Vec<PoseMatrix>,
     /// Read-back depth, particle-major (reused, never shrunk).
     depth: Vec<f32>,
-    /// Per cache slot.
-    slots: Vec<SlotState>,
 }
 
-/// A batch renderer plus the per-particle occlusion state, scoring whole
-/// batches of particles (see the module docs).
+/// A batch renderer with its reused buffers, rendering the particles of a
+/// block (see the module docs).
 #[derive(Debug)]
-pub struct GpuScoring {
+pub(crate) struct BatchRender {
     camera: Camera,
     shapes: Vec<Shape>,
-    halves: Vec<Vector3<f64>>,
     info: BackendInfo,
+    /// Rendering takes `&mut` of the renderer and the buffers; a scoring
+    /// call holds the lock for its whole batch.
     inner: Mutex<Inner>,
 }
 
-impl GpuScoring {
-    /// Scoring of boxes `shapes` seen by `camera` (already downsampled) with
-    /// `renderer`, for `particles` cache slots whose occlusion probabilities
-    /// start at `initial_occlusion`.
-    pub fn new(
+impl BatchRender {
+    /// Rendering of boxes `shapes` seen by `camera` (already downsampled)
+    /// with `renderer`; an error if the image is larger than the renderer
+    /// can draw.
+    pub(crate) fn new(
         renderer: Renderer,
         camera: &Camera,
         shapes: &[Shape],
-        particles: usize,
-        initial_occlusion: f64,
-    ) -> Result<GpuScoring, RenderError> {
+    ) -> Result<BatchRender, RenderError> {
         camera.validate()?;
-        for (i, s) in shapes.iter().enumerate() {
-            s.validate(&format!("objects[{i}].shape"))?;
-        }
         let max = renderer.max_dimension();
         if camera.width > max || camera.height > max {
             return Err(RenderError::invalid(
@@ -115,159 +87,42 @@ impl GpuScoring {
                 ),
             ));
         }
-        let occ = Arc::new(vec![initial_occlusion as f32; camera.pixel_count()]);
-        let slot = SlotState {
-            occ,
-            predicted: None,
-        };
-        Ok(GpuScoring {
+        Ok(BatchRender {
             camera: *camera,
             shapes: shapes.to_vec(),
-            halves: shapes.iter().map(|s| s.half_extents()).collect(),
             info: renderer.info(),
             inner: Mutex::new(Inner {
                 renderer,
                 poses: Vec::new(),
                 depth: Vec::new(),
-                slots: vec![slot; particles.max(1)],
             }),
         })
     }
 
     /// What the renderer runs on (backend, adapter).
-    pub fn info(&self) -> &BackendInfo {
+    pub(crate) fn info(&self) -> &BackendInfo {
         &self.info
     }
 
-    /// A copy of the occlusion probabilities of cache slot `slot`.
-    pub fn occlusion(&self, slot: CacheSlot) -> Option<Vec<f32>> {
-        let inner = self.inner.lock().ok()?;
-        inner.slots.get(slot.0).map(|s| s.occ.to_vec())
-    }
-
-    fn lock(&self) -> Result<MutexGuard<'_, Inner>, BoxError> {
-        self.inner
+    /// Renders every particle of `states` (whole images, in batches of at
+    /// most [`MAX_READBACK_PIXELS`], normally one) and calls
+    /// `f(particles, depth)` for each batch: `depth` holds the images of
+    /// `states[particles]`, one after the other.
+    pub(crate) fn render_chunks(
+        &self,
+        states: &[RigidState],
+        mut f: impl FnMut(Range<usize>, &[f32]),
+    ) -> Result<(), BoxError> {
+        let mut guard = self
+            .inner
             .lock()
-            .map_err(|_| "the GPU scoring state was poisoned by an earlier panic".into())
-    }
-
-    /// Writes every particle's log-likelihood into `out` (see the module
-    /// docs); `transition` is `(p(occ | vis), p(occ | occ))` over the
-    /// current frame interval, applied once per frame and particle.
-    pub fn log_likelihoods(
-        &self,
-        obs: &FrameTerms,
-        batch: Batch<'_, RigidState, CacheSlot>,
-        transition: (f32, f32),
-        out: &mut [f64],
-    ) -> Result<(), BoxError> {
-        let frame = batch.frame;
-        let states = batch.states;
-        self.for_each_rendered(states, batch.aux, out, |slot, poses, depth, row| {
-            if slot.predicted != Some(frame) {
-                let (a, b) = transition;
-                for o in Arc::make_mut(&mut slot.occ).iter_mut() {
-                    *o = a + (b - a) * *o;
-                }
-                slot.predicted = Some(frame);
-            }
-            let Some(rect) = self.footprint(poses) else {
-                return 0.0;
-            };
-            let w = self.camera.width as usize;
-            let mut total = 0.0f64;
-            for y in rect.y0 as usize..=rect.y1 as usize {
-                let (lo, hi) = (y * w + rect.x0 as usize, y * w + rect.x1 as usize + 1);
-                row.resize(hi - lo, 0.0);
-                total += obs.log_terms_row(lo, &depth[lo..hi], &slot.occ[lo..hi], row);
-            }
-            total
-        })
-    }
-
-    /// Replaces each final particle's occlusion probabilities by their
-    /// posterior at the pixels of its footprint rectangle where it renders a
-    /// surface and the observation is valid.
-    pub fn end_frame(
-        &self,
-        obs: &FrameTerms,
-        states: &[RigidState],
-        aux: &mut [CacheSlot],
-    ) -> Result<(), BoxError> {
-        let mut scratch = vec![0.0; states.len()];
-        self.for_each_rendered(states, aux, &mut scratch, |slot, poses, depth, _| {
-            let Some(rect) = self.footprint(poses) else {
-                return 0.0;
-            };
-            let w = self.camera.width as usize;
-            let occ = Arc::make_mut(&mut slot.occ);
-            for y in rect.y0 as usize..=rect.y1 as usize {
-                for i in y * w + rect.x0 as usize..=y * w + rect.x1 as usize {
-                    if let Some(r) = obs.ratios(i, depth[i]) {
-                        occ[i] = r.posterior(occ[i]);
-                    }
-                }
-            }
-            0.0
-        })
-    }
-
-    /// The union of the footprints of one particle's boxes (the rectangle
-    /// the CPU full likelihood scores).
-    fn footprint(&self, poses: &[PoseMatrix]) -> Option<PixelRect> {
-        poses.iter().zip(&self.halves).fold(None, |acc, (m, h)| {
-            PixelRect::union_opt(acc, footprint_matrix(&self.camera, h, m))
-        })
-    }
-
-    /// Renders every particle of `states` (in batches of at most
-    /// [`MAX_READBACK_PIXELS`], normally one) and runs
-    /// `f(slot, poses, depth, row_scratch)` for each, in parallel, writing
-    /// its result to `out[i]`.
-    fn for_each_rendered<F>(
-        &self,
-        states: &[RigidState],
-        aux: &mut [CacheSlot],
-        out: &mut [f64],
-        f: F,
-    ) -> Result<(), BoxError>
-    where
-        F: Fn(&mut SlotState, &[PoseMatrix], &[f32], &mut Vec<f32>) -> f64 + Sync,
-    {
-        let n = states.len();
-        if aux.len() != n || out.len() != n {
-            return Err(format!(
-                "{n} particles but {} aux entries and {} outputs",
-                aux.len(),
-                out.len()
-            )
-            .into());
-        }
-        let n_obj = self.shapes.len();
-        if let Some(i) = states.iter().position(|s| s.bodies().len() != n_obj) {
-            return Err(format!(
-                "particle {i} has {} bodies, the model tracks {n_obj}",
-                states[i].bodies().len()
-            )
-            .into());
-        }
-        let mut guard = self.lock()?;
+            .map_err(|_| "the batch renderer was poisoned by an earlier panic")?;
         let Inner {
             renderer,
             poses,
             depth,
-            slots,
         } = &mut *guard;
-        unique_slots(slots, aux)?;
-        // One exclusive borrow per particle, in particle order.
-        let mut by_slot: Vec<Option<&mut SlotState>> = slots.iter_mut().map(Some).collect();
-        let mut mine: Vec<&mut SlotState> = Vec::with_capacity(n);
-        for (i, a) in aux.iter().enumerate() {
-            let s = by_slot[a.0]
-                .take()
-                .ok_or_else(|| format!("particle {i} shares cache slot {}", a.0))?;
-            mine.push(s);
-        }
+        let n = states.len();
         let px = self.camera.pixel_count();
         let chunk = (MAX_READBACK_PIXELS / px).max(1);
         let mut start = 0;
@@ -285,75 +140,32 @@ impl GpuScoring {
             renderer
                 .render_batch(&self.camera, &self.shapes, poses, tiles)
                 .map_err(|e| format!("rendering {m} particles: {e}"))?;
-            let (tiles, poses) = (&*tiles, &*poses);
-            mine[start..end]
-                .par_iter_mut()
-                .zip(out[start..end].par_iter_mut())
-                .enumerate()
-                .for_each_init(Vec::new, |row, (j, (slot, o))| {
-                    *o = f(
-                        slot,
-                        &poses[j * n_obj..(j + 1) * n_obj],
-                        &tiles[j * px..(j + 1) * px],
-                        row,
-                    );
-                });
+            f(start..end, tiles);
             start = end;
         }
         Ok(())
     }
 }
 
-/// Gives every particle its own slot: a duplicate left by resampling gets a
-/// free slot (or a new one) holding a shared copy of its parent's state.
-fn unique_slots(slots: &mut Vec<SlotState>, aux: &mut [CacheSlot]) -> Result<(), BoxError> {
-    let len = slots.len();
-    let mut used = vec![false; len];
-    let mut dups = Vec::new();
-    for (i, a) in aux.iter().enumerate() {
-        if a.0 >= len {
-            return Err(format!("particle {i} names cache slot {} of {len}", a.0).into());
-        }
-        if used[a.0] {
-            dups.push(i);
-        } else {
-            used[a.0] = true;
-        }
-    }
-    let mut free = (0..len).filter(|&s| !used[s]);
-    for i in dups {
-        let copy = slots[aux[i].0].clone();
-        let dst = match free.next() {
-            Some(d) => {
-                slots[d] = copy;
-                d
-            }
-            None => {
-                slots.push(copy);
-                slots.len() - 1
-            }
-        };
-        aux[i] = CacheSlot(dst);
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rigid_model::{LikelihoodMode, ModelConfig, RigidModel};
+    use crate::rigid_model::{ModelConfig, ParticleCache, RigidModel, Scoring};
     use crate::test_scene::{batch_call as scores, jitter, observation, scene};
     use cpf::Model;
+    #[cfg(feature = "wgpu")]
     use depth_render::WgpuRenderer;
     use nalgebra::Isometry3;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
-    fn full_config() -> ModelConfig {
-        ModelConfig {
-            mode: LikelihoodMode::Full,
-            ..Default::default()
-        }
+    fn model(shapes: &[Shape], cam: &Camera, scoring: Scoring) -> RigidModel {
+        RigidModel::new(shapes, cam, ModelConfig::default(), scoring).unwrap()
+    }
+
+    /// `parents[i]`'s cache for every particle `i` (as resampling does).
+    fn resampled(aux: &[ParticleCache], parents: &[usize]) -> Vec<ParticleCache> {
+        parents.iter().map(|&p| aux[p].clone()).collect()
     }
 
     /// Particle poses: `n` jittered copies of `gt`.
@@ -387,14 +199,14 @@ mod tests {
         // own depths, it must give the CPU full mode's numbers.
         let (shapes, gt, cam) = scene();
         let n = 10;
-        let cpu = RigidModel::new(&shapes, &cam, full_config(), n).unwrap();
-        let batch =
-            RigidModel::with_renderer(&shapes, &cam, full_config(), n, Renderer::cpu()).unwrap();
-        let gpu = batch.gpu().expect("batch scoring is set");
+        let mut cpu = model(&shapes, &cam, Scoring::Full);
+        let mut batch = model(&shapes, &cam, Scoring::Batch(Renderer::cpu()));
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let mut poses = particles(&gt, n, &mut rng);
-        let (mut aux_c, mut aux_b) = (RigidModel::initial_aux(n), RigidModel::initial_aux(n));
+        let (mut aux_c, mut aux_b) = (cpu.initial_aux(n), batch.initial_aux(n));
         for frame in 0..3u64 {
+            cpu.begin_frame(1.0 / 30.0);
+            batch.begin_frame(1.0 / 30.0);
             let depth = observation(&shapes, &gt, &cam, frame);
             let (obs_c, obs_b) = (cpu.observe(&depth).unwrap(), batch.observe(&depth).unwrap());
             for block in 0..7 {
@@ -415,47 +227,35 @@ mod tests {
                 if block == 3 {
                     let parents: Vec<usize> = (0..n).map(|i| i / 2).collect();
                     poses = parents.iter().map(|&p| poses[p].clone()).collect();
-                    aux_c = parents.iter().map(|&p| aux_c[p]).collect();
-                    aux_b = parents.iter().map(|&p| aux_b[p]).collect();
+                    aux_c = resampled(&aux_c, &parents);
+                    aux_b = resampled(&aux_b, &parents);
                 }
             }
             let states = states_of(&poses);
             cpu.end_frame(&obs_c, &states, &mut aux_c).unwrap();
             batch.end_frame(&obs_b, &states, &mut aux_b).unwrap();
             for (a, b) in aux_c.iter().zip(&aux_b) {
-                let oc = cpu.cache(*a).unwrap();
-                assert_eq!(oc.occlusion(), gpu.occlusion(*b).unwrap().as_slice());
+                assert_eq!(cpu.occlusion(a), batch.occlusion(b));
             }
         }
         // The occlusion posterior moved where the occluder is.
-        assert!(gpu.occlusion(aux_b[0]).unwrap().iter().any(|&o| o > 0.5));
+        assert!(batch.occlusion(&aux_b[0]).iter().any(|&o| o > 0.5));
     }
 
     #[test]
-    fn batch_renderer_requires_the_full_likelihood() {
-        let (shapes, _, cam) = scene();
-        let r =
-            RigidModel::with_renderer(&shapes, &cam, ModelConfig::default(), 4, Renderer::cpu());
-        let Err(e) = r else {
-            panic!("the incremental likelihood was accepted with a batch renderer");
-        };
-        assert!(e.to_string().starts_with("likelihood:"), "{e}");
-    }
-
-    #[test]
-    fn a_slot_out_of_range_is_an_error() {
+    fn a_batch_larger_than_the_caches_is_an_error() {
         let (shapes, gt, cam) = scene();
-        let m =
-            RigidModel::with_renderer(&shapes, &cam, full_config(), 2, Renderer::cpu()).unwrap();
+        let mut m = model(&shapes, &cam, Scoring::Batch(Renderer::cpu()));
+        m.begin_frame(1.0 / 30.0);
         let obs = m.observe(&observation(&shapes, &gt, &cam, 0)).unwrap();
-        let states = vec![RigidState::at_rest(&gt); 2];
-        let mut aux = vec![CacheSlot(0), CacheSlot(7)];
-        let mut out = vec![0.0; 2];
+        let states = vec![RigidState::at_rest(&gt); 3];
+        let mut aux = m.initial_aux(2);
+        let mut out = vec![0.0; 3];
         let d = m.noise_dim();
-        let (noise, sampled) = (vec![0.0; 2 * d], vec![false; d]);
+        let (noise, sampled) = (vec![0.0; 3 * d], vec![false; d]);
         let r = m.log_likelihoods(
             &obs,
-            Batch {
+            cpf::Batch {
                 frame: 0,
                 block: 0,
                 num_blocks: 1,
@@ -468,11 +268,12 @@ mod tests {
             },
             &mut out,
         );
-        assert!(r.unwrap_err().to_string().contains("slot 7"));
+        assert!(r.unwrap_err().to_string().contains("2 caches"));
     }
 
     /// The shared wgpu renderer for the tests below, or `None` (skip) when
     /// there is no adapter and `CPF_REQUIRE_WGPU` is unset.
+    #[cfg(feature = "wgpu")]
     fn wgpu_or_skip() -> Option<WgpuRenderer> {
         let require = std::env::var("CPF_REQUIRE_WGPU").is_ok_and(|v| !v.is_empty() && v != "0");
         match WgpuRenderer::new() {
@@ -489,6 +290,7 @@ mod tests {
         }
     }
 
+    #[cfg(feature = "wgpu")]
     #[test]
     fn wgpu_scores_equal_cpu_full_mode_up_to_edge_pixels() {
         let Some(g) = wgpu_or_skip() else {
@@ -498,14 +300,13 @@ mod tests {
         eprintln!("wgpu scoring test on: {}", g.info());
         let (shapes, gt, cam) = scene();
         let n = 12;
-        let cpu = RigidModel::new(&shapes, &cam, full_config(), n).unwrap();
-        let on_gpu =
-            RigidModel::with_renderer(&shapes, &cam, full_config(), n, Renderer::Wgpu(Box::new(g)))
-                .unwrap();
-        let gpu = on_gpu.gpu().expect("batch scoring is set");
+        let mut cpu = model(&shapes, &cam, Scoring::Full);
+        let mut on_gpu = model(&shapes, &cam, Scoring::Batch(Renderer::Wgpu(Box::new(g))));
+        cpu.begin_frame(1.0 / 30.0);
+        on_gpu.begin_frame(1.0 / 30.0);
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         let mut poses = particles(&gt, n, &mut rng);
-        let (mut aux_c, mut aux_g) = (RigidModel::initial_aux(n), RigidModel::initial_aux(n));
+        let (mut aux_c, mut aux_g) = (cpu.initial_aux(n), on_gpu.initial_aux(n));
         let depth = observation(&shapes, &gt, &cam, 0);
         let (obs_c, obs_g) = (
             cpu.observe(&depth).unwrap(),
@@ -546,7 +347,7 @@ mod tests {
                 // changes (with this particle's occlusion probabilities),
                 // plus f64 rounding. A wrong tile, rectangle or occlusion
                 // array would break this at once.
-                let occ = gpu.occlusion(aux_g[i]).unwrap();
+                let occ = on_gpu.occlusion(&aux_g[i]);
                 let explained: f64 = diff[i]
                     .iter()
                     .map(|&(k, c, g)| {
@@ -591,14 +392,13 @@ mod tests {
         on_gpu.end_frame(&obs_g, &states, &mut aux_g).unwrap();
         let diff = differing(&poses, &mut probe);
         for i in 0..n {
-            let oc = cpu.cache(aux_c[i]).unwrap();
-            let og = gpu.occlusion(aux_g[i]).unwrap();
-            for (k, (a, b)) in oc.occlusion().iter().zip(&og).enumerate() {
+            let (oc, og) = (cpu.occlusion(&aux_c[i]), on_gpu.occlusion(&aux_g[i]));
+            for (k, (a, b)) in oc.iter().zip(&og).enumerate() {
                 if !diff[i].iter().any(|&(j, _, _)| j == k) {
                     assert_eq!(a, b, "particle {i} pixel {k}");
                 }
             }
         }
-        assert!(gpu.occlusion(aux_g[0]).unwrap().iter().any(|&o| o > 0.5));
+        assert!(on_gpu.occlusion(&aux_g[0]).iter().any(|&o| o > 0.5));
     }
 }

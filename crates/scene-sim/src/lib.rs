@@ -1,4 +1,5 @@
-//! Simulated multi-box depth sequences with ground truth (`cpf-tracker simulate`).
+//! `scene-sim`: simulated multi-box depth sequences with ground truth
+//! (`cpf-tracker simulate`), written in the `sequence` format.
 //!
 //! N boxes with distinct edges of 6–25 cm float in front of a wall (and
 //! optionally above a table) at 0.8–2.5 m from a Kinect-like camera. Each
@@ -18,12 +19,14 @@
 //! byte-identical files, whatever the number of threads.
 //!
 //! ```no_run
-//! use tracker::simulate::{SimConfig, simulate_in_memory};
+//! use scene_sim::{SimConfig, simulate_in_memory};
 //! let cfg = SimConfig { boxes: 3, frames: 30, ..SimConfig::default() };
-//! let seq = simulate_in_memory(&cfg, &indicatif::ProgressBar::hidden())?;
+//! let seq = simulate_in_memory(&cfg, &|done, total| eprintln!("{done}/{total}"))?;
 //! assert_eq!(seq.objects().len(), 3);
-//! # Ok::<(), tracker::simulate::SimError>(())
+//! # Ok::<(), scene_sim::SimError>(())
 //! ```
+
+#![forbid(unsafe_code)]
 
 pub mod collision;
 pub mod layout;
@@ -31,10 +34,10 @@ pub mod motion;
 pub mod visibility;
 
 use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use depth_render::raster::Rasterizer;
 use depth_render::{Camera, NO_SURFACE, Shape};
-use indicatif::ProgressBar;
 use kinect_sim::{KinectConfig, KinectSim};
 use nalgebra::{Isometry3, Point3};
 use rand::SeedableRng;
@@ -42,9 +45,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use thiserror::Error;
 
-use crate::sequence::{ObjectDef, Sequence, SequenceError, SequenceMeta, SequenceWriter};
 use layout::{MOTION_CLEARANCE, StaticBox, Workspace};
 use motion::BoxMotion;
+use sequence::{ObjectDef, Sequence, SequenceError, SequenceMeta, SequenceWriter};
 use visibility::{VisibilityCheck, VisibilityStats};
 
 /// Everything that can go wrong simulating a sequence.
@@ -394,6 +397,10 @@ fn render_frame(
     }
 }
 
+/// Told how far a simulation got, `(frames rendered, frames in all)`; called
+/// from the rendering threads, so the counts may arrive out of order.
+pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
+
 /// Frames rendered per parallel batch when streaming to disk (bounds memory).
 const BATCH: usize = 16;
 
@@ -401,7 +408,7 @@ const BATCH: usize = 16;
 fn render_all<F>(
     cfg: &SimConfig,
     motion: &SimMotion,
-    progress: &ProgressBar,
+    progress: Progress<'_>,
     sink: F,
 ) -> Result<(), SimError>
 where
@@ -416,7 +423,8 @@ where
         None => None,
     };
     let shapes = motion.render_shapes();
-    progress.set_length(cfg.frames as u64);
+    let done = AtomicUsize::new(0);
+    progress(0, cfg.frames);
     let frames: Vec<usize> = (0..cfg.frames).collect();
     for batch in frames.chunks(BATCH) {
         batch
@@ -424,7 +432,7 @@ where
             .try_for_each_init(kinect_sim::Workspace::new, |ws, &f| {
                 let depth = render_frame(cfg, motion, &shapes, &raster, sensor.as_ref(), f, ws)?;
                 sink(f, depth)?;
-                progress.inc(1);
+                progress(done.fetch_add(1, Ordering::Relaxed) + 1, cfg.frames);
                 Ok::<(), SimError>(())
             })?;
     }
@@ -433,7 +441,7 @@ where
 
 /// Simulates a sequence in memory (for tests, benchmarks and experiments).
 /// Equal, frame for frame, to what [`simulate_sequence`] writes.
-pub fn simulate_in_memory(cfg: &SimConfig, progress: &ProgressBar) -> Result<Sequence, SimError> {
+pub fn simulate_in_memory(cfg: &SimConfig, progress: Progress<'_>) -> Result<Sequence, SimError> {
     let motion = simulate_motion(cfg)?;
     let slots: Vec<std::sync::Mutex<Vec<f32>>> = (0..cfg.frames)
         .map(|_| std::sync::Mutex::new(Vec::new()))
@@ -458,7 +466,7 @@ pub fn simulate_in_memory(cfg: &SimConfig, progress: &ProgressBar) -> Result<Seq
 pub fn simulate_sequence(
     cfg: &SimConfig,
     out_dir: &Path,
-    progress: &ProgressBar,
+    progress: Progress<'_>,
 ) -> Result<Sequence, SimError> {
     let motion = simulate_motion(cfg)?;
     let writer = SequenceWriter::create(out_dir, cfg.camera, cfg.depth_scale)?;

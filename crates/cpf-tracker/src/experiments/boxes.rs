@@ -27,10 +27,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::experiments::linear_gaussian::{self, ErrorStats, LgError};
 use crate::plot::{self, LinePlot, PlotError, Series};
-use crate::process::NOISE_PER_BODY;
-use crate::sequence::{SEQUENCE_FILE, Sequence};
-use crate::simulate::{SimConfig, SimError, simulate_sequence};
-use crate::track::{
+use scene_sim::{SimConfig, SimError, simulate_sequence};
+use sequence::{SEQUENCE_FILE, Sequence};
+use tracker::process::NOISE_PER_BODY;
+use tracker::track::{
     BlockKind, FilterKind, TrackConfig, TrackError, blocks_and_particles, track_sequence,
 };
 
@@ -660,7 +660,7 @@ pub fn run(
                 }
                 None => {
                     progress.set_message(format!("simulating {n} boxes"));
-                    let seq = simulate_sequence(&sim, &dir, &ProgressBar::hidden())
+                    let seq = simulate_sequence(&sim, &dir, &|_, _| {})
                         .map_err(|source| BoxesError::Simulate { boxes: n, source })?;
                     simulated += 1;
                     seq

@@ -23,7 +23,7 @@ pub struct FrameDef {
 }
 
 /// `sequence.ron` as written on disk (see the module docs of
-/// [`crate::sequence`] for the exact shape).
+/// [`crate`] for the exact shape).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SequenceDef {
     /// The depth camera's intrinsics and image size.

@@ -1,13 +1,13 @@
 //! `cpf-tracker experiment boxes`: the paper's 1–12 box experiment (PF vs
 //! CPF at an equal budget of likelihood evaluations, see
-//! `tracker::experiments::boxes`).
+//! `cpf_tracker::experiments::boxes`).
 
 use std::path::PathBuf;
 use std::time::Instant;
 
+use cpf_tracker::experiments::boxes::{self, BoxFilter, BoxesConfig, BoxesError};
 use indicatif::{ProgressBar, ProgressStyle};
-use tracker::experiments::boxes::{self, BoxFilter, BoxesConfig, BoxesError};
-use tracker::simulate::SimError;
+use scene_sim::SimError;
 
 use crate::lg_cmd::parse_list;
 
