@@ -12,7 +12,8 @@ use crate::BoxError;
 ///
 /// * `State` is what the model propagates and scores (a pose set, a vector).
 /// * `Aux` is per-particle auxiliary data that travels with its particle
-///   through resampling (copied with `clone_from`, so buffers are reused):
+///   through resampling (moved to its first copy, and cloned with
+///   `clone_from`, reusing buffers, only for each further duplicate):
 ///   occlusion probabilities, cached renders. Use `()` when there is none.
 /// * `Observation` is what [`step`](crate::CoordinateParticleFilter::step)
 ///   is given each frame.

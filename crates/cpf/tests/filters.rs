@@ -509,3 +509,84 @@ fn block_propagation_gives_the_same_filter_as_full_propagation() {
         assert_eq!(block, full);
     }
 }
+
+#[test]
+fn resampling_moves_kept_aux_and_clones_only_duplicates() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static CLONES: AtomicUsize = AtomicUsize::new(0);
+    /// Aux that counts its copies (a stand-in for a large render cache).
+    #[derive(Debug, PartialEq)]
+    struct Counted(f64);
+    impl Clone for Counted {
+        fn clone(&self) -> Self {
+            CLONES.fetch_add(1, Ordering::Relaxed);
+            Counted(self.0)
+        }
+        fn clone_from(&mut self, src: &Self) {
+            CLONES.fetch_add(1, Ordering::Relaxed);
+            self.0 = src.0;
+        }
+    }
+    struct Tagged;
+    impl Model for Tagged {
+        type State = Vec<f64>;
+        type Aux = Counted;
+        type Observation = ();
+        fn noise_dim(&self) -> usize {
+            1
+        }
+        fn propagate(&self, previous: &Vec<f64>, _noise: &[f64]) -> Vec<f64> {
+            previous.clone()
+        }
+        fn log_likelihoods(
+            &self,
+            _: &(),
+            batch: Batch<'_, Vec<f64>, Counted>,
+            out: &mut [f64],
+        ) -> Result<(), BoxError> {
+            for (i, o) in out.iter_mut().enumerate() {
+                assert_eq!(batch.states[i][0], batch.aux[i].0, "aux separated");
+                *o = -3.0 * batch.states[i][0];
+            }
+            Ok(())
+        }
+    }
+    let n = 40;
+    let states: Vec<Vec<f64>> = (0..n).map(|i| vec![i as f64 / 10.0]).collect();
+    let aux: Vec<Counted> = (0..n).map(|i| Counted(i as f64 / 10.0)).collect();
+    // Multinomial resampling at every frame: some parents get several
+    // children, some none.
+    let cfg = FilterConfig::bootstrap(1)
+        .unwrap()
+        .with_resampling(Scheme::Multinomial, Criterion::Always)
+        .with_seed(4);
+    let mut f = CoordinateParticleFilter::new(cfg, states, aux).unwrap();
+    let distinct = |f: &CoordinateParticleFilter<Vec<f64>, Counted>| {
+        let mut tags: Vec<u64> = f.states().iter().map(|s| s[0].to_bits()).collect();
+        tags.sort_unstable();
+        tags.dedup();
+        tags.len()
+    };
+    let mut duplicates = 0;
+    for _ in 0..3 {
+        CLONES.store(0, Ordering::Relaxed);
+        let r = f.step(&Tagged, &()).unwrap();
+        assert_eq!(r.resample_count(), 1);
+        // Every particle of a step starts with a distinct tag (the previous
+        // step's survivors are re-tagged below), so n − distinct tags is the
+        // number of duplicates the resampling made: exactly the clones.
+        let dups = n - distinct(&f);
+        assert_eq!(CLONES.load(Ordering::Relaxed), dups);
+        duplicates += dups;
+        for (i, s) in f.states_mut().iter_mut().enumerate() {
+            s[0] = i as f64 / 10.0;
+        }
+        for (i, a) in f.aux_mut().iter_mut().enumerate() {
+            a.0 = i as f64 / 10.0;
+        }
+    }
+    assert!(duplicates > 0, "the test never resampled a duplicate");
+    for (s, a) in f.states().iter().zip(f.aux()) {
+        assert_eq!(s[0], a.0);
+    }
+}

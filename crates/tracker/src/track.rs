@@ -250,9 +250,11 @@ pub fn track_sequence(
     config: &TrackConfig,
     progress: &mut (dyn FnMut(usize, usize) + Send),
 ) -> Result<TrackResult, TrackError> {
-    // Run the frame loop on a rayon worker: the per-block parallel loops
-    // then start from inside the pool (cheap) instead of handing work from
-    // an outside thread and sleeping on it 72 times a frame.
+    // Run the frame loop on a rayon worker: the filter's own parallel loops
+    // (propagating 512 particles or more, e.g. the PF's 2000) then start
+    // from inside the pool instead of handing work from an outside thread
+    // and sleeping on it at every block. The model scores on its own
+    // spinning `Team` either way (see `crate::team` for why not rayon).
     rayon::scope(|_| track_in_pool(seq, config, progress))
 }
 
