@@ -1,5 +1,10 @@
 //! `cpf-suite`: the workspace's root package. It holds no code of its own —
-//! only the end-to-end tests in `tests/` (which run the built `cpf-tracker`
-//! binary) and the criterion benchmarks in `benches/` that span crates.
+//! only the criterion benchmarks in `benches/` that span crates. The
+//! end-to-end tests in `tests/` sit at the top level too but are compiled
+//! as tests of `cpf-tracker` (so that they can run its built binary).
 //! Start with the crates: `cpf` (filters), `depth-render` (renderer),
-//! `kinect-sim` (sensor simulator) and `tracker` (models, CLI).
+//! `kinect-sim` (sensor simulator), `sequence` (the on-disk format),
+//! `tracker` (the tracking model), `scene-sim` (simulated scenes) and
+//! `cpf-tracker` (the command line, experiments and plots).
+
+#![forbid(unsafe_code)]

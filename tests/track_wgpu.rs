@@ -48,7 +48,7 @@ fn rmse(r: &TrackResult) -> (f64, f64) {
 /// the renderers' depths (f32 interpolation differences of ≤ 1e-4 relative
 /// at a few per cent of the covered pixels, and rare edge pixels), which
 /// moves a particle's log-likelihood by a few 1e-4 relative (the unit test
-/// in `gpu_scoring` measures 3–4e-4 on lavapipe and llvmpipe): enough to
+/// in `tracker::batch` measures 3–4e-4 on lavapipe and llvmpipe): enough to
 /// change some resampling draws, so the two runs are two samples of one
 /// filter, not one trajectory. Both
 /// must hold the track (ideal depth: 8 mm / 4°, the bound of

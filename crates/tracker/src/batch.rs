@@ -193,7 +193,7 @@ mod tests {
 
     #[test]
     fn batch_path_on_the_cpu_backend_equals_cpu_full_mode() {
-        // The batch path's logic (slots, duplicates after resampling,
+        // The batch path's logic (caches, duplicates after resampling,
         // occlusion prediction, posterior) checked without any GPU: through
         // depth-render's CPU batch backend, whose tiles are the rasteriser's
         // own depths, it must give the CPU full mode's numbers.

@@ -188,7 +188,7 @@ pub struct ParticleCache {
     loglik: f64,
     /// Occlusion epoch (frame) the terms and `loglik` were computed in.
     scored_epoch: u32,
-    /// Whether `isos`/`term`/`loglik` describe a scored state.
+    /// Whether `isos`/`pix`/`loglik` describe a scored state.
     scored: bool,
 }
 
@@ -1142,7 +1142,7 @@ mod tests {
                 checked += assert_scores_agree(&li, &lf, &format!("frame {frame} block {block}"));
                 if block == 3 {
                     // Resampling duplicates particles: particle i takes
-                    // particle i/2's state and slot.
+                    // particle i/2's state and cache.
                     let parents: Vec<usize> = (0..n).map(|i| i / 2).collect();
                     states = parents.iter().map(|&p| states[p].clone()).collect();
                     aux_i = parents.iter().map(|&p| aux_i[p].clone()).collect();
