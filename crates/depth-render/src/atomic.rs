@@ -9,8 +9,8 @@
 //! never collide.
 //!
 //! It lives here, at the bottom of the workspace, because this crate's PNG
-//! writer ([`crate::png`]) needs it too; `sequence`, `scene-sim` and
-//! `cpf-tracker` write through it.
+//! writer ([`crate::png`]) needs it too; `sequence` (and through it the
+//! simulator) and `cpf-tracker` write through it.
 
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
