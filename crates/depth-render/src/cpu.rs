@@ -233,3 +233,53 @@ pub(crate) fn check_reduce(
     let _ = n_out;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `stream_copy` (on x86_64 its SSE path: an unaligned head, 16-byte
+    /// aligned non-temporal stores, a tail) gives exactly what the plain
+    /// copy of the other targets gives, for every length up to 40 and
+    /// every alignment of the destination, with bit patterns a float copy
+    /// could alter (NaN payloads, signalling NaNs, −0, subnormals), and
+    /// writes nothing outside the destination.
+    #[test]
+    fn stream_copy_equals_the_plain_copy_bit_for_bit() {
+        let specials = [
+            0x7fc0_0001u32, // quiet NaN with a payload
+            0x7f80_0001,    // signalling NaN
+            0xffff_ffff,    // negative NaN, all payload bits
+            0x8000_0000,    // −0
+            0x0000_0001,    // smallest subnormal
+            0x7f80_0000,    // ∞ (no surface)
+            0xff80_0000,    // −∞
+            0x0000_0000,    // 0
+        ];
+        let src: Vec<f32> = (0..1100u32)
+            .map(|i| match i % 11 {
+                k @ 0..=7 => f32::from_bits(specials[k as usize] ^ ((i / 11) & 0x3)),
+                _ => 0.5 + i as f32 * 0.001,
+            })
+            .collect();
+        const SENTINEL: u32 = 0x5a5a_5a5a;
+        let lens = (0..=40).chain([63, 64, 65, 1000, 1093]);
+        for len in lens {
+            for off in 0..4 {
+                for from in [0, 3] {
+                    let s = &src[from..from + len];
+                    let mut plain = vec![f32::from_bits(SENTINEL); len + 8];
+                    plain[off..off + len].copy_from_slice(s);
+                    let mut streamed = vec![f32::from_bits(SENTINEL); len + 8];
+                    stream_copy(&mut streamed[off..off + len], s);
+                    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(
+                        bits(&streamed),
+                        bits(&plain),
+                        "len {len}, offset {off}, from {from}"
+                    );
+                }
+            }
+        }
+    }
+}

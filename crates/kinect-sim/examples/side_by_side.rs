@@ -1,6 +1,6 @@
 //! Renders `examples/demo_scene.ron` with depth-render's CPU rasteriser,
 //! passes it through the simulator, and writes a picture with the simulated
-//! frame next to a real Kinect-class frame from `shared/reference-depth/`
+//! frame next to a real Kinect-class frame from `assets/reference-depth/`
 //! (same colour map; black = no reading), plus 3× crops of both.
 //!
 //! ```sh
@@ -83,7 +83,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let sim = KinectSim::new(KinectConfig::default(), cam)?;
     let simulated = sim.simulate(&ideal, 1, 0)?;
 
-    let real_path = here.join("../../../shared/reference-depth/pcl_floor_frame0_mm.png");
+    let real_path = here.join("../../assets/reference-depth/pcl_floor_frame0_mm.png");
     let real_img = image::open(&real_path)
         .map_err(|e| format!("{}: {e}", real_path.display()))?
         .into_luma16();

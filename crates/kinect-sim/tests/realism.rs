@@ -1,4 +1,4 @@
-//! Realism against the real Kinect frames in `shared/reference-depth/` and
+//! Realism against the real Kinect frames in `assets/reference-depth/` and
 //! the published noise law: the quantisation ladder and the noise σ.
 
 mod common;

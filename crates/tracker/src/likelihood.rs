@@ -1132,6 +1132,268 @@ mod tests {
         }
     }
 
+    /// Whether the AVX2 halves of the scalar-vs-AVX2 tests below can run on
+    /// this CPU; says so on stderr when they cannot (the scalar halves
+    /// still run and are checked against the per-pixel terms).
+    #[cfg(target_arch = "x86_64")]
+    fn avx2_or_skip(test: &str) -> bool {
+        let ok = std::arch::is_x86_feature_detected!("avx2");
+        if !ok {
+            eprintln!("{test}: this CPU has no AVX2, the AVX2 half is skipped");
+        }
+        ok
+    }
+
+    /// Inputs for the kernel tests: a 37×9 frame (333 pixels) whose
+    /// observations include no reading (0), NaN, negative and beyond
+    /// `max_depth`, with a run of 40 pixels without any; rendered depths
+    /// that include no surface (∞), NaN, 0, −0 and negative, with a run of
+    /// 40 pixels with no surface (whole 16-pixel chunks that do not take
+    /// part), near and far from the observation; occlusion probabilities
+    /// that include 0 and 1.
+    fn kernel_inputs() -> (FrameTerms, Vec<f32>, Vec<f32>) {
+        let (w, h) = (37, 9);
+        let n = w * h;
+        let ys: Vec<f32> = (0..n)
+            .map(|i| match (i, i % 19) {
+                (200..240, _) => 0.0,
+                (_, 3) => 0.0,
+                (_, 7) => f32::NAN,
+                (_, 11) => 7.5,
+                (_, 13) => -1.0,
+                _ => 0.4 + 0.037 * (i % 97) as f32,
+            })
+            .collect();
+        let ds: Vec<f32> = (0..n)
+            .map(|i| match (i, i % 23) {
+                (60..100, _) => f32::INFINITY,
+                (_, 2) => f32::INFINITY,
+                (_, 5) => f32::NAN,
+                (_, 9) => 0.0,
+                (_, 14) => -0.5,
+                (_, 17) => -0.0,
+                _ if i % 5 == 1 => 0.3 + 0.011 * i as f32,
+                _ => ys[i] + 0.003 * ((i % 11) as f32 - 5.0),
+            })
+            .collect();
+        let os: Vec<f32> = (0..n)
+            .map(|i| match i % 7 {
+                0 => 0.0,
+                1 => 1.0,
+                _ => (i % 13) as f32 / 13.0,
+            })
+            .collect();
+        let frame = FrameTerms::new(&PixelModel::default(), &TermTables::default(), w, h, &ys);
+        (frame, ds, os)
+    }
+
+    /// `(start, len)` spans of the kernel tests' frame: every length from 0
+    /// to 49 (so every remainder modulo 8 and 16) at several offsets, and
+    /// long spans up to the whole frame.
+    fn kernel_spans(n: usize) -> Vec<(usize, usize)> {
+        let mut spans: Vec<_> = [0usize, 1, 7, 58, 197]
+            .into_iter()
+            .flat_map(|s| (0..50).map(move |len| (s, len)))
+            .collect();
+        spans.extend([
+            (0, n),
+            (3, n - 3),
+            (1, 100),
+            (60, 40),
+            (55, 161),
+            (200, 133),
+        ]);
+        spans
+    }
+
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn log_terms_row_scalar_and_avx2_paths_agree_bit_for_bit() {
+        let (frame, ds, os) = kernel_inputs();
+        let n = ds.len();
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = avx2_or_skip("log_terms_row_scalar_and_avx2_paths_agree_bit_for_bit");
+        let (mut zeros, mut nonzeros) = (0, 0);
+        for (start, len) in kernel_spans(n) {
+            let r = start..start + len;
+            let mut scalar = vec![f32::NAN; len];
+            let sum = frame.log_terms_row_impl::<false>(
+                start,
+                &ds[r.clone()],
+                &os[r.clone()],
+                &mut scalar,
+            );
+            for (j, &t) in scalar.iter().enumerate() {
+                let i = start + j;
+                let want = frame.log_term(i, ds[i], os[i]);
+                assert_eq!(t.to_bits(), want.to_bits(), "scalar, pixel {i}");
+                if t == 0.0 {
+                    zeros += 1;
+                } else {
+                    nonzeros += 1;
+                }
+            }
+            assert_eq!(
+                sum.to_bits(),
+                lane_sum(&scalar).to_bits(),
+                "scalar sum {start}+{len}"
+            );
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                let mut vector = vec![f32::NAN; len];
+                // SAFETY: the CPU has AVX2 (`avx2_or_skip`).
+                let vsum = unsafe {
+                    frame.log_terms_row_avx2(start, &ds[r.clone()], &os[r.clone()], &mut vector)
+                };
+                assert_eq!(bits(&vector), bits(&scalar), "avx2 terms {start}+{len}");
+                assert_eq!(vsum.to_bits(), sum.to_bits(), "avx2 sum {start}+{len}");
+            }
+        }
+        assert!(
+            zeros > 0 && nonzeros > 0,
+            "{zeros} zero and {nonzeros} non-zero terms"
+        );
+    }
+
+    #[test]
+    fn log_terms_at_scalar_and_avx2_paths_agree_bit_for_bit() {
+        let (frame, ds, os) = kernel_inputs();
+        let n = ds.len();
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = avx2_or_skip("log_terms_at_scalar_and_avx2_paths_agree_bit_for_bit");
+        for (start, len) in kernel_spans(n) {
+            // Scattered pixels in no particular order, some repeated.
+            let idx: Vec<u32> = (0..len)
+                .map(|k| ((start + k * 37 + (k % 3) * k) % n) as u32)
+                .collect();
+            let dg: Vec<f32> = idx.iter().map(|&i| ds[i as usize]).collect();
+            let og: Vec<f32> = idx.iter().map(|&i| os[i as usize]).collect();
+            let mut scalar = vec![f32::NAN; len];
+            frame.log_terms_at_impl::<false>(&idx, &dg, &og, &mut scalar, FrameTerms::chunk_at);
+            for (j, &i) in idx.iter().enumerate() {
+                let i = i as usize;
+                let want = frame.log_term(i, ds[i], os[i]);
+                assert_eq!(scalar[j].to_bits(), want.to_bits(), "scalar, pixel {i}");
+            }
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                let mut vector = vec![f32::NAN; len];
+                // SAFETY: the CPU has AVX2 (`avx2_or_skip`).
+                unsafe { frame.log_terms_at_avx2(&idx, &dg, &og, &mut vector) };
+                assert_eq!(bits(&vector), bits(&scalar), "avx2 {start}+{len}");
+            }
+        }
+    }
+
+    #[test]
+    fn chunk_gathers_scalar_and_avx2_agree_bit_for_bit() {
+        let (frame, ds, os) = kernel_inputs();
+        let n = ds.len();
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = avx2_or_skip("chunk_gathers_scalar_and_avx2_agree_bit_for_bit");
+        let flat = |c: &Chunk| -> Vec<u32> {
+            let mut v: Vec<u32> = c.consts.iter().flat_map(|row| bits(row)).collect();
+            v.extend(bits(&c.d));
+            v.extend(bits(&c.o));
+            v
+        };
+        for m in 0..=CHUNK {
+            for first in [0usize, 5, 199, n - CHUNK] {
+                let idx: Vec<u32> = (0..m).map(|k| ((first + k * 29) % n) as u32).collect();
+                let dg: Vec<f32> = idx.iter().map(|&i| ds[i as usize]).collect();
+                let og: Vec<f32> = idx.iter().map(|&i| os[i as usize]).collect();
+                let scalar = frame.chunk_at(&idx, &dg, &og);
+                // The gathered constants are the pixels' (padding lanes 0).
+                for (j, &i) in idx.iter().enumerate() {
+                    assert_eq!(
+                        scalar.consts[0][j].to_bits(),
+                        frame.px.y[i as usize].to_bits()
+                    );
+                    assert_eq!(
+                        scalar.consts[5][j].to_bits(),
+                        frame.px.c_occ[i as usize].to_bits()
+                    );
+                }
+                assert!(
+                    scalar
+                        .consts
+                        .iter()
+                        .all(|row| row[m..].iter().all(|&v| v.to_bits() == 0))
+                );
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: the CPU has AVX2 (`avx2_or_skip`).
+                    let vector = unsafe { frame.chunk_at_avx2(&idx, &dg, &og) };
+                    assert_eq!(flat(&vector), flat(&scalar), "{m} pixels from {first}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn posterior_row_scalar_and_avx2_paths_agree_bit_for_bit() {
+        let (frame, ds, os) = kernel_inputs();
+        let n = ds.len();
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = avx2_or_skip("posterior_row_scalar_and_avx2_paths_agree_bit_for_bit");
+        let (mut kept, mut changed) = (0, 0);
+        for (start, len) in kernel_spans(n) {
+            let r = start..start + len;
+            let mut scalar = os[r.clone()].to_vec();
+            frame.posterior_row_impl::<false>(start, &ds[r.clone()], &mut scalar);
+            for (j, &p) in scalar.iter().enumerate() {
+                let i = start + j;
+                let want = frame.ratios(i, ds[i]).map_or(os[i], |x| x.posterior(os[i]));
+                assert_eq!(p.to_bits(), want.to_bits(), "scalar, pixel {i}");
+                if p.to_bits() == os[i].to_bits() {
+                    kept += 1;
+                } else {
+                    changed += 1;
+                }
+            }
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                let mut vector = os[r.clone()].to_vec();
+                // SAFETY: the CPU has AVX2 (`avx2_or_skip`).
+                unsafe { frame.posterior_row_avx2(start, &ds[r.clone()], &mut vector) };
+                assert_eq!(bits(&vector), bits(&scalar), "avx2 {start}+{len}");
+            }
+        }
+        assert!(kept > 0 && changed > 0, "{kept} kept and {changed} changed");
+    }
+
+    #[test]
+    fn erfc_pair_loads_scalar_and_avx2_agree_bit_for_bit() {
+        let table = ErfcTable::new();
+        let last = table.last_cell() as i32;
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = avx2_or_skip("erfc_pair_loads_scalar_and_avx2_agree_bit_for_bit");
+        // Every cell, then indices outside the table (clamped to the last
+        // cell): negative ones included.
+        let mut all: Vec<i32> = (0..=last).collect();
+        all.extend([last + 1, last + 1000, i32::MAX, -1, -2, i32::MIN, 0, last]);
+        all.resize(all.len().div_ceil(CHUNK) * CHUNK, 7);
+        for c in all.chunks_exact(CHUNK) {
+            let ti: [i32; CHUNK] = c.try_into().expect("16 lanes");
+            let (a, b) = table.pairs_of(&ti);
+            for (j, &i) in ti.iter().enumerate() {
+                // `i as usize` of a negative index is beyond the table.
+                let cell = if i < 0 { last } else { i.min(last) };
+                let want = table.pairs[cell as usize];
+                assert_eq!([a[j].to_bits(), b[j].to_bits()], bits(&want)[..], "{i}");
+            }
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: the CPU has AVX2 (`avx2_or_skip`).
+                let (va, vb) = unsafe { table.pairs_avx2(&ti) };
+                assert_eq!((bits(&va), bits(&vb)), (bits(&a), bits(&b)), "{ti:?}");
+            }
+        }
+    }
+
     #[test]
     fn constants_built_on_a_team_equal_the_serial_ones() {
         let m = PixelModel::default();

@@ -121,15 +121,16 @@ impl AnalyticScene {
     }
 }
 
-/// Path of a file of the shared reference frames; panics (fails the test)
-/// if it is missing: these tests must not skip.
+/// Path of a file of the reference frames checked into the repository
+/// (`assets/reference-depth/` at the workspace root); panics (fails the
+/// test) if it is missing: these tests must not skip.
 pub fn reference_path(name: &str) -> PathBuf {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/reference-depth")
+        .join("../../assets/reference-depth")
         .join(name);
     assert!(
         p.is_file(),
-        "reference frame {} is missing: the realism tests need shared/reference-depth/",
+        "reference frame {} is missing: the realism tests need assets/reference-depth/",
         p.display()
     );
     p
