@@ -110,7 +110,7 @@ impl Scoring {
 enum Path {
     Incremental,
     Full,
-    Batch(BatchRender),
+    Batch(Box<BatchRender>),
 }
 
 /// Every parameter of the tracking model.
@@ -334,7 +334,7 @@ impl RigidModel {
         let path = match scoring {
             Scoring::Incremental => Path::Incremental,
             Scoring::Full => Path::Full,
-            Scoring::Batch(r) => Path::Batch(BatchRender::new(r, camera, shapes)?),
+            Scoring::Batch(r) => Path::Batch(Box::new(BatchRender::new(r, camera, shapes)?)),
         };
         let (a, b) = config.occlusion.transition(config.process.nominal_dt);
         Ok(RigidModel {
