@@ -1,7 +1,7 @@
 //! Overlay images: the observed depth in grey with the estimated boxes'
 //! projected edges drawn in colour, so a person can see the tracking.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use depth_render::geometry::{BOX_EDGES, box_corners_camera};
 use depth_render::{Camera, RenderPose, Shape, Z_NEAR};
@@ -36,12 +36,13 @@ pub enum OverlayError {
         need: usize,
     },
     /// The PNG could not be written.
-    #[error("{path}: {reason}")]
+    #[error("{}: {source}", path.display())]
     Write {
         /// The file.
-        path: String,
-        /// What went wrong.
-        reason: String,
+        path: PathBuf,
+        /// The I/O (or encoder) error.
+        #[source]
+        source: std::io::Error,
     },
 }
 
@@ -108,16 +109,12 @@ fn draw_line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), colour: Rgb<u8>) 
     }
 }
 
-/// Writes `img` as PNG to `path` atomically (temporary name, then rename).
+/// Writes `img` as PNG to `path` atomically ([`crate::plot::write_png`]).
 pub fn write_png_atomic(img: &RgbImage, path: &Path) -> Result<(), OverlayError> {
-    let err = |e: &dyn std::fmt::Display| OverlayError::Write {
-        path: path.display().to_string(),
-        reason: e.to_string(),
-    };
-    let tmp = path.with_extension("png.part");
-    img.save_with_format(&tmp, image::ImageFormat::Png)
-        .map_err(|e| err(&e))?;
-    std::fs::rename(&tmp, path).map_err(|e| err(&e))
+    crate::plot::write_png(path, img).map_err(|source| OverlayError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 #[cfg(test)]

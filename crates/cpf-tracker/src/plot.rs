@@ -1,28 +1,110 @@
 //! Generic PNG plots with plotters' bitmap backend: a heat map with a colour
 //! scale and the value printed in every cell, and a line plot of several
-//! named series with mean ± std error bars. Files are drawn under a
-//! temporary name and renamed when complete.
+//! named series with mean ± std error bars. Plots are drawn into an
+//! in-memory RGB image, encoded as PNG and written atomically
+//! ([`write_png`]).
 
+use std::io;
 use std::path::{Path, PathBuf};
 
+use image::RgbImage;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+/// The error of a plotters drawing call, with its cause.
+pub type DrawError = Box<dyn std::error::Error + Send + Sync>;
+
 /// A plot could not be drawn or written.
 #[derive(Debug, thiserror::Error)]
-#[error("plot {path}: {message}")]
-pub struct PlotError {
-    /// The file being written.
-    pub path: PathBuf,
-    /// What went wrong.
-    pub message: String,
+pub enum PlotError {
+    /// The data cannot be plotted as asked.
+    #[error("plot {}: {message}", path.display())]
+    Invalid {
+        /// The file being written.
+        path: PathBuf,
+        /// What is wrong with the data.
+        message: &'static str,
+    },
+    /// Drawing failed.
+    #[error("plot {}: {source}", path.display())]
+    Draw {
+        /// The file being written.
+        path: PathBuf,
+        /// The drawing error.
+        #[source]
+        source: DrawError,
+    },
+    /// Writing the PNG failed.
+    #[error("plot {}: {source}", path.display())]
+    Write {
+        /// The file being written.
+        path: PathBuf,
+        /// The I/O (or encoder) error.
+        #[source]
+        source: io::Error,
+    },
 }
 
-fn err(path: &Path, e: impl std::fmt::Display) -> PlotError {
-    PlotError {
+fn invalid(path: &Path, message: &'static str) -> PlotError {
+    PlotError::Invalid {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        message,
     }
+}
+
+/// Writes `img` to `path` as a PNG, atomically
+/// ([`depth_render::atomic::write_atomic_with`]): the one PNG writer of the
+/// plots and overlays.
+pub fn write_png(path: &Path, img: &RgbImage) -> io::Result<()> {
+    use image::ImageEncoder;
+    depth_render::atomic::write_atomic_with(path, |w| {
+        image::codecs::png::PngEncoder::new(w)
+            .write_image(
+                img.as_raw(),
+                img.width(),
+                img.height(),
+                image::ColorType::Rgb8,
+            )
+            .map_err(io::Error::other)
+    })
+}
+
+/// A drawing area of [`render`].
+pub type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+
+/// Draws with `draw` on a white `size` canvas in memory and returns the image.
+pub fn render(
+    size: (u32, u32),
+    draw: impl FnOnce(&Area<'_>) -> Result<(), DrawError>,
+) -> Result<RgbImage, DrawError> {
+    let mut buf = vec![0u8; size.0 as usize * size.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        draw(&root)?;
+        root.present()?;
+    }
+    RgbImage::from_raw(size.0, size.1, buf).ok_or_else(|| "plot buffer size mismatch".into())
+}
+
+/// Renders with `draw` (see [`render`]); errors name `path`.
+fn draw_image(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&Area<'_>) -> Result<(), DrawError>,
+) -> Result<RgbImage, PlotError> {
+    render(size, draw).map_err(|source| PlotError::Draw {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// [`write_png`] with errors as [`PlotError::Write`].
+fn write_file(path: &Path, img: &RgbImage) -> Result<(), PlotError> {
+    write_png(path, img).map_err(|source| PlotError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// A heat map over a grid of categories.
@@ -73,15 +155,16 @@ pub fn diverging(t: f64) -> RGBColor {
 pub fn heatmap(path: &Path, hm: &Heatmap, size: (u32, u32)) -> Result<(), PlotError> {
     let (nx, ny) = (hm.x_ticks.len(), hm.y_ticks.len());
     if nx == 0 || ny == 0 || hm.values.len() != ny || hm.values.iter().any(|r| r.len() != nx) {
-        return Err(err(path, "heat map values do not match the tick counts"));
+        return Err(invalid(
+            path,
+            "heat map values do not match the tick counts",
+        ));
     }
     let (lo, hi) = hm.range;
     if !(lo.is_finite() && hi.is_finite() && hi > lo) {
-        return Err(err(path, "heat map range must be increasing"));
+        return Err(invalid(path, "heat map range must be increasing"));
     }
-    with_temp(path, |tmp| {
-        let root = BitMapBackend::new(tmp, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let img = draw_image(path, size, |root| {
         let (main, bar) = root.split_horizontally(size.0.saturating_sub(110));
         let mut chart = ChartBuilder::on(&main)
             .caption(&hm.title, ("sans-serif", 22))
@@ -91,8 +174,7 @@ pub fn heatmap(path: &Path, hm: &Heatmap, size: (u32, u32)) -> Result<(), PlotEr
             .build_cartesian_2d(
                 (0..nx as i32 - 1).into_segmented(),
                 (0..ny as i32 - 1).into_segmented(),
-            )
-            .map_err(|e| err(path, e))?;
+            )?;
         let label = |ticks: &[String], v: &SegmentValue<i32>| match v {
             SegmentValue::CenterOf(i) => usize::try_from(*i)
                 .ok()
@@ -110,8 +192,7 @@ pub fn heatmap(path: &Path, hm: &Heatmap, size: (u32, u32)) -> Result<(), PlotEr
             .x_desc(&hm.x_label)
             .y_desc(&hm.y_label)
             .label_style(("sans-serif", 15))
-            .draw()
-            .map_err(|e| err(path, e))?;
+            .draw()?;
         for (j, row) in (0i32..).zip(&hm.values) {
             for (i, &v) in (0i32..).zip(row) {
                 let colour = if v.is_finite() {
@@ -119,42 +200,33 @@ pub fn heatmap(path: &Path, hm: &Heatmap, size: (u32, u32)) -> Result<(), PlotEr
                 } else {
                     RGBColor(200, 200, 200)
                 };
-                chart
-                    .draw_series(std::iter::once(Rectangle::new(
-                        [
-                            (SegmentValue::Exact(i), SegmentValue::Exact(j)),
-                            (SegmentValue::Exact(i + 1), SegmentValue::Exact(j + 1)),
-                        ],
-                        colour.filled(),
-                    )))
-                    .map_err(|e| err(path, e))?;
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [
+                        (SegmentValue::Exact(i), SegmentValue::Exact(j)),
+                        (SegmentValue::Exact(i + 1), SegmentValue::Exact(j + 1)),
+                    ],
+                    colour.filled(),
+                )))?;
                 if v.is_finite() {
                     let font = ("sans-serif", 13).into_font().color(&BLACK);
                     let style = font.pos(plotters::style::text_anchor::Pos::new(
                         plotters::style::text_anchor::HPos::Center,
                         plotters::style::text_anchor::VPos::Center,
                     ));
-                    chart
-                        .draw_series(std::iter::once(Text::new(
-                            format!("{v:.*}", hm.decimals),
-                            (SegmentValue::CenterOf(i), SegmentValue::CenterOf(j)),
-                            style,
-                        )))
-                        .map_err(|e| err(path, e))?;
+                    chart.draw_series(std::iter::once(Text::new(
+                        format!("{v:.*}", hm.decimals),
+                        (SegmentValue::CenterOf(i), SegmentValue::CenterOf(j)),
+                        style,
+                    )))?;
                 }
             }
         }
-        colour_bar(&bar, lo, hi, &hm.scale_label).map_err(|e| err(path, e))?;
-        root.present().map_err(|e| err(path, e))
-    })
+        colour_bar(&bar, lo, hi, &hm.scale_label)
+    })?;
+    write_file(path, &img)
 }
 
-fn colour_bar(
-    area: &DrawingArea<BitMapBackend<'_>, Shift>,
-    lo: f64,
-    hi: f64,
-    label: &str,
-) -> Result<(), Box<dyn std::error::Error>> {
+fn colour_bar(area: &Area<'_>, lo: f64, hi: f64, label: &str) -> Result<(), DrawError> {
     let mut chart = ChartBuilder::on(area)
         .margin_top(45)
         .margin_bottom(57)
@@ -220,6 +292,17 @@ pub struct LinePlot {
 
 /// Draws `plot` to a PNG at `path`.
 pub fn line_plot(path: &Path, plot: &LinePlot, size: (u32, u32)) -> Result<(), PlotError> {
+    let img = line_plot_image(path, plot, size)?;
+    write_file(path, &img)
+}
+
+/// Draws `plot` into an image in memory; `path` is the file it is for,
+/// named in errors.
+pub fn line_plot_image(
+    path: &Path,
+    plot: &LinePlot,
+    size: (u32, u32),
+) -> Result<RgbImage, PlotError> {
     let n = plot.x.len();
     if n == 0
         || plot
@@ -227,10 +310,10 @@ pub fn line_plot(path: &Path, plot: &LinePlot, size: (u32, u32)) -> Result<(), P
             .iter()
             .any(|s| s.mean.len() != n || s.std.as_ref().is_some_and(|d| d.len() != n))
     {
-        return Err(err(path, "every series needs one value per x position"));
+        return Err(invalid(path, "every series needs one value per x position"));
     }
     if plot.log_x && plot.x.iter().any(|&x| x.is_nan() || x <= 0.0) {
-        return Err(err(path, "log-scale x values must be positive"));
+        return Err(invalid(path, "log-scale x values must be positive"));
     }
     let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
     for s in &plot.series {
@@ -249,30 +332,26 @@ pub fn line_plot(path: &Path, plot: &LinePlot, size: (u32, u32)) -> Result<(), P
     let y_range = (ymin - pad).min(0.0f64.max(ymin - pad))..ymax + pad;
     let xmin = plot.x.iter().copied().fold(f64::INFINITY, f64::min);
     let xmax = plot.x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    with_temp(path, |tmp| {
-        let root = BitMapBackend::new(tmp, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| err(path, e))?;
-        let result = if plot.log_x {
+    draw_image(path, size, |root| {
+        if plot.log_x {
             // Log axis: ticks exactly at the data's x values.
             let range = (xmin / 1.15..xmax * 1.15)
                 .log_scale()
                 .with_key_points(plot.x.clone());
-            draw_lines(&root, plot, range, y_range)
+            draw_lines(root, plot, range, y_range)
         } else {
             let pad = ((xmax - xmin) * 0.04).max(0.05);
-            draw_lines(&root, plot, xmin - pad..xmax + pad, y_range)
-        };
-        result.map_err(|e| err(path, e))?;
-        root.present().map_err(|e| err(path, e))
+            draw_lines(root, plot, xmin - pad..xmax + pad, y_range)
+        }
     })
 }
 
 fn draw_lines<X>(
-    root: &DrawingArea<BitMapBackend<'_>, Shift>,
+    root: &Area<'_>,
     plot: &LinePlot,
     x_range: X,
     y_range: std::ops::Range<f64>,
-) -> Result<(), Box<dyn std::error::Error>>
+) -> Result<(), DrawError>
 where
     X: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
     X::CoordDescType: plotters::coord::ranged1d::ValueFormatter<f64>,
@@ -315,26 +394,6 @@ where
         .label_font(("sans-serif", 15))
         .draw()?;
     Ok(())
-}
-
-/// Runs `draw` on a temporary `.png` path next to `path`, then renames it.
-fn with_temp(
-    path: &Path,
-    draw: impl FnOnce(&Path) -> Result<(), PlotError>,
-) -> Result<(), PlotError> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "plot.png".into());
-    let tmp = path.with_file_name(format!(".{name}.tmp.png"));
-    let result = draw(&tmp);
-    match result {
-        Ok(()) => std::fs::rename(&tmp, path).map_err(|e| err(path, e)),
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(e)
-        }
-    }
 }
 
 #[cfg(test)]

@@ -1,5 +1,7 @@
 //! Typed errors of the renderer.
 
+use std::path::PathBuf;
+
 use thiserror::Error;
 
 /// Everything that can go wrong loading scenes or rendering them.
@@ -14,7 +16,8 @@ pub enum RenderError {
         /// What is wrong with it.
         reason: String,
     },
-    /// A scene file that cannot be read or parsed.
+    /// A scene file that cannot be read or parsed, or a PNG of the wrong
+    /// kind (no underlying error to keep).
     #[error("{path}: {reason}")]
     File {
         /// The file.
@@ -22,12 +25,46 @@ pub enum RenderError {
         /// What went wrong.
         reason: String,
     },
+    /// A file that cannot be opened, created or written: `action` says
+    /// which (e.g. `cannot open`), `source` is the I/O error.
+    #[error("{}: {action}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What was being done, e.g. `cannot write PNG`.
+        action: &'static str,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file that cannot be decoded as an image.
+    #[error("{}: {action}: {source}", path.display())]
+    Image {
+        /// The file.
+        path: PathBuf,
+        /// What was being done, e.g. `not a readable PNG`.
+        action: &'static str,
+        /// The decoder's error (boxed: it is large).
+        #[source]
+        source: Box<image::ImageError>,
+    },
     /// The GPU backend could not be used or failed.
     #[error("wgpu: {0}")]
     Gpu(String),
 }
 
 impl RenderError {
+    /// The message without the leading `path: ` of the file variants (for
+    /// callers that name the file themselves); other variants in full.
+    pub fn reason(&self) -> String {
+        match self {
+            RenderError::File { reason, .. } => reason.clone(),
+            RenderError::Io { action, source, .. } => format!("{action}: {source}"),
+            RenderError::Image { action, source, .. } => format!("{action}: {source}"),
+            other => other.to_string(),
+        }
+    }
+
     /// An [`RenderError::Invalid`] for `field`.
     pub fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
         RenderError::Invalid {

@@ -13,8 +13,8 @@
 //! - NaN, negative depths and `−∞` are rejected with an error naming the
 //!   pixel.
 //!
-//! Files are written to a temporary name in the same directory and renamed
-//! when complete, so a failed write never leaves a finished-looking file.
+//! Files are written atomically ([`crate::atomic`]), so a failed write never
+//! leaves a finished-looking file.
 //! Reading accepts only 16-bit single-channel PNGs; 8-bit, colour and
 //! corrupt files are rejected with an error naming the file.
 
@@ -91,7 +91,7 @@ pub fn u16_to_depth(values: &[u16], depth_scale: f64) -> Result<Vec<f32>, Render
 /// PNG with metres = value × `depth_scale` (see the module docs for how
 /// "no surface", overflow and bad values are handled).
 ///
-/// The file is written under a temporary name and renamed when complete.
+/// The file is written atomically ([`crate::atomic`]).
 /// Errors name the file (I/O) or the field (`depth`, `depth_scale`, sizes).
 pub fn write_depth_png(
     path: &Path,
@@ -121,17 +121,13 @@ pub fn write_depth_png(
     write_u16_png(path, width, height, values)
 }
 
-/// Writes raw 16-bit grey values (row-major) as a PNG, via a temporary name.
+/// Writes raw 16-bit grey values (row-major) as a PNG, atomically.
 pub fn write_u16_png(
     path: &Path,
     width: u32,
     height: u32,
     values: Vec<u16>,
 ) -> Result<(), RenderError> {
-    let file_err = |reason: String| RenderError::File {
-        path: path.display().to_string(),
-        reason,
-    };
     let img: ImageBuffer<Luma<u16>, Vec<u16>> = ImageBuffer::from_raw(width, height, values)
         .ok_or_else(|| {
             RenderError::invalid("values", format!("length does not match {width}×{height}"))
@@ -141,7 +137,11 @@ pub fn write_u16_png(
             .write_to(w, ImageFormat::Png)
             .map_err(io::Error::other)
     })
-    .map_err(|e| file_err(format!("cannot write PNG: {e}")))
+    .map_err(|source| RenderError::Io {
+        path: path.to_path_buf(),
+        action: "cannot write PNG",
+        source,
+    })
 }
 
 /// Reads a 16-bit grey PNG written with [`write_depth_png`] (or any TUM/BOP
@@ -158,25 +158,29 @@ pub fn read_depth_png(path: &Path, depth_scale: f64) -> Result<(u32, u32, Vec<f3
 
 /// Reads a 16-bit single-channel PNG as raw values (row-major).
 pub fn read_u16_png(path: &Path) -> Result<(u32, u32, Vec<u16>), RenderError> {
-    let file_err = |reason: String| RenderError::File {
-        path: path.display().to_string(),
-        reason,
-    };
-    let mut reader =
-        image::io::Reader::open(path).map_err(|e| file_err(format!("cannot open: {e}")))?;
+    let mut reader = image::io::Reader::open(path).map_err(|source| RenderError::Io {
+        path: path.to_path_buf(),
+        action: "cannot open",
+        source,
+    })?;
     reader.set_format(ImageFormat::Png);
-    let img = reader
-        .decode()
-        .map_err(|e| file_err(format!("not a readable PNG: {e}")))?;
+    let img = reader.decode().map_err(|e| RenderError::Image {
+        path: path.to_path_buf(),
+        action: "not a readable PNG",
+        source: Box::new(e),
+    })?;
     match img {
         DynamicImage::ImageLuma16(buf) => {
             let (w, h) = buf.dimensions();
             Ok((w, h, buf.into_raw()))
         }
-        other => Err(file_err(format!(
-            "expected a 16-bit single-channel (grey) depth PNG, found {:?}",
-            other.color()
-        ))),
+        other => Err(RenderError::File {
+            path: path.display().to_string(),
+            reason: format!(
+                "expected a 16-bit single-channel (grey) depth PNG, found {:?}",
+                other.color()
+            ),
+        }),
     }
 }
 
@@ -235,10 +239,25 @@ mod tests {
         std::fs::write(&pc, b"\x89PNG\r\n\x1a\nnot really").unwrap();
         let e = read_depth_png(&pc, 0.001).unwrap_err().to_string();
         assert!(e.contains("corrupt.png"), "{e}");
-        // unwritable path
-        let e = write_depth_png(&dir.join("no/such/dir/x.png"), 1, 1, &[1.0], 0.001)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("x.png"), "{e}");
+        // unwritable path; the I/O error is kept as the source
+        let e = write_depth_png(&dir.join("no/such/dir/x.png"), 1, 1, &[1.0], 0.001).unwrap_err();
+        assert!(e.to_string().contains("x.png"), "{e}");
+        assert!(
+            std::error::Error::source(&e).is_some_and(|s| s.is::<io::Error>()),
+            "{e:?}"
+        );
+        // a missing file: the message names it, the source is the I/O error
+        let e = read_depth_png(&dir.join("missing.png"), 0.001).unwrap_err();
+        assert!(
+            e.to_string().starts_with(&format!(
+                "{}: cannot open: ",
+                dir.join("missing.png").display()
+            )),
+            "{e}"
+        );
+        match &e {
+            RenderError::Io { source, .. } => assert_eq!(source.kind(), io::ErrorKind::NotFound),
+            other => panic!("expected an I/O error, got {other:?}"),
+        }
     }
 }

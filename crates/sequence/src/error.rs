@@ -1,28 +1,52 @@
 //! Typed errors of the sequence format.
 
+use std::path::{Path, PathBuf};
+
+use depth_render::RenderError;
 use thiserror::Error;
 
 /// Everything that can go wrong reading, validating or writing a sequence.
 ///
 /// Every variant names the file (and, where it applies, the field) so that
-/// the CLI can print it as one line.
+/// the CLI can print it as one line; the underlying error, where there is
+/// one, is kept as the [`source`](std::error::Error::source).
 #[derive(Debug, Error)]
 pub enum SequenceError {
     /// A file or directory that cannot be read, written or created.
-    #[error("{path}: {reason}")]
+    #[error("{}: {source}", path.display())]
     Io {
         /// The file or directory.
-        path: String,
-        /// What went wrong.
-        reason: String,
+        path: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
     },
     /// A `sequence.ron` that is not valid RON of the documented shape.
-    #[error("{path}: not a valid sequence: {reason}")]
+    #[error("{}: not a valid sequence: {source}", path.display())]
     Parse {
         /// The file.
-        path: String,
-        /// The parser's message (with line and column).
-        reason: String,
+        path: PathBuf,
+        /// The parser's error (with line and column), boxed: the error stays small.
+        #[source]
+        source: Box<ron::error::SpannedError>,
+    },
+    /// A sequence description that cannot be serialised to RON.
+    #[error("{}: cannot serialise: {source}", path.display())]
+    Serialise {
+        /// The `sequence.ron` being written.
+        path: PathBuf,
+        /// The serialiser's error (boxed: the error stays small).
+        #[source]
+        source: Box<ron::Error>,
+    },
+    /// A depth PNG that cannot be written.
+    #[error("{}: {}", path.display(), source.reason())]
+    Write {
+        /// The PNG file.
+        path: PathBuf,
+        /// The PNG writer's error (boxed: the error stays small).
+        #[source]
+        source: Box<RenderError>,
     },
     /// A field with an unusable value (NaN, non-unit quaternion, counts that
     /// do not match, times that go backwards, …).
@@ -44,6 +68,10 @@ pub enum SequenceError {
         frame: usize,
         /// What is wrong with it.
         reason: String,
+        /// The PNG reader's or quantiser's error, where there is one
+        /// (boxed: the error stays small).
+        #[source]
+        source: Option<Box<RenderError>>,
     },
     /// A frame index past the end of the sequence.
     #[error("frame {index} is out of range: the sequence has {count} frames")]
@@ -70,10 +98,21 @@ impl SequenceError {
     }
 
     /// An [`SequenceError::Io`] from an I/O error on `path`.
-    pub fn io(path: &std::path::Path, e: impl std::fmt::Display) -> Self {
+    pub fn io(path: &Path, source: std::io::Error) -> Self {
         SequenceError::Io {
-            path: path.display().to_string(),
-            reason: e.to_string(),
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    /// A [`SequenceError::Depth`] about frame `frame` of `path` that has no
+    /// underlying error.
+    pub fn depth(path: impl Into<String>, frame: usize, reason: impl Into<String>) -> Self {
+        SequenceError::Depth {
+            path: path.into(),
+            frame,
+            reason: reason.into(),
+            source: None,
         }
     }
 }

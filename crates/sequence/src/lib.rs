@@ -31,8 +31,8 @@
 //! [`Sequence::load`] validates `sequence.ron` eagerly (counts, times,
 //! quaternions, scale, that every frame file exists); the PNG contents
 //! (16-bit, size) are checked lazily by [`Sequence::load_frame`].
-//! [`Sequence::save`] and [`SequenceWriter`] write atomically: every file
-//! under a temporary name then renamed, `sequence.ron` last, so a
+//! [`Sequence::save`] and [`SequenceWriter`] write atomically
+//! ([`depth_render::atomic`]), `sequence.ron` last, so a
 //! half-written directory never looks like a finished sequence.
 //!
 //! A sequence can also live in memory ([`Sequence::in_memory`]), as the
@@ -243,8 +243,8 @@ impl Sequence {
         let path = dir.join(SEQUENCE_FILE);
         let text = std::fs::read_to_string(&path).map_err(|e| SequenceError::io(&path, e))?;
         let def: SequenceDef = ron::from_str(&text).map_err(|e| SequenceError::Parse {
-            path: path.display().to_string(),
-            reason: e.to_string(),
+            path: path.clone(),
+            source: Box::new(e),
         })?;
         Sequence::from_def(&def, dir, &path.display().to_string())
     }
@@ -286,11 +286,11 @@ impl Sequence {
             }
             let p = dir.join(&f.depth);
             if !p.is_file() {
-                return Err(SequenceError::Depth {
-                    path: p.display().to_string(),
-                    frame: i,
-                    reason: format!("frames[{i}].depth: no such file"),
-                });
+                return Err(SequenceError::depth(
+                    p.display().to_string(),
+                    i,
+                    format!("frames[{i}].depth: no such file"),
+                ));
             }
             paths.push(p);
         }
@@ -413,21 +413,22 @@ impl Sequence {
             DepthSource::Memory(raw) => Ok(raw[i].to_vec()),
             DepthSource::Files(paths) => {
                 let p = &paths[i];
-                let depth_err = |reason: String| SequenceError::Depth {
+                let (w, h, values) = read_u16_png(p).map_err(|e| SequenceError::Depth {
                     path: p.display().to_string(),
                     frame: i,
-                    reason,
-                };
-                let (w, h, values) = read_u16_png(p).map_err(|e| match e {
                     // The PNG module's message already starts with the path.
-                    RenderError::File { reason, .. } => depth_err(reason),
-                    other => depth_err(other.to_string()),
+                    reason: e.reason(),
+                    source: Some(Box::new(e)),
                 })?;
                 if (w, h) != (self.camera.width, self.camera.height) {
-                    return Err(depth_err(format!(
-                        "image is {w}×{h} but the camera is {}×{}",
-                        self.camera.width, self.camera.height
-                    )));
+                    return Err(SequenceError::depth(
+                        p.display().to_string(),
+                        i,
+                        format!(
+                            "image is {w}×{h} but the camera is {}×{}",
+                            self.camera.width, self.camera.height
+                        ),
+                    ));
                 }
                 Ok(values)
             }
@@ -472,22 +473,23 @@ fn quantise(
 ) -> Result<Vec<u16>, SequenceError> {
     let n = camera.pixel_count();
     if depth.len() != n {
-        return Err(SequenceError::Depth {
-            path: origin.to_string(),
-            frame: i,
-            reason: format!(
+        return Err(SequenceError::depth(
+            origin,
+            i,
+            format!(
                 "has {} values but the camera is {}×{} = {n}",
                 depth.len(),
                 camera.width,
                 camera.height
             ),
-        });
+        ));
     }
     let mut raw = vec![0u16; n];
     depth_to_u16(depth, depth_scale, &mut raw).map_err(|e| SequenceError::Depth {
         path: origin.to_string(),
         frame: i,
         reason: e.to_string(),
+        source: Some(Box::new(e)),
     })?;
     Ok(raw)
 }
@@ -530,7 +532,7 @@ fn meta_to_def(meta: &SequenceMeta) -> SequenceDef {
 /// from several threads at once.
 ///
 /// ```no_run
-/// # use tracker::sequence::*;
+/// # use sequence::*;
 /// # fn demo(meta: SequenceMeta, frames: Vec<Vec<f32>>) -> Result<(), SequenceError> {
 /// let w = SequenceWriter::create(std::path::Path::new("out"), meta.camera, meta.depth_scale)?;
 /// for (i, depth) in frames.iter().enumerate() {
@@ -593,24 +595,21 @@ impl SequenceWriter {
     pub fn write_raw_frame(&self, i: usize, raw: Vec<u16>) -> Result<(), SequenceError> {
         let path = self.dir.join(frame_file_name(i));
         if raw.len() != self.camera.pixel_count() {
-            return Err(SequenceError::Depth {
-                path: path.display().to_string(),
-                frame: i,
-                reason: format!(
+            return Err(SequenceError::depth(
+                path.display().to_string(),
+                i,
+                format!(
                     "has {} values but the camera is {}×{}",
                     raw.len(),
                     self.camera.width,
                     self.camera.height
                 ),
-            });
+            ));
         }
         write_u16_png(&path, self.camera.width, self.camera.height, raw).map_err(|e| {
-            SequenceError::Io {
-                path: path.display().to_string(),
-                reason: match e {
-                    RenderError::File { reason, .. } => reason,
-                    other => other.to_string(),
-                },
+            SequenceError::Write {
+                path,
+                source: Box::new(e),
             }
         })?;
         let mut written = self.written.lock().unwrap_or_else(|p| p.into_inner());
@@ -638,17 +637,17 @@ impl SequenceWriter {
         let written = self.written.into_inner().unwrap_or_else(|p| p.into_inner());
         if let Some(i) = (0..meta.times.len()).find(|&i| !written.get(i).copied().unwrap_or(false))
         {
-            return Err(SequenceError::Depth {
-                path: self.dir.join(frame_file_name(i)).display().to_string(),
-                frame: i,
-                reason: "was never written".into(),
-            });
+            return Err(SequenceError::depth(
+                self.dir.join(frame_file_name(i)).display().to_string(),
+                i,
+                "was never written",
+            ));
         }
         let def = meta_to_def(meta);
         let text = ron::ser::to_string_pretty(&def, ron::ser::PrettyConfig::new().depth_limit(2))
-            .map_err(|e| SequenceError::Io {
-            path: origin.clone(),
-            reason: format!("cannot serialise: {e}"),
+            .map_err(|e| SequenceError::Serialise {
+            path: ron_path.clone(),
+            source: Box::new(e),
         })?;
         write_atomic(&ron_path, text.as_bytes())?;
         Sequence::load(&self.dir)
@@ -658,4 +657,60 @@ impl SequenceWriter {
 /// Writes `bytes` atomically ([`depth_render::atomic`]), naming `path` on error.
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SequenceError> {
     depth_render::atomic::write_atomic(path, bytes).map_err(|e| SequenceError::io(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::error::Error as _;
+
+    #[test]
+    fn errors_keep_their_cause_and_name_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        // Missing sequence.ron: the I/O error is the source.
+        let e = Sequence::load(&dir.path().join("nowhere")).unwrap_err();
+        let path = dir.path().join("nowhere").join(SEQUENCE_FILE);
+        match &e {
+            SequenceError::Io { path: p, source } => {
+                assert_eq!(p, &path);
+                assert_eq!(source.kind(), std::io::ErrorKind::NotFound);
+                assert_eq!(e.to_string(), format!("{}: {source}", path.display()));
+            }
+            other => panic!("expected an I/O error, got {other:?}"),
+        }
+        // Unparsable RON: the parser's error is the source.
+        std::fs::write(dir.path().join(SEQUENCE_FILE), "(camera: oops").unwrap();
+        let e = Sequence::load(dir.path()).unwrap_err();
+        assert!(
+            e.source()
+                .is_some_and(|s| s.is::<Box<ron::error::SpannedError>>()),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("not a valid sequence: "), "{e}");
+        // An unreadable PNG: the renderer's error is the source, and the
+        // message names the file once.
+        let png = dir.path().join("bad.png");
+        std::fs::write(&png, b"not a png").unwrap();
+        let seq = Sequence {
+            origin: MEMORY.into(),
+            camera: Camera::KINECT_V1.downsample(8),
+            depth_scale: 0.001,
+            objects: Vec::new(),
+            times: vec![0.0],
+            initial_poses: Vec::new(),
+            ground_truth: None,
+            source: DepthSource::Files(vec![png.clone()]),
+        };
+        let e = seq.load_frame_raw(0).unwrap_err();
+        assert!(
+            e.source().is_some_and(|s| s.is::<Box<RenderError>>()),
+            "{e:?}"
+        );
+        let msg = e.to_string();
+        assert!(
+            msg.starts_with(&format!("{}: frame 0: not a readable PNG: ", png.display())),
+            "{msg}"
+        );
+        assert_eq!(msg.matches("bad.png").count(), 1, "{msg}");
+    }
 }

@@ -23,9 +23,10 @@
 use std::path::{Path, PathBuf};
 
 use indicatif::ProgressBar;
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use crate::experiments::linear_gaussian::{self, ErrorStats, LgError};
+use crate::experiments::csv_io::{self, fixed};
+use crate::experiments::linear_gaussian::{self, ErrorStats};
 use crate::plot::{self, LinePlot, PlotError, Series};
 use scene_sim::{SimConfig, SimError, simulate_sequence};
 use sequence::{SEQUENCE_FILE, Sequence};
@@ -34,7 +35,8 @@ use tracker::track::{
     BlockKind, FilterKind, TrackConfig, TrackError, blocks_and_particles, track_sequence,
 };
 
-/// The header of `summary.csv` and of every cell file.
+/// The header of `summary.csv` and of every cell file (the field names of
+/// [`CellRow`]).
 pub const CSV_HEADER: &str = "boxes,dims,filter,blocks,run,trans_rmse_mm,rot_rmse_deg,ms_per_frame";
 
 /// The name of the parameter record inside the output directory.
@@ -70,19 +72,52 @@ pub enum BoxesError {
         requested: String,
     },
     /// A file of the output directory is not what this experiment writes.
-    #[error("{path}: {message}")]
+    #[error("{}: {message}", path.display())]
     BadFile {
         /// The file.
         path: PathBuf,
         /// What is wrong with it.
         message: String,
     },
+    /// A `params.ron` that is not a parameter record of this experiment.
+    #[error(
+        "{}: not a parameter record of `experiment boxes` ({source}); use --force to start over, or another --out",
+        path.display()
+    )]
+    Params {
+        /// The `params.ron` file.
+        path: PathBuf,
+        /// The parser's error (boxed: it is large).
+        #[source]
+        source: Box<ron::error::SpannedError>,
+    },
+    /// The parameters could not be serialised to RON.
+    #[error("{}: cannot serialise the parameters: {source}", path.display())]
+    Serialise {
+        /// The `params.ron` file.
+        path: PathBuf,
+        /// The serialiser's error.
+        #[source]
+        source: ron::Error,
+    },
+    /// A cell file under `cells/` that cannot be read back.
+    #[error("{}: {reason} (delete it to recompute the cell)", path.display())]
+    Cell {
+        /// The cell file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+        /// The CSV reader's error, where there is one.
+        #[source]
+        source: Option<csv::Error>,
+    },
     /// Reading or writing a file failed.
-    #[error("{path}: {source}")]
+    #[error("{}: {source}", path.display())]
     Io {
         /// The file or directory.
         path: PathBuf,
         /// The I/O error.
+        #[source]
         source: std::io::Error,
     },
     /// Simulating a sequence failed.
@@ -320,79 +355,74 @@ pub fn track_seed(seed: u64, boxes: usize, filter: BoxFilter, run: usize) -> u64
     cpf::rng::hash2(cpf::rng::hash2(h, filter.seed_word()), run as u64)
 }
 
-/// One row of `summary.csv`: the result of one (boxes, filter, run) cell.
-#[derive(Debug, Clone, PartialEq)]
+/// One row of `summary.csv` (and the one row of a cell file): the result
+/// of one (boxes, filter, run) cell. In the files the metrics have fixed
+/// decimals (4, 4 and 3), so equal results give equal text.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CellRow {
     /// Box count.
     pub boxes: usize,
     /// State dimensions, 6·boxes.
     pub dims: usize,
     /// The filter.
+    #[serde(serialize_with = "filter_name", deserialize_with = "filter_from_name")]
     pub filter: BoxFilter,
     /// Sampling blocks per frame.
     pub blocks: usize,
     /// Run index (0-based).
     pub run: usize,
     /// Translation RMSE over every frame and box, millimetres.
+    #[serde(serialize_with = "fixed::<4, _>")]
     pub trans_rmse_mm: f64,
     /// Rotation RMSE over every frame and box, degrees (box symmetries
     /// factored out).
+    #[serde(serialize_with = "fixed::<4, _>")]
     pub rot_rmse_deg: f64,
     /// Tracking time per frame, milliseconds (machine-dependent).
+    #[serde(serialize_with = "fixed::<3, _>")]
     pub ms_per_frame: f64,
 }
 
-impl CellRow {
-    /// The CSV line (no newline): fixed decimals, so equal results give
-    /// equal text.
-    pub fn csv_line(&self) -> String {
-        format!(
-            "{},{},{},{},{},{:.4},{:.4},{:.3}",
-            self.boxes,
-            self.dims,
-            self.filter.name(),
-            self.blocks,
-            self.run,
-            self.trans_rmse_mm,
-            self.rot_rmse_deg,
-            self.ms_per_frame
-        )
-    }
+fn filter_name<S: Serializer>(f: &BoxFilter, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(f.name())
+}
 
-    /// Parses a line written by [`CellRow::csv_line`].
-    pub fn parse(line: &str) -> Result<CellRow, String> {
-        let f: Vec<&str> = line.trim().split(',').collect();
-        if f.len() != 8 {
-            return Err(format!(
-                "expected 8 comma-separated fields, found {}",
-                f.len()
-            ));
-        }
-        fn num<T: std::str::FromStr>(s: &str, what: &str) -> Result<T, String> {
-            s.trim()
-                .parse()
-                .map_err(|_| format!("{what}: cannot parse {s:?}"))
-        }
-        let filter = BoxFilter::from_name(f[2].trim())
-            .ok_or_else(|| format!("filter: unknown {:?}", f[2]))?;
-        let row = CellRow {
-            boxes: num(f[0], "boxes")?,
-            dims: num(f[1], "dims")?,
-            filter,
-            blocks: num(f[3], "blocks")?,
-            run: num(f[4], "run")?,
-            trans_rmse_mm: num(f[5], "trans_rmse_mm")?,
-            rot_rmse_deg: num(f[6], "rot_rmse_deg")?,
-            ms_per_frame: num(f[7], "ms_per_frame")?,
-        };
-        if ![row.trans_rmse_mm, row.rot_rmse_deg, row.ms_per_frame]
-            .iter()
-            .all(|v| v.is_finite())
-        {
-            return Err("a metric is not a finite number".into());
-        }
-        Ok(row)
+fn filter_from_name<'de, D: Deserializer<'de>>(d: D) -> Result<BoxFilter, D::Error> {
+    let name = String::deserialize(d)?;
+    BoxFilter::from_name(&name)
+        .ok_or_else(|| serde::de::Error::custom(format!("unknown filter {name:?}")))
+}
+
+/// Parses the contents of a cell file (`bytes`, read from `path`): the
+/// header [`CSV_HEADER`], then one row with finite metrics.
+fn parse_cell(path: &Path, bytes: &[u8]) -> Result<CellRow, BoxesError> {
+    let bad = |reason: String, source: Option<csv::Error>| BoxesError::Cell {
+        path: path.to_path_buf(),
+        reason,
+        source,
+    };
+    let mut reader = csv::Reader::from_reader(bytes);
+    let header_ok = reader
+        .headers()
+        .is_ok_and(|h| h.iter().eq(CSV_HEADER.split(',')));
+    if !header_ok {
+        return Err(bad(
+            format!("the first line is not the header {CSV_HEADER}"),
+            None,
+        ));
     }
+    let row: CellRow = match reader.deserialize().next() {
+        Some(Ok(row)) => row,
+        Some(Err(e)) => return Err(bad(e.to_string(), Some(e))),
+        None => return Err(bad("has no row after the header".into(), None)),
+    };
+    if ![row.trans_rmse_mm, row.rot_rmse_deg, row.ms_per_frame]
+        .iter()
+        .all(|v| v.is_finite())
+    {
+        return Err(bad("a metric is not a finite number".into(), None));
+    }
+    Ok(row)
 }
 
 /// The file name of a cell under `DIR/cells/`.
@@ -472,14 +502,9 @@ impl ParamsFile {
     }
 }
 
-fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), BoxesError> {
-    linear_gaussian::write_atomic(dir, name, bytes).map_err(|e| match e {
-        LgError::Io { path, source } => BoxesError::Io { path, source },
-        other => BoxesError::BadFile {
-            path: dir.join(name),
-            message: other.to_string(),
-        },
-    })
+/// Writes `bytes` to `path` atomically ([`depth_render::atomic`]).
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), BoxesError> {
+    depth_render::atomic::write_atomic(path, bytes).map_err(io_err(path))
 }
 
 /// Checks `DIR/params.ron` against `cfg` and (re)writes it. Without
@@ -509,11 +534,9 @@ fn prepare_dir(cfg: &BoxesConfig, out: &Path, force: bool) -> Result<(), BoxesEr
             }
             Err(e) => {
                 if !force {
-                    return Err(BoxesError::BadFile {
+                    return Err(BoxesError::Params {
                         path,
-                        message: format!(
-                            "not a parameter record of `experiment boxes` ({e}); use --force to start over, or another --out"
-                        ),
+                        source: Box::new(e),
                     });
                 }
                 start_over = true;
@@ -555,13 +578,14 @@ fn prepare_dir(cfg: &BoxesConfig, out: &Path, force: bool) -> Result<(), BoxesEr
             }
         }
     }
-    let text = ron::ser::to_string_pretty(&want, ron::ser::PrettyConfig::new()).map_err(|e| {
-        BoxesError::BadFile {
-            path: path.clone(),
-            message: format!("cannot serialise the parameters: {e}"),
-        }
-    })?;
-    write_atomic(out, PARAMS_FILE, text.as_bytes())?;
+    let text =
+        ron::ser::to_string_pretty(&want, ron::ser::PrettyConfig::new()).map_err(|source| {
+            BoxesError::Serialise {
+                path: path.clone(),
+                source,
+            }
+        })?;
+    write_atomic(&path, text.as_bytes())?;
     let cells = out.join("cells");
     std::fs::create_dir_all(&cells).map_err(io_err(&cells))
 }
@@ -573,29 +597,23 @@ fn read_cell(
     filter: BoxFilter,
     run: usize,
 ) -> Result<CellRow, BoxesError> {
-    let bad = |message: String| BoxesError::BadFile {
-        path: path.to_path_buf(),
-        message: format!("{message} (delete it to recompute the cell)"),
-    };
-    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
-    let mut lines = text.lines();
-    if lines.next() != Some(CSV_HEADER) {
-        return Err(bad(format!(
-            "the first line is not the header {CSV_HEADER}"
-        )));
-    }
-    let row = CellRow::parse(lines.next().unwrap_or("")).map_err(bad)?;
+    let bytes = std::fs::read(path).map_err(io_err(path))?;
+    let row = parse_cell(path, &bytes)?;
     if (row.boxes, row.filter, row.run) != (boxes, filter, run)
         || row.dims != NOISE_PER_BODY * boxes
         || row.blocks != blocks_of(filter, boxes)
     {
-        return Err(bad(format!(
-            "holds the cell ({} boxes, {}, run {}), not ({boxes} boxes, {}, run {run})",
-            row.boxes,
-            row.filter.name(),
-            row.run,
-            filter.name()
-        )));
+        return Err(BoxesError::Cell {
+            path: path.to_path_buf(),
+            reason: format!(
+                "holds the cell ({} boxes, {}, run {}), not ({boxes} boxes, {}, run {run})",
+                row.boxes,
+                row.filter.name(),
+                row.run,
+                filter.name()
+            ),
+            source: None,
+        });
     }
     Ok(row)
 }
@@ -693,18 +711,16 @@ pub fn run(
                     r + 1,
                     cfg.runs
                 ));
-                let line = track_cell(cfg, seq, n, f, r, progress)?.csv_line();
-                write_atomic(
-                    &cells_dir,
-                    &name,
-                    format!("{CSV_HEADER}\n{line}\n").as_bytes(),
-                )?;
+                let row = track_cell(cfg, seq, n, f, r, progress)?;
+                let bytes = csv_io::to_csv([&row]).map_err(|e| BoxesError::Cell {
+                    path: path.clone(),
+                    reason: e.to_string(),
+                    source: Some(e),
+                })?;
+                write_atomic(&path, &bytes)?;
                 // Keep the file's precision, so that a resumed run aggregates
                 // exactly the numbers a fresh one does.
-                let row = CellRow::parse(&line).map_err(|message| BoxesError::BadFile {
-                    path: path.clone(),
-                    message,
-                })?;
+                let row = parse_cell(&path, &bytes)?;
                 rows.push(row);
                 computed += 1;
             }
@@ -811,16 +827,6 @@ pub fn aggregate(cfg: &BoxesConfig, rows: &[CellRow]) -> Vec<Aggregate> {
     out
 }
 
-/// The contents of `summary.csv`: [`CSV_HEADER`] and one line per row.
-pub fn summary_csv(rows: &[CellRow]) -> String {
-    let mut s = format!("{CSV_HEADER}\n");
-    for r in rows {
-        s += &r.csv_line();
-        s.push('\n');
-    }
-    s
-}
-
 /// The contents of `summary.md`: the configuration, then a Markdown table of
 /// mean ± std over runs per (boxes, filter).
 pub fn summary_md(cfg: &BoxesConfig, rows: &[CellRow]) -> String {
@@ -917,42 +923,15 @@ pub fn plot_rmse_vs_dims(
     side_by_side(path, &panels, (720, 520))
 }
 
-/// Draws each plot with [`plot::line_plot`] and joins them left to right
-/// into one PNG at `path` (temporary name, then rename).
+/// Draws each plot ([`plot::line_plot_image`]) and joins them left to
+/// right into one PNG written atomically at `path`.
 fn side_by_side(path: &Path, panels: &[LinePlot], size: (u32, u32)) -> Result<(), BoxesError> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "plot.png".into());
-    let parts: Vec<PathBuf> = (0..panels.len())
-        .map(|i| dir.join(format!(".{name}.panel{i}.png")))
-        .collect();
-    let result = (|| {
-        let mut canvas = image::RgbImage::new(size.0 * panels.len() as u32, size.1);
-        for (i, (p, part)) in panels.iter().zip(&parts).enumerate() {
-            plot::line_plot(part, p, size)?;
-            let img = image::open(part)
-                .map_err(|e| BoxesError::BadFile {
-                    path: part.clone(),
-                    message: e.to_string(),
-                })?
-                .to_rgb8();
-            image::imageops::replace(&mut canvas, &img, (i as u32 * size.0) as i64, 0);
-        }
-        let tmp = dir.join(format!(".{name}.tmp.png"));
-        canvas
-            .save_with_format(&tmp, image::ImageFormat::Png)
-            .map_err(|e| BoxesError::BadFile {
-                path: path.to_path_buf(),
-                message: e.to_string(),
-            })?;
-        std::fs::rename(&tmp, path).map_err(io_err(path))
-    })();
-    for part in &parts {
-        let _ = std::fs::remove_file(part);
+    let mut canvas = image::RgbImage::new(size.0 * panels.len() as u32, size.1);
+    for (i, p) in panels.iter().enumerate() {
+        let img = plot::line_plot_image(path, p, size)?;
+        image::imageops::replace(&mut canvas, &img, (i as u32 * size.0) as i64, 0);
     }
-    result
+    plot::write_png(path, &canvas).map_err(io_err(path))
 }
 
 /// Writes `summary.csv`, `summary.md` and `rmse_vs_dims.png` into `out`;
@@ -963,8 +942,9 @@ pub fn write_outputs(
     out: &Path,
 ) -> Result<Vec<PathBuf>, BoxesError> {
     std::fs::create_dir_all(out).map_err(io_err(out))?;
-    write_atomic(out, OUTPUT_FILES[0], summary_csv(rows).as_bytes())?;
-    write_atomic(out, OUTPUT_FILES[1], summary_md(cfg, rows).as_bytes())?;
+    let csv_path = out.join(OUTPUT_FILES[0]);
+    csv_io::write_csv(&csv_path, rows).map_err(io_err(&csv_path))?;
+    write_atomic(&out.join(OUTPUT_FILES[1]), summary_md(cfg, rows).as_bytes())?;
     plot_rmse_vs_dims(cfg, rows, &out.join(OUTPUT_FILES[2]))?;
     Ok(OUTPUT_FILES.iter().map(|n| out.join(n)).collect())
 }
@@ -1080,10 +1060,34 @@ mod tests {
             rot_rmse_deg: 1.5,
             ms_per_frame: 4.0,
         };
-        assert_eq!(row.csv_line(), "12,72,cpf-object,12,2,3.2500,1.5000,4.000");
-        assert_eq!(CellRow::parse(&row.csv_line()).unwrap(), row);
-        assert!(CellRow::parse("1,6,pf,1,0,nan,1,1").is_err());
-        assert!(CellRow::parse("1,6,kf,1,0,1,1,1").is_err());
+        let bytes = csv_io::to_csv([&row]).unwrap();
+        assert_eq!(
+            String::from_utf8(bytes.clone()).unwrap(),
+            format!("{CSV_HEADER}\n12,72,cpf-object,12,2,3.2500,1.5000,4.000\n")
+        );
+        let p = Path::new("cells/x.csv");
+        assert_eq!(parse_cell(p, &bytes).unwrap(), row);
+        let parse = |body: &str| parse_cell(p, format!("{CSV_HEADER}\n{body}\n").as_bytes());
+        for (body, want) in [
+            ("1,6,pf,1,0,nan,1,1", "a metric is not a finite number"),
+            ("1,6,kf,1,0,1,1,1", "unknown filter \"kf\""),
+            ("1,6,pf,1,0,1,1", "found record with 7 fields"),
+            ("1,6,pf,1,0,x,1,1", "field 5"),
+        ] {
+            let e = parse(body).unwrap_err().to_string();
+            assert!(
+                e.starts_with("cells/x.csv: ")
+                    && e.contains(want)
+                    && e.ends_with("(delete it to recompute the cell)"),
+                "{body}: {e}"
+            );
+        }
+        let e = parse_cell(p, b"boxes,dims\n1,6\n").unwrap_err().to_string();
+        assert!(e.contains("the first line is not the header"), "{e}");
+        let e = parse_cell(p, format!("{CSV_HEADER}\n").as_bytes())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("no row after the header"), "{e}");
         let cfg = BoxesConfig::default();
         let particles = |f, n| {
             blocks_and_particles(&cfg.track_config(f, n, 0), n)

@@ -20,7 +20,9 @@ use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use serde::Serialize;
 
+use crate::experiments::csv_io::{self, display, fixed};
 use crate::plot::{self, Heatmap, LinePlot, PlotError, Series};
 
 /// What can go wrong in the study.
@@ -39,11 +41,12 @@ pub enum LgError {
     #[error("filter: {0}")]
     Filter(#[from] FilterError),
     /// Writing a result file failed.
-    #[error("{path}: {source}")]
+    #[error("{}: {source}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// The I/O error.
+        #[source]
         source: std::io::Error,
     },
     /// Drawing a plot failed.
@@ -376,37 +379,81 @@ pub fn run(cfg: &LgConfig, progress: &(dyn Fn() + Sync)) -> Result<LgResults, Lg
     })
 }
 
-/// Writes `bytes` to `dir/name` atomically ([`depth_render::atomic`]).
-pub(crate) fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), LgError> {
+/// One row of `summary.csv`: `dim,rho,filter,rmse_mean,rmse_std`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SummaryRow {
+    /// State dimension.
+    pub dim: usize,
+    /// Observation correlation.
+    #[serde(serialize_with = "display")]
+    pub rho: f64,
+    /// The filter's name ([`FilterKind::name`]).
+    pub filter: &'static str,
+    /// Mean RMS error (6 decimals in the file).
+    #[serde(serialize_with = "fixed::<6, _>")]
+    pub rmse_mean: f64,
+    /// Standard deviation of the RMS error (6 decimals in the file).
+    #[serde(serialize_with = "fixed::<6, _>")]
+    pub rmse_std: f64,
+}
+
+/// The rows of `summary.csv`: one per cell and filter.
+pub fn summary_rows(results: &LgResults) -> Vec<SummaryRow> {
+    results
+        .cells
+        .iter()
+        .flat_map(|c| {
+            FilterKind::ALL
+                .iter()
+                .zip(&c.stats)
+                .map(|(k, st)| SummaryRow {
+                    dim: c.dim,
+                    rho: c.rho,
+                    filter: k.name(),
+                    rmse_mean: st.mean,
+                    rmse_std: st.std,
+                })
+        })
+        .collect()
+}
+
+/// One row of `p_better.csv`: `dim,rho,exact,approx`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PBetterRow {
+    /// State dimension.
+    pub dim: usize,
+    /// Observation correlation.
+    #[serde(serialize_with = "display")]
+    pub rho: f64,
+    /// P(err_cpf_exact < err_pf) (4 decimals in the file).
+    #[serde(serialize_with = "fixed::<4, _>")]
+    pub exact: f64,
+    /// P(err_cpf_approx < err_pf) (4 decimals in the file).
+    #[serde(serialize_with = "fixed::<4, _>")]
+    pub approx: f64,
+}
+
+/// The rows of `p_better.csv`: one per cell.
+pub fn p_better_rows(results: &LgResults) -> Vec<PBetterRow> {
+    results
+        .cells
+        .iter()
+        .map(|c| PBetterRow {
+            dim: c.dim,
+            rho: c.rho,
+            exact: c.p_exact,
+            approx: c.p_approx,
+        })
+        .collect()
+}
+
+/// Writes `rows` as CSV to `dir/name` atomically; returns the path.
+fn write_csv<R: Serialize>(dir: &Path, name: &str, rows: Vec<R>) -> Result<PathBuf, LgError> {
     let path = dir.join(name);
-    depth_render::atomic::write_atomic(&path, bytes).map_err(|source| LgError::Io { path, source })
-}
-
-/// The contents of `summary.csv`: `dim,rho,filter,rmse_mean,rmse_std`.
-pub fn summary_csv(results: &LgResults) -> String {
-    let mut s = String::from("dim,rho,filter,rmse_mean,rmse_std\n");
-    for c in &results.cells {
-        for (k, st) in FilterKind::ALL.iter().zip(&c.stats) {
-            s += &format!(
-                "{},{},{},{:.6},{:.6}\n",
-                c.dim,
-                c.rho,
-                k.name(),
-                st.mean,
-                st.std
-            );
-        }
+    match csv_io::write_csv(&path, rows) {
+        Ok(()) => Ok(path),
+        Err(source) => Err(LgError::Io { path, source }),
     }
-    s
-}
-
-/// The contents of `p_better.csv`: `dim,rho,exact,approx`.
-pub fn p_better_csv(results: &LgResults) -> String {
-    let mut s = String::from("dim,rho,exact,approx\n");
-    for c in &results.cells {
-        s += &format!("{},{},{:.4},{:.4}\n", c.dim, c.rho, c.p_exact, c.p_approx);
-    }
-    s
 }
 
 /// The files [`write_outputs`] writes, relative to the output directory.
@@ -429,10 +476,8 @@ pub fn write_outputs(results: &LgResults, dir: &Path) -> Result<Vec<PathBuf>, Lg
         source,
     })?;
     let mut written = Vec::new();
-    write_atomic(dir, "summary.csv", summary_csv(results).as_bytes())?;
-    written.push(dir.join("summary.csv"));
-    write_atomic(dir, "p_better.csv", p_better_csv(results).as_bytes())?;
-    written.push(dir.join("p_better.csv"));
+    written.push(write_csv(dir, "summary.csv", summary_rows(results))?);
+    written.push(write_csv(dir, "p_better.csv", p_better_rows(results))?);
     let cfg = &results.config;
     for (name, pick, label) in [
         ("heatmap_exact.png", 0, "exact"),

@@ -75,7 +75,7 @@ fn backend_name(info: &BackendInfo) -> &'static str {
     }
 }
 
-/// Writes a depth image as a 16-bit PNG (temporary name, then renamed).
+/// Writes a depth image as a 16-bit PNG, atomically (`depth_render::atomic`).
 pub fn write_png(
     path: &Path,
     width: u32,

@@ -1,16 +1,18 @@
 //! `cpf-tracker track`: track the boxes of a recorded sequence and write
 //! `poses.csv`, `metrics.csv` (with ground truth), `summary.csv` and, with
 //! `--overlay`, PNGs of the observed depth with the estimated boxes drawn.
-//! Every file is written under a temporary name and renamed when complete;
-//! `summary.csv` is written last.
+//! Every file is written atomically (`depth_render::atomic`), the CSVs
+//! through serde rows and the `csv` crate; `summary.csv` is written last.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::ValueEnum;
+use cpf_tracker::experiments::csv_io::{self, fixed, opt_fixed};
 use cpf_tracker::overlay::{draw_overlay, write_png_atomic};
 use indicatif::{ProgressBar, ProgressStyle};
 use sequence::Sequence;
+use serde::Serialize;
 use tracker::track::{
     BlockKind, FilterKind, ScoringKind, TrackConfig, TrackResult, track_sequence,
 };
@@ -166,49 +168,33 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     write_poses(&args.out.join("poses.csv"), &seq, &result)?;
     if let Some(m) = &result.metrics {
-        let mut rows = String::from("object,trans_rmse_mm,rot_rmse_deg\n");
-        for (o, s) in seq.objects().iter().zip(&m.per_object) {
-            rows += &format!(
-                "{},{:.4},{:.4}\n",
-                csv_field(&o.name),
-                s.trans_rmse_m * 1e3,
-                s.rot_rmse_rad.to_degrees()
-            );
-        }
-        rows += &format!(
-            "all,{:.4},{:.4}\n",
-            m.all.trans_rmse_m * 1e3,
-            m.all.rot_rmse_rad.to_degrees()
-        );
-        write_atomic(&args.out.join("metrics.csv"), rows.as_bytes())?;
+        let per_object = seq.objects().iter().zip(&m.per_object);
+        let rows = per_object
+            .map(|(o, s)| MetricsRow::new(&o.name, s))
+            .chain([MetricsRow::new("all", &m.all)]);
+        write_csv(&args.out.join("metrics.csv"), rows)?;
     }
-    let (t, r) = match &result.metrics {
-        Some(m) => (
-            format!("{:.4}", m.all.trans_rmse_m * 1e3),
-            format!("{:.4}", m.all.rot_rmse_rad.to_degrees()),
-        ),
-        None => (String::new(), String::new()),
-    };
-    let summary = format!(
-        "filter,blocks,evals,particles,frames,trans_rmse_mm,rot_rmse_deg,ms_per_frame\n{},{},{},{},{},{},{},{:.3}\n",
-        config.filter.name(),
-        match config.filter {
+    let summary = SummaryRow {
+        filter: config.filter.name(),
+        blocks: match config.filter {
             FilterKind::Pf => "single",
             FilterKind::Cpf => config.blocks.name(),
         },
-        config.evals,
-        result.particles,
-        result.poses.len(),
-        t,
-        r,
-        result.ms_per_frame()
-    );
-    write_atomic(&args.out.join("summary.csv"), summary.as_bytes())?;
+        evals: config.evals,
+        particles: result.particles,
+        frames: result.poses.len(),
+        trans_rmse_mm: result.metrics.as_ref().map(|m| m.all.trans_rmse_m * 1e3),
+        rot_rmse_deg: result
+            .metrics
+            .as_ref()
+            .map(|m| m.all.rot_rmse_rad.to_degrees()),
+        ms_per_frame: result.ms_per_frame(),
+    };
+    write_csv(&args.out.join("summary.csv"), [&summary])?;
     if !args.quiet {
-        let acc = if t.is_empty() {
-            String::from("no ground truth")
-        } else {
-            format!("RMSE {t} mm, {r}°")
+        let acc = match (summary.trans_rmse_mm, summary.rot_rmse_deg) {
+            (Some(t), Some(r)) => format!("RMSE {t:.4} mm, {r:.4}°"),
+            _ => String::from("no ground truth"),
         };
         let likelihood = config.scoring.likelihood_name();
         println!(
@@ -251,41 +237,97 @@ fn flagged(msg: String) -> anyhow::Error {
     anyhow::anyhow!(msg)
 }
 
-/// Quotes a CSV field when it needs it.
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
+/// Writes `rows` as CSV to `path` atomically (`csv_io::write_csv`).
+fn write_csv<R: Serialize>(path: &Path, rows: impl IntoIterator<Item = R>) -> anyhow::Result<()> {
+    csv_io::write_csv(path, rows).with_context(|| format!("{}: cannot write", path.display()))
+}
+
+/// One row of `poses.csv`: the estimated pose of one object at one frame.
+#[derive(Serialize)]
+struct PoseRow<'a> {
+    frame: usize,
+    #[serde(serialize_with = "csv_io::display")]
+    time: f64,
+    object: &'a str,
+    #[serde(serialize_with = "fixed::<6, _>")]
+    tx: f64,
+    #[serde(serialize_with = "fixed::<6, _>")]
+    ty: f64,
+    #[serde(serialize_with = "fixed::<6, _>")]
+    tz: f64,
+    #[serde(serialize_with = "fixed::<7, _>")]
+    qx: f64,
+    #[serde(serialize_with = "fixed::<7, _>")]
+    qy: f64,
+    #[serde(serialize_with = "fixed::<7, _>")]
+    qz: f64,
+    #[serde(serialize_with = "fixed::<7, _>")]
+    qw: f64,
+}
+
+/// One row of `metrics.csv`: one object's RMSE, or `all` objects'.
+#[derive(Serialize)]
+struct MetricsRow<'a> {
+    object: &'a str,
+    #[serde(serialize_with = "fixed::<4, _>")]
+    trans_rmse_mm: f64,
+    #[serde(serialize_with = "fixed::<4, _>")]
+    rot_rmse_deg: f64,
+}
+
+impl<'a> MetricsRow<'a> {
+    fn new(object: &'a str, s: &tracker::metrics::ErrorSummary) -> Self {
+        MetricsRow {
+            object,
+            trans_rmse_mm: s.trans_rmse_m * 1e3,
+            rot_rmse_deg: s.rot_rmse_rad.to_degrees(),
+        }
     }
 }
 
-/// Writes `bytes` to `path` atomically (`depth_render::atomic`).
-fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    depth_render::atomic::write_atomic(path, bytes)
-        .with_context(|| format!("{}: cannot write", path.display()))
+/// The one row of `summary.csv`; the RMSE fields are empty without ground
+/// truth.
+#[derive(Serialize)]
+struct SummaryRow {
+    filter: &'static str,
+    blocks: &'static str,
+    evals: usize,
+    particles: usize,
+    frames: usize,
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    trans_rmse_mm: Option<f64>,
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    rot_rmse_deg: Option<f64>,
+    #[serde(serialize_with = "fixed::<3, _>")]
+    ms_per_frame: f64,
 }
 
 fn write_poses(path: &Path, seq: &Sequence, result: &TrackResult) -> anyhow::Result<()> {
-    let mut s = String::from("frame,time,object,tx,ty,tz,qx,qy,qz,qw\n");
-    for (f, (poses, time)) in result.poses.iter().zip(&result.times).enumerate() {
-        for (o, p) in seq.objects().iter().zip(poses) {
-            let t = p.translation.vector;
-            let q = p.rotation.quaternion();
-            s += &format!(
-                "{f},{time},{},{:.6},{:.6},{:.6},{:.7},{:.7},{:.7},{:.7}\n",
-                csv_field(&o.name),
-                t.x,
-                t.y,
-                t.z,
-                q.i,
-                q.j,
-                q.k,
-                q.w
-            );
-        }
-    }
-    write_atomic(path, s.as_bytes())
+    let rows =
+        result
+            .poses
+            .iter()
+            .zip(&result.times)
+            .enumerate()
+            .flat_map(|(frame, (poses, &time))| {
+                seq.objects().iter().zip(poses).map(move |(o, p)| {
+                    let t = p.translation.vector;
+                    let q = p.rotation.quaternion();
+                    PoseRow {
+                        frame,
+                        time,
+                        object: &o.name,
+                        tx: t.x,
+                        ty: t.y,
+                        tz: t.z,
+                        qx: q.i,
+                        qy: q.j,
+                        qz: q.k,
+                        qw: q.w,
+                    }
+                })
+            });
+    write_csv(path, rows)
 }
 
 fn write_overlays(
