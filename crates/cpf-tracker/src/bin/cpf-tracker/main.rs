@@ -74,9 +74,24 @@ fn main() {
         Command::Experiment(Experiment::Boxes(a)) => boxes_cmd::run(a),
     };
     if let Err(e) = result {
-        // One line: the chain of contexts joined with ": ".
-        let msg = format!("{e:#}").replace('\n', " ");
-        eprintln!("error: {msg}");
+        eprintln!("error: {}", one_line(&e));
         std::process::exit(2);
     }
+}
+
+/// The error and its causes on one line, joined with ": ". The library
+/// errors name their cause in their own message and also keep it as their
+/// `source` (so programs can inspect it): a cause whose text the line
+/// already holds is not repeated.
+fn one_line(e: &anyhow::Error) -> String {
+    let mut msg = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if msg.is_empty() {
+            msg = text;
+        } else if !msg.contains(&text) {
+            msg = format!("{msg}: {text}");
+        }
+    }
+    msg.replace('\n', " ")
 }
