@@ -193,13 +193,9 @@ pub struct CoordinateParticleFilter<S, A = ()> {
     // Scratch buffers reused across frames.
     ll: Vec<f64>,
     ancestors: Vec<usize>,
-    /// Per particle: the first child of its parent at the last resampling.
-    first_child: Vec<bool>,
-    /// Per particle: has a child (scratch of `apply_ancestors`).
-    seen: Vec<bool>,
-    states_tmp: Vec<S>,
-    previous_tmp: Vec<S>,
-    aux_tmp: Vec<A>,
+    /// How a resampling rearranges the particles in place (scratch of
+    /// `apply_ancestors`).
+    plan: ResamplePlan,
     noise_tmp: Vec<f64>,
     cached_tmp: Vec<f64>,
 }
@@ -226,9 +222,6 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
         let lw = -(n as f64).ln();
         Ok(Self {
             previous: states.clone(),
-            states_tmp: states.clone(),
-            previous_tmp: states.clone(),
-            aux_tmp: aux.clone(),
             states,
             aux,
             noise: vec![0.0; n * d],
@@ -241,8 +234,7 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
             log_evidence: 0.0,
             ll: vec![0.0; n],
             ancestors: vec![0; n],
-            first_child: Vec::with_capacity(n),
-            seen: Vec::with_capacity(n),
+            plan: ResamplePlan::default(),
             config,
         })
     }
@@ -429,31 +421,23 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
         Ok(report)
     }
 
-    /// Makes every particle a copy of its parent (`self.ancestors`), through
-    /// double buffers: a parent's first child takes the parent's value
-    /// itself (a swap, nothing copied), every further child a `clone_from`
-    /// of it (reusing the buffer's allocations). So a model whose aux is a
-    /// large per-particle cache pays one copy per duplicate a resampling
-    /// made, and nothing for the particles it kept. After the last block
-    /// `previous` is dead (the next frame replaces it), so it is not copied.
+    /// Makes every particle a copy of its parent (`self.ancestors`) in
+    /// place: each duplicate a resampling made is cloned (`clone_from`)
+    /// into the buffer of a particle that left no child, and then every
+    /// value is moved to its new index by swaps. So a model whose aux is a
+    /// large per-particle cache pays one copy per duplicate and nothing for
+    /// the particles it kept, and no stale copy survives to share (and
+    /// force copies of) its buffers. After the last block `previous` is
+    /// dead (the next frame replaces it), so it is not rearranged.
     fn apply_ancestors(&mut self, last_block: bool) {
         let d = self.config.blocks.dim();
         let a = &self.ancestors;
-        // first[i]: particle i is the first child of its parent.
-        self.first_child.clear();
-        self.first_child.resize(a.len(), false);
-        self.seen.clear();
-        self.seen.resize(a.len(), false);
-        for (i, &p) in a.iter().enumerate() {
-            self.first_child[i] = !self.seen[p];
-            self.seen[p] = true;
-        }
-        let first = &self.first_child;
-        copy_by_ancestry(&mut self.states, &mut self.states_tmp, a, first);
+        self.plan.prepare(a);
+        self.plan.apply(&mut self.states, a);
         if !last_block {
-            copy_by_ancestry(&mut self.previous, &mut self.previous_tmp, a, first);
+            self.plan.apply(&mut self.previous, a);
         }
-        copy_by_ancestry(&mut self.aux, &mut self.aux_tmp, a, first);
+        self.plan.apply(&mut self.aux, a);
         for (i, row) in self.noise_tmp.chunks_mut(d).enumerate() {
             row.copy_from_slice(&self.noise[a[i] * d..(a[i] + 1) * d]);
         }
@@ -556,25 +540,131 @@ impl<S: Clone + Send + Sync + AsRef<[f64]>, A: Clone + Send + Sync> CoordinatePa
     }
 }
 
-/// Replaces `items` by `items[ancestors[i]]` for every `i`, using `tmp`
-/// (same length) as the second buffer: the duplicates are cloned first,
-/// while every parent is still in place, then each parent is swapped into
-/// its first child's place (`first[i]`), and the buffers are swapped.
-fn copy_by_ancestry<T: Clone>(
-    items: &mut Vec<T>,
-    tmp: &mut Vec<T>,
-    ancestors: &[usize],
-    first: &[bool],
-) {
-    for (i, &p) in ancestors.iter().enumerate() {
-        if !first[i] {
-            tmp[i].clone_from(&items[p]);
+/// How to turn `items` into `items[ancestors[i]]` for every `i` in place.
+///
+/// A parent's first child takes the parent's own value; each further child
+/// (a duplicate) takes the buffer of a particle that left no child (there
+/// are exactly as many), in index order, and a copy of its parent. After
+/// those copies every value sits at `src[i]`, a permutation, which is
+/// applied as a list of swaps (its cycles).
+#[derive(Debug, Clone, Default)]
+struct ResamplePlan {
+    /// `(buffer, parent)` of each duplicate.
+    copies: Vec<(usize, usize)>,
+    /// The swaps that move every value to its new index.
+    swaps: Vec<(usize, usize)>,
+    /// Scratch: where particle `i`'s new value is before the swaps.
+    src: Vec<usize>,
+    /// Scratch: per particle, whether it has a child / has been placed.
+    flag: Vec<bool>,
+    /// Scratch: the particles that left no child.
+    childless: Vec<usize>,
+}
+
+impl ResamplePlan {
+    /// Plans the rearrangement for `ancestors` (each `< ancestors.len()`).
+    fn prepare(&mut self, ancestors: &[usize]) {
+        let n = ancestors.len();
+        let (copies, swaps, src, flag, childless) = (
+            &mut self.copies,
+            &mut self.swaps,
+            &mut self.src,
+            &mut self.flag,
+            &mut self.childless,
+        );
+        copies.clear();
+        swaps.clear();
+        flag.clear();
+        flag.resize(n, false);
+        for &p in ancestors {
+            flag[p] = true;
+        }
+        childless.clear();
+        childless.extend((0..n).filter(|&p| !flag[p]));
+        // flag[p] now: parent p's first child is still to come. There are
+        // exactly as many duplicates as childless particles.
+        src.clear();
+        let mut next = 0;
+        for &p in ancestors {
+            if flag[p] {
+                flag[p] = false;
+                src.push(p);
+            } else {
+                let b = childless[next];
+                next += 1;
+                copies.push((b, p));
+                src.push(b);
+            }
+        }
+        // Cycles of `src`: new[j] = old[src[j]].
+        flag.fill(false);
+        for i in 0..n {
+            if flag[i] {
+                continue;
+            }
+            flag[i] = true;
+            let mut j = i;
+            while src[j] != i {
+                let k = src[j];
+                swaps.push((j, k));
+                flag[k] = true;
+                j = k;
+            }
         }
     }
-    for (i, &p) in ancestors.iter().enumerate() {
-        if first[i] {
-            std::mem::swap(&mut tmp[i], &mut items[p]);
+
+    /// Rearranges `items` as planned (for the `ancestors` it was planned
+    /// with).
+    fn apply<T: Clone>(&self, items: &mut [T], ancestors: &[usize]) {
+        debug_assert_eq!(items.len(), ancestors.len());
+        for &(b, p) in &self.copies {
+            // b is childless and p a parent, so they differ.
+            let (dst, src) = if b < p {
+                let (lo, hi) = items.split_at_mut(p);
+                (&mut lo[b], &hi[0])
+            } else {
+                let (lo, hi) = items.split_at_mut(b);
+                (&mut hi[0], &lo[p])
+            };
+            dst.clone_from(src);
+        }
+        for &(j, k) in &self.swaps {
+            items.swap(j, k);
         }
     }
-    std::mem::swap(items, tmp);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ResamplePlan;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn the_plan_gives_every_particle_its_parent_in_place() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut plan = ResamplePlan::default();
+        for n in [1usize, 2, 3, 7, 27, 100] {
+            for round in 0..50 {
+                // Every kind of ancestry: all from one parent, the identity,
+                // a permutation-free shuffle, and random draws.
+                let a: Vec<usize> = match round {
+                    0 => vec![n / 2; n],
+                    1 => (0..n).collect(),
+                    2 => (0..n).rev().collect(),
+                    _ => (0..n).map(|_| rng.random_range(0..n)).collect(),
+                };
+                let old: Vec<(usize, u32)> = (0..n).map(|i| (i, 7)).collect();
+                let mut items = old.clone();
+                plan.prepare(&a);
+                plan.apply(&mut items, &a);
+                let want: Vec<(usize, u32)> = a.iter().map(|&p| old[p]).collect();
+                assert_eq!(items, want, "n {n} ancestors {a:?}");
+                let mut parents = a.clone();
+                parents.sort_unstable();
+                parents.dedup();
+                assert_eq!(plan.copies.len(), n - parents.len());
+            }
+        }
+    }
 }

@@ -151,7 +151,7 @@ impl BatchRender {
 mod tests {
     use super::*;
     use crate::rigid_model::{ModelConfig, ParticleCache, RigidModel, Scoring};
-    use crate::test_scene::{batch_call as scores, jitter, observation, scene};
+    use crate::test_scene::{batch_call as scores, jitter, observation, scene, try_batch_call};
     use cpf::Model;
     #[cfg(feature = "wgpu")]
     use depth_render::WgpuRenderer;
@@ -250,24 +250,7 @@ mod tests {
         let obs = m.observe(&observation(&shapes, &gt, &cam, 0)).unwrap();
         let states = vec![RigidState::at_rest(&gt); 3];
         let mut aux = m.initial_aux(2);
-        let mut out = vec![0.0; 3];
-        let d = m.noise_dim();
-        let (noise, sampled) = (vec![0.0; 3 * d], vec![false; d]);
-        let r = m.log_likelihoods(
-            &obs,
-            cpf::Batch {
-                frame: 0,
-                block: 0,
-                num_blocks: 1,
-                coords: &[0],
-                sampled: &sampled,
-                states: &states,
-                previous: &states,
-                noise: &noise,
-                aux: &mut aux,
-            },
-            &mut out,
-        );
+        let r = try_batch_call(&m, &obs, 0, 0, &states, &mut aux);
         assert!(r.unwrap_err().to_string().contains("2 caches"));
     }
 

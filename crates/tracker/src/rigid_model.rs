@@ -1051,7 +1051,7 @@ impl Model for RigidModel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_scene::{batch_call, jitter, observation, scene};
+    use crate::test_scene::{batch_call, jitter, observation, scene, try_batch_call};
     use cpf::{Blocks, CoordinateParticleFilter, Criterion, FilterConfig, Scheme};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
@@ -1273,23 +1273,10 @@ mod tests {
         let m = build(&shapes, &cam, Scoring::Incremental);
         let obs = m.observe(&observation(&shapes, &gt, &cam, 0)).unwrap();
         let states = vec![RigidState::at_rest(&gt); 2];
-        let (mut aux, mut out) = (m.initial_aux(2), vec![0.0; 2]);
+        let mut aux = m.initial_aux(2);
         let e = m.end_frame(&obs, &states, &mut aux).unwrap_err();
         assert!(e.to_string().contains("begin_frame"), "{e}");
-        let d = m.noise_dim();
-        let (noise, sampled) = (vec![0.0; 2 * d], vec![false; d]);
-        let batch = Batch {
-            frame: 0,
-            block: 0,
-            num_blocks: 1,
-            coords: &[0],
-            sampled: &sampled,
-            states: &states,
-            previous: &states,
-            noise: &noise,
-            aux: &mut aux,
-        };
-        let e = m.log_likelihoods(&obs, batch, &mut out).unwrap_err();
+        let e = try_batch_call(&m, &obs, 0, 0, &states, &mut aux).unwrap_err();
         assert!(e.to_string().contains("begin_frame"), "{e}");
     }
 }

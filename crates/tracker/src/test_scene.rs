@@ -92,26 +92,36 @@ pub fn batch_call(
     states: &[RigidState],
     aux: &mut [ParticleCache],
 ) -> Vec<f64> {
+    try_batch_call(model, obs, frame, block, states, aux).unwrap()
+}
+
+/// [`batch_call`], returning the model's error instead of panicking on it.
+pub fn try_batch_call(
+    model: &RigidModel,
+    obs: &FrameTerms,
+    frame: u64,
+    block: usize,
+    states: &[RigidState],
+    aux: &mut [ParticleCache],
+) -> Result<Vec<f64>, cpf::BoxError> {
     let d = model.noise_dim();
     let noise = vec![0.0; states.len() * d];
     let sampled = vec![false; d];
     let mut out = vec![f64::NAN; states.len()];
-    model
-        .log_likelihoods(
-            obs,
-            Batch {
-                frame,
-                block,
-                num_blocks: 3,
-                coords: &[0],
-                sampled: &sampled,
-                states,
-                previous: states,
-                noise: &noise,
-                aux,
-            },
-            &mut out,
-        )
-        .unwrap();
-    out
+    model.log_likelihoods(
+        obs,
+        Batch {
+            frame,
+            block,
+            num_blocks: 3,
+            coords: &[0],
+            sampled: &sampled,
+            states,
+            previous: states,
+            noise: &noise,
+            aux,
+        },
+        &mut out,
+    )?;
+    Ok(out)
 }
