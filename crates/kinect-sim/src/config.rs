@@ -1,5 +1,5 @@
 //! The simulator's configuration: every effect switchable, defaults from the
-//! authors' Kinect simulator (see `shared/notes/reference-implementation.md`).
+//! authors' public Kinect simulator.
 //!
 //! A RON file may give any subset of the fields; the rest take the defaults.
 //! Unknown fields are rejected (a misspelt switch must not be ignored):

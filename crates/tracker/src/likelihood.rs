@@ -1,7 +1,6 @@
 //! The robust per-pixel depth likelihood with Rao-Blackwellised occlusion.
 //!
-//! Published defaults (the authors' tracker, see
-//! `shared/notes/reference-implementation.md`), for observed depth `y` and
+//! Published defaults (the authors' public C++ tracker), for observed depth `y` and
 //! rendered depth `d` (metres):
 //!
 //! - σ(y) = 0.003 + 0.00142478·y²;

@@ -1,8 +1,8 @@
 //! The rigid-body process model: a damped velocity random walk per box, and
 //! the two-state Markov chain of per-pixel occlusion.
 //!
-//! Defaults are the authors' later published tracker defaults (see
-//! `shared/notes/reference-implementation.md`): per step of 1/30 s,
+//! Defaults are the defaults of the authors' later published tracker (their
+//! public C++ depth-tracking code): per step of 1/30 s,
 //! `v' = 0.8·v + σ⊙w`, `pose' = pose + v'` with σ = 2.5 mm per translation
 //! axis and 0.02 rad per rotation axis; the rotation acts as a rotation
 //! vector about the object's centre ([`crate::pose::apply_delta`]).
