@@ -1,8 +1,8 @@
 //! `cpf-tracker`: the command line of the CPF depth tracker, and the parts
 //! of it other programs may want — the paper's experiments ([`experiments`]:
 //! the linear-Gaussian study and the 1–12 box experiment, each writing its
-//! CSVs and plots), the plots themselves ([`plot`]) and the tracking
-//! overlays ([`overlay`]).
+//! CSVs and plots), the plots themselves ([`plot`]), the tracking overlays
+//! ([`overlay`]) and the one way it writes CSV ([`csv_io`]).
 //!
 //! The binary (`src/bin/cpf-tracker`) is a thin clap layer over these
 //! modules and the library crates below them: `tracker` (the model and the
@@ -11,6 +11,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod csv_io;
 pub mod experiments;
 pub mod overlay;
 pub mod plot;

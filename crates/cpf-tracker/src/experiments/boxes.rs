@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 use indicatif::ProgressBar;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use crate::experiments::csv_io::{self, fixed};
+use crate::csv_io::{self, fixed};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
 use crate::plot::{self, LinePlot, PlotError, Series};
 use scene_sim::{SimConfig, SimError, simulate_sequence};

@@ -22,7 +22,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::experiments::csv_io::{self, display, fixed};
+use crate::csv_io::{self, display, fixed};
 use crate::plot::{self, Heatmap, LinePlot, PlotError, Series};
 
 /// What can go wrong in the study.

@@ -2,5 +2,4 @@
 //! its CSVs and plots.
 
 pub mod boxes;
-pub mod csv_io;
 pub mod linear_gaussian;

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::ValueEnum;
-use cpf_tracker::experiments::csv_io::{self, fixed, opt_fixed};
+use cpf_tracker::csv_io::{self, fixed, opt_fixed};
 use cpf_tracker::overlay::{draw_overlay, write_png_atomic};
 use indicatif::{ProgressBar, ProgressStyle};
 use sequence::Sequence;

@@ -5,9 +5,6 @@
 //! with [`opt_fixed`] (an empty field when `None`), and values printed as
 //! Rust prints them (`0.4`, `1`, not the `csv` crate's `1.0`) with
 //! [`display`].
-//!
-//! (It lives here because the crate's `lib.rs` belongs to the layout; the
-//! `track` command uses it too.)
 
 use std::io;
 use std::path::Path;
