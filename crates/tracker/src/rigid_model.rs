@@ -863,13 +863,14 @@ impl RigidModel {
                 rects.clear();
                 rects.extend(cache.rects.iter().flatten());
                 union_spans(rects, spans);
+                // The whole image, or `None`: the cache's depths.
                 let mut scratch = s.borrow_mut();
-                let depth: &[f32] = match rendered {
-                    Some(d) => d,
-                    None if incremental => &[],
+                let image: Option<&[f32]> = match rendered {
+                    Some(d) => Some(d),
+                    None if incremental => None,
                     None => {
                         self.render_spans(cache, spans, &mut scratch);
-                        &scratch
+                        Some(&scratch)
                     }
                 };
                 let tiles_x = cache.occ.tiles_x();
@@ -877,10 +878,9 @@ impl RigidModel {
                 for sp in spans.iter() {
                     let base = sp.y * self.width;
                     row_segments(tiles_x, sp.y, sp.x0, sp.x1, |k, off, a, b| {
-                        let d = if depth.is_empty() {
-                            &pix.tile(k).depth[off..=off + (b - a)]
-                        } else {
-                            &depth[base + a..=base + b]
+                        let d = match image {
+                            Some(depth) => &depth[base + a..=base + b],
+                            None => &pix.tile(k).depth[off..=off + (b - a)],
                         };
                         let ot = occ.posterior_tile(k, chain);
                         obs.posterior_row(base + a, d, &mut ot[off..=off + (b - a)]);
