@@ -14,7 +14,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use sequence::Sequence;
 use serde::Serialize;
 use tracker::track::{
-    BlockKind, FilterKind, ScoringKind, TrackConfig, TrackResult, track_sequence,
+    BlockKind, FilterKind, ScoringKind, TrackConfig, TrackError, TrackResult, track_sequence,
 };
 
 /// `--filter`.
@@ -130,8 +130,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..TrackConfig::default()
     };
     // Check the settings before creating anything.
-    tracker::track::blocks_and_particles(&config, seq.objects().len())
-        .map_err(|e| flagged(e.to_string()))?;
+    tracker::track::blocks_and_particles(&config, seq.objects().len()).map_err(flagged)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create the output directory", args.out.display()))?;
     // A previous run's finished marker must not survive a failed rerun.
@@ -160,7 +159,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             bar.set_position(done as u64)
         })
     }
-    .map_err(|e| flagged(e.to_string()))?;
+    .map_err(flagged)?;
     bar.finish_and_clear();
 
     if args.overlay {
@@ -227,14 +226,19 @@ fn scoring(
     })
 }
 
-/// Turns `evals: …`/`downsample: …` library messages into flag names.
-fn flagged(msg: String) -> anyhow::Error {
-    for f in ["evals", "downsample", "blocks", "renderer"] {
-        if let Some(rest) = msg.strip_prefix(&format!("{f}:")) {
-            return anyhow::anyhow!("--{f}:{rest}");
-        }
+/// Names the flag in errors about one (`evals: …` becomes `--evals: …`);
+/// every other error is passed on with its causes.
+fn flagged(e: TrackError) -> anyhow::Error {
+    let field = match &e {
+        TrackError::Config { field, .. } => field.as_str(),
+        TrackError::Renderer(_) => "renderer",
+        _ => "",
+    };
+    if ["evals", "downsample", "blocks", "renderer"].contains(&field) {
+        anyhow::anyhow!("--{e}")
+    } else {
+        e.into()
     }
-    anyhow::anyhow!(msg)
 }
 
 /// Writes `rows` as CSV to `path` atomically (`csv_io::write_csv`).
