@@ -93,18 +93,6 @@ pub enum Scoring {
     Batch(Renderer),
 }
 
-impl Scoring {
-    /// The name used in flags and CSV files: `incremental`, `full` or
-    /// `batch`.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Scoring::Incremental => "incremental",
-            Scoring::Full => "full",
-            Scoring::Batch(_) => "batch",
-        }
-    }
-}
-
 /// The scoring path a built model runs (its [`Scoring`], with the batch
 /// renderer's buffers).
 enum Path {
