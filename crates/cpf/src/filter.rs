@@ -3,8 +3,9 @@
 //!
 //! 1. remember each particle's state as `previous`; zero its accumulated
 //!    noise and its cached log-likelihood;
-//! 2. for each block b: draw N(0,1) for the block's noise coordinates only
-//!    (coordinate c of slot i from a stream keyed by (seed, frame, i, c))
+//! 2. for each block b, in the frame's order ([`crate::order`]): draw
+//!    N(0,1) for the block's noise coordinates only (coordinate c of slot i
+//!    from a stream keyed by (seed, frame, i, c))
 //!    (later coordinates stay 0: the Dirac approximation, unless the model
 //!    integrates them out); re-propagate from `previous`; score all particles
 //!    in one batch call; add `L_b − L_cached` to each log-weight and cache
@@ -21,6 +22,7 @@ use crate::FilterError;
 use crate::blocks::Blocks;
 use crate::estimate;
 use crate::model::{Batch, Model};
+use crate::order::{BlockOrder, OrderState};
 use crate::resample::{Criterion, Scheme};
 use crate::rng::{frame_key, noise_normal, particle_key, resampling_stream};
 use crate::weights;
@@ -63,6 +65,9 @@ pub struct FilterConfig {
     pub seed: u64,
     /// Behaviour when all weights are zero.
     pub degenerate: DegeneratePolicy,
+    /// In which order the blocks are sampled each frame (default: their
+    /// own order, as the paper).
+    pub order: BlockOrder,
     /// Propagate and copy particles in parallel with rayon. Results are
     /// bit-identical either way; switch it off when the caller already runs
     /// many small filters in parallel.
@@ -79,6 +84,7 @@ impl FilterConfig {
             criterion: Criterion::default(),
             seed: 0,
             degenerate: DegeneratePolicy::default(),
+            order: BlockOrder::default(),
             parallel: true,
         }
     }
@@ -112,6 +118,12 @@ impl FilterConfig {
         self
     }
 
+    /// Sets the block order.
+    pub fn with_order(mut self, order: BlockOrder) -> Self {
+        self.order = order;
+        self
+    }
+
     /// Switches rayon parallelism on or off.
     pub fn with_parallel(mut self, parallel: bool) -> Self {
         self.parallel = parallel;
@@ -122,6 +134,8 @@ impl FilterConfig {
 /// Diagnostics of one block of one frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BlockReport {
+    /// Which block (its index in the filter's [`Blocks`]) was sampled.
+    pub id: usize,
     /// Effective sample size after the weight update (before resampling).
     pub ess: f64,
     /// KL(w ‖ uniform) after the weight update (before resampling).
@@ -139,7 +153,7 @@ pub struct BlockReport {
 pub struct StepReport {
     /// The frame index that was processed.
     pub frame: u64,
-    /// One entry per block, in sampling order.
+    /// One entry per block, in sampling order (see [`BlockReport::id`]).
     pub blocks: Vec<BlockReport>,
 }
 
@@ -198,6 +212,10 @@ pub struct CoordinateParticleFilter<S, A = ()> {
     plan: ResamplePlan,
     noise_tmp: Vec<f64>,
     cached_tmp: Vec<f64>,
+    /// This frame's block order (and what `Auto` learned).
+    order: OrderState,
+    /// Which noise coordinates this frame has sampled so far.
+    sampled: Vec<bool>,
 }
 
 /// The bootstrap particle filter is the CPF with a single block.
@@ -235,6 +253,8 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
             ll: vec![0.0; n],
             ancestors: vec![0; n],
             plan: ResamplePlan::default(),
+            order: OrderState::default(),
+            sampled: vec![false; d],
             config,
         })
     }
@@ -274,8 +294,18 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
         let seed = self.config.seed;
         let frame = self.frame;
         let fkey = frame_key(seed, frame);
-        for b in 0..self.config.blocks.len() {
-            let coords = self.config.blocks.block(b);
+        let num_blocks = self.config.blocks.len();
+        self.order.plan(self.config.order, num_blocks, seed, frame);
+        self.sampled.fill(false);
+        // ESS of the weights before the next block's update (they carry
+        // over from the last frame unless it ended with a resampling).
+        let mut ess_before = weights::ess(&self.w);
+        for b in 0..num_blocks {
+            let id = self.order.order[b];
+            let coords = self.config.blocks.block(id);
+            for &c in coords {
+                self.sampled[c] = true;
+            }
             // 2a–b. Sample this block's coordinates, re-propagate.
             {
                 let previous = &self.previous;
@@ -310,9 +340,9 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
             let batch = Batch {
                 frame,
                 block: b,
-                num_blocks: self.config.blocks.len(),
+                num_blocks,
                 coords,
-                sampled: self.config.blocks.sampled_after(b),
+                sampled: &self.sampled,
                 states: &self.states,
                 previous: &self.previous,
                 noise: &self.noise,
@@ -353,6 +383,7 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
             let lse = max + sum.ln();
             let uniform = -(n as f64).ln();
             let mut block_report = BlockReport {
+                id,
                 ess: 0.0,
                 kl: 0.0,
                 resampled: false,
@@ -375,6 +406,7 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
                         }
                         block_report.degenerate = true;
                         block_report.ess = n as f64;
+                        ess_before = n as f64;
                         report.blocks.push(block_report);
                         continue;
                     }
@@ -396,6 +428,8 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
             block_report.log_evidence = lse;
             block_report.ess = 1.0 / sq;
             block_report.kl = ((n as f64).ln() - h).max(0.0);
+            self.order.observe(id, ess_before, block_report.ess);
+            ess_before = block_report.ess;
             // 2d. Resample if the weights are too uneven.
             if self
                 .config
@@ -406,10 +440,11 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
                 self.config
                     .scheme
                     .resample(&self.w, &mut rng, &mut self.ancestors);
-                self.apply_ancestors(b + 1 == self.config.blocks.len());
+                self.apply_ancestors(b + 1 == num_blocks);
                 self.log_w.fill(uniform);
                 self.w.fill(1.0 / n as f64);
                 block_report.resampled = true;
+                ess_before = n as f64;
             }
             report.blocks.push(block_report);
         }

@@ -51,6 +51,7 @@ pub mod filter;
 pub mod gaussian;
 pub mod kalman;
 pub mod model;
+pub mod order;
 pub mod random_walk;
 pub mod resample;
 pub mod rng;
@@ -66,5 +67,6 @@ pub use filter::{
 pub use gaussian::GaussianDensity;
 pub use kalman::KalmanFilter;
 pub use model::{Batch, Model};
+pub use order::BlockOrder;
 pub use random_walk::{PartialLikelihood, RandomWalkModel};
 pub use resample::{Criterion, Scheme};

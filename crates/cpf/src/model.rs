@@ -95,14 +95,19 @@ pub trait Model: Sync {
 pub struct Batch<'a, S, A> {
     /// Frame index (0 for the first call of `step`).
     pub frame: u64,
-    /// Index of the block just sampled (0-based).
+    /// Position of the block just sampled in this frame's sampling order
+    /// (0 = the frame's first block). With the default
+    /// [`BlockOrder::Fixed`](crate::BlockOrder::Fixed) this is also the
+    /// block's index in the filter's [`Blocks`](crate::Blocks); with another
+    /// order use [`Batch::coords`] and [`Batch::sampled`].
     pub block: usize,
     /// Number of blocks per frame.
     pub num_blocks: usize,
     /// The noise coordinates sampled in this block.
     pub coords: &'a [usize],
     /// `sampled[j]`: noise coordinate j has been sampled in this frame
-    /// (blocks `0..=block`); the others are 0 in the accumulated noise.
+    /// (by the blocks at positions `0..=block`); the others are 0 in the
+    /// accumulated noise.
     pub sampled: &'a [bool],
     /// The particles' current states (propagated with the accumulated noise).
     pub states: &'a [S],

@@ -57,6 +57,28 @@ impl Scheme {
     }
 }
 
+impl std::fmt::Display for Scheme {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Scheme {
+    type Err = FilterError;
+
+    /// Parses a [`Scheme::name`].
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Scheme::ALL
+            .into_iter()
+            .find(|k| k.name() == s.trim())
+            .ok_or_else(|| {
+                FilterError::InvalidParameter(format!(
+                    "unknown resampling scheme {s:?} (expected multinomial, systematic, stratified or residual)"
+                ))
+            })
+    }
+}
+
 /// Assigns each point (ascending, in `[0, total)`) to the weight interval it
 /// falls in: one merge pass, O(N + M).
 fn assign_sorted(weights: &[f64], points: impl Iterator<Item = f64>, out: &mut [usize]) {
@@ -194,6 +216,50 @@ impl Criterion {
     }
 }
 
+impl std::fmt::Display for Criterion {
+    /// The form [`FromStr`](std::str::FromStr) reads: `always`, `never`,
+    /// `ess:R`, `kl:T`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Criterion::Always => f.write_str("always"),
+            Criterion::Never => f.write_str("never"),
+            Criterion::EssBelow(r) => write!(f, "ess:{r}"),
+            Criterion::KlAbove(t) => write!(f, "kl:{t}"),
+        }
+    }
+}
+
+impl std::str::FromStr for Criterion {
+    type Err = FilterError;
+
+    /// Parses `always`, `never`, `ess:R` (resample when ESS < R·N, R in
+    /// (0, 1]) or `kl:T` (when KL(w ‖ uniform) > T, T > 0), and validates
+    /// the number.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let s = s.trim();
+        let bad = || {
+            FilterError::InvalidParameter(format!(
+                "cannot read the resampling criterion {s:?} (expected always, never, ess:R or kl:T, e.g. ess:0.5 or kl:2)"
+            ))
+        };
+        let c = match s {
+            "always" => Criterion::Always,
+            "never" => Criterion::Never,
+            _ => {
+                let (kind, value) = s.split_once(':').ok_or_else(bad)?;
+                let v: f64 = value.trim().parse().map_err(|_| bad())?;
+                match kind.trim() {
+                    "ess" => Criterion::EssBelow(v),
+                    "kl" => Criterion::KlAbove(v),
+                    _ => return Err(bad()),
+                }
+            }
+        };
+        c.validate()?;
+        Ok(c)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -252,6 +318,39 @@ mod tests {
                     assert!(c >= (10.0 * wi).floor() - 1e-9 && c <= (10.0 * wi).ceil() + 1e-9);
                 }
             }
+        }
+    }
+
+    #[test]
+    fn names_parse_back() {
+        for k in Scheme::ALL {
+            assert_eq!(k.name().parse::<Scheme>().unwrap(), k);
+            assert_eq!(k.to_string(), k.name());
+        }
+        assert!("Systematic".parse::<Scheme>().is_err());
+        for c in [
+            Criterion::Always,
+            Criterion::Never,
+            Criterion::EssBelow(0.5),
+            Criterion::KlAbove(2.3),
+        ] {
+            assert_eq!(c.to_string().parse::<Criterion>().unwrap(), c);
+        }
+        assert_eq!(
+            "kl:2".parse::<Criterion>().unwrap(),
+            Criterion::KlAbove(2.0)
+        );
+        for bad in [
+            "ess:0",
+            "ess:1.5",
+            "kl:-1",
+            "kl:nan",
+            "kl",
+            "ess:x",
+            "sometimes",
+            "foo:1",
+        ] {
+            assert!(bad.parse::<Criterion>().is_err(), "{bad} parsed");
         }
     }
 

@@ -590,3 +590,110 @@ fn resampling_moves_kept_aux_and_clones_only_duplicates() {
         assert_eq!(s[0], a.0);
     }
 }
+
+/// Without resampling the block order cannot matter: the same noise (keyed
+/// by particle and coordinate) gives the same particles, and the weights
+/// telescope to the full likelihood's whatever the order.
+#[test]
+fn every_block_order_without_resampling_gives_the_pf_weights() {
+    let d = 5;
+    let n = 300;
+    let single = Blocks::single(d).unwrap();
+    let per = Blocks::per_coordinate(d).unwrap();
+    let model = RandomWalkModel::equicorrelated(d, 0.2, PartialLikelihood::Dirac, &single).unwrap();
+    let (_, ys) = simulate(&model, d, 8, 5);
+    let run = |blocks: Blocks, order: BlockOrder| {
+        let cfg = FilterConfig::new(blocks)
+            .with_seed(4)
+            .with_order(order)
+            .with_resampling(Scheme::Systematic, Criterion::Never);
+        let mut f = CoordinateParticleFilter::from_states(cfg, vec![vec![0.0; d]; n]).unwrap();
+        let mut ids = Vec::new();
+        for y in &ys {
+            let r = f.step(&model, y).unwrap();
+            ids.push(r.blocks.iter().map(|b| b.id).collect::<Vec<_>>());
+        }
+        (f.states().to_vec(), f.log_weights().to_vec(), ids)
+    };
+    let (pf_states, pf_w, _) = run(single, BlockOrder::Fixed);
+    let (_, _, fixed_ids) = run(per.clone(), BlockOrder::Fixed);
+    assert!(fixed_ids.iter().all(|o| *o == (0..d).collect::<Vec<_>>()));
+    for order in [BlockOrder::Random, BlockOrder::Auto] {
+        let (states, w, ids) = run(per.clone(), order);
+        assert_eq!(states, pf_states, "{order}");
+        for (a, b) in pf_w.iter().zip(&w) {
+            assert!(
+                (a - b).abs() < 1e-9 * (1.0 + a.abs()),
+                "{order}: {a} vs {b}"
+            );
+        }
+        for o in &ids {
+            let mut s = o.clone();
+            s.sort_unstable();
+            assert_eq!(s, (0..d).collect::<Vec<_>>(), "{order}: not a permutation");
+        }
+        if order == BlockOrder::Random {
+            assert!(
+                ids.iter().any(|o| *o != ids[0]),
+                "random order never changed"
+            );
+        }
+    }
+}
+
+/// With resampling the order changes the result, and `Auto` is as
+/// deterministic as the rest: same seed, same output on 1 and 2 threads.
+#[test]
+fn reordered_filters_are_deterministic_and_differ_from_fixed() {
+    let d = 6;
+    let blocks = Blocks::per_coordinate(d).unwrap();
+    let model = RandomWalkModel::equicorrelated(d, 0.0, PartialLikelihood::Dirac, &blocks).unwrap();
+    let (_, ys) = simulate(&model, d, 10, 2);
+    let run = |threads: usize, order: BlockOrder| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let cfg = FilterConfig::new(blocks.clone())
+                .with_seed(11)
+                .with_order(order)
+                .with_resampling(Scheme::Systematic, Criterion::EssBelow(0.5));
+            let mut f =
+                CoordinateParticleFilter::from_states(cfg, vec![vec![0.0; d]; 1000]).unwrap();
+            for y in &ys {
+                f.step(&model, y).unwrap();
+            }
+            f.states().to_vec()
+        })
+    };
+    let fixed = run(1, BlockOrder::Fixed);
+    for order in [BlockOrder::Random, BlockOrder::Auto] {
+        let a = run(1, order);
+        assert_eq!(a, run(2, order), "{order}");
+        assert_ne!(a, fixed, "{order} gave the fixed order's particles");
+    }
+}
+
+/// The exact random-walk model integrates out the blocks not sampled yet
+/// for the fixed order only: another order is a clear error, not a wrong
+/// answer.
+#[test]
+fn exact_random_walk_refuses_another_order() {
+    let d = 3;
+    let blocks = Blocks::per_coordinate(d).unwrap();
+    let model = RandomWalkModel::equicorrelated(d, 0.2, PartialLikelihood::Exact, &blocks).unwrap();
+    let cfg = FilterConfig::new(blocks)
+        .with_seed(1)
+        .with_order(BlockOrder::Random);
+    let mut f = CoordinateParticleFilter::from_states(cfg, vec![vec![0.0; d]; 10]).unwrap();
+    let mut refused = false;
+    for _ in 0..5 {
+        if let Err(e) = f.step(&model, &[0.1, 0.2, 0.3][..]) {
+            assert!(e.to_string().contains("other blocks"), "{e}");
+            refused = true;
+            break;
+        }
+    }
+    assert!(refused);
+}

@@ -18,7 +18,10 @@
 
 use std::time::Instant;
 
-use cpf::{Blocks, CoordinateParticleFilter, DegeneratePolicy, FilterConfig, equal_budget};
+use cpf::{
+    BlockOrder, Blocks, CoordinateParticleFilter, Criterion, DegeneratePolicy, FilterConfig,
+    Scheme, equal_budget,
+};
 use depth_render::{BackendChoice, Camera, Renderer, Shape};
 use nalgebra::Isometry3;
 
@@ -56,6 +59,9 @@ pub enum BlockKind {
     Coordinate,
     /// One block per box (6 coordinates; the authors' later tracker).
     Object,
+    /// Two blocks per box: its translation (x, y, z), then its rotation
+    /// (rx, ry, rz).
+    Split,
 }
 
 impl BlockKind {
@@ -64,6 +70,7 @@ impl BlockKind {
         match self {
             BlockKind::Coordinate => "coordinate",
             BlockKind::Object => "object",
+            BlockKind::Split => "split",
         }
     }
 }
@@ -114,6 +121,12 @@ pub struct TrackConfig {
     pub parallel: bool,
     /// The scoring path (incremental or full on the CPU rasteriser, or wgpu).
     pub scoring: ScoringKind,
+    /// Resampling scheme (default multinomial, as the authors).
+    pub scheme: Scheme,
+    /// When to resample after a block (default KL > 2, as the authors).
+    pub criterion: Criterion,
+    /// Order of the CPF's blocks in each frame (default fixed, as the paper).
+    pub order: BlockOrder,
 }
 
 impl Default for TrackConfig {
@@ -127,6 +140,9 @@ impl Default for TrackConfig {
             model: ModelConfig::default(),
             parallel: true,
             scoring: ScoringKind::Incremental,
+            scheme: Scheme::default(),
+            criterion: Criterion::default(),
+            order: BlockOrder::default(),
         }
     }
 }
@@ -223,6 +239,7 @@ pub fn blocks_and_particles(
         (FilterKind::Pf, _) => Blocks::single(dim),
         (FilterKind::Cpf, BlockKind::Coordinate) => Blocks::per_coordinate(dim),
         (FilterKind::Cpf, BlockKind::Object) => Blocks::grouped(dim, NOISE_PER_BODY),
+        (FilterKind::Cpf, BlockKind::Split) => Blocks::grouped(dim, NOISE_PER_BODY / 2),
     }
     .map_err(|e| config_err("blocks", e.to_string()))?;
     let particles = equal_budget(config.evals, &blocks).map_err(|_| {
@@ -266,6 +283,10 @@ fn track_in_pool(
     if config.downsample == 0 {
         return Err(config_err("downsample", "must be ≥ 1"));
     }
+    config
+        .criterion
+        .validate()
+        .map_err(|e| config_err("resample-when", e.to_string()))?;
     let full_cam = *seq.camera();
     if config.downsample > full_cam.width.min(full_cam.height) {
         return Err(config_err(
@@ -297,6 +318,8 @@ fn track_in_pool(
     let filter_cfg = FilterConfig::new(blocks)
         .with_seed(config.seed)
         .with_degenerate(DegeneratePolicy::ResetUniform)
+        .with_resampling(config.scheme, config.criterion)
+        .with_order(config.order)
         .with_parallel(config.parallel);
     let mut filter: CoordinateParticleFilter<RigidState, ParticleCache> =
         CoordinateParticleFilter::new(

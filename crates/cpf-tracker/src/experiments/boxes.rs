@@ -28,6 +28,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use crate::csv_io::{self, fixed};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
 use crate::plot::{self, LinePlot, PlotError, Series};
+use cpf::{BlockOrder, Criterion, Scheme};
 use scene_sim::{SimConfig, SimError, simulate_sequence};
 use sequence::{SEQUENCE_FILE, Sequence};
 use tracker::process::NOISE_PER_BODY;
@@ -161,18 +162,30 @@ pub enum BoxFilter {
     Cpf,
     /// CPF with one block per box (the authors' later tracker).
     CpfObject,
+    /// CPF with two blocks per box: translation, then rotation.
+    CpfSplit,
 }
 
 impl BoxFilter {
     /// Every filter, in output order.
-    pub const ALL: [BoxFilter; 3] = [BoxFilter::Pf, BoxFilter::Cpf, BoxFilter::CpfObject];
+    pub const ALL: [BoxFilter; 4] = [
+        BoxFilter::Pf,
+        BoxFilter::Cpf,
+        BoxFilter::CpfObject,
+        BoxFilter::CpfSplit,
+    ];
 
-    /// The name in flags and files: `pf`, `cpf`, `cpf-object`.
+    /// The experiment's default filters: the paper's two and the authors'
+    /// later per-object CPF.
+    pub const DEFAULT: [BoxFilter; 3] = [BoxFilter::Pf, BoxFilter::Cpf, BoxFilter::CpfObject];
+
+    /// The name in flags and files: `pf`, `cpf`, `cpf-object`, `cpf-split`.
     pub fn name(self) -> &'static str {
         match self {
             BoxFilter::Pf => "pf",
             BoxFilter::Cpf => "cpf",
             BoxFilter::CpfObject => "cpf-object",
+            BoxFilter::CpfSplit => "cpf-split",
         }
     }
 
@@ -187,6 +200,7 @@ impl BoxFilter {
             BoxFilter::Pf => (FilterKind::Pf, BlockKind::Coordinate),
             BoxFilter::Cpf => (FilterKind::Cpf, BlockKind::Coordinate),
             BoxFilter::CpfObject => (FilterKind::Cpf, BlockKind::Object),
+            BoxFilter::CpfSplit => (FilterKind::Cpf, BlockKind::Split),
         }
     }
 
@@ -196,6 +210,7 @@ impl BoxFilter {
             BoxFilter::Pf => 1,
             BoxFilter::Cpf => 2,
             BoxFilter::CpfObject => 3,
+            BoxFilter::CpfSplit => 4,
         }
     }
 }
@@ -217,6 +232,12 @@ pub struct BoxesConfig {
     pub seed: u64,
     /// Keep every k-th pixel of the 640×480 observation.
     pub downsample: u32,
+    /// Resampling scheme of every filter.
+    pub scheme: Scheme,
+    /// When every filter resamples after a block.
+    pub criterion: Criterion,
+    /// Block order of the CPFs.
+    pub order: BlockOrder,
 }
 
 impl Default for BoxesConfig {
@@ -229,9 +250,12 @@ impl Default for BoxesConfig {
             runs: 3,
             frames: 100,
             evals: 2000,
-            filters: BoxFilter::ALL.to_vec(),
+            filters: BoxFilter::DEFAULT.to_vec(),
             seed: 0,
             downsample: 8,
+            scheme: Scheme::default(),
+            criterion: Criterion::default(),
+            order: BlockOrder::default(),
         }
     }
 }
@@ -278,6 +302,9 @@ impl BoxesConfig {
         if self.evals == 0 {
             return bad("evals", "must be at least 1".into());
         }
+        if let Err(e) = self.criterion.validate() {
+            return bad("resample-when", e.to_string());
+        }
         for &n in &self.boxes {
             for &f in &self.filters {
                 let cfg = self.track_config(f, n, 0);
@@ -307,6 +334,9 @@ impl BoxesConfig {
             evals: self.evals,
             downsample: self.downsample,
             seed: track_seed(self.seed, boxes, filter, run),
+            scheme: self.scheme,
+            criterion: self.criterion,
+            order: self.order,
             ..TrackConfig::default()
         }
     }
@@ -340,6 +370,7 @@ pub fn blocks_of(filter: BoxFilter, boxes: usize) -> usize {
     match filter {
         BoxFilter::Pf => 1,
         BoxFilter::Cpf => NOISE_PER_BODY * boxes,
+        BoxFilter::CpfSplit => 2 * boxes,
         BoxFilter::CpfObject => boxes,
     }
 }
@@ -462,6 +493,25 @@ struct ParamsFile {
     filters: Vec<String>,
     seed: u64,
     downsample: u32,
+    /// Absent in stores written before the flag existed: the default.
+    #[serde(default = "default_scheme")]
+    scheme: String,
+    #[serde(default = "default_criterion")]
+    resample_when: String,
+    #[serde(default = "default_order")]
+    order: String,
+}
+
+fn default_scheme() -> String {
+    Scheme::default().to_string()
+}
+
+fn default_criterion() -> String {
+    Criterion::default().to_string()
+}
+
+fn default_order() -> String {
+    BlockOrder::default().to_string()
 }
 
 impl ParamsFile {
@@ -474,6 +524,9 @@ impl ParamsFile {
             filters: cfg.filters.iter().map(|f| f.name().to_string()).collect(),
             seed: cfg.seed,
             downsample: cfg.downsample,
+            scheme: cfg.scheme.to_string(),
+            resample_when: cfg.criterion.to_string(),
+            order: cfg.order.to_string(),
         }
     }
 
@@ -497,6 +550,13 @@ impl ParamsFile {
                 self.downsample.to_string(),
                 want.downsample.to_string(),
             ),
+            ("scheme", self.scheme.clone(), want.scheme.clone()),
+            (
+                "resample-when",
+                self.resample_when.clone(),
+                want.resample_when.clone(),
+            ),
+            ("order", self.order.clone(), want.order.clone()),
         ];
         diffs.into_iter().find(|(_, a, b)| a != b)
     }
@@ -959,9 +1019,10 @@ mod tests {
             runs: 1,
             frames: 3,
             evals: 60,
-            filters: BoxFilter::ALL.to_vec(),
+            filters: BoxFilter::DEFAULT.to_vec(),
             seed: 5,
             downsample: 16,
+            ..BoxesConfig::default()
         }
     }
 

@@ -69,11 +69,16 @@ pub struct LgConfig {
     pub evals: usize,
     /// Seed of every random draw.
     pub seed: u64,
+    /// Resampling scheme of the PF and both CPFs.
+    pub scheme: Scheme,
+    /// When the PF and both CPFs resample.
+    pub criterion: Criterion,
 }
 
 impl Default for LgConfig {
     /// The paper's grid: D ∈ {1,2,3,5,10,20,50}, ρ ∈ {0, 0.1, …, 0.9},
-    /// 10 runs of 100 steps, 2000 evaluations per step, seed 0.
+    /// 10 runs of 100 steps, 2000 evaluations per step, seed 0, the authors'
+    /// resampling (multinomial when KL(w ‖ uniform) > 2).
     fn default() -> Self {
         Self {
             dims: vec![1, 2, 3, 5, 10, 20, 50],
@@ -82,6 +87,8 @@ impl Default for LgConfig {
             steps: 100,
             evals: 2000,
             seed: 0,
+            scheme: Scheme::Multinomial,
+            criterion: Criterion::KlAbove(2.0),
         }
     }
 }
@@ -104,6 +111,9 @@ impl LgConfig {
         }
         if self.steps == 0 {
             return bad("steps", "must be at least 1".into());
+        }
+        if let Err(e) = self.criterion.validate() {
+            return bad("resample-when", e.to_string());
         }
         let max_d = self.dims.iter().copied().max().unwrap_or(1);
         if self.evals < max_d {
@@ -276,11 +286,11 @@ fn run_one(cfg: &LgConfig, dim: usize, rho: f64, run: usize) -> Result<[Vec<f64>
     let dirac = RandomWalkModel::equicorrelated(dim, rho, PartialLikelihood::Dirac, &per)?;
     let exact = RandomWalkModel::equicorrelated(dim, rho, PartialLikelihood::Exact, &per)?;
     let q: DMatrix<f64> = dirac.observation_cov().clone();
-    // The authors' resampling: multinomial when KL(w‖uniform) > 2.0.
+    // By default the authors' resampling: multinomial when KL(w‖uniform) > 2.
     let config = |blocks: Blocks, what: u64| {
         FilterConfig::new(blocks)
             .with_seed(stream_seed(cfg.seed, dim, rho, run, what))
-            .with_resampling(Scheme::Multinomial, Criterion::KlAbove(2.0))
+            .with_resampling(cfg.scheme, cfg.criterion)
             .with_parallel(false)
     };
     let n_pf = equal_budget(cfg.evals, &single)?;

@@ -32,9 +32,13 @@ pub struct Args {
     /// particles, cpf evals / (6·boxes), cpf-object evals / boxes.
     #[arg(long, default_value_t = 2000)]
     evals: usize,
+    #[command(flatten)]
+    resampling: crate::filter_args::ResamplingArgs,
+    #[command(flatten)]
+    order: crate::filter_args::OrderArgs,
     /// Filters to compare, comma-separated: pf (bootstrap particle filter),
     /// cpf (one block per coordinate, the paper), cpf-object (one block per
-    /// box).
+    /// box), cpf-split (two blocks per box: translation, then rotation).
     #[arg(long, value_delimiter = ',', default_value = "pf,cpf,cpf-object")]
     filters: Vec<String>,
     /// Seed of every random draw (the sequences and every tracking run).
@@ -78,7 +82,7 @@ fn config(args: &Args) -> anyhow::Result<BoxesConfig> {
         .map(|name| {
             BoxFilter::from_name(name).ok_or_else(|| {
                 anyhow::anyhow!(
-                    "--filters: unknown filter {name:?} (expected pf, cpf or cpf-object)"
+                    "--filters: unknown filter {name:?} (expected pf, cpf, cpf-object or cpf-split)"
                 )
             })
         })
@@ -91,6 +95,9 @@ fn config(args: &Args) -> anyhow::Result<BoxesConfig> {
         filters,
         seed: args.seed,
         downsample: args.downsample,
+        scheme: args.resampling.scheme,
+        criterion: args.resampling.resample_when,
+        order: args.order.order,
     })
 }
 

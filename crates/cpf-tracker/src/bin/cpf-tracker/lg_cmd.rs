@@ -33,6 +33,8 @@ pub struct Args {
     /// many particles, the CPF evals / D (must be at least the largest D).
     #[arg(long, default_value_t = 2000)]
     evals: usize,
+    #[command(flatten)]
+    resampling: crate::filter_args::ResamplingArgs,
     /// Seed of every random draw.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -77,6 +79,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         steps: args.steps,
         evals: args.evals,
         seed: args.seed,
+        scheme: args.resampling.scheme,
+        criterion: args.resampling.resample_when,
     };
     config.validate().map_err(flag_error)?;
     let total = (config.dims.len() * config.rhos.len() * config.runs) as u64;

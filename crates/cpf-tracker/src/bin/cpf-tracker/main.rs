@@ -5,6 +5,7 @@
 use clap::{Parser, Subcommand};
 
 mod boxes_cmd;
+mod filter_args;
 mod lg_cmd;
 mod render_cmd;
 mod simulate_cmd;

@@ -33,6 +33,8 @@ pub enum BlocksArg {
     Coordinate,
     /// One block per box.
     Object,
+    /// Two blocks per box: translation, then rotation.
+    Split,
 }
 
 /// `--renderer`.
@@ -76,6 +78,10 @@ pub struct Args {
     /// Likelihood evaluations per frame; particles = evals / blocks.
     #[arg(long, default_value_t = 2000)]
     pub evals: usize,
+    #[command(flatten)]
+    pub resampling: crate::filter_args::ResamplingArgs,
+    #[command(flatten)]
+    pub order: crate::filter_args::OrderArgs,
     /// Keep every k-th pixel of the depth images (8: 640×480 → 80×60).
     #[arg(long, default_value_t = 8)]
     pub downsample: u32,
@@ -122,7 +128,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         blocks: match args.blocks {
             BlocksArg::Coordinate => BlockKind::Coordinate,
             BlocksArg::Object => BlockKind::Object,
+            BlocksArg::Split => BlockKind::Split,
         },
+        scheme: args.resampling.scheme,
+        criterion: args.resampling.resample_when,
+        order: args.order.order,
         evals: args.evals,
         downsample: args.downsample,
         seed: args.seed,
@@ -234,7 +244,7 @@ fn flagged(e: TrackError) -> anyhow::Error {
         TrackError::Renderer(_) => "renderer",
         _ => "",
     };
-    if ["evals", "downsample", "blocks", "renderer"].contains(&field) {
+    if ["evals", "downsample", "blocks", "renderer", "resample-when"].contains(&field) {
         anyhow::anyhow!("--{e}")
     } else {
         e.into()

@@ -1,0 +1,40 @@
+//! Flags shared by `track` and the experiments: the resampling scheme and
+//! criterion, and the CPF's block order.
+
+use cpf::{BlockOrder, Criterion, Scheme};
+
+/// `--scheme` and `--resample-when`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ResamplingArgs {
+    /// Resampling scheme: multinomial (the authors'), systematic, stratified
+    /// or residual.
+    #[arg(long, default_value = "multinomial", value_parser = parse::<Scheme>)]
+    pub scheme: Scheme,
+    /// When to resample after a block: kl:T (when KL(weights ‖ uniform) > T;
+    /// the authors' kl:2), ess:R (when the effective sample size < R·N, R in
+    /// (0, 1]), always, or never (the CPF then equals the PF).
+    #[arg(long = "resample-when", default_value = "kl:2", value_parser = parse::<Criterion>)]
+    pub resample_when: Criterion,
+}
+
+/// `--order`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct OrderArgs {
+    /// Order of the CPF's blocks in each frame: fixed (the paper), random
+    /// (a new permutation every frame) or auto (most informative first,
+    /// learned online from each block's drop in effective sample size; see
+    /// docs/block-order.md). Ignored by the PF.
+    #[arg(long, default_value = "fixed", value_parser = parse::<BlockOrder>)]
+    pub order: BlockOrder,
+}
+
+/// A clap value parser from `FromStr` with the library's message.
+fn parse<T>(s: &str) -> Result<T, String>
+where
+    T: std::str::FromStr<Err = cpf::FilterError>,
+{
+    s.parse::<T>().map_err(|e| match e {
+        cpf::FilterError::InvalidParameter(m) => m,
+        other => other.to_string(),
+    })
+}

@@ -1,0 +1,179 @@
+//! The order in which the coordinate particle filter samples its blocks
+//! within a frame: the paper's open question.
+//!
+//! * [`BlockOrder::Fixed`]: the blocks' own order, every frame (the paper).
+//! * [`BlockOrder::Random`]: a fresh uniformly random permutation every
+//!   frame, drawn from a stream keyed by (seed, frame).
+//! * [`BlockOrder::Auto`]: most informative blocks first, learned online.
+//!   After every block the filter measures how much that block's likelihood
+//!   concentrated the weights, `ln(ESS_before / ESS_after)` (0 for a block
+//!   that tells the particles nothing, e.g. a hidden object's; large for a
+//!   visible object's coordinate with a large prediction error); each
+//!   block's score is an exponential moving average of it over frames
+//!   ([`AUTO_SMOOTHING`]), and each frame samples the blocks by decreasing
+//!   score (ties, and the first frame, in the fixed order).
+//!
+//! Why informative first: a block is weighted with the likelihood of the
+//! *partial* state, in which the coordinates not sampled yet sit at their
+//! predicted value. The blocks whose coordinates carry the largest
+//! prediction error are the ones whose likelihood discriminates most, and
+//! they also bias every other block's partial likelihood the most while
+//! they stay unsampled. Sampling (and resampling on) them first lets the
+//! later blocks be scored against a state that is already close.
+
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+
+use crate::FilterError;
+use crate::rng::hash2;
+
+/// Weight of the newest frame in [`BlockOrder::Auto`]'s moving average of
+/// each block's information.
+pub const AUTO_SMOOTHING: f64 = 0.3;
+
+/// How the blocks are ordered in each frame (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BlockOrder {
+    /// The blocks' own order, every frame (the paper; the default).
+    #[default]
+    Fixed,
+    /// A new random permutation every frame.
+    Random,
+    /// Most informative first, learned online from each block's ESS drop.
+    Auto,
+}
+
+impl BlockOrder {
+    /// Every order, in a fixed order.
+    pub const ALL: [BlockOrder; 3] = [BlockOrder::Fixed, BlockOrder::Random, BlockOrder::Auto];
+
+    /// Lower-case name: `fixed`, `random`, `auto`.
+    pub fn name(self) -> &'static str {
+        match self {
+            BlockOrder::Fixed => "fixed",
+            BlockOrder::Random => "random",
+            BlockOrder::Auto => "auto",
+        }
+    }
+}
+
+impl std::fmt::Display for BlockOrder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for BlockOrder {
+    type Err = FilterError;
+
+    /// Parses a [`BlockOrder::name`].
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        BlockOrder::ALL
+            .into_iter()
+            .find(|o| o.name() == s.trim())
+            .ok_or_else(|| {
+                FilterError::InvalidParameter(format!(
+                    "unknown block order {s:?} (expected fixed, random or auto)"
+                ))
+            })
+    }
+}
+
+/// The per-filter state of a block order: this frame's permutation and, for
+/// [`BlockOrder::Auto`], the learned scores.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct OrderState {
+    /// Block ids in this frame's sampling order.
+    pub order: Vec<usize>,
+    /// Per block id: moving average of `ln(ESS_before / ESS_after)`.
+    score: Vec<f64>,
+    /// Per block id: whether `score` has been measured yet.
+    seen: Vec<bool>,
+}
+
+impl OrderState {
+    /// Fills [`OrderState::order`] for `frame`.
+    pub fn plan(&mut self, kind: BlockOrder, blocks: usize, seed: u64, frame: u64) {
+        self.order.clear();
+        self.order.extend(0..blocks);
+        if self.score.len() != blocks {
+            self.score = vec![0.0; blocks];
+            self.seen = vec![false; blocks];
+        }
+        match kind {
+            BlockOrder::Fixed => {}
+            BlockOrder::Random => {
+                let mut rng = ChaCha8Rng::seed_from_u64(hash2(hash2(0x0BDE_5EED, seed), frame));
+                self.order.shuffle(&mut rng);
+            }
+            BlockOrder::Auto => {
+                let score = &self.score;
+                // Stable: ties keep the fixed order.
+                self.order.sort_by(|&a, &b| score[b].total_cmp(&score[a]));
+            }
+        }
+    }
+
+    /// Records block `id`'s information `ln(ess_before / ess_after)`.
+    pub fn observe(&mut self, id: usize, ess_before: f64, ess_after: f64) {
+        if !(ess_before > 0.0 && ess_after > 0.0) {
+            return;
+        }
+        let info = (ess_before / ess_after).ln().max(0.0);
+        if self.seen[id] {
+            self.score[id] += AUTO_SMOOTHING * (info - self.score[id]);
+        } else {
+            self.score[id] = info;
+            self.seen[id] = true;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_parse_back() {
+        for o in BlockOrder::ALL {
+            assert_eq!(o.name().parse::<BlockOrder>().unwrap(), o);
+        }
+        assert!("best".parse::<BlockOrder>().is_err());
+    }
+
+    #[test]
+    fn random_is_a_permutation_keyed_by_seed_and_frame() {
+        let mut s = OrderState::default();
+        s.plan(BlockOrder::Random, 20, 3, 7);
+        let a = s.order.clone();
+        let mut sorted = a.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..20).collect::<Vec<_>>());
+        s.plan(BlockOrder::Random, 20, 3, 7);
+        assert_eq!(s.order, a);
+        s.plan(BlockOrder::Random, 20, 3, 8);
+        assert_ne!(s.order, a);
+    }
+
+    #[test]
+    fn auto_puts_informative_blocks_first_and_starts_fixed() {
+        let mut s = OrderState::default();
+        s.plan(BlockOrder::Auto, 4, 0, 0);
+        assert_eq!(s.order, [0, 1, 2, 3]);
+        // Block 2 halves the ESS, block 3 divides it by 4, others nothing.
+        for (id, after) in [(0, 100.0), (1, 100.0), (2, 50.0), (3, 25.0)] {
+            s.observe(id, 100.0, after);
+        }
+        s.plan(BlockOrder::Auto, 4, 0, 1);
+        assert_eq!(s.order, [3, 2, 0, 1]);
+        // The average moves towards new evidence by AUTO_SMOOTHING.
+        for _ in 0..20 {
+            s.observe(0, 100.0, 10.0);
+        }
+        s.plan(BlockOrder::Auto, 4, 0, 2);
+        assert_eq!(s.order[0], 0);
+        s.plan(BlockOrder::Fixed, 4, 0, 3);
+        assert_eq!(s.order, [0, 1, 2, 3]);
+    }
+}
