@@ -658,6 +658,7 @@ mod tests {
             steps: 20,
             evals: 500,
             seed: 3,
+            ..LgConfig::default()
         };
         let count = std::sync::atomic::AtomicUsize::new(0);
         let tick = || {
