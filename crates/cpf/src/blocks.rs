@@ -16,6 +16,8 @@ pub struct Blocks {
     blocks: Vec<Vec<usize>>,
     /// `sampled_after[b][j]`: coordinate j has been sampled once block b is.
     sampled_after: Vec<Vec<bool>>,
+    /// Per block, the group a reordering keeps it with (default: its own).
+    groups: Vec<usize>,
 }
 
 impl Blocks {
@@ -59,6 +61,7 @@ impl Blocks {
         }
         Ok(Self {
             dim,
+            groups: (0..blocks.len()).collect(),
             blocks,
             sampled_after,
         })
@@ -115,6 +118,28 @@ impl Blocks {
         self.blocks.iter().map(|b| b.as_slice())
     }
 
+    /// Assigns every block to a group (one id per block, any `usize`s):
+    /// a [`BlockOrder`](crate::BlockOrder) other than `Fixed` reorders whole
+    /// groups and keeps a group's blocks next to each other, for example the
+    /// six coordinate blocks of one rigid object. By default every block is
+    /// its own group.
+    pub fn with_groups(mut self, groups: Vec<usize>) -> Result<Self, FilterError> {
+        if groups.len() != self.blocks.len() {
+            return Err(FilterError::InvalidBlocks(format!(
+                "{} group ids for {} blocks",
+                groups.len(),
+                self.blocks.len()
+            )));
+        }
+        self.groups = groups;
+        Ok(self)
+    }
+
+    /// The group of block `b` (see [`Blocks::with_groups`]).
+    pub fn group(&self, b: usize) -> usize {
+        self.groups[b]
+    }
+
     /// Mask of the coordinates sampled once block `b` has been sampled
     /// (blocks `0..=b`).
     pub fn sampled_after(&self, b: usize) -> &[bool] {
@@ -154,6 +179,10 @@ mod tests {
         let p = Blocks::per_coordinate(3).unwrap();
         assert_eq!(p.sampled_after(1), &[true, true, false]);
         assert_eq!(Blocks::single(4).unwrap().len(), 1);
+        assert_eq!(p.group(2), 2);
+        let p = p.with_groups(vec![0, 0, 1]).unwrap();
+        assert_eq!((p.group(0), p.group(1), p.group(2)), (0, 0, 1));
+        assert!(p.with_groups(vec![0]).is_err());
     }
 
     #[test]

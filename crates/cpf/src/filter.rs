@@ -295,7 +295,8 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
         let frame = self.frame;
         let fkey = frame_key(seed, frame);
         let num_blocks = self.config.blocks.len();
-        self.order.plan(self.config.order, num_blocks, seed, frame);
+        self.order
+            .plan(self.config.order, &self.config.blocks, seed, frame);
         self.sampled.fill(false);
         // ESS of the weights before the next block's update (they carry
         // over from the last frame unless it ended with a resampling).

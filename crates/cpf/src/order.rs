@@ -13,6 +13,12 @@
 //!   ([`AUTO_SMOOTHING`]), and each frame samples the blocks by decreasing
 //!   score (ties, and the first frame, in the fixed order).
 //!
+//! Both reorder whole groups ([`Blocks::with_groups`]; by default every block
+//! is its own group) and keep a group's blocks together: `Random` permutes
+//! the groups and keeps the blocks' order inside each; `Auto` ranks the
+//! groups by the sum of their blocks' scores and the blocks inside a group
+//! by their own.
+//!
 //! Why informative first: a block is weighted with the likelihood of the
 //! *partial* state, in which the coordinates not sampled yet sit at their
 //! predicted value. The blocks whose coordinates carry the largest
@@ -26,6 +32,7 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 
 use crate::FilterError;
+use crate::blocks::Blocks;
 use crate::rng::hash2;
 
 /// Weight of the newest frame in [`BlockOrder::Auto`]'s moving average of
@@ -94,25 +101,61 @@ pub(crate) struct OrderState {
 
 impl OrderState {
     /// Fills [`OrderState::order`] for `frame`.
-    pub fn plan(&mut self, kind: BlockOrder, blocks: usize, seed: u64, frame: u64) {
+    pub fn plan(&mut self, kind: BlockOrder, blocks: &Blocks, seed: u64, frame: u64) {
+        let n = blocks.len();
         self.order.clear();
-        self.order.extend(0..blocks);
-        if self.score.len() != blocks {
-            self.score = vec![0.0; blocks];
-            self.seen = vec![false; blocks];
+        self.order.extend(0..n);
+        if self.score.len() != n {
+            self.score = vec![0.0; n];
+            self.seen = vec![false; n];
         }
+        if kind == BlockOrder::Fixed {
+            return;
+        }
+        // Groups in order of first appearance; `slot[b]` = block b's group.
+        let mut ids: Vec<usize> = Vec::new();
+        let slot: Vec<usize> = (0..n)
+            .map(|b| {
+                let g = blocks.group(b);
+                ids.iter().position(|&x| x == g).unwrap_or_else(|| {
+                    ids.push(g);
+                    ids.len() - 1
+                })
+            })
+            .collect();
+        // rank[g]: where group g goes (lower first).
+        let mut rank: Vec<f64> = (0..ids.len()).map(|g| g as f64).collect();
         match kind {
             BlockOrder::Fixed => {}
             BlockOrder::Random => {
                 let mut rng = ChaCha8Rng::seed_from_u64(hash2(hash2(0x0BDE_5EED, seed), frame));
-                self.order.shuffle(&mut rng);
+                rank.shuffle(&mut rng);
             }
             BlockOrder::Auto => {
-                let score = &self.score;
+                let mut sum = vec![0.0; ids.len()];
+                for b in 0..n {
+                    sum[slot[b]] += self.score[b];
+                }
                 // Stable: ties keep the fixed order.
-                self.order.sort_by(|&a, &b| score[b].total_cmp(&score[a]));
+                let mut by_score: Vec<usize> = (0..ids.len()).collect();
+                by_score.sort_by(|&a, &b| sum[b].total_cmp(&sum[a]));
+                for (r, &g) in by_score.iter().enumerate() {
+                    rank[g] = r as f64;
+                }
             }
         }
+        let score = &self.score;
+        let within = |a: usize, b: usize| match kind {
+            BlockOrder::Auto => score[b].total_cmp(&score[a]),
+            _ => std::cmp::Ordering::Equal,
+        };
+        // Stable: a group's blocks keep their fixed order unless `Auto`
+        // ranks them.
+        self.order.sort_by(|&a, &b| {
+            rank[slot[a]]
+                .total_cmp(&rank[slot[b]])
+                .then_with(|| within(a, b))
+        });
     }
 
     /// Records block `id`'s information `ln(ess_before / ess_after)`.
@@ -134,6 +177,10 @@ impl OrderState {
 mod tests {
     use super::*;
 
+    fn per(n: usize) -> Blocks {
+        Blocks::per_coordinate(n).unwrap()
+    }
+
     #[test]
     fn names_parse_back() {
         for o in BlockOrder::ALL {
@@ -145,35 +192,60 @@ mod tests {
     #[test]
     fn random_is_a_permutation_keyed_by_seed_and_frame() {
         let mut s = OrderState::default();
-        s.plan(BlockOrder::Random, 20, 3, 7);
+        s.plan(BlockOrder::Random, &per(20), 3, 7);
         let a = s.order.clone();
         let mut sorted = a.clone();
         sorted.sort_unstable();
         assert_eq!(sorted, (0..20).collect::<Vec<_>>());
-        s.plan(BlockOrder::Random, 20, 3, 7);
+        s.plan(BlockOrder::Random, &per(20), 3, 7);
         assert_eq!(s.order, a);
-        s.plan(BlockOrder::Random, 20, 3, 8);
+        s.plan(BlockOrder::Random, &per(20), 3, 8);
         assert_ne!(s.order, a);
     }
 
     #[test]
     fn auto_puts_informative_blocks_first_and_starts_fixed() {
         let mut s = OrderState::default();
-        s.plan(BlockOrder::Auto, 4, 0, 0);
+        s.plan(BlockOrder::Auto, &per(4), 0, 0);
         assert_eq!(s.order, [0, 1, 2, 3]);
         // Block 2 halves the ESS, block 3 divides it by 4, others nothing.
         for (id, after) in [(0, 100.0), (1, 100.0), (2, 50.0), (3, 25.0)] {
             s.observe(id, 100.0, after);
         }
-        s.plan(BlockOrder::Auto, 4, 0, 1);
+        s.plan(BlockOrder::Auto, &per(4), 0, 1);
         assert_eq!(s.order, [3, 2, 0, 1]);
         // The average moves towards new evidence by AUTO_SMOOTHING.
         for _ in 0..20 {
             s.observe(0, 100.0, 10.0);
         }
-        s.plan(BlockOrder::Auto, 4, 0, 2);
+        s.plan(BlockOrder::Auto, &per(4), 0, 2);
         assert_eq!(s.order[0], 0);
-        s.plan(BlockOrder::Fixed, 4, 0, 3);
+        s.plan(BlockOrder::Fixed, &per(4), 0, 3);
         assert_eq!(s.order, [0, 1, 2, 3]);
+    }
+
+    #[test]
+    fn groups_stay_together() {
+        // Three objects of two blocks each.
+        let blocks = per(6).with_groups(vec![0, 0, 1, 1, 2, 2]).unwrap();
+        let together = |o: &[usize]| {
+            o.chunks(2)
+                .all(|c| blocks.group(c[0]) == blocks.group(c[1]) && c[0] < c[1])
+        };
+        let mut s = OrderState::default();
+        let mut seen = std::collections::HashSet::new();
+        for frame in 0..30 {
+            s.plan(BlockOrder::Random, &blocks, 1, frame);
+            assert!(together(&s.order), "{:?}", s.order);
+            seen.insert(s.order.clone());
+        }
+        assert!(seen.len() > 1);
+        // Object 2's blocks tell the most, then object 0's; inside object 2
+        // its second block more than its first.
+        for (id, after) in [(0, 50.0), (1, 90.0), (2, 100.0), (3, 100.0), (4, 60.0), (5, 10.0)] {
+            s.observe(id, 100.0, after);
+        }
+        s.plan(BlockOrder::Auto, &blocks, 1, 0);
+        assert_eq!(s.order, [5, 4, 0, 1, 2, 3]);
     }
 }
