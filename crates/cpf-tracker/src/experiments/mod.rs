@@ -2,4 +2,5 @@
 //! its CSVs and plots.
 
 pub mod boxes;
+pub mod consistency;
 pub mod linear_gaussian;

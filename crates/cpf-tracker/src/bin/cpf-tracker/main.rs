@@ -5,6 +5,7 @@
 use clap::{Parser, Subcommand};
 
 mod boxes_cmd;
+mod consistency_cmd;
 mod lg_cmd;
 mod render_cmd;
 mod simulate_cmd;
@@ -38,6 +39,8 @@ enum Experiment {
     LinearGaussian(lg_cmd::Args),
     /// The paper's 1–12 box experiment: PF vs CPF at equal budget, RMSE vs dimensions.
     Boxes(boxes_cmd::Args),
+    /// The real-data protocol: track recordings several times per filter, score each run against the mean of all runs.
+    Consistency(consistency_cmd::Args),
 }
 
 /// Help and version go to stdout with exit code 0; a flag error prints one
@@ -72,6 +75,7 @@ fn main() {
         Command::Render(a) => render_cmd::run(a),
         Command::Experiment(Experiment::LinearGaussian(a)) => lg_cmd::run(a),
         Command::Experiment(Experiment::Boxes(a)) => boxes_cmd::run(a),
+        Command::Experiment(Experiment::Consistency(a)) => consistency_cmd::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {}", one_line(&e));

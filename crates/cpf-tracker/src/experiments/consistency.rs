@@ -1,0 +1,1410 @@
+//! The real-data half of the paper's box experiment: recorded sequences
+//! *without* ground truth, where each tracking run is scored against the
+//! mean estimate over all runs ("consistency").
+//!
+//! Every sequence directory is tracked `runs` times by every filter (the
+//! filters of [`BoxFilter`], at the same budget of likelihood evaluations per
+//! frame as in [`crate::experiments::boxes`]), each run with its own seed
+//! ([`consistency_seed`]: the experiment seed, the sequence's index in the
+//! list, the filter and the run). Ground truth is never used: a sequence's
+//! `ground_truth` is dropped as soon as it is loaded ([`load_sequence`]), so
+//! a recording with ground truth gives exactly the numbers of the same
+//! recording without it.
+//!
+//! # The reference and the deviations
+//!
+//! The *reference* is, per frame and per object, the mean pose over every
+//! run of every filter ([`reference`]):
+//!
+//! - translation: the arithmetic mean of the runs' box centres;
+//! - rotation ([`symmetric_mean_rotation`]): a box looks the same after any
+//!   of its symmetry rotations S ([`tracker::metrics::symmetry_rotations`],
+//!   4 for distinct edges, up to 24 for a cube), so two runs can report
+//!   rotations R and R·S that are the same estimate. Starting from the
+//!   first run's rotation as the reference R̄, each run's rotation R is
+//!   replaced by the equivalent R·S closest to R̄ (smallest angle of
+//!   R̄⁻¹·R·S), its quaternion's sign is flipped to lie in R̄'s hemisphere
+//!   (q and −q are the same rotation), the quaternions are averaged and the
+//!   mean normalised to give the new R̄. This repeats until no run changes
+//!   its chosen equivalent (at most [`MEAN_ITERATIONS`] rounds).
+//!
+//! A run's *deviation* ([`deviation`]) is the root-mean-square over every
+//! frame and object of its translation error (mm) and its symmetry-aware
+//! rotation error (degrees, [`tracker::metrics::rotation_error`]) against
+//! the reference — the same RMSE as `experiment boxes` computes against
+//! ground truth. The reference includes the run itself, so with few runs
+//! the deviations are smaller than the errors against a truth; what the
+//! protocol measures is how much the filters disagree with the consensus,
+//! and a filter whose runs scatter (the PF in high dimensions) deviates
+//! more than one whose runs agree.
+//!
+//! # Files
+//!
+//! [`run`] writes into an output directory:
+//!
+//! - `params.ron`: the parameters ([`PARAMS_FILE`]); a rerun with other
+//!   parameters is refused, naming the first field that differs, unless
+//!   `force` (which deletes `runs/` and the summaries first);
+//! - `runs/<index>-<filter>-<run>.csv`: the estimated poses of one run
+//!   ([`run_file_name`], header [`RUN_HEADER`]: frame, object name,
+//!   translation in metres, quaternion x, y, z, w, every number printed in
+//!   full so it reads back exactly); a rerun reads finished runs back
+//!   instead of tracking them again;
+//! - `summary.csv` ([`CSV_HEADER`]), `summary.md` and `deviation.png`
+//!   ([`OUTPUT_FILES`]), deleted when a run starts and written at its end,
+//!   so they exist only for a finished experiment.
+//!
+//! The `sequence` column of `summary.csv` is the directory *as given*
+//! (`Path::display`), which is unambiguous because the same directory may
+//! not be listed twice (two spellings of one directory are refused too);
+//! `summary.md` and the plot also give each sequence's index in the list.
+//! Every file is written atomically ([`depth_render::atomic`]).
+
+use std::path::{Path, PathBuf};
+
+use depth_render::Shape;
+use indicatif::ProgressBar;
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3, Vector4};
+use serde::{Deserialize, Serialize, Serializer};
+
+use crate::csv_io::{self, display, fixed};
+use crate::experiments::boxes::BoxFilter;
+use crate::experiments::linear_gaussian::{self, ErrorStats};
+use crate::plot::{self, LinePlot, PlotError, Series};
+use sequence::{Sequence, SequenceDef, SequenceError};
+use tracker::metrics::{rotation_error, symmetry_rotations};
+use tracker::track::{TrackConfig, TrackError, blocks_and_particles, track_sequence};
+
+/// The header of `summary.csv` (the field names of [`DeviationRow`]).
+pub const CSV_HEADER: &str = "sequence,filter,run,trans_dev_mm,rot_dev_deg";
+
+/// The header of every run file under `runs/` (the field names of the
+/// pose rows).
+pub const RUN_HEADER: &str = "frame,object,tx,ty,tz,qx,qy,qz,qw";
+
+/// The name of the parameter record inside the output directory.
+pub const PARAMS_FILE: &str = "params.ron";
+
+/// The directory of the run files inside the output directory.
+pub const RUNS_DIR: &str = "runs";
+
+/// The files [`write_outputs`] writes, relative to the output directory.
+pub const OUTPUT_FILES: [&str; 3] = ["summary.csv", "summary.md", "deviation.png"];
+
+/// The most rounds of [`symmetric_mean_rotation`].
+pub const MEAN_ITERATIONS: usize = 20;
+
+/// A quaternion read back from a run file may be off unit length by at most
+/// this much (it is then normalised).
+pub const QUATERNION_TOLERANCE: f64 = 1e-6;
+
+/// What can go wrong in the experiment.
+#[derive(Debug, thiserror::Error)]
+pub enum ConsistencyError {
+    /// A configuration value out of its domain; `field` is the
+    /// [`ConsistencyConfig`] field (the CLI flag of the same name, or the
+    /// DIR arguments for `sequences`).
+    #[error("{field}: {message}")]
+    Invalid {
+        /// Field (flag) name, e.g. `runs`.
+        field: &'static str,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A sequence directory that cannot be loaded.
+    #[error("{}: not a readable sequence: {source}", dir.display())]
+    Sequence {
+        /// The directory as given.
+        dir: PathBuf,
+        /// The sequence reader's error.
+        #[source]
+        source: SequenceError,
+    },
+    /// The output directory holds a run with different parameters.
+    #[error(
+        "{field}: {path} was made with {field} = {recorded}, not {requested} (use --force to start over, or another --out)"
+    )]
+    Mismatch {
+        /// The field (flag) that differs.
+        field: &'static str,
+        /// The `params.ron` file.
+        path: PathBuf,
+        /// The recorded value.
+        recorded: String,
+        /// The requested value.
+        requested: String,
+    },
+    /// A path of the output directory is not what this experiment writes.
+    #[error("{}: {message}", path.display())]
+    BadFile {
+        /// The file or directory.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A `params.ron` that is not a parameter record of this experiment.
+    #[error(
+        "{}: not a parameter record of `experiment consistency` ({source}); use --force to start over, or another --out",
+        path.display()
+    )]
+    Params {
+        /// The `params.ron` file.
+        path: PathBuf,
+        /// The parser's error (boxed: it is large).
+        #[source]
+        source: Box<ron::error::SpannedError>,
+    },
+    /// The parameters could not be serialised to RON.
+    #[error("{}: cannot serialise the parameters: {source}", path.display())]
+    Serialise {
+        /// The `params.ron` file.
+        path: PathBuf,
+        /// The serialiser's error.
+        #[source]
+        source: ron::Error,
+    },
+    /// A run file under `runs/` that cannot be read back.
+    #[error("{}: {reason} (delete it to track the run again)", path.display())]
+    RunFile {
+        /// The run file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+        /// The CSV reader's error, where there is one.
+        #[source]
+        source: Option<csv::Error>,
+    },
+    /// Rows could not be turned into CSV.
+    #[error("{}: cannot write CSV: {source}", path.display())]
+    Csv {
+        /// The file being written.
+        path: PathBuf,
+        /// The CSV writer's error.
+        #[source]
+        source: csv::Error,
+    },
+    /// Reading or writing a file failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Tracking failed.
+    #[error("tracking {} with {filter}, run {run}: {source}", dir.display())]
+    Track {
+        /// The sequence directory as given.
+        dir: PathBuf,
+        /// The filter's name.
+        filter: &'static str,
+        /// The run index.
+        run: usize,
+        /// The tracker's error.
+        #[source]
+        source: TrackError,
+    },
+    /// The runs' poses of one frame and object cannot be averaged (they
+    /// cancel out, or are not finite).
+    #[error("{}: frame {frame}, object {object}: the runs' poses cannot be averaged", dir.display())]
+    Mean {
+        /// The sequence directory as given.
+        dir: PathBuf,
+        /// The frame.
+        frame: usize,
+        /// The object's name.
+        object: String,
+    },
+    /// Drawing the plot failed.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ConsistencyError + '_ {
+    move |source| ConsistencyError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// The experiment's inputs and budget.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConsistencyConfig {
+    /// The recorded sequence directories, in output order.
+    pub sequences: Vec<PathBuf>,
+    /// Tracking runs per (sequence, filter), each with its own seed.
+    pub runs: usize,
+    /// The filters compared, in output order.
+    pub filters: Vec<BoxFilter>,
+    /// Likelihood evaluations per frame, shared equally by every filter.
+    pub evals: usize,
+    /// Keep every k-th pixel of the observation.
+    pub downsample: u32,
+    /// Seed of every tracking run.
+    pub seed: u64,
+}
+
+impl Default for ConsistencyConfig {
+    /// No sequences yet; 5 runs; PF, CPF and CPF with object blocks; 2000
+    /// evaluations per frame; images downsampled by 8; seed 0.
+    fn default() -> Self {
+        ConsistencyConfig {
+            sequences: Vec::new(),
+            runs: 5,
+            filters: BoxFilter::ALL.to_vec(),
+            evals: 2000,
+            downsample: 8,
+            seed: 0,
+        }
+    }
+}
+
+impl ConsistencyConfig {
+    /// Checks every field that needs no sequence (see [`load_sequences`]
+    /// for the rest); the error names the field.
+    pub fn validate(&self) -> Result<(), ConsistencyError> {
+        let bad = |field, message: String| Err(ConsistencyError::Invalid { field, message });
+        if self.sequences.is_empty() {
+            return bad("sequences", "no sequence directory given".into());
+        }
+        if let Some(i) =
+            (0..self.sequences.len()).find(|&i| self.sequences[..i].contains(&self.sequences[i]))
+        {
+            return bad(
+                "sequences",
+                format!("{} is listed twice", self.sequences[i].display()),
+            );
+        }
+        if self.runs == 0 {
+            return bad("runs", "must be at least 1".into());
+        }
+        if self.filters.is_empty() {
+            return bad("filters", "the list is empty".into());
+        }
+        if let Some(i) =
+            (0..self.filters.len()).find(|&i| self.filters[..i].contains(&self.filters[i]))
+        {
+            return bad(
+                "filters",
+                format!("{} is listed twice", self.filters[i].name()),
+            );
+        }
+        if self.evals == 0 {
+            return bad("evals", "must be at least 1".into());
+        }
+        if self.downsample == 0 {
+            return bad("downsample", "must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    /// The tracker configuration of one run of sequence number `index`.
+    pub fn track_config(&self, filter: BoxFilter, index: usize, run: usize) -> TrackConfig {
+        let (kind, blocks) = filter.kinds();
+        TrackConfig {
+            filter: kind,
+            blocks,
+            evals: self.evals,
+            downsample: self.downsample,
+            seed: consistency_seed(self.seed, index, filter, run),
+            ..TrackConfig::default()
+        }
+    }
+
+    /// Number of (sequence, filter, run) runs.
+    pub fn run_count(&self) -> usize {
+        self.sequences.len() * self.filters.len() * self.runs
+    }
+}
+
+/// The word of `filter` mixed into its seeds.
+fn filter_word(filter: BoxFilter) -> u64 {
+    match filter {
+        BoxFilter::Pf => 1,
+        BoxFilter::Cpf => 2,
+        BoxFilter::CpfObject => 3,
+    }
+}
+
+/// The tracking seed of run `run` of `filter` on sequence number `index`
+/// (0-based position in [`ConsistencyConfig::sequences`]).
+pub fn consistency_seed(seed: u64, index: usize, filter: BoxFilter, run: usize) -> u64 {
+    let h = cpf::rng::hash2(cpf::rng::hash2(seed, 0x00C0_5157), index as u64);
+    cpf::rng::hash2(cpf::rng::hash2(h, filter_word(filter)), run as u64)
+}
+
+/// The file name of a run under `DIR/runs/`.
+pub fn run_file_name(index: usize, filter: BoxFilter, run: usize) -> String {
+    format!("{index}-{}-{run}.csv", filter.name())
+}
+
+/// Loads the sequence in `dir` and drops its ground truth, if any: the
+/// protocol must not see it.
+pub fn load_sequence(dir: &Path) -> Result<Sequence, ConsistencyError> {
+    let wrap = |source| ConsistencyError::Sequence {
+        dir: dir.to_path_buf(),
+        source,
+    };
+    // `Sequence::load` validates (and names the file in its errors); the
+    // description is then read again to rebuild it without ground truth.
+    let seq = Sequence::load(dir).map_err(wrap)?;
+    if seq.ground_truth().is_none() {
+        return Ok(seq);
+    }
+    let path = dir.join(sequence::SEQUENCE_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| wrap(SequenceError::io(&path, e)))?;
+    let mut def: SequenceDef = ron::from_str(&text).map_err(|e| {
+        wrap(SequenceError::Parse {
+            path: path.clone(),
+            source: Box::new(e),
+        })
+    })?;
+    def.ground_truth = None;
+    Sequence::from_def(&def, dir, &path.display().to_string()).map_err(wrap)
+}
+
+/// Loads every sequence of `cfg` (without ground truth, [`load_sequence`])
+/// and checks the budget and image size against each: `evals` must cover
+/// every filter's blocks and `downsample` must not exceed the image.
+pub fn load_sequences(cfg: &ConsistencyConfig) -> Result<Vec<Sequence>, ConsistencyError> {
+    let mut canonical: Vec<PathBuf> = Vec::new();
+    let mut out = Vec::with_capacity(cfg.sequences.len());
+    for (i, dir) in cfg.sequences.iter().enumerate() {
+        let seq = load_sequence(dir)?;
+        if let Ok(c) = dir.canonicalize() {
+            if let Some(j) = canonical.iter().position(|p| *p == c) {
+                return Err(ConsistencyError::Invalid {
+                    field: "sequences",
+                    message: format!(
+                        "{} and {} are the same directory",
+                        cfg.sequences[j].display(),
+                        dir.display()
+                    ),
+                });
+            }
+            canonical.push(c);
+        }
+        let cam = seq.camera();
+        if cfg.downsample > cam.width.min(cam.height) {
+            return Err(ConsistencyError::Invalid {
+                field: "downsample",
+                message: format!(
+                    "{} is larger than the {}×{} images of {}",
+                    cfg.downsample,
+                    cam.width,
+                    cam.height,
+                    dir.display()
+                ),
+            });
+        }
+        let n = seq.objects().len();
+        for &f in &cfg.filters {
+            if blocks_and_particles(&cfg.track_config(f, i, 0), n).is_err() {
+                return Err(ConsistencyError::Invalid {
+                    field: "evals",
+                    message: format!(
+                        "{} evaluations per frame is fewer than the {} blocks of {} for the {n} boxes of {}",
+                        cfg.evals,
+                        crate::experiments::boxes::blocks_of(f, n),
+                        f.name(),
+                        dir.display()
+                    ),
+                });
+            }
+        }
+        out.push(seq);
+    }
+    Ok(out)
+}
+
+/// The rotation among `r·s` (`s` in `symmetries`) closest to `target`,
+/// with its quaternion in `target`'s hemisphere; and the index of `s`.
+fn closest_equivalent(
+    r: &UnitQuaternion<f64>,
+    target: &UnitQuaternion<f64>,
+    symmetries: &[UnitQuaternion<f64>],
+) -> (usize, Vector4<f64>) {
+    let mut best = (0, f64::INFINITY, *r);
+    for (k, s) in symmetries.iter().enumerate() {
+        let q = r * s;
+        let a = target.angle_to(&q);
+        if a < best.1 {
+            best = (k, a, q);
+        }
+    }
+    let mut c = best.2.quaternion().coords;
+    if c.dot(&target.quaternion().coords) < 0.0 {
+        c = -c;
+    }
+    (best.0, c)
+}
+
+/// The symmetry-aware mean of `rotations` (see the module docs): each
+/// rotation is mapped to its equivalent under `symmetries` (from
+/// [`symmetry_rotations`]; just the identity for none) closest to the
+/// current mean, sign-aligned, averaged and normalised, starting from the
+/// first rotation and repeating until the chosen equivalents no longer
+/// change (at most [`MEAN_ITERATIONS`] rounds). `None` when `rotations` is
+/// empty or the aligned quaternions cancel out.
+pub fn symmetric_mean_rotation(
+    rotations: &[UnitQuaternion<f64>],
+    symmetries: &[UnitQuaternion<f64>],
+) -> Option<UnitQuaternion<f64>> {
+    let identity = [UnitQuaternion::identity()];
+    let symmetries = if symmetries.is_empty() {
+        &identity[..]
+    } else {
+        symmetries
+    };
+    let mut mean = *rotations.first()?;
+    let mut picks: Vec<usize> = Vec::new();
+    for _ in 0..MEAN_ITERATIONS {
+        let mut sum = Vector4::zeros();
+        let mut now = Vec::with_capacity(rotations.len());
+        for r in rotations {
+            let (k, c) = closest_equivalent(r, &mean, symmetries);
+            sum += c;
+            now.push(k);
+        }
+        mean = UnitQuaternion::try_new(Quaternion::from(sum), 1e-12)?;
+        if now == picks {
+            break;
+        }
+        picks = now;
+    }
+    let finite = mean.quaternion().coords.iter().all(|v| v.is_finite());
+    finite.then_some(mean)
+}
+
+/// The mean pose of `poses`: arithmetic mean of the translations and
+/// [`symmetric_mean_rotation`] of the rotations. `None` when there are no
+/// poses or they cannot be averaged.
+pub fn mean_pose(
+    poses: &[Isometry3<f64>],
+    symmetries: &[UnitQuaternion<f64>],
+) -> Option<Isometry3<f64>> {
+    if poses.is_empty() {
+        return None;
+    }
+    let t = poses
+        .iter()
+        .fold(Vector3::zeros(), |acc, p| acc + p.translation.vector)
+        / poses.len() as f64;
+    if !t.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let rotations: Vec<UnitQuaternion<f64>> = poses.iter().map(|p| p.rotation).collect();
+    let r = symmetric_mean_rotation(&rotations, symmetries)?;
+    Some(Isometry3::from_parts(Translation3::from(t), r))
+}
+
+/// The estimated poses of one run, `[frame][object]`.
+pub type Trajectory = Vec<Vec<Isometry3<f64>>>;
+
+/// The reference of one sequence: per frame and object the [`mean_pose`]
+/// over `runs` (every run of every filter), with the symmetries of
+/// `shapes`. Every run must have the same frames and objects as the first;
+/// on an error the `(frame, object)` that cannot be averaged is returned.
+pub fn reference(runs: &[&Trajectory], shapes: &[Shape]) -> Result<Trajectory, (usize, usize)> {
+    let symmetries: Vec<Vec<UnitQuaternion<f64>>> = shapes.iter().map(symmetry_rotations).collect();
+    let frames = runs.first().map_or(0, |r| r.len());
+    let mut out = Vec::with_capacity(frames);
+    let mut poses = Vec::with_capacity(runs.len());
+    for f in 0..frames {
+        let mut row = Vec::with_capacity(shapes.len());
+        for (j, sym) in symmetries.iter().enumerate() {
+            poses.clear();
+            poses.extend(runs.iter().filter_map(|r| r.get(f)?.get(j).copied()));
+            if poses.len() != runs.len() {
+                return Err((f, j));
+            }
+            row.push(mean_pose(&poses, sym).ok_or((f, j))?);
+        }
+        out.push(row);
+    }
+    Ok(out)
+}
+
+/// The deviation of `run` from `reference` (same frames and objects):
+/// RMSE over every frame and object of the translation error in mm and of
+/// the rotation error in degrees ([`rotation_error`] with the symmetries of
+/// `shapes`). NaN when there are no samples.
+pub fn deviation(run: &Trajectory, reference: &Trajectory, shapes: &[Shape]) -> (f64, f64) {
+    let symmetries: Vec<Vec<UnitQuaternion<f64>>> = shapes.iter().map(symmetry_rotations).collect();
+    let (mut t2, mut r2, mut n) = (0.0, 0.0, 0usize);
+    for (est_row, ref_row) in run.iter().zip(reference) {
+        for ((e, r), sym) in est_row.iter().zip(ref_row).zip(&symmetries) {
+            let t = (e.translation.vector - r.translation.vector).norm();
+            let a = rotation_error(&e.rotation, &r.rotation, sym);
+            t2 += t * t;
+            r2 += a * a;
+            n += 1;
+        }
+    }
+    let n = n as f64;
+    ((t2 / n).sqrt() * 1e3, (r2 / n).sqrt().to_degrees())
+}
+
+/// One row of `summary.csv`: the deviation of one run. In the file the
+/// metrics have 4 decimals, so equal results give equal text.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DeviationRow {
+    /// The sequence directory as given.
+    pub sequence: String,
+    /// The filter.
+    #[serde(serialize_with = "filter_name")]
+    pub filter: BoxFilter,
+    /// Run index (0-based).
+    pub run: usize,
+    /// Translation RMSE against the reference over every frame and box, mm.
+    #[serde(serialize_with = "fixed::<4, _>")]
+    pub trans_dev_mm: f64,
+    /// Rotation RMSE against the reference over every frame and box,
+    /// degrees (box symmetries factored out).
+    #[serde(serialize_with = "fixed::<4, _>")]
+    pub rot_dev_deg: f64,
+}
+
+fn filter_name<S: Serializer>(f: &BoxFilter, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(f.name())
+}
+
+/// One row of a run file: one object's estimated pose in one frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct PoseRow {
+    frame: usize,
+    object: String,
+    #[serde(serialize_with = "display")]
+    tx: f64,
+    #[serde(serialize_with = "display")]
+    ty: f64,
+    #[serde(serialize_with = "display")]
+    tz: f64,
+    #[serde(serialize_with = "display")]
+    qx: f64,
+    #[serde(serialize_with = "display")]
+    qy: f64,
+    #[serde(serialize_with = "display")]
+    qz: f64,
+    #[serde(serialize_with = "display")]
+    qw: f64,
+}
+
+/// The run file's text for `poses` of the objects `names`.
+fn run_csv(path: &Path, poses: &Trajectory, names: &[&str]) -> Result<Vec<u8>, ConsistencyError> {
+    let rows = poses.iter().enumerate().flat_map(|(f, row)| {
+        row.iter().zip(names).map(move |(p, name)| {
+            let t = p.translation.vector;
+            let q = p.rotation.quaternion();
+            PoseRow {
+                frame: f,
+                object: name.to_string(),
+                tx: t.x,
+                ty: t.y,
+                tz: t.z,
+                qx: q.i,
+                qy: q.j,
+                qz: q.k,
+                qw: q.w,
+            }
+        })
+    });
+    csv_io::to_csv(rows).map_err(|source| ConsistencyError::Csv {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Parses a run file (`bytes`, read from `path`) of a sequence with
+/// `frames` frames and the objects `names`: the header [`RUN_HEADER`], then
+/// one row per frame and object in order, finite numbers, unit quaternions.
+fn parse_run(
+    path: &Path,
+    bytes: &[u8],
+    frames: usize,
+    names: &[&str],
+) -> Result<Trajectory, ConsistencyError> {
+    let bad = |reason: String, source: Option<csv::Error>| ConsistencyError::RunFile {
+        path: path.to_path_buf(),
+        reason,
+        source,
+    };
+    let mut reader = csv::Reader::from_reader(bytes);
+    let header_ok = reader
+        .headers()
+        .is_ok_and(|h| h.iter().eq(RUN_HEADER.split(',')));
+    if !header_ok {
+        return Err(bad(
+            format!("the first line is not the header {RUN_HEADER}"),
+            None,
+        ));
+    }
+    let mut out: Trajectory = Vec::with_capacity(frames);
+    let mut rows = reader.deserialize::<PoseRow>();
+    for f in 0..frames {
+        let mut poses = Vec::with_capacity(names.len());
+        for name in names {
+            let row = match rows.next() {
+                Some(Ok(row)) => row,
+                Some(Err(e)) => return Err(bad(e.to_string(), Some(e))),
+                None => {
+                    return Err(bad(format!("ends before frame {f}, object {name}"), None));
+                }
+            };
+            if row.frame != f || row.object != *name {
+                return Err(bad(
+                    format!(
+                        "holds frame {}, object {} where frame {f}, object {name} belongs",
+                        row.frame, row.object
+                    ),
+                    None,
+                ));
+            }
+            let values = [row.tx, row.ty, row.tz, row.qx, row.qy, row.qz, row.qw];
+            if !values.iter().all(|v| v.is_finite()) {
+                return Err(bad(
+                    format!("frame {f}, object {name}: a number is not finite"),
+                    None,
+                ));
+            }
+            let q = Quaternion::new(row.qw, row.qx, row.qy, row.qz);
+            if (q.norm() - 1.0).abs() > QUATERNION_TOLERANCE {
+                return Err(bad(
+                    format!("frame {f}, object {name}: the quaternion is not of unit length"),
+                    None,
+                ));
+            }
+            poses.push(Isometry3::from_parts(
+                Translation3::new(row.tx, row.ty, row.tz),
+                UnitQuaternion::from_quaternion(q),
+            ));
+        }
+        out.push(poses);
+    }
+    match rows.next() {
+        None => Ok(out),
+        Some(Err(e)) => Err(bad(e.to_string(), Some(e))),
+        Some(Ok(_)) => Err(bad(
+            format!(
+                "has more rows than the {frames} frames × {} objects of the sequence",
+                names.len()
+            ),
+            None,
+        )),
+    }
+}
+
+/// The on-disk form of the parameters (`DIR/params.ron`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct ParamsFile {
+    sequences: Vec<String>,
+    runs: usize,
+    filters: Vec<String>,
+    evals: usize,
+    downsample: u32,
+    seed: u64,
+}
+
+impl ParamsFile {
+    fn of(cfg: &ConsistencyConfig) -> Self {
+        ParamsFile {
+            sequences: cfg
+                .sequences
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect(),
+            runs: cfg.runs,
+            filters: cfg.filters.iter().map(|f| f.name().to_string()).collect(),
+            evals: cfg.evals,
+            downsample: cfg.downsample,
+            seed: cfg.seed,
+        }
+    }
+
+    /// The first field that differs: (name, recorded, requested).
+    fn first_difference(&self, want: &ParamsFile) -> Option<(&'static str, String, String)> {
+        let diffs = [
+            (
+                "sequences",
+                self.sequences.join(" "),
+                want.sequences.join(" "),
+            ),
+            ("runs", self.runs.to_string(), want.runs.to_string()),
+            ("filters", self.filters.join(","), want.filters.join(",")),
+            ("evals", self.evals.to_string(), want.evals.to_string()),
+            (
+                "downsample",
+                self.downsample.to_string(),
+                want.downsample.to_string(),
+            ),
+            ("seed", self.seed.to_string(), want.seed.to_string()),
+        ];
+        diffs.into_iter().find(|(_, a, b)| a != b)
+    }
+}
+
+/// Writes `bytes` to `path` atomically ([`depth_render::atomic`]).
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ConsistencyError> {
+    depth_render::atomic::write_atomic(path, bytes).map_err(io_err(path))
+}
+
+/// Removes the file `path` if it exists.
+fn remove_file(path: &Path) -> Result<(), ConsistencyError> {
+    match std::fs::remove_file(path) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(io_err(path)(e)),
+    }
+}
+
+/// Refuses an output path that exists but is not a directory.
+fn check_out(out: &Path) -> Result<(), ConsistencyError> {
+    if out.exists() && !out.is_dir() {
+        return Err(ConsistencyError::Invalid {
+            field: "out",
+            message: format!("{} exists and is not a directory", out.display()),
+        });
+    }
+    Ok(())
+}
+
+/// Checks `DIR/params.ron` against `cfg` and (re)writes it. Without
+/// `force`, a recorded run with other parameters is an error naming the
+/// first field that differs, and a `runs/` without `params.ron` is an error
+/// too. With `force`, `runs/` is deleted and the run starts over. The
+/// summaries are deleted either way: they are rewritten at the end.
+fn prepare_dir(cfg: &ConsistencyConfig, out: &Path, force: bool) -> Result<(), ConsistencyError> {
+    check_out(out)?;
+    let want = ParamsFile::of(cfg);
+    let path = out.join(PARAMS_FILE);
+    let runs_dir = out.join(RUNS_DIR);
+    let mut start_over = false;
+    match std::fs::read_to_string(&path) {
+        Ok(text) => match ron::from_str::<ParamsFile>(&text) {
+            Ok(have) => {
+                if let Some((field, recorded, requested)) = have.first_difference(&want) {
+                    if !force {
+                        return Err(ConsistencyError::Mismatch {
+                            field,
+                            path,
+                            recorded,
+                            requested,
+                        });
+                    }
+                    start_over = true;
+                }
+            }
+            Err(e) => {
+                if !force {
+                    return Err(ConsistencyError::Params {
+                        path,
+                        source: Box::new(e),
+                    });
+                }
+                start_over = true;
+            }
+        },
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            if runs_dir.exists() {
+                if !force {
+                    return Err(ConsistencyError::BadFile {
+                        path: runs_dir,
+                        message: format!(
+                            "exists but {PARAMS_FILE} does not, so its parameters are unknown; use --force to start over, or another --out"
+                        ),
+                    });
+                }
+                start_over = true;
+            }
+        }
+        // Not a directory (or unreadable): report the directory.
+        Err(e) => return Err(io_err(&path)(e)),
+    }
+    std::fs::create_dir_all(out).map_err(io_err(out))?;
+    for name in OUTPUT_FILES {
+        remove_file(&out.join(name))?;
+    }
+    if start_over {
+        match std::fs::remove_dir_all(&runs_dir) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(io_err(&runs_dir)(e)),
+        }
+    }
+    let text =
+        ron::ser::to_string_pretty(&want, ron::ser::PrettyConfig::new()).map_err(|source| {
+            ConsistencyError::Serialise {
+                path: path.clone(),
+                source,
+            }
+        })?;
+    write_atomic(&path, text.as_bytes())?;
+    std::fs::create_dir_all(&runs_dir).map_err(io_err(&runs_dir))
+}
+
+/// One sequence of the experiment, as [`run`] saw it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SequenceInfo {
+    /// The directory as given (the `sequence` column).
+    pub name: String,
+    /// Frames.
+    pub frames: usize,
+    /// Boxes.
+    pub boxes: usize,
+}
+
+/// What [`run`] did.
+#[derive(Debug, Clone)]
+pub struct ConsistencyOutcome {
+    /// The sequences, in input order.
+    pub sequences: Vec<SequenceInfo>,
+    /// Every run's deviation, in order (sequence, then filter, then run).
+    pub rows: Vec<DeviationRow>,
+    /// Runs tracked in this call.
+    pub tracked: usize,
+    /// Runs read back from `DIR/runs/` (finished by an earlier call).
+    pub reused: usize,
+    /// The files written by [`write_outputs`].
+    pub written: Vec<PathBuf>,
+}
+
+/// Runs the experiment into `out` (see the module docs), resuming an
+/// earlier run with the same configuration, and writes the outputs.
+///
+/// Everything about the input (the configuration and every sequence) is
+/// checked before anything is created. `progress` is one bar for the whole
+/// experiment, counted in frames (each run to track counts its sequence's
+/// frames); its message names the current run. Pass [`ProgressBar::hidden`]
+/// for none.
+pub fn run(
+    cfg: &ConsistencyConfig,
+    out: &Path,
+    force: bool,
+    progress: &ProgressBar,
+) -> Result<ConsistencyOutcome, ConsistencyError> {
+    cfg.validate()?;
+    let seqs = load_sequences(cfg)?;
+    check_out(out)?;
+    prepare_dir(cfg, out, force)?;
+    let runs_dir = out.join(RUNS_DIR);
+
+    let mut todo = 0usize;
+    for (i, seq) in seqs.iter().enumerate() {
+        for &f in &cfg.filters {
+            for r in 0..cfg.runs {
+                if !runs_dir.join(run_file_name(i, f, r)).is_file() {
+                    todo += seq.frame_count();
+                }
+            }
+        }
+    }
+    progress.set_length(todo as u64);
+    progress.set_position(0);
+
+    let mut rows = Vec::with_capacity(cfg.run_count());
+    let mut infos = Vec::with_capacity(seqs.len());
+    let (mut tracked, mut reused) = (0, 0);
+    for (i, (seq, dir)) in seqs.iter().zip(&cfg.sequences).enumerate() {
+        let name = dir.display().to_string();
+        let names: Vec<&str> = seq.objects().iter().map(|o| o.name.as_str()).collect();
+        let shapes: Vec<Shape> = seq.objects().iter().map(|o| o.shape).collect();
+        let frames = seq.frame_count();
+        let mut trajectories: Vec<(BoxFilter, usize, Trajectory)> = Vec::new();
+        for &f in &cfg.filters {
+            for r in 0..cfg.runs {
+                let path = runs_dir.join(run_file_name(i, f, r));
+                if path.is_file() {
+                    let bytes = std::fs::read(&path).map_err(io_err(&path))?;
+                    trajectories.push((f, r, parse_run(&path, &bytes, frames, &names)?));
+                    reused += 1;
+                    continue;
+                }
+                progress.set_message(format!("{name}, {}, run {}/{}", f.name(), r + 1, cfg.runs));
+                let tc = cfg.track_config(f, i, r);
+                let result =
+                    track_sequence(seq, &tc, &mut |_, _| progress.inc(1)).map_err(|source| {
+                        ConsistencyError::Track {
+                            dir: dir.clone(),
+                            filter: f.name(),
+                            run: r,
+                            source,
+                        }
+                    })?;
+                let bytes = run_csv(&path, &result.poses, &names)?;
+                // Read back what was written, so that a resumed run averages
+                // exactly the numbers a fresh one does.
+                let poses = parse_run(&path, &bytes, frames, &names)?;
+                write_atomic(&path, &bytes)?;
+                trajectories.push((f, r, poses));
+                tracked += 1;
+            }
+        }
+        let all: Vec<&Trajectory> = trajectories.iter().map(|(_, _, t)| t).collect();
+        let refs = reference(&all, &shapes).map_err(|(frame, j)| ConsistencyError::Mean {
+            dir: dir.clone(),
+            frame,
+            object: names[j].to_string(),
+        })?;
+        for (f, r, t) in &trajectories {
+            let (trans_dev_mm, rot_dev_deg) = deviation(t, &refs, &shapes);
+            rows.push(DeviationRow {
+                sequence: name.clone(),
+                filter: *f,
+                run: *r,
+                trans_dev_mm,
+                rot_dev_deg,
+            });
+        }
+        infos.push(SequenceInfo {
+            name,
+            frames,
+            boxes: shapes.len(),
+        });
+    }
+    progress.set_message("writing the summary");
+    let written = write_outputs(cfg, &infos, &rows, out)?;
+    Ok(ConsistencyOutcome {
+        sequences: infos,
+        rows,
+        tracked,
+        reused,
+        written,
+    })
+}
+
+/// Mean and sample standard deviation over the runs of one (sequence,
+/// filter).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Aggregate {
+    /// Index of the sequence in the input list.
+    pub index: usize,
+    /// The filter.
+    pub filter: BoxFilter,
+    /// Translation deviation over runs, mm.
+    pub trans_mm: ErrorStats,
+    /// Rotation deviation over runs, degrees.
+    pub rot_deg: ErrorStats,
+    /// Runs aggregated.
+    pub runs: usize,
+}
+
+/// Aggregates `rows` per (sequence, filter), in input order.
+pub fn aggregate(
+    cfg: &ConsistencyConfig,
+    sequences: &[SequenceInfo],
+    rows: &[DeviationRow],
+) -> Vec<Aggregate> {
+    let mut out = Vec::new();
+    for (index, s) in sequences.iter().enumerate() {
+        for &f in &cfg.filters {
+            let cell: Vec<&DeviationRow> = rows
+                .iter()
+                .filter(|r| r.sequence == s.name && r.filter == f)
+                .collect();
+            if cell.is_empty() {
+                continue;
+            }
+            let t: Vec<f64> = cell.iter().map(|r| r.trans_dev_mm).collect();
+            let a: Vec<f64> = cell.iter().map(|r| r.rot_dev_deg).collect();
+            out.push(Aggregate {
+                index,
+                filter: f,
+                trans_mm: linear_gaussian::stats(&t),
+                rot_deg: linear_gaussian::stats(&a),
+                runs: cell.len(),
+            });
+        }
+    }
+    out
+}
+
+/// The contents of `summary.md`: the configuration and the method, then a
+/// Markdown table of mean ± std over runs per (sequence, filter).
+pub fn summary_md(
+    cfg: &ConsistencyConfig,
+    sequences: &[SequenceInfo],
+    rows: &[DeviationRow],
+) -> String {
+    let filters: Vec<&str> = cfg.filters.iter().map(|f| f.name()).collect();
+    let mut s = format!(
+        "Consistency experiment (no ground truth used): {} sequence(s), {} runs per filter, {} likelihood evaluations \
+         per frame, filters {}, observation downsampled by {}, seed {}. Each run's deviation is its RMSE over every \
+         frame and box against the mean pose of all runs of all filters (box symmetries factored out); \
+         mean ± sample std over runs.\n\n",
+        sequences.len(),
+        cfg.runs,
+        cfg.evals,
+        filters.join(", "),
+        cfg.downsample,
+        cfg.seed
+    );
+    s += "| # | sequence | boxes | frames | filter | blocks | particles | translation deviation (mm) | rotation deviation (deg) |\n";
+    s += "|---:|---|---:|---:|---|---:|---:|---:|---:|\n";
+    for a in aggregate(cfg, sequences, rows) {
+        let seq = &sequences[a.index];
+        let (blocks, particles) =
+            blocks_and_particles(&cfg.track_config(a.filter, a.index, 0), seq.boxes)
+                .map_or((0, 0), |(b, p)| (b.len(), p));
+        s += &format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {:.2} ± {:.2} | {:.2} ± {:.2} |\n",
+            a.index,
+            seq.name.replace('|', "\\|"),
+            seq.boxes,
+            seq.frames,
+            a.filter.name(),
+            blocks,
+            particles,
+            a.trans_mm.mean,
+            a.trans_mm.std,
+            a.rot_deg.mean,
+            a.rot_deg.std
+        );
+    }
+    s
+}
+
+/// Draws `deviation.png`: translation (left) and rotation (right)
+/// deviation, mean ± std over runs, per sequence (by index), one line per
+/// filter.
+pub fn plot_deviation(
+    cfg: &ConsistencyConfig,
+    sequences: &[SequenceInfo],
+    rows: &[DeviationRow],
+    path: &Path,
+) -> Result<(), ConsistencyError> {
+    let agg = aggregate(cfg, sequences, rows);
+    let x: Vec<f64> = (0..sequences.len()).map(|i| i as f64).collect();
+    let series = |pick: fn(&Aggregate) -> ErrorStats| -> Vec<Series> {
+        cfg.filters
+            .iter()
+            .map(|&f| {
+                let stats: Vec<ErrorStats> = (0..sequences.len())
+                    .map(|i| {
+                        agg.iter().find(|a| a.index == i && a.filter == f).map_or(
+                            ErrorStats {
+                                mean: f64::NAN,
+                                std: 0.0,
+                            },
+                            pick,
+                        )
+                    })
+                    .collect();
+                Series {
+                    name: f.name().into(),
+                    mean: stats.iter().map(|s| s.mean).collect(),
+                    std: Some(stats.iter().map(|s| s.std).collect()),
+                }
+            })
+            .collect()
+    };
+    let panels = [
+        LinePlot {
+            title: format!("Translation deviation, {} evals/frame", cfg.evals),
+            x_label: "sequence (# in summary.md)".into(),
+            y_label: "deviation from the all-run mean (mm)".into(),
+            x: x.clone(),
+            log_x: false,
+            series: series(|a| a.trans_mm),
+        },
+        LinePlot {
+            title: format!("Rotation deviation, {} evals/frame", cfg.evals),
+            x_label: "sequence (# in summary.md)".into(),
+            y_label: "deviation from the all-run mean (deg)".into(),
+            x,
+            log_x: false,
+            series: series(|a| a.rot_deg),
+        },
+    ];
+    let size = (720u32, 520u32);
+    let mut canvas = image::RgbImage::new(size.0 * panels.len() as u32, size.1);
+    for (i, p) in panels.iter().enumerate() {
+        let img = plot::line_plot_image(path, p, size)?;
+        image::imageops::replace(&mut canvas, &img, i64::from(i as u32 * size.0), 0);
+    }
+    plot::write_png(path, &canvas).map_err(io_err(path))
+}
+
+/// Writes `summary.md`, `deviation.png` and, last, `summary.csv` into
+/// `out`; returns their paths.
+pub fn write_outputs(
+    cfg: &ConsistencyConfig,
+    sequences: &[SequenceInfo],
+    rows: &[DeviationRow],
+    out: &Path,
+) -> Result<Vec<PathBuf>, ConsistencyError> {
+    std::fs::create_dir_all(out).map_err(io_err(out))?;
+    write_atomic(
+        &out.join(OUTPUT_FILES[1]),
+        summary_md(cfg, sequences, rows).as_bytes(),
+    )?;
+    plot_deviation(cfg, sequences, rows, &out.join(OUTPUT_FILES[2]))?;
+    let csv_path = out.join(OUTPUT_FILES[0]);
+    let bytes = csv_io::to_csv(rows).map_err(|source| ConsistencyError::Csv {
+        path: csv_path.clone(),
+        source,
+    })?;
+    write_atomic(&csv_path, &bytes)?;
+    Ok(OUTPUT_FILES.iter().map(|n| out.join(n)).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn boxed(a: f64, b: f64, c: f64) -> Shape {
+        Shape::Box { size: [a, b, c] }
+    }
+
+    fn rot(v: [f64; 3]) -> UnitQuaternion<f64> {
+        UnitQuaternion::from_scaled_axis(Vector3::from(v))
+    }
+
+    fn pose(t: [f64; 3], r: [f64; 3]) -> Isometry3<f64> {
+        Isometry3::from_parts(Translation3::new(t[0], t[1], t[2]), rot(r))
+    }
+
+    #[test]
+    fn symmetric_mean_undoes_box_symmetries() {
+        let shape = boxed(0.1, 0.2, 0.3);
+        let sym = symmetry_rotations(&shape);
+        let base = rot([0.3, -0.2, 0.9]);
+        let flip_y = rot([0.0, PI, 0.0]);
+        let flip_z = rot([0.0, 0.0, PI]);
+        // Rotations ±0.1 rad about x from `base`, reported in different
+        // symmetric forms: the mean is `base` (up to a symmetry).
+        let a = base * rot([0.1, 0.0, 0.0]);
+        let b = base * rot([-0.1, 0.0, 0.0]);
+        let rots = [a, b * flip_y, a * flip_z, b];
+        let m = symmetric_mean_rotation(&rots, &sym).unwrap();
+        assert!(rotation_error(&m, &base, &sym) < 1e-9, "{m:?}");
+        // Without symmetries, the flipped ones pull the mean far away.
+        let plain = symmetric_mean_rotation(&rots, &[]).unwrap();
+        assert!(rotation_error(&plain, &base, &sym) > 0.05);
+        // Starting from a flipped first run changes nothing.
+        let rots2 = [b * flip_y, a, b, a * flip_z];
+        let m2 = symmetric_mean_rotation(&rots2, &sym).unwrap();
+        assert!(rotation_error(&m2, &base, &sym) < 1e-9);
+        // q and -q are the same rotation.
+        let neg = UnitQuaternion::new_unchecked(-a.into_inner());
+        let m3 = symmetric_mean_rotation(&[a, neg, b], &[]).unwrap();
+        let want = symmetric_mean_rotation(&[a, a, b], &[]).unwrap();
+        assert!(m3.angle_to(&want) < 1e-12);
+        // A cube: 90° turns are symmetries too.
+        let cube = symmetry_rotations(&boxed(0.2, 0.2, 0.2));
+        let quarter = rot([PI / 2.0, 0.0, 0.0]);
+        let m4 = symmetric_mean_rotation(&[a, b * quarter], &cube).unwrap();
+        assert!(rotation_error(&m4, &base, &cube) < 1e-9);
+        assert!(symmetric_mean_rotation(&[], &sym).is_none());
+    }
+
+    #[test]
+    fn mean_pose_averages_translations() {
+        let sym = symmetry_rotations(&boxed(0.1, 0.2, 0.3));
+        let m = mean_pose(
+            &[
+                pose([0.0, 0.0, 1.0], [0.0; 3]),
+                pose([0.2, 0.4, 1.2], [0.0, PI, 0.0]),
+            ],
+            &sym,
+        )
+        .unwrap();
+        assert!((m.translation.vector - Vector3::new(0.1, 0.2, 1.1)).norm() < 1e-12);
+        assert!(rotation_error(&m.rotation, &UnitQuaternion::identity(), &sym) < 1e-9);
+        assert!(mean_pose(&[], &sym).is_none());
+        let nan = pose([f64::NAN, 0.0, 1.0], [0.0; 3]);
+        assert!(mean_pose(&[nan], &sym).is_none());
+    }
+
+    #[test]
+    fn identical_runs_deviate_by_zero_and_offsets_are_measured() {
+        let shapes = [boxed(0.1, 0.2, 0.3), boxed(0.2, 0.2, 0.2)];
+        let run: Trajectory = (0..4)
+            .map(|f| {
+                let x = f as f64 * 0.01;
+                vec![
+                    pose([x, 0.0, 1.0], [0.1 * x, 0.2, 0.0]),
+                    pose([0.0, x, 1.2], [0.0, 0.3, x]),
+                ]
+            })
+            .collect();
+        let refs = reference(&[&run, &run, &run], &shapes).unwrap();
+        let (t, r) = deviation(&run, &refs, &shapes);
+        assert!(t < 1e-9 && r < 1e-6, "{t} {r}");
+        // The same run in symmetric form: still no deviation.
+        let flipped: Trajectory = run
+            .iter()
+            .map(|row| {
+                row.iter()
+                    .map(|p| Isometry3::from_parts(p.translation, p.rotation * rot([PI, 0.0, 0.0])))
+                    .collect()
+            })
+            .collect();
+        let refs = reference(&[&run, &flipped], &shapes).unwrap();
+        for t in [&run, &flipped] {
+            let (dt, dr) = deviation(t, &refs, &shapes);
+            assert!(dt < 1e-9 && dr < 1e-6, "{dt} {dr}");
+        }
+        // Two runs 4 mm apart along x: each deviates by 2 mm.
+        let shifted: Trajectory = run
+            .iter()
+            .map(|row| {
+                row.iter()
+                    .map(|p| {
+                        Isometry3::from_parts(
+                            Translation3::from(
+                                p.translation.vector + Vector3::new(0.004, 0.0, 0.0),
+                            ),
+                            p.rotation,
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
+        let refs = reference(&[&run, &shifted], &shapes).unwrap();
+        let (dt, dr) = deviation(&shifted, &refs, &shapes);
+        assert!((dt - 2.0).abs() < 1e-9 && dr < 1e-6, "{dt} {dr}");
+        // Runs of different lengths cannot be averaged.
+        let short: Trajectory = run[..2].to_vec();
+        assert_eq!(reference(&[&run, &short], &shapes), Err((2, 0)));
+    }
+
+    #[test]
+    fn run_files_round_trip_exactly_and_bad_ones_are_refused() {
+        let names = ["a", "b,c"];
+        let run: Trajectory = (0..3)
+            .map(|f| {
+                vec![
+                    pose([0.1 / 3.0, f as f64, 1.0], [0.1, 0.2, 0.3]),
+                    pose([1e-17, -0.5, 1.1], [PI / 7.0, 0.0, 0.0]),
+                ]
+            })
+            .collect();
+        let p = Path::new("runs/0-pf-0.csv");
+        let bytes = run_csv(p, &run, &names).unwrap();
+        let text = String::from_utf8(bytes.clone()).unwrap();
+        assert!(text.starts_with(&format!("{RUN_HEADER}\n0,a,")), "{text}");
+        let back = parse_run(p, &bytes, 3, &names).unwrap();
+        for (x, y) in run.iter().flatten().zip(back.iter().flatten()) {
+            assert_eq!(x.translation, y.translation);
+            assert!(x.rotation.angle_to(&y.rotation) < 1e-15);
+        }
+        // Reading back what was read back is exact.
+        let again = run_csv(p, &back, &names).unwrap();
+        assert_eq!(parse_run(p, &again, 3, &names).unwrap(), back);
+        let err =
+            |bytes: &[u8], frames| parse_run(p, bytes, frames, &names).unwrap_err().to_string();
+        assert!(err(&bytes, 4).contains("ends before frame 3"));
+        assert!(err(&bytes, 2).contains("more rows"));
+        assert!(err(b"frame,object\n", 1).contains("not the header"));
+        let swapped = text.replacen("0,a,", "1,a,", 1);
+        assert!(err(swapped.as_bytes(), 3).contains("where frame 0, object a belongs"));
+        let lines: Vec<&str> = text.lines().collect();
+        let bad_q = format!("{}\n0,a,0,0,1,0,0,0,2\n", lines[0]);
+        assert!(err(bad_q.as_bytes(), 1).contains("unit length"));
+        let nan = format!("{}\n0,a,NaN,0,1,0,0,0,1\n", lines[0]);
+        assert!(err(nan.as_bytes(), 1).contains("not finite"));
+        let junk = format!("{}\n0,a,x,0,1,0,0,0,1\n", lines[0]);
+        let e = err(junk.as_bytes(), 1);
+        assert!(
+            e.starts_with("runs/0-pf-0.csv: ") && e.ends_with("(delete it to track the run again)"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn validation_names_the_field_and_seeds_differ() {
+        let base = ConsistencyConfig {
+            sequences: vec!["a".into(), "b".into()],
+            ..ConsistencyConfig::default()
+        };
+        assert!(base.validate().is_ok());
+        let field = |c: ConsistencyConfig| match c.validate() {
+            Err(ConsistencyError::Invalid { field, .. }) => field,
+            other => panic!("expected an error, got {other:?}"),
+        };
+        let with = |f: &dyn Fn(&mut ConsistencyConfig)| {
+            let mut c = base.clone();
+            f(&mut c);
+            c
+        };
+        assert_eq!(field(with(&|c| c.sequences.clear())), "sequences");
+        assert_eq!(field(with(&|c| c.sequences.push("a".into()))), "sequences");
+        assert_eq!(field(with(&|c| c.runs = 0)), "runs");
+        assert_eq!(field(with(&|c| c.filters.clear())), "filters");
+        assert_eq!(field(with(&|c| c.filters.push(BoxFilter::Pf))), "filters");
+        assert_eq!(field(with(&|c| c.evals = 0)), "evals");
+        assert_eq!(field(with(&|c| c.downsample = 0)), "downsample");
+        let s = |i, f, r| consistency_seed(0, i, f, r);
+        assert_ne!(s(0, BoxFilter::Pf, 0), s(0, BoxFilter::Pf, 1));
+        assert_ne!(s(0, BoxFilter::Pf, 0), s(0, BoxFilter::Cpf, 0));
+        assert_ne!(s(0, BoxFilter::Pf, 0), s(1, BoxFilter::Pf, 0));
+        assert_ne!(
+            s(0, BoxFilter::Pf, 0),
+            consistency_seed(1, 0, BoxFilter::Pf, 0)
+        );
+        assert_eq!(
+            run_file_name(2, BoxFilter::CpfObject, 3),
+            "2-cpf-object-3.csv"
+        );
+    }
+
+    /// A tiny simulated sequence with ground truth, saved to `dir`.
+    fn tiny_sequence(dir: &Path, boxes: usize, frames: usize) -> Sequence {
+        let sim = scene_sim::SimConfig {
+            boxes,
+            frames,
+            seed: 11,
+            ..scene_sim::SimConfig::default()
+        };
+        scene_sim::simulate_sequence(&sim, dir, &|_, _| {}).unwrap()
+    }
+
+    #[test]
+    fn ground_truth_is_dropped_and_runs_resume() {
+        let tmp = tempfile::tempdir().unwrap();
+        let seq_dir = tmp.path().join("seq");
+        let with_gt = tiny_sequence(&seq_dir, 1, 3);
+        assert!(with_gt.ground_truth().is_some());
+        let loaded = load_sequence(&seq_dir).unwrap();
+        assert!(loaded.ground_truth().is_none());
+        assert_eq!(loaded.frame_count(), 3);
+        assert_eq!(loaded.initial_poses(), with_gt.initial_poses());
+
+        let cfg = ConsistencyConfig {
+            sequences: vec![seq_dir.clone()],
+            runs: 2,
+            filters: vec![BoxFilter::Pf, BoxFilter::CpfObject],
+            evals: 60,
+            downsample: 16,
+            seed: 1,
+        };
+        let out = tmp.path().join("out");
+        let hidden = ProgressBar::hidden();
+        let a = run(&cfg, &out, false, &hidden).unwrap();
+        assert_eq!((a.tracked, a.reused, a.rows.len()), (4, 0, 4));
+        for name in OUTPUT_FILES {
+            assert!(out.join(name).is_file(), "{name}");
+        }
+        let b = run(&cfg, &out, false, &hidden).unwrap();
+        assert_eq!((b.tracked, b.reused), (0, 4));
+        assert_eq!(a.rows, b.rows);
+        std::fs::remove_file(out.join(RUNS_DIR).join(run_file_name(0, BoxFilter::Pf, 1))).unwrap();
+        let c = run(&cfg, &out, false, &hidden).unwrap();
+        assert_eq!((c.tracked, c.reused), (1, 3));
+        assert_eq!(a.rows, c.rows);
+        let other = ConsistencyConfig {
+            evals: 61,
+            ..cfg.clone()
+        };
+        match run(&other, &out, false, &hidden) {
+            Err(ConsistencyError::Mismatch { field: "evals", .. }) => {}
+            r => panic!("expected an evals mismatch, got {r:?}"),
+        }
+        // The refusal left the finished outputs alone.
+        assert!(out.join("summary.csv").is_file());
+        let d = run(&other, &out, true, &hidden).unwrap();
+        assert_eq!((d.tracked, d.reused), (4, 0));
+    }
+}
