@@ -18,8 +18,8 @@ pub struct Args {
     /// Recorded sequence directories (each holding sequence.ron and its
     /// depth PNGs). Ground truth in them is ignored. In summary.csv a
     /// sequence is named by DIR exactly as given; the same directory may
-    /// not be given twice.
-    #[arg(value_name = "DIR", required = true)]
+    /// not be given twice. At least one.
+    #[arg(value_name = "DIR")]
     dirs: Vec<PathBuf>,
     /// Tracking runs per (sequence, filter), each with its own seed.
     #[arg(long, default_value_t = 5)]
