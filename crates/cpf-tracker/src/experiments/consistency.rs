@@ -14,7 +14,7 @@
 //! # The reference and the deviations
 //!
 //! The *reference* is, per frame and per object, the mean pose over every
-//! run of every filter ([`reference`]):
+//! run of every filter ([`reference()`]):
 //!
 //! - translation: the arithmetic mean of the runs' box centres;
 //! - rotation ([`symmetric_mean_rotation`]): a box looks the same after any
@@ -885,7 +885,6 @@ pub fn run(
 ) -> Result<ConsistencyOutcome, ConsistencyError> {
     cfg.validate()?;
     let seqs = load_sequences(cfg)?;
-    check_out(out)?;
     prepare_dir(cfg, out, force)?;
     let runs_dir = out.join(RUNS_DIR);
 
