@@ -241,6 +241,13 @@ pub fn blocks_and_particles(
         (FilterKind::Cpf, BlockKind::Object) => Blocks::grouped(dim, NOISE_PER_BODY),
         (FilterKind::Cpf, BlockKind::Split) => Blocks::grouped(dim, NOISE_PER_BODY / 2),
     }
+    .and_then(|b| {
+        // A reordering (`--order random|auto`) keeps each box's blocks
+        // together: the group of a block is its box.
+        let per_box = (b.len() / objects.max(1)).max(1);
+        let groups = (0..b.len()).map(|k| k / per_box).collect();
+        b.with_groups(groups)
+    })
     .map_err(|e| config_err("blocks", e.to_string()))?;
     let particles = equal_budget(config.evals, &blocks).map_err(|_| {
         config_err(

@@ -204,8 +204,8 @@ impl BoxFilter {
         }
     }
 
-    /// A stable index mixed into the per-cell seed.
-    fn seed_word(self) -> u64 {
+    /// A stable number per filter, mixed into the seeds of its runs.
+    pub fn seed_word(self) -> u64 {
         match self {
             BoxFilter::Pf => 1,
             BoxFilter::Cpf => 2,

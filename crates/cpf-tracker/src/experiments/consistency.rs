@@ -67,6 +67,8 @@ use indicatif::ProgressBar;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3, Vector4};
 use serde::{Deserialize, Serialize, Serializer};
 
+use cpf::{BlockOrder, Criterion, Scheme};
+
 use crate::csv_io::{self, display, fixed};
 use crate::experiments::boxes::BoxFilter;
 use crate::experiments::linear_gaussian::{self, ErrorStats};
@@ -243,6 +245,12 @@ pub struct ConsistencyConfig {
     pub downsample: u32,
     /// Seed of every tracking run.
     pub seed: u64,
+    /// Resampling scheme of every filter.
+    pub scheme: Scheme,
+    /// When every filter resamples after a block.
+    pub criterion: Criterion,
+    /// Block order of the CPFs.
+    pub order: BlockOrder,
 }
 
 impl Default for ConsistencyConfig {
@@ -252,10 +260,13 @@ impl Default for ConsistencyConfig {
         ConsistencyConfig {
             sequences: Vec::new(),
             runs: 5,
-            filters: BoxFilter::ALL.to_vec(),
+            filters: BoxFilter::DEFAULT.to_vec(),
             evals: 2000,
             downsample: 8,
             seed: 0,
+            scheme: Scheme::default(),
+            criterion: Criterion::default(),
+            order: BlockOrder::default(),
         }
     }
 }
@@ -265,6 +276,9 @@ impl ConsistencyConfig {
     /// for the rest); the error names the field.
     pub fn validate(&self) -> Result<(), ConsistencyError> {
         let bad = |field, message: String| Err(ConsistencyError::Invalid { field, message });
+        if let Err(e) = self.criterion.validate() {
+            return bad("resample-when", e.to_string());
+        }
         if self.sequences.is_empty() {
             return bad("sequences", "no sequence directory given".into());
         }
@@ -308,6 +322,9 @@ impl ConsistencyConfig {
             evals: self.evals,
             downsample: self.downsample,
             seed: consistency_seed(self.seed, index, filter, run),
+            scheme: self.scheme,
+            criterion: self.criterion,
+            order: self.order,
             ..TrackConfig::default()
         }
     }
@@ -318,20 +335,11 @@ impl ConsistencyConfig {
     }
 }
 
-/// The word of `filter` mixed into its seeds.
-fn filter_word(filter: BoxFilter) -> u64 {
-    match filter {
-        BoxFilter::Pf => 1,
-        BoxFilter::Cpf => 2,
-        BoxFilter::CpfObject => 3,
-    }
-}
-
 /// The tracking seed of run `run` of `filter` on sequence number `index`
 /// (0-based position in [`ConsistencyConfig::sequences`]).
 pub fn consistency_seed(seed: u64, index: usize, filter: BoxFilter, run: usize) -> u64 {
     let h = cpf::rng::hash2(cpf::rng::hash2(seed, 0x00C0_5157), index as u64);
-    cpf::rng::hash2(cpf::rng::hash2(h, filter_word(filter)), run as u64)
+    cpf::rng::hash2(cpf::rng::hash2(h, filter.seed_word()), run as u64)
 }
 
 /// The file name of a run under `DIR/runs/`.
@@ -704,6 +712,9 @@ struct ParamsFile {
     evals: usize,
     downsample: u32,
     seed: u64,
+    scheme: String,
+    resample_when: String,
+    order: String,
 }
 
 impl ParamsFile {
@@ -719,6 +730,9 @@ impl ParamsFile {
             evals: cfg.evals,
             downsample: cfg.downsample,
             seed: cfg.seed,
+            scheme: cfg.scheme.to_string(),
+            resample_when: cfg.criterion.to_string(),
+            order: cfg.order.to_string(),
         }
     }
 
@@ -739,6 +753,13 @@ impl ParamsFile {
                 want.downsample.to_string(),
             ),
             ("seed", self.seed.to_string(), want.seed.to_string()),
+            ("scheme", self.scheme.clone(), want.scheme.clone()),
+            (
+                "resample-when",
+                self.resample_when.clone(),
+                want.resample_when.clone(),
+            ),
+            ("order", self.order.clone(), want.order.clone()),
         ];
         diffs.into_iter().find(|(_, a, b)| a != b)
     }
@@ -1378,6 +1399,7 @@ mod tests {
             evals: 60,
             downsample: 16,
             seed: 1,
+            ..ConsistencyConfig::default()
         };
         let out = tmp.path().join("out");
         let hidden = ProgressBar::hidden();

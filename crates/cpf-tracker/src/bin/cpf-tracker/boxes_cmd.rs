@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use cpf_tracker::experiments::boxes::{self, BoxFilter, BoxesConfig, BoxesError};
+use cpf_tracker::experiments::boxes::{self, BoxesConfig, BoxesError};
 use indicatif::{ProgressBar, ProgressStyle};
 use scene_sim::SimError;
 
@@ -77,16 +77,7 @@ fn config(args: &Args) -> anyhow::Result<BoxesConfig> {
         Some(list) => parse_list("boxes", list)?,
         None => base.boxes,
     };
-    let filters = parse_list::<String>("filters", &args.filters)?
-        .iter()
-        .map(|name| {
-            BoxFilter::from_name(name).ok_or_else(|| {
-                anyhow::anyhow!(
-                    "--filters: unknown filter {name:?} (expected pf, cpf, cpf-object or cpf-split)"
-                )
-            })
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
+    let filters = crate::filter_args::parse_filters(&args.filters)?;
     Ok(BoxesConfig {
         boxes,
         runs: args.runs.unwrap_or(base.runs),

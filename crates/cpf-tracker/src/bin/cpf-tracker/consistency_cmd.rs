@@ -6,11 +6,9 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use cpf_tracker::experiments::boxes::BoxFilter;
 use cpf_tracker::experiments::consistency::{self, ConsistencyConfig, ConsistencyError};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::lg_cmd::parse_list;
 
 /// Flags of `experiment consistency`.
 #[derive(clap::Args)]
@@ -26,13 +24,17 @@ pub struct Args {
     runs: usize,
     /// Filters to compare, comma-separated: pf (bootstrap particle filter),
     /// cpf (one block per coordinate, the paper), cpf-object (one block per
-    /// box).
+    /// box), cpf-split (two blocks per box: translation, then rotation).
     #[arg(long, value_delimiter = ',', default_value = "pf,cpf,cpf-object")]
     filters: Vec<String>,
     /// Likelihood evaluations per frame, shared equally: pf gets this many
     /// particles, cpf evals / (6·boxes), cpf-object evals / boxes.
     #[arg(long, default_value_t = 2000)]
     evals: usize,
+    #[command(flatten)]
+    resampling: crate::filter_args::ResamplingArgs,
+    #[command(flatten)]
+    order: crate::filter_args::OrderArgs,
     /// Keep every k-th pixel of the depth images (8: 640×480 → 80×60, as
     /// the paper).
     #[arg(long, default_value_t = 8)]
@@ -57,16 +59,7 @@ pub struct Args {
 
 /// The configuration the flags describe.
 fn config(args: &Args) -> anyhow::Result<ConsistencyConfig> {
-    let filters = parse_list::<String>("filters", &args.filters)?
-        .iter()
-        .map(|name| {
-            BoxFilter::from_name(name).ok_or_else(|| {
-                anyhow::anyhow!(
-                    "--filters: unknown filter {name:?} (expected pf, cpf or cpf-object)"
-                )
-            })
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
+    let filters = crate::filter_args::parse_filters(&args.filters)?;
     Ok(ConsistencyConfig {
         sequences: args.dirs.clone(),
         runs: args.runs,
@@ -74,6 +67,9 @@ fn config(args: &Args) -> anyhow::Result<ConsistencyConfig> {
         evals: args.evals,
         downsample: args.downsample,
         seed: args.seed,
+        scheme: args.resampling.scheme,
+        criterion: args.resampling.resample_when,
+        order: args.order.order,
     })
 }
 

@@ -38,3 +38,23 @@ where
         other => other.to_string(),
     })
 }
+
+/// Parses `--filters` (a comma-separated list of the box experiments'
+/// filter names); one error line naming the flag.
+pub fn parse_filters(
+    items: &[String],
+) -> anyhow::Result<Vec<cpf_tracker::experiments::boxes::BoxFilter>> {
+    use cpf_tracker::experiments::boxes::BoxFilter;
+    crate::lg_cmd::parse_list::<String>("filters", items)?
+        .iter()
+        .map(|name| {
+            BoxFilter::from_name(name).ok_or_else(|| {
+                let names: Vec<&str> = BoxFilter::ALL.iter().map(|f| f.name()).collect();
+                anyhow::anyhow!(
+                    "--filters: unknown filter {name:?} (expected one of {})",
+                    names.join(", ")
+                )
+            })
+        })
+        .collect()
+}
