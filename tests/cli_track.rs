@@ -128,6 +128,50 @@ fn bad_flags_exit_2_with_one_line() {
     );
     let missing = tmp.path().join("nope");
     assert_fails_cleanly(&track(&missing, &out, &[]), "nope", &out);
+    for (flag, value) in [
+        ("--scheme", "best"),
+        ("--resample-when", "ess:2"),
+        ("--resample-when", "kl:-1"),
+        ("--resample-when", "sometimes"),
+        ("--order", "smart"),
+    ] {
+        assert_fails_cleanly(&track(&seq, &out, &[flag, value]), flag, &out);
+    }
+}
+
+/// `--order`, `--scheme`, `--resample-when` and `--blocks split` reach the
+/// filter: each changes the estimates, and the same flags give the same
+/// poses again.
+#[test]
+fn filter_flags_change_the_estimates_deterministically() {
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = seq_dir(&tmp);
+    let poses = |name: &str, extra: &[&str]| {
+        let out = tmp.path().join(name);
+        let o = track(&seq, &out, &[&["--evals", "240"], extra].concat());
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read_to_string(out.join("poses.csv")).unwrap()
+    };
+    let fixed = poses("fixed", &[]);
+    assert_eq!(fixed, poses("fixed-again", &["--order", "fixed"]));
+    for (name, extra) in [
+        ("random", &["--order", "random"][..]),
+        ("auto", &["--order", "auto"]),
+        ("systematic", &["--scheme", "systematic"]),
+        ("ess", &["--resample-when", "ess:0.5"]),
+        ("split", &["--blocks", "split"]),
+    ] {
+        let a = poses(name, extra);
+        assert_ne!(a, fixed, "{name} gave the default's poses");
+        assert_eq!(a, poses(&format!("{name}-again"), extra), "{name}");
+    }
+    // Never resampling is the PF whatever the order: same particles, same
+    // weights up to rounding, so the same poses to the printed digits.
+    let never = poses("never", &["--resample-when", "never"]);
+    assert_eq!(
+        never,
+        poses("never-random", &["--resample-when", "never", "--order", "random"])
+    );
 }
 
 #[test]

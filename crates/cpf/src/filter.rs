@@ -295,8 +295,17 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
         let frame = self.frame;
         let fkey = frame_key(seed, frame);
         let num_blocks = self.config.blocks.len();
-        self.order
-            .plan(self.config.order, &self.config.blocks, seed, frame);
+        let priorities = match self.config.order {
+            BlockOrder::Model => model.group_priorities(&self.previous, &self.w),
+            _ => None,
+        };
+        self.order.plan(
+            self.config.order,
+            &self.config.blocks,
+            seed,
+            frame,
+            priorities.as_deref(),
+        );
         self.sampled.fill(false);
         // ESS of the weights before the next block's update (they carry
         // over from the last frame unless it ended with a resampling).

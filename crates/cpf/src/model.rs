@@ -77,6 +77,18 @@ pub trait Model: Sync {
         out: &mut [f64],
     ) -> Result<(), BoxError>;
 
+    /// The model's ranking of the block groups for
+    /// [`BlockOrder::Model`](crate::BlockOrder::Model): one priority per
+    /// group id (see [`Blocks::with_groups`](crate::Blocks::with_groups);
+    /// ids index the vector), higher first. Called once per frame, before
+    /// the first block, with the particles and weights the frame starts
+    /// from. The default (`None`) keeps the fixed order; so does a vector
+    /// too short for a group id.
+    fn group_priorities(&self, states: &[Self::State], weights: &[f64]) -> Option<Vec<f64>> {
+        let _ = (states, weights);
+        None
+    }
+
     /// Called once per frame after the last block (and its resampling), so
     /// the model can update each particle's auxiliary data (for example the
     /// occlusion posterior). The default does nothing.

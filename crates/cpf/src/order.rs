@@ -13,7 +13,10 @@
 //!   ([`AUTO_SMOOTHING`]), and each frame samples the blocks by decreasing
 //!   score (ties, and the first frame, in the fixed order).
 //!
-//! Both reorder whole groups ([`Blocks::with_groups`]; by default every block
+//! * [`BlockOrder::Model`]: the model ranks the groups each frame
+//!   ([`Model::group_priorities`](crate::Model::group_priorities)).
+//!
+//! All three reorder whole groups ([`Blocks::with_groups`]; by default every block
 //! is its own group) and keep a group's blocks together: `Random` permutes
 //! the groups and keeps the blocks' order inside each; `Auto` ranks the
 //! groups by the sum of their blocks' scores and the blocks inside a group
@@ -49,18 +52,29 @@ pub enum BlockOrder {
     Random,
     /// Most informative first, learned online from each block's ESS drop.
     Auto,
+    /// The model ranks the groups each frame
+    /// ([`Model::group_priorities`](crate::Model::group_priorities); the
+    /// depth tracker: nearest box first, so occluders are sampled before
+    /// what they hide).
+    Model,
 }
 
 impl BlockOrder {
     /// Every order, in a fixed order.
-    pub const ALL: [BlockOrder; 3] = [BlockOrder::Fixed, BlockOrder::Random, BlockOrder::Auto];
+    pub const ALL: [BlockOrder; 4] = [
+        BlockOrder::Fixed,
+        BlockOrder::Random,
+        BlockOrder::Auto,
+        BlockOrder::Model,
+    ];
 
-    /// Lower-case name: `fixed`, `random`, `auto`.
+    /// Lower-case name: `fixed`, `random`, `auto`, `model`.
     pub fn name(self) -> &'static str {
         match self {
             BlockOrder::Fixed => "fixed",
             BlockOrder::Random => "random",
             BlockOrder::Auto => "auto",
+            BlockOrder::Model => "model",
         }
     }
 }
@@ -81,7 +95,7 @@ impl std::str::FromStr for BlockOrder {
             .find(|o| o.name() == s.trim())
             .ok_or_else(|| {
                 FilterError::InvalidParameter(format!(
-                    "unknown block order {s:?} (expected fixed, random or auto)"
+                    "unknown block order {s:?} (expected fixed, random, auto or model)"
                 ))
             })
     }
@@ -101,7 +115,16 @@ pub(crate) struct OrderState {
 
 impl OrderState {
     /// Fills [`OrderState::order`] for `frame`.
-    pub fn plan(&mut self, kind: BlockOrder, blocks: &Blocks, seed: u64, frame: u64) {
+    ///
+    /// `priorities` (for [`BlockOrder::Model`]): per group id, higher first.
+    pub fn plan(
+        &mut self,
+        kind: BlockOrder,
+        blocks: &Blocks,
+        seed: u64,
+        frame: u64,
+        priorities: Option<&[f64]>,
+    ) {
         let n = blocks.len();
         self.order.clear();
         self.order.extend(0..n);
@@ -127,6 +150,16 @@ impl OrderState {
         let mut rank: Vec<f64> = (0..ids.len()).map(|g| g as f64).collect();
         match kind {
             BlockOrder::Fixed => {}
+            BlockOrder::Model => {
+                let Some(p) = priorities.filter(|p| ids.iter().all(|&g| g < p.len())) else {
+                    return;
+                };
+                let mut by_priority: Vec<usize> = (0..ids.len()).collect();
+                by_priority.sort_by(|&a, &b| p[ids[b]].total_cmp(&p[ids[a]]));
+                for (r, &g) in by_priority.iter().enumerate() {
+                    rank[g] = r as f64;
+                }
+            }
             BlockOrder::Random => {
                 let mut rng = ChaCha8Rng::seed_from_u64(hash2(hash2(0x0BDE_5EED, seed), frame));
                 rank.shuffle(&mut rng);
@@ -192,35 +225,35 @@ mod tests {
     #[test]
     fn random_is_a_permutation_keyed_by_seed_and_frame() {
         let mut s = OrderState::default();
-        s.plan(BlockOrder::Random, &per(20), 3, 7);
+        s.plan(BlockOrder::Random, &per(20), 3, 7, None);
         let a = s.order.clone();
         let mut sorted = a.clone();
         sorted.sort_unstable();
         assert_eq!(sorted, (0..20).collect::<Vec<_>>());
-        s.plan(BlockOrder::Random, &per(20), 3, 7);
+        s.plan(BlockOrder::Random, &per(20), 3, 7, None);
         assert_eq!(s.order, a);
-        s.plan(BlockOrder::Random, &per(20), 3, 8);
+        s.plan(BlockOrder::Random, &per(20), 3, 8, None);
         assert_ne!(s.order, a);
     }
 
     #[test]
     fn auto_puts_informative_blocks_first_and_starts_fixed() {
         let mut s = OrderState::default();
-        s.plan(BlockOrder::Auto, &per(4), 0, 0);
+        s.plan(BlockOrder::Auto, &per(4), 0, 0, None);
         assert_eq!(s.order, [0, 1, 2, 3]);
         // Block 2 halves the ESS, block 3 divides it by 4, others nothing.
         for (id, after) in [(0, 100.0), (1, 100.0), (2, 50.0), (3, 25.0)] {
             s.observe(id, 100.0, after);
         }
-        s.plan(BlockOrder::Auto, &per(4), 0, 1);
+        s.plan(BlockOrder::Auto, &per(4), 0, 1, None);
         assert_eq!(s.order, [3, 2, 0, 1]);
         // The average moves towards new evidence by AUTO_SMOOTHING.
         for _ in 0..20 {
             s.observe(0, 100.0, 10.0);
         }
-        s.plan(BlockOrder::Auto, &per(4), 0, 2);
+        s.plan(BlockOrder::Auto, &per(4), 0, 2, None);
         assert_eq!(s.order[0], 0);
-        s.plan(BlockOrder::Fixed, &per(4), 0, 3);
+        s.plan(BlockOrder::Fixed, &per(4), 0, 3, None);
         assert_eq!(s.order, [0, 1, 2, 3]);
     }
 
@@ -235,7 +268,7 @@ mod tests {
         let mut s = OrderState::default();
         let mut seen = std::collections::HashSet::new();
         for frame in 0..30 {
-            s.plan(BlockOrder::Random, &blocks, 1, frame);
+            s.plan(BlockOrder::Random, &blocks, 1, frame, None);
             assert!(together(&s.order), "{:?}", s.order);
             seen.insert(s.order.clone());
         }
@@ -245,7 +278,15 @@ mod tests {
         for (id, after) in [(0, 50.0), (1, 90.0), (2, 100.0), (3, 100.0), (4, 60.0), (5, 10.0)] {
             s.observe(id, 100.0, after);
         }
-        s.plan(BlockOrder::Auto, &blocks, 1, 0);
+        s.plan(BlockOrder::Auto, &blocks, 1, 0, None);
         assert_eq!(s.order, [5, 4, 0, 1, 2, 3]);
+        // The model ranks object 1 first, then 2; a short vector or none
+        // keeps the fixed order.
+        s.plan(BlockOrder::Model, &blocks, 1, 0, Some(&[0.0, 2.0, 1.0]));
+        assert_eq!(s.order, [2, 3, 4, 5, 0, 1]);
+        s.plan(BlockOrder::Model, &blocks, 1, 0, Some(&[0.0, 2.0]));
+        assert_eq!(s.order, [0, 1, 2, 3, 4, 5]);
+        s.plan(BlockOrder::Model, &blocks, 1, 0, None);
+        assert_eq!(s.order, [0, 1, 2, 3, 4, 5]);
     }
 }

@@ -933,6 +933,20 @@ impl Model for RigidModel {
         NOISE_PER_BODY * self.shapes.len()
     }
 
+    /// For [`cpf::BlockOrder::Model`]: nearest box first (the negated
+    /// weighted mean depth of each box's centre), so a box is sampled before
+    /// the boxes it may hide. The group ids are the box indices
+    /// ([`crate::track::blocks_and_particles`]).
+    fn group_priorities(&self, states: &[RigidState], weights: &[f64]) -> Option<Vec<f64>> {
+        let mut depth = vec![0.0; self.shapes.len()];
+        for (s, &w) in states.iter().zip(weights) {
+            for (d, b) in depth.iter_mut().zip(&s.bodies) {
+                *d += w * b.pose.translation.vector.z;
+            }
+        }
+        Some(depth.into_iter().map(|z| -z).collect())
+    }
+
     fn propagate(&self, previous: &RigidState, noise: &[f64]) -> RigidState {
         let mut out = previous.clone();
         self.propagate_into(previous, noise, &mut out);

@@ -21,9 +21,11 @@ pub struct ResamplingArgs {
 #[derive(clap::Args, Clone, Debug)]
 pub struct OrderArgs {
     /// Order of the CPF's blocks in each frame: fixed (the paper), random
-    /// (a new permutation every frame) or auto (most informative first,
-    /// learned online from each block's drop in effective sample size; see
-    /// docs/block-order.md). Ignored by the PF.
+    /// (a new order of the boxes every frame), auto (most informative box
+    /// first, learned online from each block's drop in effective sample
+    /// size) or model (nearest box first, so occluders come before what
+    /// they hide). A box's blocks stay together. See docs/block-order.md.
+    /// Ignored by the PF.
     #[arg(long, default_value = "fixed", value_parser = parse::<BlockOrder>)]
     pub order: BlockOrder,
 }
