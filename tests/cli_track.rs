@@ -149,7 +149,11 @@ fn filter_flags_change_the_estimates_deterministically() {
     let poses = |name: &str, extra: &[&str]| {
         let out = tmp.path().join(name);
         let o = track(&seq, &out, &[&["--evals", "240"], extra].concat());
-        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         std::fs::read_to_string(out.join("poses.csv")).unwrap()
     };
     let fixed = poses("fixed", &[]);
@@ -170,7 +174,10 @@ fn filter_flags_change_the_estimates_deterministically() {
     let never = poses("never", &["--resample-when", "never"]);
     assert_eq!(
         never,
-        poses("never-random", &["--resample-when", "never", "--order", "random"])
+        poses(
+            "never-random",
+            &["--resample-when", "never", "--order", "random"]
+        )
     );
 }
 

@@ -296,6 +296,17 @@ pub fn line_plot(path: &Path, plot: &LinePlot, size: (u32, u32)) -> Result<(), P
     write_file(path, &img)
 }
 
+/// Draws `panels` side by side, each `size` pixels, into one PNG at `path`
+/// (written atomically).
+pub fn side_by_side(path: &Path, panels: &[LinePlot], size: (u32, u32)) -> Result<(), PlotError> {
+    let mut canvas = RgbImage::new(size.0 * panels.len().max(1) as u32, size.1);
+    for (i, p) in panels.iter().enumerate() {
+        let img = line_plot_image(path, p, size)?;
+        image::imageops::replace(&mut canvas, &img, i64::from(i as u32 * size.0), 0);
+    }
+    write_file(path, &canvas)
+}
+
 /// Draws `plot` into an image in memory; `path` is the file it is for,
 /// named in errors.
 pub fn line_plot_image(

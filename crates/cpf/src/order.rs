@@ -275,7 +275,14 @@ mod tests {
         assert!(seen.len() > 1);
         // Object 2's blocks tell the most, then object 0's; inside object 2
         // its second block more than its first.
-        for (id, after) in [(0, 50.0), (1, 90.0), (2, 100.0), (3, 100.0), (4, 60.0), (5, 10.0)] {
+        for (id, after) in [
+            (0, 50.0),
+            (1, 90.0),
+            (2, 100.0),
+            (3, 100.0),
+            (4, 60.0),
+            (5, 10.0),
+        ] {
             s.observe(id, 100.0, after);
         }
         s.plan(BlockOrder::Auto, &blocks, 1, 0, None);

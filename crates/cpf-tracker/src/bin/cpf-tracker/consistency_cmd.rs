@@ -9,7 +9,6 @@ use std::time::Instant;
 use cpf_tracker::experiments::consistency::{self, ConsistencyConfig, ConsistencyError};
 use indicatif::{ProgressBar, ProgressStyle};
 
-
 /// Flags of `experiment consistency`.
 #[derive(clap::Args)]
 pub struct Args {

@@ -31,7 +31,7 @@ pub struct OrderArgs {
 }
 
 /// A clap value parser from `FromStr` with the library's message.
-fn parse<T>(s: &str) -> Result<T, String>
+pub fn parse<T>(s: &str) -> Result<T, String>
 where
     T: std::str::FromStr<Err = cpf::FilterError>,
 {

@@ -4,6 +4,7 @@
 
 use clap::{Parser, Subcommand};
 
+mod block_order_cmd;
 mod boxes_cmd;
 mod consistency_cmd;
 mod filter_args;
@@ -42,6 +43,8 @@ enum Experiment {
     Boxes(boxes_cmd::Args),
     /// The real-data protocol: track recordings several times per filter, score each run against the mean of all runs.
     Consistency(consistency_cmd::Args),
+    /// The paper's open question: does the CPF's block order (and grouping) matter?
+    BlockOrder(block_order_cmd::Args),
 }
 
 /// Help and version go to stdout with exit code 0; a flag error prints one
@@ -77,6 +80,7 @@ fn main() {
         Command::Experiment(Experiment::LinearGaussian(a)) => lg_cmd::run(a),
         Command::Experiment(Experiment::Boxes(a)) => boxes_cmd::run(a),
         Command::Experiment(Experiment::Consistency(a)) => consistency_cmd::run(a),
+        Command::Experiment(Experiment::BlockOrder(a)) => block_order_cmd::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {}", one_line(&e));
