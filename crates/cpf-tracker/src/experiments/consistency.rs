@@ -1136,13 +1136,8 @@ pub fn plot_deviation(
             series: series(|a| a.rot_deg),
         },
     ];
-    let size = (720u32, 520u32);
-    let mut canvas = image::RgbImage::new(size.0 * panels.len() as u32, size.1);
-    for (i, p) in panels.iter().enumerate() {
-        let img = plot::line_plot_image(path, p, size)?;
-        image::imageops::replace(&mut canvas, &img, i64::from(i as u32 * size.0), 0);
-    }
-    plot::write_png(path, &canvas).map_err(io_err(path))
+    plot::side_by_side(path, &panels, (720, 520))?;
+    Ok(())
 }
 
 /// Writes `summary.md`, `deviation.png` and, last, `summary.csv` into
