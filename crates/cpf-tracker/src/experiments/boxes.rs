@@ -19,6 +19,20 @@
 //! sequences under `DIR/sequences/<n>boxes/` are reused. [`run`] finishes by
 //! writing `summary.csv`, `summary.md` and `rmse_vs_dims.png`
 //! ([`write_outputs`]).
+//!
+//! [`run_mode`] spreads the grid over processes ([`shard`]): the cells are
+//! numbered in grid order (boxes, then filter, then run, as in
+//! `summary.csv`), cell `i = (box index · filters + filter index) · runs +
+//! run`, and shard `K/N` computes the missing cells with `i mod N = K − 1`,
+//! simulating only the sequences those need, and writes no summary (a
+//! summary only ever describes the whole grid). [`Mode::Merge`] computes
+//! nothing and writes the summary from the cells present, or fails with
+//! [`BoxesError::Incomplete`] (writing nothing) when some are missing.
+//! Shards may run at the same time into one directory: `params.ron` and the
+//! cells are written atomically, and a sequence is simulated into a
+//! temporary directory beside `sequences/<n>boxes/` and renamed into place
+//! ([`shard::build_dir_atomically`]; when two shards race, one copy is
+//! dropped). A sequence under its final name is therefore always complete.
 
 use std::path::{Path, PathBuf};
 
@@ -27,6 +41,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::csv_io::{self, fixed};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
+use crate::experiments::shard::{self, Mode, Published, ShardError};
 use crate::plot::{self, LinePlot, PlotError, Series};
 use cpf::{BlockOrder, Criterion, Scheme};
 use scene_sim::{SimConfig, SimError, simulate_sequence};
@@ -144,6 +159,24 @@ pub enum BoxesError {
     /// Drawing the plot failed.
     #[error(transparent)]
     Plot(#[from] PlotError),
+    /// `--shard` / `--merge` misused (a bad value, or with `--force`).
+    #[error(transparent)]
+    Shard(#[from] ShardError),
+    /// A merge found cells missing: nothing was written.
+    #[error(
+        "merge: {missing} of {total} cells are missing from {} (first: {first}); finish the shards that compute them, or rerun without --merge to compute them here",
+        cells.display()
+    )]
+    Incomplete {
+        /// The `cells/` directory.
+        cells: PathBuf,
+        /// Cells missing.
+        missing: usize,
+        /// Cells in the grid.
+        total: usize,
+        /// The file name of the first missing cell, in grid order.
+        first: String,
+    },
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> BoxesError + '_ {
@@ -466,10 +499,11 @@ pub fn sequence_dir(out: &Path, boxes: usize) -> PathBuf {
     out.join("sequences").join(format!("{boxes}boxes"))
 }
 
-/// What [`run`] did.
+/// What [`run`] (or [`run_mode`]) did.
 #[derive(Debug, Clone)]
 pub struct BoxesOutcome {
-    /// Every cell, in grid order (boxes, then filter, then run).
+    /// Every cell, in grid order (boxes, then filter, then run); for a
+    /// shard, only the cells it owns.
     pub rows: Vec<CellRow>,
     /// Cells tracked in this call.
     pub computed: usize,
@@ -479,7 +513,9 @@ pub struct BoxesOutcome {
     pub simulated: usize,
     /// Finished sequences found on disk and reused.
     pub reused_sequences: usize,
-    /// The files written by [`write_outputs`].
+    /// Missing cells left to the other shards (0 unless a shard).
+    pub left_to_others: usize,
+    /// The files written by [`write_outputs`] (none for a shard).
     pub written: Vec<PathBuf>,
 }
 
@@ -567,46 +603,42 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), BoxesError> {
     depth_render::atomic::write_atomic(path, bytes).map_err(io_err(path))
 }
 
-/// Checks `DIR/params.ron` against `cfg` and (re)writes it. Without
-/// `force`, a recorded run with other parameters is an error naming the
-/// first field that differs, and leftovers of an unrecorded run
-/// (`cells/`, `sequences/` without `params.ron`) are an error too. With
-/// `force`, those leftovers are deleted and the run starts over.
-fn prepare_dir(cfg: &BoxesConfig, out: &Path, force: bool) -> Result<(), BoxesError> {
-    std::fs::create_dir_all(out).map_err(io_err(out))?;
-    let want = ParamsFile::of(cfg);
+/// Reads `DIR/params.ron` and compares it with `want`: `Ok(None)` when the
+/// directory holds no store (no `params.ron`, `cells/` or `sequences/`),
+/// `Ok(Some(text))` (the file's text) when it records `want`, and otherwise
+/// the error a run without `--force` reports: the first field that differs,
+/// an unreadable record, or leftovers of an unrecorded run.
+fn recorded_params(want: &ParamsFile, out: &Path) -> Result<Option<String>, BoxesError> {
     let path = out.join(PARAMS_FILE);
-    let mut start_over = false;
-    match std::fs::read_to_string(&path) {
-        Ok(text) => match ron::from_str::<ParamsFile>(&text) {
-            Ok(have) => {
-                if let Some((field, recorded, requested)) = have.first_difference(&want) {
-                    if !force {
-                        return Err(BoxesError::Mismatch {
-                            field,
-                            path,
-                            recorded,
-                            requested,
-                        });
-                    }
-                    start_over = true;
-                }
-            }
-            Err(e) => {
-                if !force {
-                    return Err(BoxesError::Params {
+    let mut read_again = true;
+    loop {
+        match std::fs::read_to_string(&path) {
+            Ok(text) => {
+                let have = ron::from_str::<ParamsFile>(&text).map_err(|e| BoxesError::Params {
+                    path: path.clone(),
+                    source: Box::new(e),
+                })?;
+                if let Some((field, recorded, requested)) = have.first_difference(want) {
+                    return Err(BoxesError::Mismatch {
+                        field,
                         path,
-                        source: Box::new(e),
+                        recorded,
+                        requested,
                     });
                 }
-                start_over = true;
+                return Ok(Some(text));
             }
-        },
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            for leftover in ["cells", "sequences"] {
-                let p = out.join(leftover);
-                if p.exists() {
-                    if !force {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                let leftover = ["cells", "sequences"]
+                    .into_iter()
+                    .map(|l| out.join(l))
+                    .find(|p| p.exists());
+                match leftover {
+                    None => return Ok(None),
+                    // A shard starting at the same time writes params.ron
+                    // before it creates cells/: read it again once.
+                    Some(_) if read_again => read_again = false,
+                    Some(p) => {
                         return Err(BoxesError::BadFile {
                             path: p,
                             message: format!(
@@ -614,30 +646,50 @@ fn prepare_dir(cfg: &BoxesConfig, out: &Path, force: bool) -> Result<(), BoxesEr
                             ),
                         });
                     }
-                    start_over = true;
                 }
             }
-        }
-        Err(e) => return Err(io_err(&path)(e)),
-    }
-    if start_over {
-        for leftover in ["cells", "sequences"] {
-            let p = out.join(leftover);
-            match std::fs::remove_dir_all(&p) {
-                Ok(()) => {}
-                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                Err(e) => return Err(io_err(&p)(e)),
-            }
-        }
-        for name in OUTPUT_FILES {
-            let p = out.join(name);
-            match std::fs::remove_file(&p) {
-                Ok(()) => {}
-                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                Err(e) => return Err(io_err(&p)(e)),
-            }
+            Err(e) => return Err(io_err(&path)(e)),
         }
     }
+}
+
+/// Checks `DIR/params.ron` against `cfg` and writes it if missing or
+/// different. Without `force`, a recorded run with other parameters is an
+/// error naming the first field that differs, and leftovers of an
+/// unrecorded run (`cells/`, `sequences/` without `params.ron`) are an
+/// error too. With `force`, those leftovers are deleted and the run starts
+/// over. Safe for several shards at once (same parameters): the record is
+/// written atomically, so a reader sees the old or the new file, both
+/// whole.
+fn prepare_dir(cfg: &BoxesConfig, out: &Path, force: bool) -> Result<(), BoxesError> {
+    std::fs::create_dir_all(out).map_err(io_err(out))?;
+    let want = ParamsFile::of(cfg);
+    let path = out.join(PARAMS_FILE);
+    let recorded = match recorded_params(&want, out) {
+        Ok(r) => r,
+        Err(
+            BoxesError::Mismatch { .. } | BoxesError::Params { .. } | BoxesError::BadFile { .. },
+        ) if force => {
+            for leftover in ["cells", "sequences"] {
+                let p = out.join(leftover);
+                match std::fs::remove_dir_all(&p) {
+                    Ok(()) => {}
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                    Err(e) => return Err(io_err(&p)(e)),
+                }
+            }
+            for name in OUTPUT_FILES {
+                let p = out.join(name);
+                match std::fs::remove_file(&p) {
+                    Ok(()) => {}
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                    Err(e) => return Err(io_err(&p)(e)),
+                }
+            }
+            None
+        }
+        Err(e) => return Err(e),
+    };
     let text =
         ron::ser::to_string_pretty(&want, ron::ser::PrettyConfig::new()).map_err(|source| {
             BoxesError::Serialise {
@@ -645,7 +697,9 @@ fn prepare_dir(cfg: &BoxesConfig, out: &Path, force: bool) -> Result<(), BoxesEr
                 source,
             }
         })?;
-    write_atomic(&path, text.as_bytes())?;
+    if recorded.as_deref() != Some(text.as_str()) {
+        write_atomic(&path, text.as_bytes())?;
+    }
     let cells = out.join("cells");
     std::fs::create_dir_all(&cells).map_err(io_err(&cells))
 }
@@ -692,7 +746,8 @@ fn existing_sequence(dir: &Path, sim: &SimConfig) -> Option<Sequence> {
 }
 
 /// Runs the whole grid into `out` (see the module docs), resuming an
-/// earlier run with the same configuration, and writes the outputs.
+/// earlier run with the same configuration, and writes the outputs: the
+/// one-process run, [`run_mode`] with [`Mode::All`].
 ///
 /// `progress` is one bar for the whole grid, counted in frames (each
 /// simulated sequence counts its frames once, each tracked cell its
@@ -704,43 +759,93 @@ pub fn run(
     force: bool,
     progress: &ProgressBar,
 ) -> Result<BoxesOutcome, BoxesError> {
-    cfg.validate()?;
-    prepare_dir(cfg, out, force)?;
-    let cells_dir = out.join("cells");
+    run_mode(cfg, out, Mode::All, force, progress)
+}
 
-    // Which cells are done, and which sequences are needed.
+/// The index of a cell in grid order (see the module docs), which decides
+/// the shard that owns it.
+pub fn cell_index(cfg: &BoxesConfig, box_index: usize, filter_index: usize, run: usize) -> usize {
+    (box_index * cfg.filters.len() + filter_index) * cfg.runs + run
+}
+
+/// Runs the grid into `out` as `mode` asks (see the module docs): every
+/// missing cell and the outputs ([`Mode::All`], as [`run`]); only a shard's
+/// missing cells and no outputs ([`Mode::Shard`]); or only the outputs, from
+/// the cells present ([`Mode::Merge`]: an error naming how many cells are
+/// missing, and writing nothing, unless all are there). `force` is refused
+/// with a shard (another shard may be using the store) and with a merge.
+pub fn run_mode(
+    cfg: &BoxesConfig,
+    out: &Path,
+    mode: Mode,
+    force: bool,
+    progress: &ProgressBar,
+) -> Result<BoxesOutcome, BoxesError> {
+    mode.check_force(force)?;
+    cfg.validate()?;
+    let cells_dir = out.join("cells");
+    if mode == Mode::Merge {
+        // Read-only: the record must match; nothing is written but the outputs.
+        recorded_params(&ParamsFile::of(cfg), out)?;
+    } else {
+        prepare_dir(cfg, out, force)?;
+    }
+
+    // Which cells are done, which this run computes, and which sequences
+    // those need.
     let mut todo = 0usize;
+    let mut missing = Vec::new();
     let mut need_seq = vec![false; cfg.boxes.len()];
     for (bi, &n) in cfg.boxes.iter().enumerate() {
-        for &f in &cfg.filters {
+        for (fi, &f) in cfg.filters.iter().enumerate() {
             for r in 0..cfg.runs {
-                if !cells_dir.join(cell_file_name(n, f, r)).is_file() {
+                let name = cell_file_name(n, f, r);
+                if cells_dir.join(&name).is_file() {
+                    continue;
+                }
+                if mode.computes(cell_index(cfg, bi, fi, r)) {
                     todo += 1;
                     need_seq[bi] = true;
+                } else {
+                    missing.push(name);
                 }
             }
         }
+    }
+    if mode == Mode::Merge && !missing.is_empty() {
+        return Err(BoxesError::Incomplete {
+            cells: cells_dir,
+            missing: missing.len(),
+            total: cfg.cell_count(),
+            first: missing.swap_remove(0),
+        });
     }
     let seq_total = need_seq.iter().filter(|&&b| b).count();
     progress.set_length(((todo + seq_total) * cfg.frames) as u64);
     progress.set_position(0);
 
-    let mut rows = Vec::with_capacity(cfg.cell_count());
+    // A shard starts at its own box count, so that shards starting together
+    // mostly simulate different sequences (the results do not depend on the
+    // order: every cell has its own seed, and rows are kept in grid order).
+    let first = match mode {
+        Mode::Shard(s) => (s.index() - 1) % cfg.boxes.len(),
+        _ => 0,
+    };
+    let mut slots: Vec<Option<CellRow>> = vec![None; cfg.cell_count()];
     let (mut computed, mut skipped, mut simulated, mut reused) = (0, 0, 0, 0);
-    for (bi, &n) in cfg.boxes.iter().enumerate() {
+    for bi in (0..cfg.boxes.len()).map(|k| (first + k) % cfg.boxes.len()) {
+        let n = cfg.boxes[bi];
         let seq = if need_seq[bi] {
             let sim = cfg.sim_config(n);
             let dir = sequence_dir(out, n);
-            let seq = match existing_sequence(&dir, &sim) {
-                Some(seq) => {
-                    reused += 1;
+            progress.set_message(format!("simulating {n} boxes"));
+            let seq = match obtain_sequence(&sim, &dir)? {
+                Published::Built(seq) => {
+                    simulated += 1;
                     seq
                 }
-                None => {
-                    progress.set_message(format!("simulating {n} boxes"));
-                    let seq = simulate_sequence(&sim, &dir, &|_, _| {})
-                        .map_err(|source| BoxesError::Simulate { boxes: n, source })?;
-                    simulated += 1;
+                Published::Found(seq) => {
+                    reused += 1;
                     seq
                 }
             };
@@ -749,14 +854,30 @@ pub fn run(
         } else {
             None
         };
-        for &f in &cfg.filters {
+        for (fi, &f) in cfg.filters.iter().enumerate() {
             for r in 0..cfg.runs {
+                let index = cell_index(cfg, bi, fi, r);
+                if let Mode::Shard(s) = mode
+                    && !s.owns(index)
+                {
+                    // Another shard's cell: not read, not computed.
+                    continue;
+                }
                 let name = cell_file_name(n, f, r);
                 let path = cells_dir.join(&name);
                 if path.is_file() {
-                    rows.push(read_cell(&path, n, f, r)?);
+                    slots[index] = Some(read_cell(&path, n, f, r)?);
                     skipped += 1;
                     continue;
+                }
+                if !mode.computes(index) {
+                    // A merge checked every cell above: this one vanished since.
+                    return Err(BoxesError::Incomplete {
+                        cells: cells_dir,
+                        missing: 1,
+                        total: cfg.cell_count(),
+                        first: name,
+                    });
                 }
                 let Some(seq) = seq.as_ref() else {
                     // Unreachable: a missing cell marks its sequence needed.
@@ -780,22 +901,49 @@ pub fn run(
                 write_atomic(&path, &bytes)?;
                 // Keep the file's precision, so that a resumed run aggregates
                 // exactly the numbers a fresh one does.
-                let row = parse_cell(&path, &bytes)?;
-                rows.push(row);
+                slots[index] = Some(parse_cell(&path, &bytes)?);
                 computed += 1;
             }
         }
     }
-    progress.set_message("writing the summary");
-    let written = write_outputs(cfg, &rows, out)?;
+    let rows: Vec<CellRow> = slots.into_iter().flatten().collect();
+    let written = if mode.summarises() {
+        progress.set_message("writing the summary");
+        write_outputs(cfg, &rows, out)?
+    } else {
+        Vec::new()
+    };
     Ok(BoxesOutcome {
         rows,
         computed,
         skipped,
         simulated,
         reused_sequences: reused,
+        left_to_others: if mode.summarises() { 0 } else { missing.len() },
         written,
     })
+}
+
+/// The finished sequence in `dir` if it matches `sim`, else one simulated
+/// into a temporary directory beside it and renamed into place (if another
+/// process finishes first, its sequence is used and this one dropped).
+fn obtain_sequence(sim: &SimConfig, dir: &Path) -> Result<Published<Sequence>, BoxesError> {
+    shard::build_dir_atomically(
+        dir,
+        |d| existing_sequence(d, sim),
+        |tmp| {
+            simulate_sequence(sim, tmp, &|_, _| {})
+                .map(drop)
+                .map_err(|source| BoxesError::Simulate {
+                    boxes: sim.boxes,
+                    source,
+                })
+        },
+        |path, source| BoxesError::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+    )
 }
 
 /// Tracks one cell.

@@ -9,6 +9,20 @@
 //! filter. Error per step = RMS over dimensions of (posterior mean − true
 //! state); per (D, ρ) cell the mean and std over all steps and runs;
 //! `P(err_CPF < err_PF) = Φ((μ_pf − μ_cpf)/√(σ_pf² + σ_cpf²))`.
+//!
+//! [`run`] computes in memory. [`run_in`] keeps a resumable cell store in an
+//! output directory, as the box experiment does: every finished trajectory
+//! (D, ρ, run) is written atomically to `DIR/cells/d<D>_rho<ρ>_run<r>.csv`
+//! ([`CELL_HEADER`]: each filter's error at every step, at full precision,
+//! so that a summary assembled from the files is exactly the one computed in
+//! memory) and skipped when the same configuration (recorded in
+//! `DIR/params.ron`) is run again. The trajectories are numbered in grid
+//! order, `i = (D index · len(ρ) + ρ index) · runs + run`; shard `K/N`
+//! ([`Mode::Shard`]) computes the missing ones with `i mod N = K − 1` and
+//! writes no summary; [`Mode::Merge`] computes nothing and writes the
+//! summary from the cells present, or fails with [`LgError::Incomplete`]
+//! (writing nothing) when some are missing. Shards may write into one
+//! directory at the same time.
 
 use std::path::{Path, PathBuf};
 
@@ -16,13 +30,15 @@ use cpf::{
     Blocks, CoordinateParticleFilter, Criterion, FilterConfig, FilterError, KalmanFilter,
     PartialLikelihood, RandomWalkModel, Scheme, equal_budget,
 };
+use indicatif::ProgressBar;
 use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::csv_io::{self, display, fixed};
+use crate::experiments::shard::{Mode, ShardError};
 use crate::plot::{self, Heatmap, LinePlot, PlotError, Series};
 
 /// What can go wrong in the study.
@@ -52,6 +68,85 @@ pub enum LgError {
     /// Drawing a plot failed.
     #[error(transparent)]
     Plot(#[from] PlotError),
+    /// The output directory holds a run with different parameters.
+    #[error(
+        "{field}: {path} was made with {field} = {recorded}, not {requested} (use --force to start over, or another --out)"
+    )]
+    Mismatch {
+        /// The field (flag) that differs.
+        field: &'static str,
+        /// The `params.ron` file.
+        path: PathBuf,
+        /// The recorded value.
+        recorded: String,
+        /// The requested value.
+        requested: String,
+    },
+    /// A file of the output directory is not what this study writes.
+    #[error("{}: {message}", path.display())]
+    BadFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A `params.ron` that is not a parameter record of this study.
+    #[error(
+        "{}: not a parameter record of `experiment linear-gaussian` ({source}); use --force to start over, or another --out",
+        path.display()
+    )]
+    Params {
+        /// The `params.ron` file.
+        path: PathBuf,
+        /// The parser's error (boxed: it is large).
+        #[source]
+        source: Box<ron::error::SpannedError>,
+    },
+    /// The parameters could not be serialised to RON.
+    #[error("{}: cannot serialise the parameters: {source}", path.display())]
+    Serialise {
+        /// The `params.ron` file.
+        path: PathBuf,
+        /// The serialiser's error.
+        #[source]
+        source: ron::Error,
+    },
+    /// A cell file under `cells/` that cannot be read back.
+    #[error("{}: {reason} (delete it to recompute the cell)", path.display())]
+    Cell {
+        /// The cell file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+        /// The CSV reader's error, where there is one.
+        #[source]
+        source: Option<csv::Error>,
+    },
+    /// `--shard` / `--merge` misused (a bad value, or with `--force`).
+    #[error(transparent)]
+    Shard(#[from] ShardError),
+    /// A merge found cells missing: nothing was written.
+    #[error(
+        "merge: {missing} of {total} trajectories are missing from {} (first: {first}); finish the shards that compute them, or rerun without --merge to compute them here",
+        cells.display()
+    )]
+    Incomplete {
+        /// The `cells/` directory.
+        cells: PathBuf,
+        /// Cells (trajectories) missing.
+        missing: usize,
+        /// Cells in the grid.
+        total: usize,
+        /// The file name of the first missing cell, in grid order.
+        first: String,
+    },
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> LgError + '_ {
+    move |source| LgError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 /// The study's grid and budget.
@@ -337,12 +432,19 @@ pub(crate) fn stats(values: &[f64]) -> ErrorStats {
 /// One trajectory of the grid: (dim index, rho index, run).
 type Job = (usize, usize, usize);
 
-/// Runs the whole grid, in parallel over (cell, run) pairs with rayon;
-/// `progress` is called once per finished trajectory (`cells × runs` calls).
-/// The result depends only on the config, not on the thread count.
-pub fn run(cfg: &LgConfig, progress: &(dyn Fn() + Sync)) -> Result<LgResults, LgError> {
-    cfg.validate()?;
-    let mut jobs: Vec<Job> = Vec::new();
+/// The per-step errors of one trajectory, per filter in [`FilterKind::ALL`]
+/// order.
+type Trajectory = [Vec<f64>; 4];
+
+/// The index of a trajectory in grid order (see the module docs), which
+/// decides the shard that owns it.
+pub fn cell_index(cfg: &LgConfig, dim_index: usize, rho_index: usize, run: usize) -> usize {
+    (dim_index * cfg.rhos.len() + rho_index) * cfg.runs + run
+}
+
+/// Every trajectory of the grid, in grid order.
+fn all_jobs(cfg: &LgConfig) -> Vec<Job> {
+    let mut jobs = Vec::with_capacity(cfg.dims.len() * cfg.rhos.len() * cfg.runs);
     for di in 0..cfg.dims.len() {
         for ri in 0..cfg.rhos.len() {
             for run in 0..cfg.runs {
@@ -350,43 +452,444 @@ pub fn run(cfg: &LgConfig, progress: &(dyn Fn() + Sync)) -> Result<LgResults, Lg
             }
         }
     }
-    // Largest dimensions first, for load balance; results are re-ordered below.
+    jobs
+}
+
+/// Runs `jobs` in parallel with rayon, largest dimensions first (for load
+/// balance), handing each trajectory to `each`; returns their results keyed
+/// by [`cell_index`].
+fn compute<T: Send>(
+    cfg: &LgConfig,
+    mut jobs: Vec<Job>,
+    each: &(dyn Fn(Job, Trajectory) -> Result<T, LgError> + Sync),
+) -> Result<Vec<(usize, T)>, LgError> {
     jobs.sort_by_key(|&(di, ri, run)| (std::cmp::Reverse(cfg.dims[di]), di, ri, run));
-    let results: Vec<(Job, [Vec<f64>; 4])> = jobs
-        .par_iter()
+    jobs.par_iter()
         .with_max_len(1)
         .map(|&(di, ri, run)| {
             let e = run_one(cfg, cfg.dims[di], cfg.rhos[ri], run)?;
-            progress();
-            Ok(((di, ri, run), e))
+            Ok((cell_index(cfg, di, ri, run), each((di, ri, run), e)?))
         })
-        .collect::<Result<_, LgError>>()?;
-    let mut per_cell: Vec<[Vec<f64>; 4]> = (0..cfg.dims.len() * cfg.rhos.len())
-        .map(|_| std::array::from_fn(|_| Vec::new()))
-        .collect();
-    let mut sorted = results;
-    sorted.sort_by_key(|&(k, _)| k);
-    for ((di, ri, _), e) in sorted {
-        let cell = &mut per_cell[di * cfg.rhos.len() + ri];
-        for (acc, v) in cell.iter_mut().zip(e) {
-            acc.extend(v);
+        .collect()
+}
+
+/// The results from every trajectory, indexed by [`cell_index`]: per (D, ρ)
+/// the statistics over all steps of its runs, taken in run order.
+fn aggregate(cfg: &LgConfig, trajectories: &[Trajectory]) -> LgResults {
+    let mut cells = Vec::with_capacity(cfg.dims.len() * cfg.rhos.len());
+    for (di, &dim) in cfg.dims.iter().enumerate() {
+        for (ri, &rho) in cfg.rhos.iter().enumerate() {
+            let first = cell_index(cfg, di, ri, 0);
+            let runs = &trajectories[first..first + cfg.runs];
+            let st: [ErrorStats; 4] = std::array::from_fn(|k| {
+                let all: Vec<f64> = runs.iter().flat_map(|t| t[k].iter().copied()).collect();
+                stats(&all)
+            });
+            cells.push(CellResult {
+                dim,
+                rho,
+                stats: st,
+                p_exact: p_better(st[2], st[1]),
+                p_approx: p_better(st[3], st[1]),
+            });
         }
     }
-    let mut cells = Vec::with_capacity(per_cell.len());
-    for (idx, errs) in per_cell.iter().enumerate() {
-        let st: [ErrorStats; 4] = std::array::from_fn(|k| stats(&errs[k]));
-        cells.push(CellResult {
-            dim: cfg.dims[idx / cfg.rhos.len()],
-            rho: cfg.rhos[idx % cfg.rhos.len()],
-            stats: st,
-            p_exact: p_better(st[2], st[1]),
-            p_approx: p_better(st[3], st[1]),
-        });
-    }
-    Ok(LgResults {
+    LgResults {
         config: cfg.clone(),
         cells,
-    })
+    }
+}
+
+/// Runs the whole grid in memory, in parallel over (cell, run) pairs with
+/// rayon; `progress` is called once per finished trajectory (`cells × runs`
+/// calls). The result depends only on the config, not on the thread count,
+/// and equals that of [`run_in`].
+pub fn run(cfg: &LgConfig, progress: &(dyn Fn() + Sync)) -> Result<LgResults, LgError> {
+    cfg.validate()?;
+    let mut slots: Vec<Option<Trajectory>> = vec![None; cfg.dims.len() * cfg.rhos.len() * cfg.runs];
+    let done = compute(cfg, all_jobs(cfg), &|_, e| {
+        progress();
+        Ok(e)
+    })?;
+    for (i, e) in done {
+        slots[i] = Some(e);
+    }
+    let trajectories: Vec<Trajectory> = slots.into_iter().flatten().collect();
+    Ok(aggregate(cfg, &trajectories))
+}
+
+/// The header of every cell file: one row per time step of one trajectory,
+/// with each filter's RMS error as Rust prints an `f64` (the shortest text
+/// that reads back to the same number).
+pub const CELL_HEADER: &str = "dim,rho,run,step,kalman,pf,cpf_exact,cpf_approx";
+
+/// The name of the parameter record inside the output directory.
+pub const PARAMS_FILE: &str = "params.ron";
+
+/// One row of a cell file (see [`CELL_HEADER`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct CellStep {
+    dim: usize,
+    #[serde(serialize_with = "display")]
+    rho: f64,
+    run: usize,
+    step: usize,
+    #[serde(serialize_with = "display")]
+    kalman: f64,
+    #[serde(serialize_with = "display")]
+    pf: f64,
+    #[serde(serialize_with = "display")]
+    cpf_exact: f64,
+    #[serde(serialize_with = "display")]
+    cpf_approx: f64,
+}
+
+/// The file name of a cell under `DIR/cells/`: `d<D>_rho<ρ>_run<r>.csv`,
+/// ρ as Rust prints it (`0`, `0.5`, `-0.1`).
+pub fn cell_file_name(dim: usize, rho: f64, run: usize) -> String {
+    format!("d{dim}_rho{rho}_run{run}.csv")
+}
+
+/// The contents of the cell file of one trajectory.
+fn cell_bytes(dim: usize, rho: f64, run: usize, e: &Trajectory) -> Result<Vec<u8>, csv::Error> {
+    csv_io::to_csv((0..e[0].len()).map(|step| CellStep {
+        dim,
+        rho,
+        run,
+        step,
+        kalman: e[0][step],
+        pf: e[1][step],
+        cpf_exact: e[2][step],
+        cpf_approx: e[3][step],
+    }))
+}
+
+/// Parses the contents of a cell file (`bytes`, read from `path`) of the
+/// trajectory `(dim, rho, run)` of `steps` steps: the header, then one row
+/// per step, in order, with finite errors ≥ 0.
+fn parse_cell(
+    path: &Path,
+    bytes: &[u8],
+    steps: usize,
+    (dim, rho, run): (usize, f64, usize),
+) -> Result<Trajectory, LgError> {
+    let bad = |reason: String, source: Option<csv::Error>| LgError::Cell {
+        path: path.to_path_buf(),
+        reason,
+        source,
+    };
+    let mut reader = csv::Reader::from_reader(bytes);
+    let header_ok = reader
+        .headers()
+        .is_ok_and(|h| h.iter().eq(CELL_HEADER.split(',')));
+    if !header_ok {
+        return Err(bad(
+            format!("the first line is not the header {CELL_HEADER}"),
+            None,
+        ));
+    }
+    let mut e: Trajectory = std::array::from_fn(|_| Vec::with_capacity(steps));
+    for (k, row) in reader.deserialize::<CellStep>().enumerate() {
+        let row = row.map_err(|err| bad(err.to_string(), Some(err)))?;
+        if (row.dim, row.rho.to_bits(), row.run, row.step) != (dim, rho.to_bits(), run, k) {
+            return Err(bad(
+                format!(
+                    "row {} holds (dim {}, rho {}, run {}, step {}), not (dim {dim}, rho {rho}, run {run}, step {k})",
+                    k + 1,
+                    row.dim,
+                    row.rho,
+                    row.run,
+                    row.step
+                ),
+                None,
+            ));
+        }
+        let values = [row.kalman, row.pf, row.cpf_exact, row.cpf_approx];
+        if !values.iter().all(|v| v.is_finite() && *v >= 0.0) {
+            return Err(bad(
+                format!("row {}: an error is not a finite number >= 0", k + 1),
+                None,
+            ));
+        }
+        for (acc, v) in e.iter_mut().zip(values) {
+            acc.push(v);
+        }
+    }
+    if e[0].len() != steps {
+        return Err(bad(format!("has {} steps, not {steps}", e[0].len()), None));
+    }
+    Ok(e)
+}
+
+/// The on-disk form of the parameters (`DIR/params.ron`): every field of
+/// [`LgConfig`], the scheme and criterion as their flag values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct ParamsFile {
+    dims: Vec<usize>,
+    rhos: Vec<f64>,
+    runs: usize,
+    steps: usize,
+    evals: usize,
+    seed: u64,
+    scheme: String,
+    resample_when: String,
+}
+
+impl ParamsFile {
+    fn of(cfg: &LgConfig) -> Self {
+        ParamsFile {
+            dims: cfg.dims.clone(),
+            rhos: cfg.rhos.clone(),
+            runs: cfg.runs,
+            steps: cfg.steps,
+            evals: cfg.evals,
+            seed: cfg.seed,
+            scheme: cfg.scheme.to_string(),
+            resample_when: cfg.criterion.to_string(),
+        }
+    }
+
+    /// The first field that differs: (name, recorded, requested).
+    fn first_difference(&self, want: &ParamsFile) -> Option<(&'static str, String, String)> {
+        fn list<T: std::fmt::Display>(v: &[T]) -> String {
+            v.iter()
+                .map(|x| x.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        }
+        let diffs = [
+            ("dims", list(&self.dims), list(&want.dims)),
+            ("rhos", list(&self.rhos), list(&want.rhos)),
+            ("runs", self.runs.to_string(), want.runs.to_string()),
+            ("steps", self.steps.to_string(), want.steps.to_string()),
+            ("evals", self.evals.to_string(), want.evals.to_string()),
+            ("seed", self.seed.to_string(), want.seed.to_string()),
+            ("scheme", self.scheme.clone(), want.scheme.clone()),
+            (
+                "resample-when",
+                self.resample_when.clone(),
+                want.resample_when.clone(),
+            ),
+        ];
+        diffs.into_iter().find(|(_, a, b)| a != b)
+    }
+}
+
+/// Reads `DIR/params.ron` and compares it with `want`: `Ok(None)` when the
+/// directory holds no store (no `params.ron`, no `cells/`), `Ok(Some(text))`
+/// (the file's text) when it records `want`, and otherwise the error a run
+/// without `--force` reports.
+fn recorded_params(want: &ParamsFile, out: &Path) -> Result<Option<String>, LgError> {
+    let path = out.join(PARAMS_FILE);
+    let mut read_again = true;
+    loop {
+        match std::fs::read_to_string(&path) {
+            Ok(text) => {
+                let have = ron::from_str::<ParamsFile>(&text).map_err(|e| LgError::Params {
+                    path: path.clone(),
+                    source: Box::new(e),
+                })?;
+                if let Some((field, recorded, requested)) = have.first_difference(want) {
+                    return Err(LgError::Mismatch {
+                        field,
+                        path,
+                        recorded,
+                        requested,
+                    });
+                }
+                return Ok(Some(text));
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                let cells = out.join("cells");
+                if !cells.exists() {
+                    return Ok(None);
+                }
+                if !read_again {
+                    return Err(LgError::BadFile {
+                        path: cells,
+                        message: format!(
+                            "exists but {PARAMS_FILE} does not, so its parameters are unknown; use --force to start over, or another --out"
+                        ),
+                    });
+                }
+                // A shard starting at the same time writes params.ron
+                // before it creates cells/: read it again once.
+                read_again = false;
+            }
+            Err(e) => return Err(io_err(&path)(e)),
+        }
+    }
+}
+
+/// Checks `DIR/params.ron` against `cfg` and writes it if missing or
+/// different; with `force`, a store of other (or unknown) parameters is
+/// deleted (`cells/` and the outputs) and the run starts over. Safe for
+/// several shards at once (same parameters): the record is written
+/// atomically.
+fn prepare_dir(cfg: &LgConfig, out: &Path, force: bool) -> Result<(), LgError> {
+    std::fs::create_dir_all(out).map_err(io_err(out))?;
+    let want = ParamsFile::of(cfg);
+    let path = out.join(PARAMS_FILE);
+    let recorded = match recorded_params(&want, out) {
+        Ok(r) => r,
+        Err(LgError::Mismatch { .. } | LgError::Params { .. } | LgError::BadFile { .. })
+            if force =>
+        {
+            let cells = out.join("cells");
+            match std::fs::remove_dir_all(&cells) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(io_err(&cells)(e)),
+            }
+            for name in OUTPUT_FILES {
+                let p = out.join(name);
+                match std::fs::remove_file(&p) {
+                    Ok(()) => {}
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                    Err(e) => return Err(io_err(&p)(e)),
+                }
+            }
+            None
+        }
+        Err(e) => return Err(e),
+    };
+    let text =
+        ron::ser::to_string_pretty(&want, ron::ser::PrettyConfig::new()).map_err(|source| {
+            LgError::Serialise {
+                path: path.clone(),
+                source,
+            }
+        })?;
+    if recorded.as_deref() != Some(text.as_str()) {
+        depth_render::atomic::write_atomic(&path, text.as_bytes()).map_err(io_err(&path))?;
+    }
+    let cells = out.join("cells");
+    std::fs::create_dir_all(&cells).map_err(io_err(&cells))
+}
+
+/// Reads a finished cell file.
+fn read_cell(path: &Path, steps: usize, id: (usize, f64, usize)) -> Result<Trajectory, LgError> {
+    let bytes = std::fs::read(path).map_err(io_err(path))?;
+    parse_cell(path, &bytes, steps, id)
+}
+
+/// What [`run_in`] did.
+#[derive(Debug, Clone)]
+pub struct LgOutcome {
+    /// The results (`None` for a shard, which writes no summary).
+    pub results: Option<LgResults>,
+    /// Trajectories computed in this call.
+    pub computed: usize,
+    /// Trajectories read back from `DIR/cells/` (finished earlier).
+    pub skipped: usize,
+    /// Missing trajectories left to the other shards (0 unless a shard).
+    pub left_to_others: usize,
+    /// The files written by [`write_outputs`] (none for a shard).
+    pub written: Vec<PathBuf>,
+}
+
+/// Runs the grid into the cell store `out` as `mode` asks (see the module
+/// docs), resuming an earlier run with the same configuration, and (unless
+/// a shard) writes the outputs ([`write_outputs`]), byte for byte those of
+/// [`run`]. `progress` counts the trajectories this call computes (its
+/// length is set here). `force` is refused with a shard and with a merge.
+pub fn run_in(
+    cfg: &LgConfig,
+    out: &Path,
+    mode: Mode,
+    force: bool,
+    progress: &ProgressBar,
+) -> Result<LgOutcome, LgError> {
+    mode.check_force(force)?;
+    cfg.validate()?;
+    let cells_dir = out.join("cells");
+    if mode == Mode::Merge {
+        // Read-only: the record must match; nothing is written but the outputs.
+        recorded_params(&ParamsFile::of(cfg), out)?;
+    } else {
+        prepare_dir(cfg, out, force)?;
+    }
+    let total = cfg.dims.len() * cfg.rhos.len() * cfg.runs;
+    let id = |(di, ri, run): Job| (cfg.dims[di], cfg.rhos[ri], run);
+    let name = |job: Job| {
+        let (d, rho, run) = id(job);
+        cell_file_name(d, rho, run)
+    };
+    let (mut present, mut todo, mut missing) = (Vec::new(), Vec::new(), Vec::new());
+    for job in all_jobs(cfg) {
+        let computes = mode.computes(cell_index(cfg, job.0, job.1, job.2));
+        if cells_dir.join(name(job)).is_file() {
+            // A shard reads back only its own cells (to check them).
+            if computes || mode.summarises() {
+                present.push(job);
+            }
+        } else if computes {
+            todo.push(job);
+        } else {
+            missing.push(job);
+        }
+    }
+    if mode == Mode::Merge
+        && let Some(&first) = missing.first()
+    {
+        return Err(LgError::Incomplete {
+            cells: cells_dir,
+            missing: missing.len(),
+            total,
+            first: name(first),
+        });
+    }
+    progress.set_length(todo.len() as u64);
+    progress.set_position(0);
+    let mut slots: Vec<Option<Trajectory>> = vec![None; total];
+    for &job in &present {
+        let path = cells_dir.join(name(job));
+        slots[cell_index(cfg, job.0, job.1, job.2)] = Some(read_cell(&path, cfg.steps, id(job))?);
+    }
+    let computed = todo.len();
+    let done = compute(cfg, todo, &|job, e| {
+        let (d, rho, run) = id(job);
+        let path = cells_dir.join(name(job));
+        let bytes = cell_bytes(d, rho, run, &e).map_err(|err| LgError::Cell {
+            path: path.clone(),
+            reason: err.to_string(),
+            source: Some(err),
+        })?;
+        depth_render::atomic::write_atomic(&path, &bytes).map_err(io_err(&path))?;
+        // Keep the file's precision (exact: Rust prints an f64 so that it
+        // reads back the same), so that a resumed or merged run aggregates
+        // exactly the numbers a fresh one does.
+        let e = parse_cell(&path, &bytes, cfg.steps, (d, rho, run))?;
+        progress.inc(1);
+        Ok(e)
+    })?;
+    for (i, e) in done {
+        slots[i] = Some(e);
+    }
+    let mut outcome = LgOutcome {
+        results: None,
+        computed,
+        skipped: present.len(),
+        left_to_others: missing.len(),
+        written: Vec::new(),
+    };
+    if !mode.summarises() {
+        return Ok(outcome);
+    }
+    let trajectories: Vec<Trajectory> = slots.into_iter().flatten().collect();
+    if trajectories.len() != total {
+        // Unreachable: every cell was read or computed above.
+        return Err(LgError::Incomplete {
+            cells: cells_dir,
+            missing: total - trajectories.len(),
+            total,
+            first: "(unknown)".into(),
+        });
+    }
+    let results = aggregate(cfg, &trajectories);
+    outcome.written = write_outputs(&results, out)?;
+    outcome.results = Some(results);
+    Ok(outcome)
 }
 
 /// One row of `summary.csv`: `dim,rho,filter,rmse_mean,rmse_std`.
@@ -658,6 +1161,7 @@ mod tests {
             steps: 20,
             evals: 500,
             seed: 3,
+            ..LgConfig::default()
         };
         let count = std::sync::atomic::AtomicUsize::new(0);
         let tick = || {

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use cpf_tracker::experiments::boxes::{self, BoxFilter, BoxesConfig, BoxesError};
+use cpf_tracker::experiments::shard::Mode;
 use indicatif::{ProgressBar, ProgressStyle};
 use scene_sim::SimError;
 
@@ -53,9 +54,21 @@ pub struct Args {
     #[arg(long)]
     paper: bool,
     /// Start over when DIR holds a run with other parameters (deletes its
-    /// cells/, sequences/ and summaries).
+    /// cells/, sequences/ and summaries). Refused with --shard and --merge.
     #[arg(long)]
     force: bool,
+    /// Compute only shard K of N (1 <= K <= N) of the missing cells, for
+    /// cluster jobs sharing one --out: cell i (numbered boxes, then filter,
+    /// then run, from 0) belongs to the shard with i mod N = K-1. Only the
+    /// sequences those cells need are simulated; shards may run at the same
+    /// time. Writes no summary: run --merge (or a plain rerun) afterwards.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Compute nothing: write summary.csv, summary.md and the plot from the
+    /// cells in DIR (give the same flags as the shards). If cells are
+    /// missing, says how many, writes nothing and exits with code 2.
+    #[arg(long)]
+    merge: bool,
     /// Output directory: params.ron, sequences/, cells/, summary.csv,
     /// summary.md and rmse_vs_dims.png. Rerunning with the same flags
     /// resumes: finished cells and sequences are kept.
@@ -103,6 +116,8 @@ fn config(args: &Args) -> anyhow::Result<BoxesConfig> {
 
 /// Runs the experiment and writes its files.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let mode = Mode::from_flags(args.shard.as_deref(), args.merge, args.force)
+        .map_err(|e| anyhow::anyhow!("--{e}"))?;
     let cfg = config(&args)?;
     cfg.validate().map_err(flag_error)?;
     let bar = if args.quiet {
@@ -118,11 +133,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bar
     };
     let start = Instant::now();
-    let outcome = boxes::run(&cfg, &args.out, args.force, &bar);
+    let outcome = boxes::run_mode(&cfg, &args.out, mode, args.force, &bar);
     bar.finish_and_clear();
     let outcome = outcome.map_err(flag_error)?;
+    let what = match mode {
+        Mode::Shard(s) => format!("box experiment, shard {s}"),
+        _ => "box experiment".to_string(),
+    };
     println!(
-        "box experiment: {} cells computed, {} skipped (already in {}), {} sequences simulated, {} reused, in {:.1} s",
+        "{what}: {} cells computed, {} skipped (already in {}), {} sequences simulated, {} reused, in {:.1} s",
         outcome.computed,
         outcome.skipped,
         args.out.join("cells").display(),
@@ -130,6 +149,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outcome.reused_sequences,
         start.elapsed().as_secs_f64()
     );
+    if let Mode::Shard(s) = mode {
+        println!(
+            "shard {s}: {} cells left to the other shards; no summary written (run with --merge once every shard has finished)",
+            outcome.left_to_others
+        );
+    }
     for p in &outcome.written {
         println!("wrote {}", p.display());
     }
@@ -140,7 +165,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 fn flag_error(e: BoxesError) -> anyhow::Error {
     match e {
         BoxesError::Invalid { field, message } => anyhow::anyhow!("--{field}: {message}"),
-        BoxesError::Mismatch { .. } => anyhow::anyhow!("--{e}"),
+        BoxesError::Mismatch { .. } | BoxesError::Shard(_) | BoxesError::Incomplete { .. } => {
+            anyhow::anyhow!("--{e}")
+        }
         BoxesError::Simulate {
             source: SimError::Placement { boxes, placed, .. },
             ..

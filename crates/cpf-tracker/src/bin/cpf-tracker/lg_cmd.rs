@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::Context;
 use cpf_tracker::experiments::linear_gaussian::{self, LgConfig, LgError};
+use cpf_tracker::experiments::shard::Mode;
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// Flags of `experiment linear-gaussian`.
@@ -38,10 +38,28 @@ pub struct Args {
     /// Seed of every random draw.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Output directory (created if missing): summary.csv, p_better.csv and
-    /// four PNG plots.
+    /// Output directory (created if missing): params.ron, cells/ (one file
+    /// per trajectory), summary.csv, p_better.csv and four PNG plots.
+    /// Rerunning with the same flags resumes: finished trajectories are kept.
     #[arg(long)]
     out: PathBuf,
+    /// Start over when DIR holds a run with other parameters (deletes its
+    /// cells/ and summaries). Refused with --shard and --merge.
+    #[arg(long)]
+    force: bool,
+    /// Compute only shard K of N (1 <= K <= N) of the missing trajectories,
+    /// for cluster jobs sharing one --out: trajectory i (numbered D, then
+    /// rho, then run, from 0) belongs to the shard with i mod N = K-1.
+    /// Shards may run at the same time. Writes no summary: run --merge (or a
+    /// plain rerun) afterwards.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Compute nothing: write the summaries and plots from the trajectories
+    /// in DIR (give the same flags as the shards), identical to a
+    /// one-process run. If some are missing, says how many, writes nothing
+    /// and exits with code 2.
+    #[arg(long)]
+    merge: bool,
 }
 
 /// Parses a comma-separated list flag; one error line naming the flag.
@@ -68,6 +86,8 @@ pub(crate) fn parse_list<T: std::str::FromStr>(
 
 /// Runs the study and writes its files.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let mode = Mode::from_flags(args.shard.as_deref(), args.merge, args.force)
+        .map_err(|e| anyhow::anyhow!("--{e}"))?;
     let rhos: Vec<f64> = parse_list("rhos", &args.rhos)?;
     if let Some(r) = rhos.iter().find(|r| !r.is_finite()) {
         anyhow::bail!("--rhos: {r} is not a finite number");
@@ -83,8 +103,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         criterion: args.resampling.resample_when,
     };
     config.validate().map_err(flag_error)?;
-    let total = (config.dims.len() * config.rhos.len() * config.runs) as u64;
-    let bar = ProgressBar::new(total);
+    let bar = ProgressBar::new(0);
     bar.set_style(
         ProgressStyle::with_template(
             "{spinner} linear-Gaussian study [{elapsed_precise}] {bar:40} {pos}/{len} runs (eta {eta})",
@@ -92,19 +111,31 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let start = Instant::now();
-    let results = linear_gaussian::run(&config, &|| bar.inc(1)).map_err(flag_error)?;
+    let outcome = linear_gaussian::run_in(&config, &args.out, mode, args.force, &bar);
     bar.finish_and_clear();
-    let elapsed = start.elapsed();
-    let written = linear_gaussian::write_outputs(&results, &args.out)
-        .with_context(|| format!("writing results to {}", args.out.display()))?;
+    // The library's errors name the file or flag concerned.
+    let outcome = outcome.map_err(flag_error)?;
+    let what = match mode {
+        Mode::Shard(s) => format!("linear-Gaussian study, shard {s}"),
+        _ => "linear-Gaussian study".to_string(),
+    };
     println!(
-        "linear-Gaussian study: {} cells x {} runs x {} steps in {:.1} s",
-        results.cells.len(),
+        "{what}: {} cells x {} runs x {} steps: {} trajectories computed, {} skipped (already in {}), in {:.1} s",
+        config.dims.len() * config.rhos.len(),
         config.runs,
         config.steps,
-        elapsed.as_secs_f64()
+        outcome.computed,
+        outcome.skipped,
+        args.out.join("cells").display(),
+        start.elapsed().as_secs_f64()
     );
-    for p in written {
+    if let Mode::Shard(s) = mode {
+        println!(
+            "shard {s}: {} trajectories left to the other shards; no summary written (run with --merge once every shard has finished)",
+            outcome.left_to_others
+        );
+    }
+    for p in outcome.written {
         println!("wrote {}", p.display());
     }
     Ok(())
@@ -114,6 +145,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 fn flag_error(e: LgError) -> anyhow::Error {
     match e {
         LgError::Invalid { field, message } => anyhow::anyhow!("--{field}: {message}"),
+        LgError::Mismatch { .. } | LgError::Shard(_) | LgError::Incomplete { .. } => {
+            anyhow::anyhow!("--{e}")
+        }
         other => anyhow::Error::new(other),
     }
 }
