@@ -1375,4 +1375,54 @@ mod tests {
         let d = run(&other, dir.path(), true, &hidden).unwrap();
         assert_eq!((d.computed, d.skipped, d.simulated), (6, 0, 2));
     }
+
+    #[test]
+    fn a_shard_simulates_only_what_its_cells_need() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = tiny();
+        let hidden = ProgressBar::hidden();
+        // 6 cells (1 box: 0..3, 2 boxes: 3..6); shard 1/6 owns cell 0 only.
+        let one = Mode::Shard(shard::Shard::new(1, 6).unwrap());
+        let a = run_mode(&cfg, dir.path(), one, false, &hidden).unwrap();
+        assert_eq!((a.computed, a.simulated, a.left_to_others), (1, 1, 5));
+        assert_eq!(a.rows.len(), 1);
+        assert!(a.written.is_empty());
+        assert!(sequence_dir(dir.path(), 1).join(SEQUENCE_FILE).is_file());
+        assert!(!sequence_dir(dir.path(), 2).exists());
+        for name in OUTPUT_FILES {
+            assert!(!dir.path().join(name).exists(), "{name}");
+        }
+        match run_mode(&cfg, dir.path(), Mode::Merge, false, &hidden) {
+            Err(BoxesError::Incomplete {
+                missing: 5,
+                total: 6,
+                first,
+                ..
+            }) => assert_eq!(first, cell_file_name(1, BoxFilter::Cpf, 0)),
+            r => panic!("expected 5 of 6 missing, got {r:?}"),
+        }
+        // A half-written sequence left by an older, in-place writer is
+        // replaced, not trusted.
+        let stale = sequence_dir(dir.path(), 2);
+        std::fs::create_dir_all(stale.join("depth")).unwrap();
+        std::fs::write(stale.join("depth").join("000000.png"), b"torn").unwrap();
+        let b = run(&cfg, dir.path(), false, &hidden).unwrap();
+        assert_eq!(
+            (b.computed, b.skipped, b.simulated, b.reused_sequences),
+            (5, 1, 1, 1)
+        );
+        assert!(stale.join(SEQUENCE_FILE).is_file());
+        let names: Vec<_> = std::fs::read_dir(dir.path().join("sequences"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names.len(), 2, "no temporary left: {names:?}");
+        let merged = run_mode(&cfg, dir.path(), Mode::Merge, false, &hidden).unwrap();
+        assert_eq!(merged.rows, b.rows);
+        assert_eq!(merged.written.len(), 3);
+        assert!(matches!(
+            run_mode(&cfg, dir.path(), Mode::Merge, true, &hidden),
+            Err(BoxesError::Shard(ShardError::MergeWithForce))
+        ));
+    }
 }

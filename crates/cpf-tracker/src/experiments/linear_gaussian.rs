@@ -1189,4 +1189,129 @@ mod tests {
         let b = pool.install(|| run(&cfg, &|| {})).unwrap();
         assert_eq!(a, b);
     }
+
+    #[test]
+    fn cell_files_keep_every_bit_and_name_what_is_wrong() {
+        // Values of every magnitude read back bit for bit.
+        let mut x = 0.123_456_789_f64;
+        let e: Trajectory = std::array::from_fn(|k| {
+            (0..50)
+                .map(|i| {
+                    x = (x * 9.87 + 0.1).fract();
+                    x * 10f64.powi(i % 7 - 3) + k as f64
+                })
+                .collect()
+        });
+        let bytes = cell_bytes(5, -0.1, 2, &e).unwrap();
+        let text = String::from_utf8(bytes.clone()).unwrap();
+        assert!(
+            text.starts_with(&format!("{CELL_HEADER}\n5,-0.1,2,0,")),
+            "{text}"
+        );
+        let p = Path::new("cells/d5_rho-0.1_run2.csv");
+        assert_eq!(cell_file_name(5, -0.1, 2), "d5_rho-0.1_run2.csv");
+        let back = parse_cell(p, &bytes, 50, (5, -0.1, 2)).unwrap();
+        for (a, b) in e.iter().flatten().zip(back.iter().flatten()) {
+            assert_eq!(a.to_bits(), b.to_bits());
+        }
+        for (steps, id, want) in [
+            (49, (5, -0.1, 2), "has 50 steps, not 49"),
+            (51, (5, -0.1, 2), "has 50 steps, not 51"),
+            (50, (5, -0.1, 1), "holds (dim 5, rho -0.1, run 2, step 0)"),
+            (50, (4, -0.1, 2), "not (dim 4, rho -0.1, run 2, step 0)"),
+        ] {
+            let err = parse_cell(p, &bytes, steps, id).unwrap_err().to_string();
+            assert!(
+                err.starts_with("cells/d5_rho-0.1_run2.csv: ")
+                    && err.contains(want)
+                    && err.ends_with("(delete it to recompute the cell)"),
+                "{err}"
+            );
+        }
+        let bad = |body: &str| {
+            parse_cell(
+                p,
+                format!("{CELL_HEADER}\n{body}\n").as_bytes(),
+                1,
+                (1, 0.0, 0),
+            )
+            .unwrap_err()
+            .to_string()
+        };
+        assert!(bad("1,0,0,0,1,NaN,1,1").contains("not a finite number"));
+        assert!(bad("1,0,0,0,1,-1,1,1").contains("not a finite number >= 0"));
+        assert!(bad("1,0,0,0,1,x,1,1").contains("field 5"));
+        let err = parse_cell(p, b"dim,rho\n1,0\n", 1, (1, 0.0, 0)).unwrap_err();
+        assert!(err.to_string().contains("not the header"), "{err}");
+    }
+
+    #[test]
+    fn the_store_gives_the_in_memory_results_shards_and_all() {
+        let cfg = LgConfig {
+            dims: vec![1, 3],
+            rhos: vec![0.0, 0.3],
+            runs: 2,
+            steps: 8,
+            evals: 90,
+            seed: 1,
+            ..LgConfig::default()
+        };
+        let want = run(&cfg, &|| {}).unwrap();
+        let hidden = ProgressBar::hidden();
+        let dir = tempfile::tempdir().unwrap();
+        let one = run_in(&cfg, dir.path(), Mode::All, false, &hidden).unwrap();
+        assert_eq!((one.computed, one.skipped), (8, 0));
+        assert_eq!(one.results.as_ref(), Some(&want));
+        let again = run_in(&cfg, dir.path(), Mode::All, false, &hidden).unwrap();
+        assert_eq!((again.computed, again.skipped), (0, 8));
+        assert_eq!(again.results.as_ref(), Some(&want));
+
+        let dir = tempfile::tempdir().unwrap();
+        let shard = |k| Mode::Shard(crate::experiments::shard::Shard::new(k, 3).unwrap());
+        let s1 = run_in(&cfg, dir.path(), shard(1), false, &hidden).unwrap();
+        // Cells 0, 3, 6 of 8.
+        assert_eq!((s1.computed, s1.left_to_others), (3, 5));
+        assert!(s1.results.is_none() && s1.written.is_empty());
+        assert!(!dir.path().join("summary.csv").exists());
+        match run_in(&cfg, dir.path(), Mode::Merge, false, &hidden) {
+            Err(LgError::Incomplete {
+                missing: 5,
+                total: 8,
+                first,
+                ..
+            }) => {
+                assert_eq!(first, "d1_rho0_run1.csv")
+            }
+            other => panic!("expected 5 of 8 missing, got {other:?}"),
+        }
+        assert!(!dir.path().join("summary.csv").exists());
+        for k in [2, 3] {
+            run_in(&cfg, dir.path(), shard(k), false, &hidden).unwrap();
+        }
+        let merged = run_in(&cfg, dir.path(), Mode::Merge, false, &hidden).unwrap();
+        assert_eq!((merged.computed, merged.skipped), (0, 8));
+        assert_eq!(merged.results.as_ref(), Some(&want));
+        assert!(matches!(
+            run_in(&cfg, dir.path(), shard(1), true, &hidden),
+            Err(LgError::Shard(ShardError::WithForce))
+        ));
+        // Other parameters: refused naming the field; force starts over.
+        let other = LgConfig {
+            rhos: vec![0.0, 0.2],
+            ..cfg.clone()
+        };
+        match run_in(&other, dir.path(), Mode::All, false, &hidden) {
+            Err(LgError::Mismatch {
+                field: "rhos",
+                recorded,
+                requested,
+                ..
+            }) => {
+                assert_eq!((recorded.as_str(), requested.as_str()), ("0,0.3", "0,0.2"))
+            }
+            r => panic!("expected a rhos mismatch, got {r:?}"),
+        }
+        let fresh = run_in(&other, dir.path(), Mode::All, true, &hidden).unwrap();
+        assert_eq!((fresh.computed, fresh.skipped), (8, 0));
+    }
 }
