@@ -21,15 +21,17 @@ pub struct ResamplingArgs {
 #[derive(clap::Args, Clone, Debug)]
 pub struct OrderArgs {
     /// Order of the CPF's blocks in each frame: fixed (the paper), random
-    /// (a new permutation every frame) or auto (most informative first,
-    /// learned online from each block's drop in effective sample size; see
-    /// docs/block-order.md). Ignored by the PF.
+    /// (a new order of the boxes every frame), auto (most informative box
+    /// first, learned online from each block's drop in effective sample
+    /// size) or model (nearest box first, so occluders come before what
+    /// they hide). A box's blocks stay together. See docs/block-order.md.
+    /// Ignored by the PF.
     #[arg(long, default_value = "fixed", value_parser = parse::<BlockOrder>)]
     pub order: BlockOrder,
 }
 
 /// A clap value parser from `FromStr` with the library's message.
-fn parse<T>(s: &str) -> Result<T, String>
+pub fn parse<T>(s: &str) -> Result<T, String>
 where
     T: std::str::FromStr<Err = cpf::FilterError>,
 {
@@ -37,4 +39,24 @@ where
         cpf::FilterError::InvalidParameter(m) => m,
         other => other.to_string(),
     })
+}
+
+/// Parses `--filters` (a comma-separated list of the box experiments'
+/// filter names); one error line naming the flag.
+pub fn parse_filters(
+    items: &[String],
+) -> anyhow::Result<Vec<cpf_tracker::experiments::boxes::BoxFilter>> {
+    use cpf_tracker::experiments::boxes::BoxFilter;
+    crate::lg_cmd::parse_list::<String>("filters", items)?
+        .iter()
+        .map(|name| {
+            BoxFilter::from_name(name).ok_or_else(|| {
+                let names: Vec<&str> = BoxFilter::ALL.iter().map(|f| f.name()).collect();
+                anyhow::anyhow!(
+                    "--filters: unknown filter {name:?} (expected one of {})",
+                    names.join(", ")
+                )
+            })
+        })
+        .collect()
 }
