@@ -1128,18 +1128,8 @@ pub fn plot_rmse_vs_dims(
             series: series(|a| a.rot_deg),
         },
     ];
-    side_by_side(path, &panels, (720, 520))
-}
-
-/// Draws each plot ([`plot::line_plot_image`]) and joins them left to
-/// right into one PNG written atomically at `path`.
-fn side_by_side(path: &Path, panels: &[LinePlot], size: (u32, u32)) -> Result<(), BoxesError> {
-    let mut canvas = image::RgbImage::new(size.0 * panels.len() as u32, size.1);
-    for (i, p) in panels.iter().enumerate() {
-        let img = plot::line_plot_image(path, p, size)?;
-        image::imageops::replace(&mut canvas, &img, (i as u32 * size.0) as i64, 0);
-    }
-    plot::write_png(path, &canvas).map_err(io_err(path))
+    plot::side_by_side(path, &panels, (720, 520))?;
+    Ok(())
 }
 
 /// Writes `summary.csv`, `summary.md` and `rmse_vs_dims.png` into `out`;
