@@ -31,6 +31,7 @@
 pub mod collision;
 pub mod layout;
 pub mod motion;
+pub mod scenario;
 pub mod visibility;
 
 use std::path::Path;
@@ -47,6 +48,7 @@ use thiserror::Error;
 
 use layout::{MOTION_CLEARANCE, StaticBox, Workspace};
 use motion::BoxMotion;
+pub use scenario::{Scenario, SequenceStats};
 use sequence::{ObjectDef, Sequence, SequenceError, SequenceMeta, SequenceWriter};
 use visibility::{VisibilityCheck, VisibilityStats};
 
@@ -122,8 +124,11 @@ pub struct SimConfig {
     /// by [`visibility::VISIBILITY_DOWNSAMPLE`]. A step that would hide a
     /// box more is rejected like a collision. 0 turns the constraint off
     /// (boxes then only start at least [`layout::MIN_INITIAL_VISIBLE`]
-    /// visible).
+    /// visible). The scripted scenarios (crowded, hidden) ignore it.
     pub min_visible: f64,
+    /// Which kind of scene ([`Scenario`]; default: independent smooth
+    /// motion).
+    pub scenario: Scenario,
 }
 
 impl Default for SimConfig {
@@ -140,6 +145,7 @@ impl Default for SimConfig {
             max_speed: 0.3,
             max_angular_speed: std::f64::consts::FRAC_PI_2,
             min_visible: 0.5,
+            scenario: Scenario::Default,
         }
     }
 }
@@ -210,6 +216,8 @@ pub struct SimMotion {
     pub poses: Vec<Vec<Isometry3<f64>>>,
     /// What generating the motion took and how often the constraints bit.
     pub stats: MotionStats,
+    /// The scenario it follows.
+    pub scenario: Scenario,
 }
 
 /// Counts from [`simulate_motion`].
@@ -248,6 +256,19 @@ impl SimMotion {
             .collect()
     }
 
+    /// The sequence's statistics (speeds, visible fractions), measured with
+    /// `camera`.
+    pub fn measure(&self, camera: &Camera) -> Result<SequenceStats, SimError> {
+        scenario::measure(
+            self.scenario,
+            camera,
+            &self.shapes,
+            &self.statics,
+            &self.times,
+            &self.poses,
+        )
+    }
+
     /// The sequence metadata: objects `box0`, `box1`, …, initial poses and
     /// the ground truth.
     pub fn meta(&self, camera: Camera, depth_scale: f64) -> SequenceMeta {
@@ -270,6 +291,10 @@ impl SimMotion {
     }
 }
 
+/// The name of the statistics file [`simulate_sequence`] writes beside
+/// `sequence.ron` ([`SequenceStats`], RON).
+pub const STATS_FILE: &str = "stats.ron";
+
 /// The RNG seed of the scene (sizes, placement, motion) for a user seed.
 fn scene_seed(seed: u64) -> u64 {
     // SplitMix64 finaliser of (seed, "scene"), so that the sensor noise
@@ -285,7 +310,19 @@ fn scene_seed(seed: u64) -> u64 {
 pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
     cfg.validate()?;
     let mut rng = ChaCha8Rng::seed_from_u64(scene_seed(cfg.seed));
-    let statics = layout::environment(&cfg.camera, cfg.table);
+    let mut statics = layout::environment(&cfg.camera, cfg.table);
+    let times: Vec<f64> = (0..cfg.frames).map(|i| i as f64 / cfg.fps).collect();
+    if let Some((shapes, extra, poses)) = scenario::scripted_motion(&mut rng, cfg, &times)? {
+        statics.extend(extra);
+        return Ok(SimMotion {
+            shapes,
+            statics,
+            times,
+            poses,
+            stats: MotionStats::default(),
+            scenario: cfg.scenario,
+        });
+    }
     let mut check =
         VisibilityCheck::reduced(&cfg.camera).map_err(|e| SimError::Render(e.to_string()))?;
     let placed = layout::place_boxes(
@@ -305,7 +342,12 @@ pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
     let mut motions: Vec<BoxMotion> = (0..cfg.boxes)
         .map(|_| BoxMotion::random(&mut rng, cfg.max_speed, cfg.max_angular_speed))
         .collect();
-    let times: Vec<f64> = (0..cfg.frames).map(|i| i as f64 / cfg.fps).collect();
+    if cfg.scenario == Scenario::Fast {
+        let duration = times.last().copied().unwrap_or(0.0);
+        for m in &mut motions {
+            m.bursts = scenario::Bursts::random(&mut rng, duration);
+        }
+    }
     let ws = Workspace::new(cfg.camera);
     let mut current: Vec<(Shape, Isometry3<f64>)> = placed;
     let mut poses = Vec::with_capacity(cfg.frames);
@@ -369,6 +411,7 @@ pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
         times,
         poses,
         stats,
+        scenario: cfg.scenario,
     })
 }
 
@@ -472,6 +515,14 @@ pub fn simulate_sequence(
     let writer = SequenceWriter::create(out_dir, cfg.camera, cfg.depth_scale)?;
     render_all(cfg, &motion, progress, |f, depth| {
         Ok(writer.write_frame(f, &depth)?)
+    })?;
+    // The statistics before `sequence.ron`, which marks the sequence done.
+    let stats = motion.measure(&cfg.camera)?;
+    let text = ron::ser::to_string_pretty(&stats, ron::ser::PrettyConfig::new())
+        .map_err(|e| SimError::Render(format!("{STATS_FILE}: {e}")))?;
+    let path = out_dir.join(STATS_FILE);
+    depth_render::atomic::write_atomic(&path, text.as_bytes()).map_err(|e| {
+        SimError::Render(format!("{}: {e}", path.display()))
     })?;
     Ok(writer.finish(&motion.meta(cfg.camera, cfg.depth_scale))?)
 }

@@ -15,6 +15,8 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::RngExt;
 
+use crate::scenario::Bursts;
+
 /// Sinusoids per coordinate.
 pub const TERMS: usize = 3;
 
@@ -96,6 +98,8 @@ pub struct BoxMotion {
     angular: SmoothSignal,
     /// +1 or −1: the direction the signals are followed in.
     pub direction: f64,
+    /// Speed bursts ([`crate::scenario::Scenario::Fast`]); none by default.
+    pub bursts: Bursts,
 }
 
 impl BoxMotion {
@@ -106,6 +110,7 @@ impl BoxMotion {
             linear: SmoothSignal::random(rng, max_speed),
             angular: SmoothSignal::random(rng, max_angular_speed),
             direction: 1.0,
+            bursts: Bursts::default(),
         }
     }
 
@@ -113,8 +118,11 @@ impl BoxMotion {
     /// `pose` (translation in the camera frame, rotation about the box
     /// centre in the box frame).
     pub fn step(&self, pose: &Isometry3<f64>, t0: f64, t1: f64) -> Isometry3<f64> {
-        let dp = self.linear.integral(t0, t1) * self.direction;
-        let dr = self.angular.integral(t0, t1) * self.direction;
+        // The burst gain is 1 outside bursts, so this is exactly the smooth
+        // motion then.
+        let k = self.direction * self.bursts.gain(0.5 * (t0 + t1));
+        let dp = self.linear.integral(t0, t1) * k;
+        let dr = self.angular.integral(t0, t1) * k;
         Isometry3::from_parts(
             Translation3::from(pose.translation.vector + dp),
             pose.rotation * UnitQuaternion::from_scaled_axis(dr),
