@@ -204,7 +204,7 @@ impl RobotDescription {
     pub fn from_ron_str(text: &str, origin: &str) -> Result<Self, RobotError> {
         let desc: RobotDescription = ron::from_str(text).map_err(|source| RobotError::Ron {
             origin: origin.to_owned(),
-            source,
+            source: Box::new(source),
         })?;
         desc.validate(origin)?;
         Ok(desc)

@@ -28,9 +28,9 @@ pub enum RobotError {
     Ron {
         /// Where the text came from.
         origin: String,
-        /// The parser's error, with its position.
+        /// The parser's error, with its position (boxed: it is large).
         #[source]
-        source: ron::error::SpannedError,
+        source: Box<ron::error::SpannedError>,
     },
     /// A description could not be written as RON.
     #[error("{origin}: cannot write RON: {source}")]

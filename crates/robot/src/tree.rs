@@ -194,12 +194,12 @@ impl KinematicTree {
         for (j, joint) in desc.joints.iter().enumerate() {
             let start = coordinate_joint.len();
             let dof = joint.kind.dof();
-            for i in 0..dof {
+            for (i, suffix) in FREE_COORDINATES.iter().enumerate().take(dof) {
                 coordinate_joint.push(j);
                 coordinate_names.push(if dof == 1 {
                     joint.name.clone()
                 } else {
-                    format!("{}.{}", joint.name, FREE_COORDINATES[i])
+                    format!("{}.{suffix}", joint.name)
                 });
                 let (lo, hi) = joint.kind.limits(i);
                 lower.push(lo);

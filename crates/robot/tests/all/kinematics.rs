@@ -95,7 +95,12 @@ fn prismatic_continuous_and_free_joints_move_as_documented() {
     let q = [0.25, 7.0, 0.1, 0.2, 0.3, r.x, r.y, r.z];
     let poses = tree.link_poses(&q).unwrap();
     assert!((poses[1].translation.vector - Vector3::new(1.0, 0.25, 0.0)).norm() < 1e-12);
-    assert!(pose_diff(&poses[2], &(poses[1] * Isometry3::from_parts(Translation3::identity(), rz(7.0)))) < 1e-12);
+    assert!(
+        pose_diff(
+            &poses[2],
+            &(poses[1] * Isometry3::from_parts(Translation3::identity(), rz(7.0)))
+        ) < 1e-12
+    );
     let floater = Isometry3::from_parts(
         Translation3::new(0.1, 0.2, 2.3),
         UnitQuaternion::from_scaled_axis(r),
@@ -140,8 +145,16 @@ fn two_arm_wam_chain_matches_the_dh_table() {
         for (i, row) in WAM_DH.iter().enumerate() {
             let j = tree.joint_index(&format!("{side}_j{}", i + 1)).unwrap();
             let c = tree.joint_coordinates(j).start;
-            assert!((tree.lower_limits()[c] - row.3).abs() < 1e-9, "{side} j{} lower", i + 1);
-            assert!((tree.upper_limits()[c] - row.4).abs() < 1e-9, "{side} j{} upper", i + 1);
+            assert!(
+                (tree.lower_limits()[c] - row.3).abs() < 1e-9,
+                "{side} j{} lower",
+                i + 1
+            );
+            assert!(
+                (tree.upper_limits()[c] - row.4).abs() < 1e-9,
+                "{side} j{} upper",
+                i + 1
+            );
         }
         let base = tree.link_index(&format!("{side}_base")).unwrap();
         let palm = tree.link_index(&format!("{side}_palm")).unwrap();
@@ -218,23 +231,39 @@ fn subtree_update_equals_full_forward_kinematics() {
 fn subtrees_and_layout_of_two_arm() {
     let (desc, tree) = two_arm();
     let names = |links: &[usize]| -> Vec<String> {
-        links.iter().map(|&l| tree.links()[l].name.clone()).collect()
+        links
+            .iter()
+            .map(|&l| tree.links()[l].name.clone())
+            .collect()
     };
     // The file is written parent-first, depth-first: link numbering is file order.
     for (l, link) in desc.links.iter().enumerate() {
         assert_eq!(tree.links()[l].name, link.name);
     }
     let j = tree.joint_index("left_f1_inner").unwrap();
-    assert_eq!(names(tree.joint_subtree(j)), ["left_f1_inner", "left_f1_outer"]);
+    assert_eq!(
+        names(tree.joint_subtree(j)),
+        ["left_f1_inner", "left_f1_outer"]
+    );
     let j1 = tree.joint_index("left_j1").unwrap();
     let sub = names(tree.joint_subtree(j1));
     assert_eq!(sub.len(), 17);
-    assert!(sub.iter().all(|n| n.starts_with("left_") && n != "left_base"));
+    assert!(
+        sub.iter()
+            .all(|n| n.starts_with("left_") && n != "left_base")
+    );
     // The boxes a joint moves are those of its subtree's links.
     let r = tree.joint_subtree_boxes(j1);
-    let expected: usize = tree.joint_subtree(j1).iter().map(|&l| tree.links()[l].boxes.len()).sum();
+    let expected: usize = tree
+        .joint_subtree(j1)
+        .iter()
+        .map(|&l| tree.links()[l].boxes.len())
+        .sum();
     assert_eq!(r.len(), expected);
-    assert!(r.clone().all(|b| tree.joint_subtree(j1).contains(&tree.boxes()[b].link)));
+    assert!(
+        r.clone()
+            .all(|b| tree.joint_subtree(j1).contains(&tree.boxes()[b].link))
+    );
     // Every parent precedes its child.
     for (l, link) in tree.links().iter().enumerate() {
         if let Some(p) = link.parent {
@@ -250,7 +279,10 @@ fn wrong_lengths_are_errors() {
     let q = vec![0.0; tree.dof() - 1];
     assert_eq!(
         tree.forward_kinematics(&q, &mut poses),
-        Err(KinematicsError::JointCount { expected: 30, got: 29 })
+        Err(KinematicsError::JointCount {
+            expected: 30,
+            got: 29
+        })
     );
     let q = vec![0.0; tree.dof()];
     let mut short = vec![Isometry3::identity(); 3];

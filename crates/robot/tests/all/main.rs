@@ -54,8 +54,16 @@ impl Rng {
             .iter()
             .zip(tree.upper_limits())
             .map(|(&lo, &hi)| {
-                let lo = if lo.is_finite() { lo } else { -std::f64::consts::PI };
-                let hi = if hi.is_finite() { hi } else { std::f64::consts::PI };
+                let lo = if lo.is_finite() {
+                    lo
+                } else {
+                    -std::f64::consts::PI
+                };
+                let hi = if hi.is_finite() {
+                    hi
+                } else {
+                    std::f64::consts::PI
+                };
                 self.range(lo, hi)
             })
             .collect()

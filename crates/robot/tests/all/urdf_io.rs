@@ -3,7 +3,7 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use robot::{JointKind, KinematicTree, Problem, RobotDescription, RobotError};
 
-use crate::{Rng, asset, assert_poses_eq, two_arm};
+use crate::{Rng, assert_poses_eq, asset, two_arm};
 
 #[test]
 fn three_link_urdf_imports() {
@@ -11,12 +11,20 @@ fn three_link_urdf_imports() {
     assert_eq!(desc.name, "three_link");
     let names: Vec<&str> = desc.links.iter().map(|l| l.name.as_str()).collect();
     assert_eq!(names, ["base", "link1", "link2", "link3"]);
-    assert_eq!(desc.links[3].boxes.len(), 1, "link3's collision box is used");
+    assert_eq!(
+        desc.links[3].boxes.len(),
+        1,
+        "link3's collision box is used"
+    );
     assert_eq!(desc.links[3].boxes[0].size, [0.04, 0.04, 0.2]);
     assert_eq!(desc.links[1].boxes[0].offset.xyz, [0.0, 0.0, 0.1]);
     assert_eq!(
         desc.joints[1].kind,
-        JointKind::Revolute { axis: [0.0, 1.0, 0.0], lower: -1.5, upper: 1.5 }
+        JointKind::Revolute {
+            axis: [0.0, 1.0, 0.0],
+            lower: -1.5,
+            upper: 1.5
+        }
     );
     let mut tree = KinematicTree::new(&desc).unwrap();
     assert_eq!(tree.dof(), 3);
@@ -27,7 +35,12 @@ fn three_link_urdf_imports() {
     tree.set_root_pose(root);
     let (a, b, c) = (0.4, 0.3, -0.5);
     let poses = tree.link_poses(&[a, b, c]).unwrap();
-    let rot = |axis, angle| Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&axis, angle));
+    let rot = |axis, angle| {
+        Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&axis, angle),
+        )
+    };
     let l1 = root * Isometry3::translation(0.0, 0.0, 0.05) * rot(Vector3::z_axis(), a);
     let l2 = l1 * Isometry3::translation(0.0, 0.0, 0.2) * rot(Vector3::y_axis(), b);
     let l3 = l2 * Isometry3::translation(0.0, 0.0, 0.3) * rot(Vector3::y_axis(), c);
@@ -49,7 +62,10 @@ fn export_then_import_round_trips() {
     assert_eq!(back.links, desc.links);
     assert_eq!(back.joints.len(), desc.joints.len());
     for (a, b) in back.joints.iter().zip(&desc.joints) {
-        assert_eq!((&a.name, &a.parent, &a.child, a.origin, a.kind), (&b.name, &b.parent, &b.child, b.origin, b.kind));
+        assert_eq!(
+            (&a.name, &a.parent, &a.child, a.origin, a.kind),
+            (&b.name, &b.parent, &b.child, b.origin, b.kind)
+        );
     }
     // URDF has no camera: the root pose comes back as the identity.
     assert_eq!(back.root_pose, robot::PoseDef::IDENTITY);
@@ -59,7 +75,12 @@ fn export_then_import_round_trips() {
     let mut rng = Rng::new(3);
     for _ in 0..10 {
         let q = rng.q(&tree);
-        assert_poses_eq(&back_tree.link_poses(&q).unwrap(), &tree.link_poses(&q).unwrap(), 1e-12, "two_arm");
+        assert_poses_eq(
+            &back_tree.link_poses(&q).unwrap(),
+            &tree.link_poses(&q).unwrap(),
+            1e-12,
+            "two_arm",
+        );
     }
 }
 
@@ -90,8 +111,18 @@ fn urdf_continuous_and_unbounded_revolute_joints_are_unbounded() {
             <limit effort="1" velocity="1"/></joint>
     </robot>"#;
     let desc = RobotDescription::from_urdf_str(urdf, "r.urdf").unwrap();
-    assert_eq!(desc.joints[0].kind, JointKind::Continuous { axis: [0.0, 0.0, 1.0] });
-    assert_eq!(desc.joints[1].kind, JointKind::Continuous { axis: [1.0, 0.0, 0.0] });
+    assert_eq!(
+        desc.joints[0].kind,
+        JointKind::Continuous {
+            axis: [0.0, 0.0, 1.0]
+        }
+    );
+    assert_eq!(
+        desc.joints[1].kind,
+        JointKind::Continuous {
+            axis: [1.0, 0.0, 0.0]
+        }
+    );
     let tree = KinematicTree::new(&desc).unwrap();
     assert_eq!(tree.lower_limits(), &[f64::NEG_INFINITY; 2]);
     assert_eq!(tree.upper_limits(), &[f64::INFINITY; 2]);
@@ -115,7 +146,8 @@ fn non_box_geometry_is_a_clear_error() {
         (r#"<mesh filename="package://arm/forearm.stl"/>"#, "mesh"),
         (r#"<capsule radius="0.05" length="0.3"/>"#, "capsule"),
     ] {
-        let err = RobotDescription::from_urdf_str(&urdf_with_geometry(geometry), "arm.urdf").unwrap_err();
+        let err =
+            RobotDescription::from_urdf_str(&urdf_with_geometry(geometry), "arm.urdf").unwrap_err();
         assert_eq!(err.field(), Some("link \"forearm\""), "{geometry}");
         assert_eq!(err.problem(), Some(&Problem::UnsupportedGeometry(name)));
         assert_eq!(
@@ -142,10 +174,16 @@ fn mimic_planar_and_malformed_urdf_are_errors() {
     let planar = r#"<robot name="r"><link name="a"/><link name="b"/>
         <joint name="p" type="planar"><parent link="a"/><child link="b"/></joint></robot>"#;
     let err = RobotDescription::from_urdf_str(planar, "p.urdf").unwrap_err();
-    assert_eq!(err.problem(), Some(&Problem::UnsupportedJointType("planar".into())));
+    assert_eq!(
+        err.problem(),
+        Some(&Problem::UnsupportedJointType("planar".into()))
+    );
 
     let err = RobotDescription::from_urdf_str("<robot name=\"r\"><link", "bad.urdf").unwrap_err();
-    assert!(matches!(err, RobotError::Urdf { ref origin, .. } if origin == "bad.urdf"), "{err}");
+    assert!(
+        matches!(err, RobotError::Urdf { ref origin, .. } if origin == "bad.urdf"),
+        "{err}"
+    );
     assert!(std::error::Error::source(&err).is_some());
 
     // URDF joints are validated like RON ones.
