@@ -255,8 +255,10 @@ impl RobotDescription {
         self.joints.iter().map(|j| j.kind.dof()).sum()
     }
 
-    /// Checks the description; `origin` names it in errors. The rules, in the
-    /// order they are checked (the first failure is reported):
+    /// Checks the description; `origin` names it in errors, together with
+    /// the field (see [`RobotError::Invalid`]). Checked item by item (root
+    /// pose, links, joints, tree shape, initial values, groups, points), the
+    /// first failure is reported:
     ///
     /// - every number (root pose, box sizes and offsets, joint origins, axes,
     ///   limits, initial values, points) is finite;
