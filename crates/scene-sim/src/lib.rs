@@ -345,7 +345,14 @@ pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
     if cfg.scenario == Scenario::Fast {
         let duration = times.last().copied().unwrap_or(0.0);
         for m in &mut motions {
-            m.bursts = scenario::Bursts::random(&mut rng, duration);
+            m.bursts = scenario::Bursts::random(
+                &mut rng,
+                duration,
+                (
+                    scenario::BURST_GAIN * cfg.max_speed,
+                    scenario::BURST_GAIN * cfg.max_angular_speed,
+                ),
+            );
         }
     }
     let ws = Workspace::new(cfg.camera);
@@ -521,9 +528,8 @@ pub fn simulate_sequence(
     let text = ron::ser::to_string_pretty(&stats, ron::ser::PrettyConfig::new())
         .map_err(|e| SimError::Render(format!("{STATS_FILE}: {e}")))?;
     let path = out_dir.join(STATS_FILE);
-    depth_render::atomic::write_atomic(&path, text.as_bytes()).map_err(|e| {
-        SimError::Render(format!("{}: {e}", path.display()))
-    })?;
+    depth_render::atomic::write_atomic(&path, text.as_bytes())
+        .map_err(|e| SimError::Render(format!("{}: {e}", path.display())))?;
     Ok(writer.finish(&motion.meta(cfg.camera, cfg.depth_scale))?)
 }
 
@@ -585,6 +591,158 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// No box ever interpenetrates another box or a static.
+    fn assert_no_interpenetration(m: &SimMotion) {
+        for (f, row) in m.poses.iter().enumerate() {
+            for i in 0..m.shapes.len() {
+                for s in &m.statics {
+                    assert!(
+                        !collision::boxes_intersect(&m.shapes[i], &row[i], &s.shape, &s.pose, 0.0),
+                        "frame {f}: box {i} is inside a static"
+                    );
+                }
+                for j in i + 1..m.shapes.len() {
+                    assert!(
+                        !collision::boxes_intersect(
+                            &m.shapes[i],
+                            &row[i],
+                            &m.shapes[j],
+                            &row[j],
+                            0.0
+                        ),
+                        "frame {f}: boxes {i} and {j} interpenetrate"
+                    );
+                }
+            }
+        }
+    }
+
+    fn scenario(s: Scenario, boxes: usize, frames: usize, seed: u64) -> SimConfig {
+        SimConfig {
+            scenario: s,
+            ..small(boxes, frames, seed)
+        }
+    }
+
+    #[test]
+    fn crowded_layers_sweep_past_each_other_and_hide_boxes() {
+        for seed in 0..2 {
+            let cfg = scenario(Scenario::Crowded, 12, 150, seed);
+            let m = simulate_motion(&cfg).unwrap();
+            assert_no_interpenetration(&m);
+            let depths: Vec<f64> = m.poses[0].iter().map(|p| p.translation.z).collect();
+            assert_eq!(
+                depths.iter().filter(|&&z| (z - 1.05).abs() < 1e-9).count(),
+                6
+            );
+            assert_eq!(
+                depths.iter().filter(|&&z| (z - 1.6).abs() < 1e-9).count(),
+                6
+            );
+            let st = m.measure(&cfg.camera).unwrap();
+            // The sweep peaks at max_speed; the vertical drift adds at most
+            // 0.02 m/s.
+            assert!(
+                st.speed_mps.max <= cfg.max_speed + 0.02 + 1e-9,
+                "{:?}",
+                st.speed_mps
+            );
+            assert!(
+                st.speed_mps.max >= 0.9 * cfg.max_speed,
+                "{:?}",
+                st.speed_mps
+            );
+            // Near boxes hide far ones for long stretches.
+            assert!(st.share_below_30 > 0.05, "{}", st.share_below_30);
+            assert!(
+                st.boxes.iter().any(|b| b.frames_below_30 >= 15),
+                "{:?}",
+                st.boxes
+            );
+            // Deterministic.
+            assert_eq!(simulate_motion(&cfg).unwrap().poses, m.poses);
+        }
+        let e = simulate_motion(&scenario(Scenario::Crowded, 200, 2, 0)).unwrap_err();
+        assert!(e.to_string().starts_with("boxes:"), "{e}");
+    }
+
+    #[test]
+    fn fast_bursts_reach_twice_the_bounds_and_no_more() {
+        let cfg = scenario(Scenario::Fast, 6, 300, 4);
+        let m = simulate_motion(&cfg).unwrap();
+        assert_no_interpenetration(&m);
+        let st = m.measure(&cfg.camera).unwrap();
+        let (v, w) = (
+            2.0 * cfg.max_speed,
+            (2.0 * cfg.max_angular_speed).to_degrees(),
+        );
+        assert!(
+            st.speed_mps.max >= 0.9 * v && st.speed_mps.max <= 1.05 * v,
+            "{:?}",
+            st.speed_mps
+        );
+        assert!(
+            st.angular_speed_dps.max >= 0.9 * w && st.angular_speed_dps.max <= 1.05 * w,
+            "{:?}",
+            st.angular_speed_dps
+        );
+        // The default keeps every box at least half visible, fast too.
+        assert_eq!(st.share_below_30, 0.0);
+        // Without bursts the same seed is the default scene, move for move.
+        let base = simulate_motion(&small(6, 300, 4)).unwrap();
+        assert_eq!(base.poses[0], m.poses[0]);
+        assert_ne!(base.poses, m.poses);
+    }
+
+    #[test]
+    fn hidden_boxes_vanish_behind_the_screen_for_about_a_second_and_come_back() {
+        let cfg = scenario(Scenario::Hidden, 12, 120, 2);
+        let m = simulate_motion(&cfg).unwrap();
+        assert_no_interpenetration(&m);
+        assert_eq!(m.statics.len(), 2, "wall and screen");
+        let mut check = VisibilityCheck::reduced(&cfg.camera).unwrap();
+        let vis: Vec<Vec<f64>> = m
+            .poses
+            .iter()
+            .map(|row| {
+                let scene: Vec<_> = m.shapes.iter().copied().zip(row.iter().copied()).collect();
+                check.fractions(&scene, &m.statics)
+            })
+            .collect();
+        let dt = 1.0 / cfg.fps;
+        let mut hidden_and_back = 0;
+        let mut spans = Vec::new();
+        for i in 0..cfg.boxes {
+            let v: Vec<f64> = vis.iter().map(|r| r[i]).collect();
+            assert!(v[0] > 0.3, "box {i} starts hidden");
+            // Longest hidden run, and whether the box is seen after it.
+            let (mut run, mut longest, mut end) = (0, 0, 0);
+            for (f, &x) in v.iter().enumerate() {
+                run = if x < 0.01 { run + 1 } else { 0 };
+                if run > longest {
+                    (longest, end) = (run, f);
+                }
+            }
+            spans.push(longest as f64 * dt);
+            if longest as f64 * dt >= 0.2 && v[end + 1..].iter().any(|&x| x > 0.3) {
+                hidden_and_back += 1;
+            }
+        }
+        assert!(
+            hidden_and_back >= 6,
+            "only {hidden_and_back} boxes hid and came back"
+        );
+        // Behind the screen a box is hidden for up to about a second; a
+        // nearer box crossing in front of it can add to that, so the claim
+        // is checked on the typical box.
+        spans.sort_by(f64::total_cmp);
+        assert!(spans[spans.len() / 2] <= 1.05, "hidden spans {spans:?}");
+        let st = m.measure(&cfg.camera).unwrap();
+        assert!(st.boxes.iter().any(|b| b.longest_hidden_s >= 0.5));
+        let e = simulate_motion(&scenario(Scenario::Hidden, 13, 2, 0)).unwrap_err();
+        assert!(e.to_string().starts_with("boxes:"), "{e}");
     }
 
     #[test]

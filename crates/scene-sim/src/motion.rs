@@ -118,11 +118,16 @@ impl BoxMotion {
     /// `pose` (translation in the camera frame, rotation about the box
     /// centre in the box frame).
     pub fn step(&self, pose: &Isometry3<f64>, t0: f64, t1: f64) -> Isometry3<f64> {
-        // The burst gain is 1 outside bursts, so this is exactly the smooth
-        // motion then.
-        let k = self.direction * self.bursts.gain(0.5 * (t0 + t1));
-        let dp = self.linear.integral(t0, t1) * k;
-        let dr = self.angular.integral(t0, t1) * k;
+        // The burst factors are 1 outside bursts, so this is exactly the
+        // smooth motion then.
+        let mid = 0.5 * (t0 + t1);
+        let (kl, ka) = self.bursts.factors(
+            mid,
+            self.linear.value(mid).norm(),
+            self.angular.value(mid).norm(),
+        );
+        let dp = self.linear.integral(t0, t1) * (self.direction * kl);
+        let dr = self.angular.integral(t0, t1) * (self.direction * ka);
         Isometry3::from_parts(
             Translation3::from(pose.translation.vector + dp),
             pose.rotation * UnitQuaternion::from_scaled_axis(dr),

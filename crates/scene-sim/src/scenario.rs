@@ -14,16 +14,19 @@
 //!   tumbling on its own, so that the near boxes hide the far ones, partly
 //!   or fully, for long stretches. The motion is scripted: the visibility
 //!   constraint does not apply.
-//! * **fast**: the default layout and motion law with speed bursts: each
-//!   box speeds up to [`BURST_GAIN`] times its smooth motion for about half
-//!   a second at random times (on average every [`BURST_INTERVAL`] s), so
-//!   that with the default bounds it reaches 0.6 m/s and 180°/s.
+//! * **fast**: the default layout and motion law with speed bursts: for
+//!   about half a second at random times (on average every
+//!   [`BURST_INTERVAL`] s) each box speeds up along its current motion
+//!   until, at the burst's peak, it moves at [`BURST_GAIN`] times the speed
+//!   bounds (0.6 m/s and 180°/s with the defaults).
 //! * **hidden**: a thin vertical screen ([`SCREEN_WIDTH`] wide,
 //!   [`SCREEN_DEPTH`] from the camera; rendered, not tracked) stands in the
 //!   middle of the view, and the boxes sweep sideways behind it at three
 //!   depths and four heights, each crossing it once at its peak speed at
-//!   its own time, fully hidden for up to about a second and then visible
-//!   again. At most 12 boxes. Scripted like *crowded*.
+//!   its own time, fully hidden for up to about a second behind it (longer
+//!   when a nearer box passes in front at the same time) and then visible
+//!   again; in long sequences they cross again every half period. At most
+//!   12 boxes. Scripted like *crowded*.
 
 use depth_render::{Camera, Shape};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -41,8 +44,12 @@ pub const CROWDED_DEPTHS: [f64; 2] = [1.05, 1.6];
 /// Sideways sweep amplitude of *crowded*, metres.
 pub const SWEEP_AMPLITUDE: f64 = 0.17;
 
-/// Speed gain of a *fast* burst.
+/// Peak speed of a *fast* burst, as a multiple of the speed bounds.
 pub const BURST_GAIN: f64 = 2.0;
+
+/// The most a burst multiplies a box's smooth velocity by (so that a box
+/// that was nearly still does not shoot off).
+pub const MAX_BOOST: f64 = 8.0;
 
 /// Mean time between the bursts of one box in *fast*, seconds.
 pub const BURST_INTERVAL: f64 = 2.0;
@@ -122,12 +129,14 @@ impl std::fmt::Display for Scenario {
 pub struct Bursts {
     /// Centre times of the bursts, seconds.
     centres: Vec<f64>,
+    /// Peak speed (m/s) and angular speed (rad/s) of a burst.
+    peak: (f64, f64),
 }
 
 impl Bursts {
     /// Random burst times over `[0, duration]`: exponential gaps of mean
     /// [`BURST_INTERVAL`].
-    pub fn random<R: rand::Rng>(rng: &mut R, duration: f64) -> Self {
+    pub fn random<R: rand::Rng>(rng: &mut R, duration: f64, peak: (f64, f64)) -> Self {
         let mut centres = Vec::new();
         let mut t = rng.random_range(0.0..BURST_INTERVAL);
         while t < duration + BURST_DURATION {
@@ -135,12 +144,33 @@ impl Bursts {
             let u: f64 = rng.random_range(f64::EPSILON..1.0);
             t += BURST_DURATION - BURST_INTERVAL * u.ln();
         }
-        Bursts { centres }
+        Bursts { centres, peak }
     }
 
-    /// The speed gain at time `t`: 1 outside the bursts, up to
-    /// [`BURST_GAIN`] at a burst's centre.
-    pub fn gain(&self, t: f64) -> f64 {
+    /// The factors on the smooth linear and angular velocity at time `t`,
+    /// whose magnitudes are `speed` and `angular`: 1 outside the bursts;
+    /// inside, blended (raised cosine) towards the factor that makes the
+    /// speed the burst's peak (never slowing a box down, at most
+    /// [`MAX_BOOST`]).
+    pub fn factors(&self, t: f64, speed: f64, angular: f64) -> (f64, f64) {
+        let p = self.pulse(t);
+        if p == 0.0 {
+            return (1.0, 1.0);
+        }
+        let boost = |v: f64, peak: f64| {
+            let full = if v > 0.0 {
+                (peak / v).min(MAX_BOOST)
+            } else {
+                1.0
+            };
+            1.0 + p * (full.max(1.0) - 1.0)
+        };
+        (boost(speed, self.peak.0), boost(angular, self.peak.1))
+    }
+
+    /// The burst envelope at time `t`: 0 outside the bursts, 1 at a
+    /// burst's centre.
+    pub fn pulse(&self, t: f64) -> f64 {
         let half = 0.5 * BURST_DURATION;
         let pulse = self
             .centres
@@ -154,7 +184,7 @@ impl Bursts {
                 }
             })
             .fold(0.0, f64::max);
-        1.0 + (BURST_GAIN - 1.0) * pulse
+        pulse
     }
 }
 
@@ -226,7 +256,11 @@ pub(crate) fn scripted_motion<R: rand::Rng>(
     let statics = match cfg.scenario {
         Scenario::Hidden => vec![StaticBox {
             shape: Shape::Box {
-                size: [SCREEN_WIDTH, 2.0 * half_view(&cfg.camera, SCREEN_DEPTH).1 + 1.0, 0.02],
+                size: [
+                    SCREEN_WIDTH,
+                    2.0 * half_view(&cfg.camera, SCREEN_DEPTH).1 + 1.0,
+                    0.02,
+                ],
             },
             pose: Isometry3::translation(0.0, 0.0, SCREEN_DEPTH),
         }],
@@ -318,16 +352,25 @@ fn hidden<R: rand::Rng>(
     }
     let omega = cfg.max_speed / HIDDEN_SWEEP;
     let n = cfg.boxes;
-    // Crossing times spread over the sequence after its first second, so
-    // every box starts in view.
-    let start = duration.min(1.0);
+    // The first crossings are spread over the part of the first half
+    // period in which every box starts well to the side of the screen
+    // (|x(0)| ≥ 0.75 of the sweep); later ones follow every half period.
+    let _ = duration;
+    let (first, last) = if omega > 0.0 {
+        (
+            0.75f64.asin() / omega,
+            (std::f64::consts::PI - 0.75f64.asin()) / omega,
+        )
+    } else {
+        (0.0, 0.0)
+    };
     let mut out = Vec::with_capacity(n);
     for i in 0..n {
         let (d, r) = (i % HIDDEN_DEPTHS.len(), i / HIDDEN_DEPTHS.len());
         let z = HIDDEN_DEPTHS[d];
         let (_, hh) = half_view(&cfg.camera, z);
         let row_gap = 0.4 * hh;
-        let t_cross = start + (i as f64 + 0.5) / n as f64 * (duration - start);
+        let t_cross = first + (i as f64 + 0.5) / n as f64 * (last - first);
         let dir = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
         out.push((
             box_within(rng, 0.95 * row_gap.min(0.3)),
@@ -426,7 +469,8 @@ pub fn measure(
     times: &[f64],
     poses: &[Vec<Isometry3<f64>>],
 ) -> Result<SequenceStats, SimError> {
-    let mut check = VisibilityCheck::reduced(camera).map_err(|e| SimError::Render(e.to_string()))?;
+    let mut check =
+        VisibilityCheck::reduced(camera).map_err(|e| SimError::Render(e.to_string()))?;
     let n = shapes.len();
     let frames = poses.len();
     let mut visible = vec![Vec::with_capacity(frames); n];
@@ -499,16 +543,23 @@ mod tests {
     }
 
     #[test]
-    fn bursts_double_the_speed_at_their_centres_only() {
+    fn bursts_reach_their_peak_at_their_centres_only() {
         let b = Bursts {
             centres: vec![1.0],
+            peak: (0.6, 3.0),
         };
-        assert!((b.gain(1.0) - BURST_GAIN).abs() < 1e-12);
-        assert_eq!(b.gain(1.0 + BURST_DURATION), 1.0);
-        assert!(b.gain(1.1) > 1.0 && b.gain(1.1) < BURST_GAIN);
+        // At the centre the factor makes the speed the peak.
+        let (kl, ka) = b.factors(1.0, 0.2, 1.0);
+        assert!((kl - 3.0).abs() < 1e-12 && (ka - 3.0).abs() < 1e-12);
+        // Never slower, never more than MAX_BOOST.
+        assert_eq!(b.factors(1.0, 0.9, 4.0), (1.0, 1.0));
+        assert_eq!(b.factors(1.0, 0.01, 0.0).0, MAX_BOOST);
+        assert_eq!(b.factors(1.0 + BURST_DURATION, 0.2, 1.0), (1.0, 1.0));
+        let (k, _) = b.factors(1.1, 0.2, 1.0);
+        assert!(k > 1.0 && k < 3.0);
         use rand::SeedableRng as _;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let r = Bursts::random(&mut rng, 20.0);
+        let r = Bursts::random(&mut rng, 20.0, (0.6, 3.0));
         assert!(r.centres.len() >= 4, "{:?}", r.centres);
     }
 

@@ -8,7 +8,7 @@ use anyhow::Context;
 use depth_render::Camera;
 use indicatif::{ProgressBar, ProgressStyle};
 use kinect_sim::KinectConfig;
-use scene_sim::{SimConfig, SimError, simulate_sequence};
+use scene_sim::{Scenario, SequenceStats, SimConfig, SimError, simulate_sequence};
 
 /// Flags of `cpf-tracker simulate`.
 #[derive(clap::Args)]
@@ -65,6 +65,17 @@ pub struct Args {
     /// visible).
     #[arg(long, default_value_t = 0.5)]
     pub min_visible: f64,
+    /// Kind of scene: default (boxes floating independently), crowded (two
+    /// depth layers, about 1.05 m and 1.6 m, sweeping sideways past each
+    /// other at up to --max-speed, so near boxes hide far ones for long
+    /// stretches), fast (the default with speed bursts to twice
+    /// --max-speed and --max-angular-speed) or hidden (boxes crossing
+    /// behind a thin screen, fully hidden for up to about a second; at most
+    /// 12 boxes). crowded and hidden follow a scripted motion and ignore
+    /// --min-visible. Every sequence records its speeds and visible
+    /// fractions in OUT/stats.ron.
+    #[arg(long, default_value = "default", value_parser = parse_scenario)]
+    pub scenario: Scenario,
     /// Do not show a progress bar or the summary line.
     #[arg(long, short)]
     pub quiet: bool,
@@ -114,6 +125,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         max_speed: args.max_speed,
         max_angular_speed: args.max_angular_speed.to_radians(),
         min_visible: args.min_visible,
+        scenario: args.scenario,
     };
     let progress = if args.quiet {
         ProgressBar::hidden()
@@ -145,14 +157,44 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     if !args.quiet {
         eprintln!(
-            "wrote {} frames of {} boxes ({}×{}) to {} in {:.1} s",
+            "wrote {} frames of {} boxes ({}×{}, {} scenario) to {} in {:.1} s",
             seq.frame_count(),
             seq.objects().len(),
             cfg.camera.width,
             cfg.camera.height,
+            cfg.scenario,
             args.out.display(),
             start.elapsed().as_secs_f64()
         );
+        let stats_path = args.out.join(scene_sim::STATS_FILE);
+        if let Ok(stats) = std::fs::read_to_string(&stats_path)
+            .map_err(|e| e.to_string())
+            .and_then(|t| ron::from_str::<SequenceStats>(&t).map_err(|e| e.to_string()))
+        {
+            let hidden = stats
+                .boxes
+                .iter()
+                .map(|b| b.longest_hidden_s)
+                .fold(0.0, f64::max);
+            eprintln!(
+                "speed p50/p90/max {:.2}/{:.2}/{:.2} m/s, angular p90/max {:.0}/{:.0} °/s, {:.1} % of box-frames under 30 % visible, longest fully hidden {:.2} s ({})",
+                stats.speed_mps.p50,
+                stats.speed_mps.p90,
+                stats.speed_mps.max,
+                stats.angular_speed_dps.p90,
+                stats.angular_speed_dps.max,
+                100.0 * stats.share_below_30,
+                hidden,
+                stats_path.display()
+            );
+        }
     }
     Ok(())
+}
+
+/// `--scenario`.
+fn parse_scenario(s: &str) -> Result<Scenario, String> {
+    Scenario::from_name(s.trim()).ok_or_else(|| {
+        format!("unknown scenario {s:?} (expected default, crowded, fast or hidden)")
+    })
 }
