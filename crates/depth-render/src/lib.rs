@@ -54,6 +54,7 @@ pub mod pose;
 pub mod raster;
 pub mod rect;
 pub mod scene;
+pub mod visibility;
 
 pub use backend::{Backend, BackendChoice, BackendInfo, BatchRenderer, PixelFn, Renderer};
 pub use camera::Camera;

@@ -7,7 +7,7 @@ use rand::RngExt;
 use rand_distr::StandardNormal;
 
 use super::collision::boxes_intersect;
-use super::visibility::VisibilityCheck;
+use super::visibility::{Posed, VisibilityCheck};
 
 /// Shortest and longest box edge, metres.
 pub const EDGE_RANGE: (f64, f64) = (0.06, 0.25);
@@ -43,6 +43,11 @@ pub struct StaticBox {
 }
 
 /// The static set: the wall behind the boxes and an optional table below.
+/// The statics as (shape, pose) pairs, as [`VisibilityCheck`] takes them.
+pub fn posed(statics: &[StaticBox]) -> Vec<Posed> {
+    statics.iter().map(|s| (s.shape, s.pose)).collect()
+}
+
 pub fn environment(camera: &Camera, table: bool) -> Vec<StaticBox> {
     // Cover the frustum at the wall's depth with room to spare.
     let half_w = WALL_Z * camera.cx.max(camera.width as f64 - 1.0 - camera.cx) / camera.fx;
@@ -162,7 +167,7 @@ pub fn visible_fractions(
     statics: &[StaticBox],
 ) -> Vec<f64> {
     match VisibilityCheck::new(camera) {
-        Ok(mut check) => check.fractions(boxes, statics),
+        Ok(mut check) => check.fractions(boxes, &posed(statics)),
         Err(_) => vec![0.0; boxes.len()],
     }
 }
@@ -184,6 +189,7 @@ pub fn place_boxes<R: rand::Rng>(
     check: &mut VisibilityCheck,
     min_visible: f64,
 ) -> Result<Vec<(Shape, Isometry3<f64>)>, usize> {
+    let fixed = posed(statics);
     let ws = Workspace::new(*camera);
     let min_visible = min_visible.max(MIN_INITIAL_VISIBLE);
     let mut placed: Vec<(Shape, Isometry3<f64>)> = Vec::with_capacity(count);
@@ -223,7 +229,7 @@ pub fn place_boxes<R: rand::Rng>(
                 continue;
             }
             placed.push((shape, pose));
-            let visible = check.all_at_least(&placed, statics, min_visible, i);
+            let visible = check.all_at_least(&placed, &fixed, min_visible, i);
             placed.pop();
             if visible {
                 found = Some((shape, pose));

@@ -32,7 +32,7 @@ pub mod collision;
 pub mod layout;
 pub mod motion;
 pub mod scenario;
-pub mod visibility;
+pub use depth_render::visibility;
 
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -360,6 +360,7 @@ pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
     let mut poses = Vec::with_capacity(cfg.frames);
     poses.push(current.iter().map(|(_, p)| *p).collect::<Vec<_>>());
     let mut stats = MotionStats::default();
+    let fixed = layout::posed(&statics);
     for f in 1..cfg.frames {
         let (t0, t1) = (times[f - 1], times[f]);
         for i in 0..cfg.boxes {
@@ -386,7 +387,7 @@ pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
                 if cfg.min_visible > 0.0 {
                     let old = current[i].1;
                     current[i].1 = cand;
-                    let visible = check.all_at_least(current, &statics, cfg.min_visible, i);
+                    let visible = check.all_at_least(current, &fixed, cfg.min_visible, i);
                     if !visible {
                         current[i].1 = old;
                         stats.rejected_visibility += 1;
@@ -708,7 +709,7 @@ mod tests {
             .iter()
             .map(|row| {
                 let scene: Vec<_> = m.shapes.iter().copied().zip(row.iter().copied()).collect();
-                check.fractions(&scene, &m.statics)
+                check.fractions(&scene, &layout::posed(&m.statics))
             })
             .collect();
         let dt = 1.0 / cfg.fps;

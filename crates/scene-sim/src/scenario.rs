@@ -473,11 +473,12 @@ pub fn measure(
         VisibilityCheck::reduced(camera).map_err(|e| SimError::Render(e.to_string()))?;
     let n = shapes.len();
     let frames = poses.len();
+    let fixed = layout::posed(statics);
     let mut visible = vec![Vec::with_capacity(frames); n];
     for row in poses {
         let scene: Vec<(Shape, Isometry3<f64>)> =
             shapes.iter().copied().zip(row.iter().copied()).collect();
-        for (v, f) in visible.iter_mut().zip(check.fractions(&scene, statics)) {
+        for (v, f) in visible.iter_mut().zip(check.fractions(&scene, &fixed)) {
             v.push(f);
         }
     }

@@ -5,9 +5,26 @@
 //! angle of R_est⁻¹·R_gt·S minimised over the box's symmetry rotations S (the
 //! rotations of the object frame that map the box onto itself: 180° about
 //! each axis for distinct edges, more when edges are equal).
+//!
+//! Hidden is not lost: with each box-frame's visible fraction
+//! ([`MetricsAccumulator::add_frame_visible`]), the metrics also give the
+//! RMSE over the box-frames at least [`VISIBLE_FOR_RMSE`] visible, and the
+//! share of the box-frames at least [`VISIBLE_FOR_LOST`] visible whose
+//! translation error exceeds [`LOST_DISTANCE`] (boxes that could be seen
+//! but were not tracked).
 
 use depth_render::Shape;
 use nalgebra::{Isometry3, Matrix3, Rotation3, UnitQuaternion};
+
+/// Least visible fraction of a box-frame counted in the visible-only RMSE.
+pub const VISIBLE_FOR_RMSE: f64 = 0.3;
+
+/// Least visible fraction of a box-frame counted in the lost share.
+pub const VISIBLE_FOR_LOST: f64 = 0.5;
+
+/// Translation error (metres) beyond which a visible box-frame counts as
+/// lost.
+pub const LOST_DISTANCE: f64 = 0.03;
 
 /// Two edge lengths closer than this (metres) count as equal for symmetry.
 pub const EQUAL_EDGE_TOLERANCE: f64 = 1e-9;
@@ -88,6 +105,33 @@ pub struct TrackingMetrics {
     pub per_object: Vec<ErrorSummary>,
     /// Pooled over every frame and object.
     pub all: ErrorSummary,
+    /// Per object, over its box-frames at least [`VISIBLE_FOR_RMSE`]
+    /// visible (`samples` 0 and NaN errors without visibility).
+    pub per_object_visible: Vec<ErrorSummary>,
+    /// Pooled over the box-frames at least [`VISIBLE_FOR_RMSE`] visible.
+    pub visible: ErrorSummary,
+    /// Per object, the lost share (see [`TrackingMetrics::lost`]).
+    pub per_object_lost: Vec<LostShare>,
+    /// Of the box-frames at least [`VISIBLE_FOR_LOST`] visible, those off
+    /// by more than [`LOST_DISTANCE`].
+    pub lost: LostShare,
+}
+
+/// How many well-visible box-frames were off by more than
+/// [`LOST_DISTANCE`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LostShare {
+    /// Box-frames at least [`VISIBLE_FOR_LOST`] visible.
+    pub visible: usize,
+    /// Of those, off by more than [`LOST_DISTANCE`].
+    pub off: usize,
+}
+
+impl LostShare {
+    /// `off / visible` (NaN when nothing was visible enough).
+    pub fn share(&self) -> f64 {
+        self.off as f64 / self.visible as f64
+    }
 }
 
 /// Accumulates squared errors per object over frames.
@@ -97,6 +141,10 @@ pub struct MetricsAccumulator {
     sum_t2: Vec<f64>,
     sum_r2: Vec<f64>,
     count: Vec<usize>,
+    vis_t2: Vec<f64>,
+    vis_r2: Vec<f64>,
+    vis_count: Vec<usize>,
+    lost: Vec<LostShare>,
 }
 
 impl MetricsAccumulator {
@@ -108,6 +156,10 @@ impl MetricsAccumulator {
             sum_t2: vec![0.0; n],
             sum_r2: vec![0.0; n],
             count: vec![0; n],
+            vis_t2: vec![0.0; n],
+            vis_r2: vec![0.0; n],
+            vis_count: vec![0; n],
+            lost: vec![LostShare::default(); n],
         }
     }
 
@@ -116,6 +168,26 @@ impl MetricsAccumulator {
     /// # Panics
     /// If the slices do not have one pose per object.
     pub fn add_frame(&mut self, est: &[Isometry3<f64>], gt: &[Isometry3<f64>]) {
+        self.add(est, gt, None);
+    }
+
+    /// Adds one frame with each object's visible fraction in it (from
+    /// [`depth_render::visibility::VisibilityCheck`]), for the visible-only
+    /// metrics.
+    ///
+    /// # Panics
+    /// If the slices do not have one entry per object.
+    pub fn add_frame_visible(
+        &mut self,
+        est: &[Isometry3<f64>],
+        gt: &[Isometry3<f64>],
+        visible: &[f64],
+    ) {
+        assert_eq!(visible.len(), self.count.len(), "one fraction per object");
+        self.add(est, gt, Some(visible));
+    }
+
+    fn add(&mut self, est: &[Isometry3<f64>], gt: &[Isometry3<f64>], visible: Option<&[f64]>) {
         assert_eq!(est.len(), self.count.len(), "one estimate per object");
         assert_eq!(
             gt.len(),
@@ -128,6 +200,18 @@ impl MetricsAccumulator {
             self.sum_t2[i] += te * te;
             self.sum_r2[i] += re * re;
             self.count[i] += 1;
+            let Some(v) = visible.map(|v| v[i]) else {
+                continue;
+            };
+            if v >= VISIBLE_FOR_RMSE {
+                self.vis_t2[i] += te * te;
+                self.vis_r2[i] += re * re;
+                self.vis_count[i] += 1;
+            }
+            if v >= VISIBLE_FOR_LOST {
+                self.lost[i].visible += 1;
+                self.lost[i].off += usize::from(te > LOST_DISTANCE);
+            }
         }
     }
 
@@ -146,7 +230,26 @@ impl MetricsAccumulator {
             self.sum_r2.iter().sum(),
             self.count.iter().sum(),
         );
-        TrackingMetrics { per_object, all }
+        let per_object_visible = (0..self.count.len())
+            .map(|i| summary(self.vis_t2[i], self.vis_r2[i], self.vis_count[i]))
+            .collect();
+        let visible = summary(
+            self.vis_t2.iter().sum(),
+            self.vis_r2.iter().sum(),
+            self.vis_count.iter().sum(),
+        );
+        let lost = LostShare {
+            visible: self.lost.iter().map(|l| l.visible).sum(),
+            off: self.lost.iter().map(|l| l.off).sum(),
+        };
+        TrackingMetrics {
+            per_object,
+            all,
+            per_object_visible,
+            visible,
+            per_object_lost: self.lost.clone(),
+            lost,
+        }
     }
 }
 
@@ -219,5 +322,33 @@ mod tests {
         assert_eq!(m.per_object[1].trans_rmse_m, 0.0);
         assert!((m.all.trans_rmse_m - (25e-6f64 / 4.0).sqrt()).abs() < 1e-12);
         assert_eq!(m.all.samples, 4);
+        // Without visibility there are no visible-only samples.
+        assert_eq!(m.visible.samples, 0);
+        assert_eq!(m.lost, LostShare::default());
+    }
+
+    #[test]
+    fn hidden_box_frames_are_left_out_and_lost_ones_counted() {
+        let shapes = [boxed(0.1, 0.2, 0.3), boxed(0.1, 0.2, 0.3)];
+        let mut acc = MetricsAccumulator::new(&shapes);
+        let at = |x: f64| {
+            Isometry3::from_parts(Translation3::new(x, 0.0, 1.0), UnitQuaternion::identity())
+        };
+        let gt = [at(0.0), at(0.0)];
+        // Box 0: 10 cm off while hidden (10 % visible), then 1 cm off at
+        // 40 % and 4 cm off at 90 %. Box 1 exact and fully visible.
+        acc.add_frame_visible(&[at(0.1), at(0.0)], &gt, &[0.1, 1.0]);
+        acc.add_frame_visible(&[at(0.01), at(0.0)], &gt, &[0.4, 1.0]);
+        acc.add_frame_visible(&[at(0.04), at(0.0)], &gt, &[0.9, 1.0]);
+        let m = acc.finish();
+        assert_eq!(m.all.samples, 6);
+        assert_eq!(m.per_object_visible[0].samples, 2);
+        let want = ((0.01f64.powi(2) + 0.04f64.powi(2)) / 2.0).sqrt();
+        assert!((m.per_object_visible[0].trans_rmse_m - want).abs() < 1e-12);
+        assert_eq!(m.visible.samples, 5);
+        // At ≥ 50 %: box 0 once (off by 4 cm > 3 cm), box 1 three times.
+        assert_eq!(m.per_object_lost[0], LostShare { visible: 1, off: 1 });
+        assert_eq!(m.lost, LostShare { visible: 4, off: 1 });
+        assert!((m.lost.share() - 0.25).abs() < 1e-12);
     }
 }

@@ -22,6 +22,7 @@ use cpf::{
     BlockOrder, Blocks, CoordinateParticleFilter, Criterion, DegeneratePolicy, FilterConfig,
     Scheme, equal_budget,
 };
+use depth_render::visibility::VisibilityCheck;
 use depth_render::{BackendChoice, Camera, Renderer, Shape};
 use nalgebra::Isometry3;
 
@@ -30,6 +31,11 @@ use crate::pose::weighted_mean_pose;
 use crate::process::NOISE_PER_BODY;
 use crate::rigid_model::{ModelConfig, ParticleCache, RigidModel, RigidState, Scoring};
 use sequence::{Sequence, SequenceError};
+
+/// How much nearer than a box (metres) the observed depth must be for a
+/// pixel of it to count as hidden by something untracked (visible-only
+/// metrics).
+pub const OCCLUDER_MARGIN: f32 = 0.05;
 
 /// Which filter runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -343,6 +349,14 @@ fn track_in_pool(
     let times = seq.times().to_vec();
     let mut poses = Vec::with_capacity(frames);
     let mut metrics = seq.ground_truth().map(|_| MetricsAccumulator::new(&shapes));
+    // Each box's visible fraction per frame, for the visible-only metrics:
+    // the ground truth rendered with and without the other boxes at the
+    // tracking resolution, and a pixel also counts as hidden where the
+    // observation is nearer than the box (an occluder that is not tracked).
+    let mut visibility = match seq.ground_truth() {
+        Some(_) => Some(VisibilityCheck::new(&cam).map_err(TrackError::Renderer)?),
+        None => None,
+    };
     let mut tracking = 0.0f64;
     let mut resamples = 0;
     let mut particle_poses = Vec::with_capacity(particles);
@@ -376,8 +390,15 @@ fn track_in_pool(
             est.push(m);
         }
         tracking += t0.elapsed().as_secs_f64();
-        if let (Some(acc), Some(gt)) = (metrics.as_mut(), seq.ground_truth()) {
-            acc.add_frame(&est, &gt[f]);
+        if let (Some(acc), Some(gt), Some(check)) =
+            (metrics.as_mut(), seq.ground_truth(), visibility.as_mut())
+        {
+            let posed: Vec<(Shape, Isometry3<f64>)> =
+                shapes.iter().copied().zip(gt[f].iter().copied()).collect();
+            let visible = check
+                .fractions_observed(&posed, &small, OCCLUDER_MARGIN)
+                .map_err(TrackError::Renderer)?;
+            acc.add_frame_visible(&est, &gt[f], &visible);
         }
         poses.push(est);
         progress(f + 1, frames);

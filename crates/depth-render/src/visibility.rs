@@ -1,5 +1,5 @@
 //! How much of each box the camera sees: the simulator's visibility
-//! constraint.
+//! constraint (`scene-sim`) and the tracker's visible-only error metrics.
 //!
 //! The *visible fraction* of a box is the number of image pixels it covers
 //! in the full scene (in front of every other box and the statics) divided
@@ -21,10 +21,12 @@
 //! the simulator uses: it costs one scene render plus one silhouette render
 //! per box for each tested configuration.
 
-use depth_render::{Camera, NO_SURFACE, PixelRect, Rasterizer, RenderError, Shape};
 use nalgebra::Isometry3;
 
-use super::layout::StaticBox;
+use crate::{Camera, NO_SURFACE, PixelRect, Rasterizer, RenderError, Shape};
+
+/// A shape and its camera-from-shape pose.
+pub type Posed = (Shape, Isometry3<f64>);
 
 /// Downsampling of the camera used by [`VisibilityCheck::reduced`] (when the
 /// image stays at least [`VISIBILITY_MIN_WIDTH`] wide).
@@ -110,20 +112,32 @@ impl VisibilityCheck {
 
     /// Renders the scene (every box and static) into the image part of the
     /// canvas.
-    fn render_scene(&mut self, boxes: &[(Shape, Isometry3<f64>)], statics: &[StaticBox]) {
+    fn render_scene(&mut self, boxes: &[Posed], statics: &[Posed]) {
         self.stats.scene_renders += 1;
         self.raster.clear(self.image, &mut self.scene);
         for (s, p) in boxes {
             self.raster.draw_box(s, p, self.image, &mut self.scene);
         }
-        for s in statics {
-            self.raster
-                .draw_box(&s.shape, &s.pose, self.image, &mut self.scene);
+        for (s, p) in statics {
+            self.raster.draw_box(s, p, self.image, &mut self.scene);
         }
     }
 
     /// The visible fraction of `shape` at `pose` in the scene last rendered.
     fn fraction(&mut self, shape: &Shape, pose: &Isometry3<f64>) -> f64 {
+        self.fraction_with(shape, pose, None)
+    }
+
+    /// [`VisibilityCheck::fraction`]; with `observed = Some((depth, tol))`
+    /// an image pixel also counts as hidden where the observed depth (this
+    /// check's camera, row-major) is finite, positive and more than `tol`
+    /// nearer than the box.
+    fn fraction_with(
+        &mut self,
+        shape: &Shape,
+        pose: &Isometry3<f64>,
+        observed: Option<(&[f32], f32)>,
+    ) -> f64 {
         self.stats.silhouette_renders += 1;
         let Some(rect) = self.raster.footprint(shape, pose) else {
             // Nowhere on the canvas (or behind the camera): not visible.
@@ -143,7 +157,14 @@ impl VisibilityCheck {
                 if d.is_finite() {
                     own += 1;
                     if in_rows && (im.x0..=im.x1).contains(&col) {
-                        seen += usize::from(d <= self.scene[k]);
+                        let front = d <= self.scene[k];
+                        let occluded = observed.is_some_and(|(obs, tol)| {
+                            let i = (row - im.y0) as usize * self.camera.width as usize
+                                + (col - im.x0) as usize;
+                            let o = obs[i];
+                            o.is_finite() && o > 0.0 && o < d - tol
+                        });
+                        seen += usize::from(front && !occluded);
                     }
                 }
             }
@@ -164,11 +185,42 @@ impl VisibilityCheck {
     /// one entirely outside the canvas or behind the camera as invisible.
     pub fn fractions(
         &mut self,
-        boxes: &[(Shape, Isometry3<f64>)],
-        statics: &[StaticBox],
+        boxes: &[Posed],
+        statics: &[Posed],
     ) -> Vec<f64> {
         self.render_scene(boxes, statics);
         boxes.iter().map(|(s, p)| self.fraction(s, p)).collect()
+    }
+
+    /// Every box's visible fraction among `boxes` alone, where in addition a
+    /// pixel counts as hidden if `observed` (a depth image, metres, at this
+    /// check's camera; 0, NaN or ∞ = no reading) is more than `tolerance`
+    /// metres nearer than the box there: something that is not one of the
+    /// boxes (an untracked occluder) stands in front of it. A tracker knows
+    /// its objects and the observation but not the rest of the scene; this
+    /// is how it can tell a hidden object from a lost one.
+    pub fn fractions_observed(
+        &mut self,
+        boxes: &[Posed],
+        observed: &[f32],
+        tolerance: f32,
+    ) -> Result<Vec<f64>, RenderError> {
+        if observed.len() != self.camera.pixel_count() {
+            return Err(RenderError::Invalid {
+                field: "observed".into(),
+                reason: format!(
+                    "{} depth values for a {}×{} camera",
+                    observed.len(),
+                    self.camera.width,
+                    self.camera.height
+                ),
+            });
+        }
+        self.render_scene(boxes, &[]);
+        Ok(boxes
+            .iter()
+            .map(|(s, p)| self.fraction_with(s, p, Some((observed, tolerance))))
+            .collect())
     }
 
     /// Whether every box is at least `min` visible. Checks `first` first
@@ -176,8 +228,8 @@ impl VisibilityCheck {
     /// first box below `min`.
     pub fn all_at_least(
         &mut self,
-        boxes: &[(Shape, Isometry3<f64>)],
-        statics: &[StaticBox],
+        boxes: &[Posed],
+        statics: &[Posed],
         min: f64,
         first: usize,
     ) -> bool {
@@ -241,6 +293,31 @@ mod tests {
         assert_eq!(after.scene_renders - before.scene_renders, 1);
         assert_eq!(after.silhouette_renders - before.silhouette_renders, 1);
         assert!(check.all_at_least(&[front, half], &[], 0.3, 0));
+    }
+
+    #[test]
+    fn an_unknown_occluder_in_the_observation_hides_too() {
+        let cam = Camera::KINECT_V1.downsample(8);
+        let mut check = VisibilityCheck::new(&cam).unwrap();
+        let b = (cube(0.3), Isometry3::translation(0.0, 0.0, 1.5));
+        let far = vec![3.0f32; cam.pixel_count()];
+        assert_eq!(check.fractions_observed(&[b], &far, 0.05).unwrap(), vec![1.0]);
+        // No readings at all: nothing is known to be in front.
+        let none = vec![0.0f32; cam.pixel_count()];
+        assert_eq!(check.fractions_observed(&[b], &none, 0.05).unwrap(), vec![1.0]);
+        // A screen at 1 m over the left half of the image hides about half.
+        let mut half = far.clone();
+        for r in 0..cam.height as usize {
+            for c in 0..(cam.width as usize / 2) {
+                half[r * cam.width as usize + c] = 1.0;
+            }
+        }
+        let v = check.fractions_observed(&[b], &half, 0.05).unwrap();
+        assert!((v[0] - 0.5).abs() < 0.15, "{v:?}");
+        // Depth at the box's own surface is not an occluder.
+        let own = vec![1.35f32; cam.pixel_count()];
+        assert_eq!(check.fractions_observed(&[b], &own, 0.05).unwrap(), vec![1.0]);
+        assert!(check.fractions_observed(&[b], &own[1..], 0.05).is_err());
     }
 
     #[test]
