@@ -42,6 +42,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use crate::csv_io::{self, fixed};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
 use crate::experiments::shard::{self, Mode, Published, ShardError};
+use crate::experiments::store::{self, Record, Store, StoreError};
 use crate::plot::{self, LinePlot, PlotError, Series};
 use cpf::{BlockOrder, Criterion, Scheme};
 use scene_sim::{SimConfig, SimError, simulate_sequence};
@@ -56,7 +57,7 @@ use tracker::track::{
 pub const CSV_HEADER: &str = "boxes,dims,filter,blocks,run,trans_rmse_mm,rot_rmse_deg,ms_per_frame";
 
 /// The name of the parameter record inside the output directory.
-pub const PARAMS_FILE: &str = "params.ron";
+pub use crate::experiments::store::PARAMS_FILE;
 
 /// The files [`write_outputs`] writes, relative to the output directory.
 pub const OUTPUT_FILES: [&str; 3] = ["summary.csv", "summary.md", "rmse_vs_dims.png"];
@@ -73,69 +74,11 @@ pub enum BoxesError {
         /// What is wrong with it.
         message: String,
     },
-    /// The output directory holds a run with different parameters.
-    #[error(
-        "{field}: {path} was made with {field} = {recorded}, not {requested} (use --force to start over, or another --out)"
-    )]
-    Mismatch {
-        /// The field (flag) that differs.
-        field: &'static str,
-        /// The `params.ron` file.
-        path: PathBuf,
-        /// The recorded value.
-        recorded: String,
-        /// The requested value.
-        requested: String,
-    },
-    /// A file of the output directory is not what this experiment writes.
-    #[error("{}: {message}", path.display())]
-    BadFile {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong with it.
-        message: String,
-    },
-    /// A `params.ron` that is not a parameter record of this experiment.
-    #[error(
-        "{}: not a parameter record of `experiment boxes` ({source}); use --force to start over, or another --out",
-        path.display()
-    )]
-    Params {
-        /// The `params.ron` file.
-        path: PathBuf,
-        /// The parser's error (boxed: it is large).
-        #[source]
-        source: Box<ron::error::SpannedError>,
-    },
-    /// The parameters could not be serialised to RON.
-    #[error("{}: cannot serialise the parameters: {source}", path.display())]
-    Serialise {
-        /// The `params.ron` file.
-        path: PathBuf,
-        /// The serialiser's error.
-        #[source]
-        source: ron::Error,
-    },
-    /// A cell file under `cells/` that cannot be read back.
-    #[error("{}: {reason} (delete it to recompute the cell)", path.display())]
-    Cell {
-        /// The cell file.
-        path: PathBuf,
-        /// What is wrong with it.
-        reason: String,
-        /// The CSV reader's error, where there is one.
-        #[source]
-        source: Option<csv::Error>,
-    },
-    /// Reading or writing a file failed.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file or directory.
-        path: PathBuf,
-        /// The I/O error.
-        #[source]
-        source: std::io::Error,
-    },
+    /// The store (`params.ron`, `cells/`, `sequences/`) or one of its
+    /// files: other parameters, an unreadable record or cell, or an I/O
+    /// error.
+    #[error(transparent)]
+    Store(#[from] StoreError),
     /// Simulating a sequence failed.
     #[error("simulating {boxes} boxes: {source}")]
     Simulate {
@@ -180,10 +123,7 @@ pub enum BoxesError {
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> BoxesError + '_ {
-    move |source| BoxesError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
+    move |source| store::io_err(path)(source).into()
 }
 
 /// The three filters of the experiment.
@@ -460,10 +400,13 @@ fn filter_from_name<'de, D: Deserializer<'de>>(d: D) -> Result<BoxFilter, D::Err
 /// Parses the contents of a cell file (`bytes`, read from `path`): the
 /// header [`CSV_HEADER`], then one row with finite metrics.
 fn parse_cell(path: &Path, bytes: &[u8]) -> Result<CellRow, BoxesError> {
-    let bad = |reason: String, source: Option<csv::Error>| BoxesError::Cell {
-        path: path.to_path_buf(),
-        reason,
-        source,
+    let bad = |reason: String, source: Option<csv::Error>| -> BoxesError {
+        StoreError::Cell {
+            path: path.to_path_buf(),
+            reason,
+            source,
+        }
+        .into()
     };
     let mut reader = csv::Reader::from_reader(bytes);
     let header_ok = reader
@@ -565,141 +508,49 @@ impl ParamsFile {
             order: cfg.order.to_string(),
         }
     }
+}
 
-    /// The first field that differs: (name, recorded, requested).
-    fn first_difference(&self, want: &ParamsFile) -> Option<(&'static str, String, String)> {
-        let list = |v: &[usize]| {
-            v.iter()
-                .map(|x| x.to_string())
-                .collect::<Vec<_>>()
-                .join(",")
-        };
-        let diffs = [
-            ("boxes", list(&self.boxes), list(&want.boxes)),
-            ("runs", self.runs.to_string(), want.runs.to_string()),
-            ("frames", self.frames.to_string(), want.frames.to_string()),
-            ("evals", self.evals.to_string(), want.evals.to_string()),
-            ("filters", self.filters.join(","), want.filters.join(",")),
-            ("seed", self.seed.to_string(), want.seed.to_string()),
-            (
-                "downsample",
-                self.downsample.to_string(),
-                want.downsample.to_string(),
-            ),
-            ("scheme", self.scheme.clone(), want.scheme.clone()),
-            (
-                "resample-when",
-                self.resample_when.clone(),
-                want.resample_when.clone(),
-            ),
-            ("order", self.order.clone(), want.order.clone()),
-        ];
-        diffs.into_iter().find(|(_, a, b)| a != b)
+impl Record for ParamsFile {
+    fn fields(&self) -> Vec<(&'static str, String)> {
+        vec![
+            ("boxes", store::list(&self.boxes)),
+            ("runs", self.runs.to_string()),
+            ("frames", self.frames.to_string()),
+            ("evals", self.evals.to_string()),
+            ("filters", self.filters.join(",")),
+            ("seed", self.seed.to_string()),
+            ("downsample", self.downsample.to_string()),
+            ("scheme", self.scheme.clone()),
+            ("resample-when", self.resample_when.clone()),
+            ("order", self.order.clone()),
+        ]
     }
 }
 
 /// Writes `bytes` to `path` atomically ([`depth_render::atomic`]).
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), BoxesError> {
-    depth_render::atomic::write_atomic(path, bytes).map_err(io_err(path))
+    Ok(store::write_atomic(path, bytes)?)
 }
 
-/// Reads `DIR/params.ron` and compares it with `want`: `Ok(None)` when the
-/// directory holds no store (no `params.ron`, `cells/` or `sequences/`),
-/// `Ok(Some(text))` (the file's text) when it records `want`, and otherwise
-/// the error a run without `--force` reports: the first field that differs,
-/// an unreadable record, or leftovers of an unrecorded run.
-fn recorded_params(want: &ParamsFile, out: &Path) -> Result<Option<String>, BoxesError> {
-    let path = out.join(PARAMS_FILE);
-    let mut read_again = true;
-    loop {
-        match std::fs::read_to_string(&path) {
-            Ok(text) => {
-                let have = ron::from_str::<ParamsFile>(&text).map_err(|e| BoxesError::Params {
-                    path: path.clone(),
-                    source: Box::new(e),
-                })?;
-                if let Some((field, recorded, requested)) = have.first_difference(want) {
-                    return Err(BoxesError::Mismatch {
-                        field,
-                        path,
-                        recorded,
-                        requested,
-                    });
-                }
-                return Ok(Some(text));
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                let leftover = ["cells", "sequences"]
-                    .into_iter()
-                    .map(|l| out.join(l))
-                    .find(|p| p.exists());
-                match leftover {
-                    None => return Ok(None),
-                    // A shard starting at the same time writes params.ron
-                    // before it creates cells/: read it again once.
-                    Some(_) if read_again => read_again = false,
-                    Some(p) => {
-                        return Err(BoxesError::BadFile {
-                            path: p,
-                            message: format!(
-                                "exists but {PARAMS_FILE} does not, so its parameters are unknown; use --force to start over, or another --out"
-                            ),
-                        });
-                    }
-                }
-            }
-            Err(e) => return Err(io_err(&path)(e)),
-        }
+/// The store in `out`: `params.ron`, the leftovers `cells/` and
+/// `sequences/`, and the summaries.
+fn store_in(out: &Path) -> Store<'_> {
+    Store {
+        dir: out,
+        experiment: "boxes",
+        leftovers: &["cells", "sequences"],
+        outputs: &OUTPUT_FILES,
     }
 }
 
 /// Checks `DIR/params.ron` against `cfg` and writes it if missing or
-/// different. Without `force`, a recorded run with other parameters is an
-/// error naming the first field that differs, and leftovers of an
-/// unrecorded run (`cells/`, `sequences/` without `params.ron`) are an
-/// error too. With `force`, those leftovers are deleted and the run starts
-/// over. Safe for several shards at once (same parameters): the record is
-/// written atomically, so a reader sees the old or the new file, both
-/// whole.
+/// different ([`Store::prepare`]). Without `force`, a recorded run with
+/// other parameters is an error naming the first field that differs, and
+/// leftovers of an unrecorded run (`cells/`, `sequences/` without
+/// `params.ron`) are an error too. With `force`, those leftovers are
+/// deleted and the run starts over. Safe for several shards at once.
 fn prepare_dir(cfg: &BoxesConfig, out: &Path, force: bool) -> Result<(), BoxesError> {
-    std::fs::create_dir_all(out).map_err(io_err(out))?;
-    let want = ParamsFile::of(cfg);
-    let path = out.join(PARAMS_FILE);
-    let recorded = match recorded_params(&want, out) {
-        Ok(r) => r,
-        Err(
-            BoxesError::Mismatch { .. } | BoxesError::Params { .. } | BoxesError::BadFile { .. },
-        ) if force => {
-            for leftover in ["cells", "sequences"] {
-                let p = out.join(leftover);
-                match std::fs::remove_dir_all(&p) {
-                    Ok(()) => {}
-                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                    Err(e) => return Err(io_err(&p)(e)),
-                }
-            }
-            for name in OUTPUT_FILES {
-                let p = out.join(name);
-                match std::fs::remove_file(&p) {
-                    Ok(()) => {}
-                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                    Err(e) => return Err(io_err(&p)(e)),
-                }
-            }
-            None
-        }
-        Err(e) => return Err(e),
-    };
-    let text =
-        ron::ser::to_string_pretty(&want, ron::ser::PrettyConfig::new()).map_err(|source| {
-            BoxesError::Serialise {
-                path: path.clone(),
-                source,
-            }
-        })?;
-    if recorded.as_deref() != Some(text.as_str()) {
-        write_atomic(&path, text.as_bytes())?;
-    }
+    store_in(out).prepare(&ParamsFile::of(cfg), force)?;
     let cells = out.join("cells");
     std::fs::create_dir_all(&cells).map_err(io_err(&cells))
 }
@@ -717,7 +568,7 @@ fn read_cell(
         || row.dims != NOISE_PER_BODY * boxes
         || row.blocks != blocks_of(filter, boxes)
     {
-        return Err(BoxesError::Cell {
+        return Err(StoreError::Cell {
             path: path.to_path_buf(),
             reason: format!(
                 "holds the cell ({} boxes, {}, run {}), not ({boxes} boxes, {}, run {run})",
@@ -727,7 +578,8 @@ fn read_cell(
                 filter.name()
             ),
             source: None,
-        });
+        }
+        .into());
     }
     Ok(row)
 }
@@ -786,7 +638,7 @@ pub fn run_mode(
     let cells_dir = out.join("cells");
     if mode == Mode::Merge {
         // Read-only: the record must match; nothing is written but the outputs.
-        recorded_params(&ParamsFile::of(cfg), out)?;
+        store_in(out).recorded(&ParamsFile::of(cfg))?;
     } else {
         prepare_dir(cfg, out, force)?;
     }
@@ -881,10 +733,11 @@ pub fn run_mode(
                 }
                 let Some(seq) = seq.as_ref() else {
                     // Unreachable: a missing cell marks its sequence needed.
-                    return Err(BoxesError::BadFile {
+                    return Err(StoreError::BadFile {
                         path,
                         message: "disappeared while the experiment ran".into(),
-                    });
+                    }
+                    .into());
                 };
                 progress.set_message(format!(
                     "{n} boxes, {}, run {}/{}",
@@ -893,7 +746,7 @@ pub fn run_mode(
                     cfg.runs
                 ));
                 let row = track_cell(cfg, seq, n, f, r, progress)?;
-                let bytes = csv_io::to_csv([&row]).map_err(|e| BoxesError::Cell {
+                let bytes = csv_io::to_csv([&row]).map_err(|e| StoreError::Cell {
                     path: path.clone(),
                     reason: e.to_string(),
                     source: Some(e),
@@ -939,10 +792,7 @@ fn obtain_sequence(sim: &SimConfig, dir: &Path) -> Result<Published<Sequence>, B
                     source,
                 })
         },
-        |path, source| BoxesError::Io {
-            path: path.to_path_buf(),
-            source,
-        },
+        |path, source| io_err(path)(source),
     )
 }
 
@@ -1357,9 +1207,9 @@ mod tests {
             ..cfg.clone()
         };
         match run(&other, dir.path(), false, &hidden) {
-            Err(BoxesError::Mismatch {
+            Err(BoxesError::Store(StoreError::Mismatch {
                 field: "frames", ..
-            }) => {}
+            })) => {}
             r => panic!("expected a frames mismatch, got {r:?}"),
         }
         let d = run(&other, dir.path(), true, &hidden).unwrap();

@@ -72,6 +72,7 @@ use cpf::{BlockOrder, Criterion, Scheme};
 use crate::csv_io::{self, display, fixed};
 use crate::experiments::boxes::BoxFilter;
 use crate::experiments::linear_gaussian::{self, ErrorStats};
+use crate::experiments::store::{self, Record, Store, StoreError};
 use crate::plot::{self, LinePlot, PlotError, Series};
 use sequence::{Sequence, SequenceDef, SequenceError};
 use tracker::metrics::{rotation_error, symmetry_rotations};
@@ -85,7 +86,7 @@ pub const CSV_HEADER: &str = "sequence,filter,run,trans_dev_mm,rot_dev_deg";
 pub const RUN_HEADER: &str = "frame,object,tx,ty,tz,qx,qy,qz,qw";
 
 /// The name of the parameter record inside the output directory.
-pub const PARAMS_FILE: &str = "params.ron";
+pub use crate::experiments::store::PARAMS_FILE;
 
 /// The directory of the run files inside the output directory.
 pub const RUNS_DIR: &str = "runs";
@@ -122,49 +123,10 @@ pub enum ConsistencyError {
         #[source]
         source: SequenceError,
     },
-    /// The output directory holds a run with different parameters.
-    #[error(
-        "{field}: {path} was made with {field} = {recorded}, not {requested} (use --force to start over, or another --out)"
-    )]
-    Mismatch {
-        /// The field (flag) that differs.
-        field: &'static str,
-        /// The `params.ron` file.
-        path: PathBuf,
-        /// The recorded value.
-        recorded: String,
-        /// The requested value.
-        requested: String,
-    },
-    /// A path of the output directory is not what this experiment writes.
-    #[error("{}: {message}", path.display())]
-    BadFile {
-        /// The file or directory.
-        path: PathBuf,
-        /// What is wrong with it.
-        message: String,
-    },
-    /// A `params.ron` that is not a parameter record of this experiment.
-    #[error(
-        "{}: not a parameter record of `experiment consistency` ({source}); use --force to start over, or another --out",
-        path.display()
-    )]
-    Params {
-        /// The `params.ron` file.
-        path: PathBuf,
-        /// The parser's error (boxed: it is large).
-        #[source]
-        source: Box<ron::error::SpannedError>,
-    },
-    /// The parameters could not be serialised to RON.
-    #[error("{}: cannot serialise the parameters: {source}", path.display())]
-    Serialise {
-        /// The `params.ron` file.
-        path: PathBuf,
-        /// The serialiser's error.
-        #[source]
-        source: ron::Error,
-    },
+    /// The store (`params.ron`, `runs/`) or one of its files: other
+    /// parameters, an unreadable record, or an I/O error.
+    #[error(transparent)]
+    Store(#[from] StoreError),
     /// A run file under `runs/` that cannot be read back.
     #[error("{}: {reason} (delete it to track the run again)", path.display())]
     RunFile {
@@ -184,15 +146,6 @@ pub enum ConsistencyError {
         /// The CSV writer's error.
         #[source]
         source: csv::Error,
-    },
-    /// Reading or writing a file failed.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file or directory.
-        path: PathBuf,
-        /// The I/O error.
-        #[source]
-        source: std::io::Error,
     },
     /// Tracking failed.
     #[error("tracking {} with {filter}, run {run}: {source}", dir.display())]
@@ -224,10 +177,7 @@ pub enum ConsistencyError {
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ConsistencyError + '_ {
-    move |source| ConsistencyError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
+    move |source| store::io_err(path)(source).into()
 }
 
 /// The experiment's inputs and budget.
@@ -735,48 +685,27 @@ impl ParamsFile {
             order: cfg.order.to_string(),
         }
     }
+}
 
-    /// The first field that differs: (name, recorded, requested).
-    fn first_difference(&self, want: &ParamsFile) -> Option<(&'static str, String, String)> {
-        let diffs = [
-            (
-                "sequences",
-                self.sequences.join(" "),
-                want.sequences.join(" "),
-            ),
-            ("runs", self.runs.to_string(), want.runs.to_string()),
-            ("filters", self.filters.join(","), want.filters.join(",")),
-            ("evals", self.evals.to_string(), want.evals.to_string()),
-            (
-                "downsample",
-                self.downsample.to_string(),
-                want.downsample.to_string(),
-            ),
-            ("seed", self.seed.to_string(), want.seed.to_string()),
-            ("scheme", self.scheme.clone(), want.scheme.clone()),
-            (
-                "resample-when",
-                self.resample_when.clone(),
-                want.resample_when.clone(),
-            ),
-            ("order", self.order.clone(), want.order.clone()),
-        ];
-        diffs.into_iter().find(|(_, a, b)| a != b)
+impl Record for ParamsFile {
+    fn fields(&self) -> Vec<(&'static str, String)> {
+        vec![
+            ("sequences", self.sequences.join(" ")),
+            ("runs", self.runs.to_string()),
+            ("filters", self.filters.join(",")),
+            ("evals", self.evals.to_string()),
+            ("downsample", self.downsample.to_string()),
+            ("seed", self.seed.to_string()),
+            ("scheme", self.scheme.clone()),
+            ("resample-when", self.resample_when.clone()),
+            ("order", self.order.clone()),
+        ]
     }
 }
 
 /// Writes `bytes` to `path` atomically ([`depth_render::atomic`]).
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ConsistencyError> {
-    depth_render::atomic::write_atomic(path, bytes).map_err(io_err(path))
-}
-
-/// Removes the file `path` if it exists.
-fn remove_file(path: &Path) -> Result<(), ConsistencyError> {
-    match std::fs::remove_file(path) {
-        Ok(()) => Ok(()),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
-        Err(e) => Err(io_err(path)(e)),
-    }
+    Ok(store::write_atomic(path, bytes)?)
 }
 
 /// Refuses an output path that exists but is not a directory.
@@ -798,69 +727,25 @@ fn check_out(out: &Path) -> Result<(), ConsistencyError> {
 fn prepare_dir(cfg: &ConsistencyConfig, out: &Path, force: bool) -> Result<(), ConsistencyError> {
     check_out(out)?;
     let want = ParamsFile::of(cfg);
-    let path = out.join(PARAMS_FILE);
-    let runs_dir = out.join(RUNS_DIR);
-    let mut start_over = false;
-    match std::fs::read_to_string(&path) {
-        Ok(text) => match ron::from_str::<ParamsFile>(&text) {
-            Ok(have) => {
-                if let Some((field, recorded, requested)) = have.first_difference(&want) {
-                    if !force {
-                        return Err(ConsistencyError::Mismatch {
-                            field,
-                            path,
-                            recorded,
-                            requested,
-                        });
-                    }
-                    start_over = true;
-                }
-            }
-            Err(e) => {
-                if !force {
-                    return Err(ConsistencyError::Params {
-                        path,
-                        source: Box::new(e),
-                    });
-                }
-                start_over = true;
-            }
-        },
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            if runs_dir.exists() {
-                if !force {
-                    return Err(ConsistencyError::BadFile {
-                        path: runs_dir,
-                        message: format!(
-                            "exists but {PARAMS_FILE} does not, so its parameters are unknown; use --force to start over, or another --out"
-                        ),
-                    });
-                }
-                start_over = true;
-            }
-        }
-        // Not a directory (or unreadable): report the directory.
-        Err(e) => return Err(io_err(&path)(e)),
-    }
+    let store = Store {
+        dir: out,
+        experiment: "consistency",
+        leftovers: &[RUNS_DIR],
+        outputs: &OUTPUT_FILES,
+    };
+    let start_over = match store.recorded(&want) {
+        Ok(_) => false,
+        Err(e) if force && e.starts_over() => true,
+        Err(e) => return Err(e.into()),
+    };
     std::fs::create_dir_all(out).map_err(io_err(out))?;
-    for name in OUTPUT_FILES {
-        remove_file(&out.join(name))?;
-    }
+    store.remove_outputs()?;
     if start_over {
-        match std::fs::remove_dir_all(&runs_dir) {
-            Ok(()) => {}
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-            Err(e) => return Err(io_err(&runs_dir)(e)),
-        }
+        store.remove_leftovers()?;
     }
-    let text =
-        ron::ser::to_string_pretty(&want, ron::ser::PrettyConfig::new()).map_err(|source| {
-            ConsistencyError::Serialise {
-                path: path.clone(),
-                source,
-            }
-        })?;
-    write_atomic(&path, text.as_bytes())?;
+    // Always (re)written, even when it records these parameters already.
+    store.write_params(&want, None)?;
+    let runs_dir = out.join(RUNS_DIR);
     std::fs::create_dir_all(&runs_dir).map_err(io_err(&runs_dir))
 }
 
@@ -1415,7 +1300,7 @@ mod tests {
             ..cfg.clone()
         };
         match run(&other, &out, false, &hidden) {
-            Err(ConsistencyError::Mismatch { field: "evals", .. }) => {}
+            Err(ConsistencyError::Store(StoreError::Mismatch { field: "evals", .. })) => {}
             r => panic!("expected an evals mismatch, got {r:?}"),
         }
         // The refusal left the finished outputs alone.

@@ -39,6 +39,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::csv_io::{self, display, fixed};
 use crate::experiments::shard::{Mode, ShardError};
+use crate::experiments::store::{self, Record, Store, StoreError};
 use crate::plot::{self, Heatmap, LinePlot, PlotError, Series};
 
 /// What can go wrong in the study.
@@ -56,72 +57,13 @@ pub enum LgError {
     /// A filter failed (should not happen for a validated config).
     #[error("filter: {0}")]
     Filter(#[from] FilterError),
-    /// Writing a result file failed.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The I/O error.
-        #[source]
-        source: std::io::Error,
-    },
     /// Drawing a plot failed.
     #[error(transparent)]
     Plot(#[from] PlotError),
-    /// The output directory holds a run with different parameters.
-    #[error(
-        "{field}: {path} was made with {field} = {recorded}, not {requested} (use --force to start over, or another --out)"
-    )]
-    Mismatch {
-        /// The field (flag) that differs.
-        field: &'static str,
-        /// The `params.ron` file.
-        path: PathBuf,
-        /// The recorded value.
-        recorded: String,
-        /// The requested value.
-        requested: String,
-    },
-    /// A file of the output directory is not what this study writes.
-    #[error("{}: {message}", path.display())]
-    BadFile {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong with it.
-        message: String,
-    },
-    /// A `params.ron` that is not a parameter record of this study.
-    #[error(
-        "{}: not a parameter record of `experiment linear-gaussian` ({source}); use --force to start over, or another --out",
-        path.display()
-    )]
-    Params {
-        /// The `params.ron` file.
-        path: PathBuf,
-        /// The parser's error (boxed: it is large).
-        #[source]
-        source: Box<ron::error::SpannedError>,
-    },
-    /// The parameters could not be serialised to RON.
-    #[error("{}: cannot serialise the parameters: {source}", path.display())]
-    Serialise {
-        /// The `params.ron` file.
-        path: PathBuf,
-        /// The serialiser's error.
-        #[source]
-        source: ron::Error,
-    },
-    /// A cell file under `cells/` that cannot be read back.
-    #[error("{}: {reason} (delete it to recompute the cell)", path.display())]
-    Cell {
-        /// The cell file.
-        path: PathBuf,
-        /// What is wrong with it.
-        reason: String,
-        /// The CSV reader's error, where there is one.
-        #[source]
-        source: Option<csv::Error>,
-    },
+    /// The store (`params.ron`, `cells/`) or one of its files: other
+    /// parameters, an unreadable record or cell, or an I/O error.
+    #[error(transparent)]
+    Store(#[from] StoreError),
     /// `--shard` / `--merge` misused (a bad value, or with `--force`).
     #[error(transparent)]
     Shard(#[from] ShardError),
@@ -143,10 +85,7 @@ pub enum LgError {
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> LgError + '_ {
-    move |source| LgError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
+    move |source| store::io_err(path)(source).into()
 }
 
 /// The study's grid and budget.
@@ -524,7 +463,7 @@ pub fn run(cfg: &LgConfig, progress: &(dyn Fn() + Sync)) -> Result<LgResults, Lg
 pub const CELL_HEADER: &str = "dim,rho,run,step,kalman,pf,cpf_exact,cpf_approx";
 
 /// The name of the parameter record inside the output directory.
-pub const PARAMS_FILE: &str = "params.ron";
+pub use crate::experiments::store::PARAMS_FILE;
 
 /// One row of a cell file (see [`CELL_HEADER`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -573,10 +512,13 @@ fn parse_cell(
     steps: usize,
     (dim, rho, run): (usize, f64, usize),
 ) -> Result<Trajectory, LgError> {
-    let bad = |reason: String, source: Option<csv::Error>| LgError::Cell {
-        path: path.to_path_buf(),
-        reason,
-        source,
+    let bad = |reason: String, source: Option<csv::Error>| -> LgError {
+        StoreError::Cell {
+            path: path.to_path_buf(),
+            reason,
+            source,
+        }
+        .into()
     };
     let mut reader = csv::Reader::from_reader(bytes);
     let header_ok = reader
@@ -648,121 +590,41 @@ impl ParamsFile {
             resample_when: cfg.criterion.to_string(),
         }
     }
+}
 
-    /// The first field that differs: (name, recorded, requested).
-    fn first_difference(&self, want: &ParamsFile) -> Option<(&'static str, String, String)> {
-        fn list<T: std::fmt::Display>(v: &[T]) -> String {
-            v.iter()
-                .map(|x| x.to_string())
-                .collect::<Vec<_>>()
-                .join(",")
-        }
-        let diffs = [
-            ("dims", list(&self.dims), list(&want.dims)),
-            ("rhos", list(&self.rhos), list(&want.rhos)),
-            ("runs", self.runs.to_string(), want.runs.to_string()),
-            ("steps", self.steps.to_string(), want.steps.to_string()),
-            ("evals", self.evals.to_string(), want.evals.to_string()),
-            ("seed", self.seed.to_string(), want.seed.to_string()),
-            ("scheme", self.scheme.clone(), want.scheme.clone()),
-            (
-                "resample-when",
-                self.resample_when.clone(),
-                want.resample_when.clone(),
-            ),
-        ];
-        diffs.into_iter().find(|(_, a, b)| a != b)
+impl Record for ParamsFile {
+    fn fields(&self) -> Vec<(&'static str, String)> {
+        vec![
+            ("dims", store::list(&self.dims)),
+            ("rhos", store::list(&self.rhos)),
+            ("runs", self.runs.to_string()),
+            ("steps", self.steps.to_string()),
+            ("evals", self.evals.to_string()),
+            ("seed", self.seed.to_string()),
+            ("scheme", self.scheme.clone()),
+            ("resample-when", self.resample_when.clone()),
+        ]
     }
 }
 
-/// Reads `DIR/params.ron` and compares it with `want`: `Ok(None)` when the
-/// directory holds no store (no `params.ron`, no `cells/`), `Ok(Some(text))`
-/// (the file's text) when it records `want`, and otherwise the error a run
-/// without `--force` reports.
-fn recorded_params(want: &ParamsFile, out: &Path) -> Result<Option<String>, LgError> {
-    let path = out.join(PARAMS_FILE);
-    let mut read_again = true;
-    loop {
-        match std::fs::read_to_string(&path) {
-            Ok(text) => {
-                let have = ron::from_str::<ParamsFile>(&text).map_err(|e| LgError::Params {
-                    path: path.clone(),
-                    source: Box::new(e),
-                })?;
-                if let Some((field, recorded, requested)) = have.first_difference(want) {
-                    return Err(LgError::Mismatch {
-                        field,
-                        path,
-                        recorded,
-                        requested,
-                    });
-                }
-                return Ok(Some(text));
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                let cells = out.join("cells");
-                if !cells.exists() {
-                    return Ok(None);
-                }
-                if !read_again {
-                    return Err(LgError::BadFile {
-                        path: cells,
-                        message: format!(
-                            "exists but {PARAMS_FILE} does not, so its parameters are unknown; use --force to start over, or another --out"
-                        ),
-                    });
-                }
-                // A shard starting at the same time writes params.ron
-                // before it creates cells/: read it again once.
-                read_again = false;
-            }
-            Err(e) => return Err(io_err(&path)(e)),
-        }
+/// The store in `out`: `params.ron`, the leftover `cells/` and the
+/// summaries.
+fn store_in(out: &Path) -> Store<'_> {
+    Store {
+        dir: out,
+        experiment: "linear-gaussian",
+        leftovers: &["cells"],
+        outputs: &OUTPUT_FILES,
     }
 }
 
 /// Checks `DIR/params.ron` against `cfg` and writes it if missing or
 /// different; with `force`, a store of other (or unknown) parameters is
-/// deleted (`cells/` and the outputs) and the run starts over. Safe for
-/// several shards at once (same parameters): the record is written
-/// atomically.
+/// deleted (`cells/` and the outputs) and the run starts over
+/// ([`Store::prepare`]). Safe for several shards at once (same
+/// parameters): the record is written atomically.
 fn prepare_dir(cfg: &LgConfig, out: &Path, force: bool) -> Result<(), LgError> {
-    std::fs::create_dir_all(out).map_err(io_err(out))?;
-    let want = ParamsFile::of(cfg);
-    let path = out.join(PARAMS_FILE);
-    let recorded = match recorded_params(&want, out) {
-        Ok(r) => r,
-        Err(LgError::Mismatch { .. } | LgError::Params { .. } | LgError::BadFile { .. })
-            if force =>
-        {
-            let cells = out.join("cells");
-            match std::fs::remove_dir_all(&cells) {
-                Ok(()) => {}
-                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                Err(e) => return Err(io_err(&cells)(e)),
-            }
-            for name in OUTPUT_FILES {
-                let p = out.join(name);
-                match std::fs::remove_file(&p) {
-                    Ok(()) => {}
-                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                    Err(e) => return Err(io_err(&p)(e)),
-                }
-            }
-            None
-        }
-        Err(e) => return Err(e),
-    };
-    let text =
-        ron::ser::to_string_pretty(&want, ron::ser::PrettyConfig::new()).map_err(|source| {
-            LgError::Serialise {
-                path: path.clone(),
-                source,
-            }
-        })?;
-    if recorded.as_deref() != Some(text.as_str()) {
-        depth_render::atomic::write_atomic(&path, text.as_bytes()).map_err(io_err(&path))?;
-    }
+    store_in(out).prepare(&ParamsFile::of(cfg), force)?;
     let cells = out.join("cells");
     std::fs::create_dir_all(&cells).map_err(io_err(&cells))
 }
@@ -805,7 +667,7 @@ pub fn run_in(
     let cells_dir = out.join("cells");
     if mode == Mode::Merge {
         // Read-only: the record must match; nothing is written but the outputs.
-        recorded_params(&ParamsFile::of(cfg), out)?;
+        store_in(out).recorded(&ParamsFile::of(cfg))?;
     } else {
         prepare_dir(cfg, out, force)?;
     }
@@ -850,7 +712,7 @@ pub fn run_in(
     let done = compute(cfg, todo, &|job, e| {
         let (d, rho, run) = id(job);
         let path = cells_dir.join(name(job));
-        let bytes = cell_bytes(d, rho, run, &e).map_err(|err| LgError::Cell {
+        let bytes = cell_bytes(d, rho, run, &e).map_err(|err| StoreError::Cell {
             path: path.clone(),
             reason: err.to_string(),
             source: Some(err),
@@ -965,7 +827,7 @@ fn write_csv<R: Serialize>(dir: &Path, name: &str, rows: Vec<R>) -> Result<PathB
     let path = dir.join(name);
     match csv_io::write_csv(&path, rows) {
         Ok(()) => Ok(path),
-        Err(source) => Err(LgError::Io { path, source }),
+        Err(source) => Err(io_err(&path)(source)),
     }
 }
 
@@ -984,10 +846,7 @@ pub const OUTPUT_FILES: [&str; 6] = [
 /// points along the other axis; otherwise they are skipped. Returns the
 /// files written.
 pub fn write_outputs(results: &LgResults, dir: &Path) -> Result<Vec<PathBuf>, LgError> {
-    std::fs::create_dir_all(dir).map_err(|source| LgError::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let mut written = Vec::new();
     written.push(write_csv(dir, "summary.csv", summary_rows(results))?);
     written.push(write_csv(dir, "p_better.csv", p_better_rows(results))?);
@@ -1301,12 +1160,12 @@ mod tests {
             ..cfg.clone()
         };
         match run_in(&other, dir.path(), Mode::All, false, &hidden) {
-            Err(LgError::Mismatch {
+            Err(LgError::Store(StoreError::Mismatch {
                 field: "rhos",
                 recorded,
                 requested,
                 ..
-            }) => {
+            })) => {
                 assert_eq!((recorded.as_str(), requested.as_str()), ("0,0.3", "0,0.2"))
             }
             r => panic!("expected a rhos mismatch, got {r:?}"),

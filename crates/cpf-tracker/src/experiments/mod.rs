@@ -7,3 +7,4 @@ pub mod boxes;
 pub mod consistency;
 pub mod linear_gaussian;
 pub mod shard;
+pub mod store;

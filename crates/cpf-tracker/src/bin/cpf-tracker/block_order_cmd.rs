@@ -7,7 +7,7 @@ use std::time::Instant;
 use cpf::BlockOrder;
 use cpf_tracker::experiments::block_order::{self, OrderStudyConfig, OrderStudyError};
 use cpf_tracker::experiments::boxes::BoxesError;
-use indicatif::{ProgressBar, ProgressStyle};
+use cpf_tracker::experiments::store::StoreError;
 
 use crate::lg_cmd::parse_list;
 
@@ -84,18 +84,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         criterion: args.resampling.resample_when,
     };
     cfg.validate().map_err(flag_error)?;
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        let bar = ProgressBar::new(0);
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{prefix} [{elapsed_precise}] {bar:30} {pos}/{len} frames (eta {eta}) {msg}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        bar
-    };
+    let bar = crate::common::progress_bar(
+        args.quiet,
+        "{prefix} [{elapsed_precise}] {bar:30} {pos}/{len} frames (eta {eta}) {msg}",
+    );
     let start = Instant::now();
     let result = block_order::run(&cfg, &args.out, args.force, &bar);
     bar.finish_and_clear();
@@ -105,9 +97,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rows.len(),
         start.elapsed().as_secs_f64()
     );
-    for p in written {
-        println!("wrote {}", p.display());
-    }
+    crate::common::print_written(&written);
     Ok(())
 }
 
@@ -116,7 +106,7 @@ fn flag_error(e: OrderStudyError) -> anyhow::Error {
     match e {
         OrderStudyError::Invalid { field, message } => anyhow::anyhow!("--{field}: {message}"),
         OrderStudyError::Boxes {
-            source: source @ BoxesError::Mismatch { .. },
+            source: source @ BoxesError::Store(StoreError::Mismatch { .. }),
             ..
         } => anyhow::anyhow!("--{source} (or use --force)"),
         other => anyhow::Error::new(other),

@@ -6,10 +6,10 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use cpf_tracker::experiments::boxes::{self, BoxesConfig, BoxesError};
-use cpf_tracker::experiments::shard::Mode;
-use indicatif::{ProgressBar, ProgressStyle};
+use cpf_tracker::experiments::store::StoreError;
 use scene_sim::SimError;
 
+use crate::common;
 use crate::lg_cmd::parse_list;
 
 /// Flags of `experiment boxes`. Without `--paper` the defaults are the README
@@ -107,32 +107,20 @@ fn config(args: &Args) -> anyhow::Result<BoxesConfig> {
 
 /// Runs the experiment and writes its files.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let mode = Mode::from_flags(args.shard.as_deref(), args.merge, args.force)
-        .map_err(|e| anyhow::anyhow!("--{e}"))?;
+    let mode = common::mode(args.shard.as_deref(), args.merge, args.force)?;
     let cfg = config(&args)?;
     cfg.validate().map_err(flag_error)?;
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        let bar = ProgressBar::new(0);
-        bar.set_style(
-            ProgressStyle::with_template(
-                "box experiment [{elapsed_precise}] {bar:40} {pos}/{len} frames (eta {eta}) {msg}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        bar
-    };
+    let bar = common::progress_bar(
+        args.quiet,
+        "box experiment [{elapsed_precise}] {bar:40} {pos}/{len} frames (eta {eta}) {msg}",
+    );
     let start = Instant::now();
     let outcome = boxes::run_mode(&cfg, &args.out, mode, args.force, &bar);
     bar.finish_and_clear();
     let outcome = outcome.map_err(flag_error)?;
-    let what = match mode {
-        Mode::Shard(s) => format!("box experiment, shard {s}"),
-        _ => "box experiment".to_string(),
-    };
     println!(
-        "{what}: {} cells computed, {} skipped (already in {}), {} sequences simulated, {} reused, in {:.1} s",
+        "{}: {} cells computed, {} skipped (already in {}), {} sequences simulated, {} reused, in {:.1} s",
+        common::run_name("box experiment", mode),
         outcome.computed,
         outcome.skipped,
         args.out.join("cells").display(),
@@ -140,15 +128,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outcome.reused_sequences,
         start.elapsed().as_secs_f64()
     );
-    if let Mode::Shard(s) = mode {
-        println!(
-            "shard {s}: {} cells left to the other shards; no summary written (run with --merge once every shard has finished)",
-            outcome.left_to_others
-        );
-    }
-    for p in &outcome.written {
-        println!("wrote {}", p.display());
-    }
+    common::print_shard_note(mode, outcome.left_to_others, "cells");
+    common::print_written(&outcome.written);
     Ok(())
 }
 
@@ -156,7 +137,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 fn flag_error(e: BoxesError) -> anyhow::Error {
     match e {
         BoxesError::Invalid { field, message } => anyhow::anyhow!("--{field}: {message}"),
-        BoxesError::Mismatch { .. } | BoxesError::Shard(_) | BoxesError::Incomplete { .. } => {
+        BoxesError::Store(StoreError::Mismatch { .. })
+        | BoxesError::Shard(_)
+        | BoxesError::Incomplete { .. } => {
             anyhow::anyhow!("--{e}")
         }
         BoxesError::Simulate {

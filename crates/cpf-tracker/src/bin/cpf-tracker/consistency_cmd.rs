@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use cpf_tracker::experiments::consistency::{self, ConsistencyConfig, ConsistencyError};
-use indicatif::{ProgressBar, ProgressStyle};
+use cpf_tracker::experiments::store::StoreError;
 
 /// Flags of `experiment consistency`.
 #[derive(clap::Args)]
@@ -76,18 +76,10 @@ fn config(args: &Args) -> anyhow::Result<ConsistencyConfig> {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let cfg = config(&args)?;
     cfg.validate().map_err(flag_error)?;
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        let bar = ProgressBar::new(0);
-        bar.set_style(
-            ProgressStyle::with_template(
-                "consistency [{elapsed_precise}] {bar:40} {pos}/{len} frames (eta {eta}) {msg}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        bar
-    };
+    let bar = crate::common::progress_bar(
+        args.quiet,
+        "consistency [{elapsed_precise}] {bar:40} {pos}/{len} frames (eta {eta}) {msg}",
+    );
     let start = Instant::now();
     let outcome = consistency::run(&cfg, &args.out, args.force, &bar);
     bar.finish_and_clear();
@@ -99,9 +91,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.out.join(consistency::RUNS_DIR).display(),
         start.elapsed().as_secs_f64()
     );
-    for p in &outcome.written {
-        println!("wrote {}", p.display());
-    }
+    crate::common::print_written(&outcome.written);
     Ok(())
 }
 
@@ -113,10 +103,10 @@ fn flag_error(e: ConsistencyError) -> anyhow::Error {
             message,
         } => anyhow::anyhow!("DIR: {message}"),
         ConsistencyError::Invalid { field, message } => anyhow::anyhow!("--{field}: {message}"),
-        ConsistencyError::Mismatch {
+        ConsistencyError::Store(StoreError::Mismatch {
             field: "sequences", ..
-        } => anyhow::anyhow!("DIR: {}", e.to_string().replacen("sequences: ", "", 1)),
-        ConsistencyError::Mismatch { .. } => anyhow::anyhow!("--{e}"),
+        }) => anyhow::anyhow!("DIR: {}", e.to_string().replacen("sequences: ", "", 1)),
+        ConsistencyError::Store(StoreError::Mismatch { .. }) => anyhow::anyhow!("--{e}"),
         ConsistencyError::Sequence { .. } => anyhow::Error::new(e).context("DIR"),
         other => anyhow::Error::new(other),
     }

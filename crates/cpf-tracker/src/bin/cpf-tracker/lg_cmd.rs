@@ -5,8 +5,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use cpf_tracker::experiments::linear_gaussian::{self, LgConfig, LgError};
-use cpf_tracker::experiments::shard::Mode;
-use indicatif::{ProgressBar, ProgressStyle};
+use cpf_tracker::experiments::store::StoreError;
 
 /// Flags of `experiment linear-gaussian`.
 #[derive(clap::Args)]
@@ -86,8 +85,7 @@ pub(crate) fn parse_list<T: std::str::FromStr>(
 
 /// Runs the study and writes its files.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let mode = Mode::from_flags(args.shard.as_deref(), args.merge, args.force)
-        .map_err(|e| anyhow::anyhow!("--{e}"))?;
+    let mode = crate::common::mode(args.shard.as_deref(), args.merge, args.force)?;
     let rhos: Vec<f64> = parse_list("rhos", &args.rhos)?;
     if let Some(r) = rhos.iter().find(|r| !r.is_finite()) {
         anyhow::bail!("--rhos: {r} is not a finite number");
@@ -103,24 +101,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         criterion: args.resampling.resample_when,
     };
     config.validate().map_err(flag_error)?;
-    let bar = ProgressBar::new(0);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} linear-Gaussian study [{elapsed_precise}] {bar:40} {pos}/{len} runs (eta {eta})",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    let bar = crate::common::progress_bar(
+        false,
+        "{spinner} linear-Gaussian study [{elapsed_precise}] {bar:40} {pos}/{len} runs (eta {eta})",
     );
     let start = Instant::now();
     let outcome = linear_gaussian::run_in(&config, &args.out, mode, args.force, &bar);
     bar.finish_and_clear();
     // The library's errors name the file or flag concerned.
     let outcome = outcome.map_err(flag_error)?;
-    let what = match mode {
-        Mode::Shard(s) => format!("linear-Gaussian study, shard {s}"),
-        _ => "linear-Gaussian study".to_string(),
-    };
     println!(
-        "{what}: {} cells x {} runs x {} steps: {} trajectories computed, {} skipped (already in {}), in {:.1} s",
+        "{}: {} cells x {} runs x {} steps: {} trajectories computed, {} skipped (already in {}), in {:.1} s",
+        crate::common::run_name("linear-Gaussian study", mode),
         config.dims.len() * config.rhos.len(),
         config.runs,
         config.steps,
@@ -129,15 +121,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.out.join("cells").display(),
         start.elapsed().as_secs_f64()
     );
-    if let Mode::Shard(s) = mode {
-        println!(
-            "shard {s}: {} trajectories left to the other shards; no summary written (run with --merge once every shard has finished)",
-            outcome.left_to_others
-        );
-    }
-    for p in outcome.written {
-        println!("wrote {}", p.display());
-    }
+    crate::common::print_shard_note(mode, outcome.left_to_others, "trajectories");
+    crate::common::print_written(&outcome.written);
     Ok(())
 }
 
@@ -145,7 +130,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 fn flag_error(e: LgError) -> anyhow::Error {
     match e {
         LgError::Invalid { field, message } => anyhow::anyhow!("--{field}: {message}"),
-        LgError::Mismatch { .. } | LgError::Shard(_) | LgError::Incomplete { .. } => {
+        LgError::Store(StoreError::Mismatch { .. })
+        | LgError::Shard(_)
+        | LgError::Incomplete { .. } => {
             anyhow::anyhow!("--{e}")
         }
         other => anyhow::Error::new(other),

@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 
 mod block_order_cmd;
 mod boxes_cmd;
+mod common;
 mod consistency_cmd;
 mod filter_args;
 mod lg_cmd;
