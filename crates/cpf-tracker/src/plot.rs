@@ -307,6 +307,64 @@ pub fn side_by_side(path: &Path, panels: &[LinePlot], size: (u32, u32)) -> Resul
     write_file(path, &canvas)
 }
 
+/// The text of a [`trans_rot_plot`]: the title and y label of each panel
+/// (translation, then rotation) and the shared x label.
+#[derive(Debug, Clone)]
+pub struct TransRotText {
+    /// Titles: translation, rotation.
+    pub titles: [String; 2],
+    /// Label of both horizontal axes.
+    pub x_label: String,
+    /// Labels of the vertical axes: translation, rotation.
+    pub y_labels: [String; 2],
+}
+
+/// A line of a [`trans_rot_plot`]: its legend name and, per x position, the
+/// (mean, error bar) of translation and of rotation.
+pub type TransRotLine = (String, Vec<[(f64, f64); 2]>);
+
+/// Draws translation (left) and rotation (right) side by side, 720×520
+/// pixels each, into one PNG at `path`: one line per entry of `lines`
+/// against the shared positions `x` (linear axis), with error bars.
+pub fn trans_rot_plot(
+    path: &Path,
+    text: TransRotText,
+    x: Vec<f64>,
+    lines: &[TransRotLine],
+) -> Result<(), PlotError> {
+    let series = |k: usize| -> Vec<Series> {
+        lines
+            .iter()
+            .map(|(name, points)| Series {
+                name: name.clone(),
+                mean: points.iter().map(|p| p[k].0).collect(),
+                std: Some(points.iter().map(|p| p[k].1).collect()),
+            })
+            .collect()
+    };
+    let [trans_title, rot_title] = text.titles;
+    let [trans_y, rot_y] = text.y_labels;
+    let panels = [
+        LinePlot {
+            title: trans_title,
+            x_label: text.x_label.clone(),
+            y_label: trans_y,
+            x: x.clone(),
+            log_x: false,
+            series: series(0),
+        },
+        LinePlot {
+            title: rot_title,
+            x_label: text.x_label,
+            y_label: rot_y,
+            x,
+            log_x: false,
+            series: series(1),
+        },
+    ];
+    side_by_side(path, &panels, (720, 520))
+}
+
 /// Draws `plot` into an image in memory; `path` is the file it is for,
 /// named in errors.
 pub fn line_plot_image(

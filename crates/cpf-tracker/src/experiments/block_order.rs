@@ -24,7 +24,7 @@ use serde::Serialize;
 use crate::csv_io::{self, fixed};
 use crate::experiments::boxes::{self, BoxFilter, BoxesConfig, BoxesError, CellRow};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
-use crate::plot::{self, LinePlot, PlotError, Series};
+use crate::plot::{self, PlotError, TransRotLine, TransRotText};
 
 /// The files [`write_outputs`] writes, relative to the output directory.
 pub const OUTPUT_FILES: [&str; 3] = ["summary.csv", "summary.md", "block_order.png"];
@@ -395,51 +395,38 @@ pub fn plot(cfg: &OrderStudyConfig, rows: &[OrderRow], path: &Path) -> Result<()
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let series = |pick: fn(&OrderAggregate) -> ErrorStats| -> Vec<Series> {
-        cfg.filters
-            .iter()
-            .map(|f| {
-                let (mut mean, mut se) = (Vec::new(), Vec::new());
-                for o in &cfg.orders {
-                    match agg.iter().find(|a| a.filter == f.name() && a.order == *o) {
-                        Some(a) => {
-                            let s = pick(a);
-                            mean.push(s.mean);
-                            se.push(s.std / (a.runs as f64).sqrt());
-                        }
-                        None => {
-                            mean.push(f64::NAN);
-                            se.push(f64::NAN);
-                        }
-                    }
-                }
-                Series {
-                    name: f.name().to_string(),
-                    mean,
-                    std: Some(se),
-                }
-            })
-            .collect()
+    // Error bars: the standard error of the mean over runs.
+    let se = |s: ErrorStats, runs: usize| (s.mean, s.std / (runs as f64).sqrt());
+    let lines: Vec<TransRotLine> = cfg
+        .filters
+        .iter()
+        .map(|f| {
+            let points = cfg
+                .orders
+                .iter()
+                .map(|o| {
+                    agg.iter()
+                        .find(|a| a.filter == f.name() && a.order == *o)
+                        .map_or([(f64::NAN, f64::NAN); 2], |a| {
+                            [se(a.trans_mm, a.runs), se(a.rot_deg, a.runs)]
+                        })
+                })
+                .collect();
+            (f.name().to_string(), points)
+        })
+        .collect();
+    let text = TransRotText {
+        titles: [
+            format!("{} boxes: translation RMSE by block order", cfg.boxes),
+            format!("{} boxes: rotation RMSE by block order", cfg.boxes),
+        ],
+        x_label: label,
+        y_labels: [
+            "translation RMSE (mm), mean ± s.e.".into(),
+            "rotation RMSE (deg), mean ± s.e.".into(),
+        ],
     };
-    let panels = [
-        LinePlot {
-            title: format!("{} boxes: translation RMSE by block order", cfg.boxes),
-            x_label: label.clone(),
-            y_label: "translation RMSE (mm), mean ± s.e.".into(),
-            x: x.clone(),
-            log_x: false,
-            series: series(|a| a.trans_mm),
-        },
-        LinePlot {
-            title: format!("{} boxes: rotation RMSE by block order", cfg.boxes),
-            x_label: label,
-            y_label: "rotation RMSE (deg), mean ± s.e.".into(),
-            x,
-            log_x: false,
-            series: series(|a| a.rot_deg),
-        },
-    ];
-    plot::side_by_side(path, &panels, (720, 520))?;
+    plot::trans_rot_plot(path, text, x, &lines)?;
     Ok(())
 }
 

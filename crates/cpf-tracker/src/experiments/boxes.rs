@@ -43,7 +43,7 @@ use crate::csv_io::{self, fixed};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
 use crate::experiments::shard::{self, Mode, Published, ShardError};
 use crate::experiments::store::{self, Record, Store, StoreError};
-use crate::plot::{self, LinePlot, PlotError, Series};
+use crate::plot::{self, PlotError, TransRotLine, TransRotText};
 use cpf::{BlockOrder, Criterion, Scheme};
 use scene_sim::{SimConfig, SimError, simulate_sequence};
 use sequence::{SEQUENCE_FILE, Sequence};
@@ -935,50 +935,36 @@ pub fn plot_rmse_vs_dims(
         .iter()
         .map(|&n| (NOISE_PER_BODY * n) as f64)
         .collect();
-    let series = |pick: fn(&Aggregate) -> ErrorStats| -> Vec<Series> {
-        cfg.filters
-            .iter()
-            .map(|&f| {
-                let stats: Vec<ErrorStats> = cfg
-                    .boxes
-                    .iter()
-                    .map(|&n| {
-                        agg.iter().find(|a| a.boxes == n && a.filter == f).map_or(
-                            ErrorStats {
-                                mean: f64::NAN,
-                                std: 0.0,
-                            },
-                            pick,
-                        )
-                    })
-                    .collect();
-                Series {
-                    name: f.name().into(),
-                    mean: stats.iter().map(|s| s.mean).collect(),
-                    std: Some(stats.iter().map(|s| s.std).collect()),
-                }
-            })
-            .collect()
+    let lines: Vec<TransRotLine> = cfg
+        .filters
+        .iter()
+        .map(|&f| {
+            let points = cfg
+                .boxes
+                .iter()
+                .map(|&n| {
+                    agg.iter()
+                        .find(|a| a.boxes == n && a.filter == f)
+                        .map_or(ErrorStats::MISSING, |a| {
+                            ErrorStats::pair(a.trans_mm, a.rot_deg)
+                        })
+                })
+                .collect();
+            (f.name().to_string(), points)
+        })
+        .collect();
+    let text = TransRotText {
+        titles: [
+            format!("Translation RMSE, {} evals/frame", cfg.evals),
+            format!("Rotation RMSE, {} evals/frame", cfg.evals),
+        ],
+        x_label: "state dimensions (6 x boxes)".into(),
+        y_labels: [
+            "translation RMSE (mm), mean ± std".into(),
+            "rotation RMSE (deg), mean ± std".into(),
+        ],
     };
-    let panels = [
-        LinePlot {
-            title: format!("Translation RMSE, {} evals/frame", cfg.evals),
-            x_label: "state dimensions (6 x boxes)".into(),
-            y_label: "translation RMSE (mm), mean ± std".into(),
-            x: x.clone(),
-            log_x: false,
-            series: series(|a| a.trans_mm),
-        },
-        LinePlot {
-            title: format!("Rotation RMSE, {} evals/frame", cfg.evals),
-            x_label: "state dimensions (6 x boxes)".into(),
-            y_label: "rotation RMSE (deg), mean ± std".into(),
-            x,
-            log_x: false,
-            series: series(|a| a.rot_deg),
-        },
-    ];
-    plot::side_by_side(path, &panels, (720, 520))?;
+    plot::trans_rot_plot(path, text, x, &lines)?;
     Ok(())
 }
 

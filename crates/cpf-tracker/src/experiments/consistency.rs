@@ -73,7 +73,7 @@ use crate::csv_io::{self, display, fixed};
 use crate::experiments::boxes::BoxFilter;
 use crate::experiments::linear_gaussian::{self, ErrorStats};
 use crate::experiments::store::{self, Record, Store, StoreError};
-use crate::plot::{self, LinePlot, PlotError, Series};
+use crate::plot::{self, PlotError, TransRotLine, TransRotText};
 use sequence::{Sequence, SequenceDef, SequenceError};
 use tracker::metrics::{rotation_error, symmetry_rotations};
 use tracker::track::{TrackConfig, TrackError, blocks_and_particles, track_sequence};
@@ -980,48 +980,34 @@ pub fn plot_deviation(
 ) -> Result<(), ConsistencyError> {
     let agg = aggregate(cfg, sequences, rows);
     let x: Vec<f64> = (0..sequences.len()).map(|i| i as f64).collect();
-    let series = |pick: fn(&Aggregate) -> ErrorStats| -> Vec<Series> {
-        cfg.filters
-            .iter()
-            .map(|&f| {
-                let stats: Vec<ErrorStats> = (0..sequences.len())
-                    .map(|i| {
-                        agg.iter().find(|a| a.index == i && a.filter == f).map_or(
-                            ErrorStats {
-                                mean: f64::NAN,
-                                std: 0.0,
-                            },
-                            pick,
-                        )
-                    })
-                    .collect();
-                Series {
-                    name: f.name().into(),
-                    mean: stats.iter().map(|s| s.mean).collect(),
-                    std: Some(stats.iter().map(|s| s.std).collect()),
-                }
-            })
-            .collect()
+    let lines: Vec<TransRotLine> = cfg
+        .filters
+        .iter()
+        .map(|&f| {
+            let points = (0..sequences.len())
+                .map(|i| {
+                    agg.iter()
+                        .find(|a| a.index == i && a.filter == f)
+                        .map_or(ErrorStats::MISSING, |a| {
+                            ErrorStats::pair(a.trans_mm, a.rot_deg)
+                        })
+                })
+                .collect();
+            (f.name().to_string(), points)
+        })
+        .collect();
+    let text = TransRotText {
+        titles: [
+            format!("Translation deviation, {} evals/frame", cfg.evals),
+            format!("Rotation deviation, {} evals/frame", cfg.evals),
+        ],
+        x_label: "sequence (# in summary.md)".into(),
+        y_labels: [
+            "deviation from the all-run mean (mm)".into(),
+            "deviation from the all-run mean (deg)".into(),
+        ],
     };
-    let panels = [
-        LinePlot {
-            title: format!("Translation deviation, {} evals/frame", cfg.evals),
-            x_label: "sequence (# in summary.md)".into(),
-            y_label: "deviation from the all-run mean (mm)".into(),
-            x: x.clone(),
-            log_x: false,
-            series: series(|a| a.trans_mm),
-        },
-        LinePlot {
-            title: format!("Rotation deviation, {} evals/frame", cfg.evals),
-            x_label: "sequence (# in summary.md)".into(),
-            y_label: "deviation from the all-run mean (deg)".into(),
-            x,
-            log_x: false,
-            series: series(|a| a.rot_deg),
-        },
-    ];
-    plot::side_by_side(path, &panels, (720, 520))?;
+    plot::trans_rot_plot(path, text, x, &lines)?;
     Ok(())
 }
 

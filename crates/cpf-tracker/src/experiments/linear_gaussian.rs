@@ -227,6 +227,18 @@ pub struct ErrorStats {
     pub std: f64,
 }
 
+impl ErrorStats {
+    /// A point of a [`plot::trans_rot_plot`] line with no data: no mean, no
+    /// error bar.
+    pub const MISSING: [(f64, f64); 2] = [(f64::NAN, 0.0); 2];
+
+    /// A point of a [`plot::trans_rot_plot`] line: the translation and
+    /// rotation (mean, std).
+    pub fn pair(trans: ErrorStats, rot: ErrorStats) -> [(f64, f64); 2] {
+        [(trans.mean, trans.std), (rot.mean, rot.std)]
+    }
+}
+
 /// The results of one (D, ρ) cell.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellResult {
