@@ -2,8 +2,12 @@
 //! outputs and their schema, runs paired across orders (the fixed order's
 //! runs are the box experiment's own cells), resuming, and bad flags.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
+
+use common::ok;
 
 const HEADER: &str = "order,filter,seed,run,trans_rmse_mm,rot_rmse_deg,ms_per_frame";
 
@@ -28,23 +32,7 @@ const TINY: &[&str] = &[
 ];
 
 fn study(args: &[&str], out: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cpf-tracker"))
-        .args(["experiment", "block-order"])
-        .args(args)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .expect("run cpf-tracker")
-}
-
-fn ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "exit {:?}\nstderr: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
+    common::experiment("block-order", args, out)
 }
 
 /// `summary.csv` rows without the machine-dependent last column.
@@ -75,7 +63,7 @@ fn study_runs_pairs_and_resumes() {
     // The fixed order's rows are exactly `experiment boxes` with the same
     // flags (same sequence, same tracking seeds).
     let boxes_out = tmp.path().join("boxes");
-    ok(&Command::new(env!("CARGO_BIN_EXE_cpf-tracker"))
+    ok(&common::bin()
         .args([
             "experiment",
             "boxes",

@@ -3,8 +3,12 @@
 //! the missing cell is recomputed), refusing a directory made with other
 //! flags, and bad flags exiting 2 with one line naming the flag.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
+
+use common::{ok, read, without_last_column};
 
 const HEADER: &str = "boxes,dims,filter,blocks,run,trans_rmse_mm,rot_rmse_deg,ms_per_frame";
 
@@ -26,35 +30,13 @@ const TINY: &[&str] = &[
 ];
 
 fn boxes(args: &[&str], out: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cpf-tracker"))
-        .args(["experiment", "boxes"])
-        .args(args)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .expect("run cpf-tracker")
+    common::experiment("boxes", args, out)
 }
 
-fn ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "exit {:?}\nstdout: {}\nstderr: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-/// `summary.csv` without the machine-dependent ms_per_frame column.
+/// `summary.csv` (or a cell file) without the machine-dependent
+/// ms_per_frame column.
 fn without_timing(csv: &str) -> Vec<String> {
-    csv.lines()
-        .map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_string())
-        .collect()
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+    without_last_column(csv, ',')
 }
 
 #[test]
@@ -202,7 +184,7 @@ fn bad_flags_exit_2_with_one_line_naming_the_flag() {
 
 #[test]
 fn help_describes_every_flag() {
-    let o = Command::new(env!("CARGO_BIN_EXE_cpf-tracker"))
+    let o = common::bin()
         .args(["experiment", "boxes", "--help"])
         .output()
         .unwrap();

@@ -7,10 +7,11 @@
 
 mod common;
 
+use std::ffi::OsStr;
 use std::path::Path;
 use std::process::Output;
 
-use common::{assert_fails_cleanly, bin, simulate};
+use common::{assert_fails_cleanly, bin, ok, read, simulate};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use sequence::{Sequence, SequenceDef};
 use tracker::metrics::MetricsAccumulator;
@@ -37,29 +38,8 @@ const FLAGS: &[&str] = &[
 ];
 
 fn consistency(dirs: &[&Path], args: &[&str], out: &Path) -> Output {
-    bin()
-        .args(["experiment", "consistency"])
-        .args(dirs)
-        .args(args)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .expect("run cpf-tracker")
-}
-
-fn ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "exit {:?}\nstdout: {}\nstderr: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+    let dirs = dirs.iter().map(|d| d.as_os_str());
+    common::experiment("consistency", dirs.chain(args.iter().map(OsStr::new)), out)
 }
 
 /// Copies the sequence in `from` to `to` without its ground truth.

@@ -11,7 +11,7 @@ mod common;
 use std::path::Path;
 use std::process::{Child, Output, Stdio};
 
-use common::bin;
+use common::{bin, ok, read, without_last_column};
 
 /// The box grid: 2 box counts × 3 filters × 2 runs = 12 cells, so that both
 /// shards of 2 need both sequences.
@@ -64,17 +64,6 @@ fn spawn(experiment: &str, grid: &[&str], extra: &[&str], out: &Path) -> Child {
         .expect("spawn cpf-tracker")
 }
 
-fn ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "exit {:?}\nstdout: {}\nstderr: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
 /// Runs shards 1/2 and 2/2 of `grid` at the same time into `out`.
 fn two_shards_at_once(experiment: &str, grid: &[&str], out: &Path) -> [String; 2] {
     let a = spawn(experiment, grid, &["--shard", "1/2"], out);
@@ -82,10 +71,6 @@ fn two_shards_at_once(experiment: &str, grid: &[&str], out: &Path) -> [String; 2
     let a = a.wait_with_output().expect("wait for shard 1");
     let b = b.wait_with_output().expect("wait for shard 2");
     [ok(&a), ok(&b)]
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
 /// Exit code 2 and one line on stderr, starting `error: ` + `prefix`.
@@ -114,17 +99,6 @@ fn tree(dir: &Path) -> Vec<String> {
     walk(dir, dir, &mut v);
     v.sort();
     v
-}
-
-/// `text` with the last `|`-separated column of every table row (and the
-/// last comma-separated field of every CSV line) dropped: the timings.
-fn without_last_column(text: &str, sep: char) -> Vec<String> {
-    text.lines()
-        .map(|l| {
-            let l = l.trim_end_matches('|').trim_end();
-            l.rsplit_once(sep).map_or(l, |(head, _)| head).to_string()
-        })
-        .collect()
 }
 
 #[test]

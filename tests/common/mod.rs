@@ -1,9 +1,11 @@
 //! Helpers shared by the end-to-end CLI tests: running the built
-//! `cpf-tracker`, simulating a small sequence, and checking that bad input
-//! fails cleanly.
+//! `cpf-tracker` (and its experiments), simulating a small sequence,
+//! checking that a run succeeded or that bad input fails cleanly, and
+//! reading outputs without their timing column.
 // Each test crate uses a different subset.
 #![allow(dead_code)]
 
+use std::ffi::OsStr;
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -66,4 +68,48 @@ pub fn assert_fails_cleanly(o: &Output, needles: &[&str], out: &Path) {
         "no finished-looking summary"
     );
     assert!(!out.join("poses.csv").exists(), "no finished-looking poses");
+}
+
+/// `cpf-tracker experiment <name> args… --out out`.
+pub fn experiment<S: AsRef<OsStr>>(
+    name: &str,
+    args: impl IntoIterator<Item = S>,
+    out: &Path,
+) -> Output {
+    bin()
+        .args(["experiment", name])
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .expect("run cpf-tracker")
+}
+
+/// Asserts that the run succeeded (showing its output otherwise); returns
+/// its stdout.
+pub fn ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "exit {:?}\nstdout: {}\nstderr: {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// The text of the file `p` (panics naming it).
+pub fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// `text` with the last `|`-separated column of every table row (and the
+/// last comma-separated field of every CSV line) dropped: the timings.
+pub fn without_last_column(text: &str, sep: char) -> Vec<String> {
+    text.lines()
+        .map(|l| {
+            let l = l.trim_end_matches('|').trim_end();
+            l.rsplit_once(sep).map_or(l, |(head, _)| head).to_string()
+        })
+        .collect()
 }
