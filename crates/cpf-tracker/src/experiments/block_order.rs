@@ -24,7 +24,7 @@ use serde::Serialize;
 use crate::csv_io::{self, fixed};
 use crate::experiments::boxes::{self, BoxFilter, BoxesConfig, BoxesError, CellRow};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
-use crate::plot::{self, PlotError, TransRotLine, TransRotText};
+use crate::plot::{self, PlotError, TransRotText};
 
 /// The files [`write_outputs`] writes, relative to the output directory.
 pub const OUTPUT_FILES: [&str; 3] = ["summary.csv", "summary.md", "block_order.png"];
@@ -397,24 +397,16 @@ pub fn plot(cfg: &OrderStudyConfig, rows: &[OrderRow], path: &Path) -> Result<()
     );
     // Error bars: the standard error of the mean over runs.
     let se = |s: ErrorStats, runs: usize| (s.mean, s.std / (runs as f64).sqrt());
-    let lines: Vec<TransRotLine> = cfg
-        .filters
-        .iter()
-        .map(|f| {
-            let points = cfg
-                .orders
-                .iter()
-                .map(|o| {
-                    agg.iter()
-                        .find(|a| a.filter == f.name() && a.order == *o)
-                        .map_or([(f64::NAN, f64::NAN); 2], |a| {
-                            [se(a.trans_mm, a.runs), se(a.rot_deg, a.runs)]
-                        })
-                })
-                .collect();
-            (f.name().to_string(), points)
-        })
-        .collect();
+    let lines = boxes::filter_lines(
+        &cfg.filters,
+        cfg.orders.len(),
+        [(f64::NAN, f64::NAN); 2],
+        |f, k| {
+            agg.iter()
+                .find(|a| a.filter == f.name() && a.order == cfg.orders[k])
+                .map(|a| [se(a.trans_mm, a.runs), se(a.rot_deg, a.runs)])
+        },
+    );
     let text = TransRotText {
         titles: [
             format!("{} boxes: translation RMSE by block order", cfg.boxes),

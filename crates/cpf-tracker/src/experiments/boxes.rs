@@ -935,24 +935,16 @@ pub fn plot_rmse_vs_dims(
         .iter()
         .map(|&n| (NOISE_PER_BODY * n) as f64)
         .collect();
-    let lines: Vec<TransRotLine> = cfg
-        .filters
-        .iter()
-        .map(|&f| {
-            let points = cfg
-                .boxes
-                .iter()
-                .map(|&n| {
-                    agg.iter()
-                        .find(|a| a.boxes == n && a.filter == f)
-                        .map_or(ErrorStats::MISSING, |a| {
-                            ErrorStats::pair(a.trans_mm, a.rot_deg)
-                        })
-                })
-                .collect();
-            (f.name().to_string(), points)
-        })
-        .collect();
+    let lines = filter_lines(
+        &cfg.filters,
+        cfg.boxes.len(),
+        ErrorStats::MISSING,
+        |f, i| {
+            agg.iter()
+                .find(|a| a.boxes == cfg.boxes[i] && a.filter == f)
+                .map(|a| ErrorStats::pair(a.trans_mm, a.rot_deg))
+        },
+    );
     let text = TransRotText {
         titles: [
             format!("Translation RMSE, {} evals/frame", cfg.evals),
@@ -966,6 +958,26 @@ pub fn plot_rmse_vs_dims(
     };
     plot::trans_rot_plot(path, text, x, &lines)?;
     Ok(())
+}
+
+/// The lines of a [`plot::trans_rot_plot`], one per filter (named as the
+/// filter): at each of the `positions` x positions the point `point` gives
+/// for (filter, position), or `missing` where it gives none.
+pub(crate) fn filter_lines(
+    filters: &[BoxFilter],
+    positions: usize,
+    missing: [(f64, f64); 2],
+    point: impl Fn(BoxFilter, usize) -> Option<[(f64, f64); 2]>,
+) -> Vec<TransRotLine> {
+    filters
+        .iter()
+        .map(|&f| {
+            let points = (0..positions)
+                .map(|i| point(f, i).unwrap_or(missing))
+                .collect();
+            (f.name().to_string(), points)
+        })
+        .collect()
 }
 
 /// Writes `summary.csv`, `summary.md` and `rmse_vs_dims.png` into `out`;

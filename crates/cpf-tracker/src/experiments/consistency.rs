@@ -70,10 +70,10 @@ use serde::{Deserialize, Serialize, Serializer};
 use cpf::{BlockOrder, Criterion, Scheme};
 
 use crate::csv_io::{self, display, fixed};
-use crate::experiments::boxes::BoxFilter;
+use crate::experiments::boxes::{BoxFilter, filter_lines};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
 use crate::experiments::store::{self, Record, Store, StoreError};
-use crate::plot::{self, PlotError, TransRotLine, TransRotText};
+use crate::plot::{self, PlotError, TransRotText};
 use sequence::{Sequence, SequenceDef, SequenceError};
 use tracker::metrics::{rotation_error, symmetry_rotations};
 use tracker::track::{TrackConfig, TrackError, blocks_and_particles, track_sequence};
@@ -980,22 +980,16 @@ pub fn plot_deviation(
 ) -> Result<(), ConsistencyError> {
     let agg = aggregate(cfg, sequences, rows);
     let x: Vec<f64> = (0..sequences.len()).map(|i| i as f64).collect();
-    let lines: Vec<TransRotLine> = cfg
-        .filters
-        .iter()
-        .map(|&f| {
-            let points = (0..sequences.len())
-                .map(|i| {
-                    agg.iter()
-                        .find(|a| a.index == i && a.filter == f)
-                        .map_or(ErrorStats::MISSING, |a| {
-                            ErrorStats::pair(a.trans_mm, a.rot_deg)
-                        })
-                })
-                .collect();
-            (f.name().to_string(), points)
-        })
-        .collect();
+    let lines = filter_lines(
+        &cfg.filters,
+        sequences.len(),
+        ErrorStats::MISSING,
+        |f, i| {
+            agg.iter()
+                .find(|a| a.index == i && a.filter == f)
+                .map(|a| ErrorStats::pair(a.trans_mm, a.rot_deg))
+        },
+    );
     let text = TransRotText {
         titles: [
             format!("Translation deviation, {} evals/frame", cfg.evals),
