@@ -126,7 +126,7 @@ fn same_seed_same_files_other_seed_other_files() {
     };
     let a = run("a", "11");
     let b = run("b", "11");
-    assert_eq!(a.len(), 5); // sequence.ron + 4 PNGs
+    assert_eq!(a.len(), 6); // sequence.ron, stats.ron and 4 PNGs
     assert!(a == b, "same seed must give identical files");
     let c = run("c", "12");
     assert!(a != c);
@@ -287,6 +287,23 @@ fn bad_flags_exit_2_with_one_line() {
             "--boxes", "400", "--frames", "1", "--width", "64", "--height", "48", "--out", o,
         ],
         "--boxes: cannot place 400 boxes",
+    );
+    assert_fails(
+        &["--frames", "2", "--scenario", "busy", "--out", o],
+        "--scenario",
+    );
+    assert_fails(
+        &[
+            "--boxes",
+            "13",
+            "--frames",
+            "2",
+            "--scenario",
+            "hidden",
+            "--out",
+            o,
+        ],
+        "--boxes",
     );
     // An output path under a regular file cannot be created.
     let file = tmp.path().join("plain");
@@ -475,4 +492,44 @@ fn bad_min_visible_exits_2_naming_the_flag() {
     ] {
         assert_fails(&["--frames", "2", bad, "--out", o], "--min-visible");
     }
+}
+
+/// Every scenario writes `stats.ron`, which says which scenario it is and
+/// what the boxes did; the crowded one hides boxes, the default does not.
+#[test]
+fn scenarios_record_their_statistics() {
+    let tmp = tempfile::tempdir().unwrap();
+    let stats = |scenario: &str| {
+        let out = tmp.path().join(scenario);
+        let o = simulate(&[
+            "--boxes",
+            "6",
+            "--frames",
+            "40",
+            "--width",
+            "160",
+            "--height",
+            "120",
+            "--scenario",
+            scenario,
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        Sequence::load(&out).unwrap();
+        let text = std::fs::read_to_string(out.join(scene_sim::STATS_FILE)).unwrap();
+        ron::from_str::<scene_sim::SequenceStats>(&text).unwrap()
+    };
+    let d = stats("default");
+    assert_eq!(d.scenario, scene_sim::Scenario::Default);
+    assert_eq!(d.boxes.len(), 6);
+    assert_eq!(d.share_below_30, 0.0);
+    let c = stats("crowded");
+    assert_eq!(c.scenario, scene_sim::Scenario::Crowded);
+    assert!(c.share_below_30 > 0.0, "{c:?}");
+    let f = stats("fast");
+    assert!(f.speed_mps.max > d.speed_mps.max, "{f:?}");
+    let h = stats("hidden");
+    assert!(h.boxes.iter().any(|b| b.frames_hidden > 0), "{h:?}");
 }

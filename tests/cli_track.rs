@@ -51,10 +51,20 @@ fn track_writes_poses_metrics_summary_and_overlays() {
 
     let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
     let m: Vec<&str> = metrics.lines().collect();
-    assert_eq!(m[0], "object,trans_rmse_mm,rot_rmse_deg");
+    assert_eq!(
+        m[0],
+        "object,trans_rmse_mm,rot_rmse_deg,visible_trans_rmse_mm,visible_rot_rmse_deg,visible_frames,lost_share"
+    );
     assert_eq!(m.len(), 1 + 2 + 1);
     assert!(m[3].starts_with("all,"));
-    let all_t: f64 = m[3].split(',').nth(1).unwrap().parse().unwrap();
+    let all: Vec<&str> = m[3].split(',').collect();
+    let all_t: f64 = all[1].parse().unwrap();
+    // The simulator keeps both boxes at least half visible, so every
+    // box-frame counts in the visible-only RMSE, which is then the RMSE.
+    assert_eq!(all[5], "12");
+    assert_eq!(all[3], all[1]);
+    let lost: f64 = all[6].parse().unwrap();
+    assert!((0.0..=1.0).contains(&lost));
     // 6 frames from the true initial pose: far below the 2 cm pixel size
     // at 80×60 and 1.5 m would be a loss of track.
     assert!(all_t < 30.0, "{all_t} mm");
@@ -63,11 +73,11 @@ fn track_writes_poses_metrics_summary_and_overlays() {
     let s: Vec<&str> = summary.lines().collect();
     assert_eq!(
         s[0],
-        "filter,blocks,evals,particles,frames,trans_rmse_mm,rot_rmse_deg,ms_per_frame"
+        "filter,blocks,evals,particles,frames,trans_rmse_mm,rot_rmse_deg,visible_trans_rmse_mm,visible_rot_rmse_deg,lost_share,ms_per_frame"
     );
     let f: Vec<&str> = s[1].split(',').collect();
     assert_eq!(&f[..5], &["cpf", "coordinate", "600", "50", "6"]);
-    assert!(f[7].parse::<f64>().unwrap() > 0.0);
+    assert!(f[10].parse::<f64>().unwrap() > 0.0);
 
     for i in 0..6 {
         let p = out.join("overlay").join(format!("{i:06}.png"));

@@ -183,11 +183,7 @@ impl VisibilityCheck {
     /// Every box's visible fraction, in `boxes` order. A box too small to
     /// cover any pixel centre inside the image counts as fully visible;
     /// one entirely outside the canvas or behind the camera as invisible.
-    pub fn fractions(
-        &mut self,
-        boxes: &[Posed],
-        statics: &[Posed],
-    ) -> Vec<f64> {
+    pub fn fractions(&mut self, boxes: &[Posed], statics: &[Posed]) -> Vec<f64> {
         self.render_scene(boxes, statics);
         boxes.iter().map(|(s, p)| self.fraction(s, p)).collect()
     }
@@ -301,10 +297,16 @@ mod tests {
         let mut check = VisibilityCheck::new(&cam).unwrap();
         let b = (cube(0.3), Isometry3::translation(0.0, 0.0, 1.5));
         let far = vec![3.0f32; cam.pixel_count()];
-        assert_eq!(check.fractions_observed(&[b], &far, 0.05).unwrap(), vec![1.0]);
+        assert_eq!(
+            check.fractions_observed(&[b], &far, 0.05).unwrap(),
+            vec![1.0]
+        );
         // No readings at all: nothing is known to be in front.
         let none = vec![0.0f32; cam.pixel_count()];
-        assert_eq!(check.fractions_observed(&[b], &none, 0.05).unwrap(), vec![1.0]);
+        assert_eq!(
+            check.fractions_observed(&[b], &none, 0.05).unwrap(),
+            vec![1.0]
+        );
         // A screen at 1 m over the left half of the image hides about half.
         let mut half = far.clone();
         for r in 0..cam.height as usize {
@@ -316,7 +318,10 @@ mod tests {
         assert!((v[0] - 0.5).abs() < 0.15, "{v:?}");
         // Depth at the box's own surface is not an occluder.
         let own = vec![1.35f32; cam.pixel_count()];
-        assert_eq!(check.fractions_observed(&[b], &own, 0.05).unwrap(), vec![1.0]);
+        assert_eq!(
+            check.fractions_observed(&[b], &own, 0.05).unwrap(),
+            vec![1.0]
+        );
         assert!(check.fractions_observed(&[b], &own[1..], 0.05).is_err());
     }
 

@@ -179,10 +179,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(m) = &result.metrics {
         let per_object = seq.objects().iter().zip(&m.per_object);
         let rows = per_object
-            .map(|(o, s)| MetricsRow::new(&o.name, s))
-            .chain([MetricsRow::new("all", &m.all)]);
+            .zip(m.per_object_visible.iter().zip(&m.per_object_lost))
+            .map(|((o, s), (v, l))| MetricsRow::new(&o.name, s, v, l))
+            .chain([MetricsRow::new("all", &m.all, &m.visible, &m.lost)]);
         write_csv(&args.out.join("metrics.csv"), rows)?;
     }
+    let visible = result
+        .metrics
+        .as_ref()
+        .map(|m| m.visible)
+        .filter(|v| v.samples > 0);
     let summary = SummaryRow {
         filter: config.filter.name(),
         blocks: match config.filter {
@@ -197,12 +203,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .metrics
             .as_ref()
             .map(|m| m.all.rot_rmse_rad.to_degrees()),
+        visible_trans_rmse_mm: visible.map(|v| v.trans_rmse_m * 1e3),
+        visible_rot_rmse_deg: visible.map(|v| v.rot_rmse_rad.to_degrees()),
+        lost_share: result
+            .metrics
+            .as_ref()
+            .filter(|m| m.lost.visible > 0)
+            .map(|m| m.lost.share()),
         ms_per_frame: result.ms_per_frame(),
     };
     write_csv(&args.out.join("summary.csv"), [&summary])?;
     if !args.quiet {
         let acc = match (summary.trans_rmse_mm, summary.rot_rmse_deg) {
-            (Some(t), Some(r)) => format!("RMSE {t:.4} mm, {r:.4}°"),
+            (Some(t), Some(r)) => {
+                let mut a = format!("RMSE {t:.4} mm, {r:.4}°");
+                if let (Some(vt), Some(vr)) =
+                    (summary.visible_trans_rmse_mm, summary.visible_rot_rmse_deg)
+                {
+                    a += &format!(" (where ≥ 30 % visible: {vt:.2} mm, {vr:.2}°");
+                    if let Some(l) = summary.lost_share {
+                        a += &format!(
+                            "; {:.1} % of ≥ 50 %-visible box-frames off by > 30 mm",
+                            100.0 * l
+                        );
+                    }
+                    a += ")";
+                }
+                a
+            }
             _ => String::from("no ground truth"),
         };
         let likelihood = config.scoring.likelihood_name();
@@ -279,7 +307,10 @@ struct PoseRow<'a> {
     qw: f64,
 }
 
-/// One row of `metrics.csv`: one object's RMSE, or `all` objects'.
+/// One row of `metrics.csv`: one object's RMSE, or `all` objects'; then
+/// the RMSE over its box-frames at least 30 % visible, how many those are,
+/// and the share of its ≥ 50 %-visible box-frames off by more than 30 mm
+/// (empty where there are none).
 #[derive(Serialize)]
 struct MetricsRow<'a> {
     object: &'a str,
@@ -287,14 +318,31 @@ struct MetricsRow<'a> {
     trans_rmse_mm: f64,
     #[serde(serialize_with = "fixed::<4, _>")]
     rot_rmse_deg: f64,
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    visible_trans_rmse_mm: Option<f64>,
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    visible_rot_rmse_deg: Option<f64>,
+    visible_frames: usize,
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    lost_share: Option<f64>,
 }
 
 impl<'a> MetricsRow<'a> {
-    fn new(object: &'a str, s: &tracker::metrics::ErrorSummary) -> Self {
+    fn new(
+        object: &'a str,
+        s: &tracker::metrics::ErrorSummary,
+        visible: &tracker::metrics::ErrorSummary,
+        lost: &tracker::metrics::LostShare,
+    ) -> Self {
+        let seen = visible.samples > 0;
         MetricsRow {
             object,
             trans_rmse_mm: s.trans_rmse_m * 1e3,
             rot_rmse_deg: s.rot_rmse_rad.to_degrees(),
+            visible_trans_rmse_mm: seen.then(|| visible.trans_rmse_m * 1e3),
+            visible_rot_rmse_deg: seen.then(|| visible.rot_rmse_rad.to_degrees()),
+            visible_frames: visible.samples,
+            lost_share: (lost.visible > 0).then(|| lost.share()),
         }
     }
 }
@@ -312,6 +360,12 @@ struct SummaryRow {
     trans_rmse_mm: Option<f64>,
     #[serde(serialize_with = "opt_fixed::<4, _>")]
     rot_rmse_deg: Option<f64>,
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    visible_trans_rmse_mm: Option<f64>,
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    visible_rot_rmse_deg: Option<f64>,
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    lost_share: Option<f64>,
     #[serde(serialize_with = "fixed::<3, _>")]
     ms_per_frame: f64,
 }
