@@ -18,6 +18,7 @@
 use std::path::{Path, PathBuf};
 
 use cpf::{BlockOrder, Criterion, Scheme};
+use scene_sim::Scenario;
 use indicatif::ProgressBar;
 use serde::Serialize;
 
@@ -89,6 +90,10 @@ pub struct OrderStudyConfig {
     pub scheme: Scheme,
     /// When every filter resamples.
     pub criterion: Criterion,
+    /// Which kind of scene the sequences are.
+    pub scenario: Scenario,
+    /// The simulator's least visible fraction of every box (0: off).
+    pub min_visible: f64,
 }
 
 impl Default for OrderStudyConfig {
@@ -107,6 +112,8 @@ impl Default for OrderStudyConfig {
             downsample: 8,
             scheme: Scheme::default(),
             criterion: Criterion::default(),
+            scenario: Scenario::Default,
+            min_visible: BoxesConfig::default().min_visible,
         }
     }
 }
@@ -125,6 +132,8 @@ impl OrderStudyConfig {
             scheme: self.scheme,
             criterion: self.criterion,
             order,
+            scenario: self.scenario,
+            min_visible: self.min_visible,
         }
     }
 

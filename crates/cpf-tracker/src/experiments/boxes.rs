@@ -45,7 +45,7 @@ use crate::experiments::shard::{self, Mode, Published, ShardError};
 use crate::experiments::store::{self, Record, Store, StoreError};
 use crate::plot::{self, PlotError, TransRotLine, TransRotText};
 use cpf::{BlockOrder, Criterion, Scheme};
-use scene_sim::{SimConfig, SimError, simulate_sequence};
+use scene_sim::{Scenario, SimConfig, SimError, simulate_sequence};
 use sequence::{SEQUENCE_FILE, Sequence};
 use tracker::process::NOISE_PER_BODY;
 use tracker::track::{
@@ -211,6 +211,10 @@ pub struct BoxesConfig {
     pub criterion: Criterion,
     /// Block order of the CPFs.
     pub order: BlockOrder,
+    /// Which kind of scene every sequence is (`scene_sim::Scenario`).
+    pub scenario: Scenario,
+    /// The simulator's least visible fraction of every box (0: off).
+    pub min_visible: f64,
 }
 
 impl Default for BoxesConfig {
@@ -229,6 +233,8 @@ impl Default for BoxesConfig {
             scheme: Scheme::default(),
             criterion: Criterion::default(),
             order: BlockOrder::default(),
+            scenario: Scenario::Default,
+            min_visible: SimConfig::default().min_visible,
         }
     }
 }
@@ -278,6 +284,9 @@ impl BoxesConfig {
         if let Err(e) = self.criterion.validate() {
             return bad("resample-when", e.to_string());
         }
+        if !(0.0..=1.0).contains(&self.min_visible) {
+            return bad("min-visible", format!("must be in [0, 1], got {}", self.min_visible));
+        }
         for &n in &self.boxes {
             for &f in &self.filters {
                 let cfg = self.track_config(f, n, 0);
@@ -320,6 +329,8 @@ impl BoxesConfig {
             boxes,
             frames: self.frames,
             seed: sequence_seed(self.seed, boxes),
+            scenario: self.scenario,
+            min_visible: self.min_visible,
             ..SimConfig::default()
         }
     }
@@ -479,6 +490,18 @@ struct ParamsFile {
     resample_when: String,
     #[serde(default = "default_order")]
     order: String,
+    #[serde(default = "default_scenario")]
+    scenario: String,
+    #[serde(default = "default_min_visible")]
+    min_visible: f64,
+}
+
+fn default_scenario() -> String {
+    Scenario::Default.to_string()
+}
+
+fn default_min_visible() -> f64 {
+    SimConfig::default().min_visible
 }
 
 fn default_scheme() -> String {
@@ -506,6 +529,8 @@ impl ParamsFile {
             scheme: cfg.scheme.to_string(),
             resample_when: cfg.criterion.to_string(),
             order: cfg.order.to_string(),
+            scenario: cfg.scenario.to_string(),
+            min_visible: cfg.min_visible,
         }
     }
 }
@@ -523,6 +548,8 @@ impl Record for ParamsFile {
             ("scheme", self.scheme.clone()),
             ("resample-when", self.resample_when.clone()),
             ("order", self.order.clone()),
+            ("scenario", self.scenario.clone()),
+            ("min-visible", self.min_visible.to_string()),
         ]
     }
 }

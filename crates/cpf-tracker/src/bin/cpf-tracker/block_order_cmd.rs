@@ -49,6 +49,8 @@ pub struct Args {
     downsample: u32,
     #[command(flatten)]
     resampling: crate::filter_args::ResamplingArgs,
+    #[command(flatten)]
+    scene: crate::filter_args::SceneArgs,
     /// Start over in a sub-directory that holds a run with other
     /// parameters.
     #[arg(long)]
@@ -82,6 +84,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         downsample: args.downsample,
         scheme: args.resampling.scheme,
         criterion: args.resampling.resample_when,
+        scenario: args.scene.scenario,
+        min_visible: args.scene.min_visible,
     };
     cfg.validate().map_err(flag_error)?;
     let bar = crate::common::progress_bar(

@@ -37,6 +37,8 @@ pub struct Args {
     resampling: crate::filter_args::ResamplingArgs,
     #[command(flatten)]
     order: crate::filter_args::OrderArgs,
+    #[command(flatten)]
+    scene: crate::filter_args::SceneArgs,
     /// Filters to compare, comma-separated: pf (bootstrap particle filter),
     /// cpf (one block per coordinate, the paper), cpf-object (one block per
     /// box), cpf-split (two blocks per box: translation, then rotation).
@@ -102,6 +104,8 @@ fn config(args: &Args) -> anyhow::Result<BoxesConfig> {
         scheme: args.resampling.scheme,
         criterion: args.resampling.resample_when,
         order: args.order.order,
+        scenario: args.scene.scenario,
+        min_visible: args.scene.min_visible,
     })
 }
 

@@ -60,3 +60,25 @@ pub fn parse_filters(
         })
         .collect()
 }
+
+/// `--scenario` and `--min-visible` of the experiments that simulate their
+/// sequences.
+#[derive(clap::Args, Clone, Debug)]
+pub struct SceneArgs {
+    /// Kind of simulated scene: default, crowded (two depth layers sweeping
+    /// past each other), fast (speed bursts to twice the bounds) or hidden
+    /// (boxes crossing behind a screen); see `cpf-tracker simulate --help`.
+    #[arg(long, default_value = "default", value_parser = parse_scenario)]
+    pub scenario: scene_sim::Scenario,
+    /// The simulator's least visible fraction of every box in every frame,
+    /// 0–1 (0 turns the constraint off; crowded and hidden ignore it).
+    #[arg(long, default_value_t = 0.5)]
+    pub min_visible: f64,
+}
+
+/// A clap value parser for `--scenario`.
+pub fn parse_scenario(s: &str) -> Result<scene_sim::Scenario, String> {
+    scene_sim::Scenario::from_name(s.trim()).ok_or_else(|| {
+        format!("unknown scenario {s:?} (expected default, crowded, fast or hidden)")
+    })
+}

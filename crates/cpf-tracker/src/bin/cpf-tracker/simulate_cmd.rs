@@ -74,7 +74,7 @@ pub struct Args {
     /// 12 boxes). crowded and hidden follow a scripted motion and ignore
     /// --min-visible. Every sequence records its speeds and visible
     /// fractions in OUT/stats.ron.
-    #[arg(long, default_value = "default", value_parser = parse_scenario)]
+    #[arg(long, default_value = "default", value_parser = crate::filter_args::parse_scenario)]
     pub scenario: Scenario,
     /// Do not show a progress bar or the summary line.
     #[arg(long, short)]
@@ -192,9 +192,3 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `--scenario`.
-fn parse_scenario(s: &str) -> Result<Scenario, String> {
-    Scenario::from_name(s.trim()).ok_or_else(|| {
-        format!("unknown scenario {s:?} (expected default, crowded, fast or hidden)")
-    })
-}
