@@ -172,8 +172,7 @@ impl Bursts {
     /// burst's centre.
     pub fn pulse(&self, t: f64) -> f64 {
         let half = 0.5 * BURST_DURATION;
-        let pulse = self
-            .centres
+        self.centres
             .iter()
             .map(|&c| {
                 let d = (t - c).abs();
@@ -183,8 +182,7 @@ impl Bursts {
                     0.0
                 }
             })
-            .fold(0.0, f64::max);
-        pulse
+            .fold(0.0, f64::max)
     }
 }
 

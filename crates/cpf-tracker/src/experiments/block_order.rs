@@ -18,8 +18,8 @@
 use std::path::{Path, PathBuf};
 
 use cpf::{BlockOrder, Criterion, Scheme};
-use scene_sim::Scenario;
 use indicatif::ProgressBar;
+use scene_sim::Scenario;
 use serde::Serialize;
 
 use crate::csv_io::{self, fixed};

@@ -285,7 +285,10 @@ impl BoxesConfig {
             return bad("resample-when", e.to_string());
         }
         if !(0.0..=1.0).contains(&self.min_visible) {
-            return bad("min-visible", format!("must be in [0, 1], got {}", self.min_visible));
+            return bad(
+                "min-visible",
+                format!("must be in [0, 1], got {}", self.min_visible),
+            );
         }
         for &n in &self.boxes {
             for &f in &self.filters {

@@ -339,8 +339,8 @@ impl<'a> MetricsRow<'a> {
             object,
             trans_rmse_mm: s.trans_rmse_m * 1e3,
             rot_rmse_deg: s.rot_rmse_rad.to_degrees(),
-            visible_trans_rmse_mm: seen.then(|| visible.trans_rmse_m * 1e3),
-            visible_rot_rmse_deg: seen.then(|| visible.rot_rmse_rad.to_degrees()),
+            visible_trans_rmse_mm: seen.then_some(visible.trans_rmse_m * 1e3),
+            visible_rot_rmse_deg: seen.then_some(visible.rot_rmse_rad.to_degrees()),
             visible_frames: visible.samples,
             lost_share: (lost.visible > 0).then(|| lost.share()),
         }
