@@ -566,31 +566,7 @@ mod tests {
             }
             // They do move (on average several cm per box).
             assert!(moved / cfg.boxes as f64 > 0.1, "moved {moved}");
-            for (f, row) in m.poses.iter().enumerate() {
-                for i in 0..cfg.boxes {
-                    for s in &m.statics {
-                        assert!(!collision::boxes_intersect(
-                            &m.shapes[i],
-                            &row[i],
-                            &s.shape,
-                            &s.pose,
-                            0.0
-                        ));
-                    }
-                    for j in i + 1..cfg.boxes {
-                        assert!(
-                            !collision::boxes_intersect(
-                                &m.shapes[i],
-                                &row[i],
-                                &m.shapes[j],
-                                &row[j],
-                                0.0
-                            ),
-                            "frame {f}: boxes {i} and {j} interpenetrate"
-                        );
-                    }
-                }
-            }
+            assert_no_interpenetration(&m);
         }
     }
 

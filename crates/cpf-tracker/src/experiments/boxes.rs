@@ -422,16 +422,7 @@ fn parse_cell(path: &Path, bytes: &[u8]) -> Result<CellRow, BoxesError> {
         }
         .into()
     };
-    let mut reader = csv::Reader::from_reader(bytes);
-    let header_ok = reader
-        .headers()
-        .is_ok_and(|h| h.iter().eq(CSV_HEADER.split(',')));
-    if !header_ok {
-        return Err(bad(
-            format!("the first line is not the header {CSV_HEADER}"),
-            None,
-        ));
-    }
+    let mut reader = store::cell_reader(path, bytes, CSV_HEADER)?;
     let row: CellRow = match reader.deserialize().next() {
         Some(Ok(row)) => row,
         Some(Err(e)) => return Err(bad(e.to_string(), Some(e))),

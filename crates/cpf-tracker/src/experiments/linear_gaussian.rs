@@ -532,16 +532,7 @@ fn parse_cell(
         }
         .into()
     };
-    let mut reader = csv::Reader::from_reader(bytes);
-    let header_ok = reader
-        .headers()
-        .is_ok_and(|h| h.iter().eq(CELL_HEADER.split(',')));
-    if !header_ok {
-        return Err(bad(
-            format!("the first line is not the header {CELL_HEADER}"),
-            None,
-        ));
-    }
+    let mut reader = store::cell_reader(path, bytes, CELL_HEADER)?;
     let mut e: Trajectory = std::array::from_fn(|_| Vec::with_capacity(steps));
     for (k, row) in reader.deserialize::<CellStep>().enumerate() {
         let row = row.map_err(|err| bad(err.to_string(), Some(err)))?;

@@ -150,6 +150,27 @@ pub trait Record: Serialize + DeserializeOwned {
 }
 
 /// Joins the values of a list field with commas, as the errors show it.
+/// A CSV reader over a cell file's `bytes` (read from `path`) whose first
+/// line must be `header`; the error names the file and the header.
+pub fn cell_reader<'a>(
+    path: &Path,
+    bytes: &'a [u8],
+    header: &str,
+) -> Result<csv::Reader<&'a [u8]>, StoreError> {
+    let mut reader = csv::Reader::from_reader(bytes);
+    let header_ok = reader
+        .headers()
+        .is_ok_and(|h| h.iter().eq(header.split(',')));
+    if !header_ok {
+        return Err(StoreError::Cell {
+            path: path.to_path_buf(),
+            reason: format!("the first line is not the header {header}"),
+            source: None,
+        });
+    }
+    Ok(reader)
+}
+
 pub fn list<T: std::fmt::Display>(v: &[T]) -> String {
     v.iter()
         .map(|x| x.to_string())
