@@ -292,6 +292,12 @@ fn bad_flags_exit_2_with_one_line() {
         &["--frames", "2", "--scenario", "busy", "--out", o],
         "--scenario",
     );
+    for bad in ["0.05", "x,1", "-1,5", "0.05,200", "NaN,3"] {
+        assert_fails(
+            &["--frames", "2", "--init-error", bad, "--out", o],
+            "--init-error",
+        );
+    }
     assert_fails(
         &[
             "--boxes",

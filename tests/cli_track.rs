@@ -4,6 +4,8 @@
 //! output behind.
 
 use std::path::{Path, PathBuf};
+
+use sequence::Sequence;
 use std::process::Output;
 
 mod common;
@@ -144,6 +146,8 @@ fn bad_flags_exit_2_with_one_line() {
         ("--resample-when", "kl:-1"),
         ("--resample-when", "sometimes"),
         ("--order", "smart"),
+        ("--metrics-from", "6"),
+        ("--init-iterations", "many"),
     ] {
         assert_fails_cleanly(&track(&seq, &out, &[flag, value]), flag, &out);
     }
@@ -204,4 +208,87 @@ fn corrupt_frame_mid_sequence_leaves_no_finished_output() {
     std::fs::write(&frame, b"not a png at all").unwrap();
     let o = track(&seq, &out, &["--evals", "120"]);
     assert_fails_cleanly(&o, "000003.png", &out);
+}
+
+/// Rough initial poses (5 cm, 25° off, written by `simulate --init-error`)
+/// converge with `--init-iterations`: after frame 20 the error is close to
+/// the exactly initialised run's, and lower than without the iterations.
+/// The same flags give the same poses.
+#[test]
+fn rough_initial_poses_converge_with_init_iterations() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sim = |name: &str, extra: &[&str]| {
+        let out = tmp.path().join(name);
+        let o = common::bin()
+            .arg("simulate")
+            .args([
+                "--boxes", "2", "--frames", "40", "--width", "320", "--height", "240",
+            ])
+            .args(["--seed", "0", "--quiet"])
+            .args(extra)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        out
+    };
+    let exact = sim("exact", &[]);
+    let rough = sim("rough", &["--init-error", "0.05,25"]);
+    // The initial poses really are off, the ground truth is not.
+    let (e, r) = (
+        Sequence::load(&exact).unwrap(),
+        Sequence::load(&rough).unwrap(),
+    );
+    assert_eq!(e.ground_truth(), r.ground_truth());
+    for (a, b) in e.initial_poses().iter().zip(r.initial_poses()) {
+        let d = (a.translation.vector - b.translation.vector).norm();
+        assert!((d - 0.05).abs() < 1e-9, "{d}");
+        assert!((a.rotation.angle_to(&b.rotation).to_degrees() - 25.0).abs() < 1e-6);
+    }
+    let run = |seq: &Path, name: &str, iterations: &str| {
+        let out = tmp.path().join(name);
+        let o = track(
+            seq,
+            &out,
+            &[
+                "--downsample",
+                "4",
+                "--evals",
+                "600",
+                "--metrics-from",
+                "20",
+                "--init-iterations",
+                iterations,
+            ],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+        let f: Vec<f64> = s
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .skip(5)
+            .take(2)
+            .map(|v| v.parse().unwrap())
+            .collect();
+        (
+            f[0],
+            f[1],
+            std::fs::read_to_string(out.join("poses.csv")).unwrap(),
+        )
+    };
+    let (et, er, _) = run(&exact, "e", "0");
+    let (rt, rr, _) = run(&rough, "r", "0");
+    let (at, ar, poses) = run(&rough, "a", "10");
+    assert!(
+        at <= 1.5 * et && ar <= 1.5 * er,
+        "annealed {at} mm {ar}° vs exact {et} mm {er}°"
+    );
+    assert!(
+        at < rt && ar < rr,
+        "annealed {at} mm {ar}° vs rough {rt} mm {rr}°"
+    );
+    assert_eq!(run(&rough, "a2", "10").2, poses);
 }

@@ -129,6 +129,12 @@ pub struct SimConfig {
     /// Which kind of scene ([`Scenario`]; default: independent smooth
     /// motion).
     pub scenario: Scenario,
+    /// Error of the initial poses written to the sequence, (metres,
+    /// radians): each box's initial pose is its true first pose moved by
+    /// exactly this distance in a random direction and turned by exactly
+    /// this angle about a random axis (seeded; the ground truth stays
+    /// exact). (0, 0), the default, writes the true poses.
+    pub init_error: (f64, f64),
 }
 
 impl Default for SimConfig {
@@ -146,6 +152,7 @@ impl Default for SimConfig {
             max_angular_speed: std::f64::consts::FRAC_PI_2,
             min_visible: 0.5,
             scenario: Scenario::Default,
+            init_error: (0.0, 0.0),
         }
     }
 }
@@ -192,6 +199,17 @@ impl SimConfig {
             return Err(SimError::invalid(
                 "min_visible",
                 format!("must be in [0, 1], got {}", self.min_visible),
+            ));
+        }
+        let (t, r) = self.init_error;
+        if !(t.is_finite()
+            && t >= 0.0
+            && r.is_finite()
+            && (0.0..=std::f64::consts::PI).contains(&r))
+        {
+            return Err(SimError::invalid(
+                "init_error",
+                format!("needs a distance ≥ 0 and an angle in [0, 180°], got {t} m, {r} rad"),
             ));
         }
         if let Some(k) = &self.kinect {
@@ -289,6 +307,26 @@ impl SimMotion {
             ground_truth: Some(self.poses.clone()),
         }
     }
+}
+
+/// The sequence metadata of `motion` for `cfg`: [`SimMotion::meta`] with
+/// the initial poses perturbed by [`SimConfig::init_error`].
+fn meta_for(cfg: &SimConfig, motion: &SimMotion) -> SequenceMeta {
+    let mut meta = motion.meta(cfg.camera, cfg.depth_scale);
+    let (t, r) = cfg.init_error;
+    if t > 0.0 || r > 0.0 {
+        // A stream of its own, so the scene does not change with it.
+        let mut rng = ChaCha8Rng::seed_from_u64(scene_seed(cfg.seed) ^ 0x1A17_E220_0000_0001);
+        for p in &mut meta.initial_poses {
+            let dir = layout::random_rotation(&mut rng) * nalgebra::Vector3::x();
+            let axis = layout::random_rotation(&mut rng) * nalgebra::Vector3::x();
+            *p = Isometry3::from_parts(
+                nalgebra::Translation3::from(p.translation.vector + dir * t),
+                p.rotation * nalgebra::UnitQuaternion::from_scaled_axis(axis * r),
+            );
+        }
+    }
+    meta
 }
 
 /// The name of the statistics file [`simulate_sequence`] writes beside
@@ -505,10 +543,7 @@ pub fn simulate_in_memory(cfg: &SimConfig, progress: Progress<'_>) -> Result<Seq
         .into_iter()
         .map(|m| m.into_inner().unwrap_or_else(|p| p.into_inner()))
         .collect();
-    Ok(Sequence::in_memory(
-        motion.meta(cfg.camera, cfg.depth_scale),
-        &depths,
-    )?)
+    Ok(Sequence::in_memory(meta_for(cfg, &motion), &depths)?)
 }
 
 /// Simulates a sequence and writes it to `out_dir` in the sequence format
@@ -531,7 +566,7 @@ pub fn simulate_sequence(
     let path = out_dir.join(STATS_FILE);
     depth_render::atomic::write_atomic(&path, text.as_bytes())
         .map_err(|e| SimError::Render(format!("{}: {e}", path.display())))?;
-    Ok(writer.finish(&motion.meta(cfg.camera, cfg.depth_scale))?)
+    Ok(writer.finish(&meta_for(cfg, &motion))?)
 }
 
 #[cfg(test)]

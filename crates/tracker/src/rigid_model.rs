@@ -157,6 +157,13 @@ impl RigidState {
     pub fn pose(&self, i: usize) -> &Isometry3<f64> {
         &self.bodies[i].pose
     }
+
+    /// Sets every body's velocity to zero (keeping the poses).
+    pub fn stop(&mut self) {
+        for b in &mut self.bodies {
+            b.velocity = nalgebra::Vector6::zeros();
+        }
+    }
 }
 
 /// What one particle was last scored with: its `cpf` aux data (see the

@@ -37,6 +37,22 @@ use sequence::{Sequence, SequenceError};
 /// metrics).
 pub const OCCLUDER_MARGIN: f32 = 0.05;
 
+/// Largest interval, in nominal frame intervals, of the first annealing
+/// iteration ([`TrackConfig::init_iterations`]): with the default process
+/// noise the pose kick of an interval of k nominal ones has a standard
+/// deviation of σ·k^1.5 per axis; at k = 5 that is 2.8 cm and 12.8° per
+/// axis, about 5 cm and 22° in norm: the size of error the annealing is
+/// for (5 cm, 25°). Larger first kicks were measured to lose boxes (k = 8:
+/// boxes jumped away from a 5 cm error), smaller ones to converge less.
+pub const ANNEAL_MAX_SCALE: f64 = 5.0;
+
+/// The frame interval, in nominal intervals, of annealing iteration `i` of
+/// `n`: from [`ANNEAL_MAX_SCALE`] down towards 1, quadratically.
+pub fn anneal_scale(i: usize, n: usize) -> f64 {
+    let u = 1.0 - i as f64 / n.max(1) as f64;
+    1.0 + (ANNEAL_MAX_SCALE - 1.0) * u * u
+}
+
 /// Which filter runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum FilterKind {
@@ -133,6 +149,13 @@ pub struct TrackConfig {
     pub criterion: Criterion,
     /// Order of the CPF's blocks in each frame (default fixed, as the paper).
     pub order: BlockOrder,
+    /// Filter iterations on the first frame before tracking starts, with
+    /// annealed process noise ([`anneal_scale`]), so that rough initial
+    /// poses converge (0, the default: none).
+    pub init_iterations: usize,
+    /// Score only frames from this index on (0: all), e.g. to judge a
+    /// rough initialisation after it has converged.
+    pub metrics_from: usize,
 }
 
 impl Default for TrackConfig {
@@ -149,6 +172,8 @@ impl Default for TrackConfig {
             scheme: Scheme::default(),
             criterion: Criterion::default(),
             order: BlockOrder::default(),
+            init_iterations: 0,
+            metrics_from: 0,
         }
     }
 }
@@ -371,8 +396,30 @@ fn track_in_pool(
         } else {
             times[f] - times[f - 1]
         };
-        model.begin_frame(dt);
         let obs = model.observe(&small)?;
+        if f == 0 && config.init_iterations > 0 {
+            // Rough initial poses: several iterations on the first frame
+            // with large, shrinking process noise; after each the particles
+            // stop (the kicks are not a velocity) and start from fresh
+            // caches (the per-pixel occlusion must not learn from one frame
+            // n times, or it explains a misplaced box away).
+            for i in 0..config.init_iterations {
+                let scale = anneal_scale(i, config.init_iterations);
+                model.begin_frame(config.model.process.nominal_dt * scale);
+                filter.step(&model, &obs).map_err(|e| TrackError::Filter {
+                    frame: f,
+                    source: e,
+                })?;
+                for s in filter.states_mut() {
+                    s.stop();
+                }
+                let fresh = model.initial_aux(filter.len());
+                for (a, b) in filter.aux_mut().iter_mut().zip(fresh) {
+                    *a = b;
+                }
+            }
+        }
+        model.begin_frame(dt);
         let report = filter.step(&model, &obs).map_err(|e| TrackError::Filter {
             frame: f,
             source: e,
@@ -390,9 +437,12 @@ fn track_in_pool(
             est.push(m);
         }
         tracking += t0.elapsed().as_secs_f64();
-        if let (Some(acc), Some(gt), Some(check)) =
-            (metrics.as_mut(), seq.ground_truth(), visibility.as_mut())
-        {
+        if let (Some(acc), Some(gt), Some(check), true) = (
+            metrics.as_mut(),
+            seq.ground_truth(),
+            visibility.as_mut(),
+            f >= config.metrics_from,
+        ) {
             let posed: Vec<(Shape, Isometry3<f64>)> =
                 shapes.iter().copied().zip(gt[f].iter().copied()).collect();
             let visible = check

@@ -76,6 +76,12 @@ pub struct Args {
     /// fractions in OUT/stats.ron.
     #[arg(long, default_value = "default", value_parser = crate::filter_args::parse_scenario)]
     pub scenario: Scenario,
+    /// Rough initial poses: T,R writes every box's initial pose T metres
+    /// off (in a random direction) and R degrees turned (about a random
+    /// axis) from its true first pose; the ground truth stays exact. For
+    /// testing `track --init-iterations`.
+    #[arg(long, value_name = "T,R", default_value = "0,0", value_parser = parse_init_error, allow_hyphen_values = true)]
+    pub init_error: (f64, f64),
     /// Do not show a progress bar or the summary line.
     #[arg(long, short)]
     pub quiet: bool,
@@ -126,6 +132,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         max_angular_speed: args.max_angular_speed.to_radians(),
         min_visible: args.min_visible,
         scenario: args.scenario,
+        init_error: (args.init_error.0, args.init_error.1.to_radians()),
     };
     let progress = if args.quiet {
         ProgressBar::hidden()
@@ -190,4 +197,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// `--init-error T,R` (metres, degrees).
+fn parse_init_error(s: &str) -> Result<(f64, f64), String> {
+    let bad = || format!("expected T,R (metres, degrees), e.g. 0.05,25; got {s:?}");
+    let (t, r) = s.split_once(',').ok_or_else(bad)?;
+    let t: f64 = t.trim().parse().map_err(|_| bad())?;
+    let r: f64 = r.trim().parse().map_err(|_| bad())?;
+    if !(t.is_finite() && t >= 0.0 && r.is_finite() && (0.0..=180.0).contains(&r)) {
+        return Err(format!(
+            "needs a distance ≥ 0 and an angle in [0, 180], got {s:?}"
+        ));
+    }
+    Ok((t, r))
 }

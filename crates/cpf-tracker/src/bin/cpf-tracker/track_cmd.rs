@@ -82,6 +82,16 @@ pub struct Args {
     pub resampling: crate::filter_args::ResamplingArgs,
     #[command(flatten)]
     pub order: crate::filter_args::OrderArgs,
+    /// Filter iterations on the first frame before tracking, with process
+    /// noise annealed from 8 frame intervals' worth down to one, so that
+    /// initial poses several centimetres and tens of degrees off converge
+    /// (0: trust the initial poses, as the paper).
+    #[arg(long, default_value_t = 0)]
+    pub init_iterations: usize,
+    /// Score (metrics.csv, summary.csv) only the frames from this index on,
+    /// e.g. 30 to judge a rough initialisation after it converged.
+    #[arg(long, default_value_t = 0)]
+    pub metrics_from: usize,
     /// Keep every k-th pixel of the depth images (8: 640×480 → 80×60).
     #[arg(long, default_value_t = 8)]
     pub downsample: u32,
@@ -120,6 +130,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--evals: must be ≥ 1");
     }
     let seq = Sequence::load(&args.dir)?;
+    if args.metrics_from >= seq.frame_count() {
+        bail!(
+            "--metrics-from: {} is not below the sequence's {} frames",
+            args.metrics_from,
+            seq.frame_count()
+        );
+    }
     let config = TrackConfig {
         filter: match args.filter {
             FilterArg::Cpf => FilterKind::Cpf,
@@ -133,6 +150,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         scheme: args.resampling.scheme,
         criterion: args.resampling.resample_when,
         order: args.order.order,
+        init_iterations: args.init_iterations,
+        metrics_from: args.metrics_from,
         evals: args.evals,
         downsample: args.downsample,
         seed: args.seed,
