@@ -401,7 +401,8 @@ pub struct CellRow {
     pub ms_per_frame: f64,
 }
 
-fn filter_name<S: Serializer>(f: &BoxFilter, s: S) -> Result<S::Ok, S::Error> {
+/// Serialises a filter as its [`BoxFilter::name`] (CSV columns).
+pub(crate) fn filter_name<S: Serializer>(f: &BoxFilter, s: S) -> Result<S::Ok, S::Error> {
     s.serialize_str(f.name())
 }
 

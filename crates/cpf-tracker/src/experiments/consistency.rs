@@ -65,7 +65,7 @@ use std::path::{Path, PathBuf};
 use depth_render::Shape;
 use indicatif::ProgressBar;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3, Vector4};
-use serde::{Deserialize, Serialize, Serializer};
+use serde::{Deserialize, Serialize};
 
 use cpf::{BlockOrder, Criterion, Scheme};
 
@@ -511,7 +511,7 @@ pub struct DeviationRow {
     /// The sequence directory as given.
     pub sequence: String,
     /// The filter.
-    #[serde(serialize_with = "filter_name")]
+    #[serde(serialize_with = "crate::experiments::boxes::filter_name")]
     pub filter: BoxFilter,
     /// Run index (0-based).
     pub run: usize,
@@ -522,10 +522,6 @@ pub struct DeviationRow {
     /// degrees (box symmetries factored out).
     #[serde(serialize_with = "fixed::<4, _>")]
     pub rot_dev_deg: f64,
-}
-
-fn filter_name<S: Serializer>(f: &BoxFilter, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_str(f.name())
 }
 
 /// One row of a run file: one object's estimated pose in one frame.
