@@ -10,7 +10,7 @@ use std::process::Output;
 
 use common::{ok, read, without_last_column};
 
-const HEADER: &str = "boxes,dims,filter,blocks,run,trans_rmse_mm,rot_rmse_deg,ms_per_frame";
+const HEADER: &str = "boxes,dims,filter,blocks,run,trans_rmse_mm,rot_rmse_deg,visible_trans_rmse_mm,visible_rot_rmse_deg,lost_share,ms_per_frame";
 
 /// The tiny grid: 2 box counts × 3 filters × 1 run, 4 frames at 40×30.
 const TINY: &[&str] = &[
@@ -61,7 +61,7 @@ fn tiny_grid_writes_the_schema_and_is_deterministic() {
         }
     }
     for (row, (n, filter, blocks)) in rows.iter().zip(&expected) {
-        assert_eq!(row.len(), 8, "{row:?}");
+        assert_eq!(row.len(), 11, "{row:?}");
         assert_eq!(row[0].parse::<usize>().unwrap(), *n);
         assert_eq!(row[1].parse::<usize>().unwrap(), 6 * n);
         assert_eq!(&row[2], filter);
@@ -152,6 +152,70 @@ fn resume_recomputes_only_the_missing_cell() {
 }
 
 #[test]
+fn a_store_from_before_the_visible_columns_needs_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("old");
+    ok(&boxes(TINY, &out));
+    // Rewrite one cell as the previous version wrote it.
+    let cell = out.join("cells/1boxes_pf_run0.csv");
+    let text = read(&cell);
+    let row: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+    let old = format!(
+        "boxes,dims,filter,blocks,run,trans_rmse_mm,rot_rmse_deg,ms_per_frame\n{},{}\n",
+        row[..7].join(","),
+        row[10]
+    );
+    std::fs::write(&cell, old).unwrap();
+    let o = boxes(TINY, &out);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--force"), "{err}");
+    let mut forced = TINY.to_vec();
+    forced.push("--force");
+    let stdout = ok(&boxes(&forced, &out));
+    assert!(stdout.contains("6 cells computed, 0 skipped"), "{stdout}");
+}
+
+#[test]
+fn the_paper_flag_selects_the_authors_settings() {
+    // --paper with the grid flags overridden runs the tiny grid with the
+    // authors' settings, recorded in params.ron: the same cells as spelling
+    // the settings out.
+    let dir = tempfile::tempdir().unwrap();
+    let mut paper = TINY.to_vec();
+    paper.extend(["--paper", "--filters", "cpf"]);
+    let a = dir.path().join("paper");
+    ok(&boxes(&paper, &a));
+    let mut spelled = TINY.to_vec();
+    spelled.extend([
+        "--filters",
+        "cpf",
+        "--process",
+        "paper",
+        "--scheme",
+        "multinomial",
+        "--resample-when",
+        "kl:2",
+    ]);
+    let b = dir.path().join("spelled");
+    ok(&boxes(&spelled, &b));
+    assert_eq!(
+        without_timing(&read(&a.join("summary.csv"))),
+        without_timing(&read(&b.join("summary.csv")))
+    );
+    assert!(read(&a.join("params.ron")).contains("process: \"paper\""));
+    // ... and differs from the default process model.
+    let mut default = TINY.to_vec();
+    default.extend(["--filters", "cpf"]);
+    let c = dir.path().join("default");
+    ok(&boxes(&default, &c));
+    assert_ne!(
+        without_timing(&read(&a.join("summary.csv"))),
+        without_timing(&read(&c.join("summary.csv")))
+    );
+}
+
+#[test]
 fn bad_flags_exit_2_with_one_line_naming_the_flag() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("never");
@@ -168,6 +232,11 @@ fn bad_flags_exit_2_with_one_line_naming_the_flag() {
         // 2 boxes need 12 blocks for the per-coordinate CPF.
         (&["--boxes", "1,2", "--evals", "11"], "--evals"),
         (&["--runs=-1"], "--runs"),
+        (&["--process", "brownian"], "--process"),
+        (&["--noise-scale", "0"], "--noise-scale"),
+        (&["--noise-scale", "NaN"], "--noise-scale"),
+        (&["--p-occlude", "1.5"], "--p-occlude"),
+        (&["--p-occlude", "0.8"], "--p-stay-occluded"),
     ];
     for (args, flag) in cases {
         let o = boxes(args, &out);
@@ -200,6 +269,10 @@ fn help_describes_every_flag() {
         "--paper",
         "--force",
         "--out",
+        "--process",
+        "--noise-scale",
+        "--p-occlude",
+        "--p-stay-occluded",
     ] {
         assert!(help.contains(flag), "{flag} missing from\n{help}");
     }

@@ -148,9 +148,20 @@ fn bad_flags_exit_2_with_one_line() {
         ("--order", "smart"),
         ("--metrics-from", "6"),
         ("--init-iterations", "many"),
+        ("--process", "brownian"),
+        ("--noise-scale", "-1"),
+        ("--noise-scale", "inf"),
+        ("--p-occlude", "-0.1"),
+        ("--p-stay-occluded", "1.2"),
     ] {
         assert_fails_cleanly(&track(&seq, &out, &[flag, value]), flag, &out);
     }
+    // An occlusion chain that would oscillate names the flag that breaks it.
+    assert_fails_cleanly(
+        &track(&seq, &out, &["--p-occlude", "0.8"]),
+        "--p-stay-occluded",
+        &out,
+    );
 }
 
 /// `--order`, `--scheme`, `--resample-when` and `--blocks split` reach the
@@ -178,11 +189,39 @@ fn filter_flags_change_the_estimates_deterministically() {
         ("systematic", &["--scheme", "systematic"]),
         ("ess", &["--resample-when", "ess:0.5"]),
         ("split", &["--blocks", "split"]),
+        ("paper-process", &["--process", "paper"]),
+        ("noise", &["--noise-scale", "2"]),
+        (
+            "occlusion",
+            &["--p-occlude", "0.3", "--p-stay-occluded", "0.9"],
+        ),
     ] {
         let a = poses(name, extra);
         assert_ne!(a, fixed, "{name} gave the default's poses");
         assert_eq!(a, poses(&format!("{name}-again"), extra), "{name}");
     }
+    // --paper is the authors' settings spelled out, and an explicit flag
+    // overrides it.
+    assert_eq!(
+        poses("paper", &["--paper"]),
+        poses(
+            "paper-spelled",
+            &[
+                "--process",
+                "paper",
+                "--scheme",
+                "multinomial",
+                "--resample-when",
+                "kl:2",
+                "--order",
+                "fixed"
+            ]
+        )
+    );
+    assert_eq!(
+        poses("paper-damped", &["--paper", "--process", "damped"]),
+        fixed
+    );
     // Never resampling is the PF whatever the order: same particles, same
     // weights up to rounding, so the same poses to the printed digits.
     let never = poses("never", &["--resample-when", "never"]);

@@ -128,6 +128,9 @@ pub struct Heatmap {
     pub scale_label: String,
     /// Decimals of the numbers printed in the cells.
     pub decimals: usize,
+    /// Colour by log₂ of the value (for ratios; `range` must then be
+    /// positive, and the colour bar shows log₂).
+    pub log_colours: bool,
 }
 
 /// Diverging colour map: blue (t = 0) → white (t = 0.5) → red (t = 1).
@@ -164,13 +167,29 @@ pub fn heatmap(path: &Path, hm: &Heatmap, size: (u32, u32)) -> Result<(), PlotEr
     if !(lo.is_finite() && hi.is_finite() && hi > lo) {
         return Err(invalid(path, "heat map range must be increasing"));
     }
+    if hm.log_colours && lo <= 0.0 {
+        return Err(invalid(
+            path,
+            "a log-coloured heat map needs a positive range",
+        ));
+    }
+    let scale = |v: f64| if hm.log_colours { v.log2() } else { v };
+    let (lo, hi) = (scale(lo), scale(hi));
+    // Room for the longest row name (about 8 px a character at size 15).
+    let longest = hm
+        .y_ticks
+        .iter()
+        .map(|t| t.chars().count())
+        .max()
+        .unwrap_or(0);
+    let y_label_width = (longest as u32 * 8 + 30).clamp(55, size.0 / 2);
     let img = draw_image(path, size, |root| {
         let (main, bar) = root.split_horizontally(size.0.saturating_sub(110));
         let mut chart = ChartBuilder::on(&main)
             .caption(&hm.title, ("sans-serif", 22))
             .margin(12)
             .x_label_area_size(45)
-            .y_label_area_size(55)
+            .y_label_area_size(y_label_width)
             .build_cartesian_2d(
                 (0..nx as i32 - 1).into_segmented(),
                 (0..ny as i32 - 1).into_segmented(),
@@ -195,8 +214,8 @@ pub fn heatmap(path: &Path, hm: &Heatmap, size: (u32, u32)) -> Result<(), PlotEr
             .draw()?;
         for (j, row) in (0i32..).zip(&hm.values) {
             for (i, &v) in (0i32..).zip(row) {
-                let colour = if v.is_finite() {
-                    diverging((v - lo) / (hi - lo))
+                let colour = if v.is_finite() && (!hm.log_colours || v > 0.0) {
+                    diverging((scale(v) - lo) / (hi - lo))
                 } else {
                     RGBColor(200, 200, 200)
                 };
@@ -490,6 +509,7 @@ mod tests {
             range: (0.0, 1.0),
             scale_label: "P".into(),
             decimals: 2,
+            log_colours: false,
         };
         let p = dir.path().join("h.png");
         heatmap(&p, &hm, (400, 300)).unwrap();

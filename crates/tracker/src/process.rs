@@ -67,6 +67,65 @@ impl Default for ProcessConfig {
     }
 }
 
+/// The process models a user can pick (`--process`): named presets of
+/// [`ProcessConfig`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ProcessModel {
+    /// The authors' later published tracker (the default):
+    /// `v' = 0.8·v + σ⊙w`, σ = 2.5 mm and 0.02 rad per step.
+    #[default]
+    Damped,
+    /// The paper era (ICRA 2015): an integrated Wiener process whose
+    /// velocity damping (1000 s⁻¹) resets the velocity every frame, so each
+    /// frame is an independent pose kick of about 2.7 mm and 0.041 rad per
+    /// axis ([`ProcessConfig::paper`]).
+    Paper,
+}
+
+impl ProcessModel {
+    /// Every model, in flag order.
+    pub const ALL: [ProcessModel; 2] = [ProcessModel::Damped, ProcessModel::Paper];
+
+    /// The name used in flags and files.
+    pub fn name(self) -> &'static str {
+        match self {
+            ProcessModel::Damped => "damped",
+            ProcessModel::Paper => "paper",
+        }
+    }
+
+    /// The model called `name`, if any.
+    pub fn from_name(name: &str) -> Option<ProcessModel> {
+        Self::ALL.into_iter().find(|m| m.name() == name)
+    }
+
+    /// Its parameters, with both noise standard deviations multiplied by
+    /// `noise_scale`.
+    pub fn config(self, noise_scale: f64) -> ProcessConfig {
+        let base = match self {
+            ProcessModel::Damped => ProcessConfig::default(),
+            ProcessModel::Paper => ProcessConfig::paper(),
+        };
+        base.scaled(noise_scale)
+    }
+}
+
+impl std::fmt::Display for ProcessModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for ProcessModel {
+    type Err = ParamError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        ProcessModel::from_name(s.trim()).ok_or_else(|| ParamError {
+            field: "process",
+            reason: format!("unknown process model {s:?} (expected damped or paper)"),
+        })
+    }
+}
+
 impl ProcessConfig {
     /// Checks every field is finite and in range.
     pub fn validate(&self) -> Result<(), ParamError> {
@@ -83,6 +142,30 @@ impl ProcessConfig {
         check("process.sigma_rotation", s, s >= 0.0, "≥ 0")?;
         let t = self.nominal_dt;
         check("process.nominal_dt", t, t > 0.0, "> 0")
+    }
+
+    /// The paper-era model as a per-frame law: no velocity carried over
+    /// (damping 0) and a pose kick of 2.7 mm and 0.041 rad per axis per
+    /// 1/30 s, what the authors' integrated damped Wiener process
+    /// (damping 1000 s⁻¹, acceleration sigmas 2.0 and 30.0) amounts to per
+    /// frame. At other intervals the kick scales as for every
+    /// [`ProcessConfig`] ([`ProcessConfig::step`]), not as a Wiener process.
+    pub fn paper() -> Self {
+        ProcessConfig {
+            damping_per_step: 0.0,
+            sigma_translation: 0.0027,
+            sigma_rotation: 0.041,
+            nominal_dt: 1.0 / 30.0,
+        }
+    }
+
+    /// This model with both noise standard deviations multiplied by `s`.
+    pub fn scaled(&self, s: f64) -> Self {
+        ProcessConfig {
+            sigma_translation: self.sigma_translation * s,
+            sigma_rotation: self.sigma_rotation * s,
+            ..*self
+        }
     }
 
     /// The per-interval coefficients for an interval `dt` (seconds, ≥ 0).
@@ -227,6 +310,74 @@ impl OcclusionConfig {
     }
 }
 
+/// The model's knobs a user sets by flag (`--process`, `--noise-scale`,
+/// `--p-occlude`, `--p-stay-occluded`), from which the full
+/// [`ModelConfig`](crate::rigid_model::ModelConfig) is made; the pixel
+/// likelihood keeps its published constants.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ModelSettings {
+    /// The process model.
+    pub process: ProcessModel,
+    /// Factor on both of its noise standard deviations.
+    pub noise_scale: f64,
+    /// p(occluded | visible) per 1/30 s of the per-pixel occlusion chain.
+    pub p_occlude: f64,
+    /// p(occluded | occluded) per 1/30 s.
+    pub p_stay_occluded: f64,
+}
+
+impl Default for ModelSettings {
+    /// The tracker's defaults: [`ProcessModel::Damped`] at scale 1 and the
+    /// published occlusion chain (0.1, 0.7).
+    fn default() -> Self {
+        let occ = OcclusionConfig::default();
+        ModelSettings {
+            process: ProcessModel::Damped,
+            noise_scale: 1.0,
+            p_occlude: occ.p_occ_given_vis,
+            p_stay_occluded: occ.p_occ_given_occ,
+        }
+    }
+}
+
+impl ModelSettings {
+    /// The authors' paper-era settings: [`ProcessModel::Paper`], the
+    /// published occlusion chain.
+    pub fn paper() -> Self {
+        ModelSettings {
+            process: ProcessModel::Paper,
+            ..ModelSettings::default()
+        }
+    }
+
+    /// Checks every knob; the error's field is the flag's name.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let s = self.noise_scale;
+        check("noise-scale", s, s > 0.0, "> 0")?;
+        self.config().validate().map_err(|e| ParamError {
+            field: match e.field {
+                "occlusion.p_occ_given_vis" => "p-occlude",
+                "occlusion.p_occ_given_occ" => "p-stay-occluded",
+                other => other,
+            },
+            reason: e.reason,
+        })
+    }
+
+    /// The model configuration these settings describe.
+    pub fn config(&self) -> crate::rigid_model::ModelConfig {
+        crate::rigid_model::ModelConfig {
+            process: self.process.config(self.noise_scale),
+            occlusion: OcclusionConfig {
+                p_occ_given_vis: self.p_occlude,
+                p_occ_given_occ: self.p_stay_occluded,
+                ..OcclusionConfig::default()
+            },
+            ..Default::default()
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -279,6 +430,45 @@ mod tests {
         assert!((b2 - (0.3 * 0.1 + 0.7 * 0.7)).abs() < 1e-12);
         let (a0, b0) = c.transition(0.0);
         assert!(a0.abs() < 1e-15 && (b0 - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn paper_model_forgets_velocity() {
+        let cfg = ProcessModel::Paper.config(1.0);
+        let step = cfg.step(1.0 / 30.0);
+        let s = BodyState {
+            pose: Isometry3::identity(),
+            velocity: Vector6::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        };
+        let n = s.propagate(&step, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        // The old 1 m/s is gone: the displacement is the kick alone.
+        assert!((n.pose.translation.vector.x - 0.0027).abs() < 1e-12);
+        let half = ProcessModel::Damped.config(0.5);
+        assert_eq!(half.sigma_translation, 0.00125);
+        assert_eq!(half.sigma_rotation, 0.01);
+        assert_eq!("paper".parse::<ProcessModel>(), Ok(ProcessModel::Paper));
+        assert_eq!(
+            "bogus".parse::<ProcessModel>().unwrap_err().field,
+            "process"
+        );
+    }
+
+    #[test]
+    fn default_settings_are_the_default_model() {
+        assert_eq!(
+            ModelSettings::default().config(),
+            crate::rigid_model::ModelConfig::default()
+        );
+        let bad = ModelSettings {
+            p_stay_occluded: 0.05,
+            ..Default::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "p-stay-occluded");
+        let bad = ModelSettings {
+            noise_scale: 0.0,
+            ..Default::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "noise-scale");
     }
 
     #[test]

@@ -178,6 +178,27 @@ impl Default for TrackConfig {
     }
 }
 
+impl TrackConfig {
+    /// The authors' exact paper-era settings (ICRA 2015), so the
+    /// reproduction stays available whatever the defaults become: one
+    /// block per coordinate in a fixed order, multinomial resampling at
+    /// KL > 2, the paper-era process model
+    /// ([`crate::process::ProcessModel::Paper`]), the published occlusion
+    /// chain, and the initial poses trusted as given.
+    pub fn paper() -> Self {
+        TrackConfig {
+            filter: FilterKind::Cpf,
+            blocks: BlockKind::Coordinate,
+            model: crate::process::ModelSettings::paper().config(),
+            scheme: Scheme::Multinomial,
+            criterion: Criterion::KlAbove(2.0),
+            order: BlockOrder::Fixed,
+            init_iterations: 0,
+            ..TrackConfig::default()
+        }
+    }
+}
+
 /// Everything that can stop a tracking run.
 #[derive(Debug, thiserror::Error)]
 pub enum TrackError {

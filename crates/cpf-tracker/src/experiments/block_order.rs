@@ -94,6 +94,8 @@ pub struct OrderStudyConfig {
     pub scenario: Scenario,
     /// The simulator's least visible fraction of every box (0: off).
     pub min_visible: f64,
+    /// The tracking model's knobs.
+    pub model: tracker::process::ModelSettings,
 }
 
 impl Default for OrderStudyConfig {
@@ -110,10 +112,11 @@ impl Default for OrderStudyConfig {
             filters: vec![BoxFilter::Cpf, BoxFilter::CpfObject, BoxFilter::CpfSplit],
             orders: BlockOrder::ALL.to_vec(),
             downsample: 8,
-            scheme: Scheme::default(),
-            criterion: Criterion::default(),
+            scheme: BoxesConfig::default().scheme,
+            criterion: BoxesConfig::default().criterion,
             scenario: Scenario::Default,
             min_visible: BoxesConfig::default().min_visible,
+            model: BoxesConfig::default().model,
         }
     }
 }
@@ -134,6 +137,7 @@ impl OrderStudyConfig {
             order,
             scenario: self.scenario,
             min_visible: self.min_visible,
+            model: self.model,
         }
     }
 

@@ -39,7 +39,7 @@ use std::path::{Path, PathBuf};
 use indicatif::ProgressBar;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use crate::csv_io::{self, fixed};
+use crate::csv_io::{self, fixed, opt_fixed};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
 use crate::experiments::shard::{self, Mode, Published, ShardError};
 use crate::experiments::store::{self, Record, Store, StoreError};
@@ -47,14 +47,18 @@ use crate::plot::{self, PlotError, TransRotLine, TransRotText};
 use cpf::{BlockOrder, Criterion, Scheme};
 use scene_sim::{Scenario, SimConfig, SimError, simulate_sequence};
 use sequence::{SEQUENCE_FILE, Sequence};
-use tracker::process::NOISE_PER_BODY;
+use tracker::process::{ModelSettings, NOISE_PER_BODY};
 use tracker::track::{
     BlockKind, FilterKind, TrackConfig, TrackError, blocks_and_particles, track_sequence,
 };
 
 /// The header of `summary.csv` and of every cell file (the field names of
 /// [`CellRow`]).
-pub const CSV_HEADER: &str = "boxes,dims,filter,blocks,run,trans_rmse_mm,rot_rmse_deg,ms_per_frame";
+pub const CSV_HEADER: &str = "boxes,dims,filter,blocks,run,trans_rmse_mm,rot_rmse_deg,visible_trans_rmse_mm,visible_rot_rmse_deg,lost_share,ms_per_frame";
+
+/// The header of cells written before the visible-only columns existed:
+/// such a store is refused with a hint to start over with `--force`.
+const OLD_CSV_HEADER: &str = "boxes,dims,filter,blocks,run,trans_rmse_mm,rot_rmse_deg,ms_per_frame";
 
 /// The name of the parameter record inside the output directory.
 pub use crate::experiments::store::PARAMS_FILE;
@@ -215,6 +219,9 @@ pub struct BoxesConfig {
     pub scenario: Scenario,
     /// The simulator's least visible fraction of every box (0: off).
     pub min_visible: f64,
+    /// The tracking model's knobs (process model, noise scale, occlusion
+    /// chain).
+    pub model: ModelSettings,
 }
 
 impl Default for BoxesConfig {
@@ -222,6 +229,7 @@ impl Default for BoxesConfig {
     /// evaluations per frame; PF, CPF and CPF with object blocks; images
     /// downsampled by 8 (80×60); seed 0.
     fn default() -> Self {
+        let tracker_default = TrackConfig::default();
         BoxesConfig {
             boxes: vec![1, 3, 6, 12],
             runs: 3,
@@ -230,23 +238,31 @@ impl Default for BoxesConfig {
             filters: BoxFilter::DEFAULT.to_vec(),
             seed: 0,
             downsample: 8,
-            scheme: Scheme::default(),
-            criterion: Criterion::default(),
-            order: BlockOrder::default(),
+            scheme: tracker_default.scheme,
+            criterion: tracker_default.criterion,
+            order: tracker_default.order,
             scenario: Scenario::Default,
             min_visible: SimConfig::default().min_visible,
+            model: ModelSettings::default(),
         }
     }
 }
 
 impl BoxesConfig {
-    /// The paper's grid: boxes 1, 3, 6, 9, 12; 10 runs of 300 frames; the
-    /// other fields as in [`BoxesConfig::default`].
+    /// The paper's grid and the authors' settings: boxes 1, 3, 6, 9, 12;
+    /// 10 runs of 300 frames; resampling, block order and model as
+    /// [`TrackConfig::paper`]; the other fields as in
+    /// [`BoxesConfig::default`].
     pub fn paper() -> Self {
+        let authors = TrackConfig::paper();
         BoxesConfig {
             boxes: vec![1, 3, 6, 9, 12],
             runs: 10,
             frames: 300,
+            scheme: authors.scheme,
+            criterion: authors.criterion,
+            order: authors.order,
+            model: ModelSettings::paper(),
             ..BoxesConfig::default()
         }
     }
@@ -283,6 +299,9 @@ impl BoxesConfig {
         }
         if let Err(e) = self.criterion.validate() {
             return bad("resample-when", e.to_string());
+        }
+        if let Err(e) = self.model.validate() {
+            return bad(e.field, e.reason);
         }
         if !(0.0..=1.0).contains(&self.min_visible) {
             return bad(
@@ -322,6 +341,7 @@ impl BoxesConfig {
             scheme: self.scheme,
             criterion: self.criterion,
             order: self.order,
+            model: self.model.config(),
             ..TrackConfig::default()
         }
     }
@@ -396,6 +416,18 @@ pub struct CellRow {
     /// factored out).
     #[serde(serialize_with = "fixed::<4, _>")]
     pub rot_rmse_deg: f64,
+    /// Translation RMSE over the box-frames at least 30 % visible
+    /// ([`tracker::metrics::VISIBLE_FOR_RMSE`]), mm; empty when none is.
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    pub visible_trans_rmse_mm: Option<f64>,
+    /// Rotation RMSE over the same box-frames, degrees.
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    pub visible_rot_rmse_deg: Option<f64>,
+    /// Share of the box-frames at least 50 % visible that are off by more
+    /// than 30 mm ([`tracker::metrics::TrackingMetrics::lost`]); empty when
+    /// none is that visible.
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    pub lost_share: Option<f64>,
     /// Tracking time per frame, milliseconds (machine-dependent).
     #[serde(serialize_with = "fixed::<3, _>")]
     pub ms_per_frame: f64,
@@ -423,14 +455,26 @@ fn parse_cell(path: &Path, bytes: &[u8]) -> Result<CellRow, BoxesError> {
         }
         .into()
     };
+    if bytes.starts_with(format!("{OLD_CSV_HEADER}\n").as_bytes()) {
+        return Err(bad(
+            "was written by an older version, without the visible-only columns".into(),
+            None,
+        ));
+    }
     let mut reader = store::cell_reader(path, bytes, CSV_HEADER)?;
     let row: CellRow = match reader.deserialize().next() {
         Some(Ok(row)) => row,
         Some(Err(e)) => return Err(bad(e.to_string(), Some(e))),
         None => return Err(bad("has no row after the header".into(), None)),
     };
+    let optional = [
+        row.visible_trans_rmse_mm,
+        row.visible_rot_rmse_deg,
+        row.lost_share,
+    ];
     if ![row.trans_rmse_mm, row.rot_rmse_deg, row.ms_per_frame]
         .iter()
+        .chain(optional.iter().flatten())
         .all(|v| v.is_finite())
     {
         return Err(bad("a metric is not a finite number".into(), None));
@@ -489,6 +533,34 @@ struct ParamsFile {
     scenario: String,
     #[serde(default = "default_min_visible")]
     min_visible: f64,
+    #[serde(default = "default_process")]
+    process: String,
+    #[serde(default = "one")]
+    noise_scale: f64,
+    #[serde(default = "default_p_occlude")]
+    p_occlude: f64,
+    #[serde(default = "default_p_stay_occluded")]
+    p_stay_occluded: f64,
+}
+
+// The defaults of fields added to params.ron after it was first written are
+// the settings that older stores were made with, spelled out: they must not
+// follow later changes of the tracker's defaults.
+
+fn default_process() -> String {
+    "damped".into()
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn default_p_occlude() -> f64 {
+    0.1
+}
+
+fn default_p_stay_occluded() -> f64 {
+    0.7
 }
 
 fn default_scenario() -> String {
@@ -500,15 +572,15 @@ fn default_min_visible() -> f64 {
 }
 
 fn default_scheme() -> String {
-    Scheme::default().to_string()
+    "multinomial".into()
 }
 
 fn default_criterion() -> String {
-    Criterion::default().to_string()
+    "kl:2".into()
 }
 
 fn default_order() -> String {
-    BlockOrder::default().to_string()
+    "fixed".into()
 }
 
 impl ParamsFile {
@@ -526,6 +598,10 @@ impl ParamsFile {
             order: cfg.order.to_string(),
             scenario: cfg.scenario.to_string(),
             min_visible: cfg.min_visible,
+            process: cfg.model.process.to_string(),
+            noise_scale: cfg.model.noise_scale,
+            p_occlude: cfg.model.p_occlude,
+            p_stay_occluded: cfg.model.p_stay_occluded,
         }
     }
 }
@@ -545,6 +621,10 @@ impl Record for ParamsFile {
             ("order", self.order.clone()),
             ("scenario", self.scenario.clone()),
             ("min-visible", self.min_visible.to_string()),
+            ("process", self.process.clone()),
+            ("noise-scale", self.noise_scale.to_string()),
+            ("p-occlude", self.p_occlude.to_string()),
+            ("p-stay-occluded", self.p_stay_occluded.to_string()),
         ]
     }
 }
@@ -572,9 +652,34 @@ fn store_in(out: &Path) -> Store<'_> {
 /// `params.ron`) are an error too. With `force`, those leftovers are
 /// deleted and the run starts over. Safe for several shards at once.
 fn prepare_dir(cfg: &BoxesConfig, out: &Path, force: bool) -> Result<(), BoxesError> {
-    store_in(out).prepare(&ParamsFile::of(cfg), force)?;
+    let store = store_in(out);
+    if let Some(old) = old_cell(&out.join("cells")) {
+        if !force {
+            return Err(StoreError::BadFile {
+                path: old,
+                message: "was written by an older version, without the visible-only columns \
+                          (use --force to start over, or another --out)"
+                    .into(),
+            }
+            .into());
+        }
+        store.remove_leftovers()?;
+        store.remove_outputs()?;
+    }
+    store.prepare(&ParamsFile::of(cfg), force)?;
     let cells = out.join("cells");
     std::fs::create_dir_all(&cells).map_err(io_err(&cells))
+}
+
+/// A cell file under `cells` with the header of an older version, if any.
+fn old_cell(cells: &Path) -> Option<PathBuf> {
+    std::fs::read_dir(cells)
+        .ok()?
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| {
+            std::fs::read(p).is_ok_and(|b| b.starts_with(format!("{OLD_CSV_HEADER}\n").as_bytes()))
+        })
 }
 
 /// Reads a finished cell file, checking it belongs to this cell.
@@ -655,6 +760,21 @@ pub fn run_mode(
     force: bool,
     progress: &ProgressBar,
 ) -> Result<BoxesOutcome, BoxesError> {
+    run_mode_sharing(cfg, out, out, mode, force, progress)
+}
+
+/// [`run_mode`] with the sequences kept under `sequences` instead of `out`
+/// (`sequences/sequences/<n>boxes`), so that several experiments on the
+/// same scenes (the ablation's variants) simulate each scene once. A
+/// sequence found there is used if it matches; `force` does not delete it.
+pub fn run_mode_sharing(
+    cfg: &BoxesConfig,
+    out: &Path,
+    sequences: &Path,
+    mode: Mode,
+    force: bool,
+    progress: &ProgressBar,
+) -> Result<BoxesOutcome, BoxesError> {
     mode.check_force(force)?;
     cfg.validate()?;
     let cells_dir = out.join("cells");
@@ -711,7 +831,7 @@ pub fn run_mode(
         let n = cfg.boxes[bi];
         let seq = if need_seq[bi] {
             let sim = cfg.sim_config(n);
-            let dir = sequence_dir(out, n);
+            let dir = sequence_dir(sequences, n);
             progress.set_message(format!("simulating {n} boxes"));
             let seq = match obtain_sequence(&sim, &dir)? {
                 Published::Built(seq) => {
@@ -849,6 +969,11 @@ fn track_cell(
         run,
         trans_rmse_mm: metrics.all.trans_rmse_m * 1e3,
         rot_rmse_deg: metrics.all.rot_rmse_rad.to_degrees(),
+        visible_trans_rmse_mm: (metrics.visible.samples > 0)
+            .then_some(metrics.visible.trans_rmse_m * 1e3),
+        visible_rot_rmse_deg: (metrics.visible.samples > 0)
+            .then_some(metrics.visible.rot_rmse_rad.to_degrees()),
+        lost_share: (metrics.lost.visible > 0).then(|| metrics.lost.share()),
         ms_per_frame: result.ms_per_frame(),
     })
 }
@@ -868,6 +993,12 @@ pub struct Aggregate {
     pub trans_mm: ErrorStats,
     /// Rotation RMSE over runs, degrees.
     pub rot_deg: ErrorStats,
+    /// Visible-only translation RMSE over the runs that have it, mm.
+    pub visible_trans_mm: Option<ErrorStats>,
+    /// Visible-only rotation RMSE over the runs that have it, degrees.
+    pub visible_rot_deg: Option<ErrorStats>,
+    /// Lost share over the runs that have it.
+    pub lost_share: Option<ErrorStats>,
     /// Mean tracking time per frame, ms.
     pub ms_per_frame: f64,
     /// Runs aggregated.
@@ -899,12 +1030,35 @@ pub fn aggregate(cfg: &BoxesConfig, rows: &[CellRow]) -> Vec<Aggregate> {
                 particles,
                 trans_mm: linear_gaussian::stats(&t),
                 rot_deg: linear_gaussian::stats(&a),
+                visible_trans_mm: optional_stats(cell.iter().map(|r| r.visible_trans_rmse_mm)),
+                visible_rot_deg: optional_stats(cell.iter().map(|r| r.visible_rot_rmse_deg)),
+                lost_share: optional_stats(cell.iter().map(|r| r.lost_share)),
                 ms_per_frame: ms,
                 runs: cell.len(),
             });
         }
     }
     out
+}
+
+/// Mean and std of the values present (`None` when none is).
+pub fn optional_stats(values: impl Iterator<Item = Option<f64>>) -> Option<ErrorStats> {
+    let v: Vec<f64> = values.flatten().collect();
+    (!v.is_empty()).then(|| linear_gaussian::stats(&v))
+}
+
+/// `mean ± std` with `digits` decimals, or `–` for none.
+pub fn fmt_stats(s: Option<ErrorStats>, digits: usize, factor: f64) -> String {
+    match s {
+        Some(s) => format!(
+            "{:.*} ± {:.*}",
+            digits,
+            s.mean * factor,
+            digits,
+            s.std * factor
+        ),
+        None => "–".into(),
+    }
 }
 
 /// The contents of `summary.md`: the configuration, then a Markdown table of
@@ -924,11 +1078,11 @@ pub fn summary_md(cfg: &BoxesConfig, rows: &[CellRow]) -> String {
         cfg.downsample,
         cfg.seed
     );
-    s += "| boxes | dims | filter | blocks | particles | translation RMSE (mm) | rotation RMSE (deg) | ms/frame |\n";
-    s += "|---:|---:|---|---:|---:|---:|---:|---:|\n";
+    s += "| boxes | dims | filter | blocks | particles | translation RMSE (mm) | rotation RMSE (deg) | where ≥ 30 % visible (mm) | (deg) | lost (%) | ms/frame |\n";
+    s += "|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     for a in aggregate(cfg, rows) {
         s += &format!(
-            "| {} | {} | {} | {} | {} | {:.2} ± {:.2} | {:.2} ± {:.2} | {:.1} |\n",
+            "| {} | {} | {} | {} | {} | {:.2} ± {:.2} | {:.2} ± {:.2} | {} | {} | {} | {:.1} |\n",
             a.boxes,
             NOISE_PER_BODY * a.boxes,
             a.filter.name(),
@@ -938,9 +1092,14 @@ pub fn summary_md(cfg: &BoxesConfig, rows: &[CellRow]) -> String {
             a.trans_mm.std,
             a.rot_deg.mean,
             a.rot_deg.std,
+            fmt_stats(a.visible_trans_mm, 2, 1.0),
+            fmt_stats(a.visible_rot_deg, 2, 1.0),
+            fmt_stats(a.lost_share, 1, 100.0),
             a.ms_per_frame
         );
     }
+    s += "\nLost: the share of box-frames at least 50 % visible whose estimate is more than 30 mm off. \
+          Visibility is measured by rendering the ground truth with and without the other boxes.\n";
     s
 }
 
@@ -1127,21 +1286,28 @@ mod tests {
             run: 2,
             trans_rmse_mm: 3.25,
             rot_rmse_deg: 1.5,
+            visible_trans_rmse_mm: Some(3.0),
+            visible_rot_rmse_deg: None,
+            lost_share: Some(0.125),
             ms_per_frame: 4.0,
         };
         let bytes = csv_io::to_csv([&row]).unwrap();
         assert_eq!(
             String::from_utf8(bytes.clone()).unwrap(),
-            format!("{CSV_HEADER}\n12,72,cpf-object,12,2,3.2500,1.5000,4.000\n")
+            format!("{CSV_HEADER}\n12,72,cpf-object,12,2,3.2500,1.5000,3.0000,,0.1250,4.000\n")
         );
         let p = Path::new("cells/x.csv");
         assert_eq!(parse_cell(p, &bytes).unwrap(), row);
         let parse = |body: &str| parse_cell(p, format!("{CSV_HEADER}\n{body}\n").as_bytes());
         for (body, want) in [
-            ("1,6,pf,1,0,nan,1,1", "a metric is not a finite number"),
-            ("1,6,kf,1,0,1,1,1", "unknown filter \"kf\""),
+            ("1,6,pf,1,0,nan,1,,,,1", "a metric is not a finite number"),
+            (
+                "1,6,pf,1,0,1,1,1,inf,0,1",
+                "a metric is not a finite number",
+            ),
+            ("1,6,kf,1,0,1,1,,,,1", "unknown filter \"kf\""),
             ("1,6,pf,1,0,1,1", "found record with 7 fields"),
-            ("1,6,pf,1,0,x,1,1", "field 5"),
+            ("1,6,pf,1,0,x,1,,,,1", "field 5"),
         ] {
             let e = parse(body).unwrap_err().to_string();
             assert!(

@@ -201,6 +201,8 @@ pub struct ConsistencyConfig {
     pub criterion: Criterion,
     /// Block order of the CPFs.
     pub order: BlockOrder,
+    /// The tracking model's knobs.
+    pub model: tracker::process::ModelSettings,
 }
 
 impl Default for ConsistencyConfig {
@@ -214,9 +216,10 @@ impl Default for ConsistencyConfig {
             evals: 2000,
             downsample: 8,
             seed: 0,
-            scheme: Scheme::default(),
-            criterion: Criterion::default(),
-            order: BlockOrder::default(),
+            scheme: TrackConfig::default().scheme,
+            criterion: TrackConfig::default().criterion,
+            order: TrackConfig::default().order,
+            model: tracker::process::ModelSettings::default(),
         }
     }
 }
@@ -228,6 +231,9 @@ impl ConsistencyConfig {
         let bad = |field, message: String| Err(ConsistencyError::Invalid { field, message });
         if let Err(e) = self.criterion.validate() {
             return bad("resample-when", e.to_string());
+        }
+        if let Err(e) = self.model.validate() {
+            return bad(e.field, e.reason);
         }
         if self.sequences.is_empty() {
             return bad("sequences", "no sequence directory given".into());
@@ -275,6 +281,7 @@ impl ConsistencyConfig {
             scheme: self.scheme,
             criterion: self.criterion,
             order: self.order,
+            model: self.model.config(),
             ..TrackConfig::default()
         }
     }
@@ -661,6 +668,32 @@ struct ParamsFile {
     scheme: String,
     resample_when: String,
     order: String,
+    // Absent in stores written before the flags existed: the settings those
+    // were made with.
+    #[serde(default = "default_process")]
+    process: String,
+    #[serde(default = "one")]
+    noise_scale: f64,
+    #[serde(default = "default_p_occlude")]
+    p_occlude: f64,
+    #[serde(default = "default_p_stay_occluded")]
+    p_stay_occluded: f64,
+}
+
+fn default_process() -> String {
+    "damped".into()
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn default_p_occlude() -> f64 {
+    0.1
+}
+
+fn default_p_stay_occluded() -> f64 {
+    0.7
 }
 
 impl ParamsFile {
@@ -679,6 +712,10 @@ impl ParamsFile {
             scheme: cfg.scheme.to_string(),
             resample_when: cfg.criterion.to_string(),
             order: cfg.order.to_string(),
+            process: cfg.model.process.to_string(),
+            noise_scale: cfg.model.noise_scale,
+            p_occlude: cfg.model.p_occlude,
+            p_stay_occluded: cfg.model.p_stay_occluded,
         }
     }
 }
@@ -695,6 +732,10 @@ impl Record for ParamsFile {
             ("scheme", self.scheme.clone()),
             ("resample-when", self.resample_when.clone()),
             ("order", self.order.clone()),
+            ("process", self.process.clone()),
+            ("noise-scale", self.noise_scale.to_string()),
+            ("p-occlude", self.p_occlude.to_string()),
+            ("p-stay-occluded", self.p_stay_occluded.to_string()),
         ]
     }
 }

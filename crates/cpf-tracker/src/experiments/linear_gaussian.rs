@@ -882,6 +882,7 @@ pub fn write_outputs(results: &LgResults, dir: &Path) -> Result<Vec<PathBuf>, Lg
             range: (0.0, 1.0),
             scale_label: "P(CPF better)".into(),
             decimals: 2,
+            log_colours: false,
         };
         let path = dir.join(name);
         plot::heatmap(&path, &hm, (820, 560))?;

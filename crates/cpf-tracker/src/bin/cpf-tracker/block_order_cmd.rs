@@ -51,6 +51,8 @@ pub struct Args {
     resampling: crate::filter_args::ResamplingArgs,
     #[command(flatten)]
     scene: crate::filter_args::SceneArgs,
+    #[command(flatten)]
+    model: crate::filter_args::ModelArgs,
     /// Start over in a sub-directory that holds a run with other
     /// parameters.
     #[arg(long)]
@@ -82,10 +84,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         filters: crate::filter_args::parse_filters(&args.filters)?,
         orders,
         downsample: args.downsample,
-        scheme: args.resampling.scheme,
-        criterion: args.resampling.resample_when,
+        scheme: args
+            .resampling
+            .scheme_or(OrderStudyConfig::default().scheme),
+        criterion: args
+            .resampling
+            .criterion_or(OrderStudyConfig::default().criterion),
         scenario: args.scene.scenario,
         min_visible: args.scene.min_visible,
+        model: args.model.settings(OrderStudyConfig::default().model)?,
     };
     cfg.validate().map_err(flag_error)?;
     let bar = crate::common::progress_bar(

@@ -39,6 +39,8 @@ pub struct Args {
     order: crate::filter_args::OrderArgs,
     #[command(flatten)]
     scene: crate::filter_args::SceneArgs,
+    #[command(flatten)]
+    model: crate::filter_args::ModelArgs,
     /// Filters to compare, comma-separated: pf (bootstrap particle filter),
     /// cpf (one block per coordinate, the paper), cpf-object (one block per
     /// box), cpf-split (two blocks per box: translation, then rotation).
@@ -51,8 +53,10 @@ pub struct Args {
     /// paper).
     #[arg(long, default_value_t = 8)]
     downsample: u32,
-    /// The paper's full grid: boxes 1,3,6,9,12, 10 runs, 300 frames (hours on
-    /// 2 cores).
+    /// The paper's full grid and the authors' settings: boxes 1,3,6,9,12, 10
+    /// runs, 300 frames (hours on 2 cores); multinomial resampling at kl:2,
+    /// fixed block order, the paper-era process model (see `track --help`).
+    /// Flags given explicitly override it.
     #[arg(long)]
     paper: bool,
     /// Start over when DIR holds a run with other parameters (deletes its
@@ -101,11 +105,12 @@ fn config(args: &Args) -> anyhow::Result<BoxesConfig> {
         filters,
         seed: args.seed,
         downsample: args.downsample,
-        scheme: args.resampling.scheme,
-        criterion: args.resampling.resample_when,
-        order: args.order.order,
+        scheme: args.resampling.scheme_or(base.scheme),
+        criterion: args.resampling.criterion_or(base.criterion),
+        order: args.order.order_or(base.order),
         scenario: args.scene.scenario,
         min_visible: args.scene.min_visible,
+        model: args.model.settings(base.model)?,
     })
 }
 

@@ -34,6 +34,8 @@ pub struct Args {
     resampling: crate::filter_args::ResamplingArgs,
     #[command(flatten)]
     order: crate::filter_args::OrderArgs,
+    #[command(flatten)]
+    model: crate::filter_args::ModelArgs,
     /// Keep every k-th pixel of the depth images (8: 640×480 → 80×60, as
     /// the paper).
     #[arg(long, default_value_t = 8)]
@@ -66,9 +68,14 @@ fn config(args: &Args) -> anyhow::Result<ConsistencyConfig> {
         evals: args.evals,
         downsample: args.downsample,
         seed: args.seed,
-        scheme: args.resampling.scheme,
-        criterion: args.resampling.resample_when,
-        order: args.order.order,
+        scheme: args
+            .resampling
+            .scheme_or(ConsistencyConfig::default().scheme),
+        criterion: args
+            .resampling
+            .criterion_or(ConsistencyConfig::default().criterion),
+        order: args.order.order_or(ConsistencyConfig::default().order),
+        model: args.model.settings(ConsistencyConfig::default().model)?,
     })
 }
 

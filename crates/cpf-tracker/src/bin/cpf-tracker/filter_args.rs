@@ -1,20 +1,84 @@
 //! Flags shared by `track` and the experiments: the resampling scheme and
-//! criterion, and the CPF's block order.
+//! criterion, the model's knobs, and the CPF's block order.
 
 use cpf::{BlockOrder, Criterion, Scheme};
 
-/// `--scheme` and `--resample-when`.
+/// `--scheme` and `--resample-when`. Unset flags take the command's
+/// default (for `track` and the box experiments the tracker's defaults,
+/// with `--paper` the authors' settings).
 #[derive(clap::Args, Clone, Debug)]
 pub struct ResamplingArgs {
     /// Resampling scheme: multinomial (the authors'), systematic, stratified
-    /// or residual.
-    #[arg(long, default_value = "multinomial", value_parser = parse::<Scheme>)]
-    pub scheme: Scheme,
+    /// or residual [default: multinomial].
+    #[arg(long, value_parser = parse::<Scheme>)]
+    pub scheme: Option<Scheme>,
     /// When to resample after a block: kl:T (when KL(weights ‖ uniform) > T;
     /// the authors' kl:2), ess:R (when the effective sample size < R·N, R in
-    /// (0, 1]), always, or never (the CPF then equals the PF).
-    #[arg(long = "resample-when", default_value = "kl:2", value_parser = parse::<Criterion>)]
-    pub resample_when: Criterion,
+    /// (0, 1]), always, or never (the CPF then equals the PF) [default: kl:2].
+    #[arg(long = "resample-when", value_parser = parse::<Criterion>)]
+    pub resample_when: Option<Criterion>,
+}
+
+impl ResamplingArgs {
+    /// The scheme given, else `default`.
+    pub fn scheme_or(&self, default: Scheme) -> Scheme {
+        self.scheme.unwrap_or(default)
+    }
+
+    /// The criterion given, else `default`.
+    pub fn criterion_or(&self, default: Criterion) -> Criterion {
+        self.resample_when.unwrap_or(default)
+    }
+}
+
+/// `--process`, `--noise-scale`, `--p-occlude` and `--p-stay-occluded`:
+/// the tracking model's knobs. Unset flags take the tracker's defaults, or
+/// with `--paper` the authors' paper-era settings.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ModelArgs {
+    /// Process model of every box: damped (the authors' later tracker:
+    /// v' = 0.8·v + σ⊙w with σ = 2.5 mm, 0.02 rad per 1/30 s) or paper (the
+    /// ICRA 2015 paper's: no velocity carried over, a pose kick of 2.7 mm
+    /// and 0.041 rad per axis per 1/30 s) [default: damped; with --paper
+    /// paper].
+    #[arg(long, value_parser = parse_process)]
+    pub process: Option<tracker::process::ProcessModel>,
+    /// Factor on both process-noise standard deviations (> 0) [default: 1].
+    #[arg(long, allow_negative_numbers = true)]
+    pub noise_scale: Option<f64>,
+    /// Per-pixel occlusion chain: p(occluded | visible) per 1/30 s, in
+    /// [0, 1] [default: 0.1, the authors'].
+    #[arg(long, allow_negative_numbers = true)]
+    pub p_occlude: Option<f64>,
+    /// Per-pixel occlusion chain: p(occluded | occluded) per 1/30 s, above
+    /// --p-occlude and at most 1 [default: 0.7, the authors'].
+    #[arg(long, allow_negative_numbers = true)]
+    pub p_stay_occluded: Option<f64>,
+}
+
+impl ModelArgs {
+    /// The settings given, each unset one taken from `base`; validated, an
+    /// error naming the flag.
+    pub fn settings(
+        &self,
+        base: tracker::process::ModelSettings,
+    ) -> anyhow::Result<tracker::process::ModelSettings> {
+        let s = tracker::process::ModelSettings {
+            process: self.process.unwrap_or(base.process),
+            noise_scale: self.noise_scale.unwrap_or(base.noise_scale),
+            p_occlude: self.p_occlude.unwrap_or(base.p_occlude),
+            p_stay_occluded: self.p_stay_occluded.unwrap_or(base.p_stay_occluded),
+        };
+        s.validate()
+            .map_err(|e| anyhow::anyhow!("--{}: {}", e.field, e.reason))?;
+        Ok(s)
+    }
+}
+
+/// A clap value parser for `--process`.
+fn parse_process(s: &str) -> Result<tracker::process::ProcessModel, String> {
+    s.parse()
+        .map_err(|e: tracker::process::ParamError| e.reason)
 }
 
 /// `--order`.
@@ -25,9 +89,16 @@ pub struct OrderArgs {
     /// first, learned online from each block's drop in effective sample
     /// size) or model (nearest box first, so occluders come before what
     /// they hide). A box's blocks stay together. See docs/block-order.md.
-    /// Ignored by the PF.
-    #[arg(long, default_value = "fixed", value_parser = parse::<BlockOrder>)]
-    pub order: BlockOrder,
+    /// Ignored by the PF [default: fixed].
+    #[arg(long, value_parser = parse::<BlockOrder>)]
+    pub order: Option<BlockOrder>,
+}
+
+impl OrderArgs {
+    /// The order given, else `default`.
+    pub fn order_or(&self, default: BlockOrder) -> BlockOrder {
+        self.order.unwrap_or(default)
+    }
 }
 
 /// A clap value parser from `FromStr` with the library's message.

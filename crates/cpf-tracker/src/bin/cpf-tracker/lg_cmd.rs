@@ -97,8 +97,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         steps: args.steps,
         evals: args.evals,
         seed: args.seed,
-        scheme: args.resampling.scheme,
-        criterion: args.resampling.resample_when,
+        scheme: args.resampling.scheme_or(LgConfig::default().scheme),
+        criterion: args.resampling.criterion_or(LgConfig::default().criterion),
     };
     config.validate().map_err(flag_error)?;
     let bar = crate::common::progress_bar(

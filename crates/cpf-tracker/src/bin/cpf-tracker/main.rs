@@ -4,6 +4,7 @@
 
 use clap::{Parser, Subcommand};
 
+mod ablation_cmd;
 mod block_order_cmd;
 mod boxes_cmd;
 mod common;
@@ -46,6 +47,8 @@ enum Experiment {
     Consistency(consistency_cmd::Args),
     /// The paper's open question: does the CPF's block order (and grouping) matter?
     BlockOrder(block_order_cmd::Args),
+    /// Which knobs matter: resampling, process model, occlusion chain, on the default and the harder scenes.
+    Ablation(ablation_cmd::Args),
 }
 
 /// Help and version go to stdout with exit code 0; a flag error prints one
@@ -82,6 +85,7 @@ fn main() {
         Command::Experiment(Experiment::Boxes(a)) => boxes_cmd::run(a),
         Command::Experiment(Experiment::Consistency(a)) => consistency_cmd::run(a),
         Command::Experiment(Experiment::BlockOrder(a)) => block_order_cmd::run(a),
+        Command::Experiment(Experiment::Ablation(a)) => ablation_cmd::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {}", one_line(&e));

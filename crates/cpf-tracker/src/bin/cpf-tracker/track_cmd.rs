@@ -82,12 +82,19 @@ pub struct Args {
     pub resampling: crate::filter_args::ResamplingArgs,
     #[command(flatten)]
     pub order: crate::filter_args::OrderArgs,
+    #[command(flatten)]
+    pub model: crate::filter_args::ModelArgs,
+    /// The authors' exact paper-era settings (ICRA 2015): multinomial
+    /// resampling at kl:2, fixed block order, the paper-era process model,
+    /// no first-frame iterations. Flags given explicitly override it.
+    #[arg(long)]
+    pub paper: bool,
     /// Filter iterations on the first frame before tracking, with process
-    /// noise annealed from 8 frame intervals' worth down to one, so that
+    /// noise annealed from 5 frame intervals' worth down to one, so that
     /// initial poses several centimetres and tens of degrees off converge
-    /// (0: trust the initial poses, as the paper).
-    #[arg(long, default_value_t = 0)]
-    pub init_iterations: usize,
+    /// (0: trust the initial poses, as the paper) [default: 0].
+    #[arg(long)]
+    pub init_iterations: Option<usize>,
     /// Score (metrics.csv, summary.csv) only the frames from this index on,
     /// e.g. 30 to judge a rough initialisation after it converged.
     #[arg(long, default_value_t = 0)]
@@ -137,6 +144,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             seq.frame_count()
         );
     }
+    let base = if args.paper {
+        TrackConfig::paper()
+    } else {
+        TrackConfig::default()
+    };
+    let model_base = if args.paper {
+        tracker::process::ModelSettings::paper()
+    } else {
+        tracker::process::ModelSettings::default()
+    };
     let config = TrackConfig {
         filter: match args.filter {
             FilterArg::Cpf => FilterKind::Cpf,
@@ -147,16 +164,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             BlocksArg::Object => BlockKind::Object,
             BlocksArg::Split => BlockKind::Split,
         },
-        scheme: args.resampling.scheme,
-        criterion: args.resampling.resample_when,
-        order: args.order.order,
-        init_iterations: args.init_iterations,
+        scheme: args.resampling.scheme_or(base.scheme),
+        criterion: args.resampling.criterion_or(base.criterion),
+        order: args.order.order_or(base.order),
+        model: args.model.settings(model_base)?.config(),
+        init_iterations: args.init_iterations.unwrap_or(base.init_iterations),
         metrics_from: args.metrics_from,
         evals: args.evals,
         downsample: args.downsample,
         seed: args.seed,
         scoring,
-        ..TrackConfig::default()
+        ..base
     };
     // Check the settings before creating anything.
     tracker::track::blocks_and_particles(&config, seq.objects().len()).map_err(flagged)?;
