@@ -53,6 +53,17 @@ pub fn anneal_scale(i: usize, n: usize) -> f64 {
     1.0 + (ANNEAL_MAX_SCALE - 1.0) * u * u
 }
 
+/// The tracker's default resampling scheme: systematic, chosen by the
+/// ablation (`cpf-tracker experiment ablation`, docs/ablation.md) over the
+/// authors' multinomial, with [`DEFAULT_CRITERION`]: the best combination on
+/// the default, crowded and fast scenes, neutral on hidden.
+/// [`TrackConfig::paper`] keeps the authors' multinomial at KL > 2.
+pub const DEFAULT_SCHEME: Scheme = Scheme::Systematic;
+
+/// The tracker's default resampling criterion: effective sample size below
+/// N/2 (see [`DEFAULT_SCHEME`]).
+pub const DEFAULT_CRITERION: Criterion = Criterion::EssBelow(0.5);
+
 /// Which filter runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum FilterKind {
@@ -143,9 +154,9 @@ pub struct TrackConfig {
     pub parallel: bool,
     /// The scoring path (incremental or full on the CPU rasteriser, or wgpu).
     pub scoring: ScoringKind,
-    /// Resampling scheme (default multinomial, as the authors).
+    /// Resampling scheme (default [`DEFAULT_SCHEME`]).
     pub scheme: Scheme,
-    /// When to resample after a block (default KL > 2, as the authors).
+    /// When to resample after a block (default [`DEFAULT_CRITERION`]).
     pub criterion: Criterion,
     /// Order of the CPF's blocks in each frame (default fixed, as the paper).
     pub order: BlockOrder,
@@ -169,8 +180,8 @@ impl Default for TrackConfig {
             model: ModelConfig::default(),
             parallel: true,
             scoring: ScoringKind::Incremental,
-            scheme: Scheme::default(),
-            criterion: Criterion::default(),
+            scheme: DEFAULT_SCHEME,
+            criterion: DEFAULT_CRITERION,
             order: BlockOrder::default(),
             init_iterations: 0,
             metrics_from: 0,

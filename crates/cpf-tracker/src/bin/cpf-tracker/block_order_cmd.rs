@@ -53,6 +53,10 @@ pub struct Args {
     scene: crate::filter_args::SceneArgs,
     #[command(flatten)]
     model: crate::filter_args::ModelArgs,
+    /// The authors' paper-era settings (see `track --help`) instead of the
+    /// tracker's defaults; flags given explicitly override it.
+    #[arg(long)]
+    paper: bool,
     /// Start over in a sub-directory that holds a run with other
     /// parameters.
     #[arg(long)]
@@ -75,6 +79,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             crate::filter_args::parse::<BlockOrder>(o).map_err(|e| anyhow::anyhow!("--orders: {e}"))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
+    let base = if args.paper {
+        let p = cpf_tracker::experiments::boxes::BoxesConfig::paper();
+        OrderStudyConfig {
+            scheme: p.scheme,
+            criterion: p.criterion,
+            model: p.model,
+            ..OrderStudyConfig::default()
+        }
+    } else {
+        OrderStudyConfig::default()
+    };
     let cfg = OrderStudyConfig {
         boxes: args.boxes,
         seeds: parse_list("seeds", &args.seeds)?,
@@ -86,13 +101,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         downsample: args.downsample,
         scheme: args
             .resampling
-            .scheme_or(OrderStudyConfig::default().scheme),
+            .scheme_or(base.scheme),
         criterion: args
             .resampling
-            .criterion_or(OrderStudyConfig::default().criterion),
+            .criterion_or(base.criterion),
         scenario: args.scene.scenario,
         min_visible: args.scene.min_visible,
-        model: args.model.settings(OrderStudyConfig::default().model)?,
+        model: args.model.settings(base.model)?,
     };
     cfg.validate().map_err(flag_error)?;
     let bar = crate::common::progress_bar(

@@ -36,6 +36,10 @@ pub struct Args {
     order: crate::filter_args::OrderArgs,
     #[command(flatten)]
     model: crate::filter_args::ModelArgs,
+    /// The authors' paper-era settings (see `track --help`) instead of the
+    /// tracker's defaults; flags given explicitly override it.
+    #[arg(long)]
+    paper: bool,
     /// Keep every k-th pixel of the depth images (8: 640×480 → 80×60, as
     /// the paper).
     #[arg(long, default_value_t = 8)]
@@ -60,6 +64,18 @@ pub struct Args {
 
 /// The configuration the flags describe.
 fn config(args: &Args) -> anyhow::Result<ConsistencyConfig> {
+    let base = if args.paper {
+        let p = tracker::track::TrackConfig::paper();
+        ConsistencyConfig {
+            scheme: p.scheme,
+            criterion: p.criterion,
+            order: p.order,
+            model: tracker::process::ModelSettings::paper(),
+            ..ConsistencyConfig::default()
+        }
+    } else {
+        ConsistencyConfig::default()
+    };
     let filters = crate::filter_args::parse_filters(&args.filters)?;
     Ok(ConsistencyConfig {
         sequences: args.dirs.clone(),
@@ -70,12 +86,12 @@ fn config(args: &Args) -> anyhow::Result<ConsistencyConfig> {
         seed: args.seed,
         scheme: args
             .resampling
-            .scheme_or(ConsistencyConfig::default().scheme),
+            .scheme_or(base.scheme),
         criterion: args
             .resampling
-            .criterion_or(ConsistencyConfig::default().criterion),
-        order: args.order.order_or(ConsistencyConfig::default().order),
-        model: args.model.settings(ConsistencyConfig::default().model)?,
+            .criterion_or(base.criterion),
+        order: args.order.order_or(base.order),
+        model: args.model.settings(base.model)?,
     })
 }
 

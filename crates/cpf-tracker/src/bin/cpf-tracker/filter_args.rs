@@ -9,12 +9,14 @@ use cpf::{BlockOrder, Criterion, Scheme};
 #[derive(clap::Args, Clone, Debug)]
 pub struct ResamplingArgs {
     /// Resampling scheme: multinomial (the authors'), systematic, stratified
-    /// or residual [default: multinomial].
+    /// or residual [default: systematic (chosen by the ablation, see
+    /// docs/ablation.md); multinomial for linear-gaussian and with --paper].
     #[arg(long, value_parser = parse::<Scheme>)]
     pub scheme: Option<Scheme>,
     /// When to resample after a block: kl:T (when KL(weights ‖ uniform) > T;
     /// the authors' kl:2), ess:R (when the effective sample size < R·N, R in
-    /// (0, 1]), always, or never (the CPF then equals the PF) [default: kl:2].
+    /// (0, 1]), always, or never (the CPF then equals the PF) [default:
+    /// ess:0.5; kl:2 for linear-gaussian and with --paper].
     #[arg(long = "resample-when", value_parser = parse::<Criterion>)]
     pub resample_when: Option<Criterion>,
 }
