@@ -146,6 +146,8 @@ fn memory_sequence() -> (SequenceMeta, Vec<Vec<f32>>) {
         times,
         initial_poses: gt[0].clone(),
         ground_truth: Some(gt),
+        robots: Vec::new(),
+        ground_truth_joints: None,
     };
     let depths = (0..4)
         .map(|f| {

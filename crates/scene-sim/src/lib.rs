@@ -305,6 +305,8 @@ impl SimMotion {
             times: self.times.clone(),
             initial_poses: self.poses[0].clone(),
             ground_truth: Some(self.poses.clone()),
+            robots: Vec::new(),
+            ground_truth_joints: None,
         }
     }
 }

@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use depth_render::RenderError;
+use robot::RobotError;
 use thiserror::Error;
 
 /// Everything that can go wrong reading, validating or writing a sequence.
@@ -72,6 +73,19 @@ pub enum SequenceError {
         /// (boxed: the error stays small).
         #[source]
         source: Option<Box<RenderError>>,
+    },
+    /// A robot description that is missing, unreadable or not a valid robot
+    /// (the `robot` crate's error, which names the description file, is the
+    /// source and ends the message).
+    #[error("{path}: {field}: {source}")]
+    Robot {
+        /// The sequence file (or `<memory>`).
+        path: String,
+        /// The field naming the description, e.g. `robots[0].description`.
+        field: String,
+        /// The robot crate's error (boxed: the error stays small).
+        #[source]
+        source: Box<RobotError>,
     },
     /// A frame index past the end of the sequence.
     #[error("frame {index} is out of range: the sequence has {count} frames")]

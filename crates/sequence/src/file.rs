@@ -40,4 +40,34 @@ pub struct SequenceDef {
     /// Optional ground truth: one row per frame, one pose per object.
     #[serde(default)]
     pub ground_truth: Option<Vec<Vec<PoseDef>>>,
+    /// The tracked robots (articulated objects). Absent in box-only files,
+    /// and not written when empty, so those stay byte-for-byte as before.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub robots: Vec<RobotDef>,
+    /// Optional ground-truth joint values: `[frame][robot][coordinate]`,
+    /// one row per frame, one joint vector per robot in `robots` order, each
+    /// in the robot's coordinate order ([`robot::KinematicTree`]). Not
+    /// written when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground_truth_joints: Option<Vec<Vec<Vec<f64>>>>,
+}
+
+/// One tracked robot: a name, its description file and its joint values at
+/// the first frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotDef {
+    /// Name used in outputs; unique among objects and robots, non-empty.
+    pub name: String,
+    /// Path of the robot description, relative to the sequence directory
+    /// (an absolute path is used as is): the `robot` crate's RON format, or
+    /// URDF when the extension is `urdf`.
+    pub description: String,
+    /// Camera-from-root pose of the robot, overriding the description's
+    /// `root_pose` (URDF files have none). Absent: the description's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub root_pose: Option<PoseDef>,
+    /// Joint vector at the first frame: one value per joint coordinate, in
+    /// the robot's coordinate order, each within its limits.
+    pub initial_joints: Vec<f64>,
 }

@@ -28,6 +28,47 @@
 //! - `ground_truth` is optional: one row per frame, one pose per object in
 //!   `objects` order.
 //!
+//! **Robots.** A sequence may also hold articulated robots (and then needs
+//! no boxes: `objects` and `initial_poses` may be empty when `robots` is
+//! not). Two optional fields, absent from box-only files (and not written
+//! for them, so those files stay byte-for-byte what they were):
+//!
+//! ```ron
+//! (
+//!     camera: (width: 640, height: 480, fx: 580.0, fy: 580.0, cx: 320.0, cy: 240.0),
+//!     depth_scale: 0.001,
+//!     objects: [],
+//!     frames: [(time: 0.0, depth: "depth/000000.png"), (time: 0.0333, depth: "depth/000001.png")],
+//!     initial_poses: [],
+//!     ground_truth: None,
+//!     robots: [
+//!         (name: "two_arm", description: "two_arm.ron", initial_joints: [-0.45, 0.7, /* … 30 values */]),
+//!     ],
+//!     ground_truth_joints: Some([
+//!         [[-0.45, 0.7, /* … */]],   // frame 0: one joint vector per robot
+//!         [[-0.44, 0.7, /* … */]],   // frame 1
+//!     ]),
+//! )
+//! ```
+//!
+//! - `robots[i].description` is a robot description file (the `robot`
+//!   crate's RON format, or URDF for a `.urdf` extension), relative to the
+//!   sequence directory; [`SequenceWriter::finish`] writes each robot's
+//!   description there verbatim, so a sequence is self-contained.
+//! - `robots[i].root_pose` (optional, a pose as above) is camera-from-root
+//!   and overrides the description's `root_pose` (URDF has none).
+//! - `robots[i].initial_joints`: the joint vector at the first frame, one
+//!   value per joint coordinate in the robot's coordinate order
+//!   ([`robot::KinematicTree`]: the description's joint order), each finite
+//!   and within its limits.
+//! - `ground_truth_joints` is optional: one row per frame, one joint vector
+//!   per robot in `robots` order, each with one finite value per coordinate.
+//! - Robot names are unique among objects and robots. Loading parses and
+//!   validates every description (a missing or invalid one is a
+//!   [`SequenceError::Robot`] naming `sequence.ron`, the field and the
+//!   description file); [`Sequence::robots`] gives each robot's
+//!   [`KinematicTree`](robot::KinematicTree) with its root pose applied.
+//!
 //! [`Sequence::load`] validates `sequence.ron` eagerly (counts, times,
 //! quaternions, scale, that every frame file exists); the PNG contents
 //! (16-bit, size) are checked lazily by [`Sequence::load_frame`].
@@ -44,6 +85,7 @@
 
 mod error;
 mod file;
+mod robots;
 
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -54,7 +96,8 @@ use depth_render::{Camera, PoseDef, RenderError};
 use nalgebra::Isometry3;
 
 pub use error::SequenceError;
-pub use file::{FrameDef, ObjectDef, SequenceDef};
+pub use file::{FrameDef, ObjectDef, RobotDef, SequenceDef};
+pub use robots::SequenceRobot;
 
 /// The name of the sequence description inside a sequence directory.
 pub const SEQUENCE_FILE: &str = "sequence.ron";
@@ -84,6 +127,8 @@ pub struct Sequence {
     times: Vec<f64>,
     initial_poses: Vec<Isometry3<f64>>,
     ground_truth: Option<Vec<Vec<Isometry3<f64>>>>,
+    robots: Vec<SequenceRobot>,
+    ground_truth_joints: Option<Vec<Vec<Vec<f64>>>>,
     source: DepthSource,
 }
 
@@ -103,6 +148,10 @@ pub struct SequenceMeta {
     pub initial_poses: Vec<Isometry3<f64>>,
     /// Optional ground truth: `[frame][object]`.
     pub ground_truth: Option<Vec<Vec<Isometry3<f64>>>>,
+    /// The tracked robots (empty for box-only sequences).
+    pub robots: Vec<SequenceRobot>,
+    /// Optional ground-truth joint values: `[frame][robot][coordinate]`.
+    pub ground_truth_joints: Option<Vec<Vec<Vec<f64>>>>,
 }
 
 /// Maps a renderer error about a field to a sequence error about `path`.
@@ -123,8 +172,11 @@ fn validate_meta(meta: &SequenceMeta, path: &str) -> Result<(), SequenceError> {
             format!("must be finite and > 0, got {}", meta.depth_scale),
         ));
     }
-    if meta.objects.is_empty() {
-        return Err(inv("objects", "must list at least one object".into()));
+    if meta.objects.is_empty() && meta.robots.is_empty() {
+        return Err(inv(
+            "objects",
+            "must list at least one object (or `robots` a robot)".into(),
+        ));
     }
     let mut names = HashSet::new();
     for (i, o) in meta.objects.iter().enumerate() {
@@ -146,6 +198,30 @@ fn validate_meta(meta: &SequenceMeta, path: &str) -> Result<(), SequenceError> {
         o.shape
             .validate(&format!("objects[{i}].shape"))
             .map_err(|e| from_render(path, e))?;
+    }
+    for (i, r) in meta.robots.iter().enumerate() {
+        if r.name().trim().is_empty() {
+            return Err(inv(
+                &format!("robots[{i}].name"),
+                "must not be empty".into(),
+            ));
+        }
+        if !names.insert(r.name()) {
+            return Err(inv(
+                &format!("robots[{i}].name"),
+                format!(
+                    "\"{}\" is used by an object or an earlier robot; names must be unique",
+                    r.name()
+                ),
+            ));
+        }
+        robots::check_joints(
+            r,
+            r.initial_joints(),
+            &format!("robots[{i}].initial_joints"),
+            true,
+            path,
+        )?;
     }
     if meta.times.is_empty() {
         return Err(inv("frames", "must list at least one frame".into()));
@@ -202,7 +278,83 @@ fn validate_meta(meta: &SequenceMeta, path: &str) -> Result<(), SequenceError> {
             }
         }
     }
+    if let Some(gt) = &meta.ground_truth_joints {
+        if gt.len() != meta.times.len() {
+            return Err(inv(
+                "ground_truth_joints",
+                format!(
+                    "has {} rows but there are {} frames",
+                    gt.len(),
+                    meta.times.len()
+                ),
+            ));
+        }
+        for (f, row) in gt.iter().enumerate() {
+            if row.len() != meta.robots.len() {
+                return Err(inv(
+                    &format!("ground_truth_joints[{f}]"),
+                    format!(
+                        "has {} joint vectors but there are {} robots",
+                        row.len(),
+                        meta.robots.len()
+                    ),
+                ));
+            }
+            for (k, (q, r)) in row.iter().zip(&meta.robots).enumerate() {
+                robots::check_joints(r, q, &format!("ground_truth_joints[{f}][{k}]"), false, path)?;
+            }
+        }
+    }
     Ok(())
+}
+
+/// Loads the robots of a sequence file whose paths are relative to `dir`.
+fn robots_from_defs(
+    defs: &[RobotDef],
+    dir: &Path,
+    origin: &str,
+) -> Result<Vec<SequenceRobot>, SequenceError> {
+    defs.iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let field = format!("robots[{i}].description");
+            if d.description.trim().is_empty() {
+                return Err(SequenceError::invalid(
+                    origin,
+                    field,
+                    "must name a robot description file",
+                ));
+            }
+            let root_pose = match &d.root_pose {
+                None => None,
+                Some(p) => Some(
+                    p.to_isometry(&format!("robots[{i}].root_pose"))
+                        .map_err(|e| from_render(origin, e))?,
+                ),
+            };
+            let file = dir.join(&d.description);
+            let robot_err = |source| SequenceError::Robot {
+                path: origin.to_string(),
+                field: field.clone(),
+                source: Box::new(source),
+            };
+            let text = std::fs::read_to_string(&file).map_err(|source| {
+                robot_err(robot::RobotError::Io {
+                    path: file.clone(),
+                    source,
+                })
+            })?;
+            SequenceRobot::from_text(
+                d.name.clone(),
+                d.description.clone(),
+                text,
+                &file.display().to_string(),
+                root_pose,
+                d.initial_joints.clone(),
+            )
+            .map_err(robot_err)
+        })
+        .collect()
 }
 
 /// Converts file poses to isometries; `field` is the list's name in errors.
@@ -266,6 +418,7 @@ impl Sequence {
                     .collect::<Result<Vec<_>, _>>()?,
             ),
         };
+        let robots = robots_from_defs(&def.robots, dir, origin)?;
         let meta = SequenceMeta {
             camera: def.camera,
             depth_scale: def.depth_scale,
@@ -273,6 +426,8 @@ impl Sequence {
             times: def.frames.iter().map(|f| f.time).collect(),
             initial_poses,
             ground_truth,
+            robots,
+            ground_truth_joints: def.ground_truth_joints.clone(),
         };
         validate_meta(&meta, origin)?;
         let mut paths = Vec::with_capacity(def.frames.len());
@@ -344,6 +499,8 @@ impl Sequence {
             times: meta.times,
             initial_poses: meta.initial_poses,
             ground_truth: meta.ground_truth,
+            robots: meta.robots,
+            ground_truth_joints: meta.ground_truth_joints,
             source,
         }
     }
@@ -383,6 +540,23 @@ impl Sequence {
         self.ground_truth.as_deref()
     }
 
+    /// The tracked robots, in file order (empty for box-only sequences).
+    pub fn robots(&self) -> &[SequenceRobot] {
+        &self.robots
+    }
+
+    /// The robot named `name`, if there is one.
+    pub fn robot(&self, name: &str) -> Option<&SequenceRobot> {
+        self.robots.iter().find(|r| r.name() == name)
+    }
+
+    /// Ground-truth joint values `[frame][robot][coordinate]`, when the
+    /// sequence has them (robots in [`robots`](Self::robots) order, each
+    /// vector in its tree's coordinate order).
+    pub fn ground_truth_joints(&self) -> Option<&[Vec<Vec<f64>>]> {
+        self.ground_truth_joints.as_deref()
+    }
+
     /// Where the sequence came from (its `sequence.ron`, or `<memory>`).
     pub fn origin(&self) -> &str {
         &self.origin
@@ -397,6 +571,8 @@ impl Sequence {
             times: self.times.clone(),
             initial_poses: self.initial_poses.clone(),
             ground_truth: self.ground_truth.clone(),
+            robots: self.robots.clone(),
+            ground_truth_joints: self.ground_truth_joints.clone(),
         }
     }
 
@@ -524,6 +700,17 @@ fn meta_to_def(meta: &SequenceMeta) -> SequenceDef {
                 .map(|row| row.iter().map(PoseDef::from_isometry).collect())
                 .collect()
         }),
+        robots: meta
+            .robots
+            .iter()
+            .map(|r| RobotDef {
+                name: r.name().to_string(),
+                description: r.description_file().to_string(),
+                root_pose: r.root_pose_override().map(PoseDef::from_isometry),
+                initial_joints: r.initial_joints().to_vec(),
+            })
+            .collect(),
+        ground_truth_joints: meta.ground_truth_joints.clone(),
     }
 }
 
@@ -643,6 +830,15 @@ impl SequenceWriter {
                 "was never written",
             ));
         }
+        robots::check_description_files(&meta.robots, &origin)?;
+        // The robot descriptions (verbatim) before `sequence.ron`.
+        for r in &meta.robots {
+            let path = self.dir.join(r.description_file());
+            if let Some(parent) = path.parent() {
+                std::fs::create_dir_all(parent).map_err(|e| SequenceError::io(parent, e))?;
+            }
+            write_atomic(&path, r.description_text().as_bytes())?;
+        }
         let def = meta_to_def(meta);
         let text = ron::ser::to_string_pretty(&def, ron::ser::PrettyConfig::new().depth_limit(2))
             .map_err(|e| SequenceError::Serialise {
@@ -699,6 +895,8 @@ mod tests {
             times: vec![0.0],
             initial_poses: Vec::new(),
             ground_truth: None,
+            robots: Vec::new(),
+            ground_truth_joints: None,
             source: DepthSource::Files(vec![png.clone()]),
         };
         let e = seq.load_frame_raw(0).unwrap_err();
