@@ -29,8 +29,10 @@
 #![forbid(unsafe_code)]
 
 pub mod collision;
+pub mod joint_motion;
 pub mod layout;
 pub mod motion;
+pub mod robot_scene;
 pub mod scenario;
 pub use depth_render::visibility;
 
@@ -463,25 +465,55 @@ pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
     })
 }
 
+/// What rendering the frames of a simulated sequence takes: the camera, the
+/// sensor model, the seed of its noise, and every rendered shape with its
+/// poses in each frame.
+pub(crate) struct RenderJob<'a> {
+    /// The camera.
+    pub camera: Camera,
+    /// The sensor model (`None`: ideal depth).
+    pub kinect: Option<&'a KinectConfig>,
+    /// Seed of the sensor noise.
+    pub seed: u64,
+    /// Number of frames.
+    pub frames: usize,
+    /// Everything rendered.
+    pub shapes: Vec<Shape>,
+    /// Camera-from-shape poses of frame `f`, in `shapes` order.
+    pub poses: Box<dyn Fn(usize) -> Vec<Isometry3<f64>> + Sync + 'a>,
+}
+
+impl<'a> RenderJob<'a> {
+    /// The job of a box sequence.
+    fn boxes(cfg: &'a SimConfig, motion: &'a SimMotion) -> Self {
+        RenderJob {
+            camera: cfg.camera,
+            kinect: cfg.kinect.as_ref(),
+            seed: cfg.seed,
+            frames: cfg.frames,
+            shapes: motion.render_shapes(),
+            poses: Box::new(move |f| motion.render_poses(f)),
+        }
+    }
+}
+
 /// Renders frame `f` (ideal depth, then the sensor model if configured).
 fn render_frame(
-    cfg: &SimConfig,
-    motion: &SimMotion,
-    shapes: &[Shape],
+    job: &RenderJob<'_>,
     raster: &Rasterizer,
     sensor: Option<&KinectSim>,
     f: usize,
     ws: &mut kinect_sim::Workspace,
 ) -> Result<Vec<f32>, SimError> {
-    let mut ideal = vec![NO_SURFACE; cfg.camera.pixel_count()];
+    let mut ideal = vec![NO_SURFACE; job.camera.pixel_count()];
     raster
-        .render(shapes, &motion.render_poses(f), &mut ideal)
+        .render(&job.shapes, &(job.poses)(f), &mut ideal)
         .map_err(|e| SimError::Render(format!("rendering frame {f}: {e}")))?;
     match sensor {
         None => Ok(ideal),
         Some(k) => {
             let mut out = vec![NO_SURFACE; ideal.len()];
-            k.simulate_into(&ideal, cfg.seed, f as u64, &mut out, ws)
+            k.simulate_into(&ideal, job.seed, f as u64, &mut out, ws)
                 .map_err(|e| SimError::Render(format!("kinect-sim, frame {f}: {e}")))?;
             Ok(out)
         }
@@ -496,34 +528,32 @@ pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
 const BATCH: usize = 16;
 
 /// Renders every frame, handing each (in parallel, in batches) to `sink`.
-fn render_all<F>(
-    cfg: &SimConfig,
-    motion: &SimMotion,
+pub(crate) fn render_all<F>(
+    job: &RenderJob<'_>,
     progress: Progress<'_>,
     sink: F,
 ) -> Result<(), SimError>
 where
     F: Fn(usize, Vec<f32>) -> Result<(), SimError> + Sync,
 {
-    let raster = Rasterizer::new(&cfg.camera).map_err(|e| SimError::Render(e.to_string()))?;
-    let sensor = match &cfg.kinect {
+    let raster = Rasterizer::new(&job.camera).map_err(|e| SimError::Render(e.to_string()))?;
+    let sensor = match job.kinect {
         Some(k) => Some(
-            KinectSim::new(*k, cfg.camera)
+            KinectSim::new(*k, job.camera)
                 .map_err(|e| SimError::invalid("kinect", e.to_string()))?,
         ),
         None => None,
     };
-    let shapes = motion.render_shapes();
     let done = AtomicUsize::new(0);
-    progress(0, cfg.frames);
-    let frames: Vec<usize> = (0..cfg.frames).collect();
+    progress(0, job.frames);
+    let frames: Vec<usize> = (0..job.frames).collect();
     for batch in frames.chunks(BATCH) {
         batch
             .par_iter()
             .try_for_each_init(kinect_sim::Workspace::new, |ws, &f| {
-                let depth = render_frame(cfg, motion, &shapes, &raster, sensor.as_ref(), f, ws)?;
+                let depth = render_frame(job, &raster, sensor.as_ref(), f, ws)?;
                 sink(f, depth)?;
-                progress(done.fetch_add(1, Ordering::Relaxed) + 1, cfg.frames);
+                progress(done.fetch_add(1, Ordering::Relaxed) + 1, job.frames);
                 Ok::<(), SimError>(())
             })?;
     }
@@ -534,18 +564,35 @@ where
 /// Equal, frame for frame, to what [`simulate_sequence`] writes.
 pub fn simulate_in_memory(cfg: &SimConfig, progress: Progress<'_>) -> Result<Sequence, SimError> {
     let motion = simulate_motion(cfg)?;
-    let slots: Vec<std::sync::Mutex<Vec<f32>>> = (0..cfg.frames)
+    let depths = render_in_memory(&RenderJob::boxes(cfg, &motion), progress)?;
+    Ok(Sequence::in_memory(meta_for(cfg, &motion), &depths)?)
+}
+
+/// Renders every frame of `job` into memory.
+pub(crate) fn render_in_memory(
+    job: &RenderJob<'_>,
+    progress: Progress<'_>,
+) -> Result<Vec<Vec<f32>>, SimError> {
+    let slots: Vec<std::sync::Mutex<Vec<f32>>> = (0..job.frames)
         .map(|_| std::sync::Mutex::new(Vec::new()))
         .collect();
-    render_all(cfg, &motion, progress, |f, depth| {
+    render_all(job, progress, |f, depth| {
         *slots[f].lock().unwrap_or_else(|p| p.into_inner()) = depth;
         Ok(())
     })?;
-    let depths: Vec<Vec<f32>> = slots
+    Ok(slots
         .into_iter()
         .map(|m| m.into_inner().unwrap_or_else(|p| p.into_inner()))
-        .collect();
-    Ok(Sequence::in_memory(meta_for(cfg, &motion), &depths)?)
+        .collect())
+}
+
+/// Writes `stats` as RON to `dir/`[`STATS_FILE`] atomically.
+pub(crate) fn write_stats<T: serde::Serialize>(dir: &Path, stats: &T) -> Result<(), SimError> {
+    let text = ron::ser::to_string_pretty(stats, ron::ser::PrettyConfig::new())
+        .map_err(|e| SimError::Render(format!("{STATS_FILE}: {e}")))?;
+    let path = dir.join(STATS_FILE);
+    depth_render::atomic::write_atomic(&path, text.as_bytes())
+        .map_err(|e| SimError::Render(format!("{}: {e}", path.display())))
 }
 
 /// Simulates a sequence and writes it to `out_dir` in the sequence format
@@ -558,16 +605,11 @@ pub fn simulate_sequence(
 ) -> Result<Sequence, SimError> {
     let motion = simulate_motion(cfg)?;
     let writer = SequenceWriter::create(out_dir, cfg.camera, cfg.depth_scale)?;
-    render_all(cfg, &motion, progress, |f, depth| {
+    render_all(&RenderJob::boxes(cfg, &motion), progress, |f, depth| {
         Ok(writer.write_frame(f, &depth)?)
     })?;
     // The statistics before `sequence.ron`, which marks the sequence done.
-    let stats = motion.measure(&cfg.camera)?;
-    let text = ron::ser::to_string_pretty(&stats, ron::ser::PrettyConfig::new())
-        .map_err(|e| SimError::Render(format!("{STATS_FILE}: {e}")))?;
-    let path = out_dir.join(STATS_FILE);
-    depth_render::atomic::write_atomic(&path, text.as_bytes())
-        .map_err(|e| SimError::Render(format!("{}: {e}", path.display())))?;
+    write_stats(out_dir, &motion.measure(&cfg.camera)?)?;
     Ok(writer.finish(&meta_for(cfg, &motion))?)
 }
 

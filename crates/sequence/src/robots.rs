@@ -100,6 +100,16 @@ impl SequenceRobot {
         )
     }
 
+    /// The same robot with another root pose override (`None`: the
+    /// description's `root_pose`).
+    pub fn with_root_pose(mut self, root_pose: Option<Isometry3<f64>>) -> Self {
+        let mut tree = (*self.tree).clone();
+        tree.set_root_pose(root_pose.unwrap_or_else(|| self.description.root_pose.to_isometry()));
+        self.tree = Arc::new(tree);
+        self.root_pose = root_pose;
+        self
+    }
+
     /// The same robot with another initial joint vector.
     pub fn with_initial_joints(mut self, initial_joints: Vec<f64>) -> Self {
         self.initial_joints = initial_joints;

@@ -58,12 +58,21 @@ fn exit_on_parse_error(e: clap::Error) -> ! {
         | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => e.exit(),
         _ => {
             let text = e.render().to_string();
-            let first = text
-                .lines()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("invalid arguments");
+            let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
+            let first = lines.next().unwrap_or("invalid arguments");
             let first = first.strip_prefix("error: ").unwrap_or(first);
-            eprintln!("error: {first} (see --help)");
+            // A missing argument is named on the lines after the first.
+            let missing: Vec<&str> = match e.kind() {
+                ErrorKind::MissingRequiredArgument => {
+                    lines.take_while(|l| !l.starts_with("Usage:")).collect()
+                }
+                _ => Vec::new(),
+            };
+            if missing.is_empty() {
+                eprintln!("error: {first} (see --help)");
+            } else {
+                eprintln!("error: {first} {} (see --help)", missing.join(", "));
+            }
             std::process::exit(2);
         }
     }

@@ -1,5 +1,6 @@
 //! `cpf-tracker simulate`: write a simulated multi-box depth sequence with
-//! ground truth (see the `scene-sim` crate).
+//! ground truth, or with `--robot FILE` a robot sequence with ground-truth
+//! joint values (see the `scene-sim` crate).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -8,18 +9,46 @@ use anyhow::Context;
 use depth_render::Camera;
 use indicatif::{ProgressBar, ProgressStyle};
 use kinect_sim::KinectConfig;
+use robot::RobotDescription;
+use scene_sim::robot_scene::{RobotSimConfig, RobotStats, simulate_robot_sequence};
 use scene_sim::{Scenario, SequenceStats, SimConfig, SimError, simulate_sequence};
+use sequence::SequenceRobot;
 
 /// Flags of `cpf-tracker simulate`.
 #[derive(clap::Args)]
 pub struct Args {
+    /// Simulate this robot instead of boxes: a robot description (the
+    /// robot crate's RON, or URDF for a .urdf extension; e.g.
+    /// assets/robots/two_arm.ron). The robot stands on a table in front of
+    /// a wall, seen from its description's root pose (URDF: 1.75 m in
+    /// front, 1.05 m up); every joint moves smoothly and independently
+    /// within its limits (sums of sinusoids), fingers open and close, and
+    /// arms in groups left_arm/right_arm swing across each other every 4 s
+    /// (first crossing at 2 s). The description is copied into OUT; the
+    /// sequence holds the ground-truth joint values of every frame and
+    /// OUT/stats.ron the joint speeds and per-link visible fractions.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["boxes", "table", "max_speed", "max_angular_speed", "min_visible", "scenario", "init_error"])]
+    pub robot: Option<PathBuf>,
+    /// With --robot: largest speed of any joint but finger flexion, degrees
+    /// per second.
+    #[arg(long, default_value_t = 90.0, requires = "robot")]
+    pub max_joint_speed: f64,
+    /// With --robot: largest speed of a finger flexion joint, degrees per
+    /// second.
+    #[arg(long, default_value_t = 180.0, requires = "robot")]
+    pub max_finger_speed: f64,
+    /// With --robot: do not swing the arms across each other (every joint
+    /// then moves on its own only).
+    #[arg(long, requires = "robot")]
+    pub no_cross: bool,
     /// Number of boxes (edges 6–25 cm, distinct within each box).
     #[arg(long, default_value_t = 3)]
     pub boxes: usize,
     /// Number of frames.
     #[arg(long, default_value_t = 90)]
     pub frames: usize,
-    /// Seed of every random choice: box sizes, placement, motion, sensor noise.
+    /// Seed of every random choice: box sizes, placement, motion (robot: the
+    /// joint motion), sensor noise.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Put a table below the boxes (the wall is always there).
@@ -110,6 +139,21 @@ fn flag(field: &str) -> String {
     }
 }
 
+/// The progress bar (hidden with `--quiet`).
+fn progress_bar(quiet: bool, frames: usize) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(frames as u64);
+    pb.set_style(
+        ProgressStyle::with_template(
+            "simulating {bar:40} {pos}/{len} frames [{elapsed_precise}, eta {eta}]",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb
+}
+
 /// Runs `cpf-tracker simulate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let kinect = if args.no_kinect {
@@ -119,6 +163,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         Some(KinectConfig::default())
     };
+    if let Some(path) = &args.robot {
+        return run_robot(&args, path, kinect);
+    }
     let cfg = SimConfig {
         boxes: args.boxes,
         frames: args.frames,
@@ -134,18 +181,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         scenario: args.scenario,
         init_error: (args.init_error.0, args.init_error.1.to_radians()),
     };
-    let progress = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        let pb = ProgressBar::new(cfg.frames as u64);
-        pb.set_style(
-            ProgressStyle::with_template(
-                "simulating {bar:40} {pos}/{len} frames [{elapsed_precise}, eta {eta}]",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        pb
-    };
+    let progress = progress_bar(args.quiet, cfg.frames);
     let start = Instant::now();
     let result = simulate_sequence(&cfg, &args.out, &|done, total| {
         progress.set_length(total as u64);
@@ -192,6 +228,78 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 stats.angular_speed_dps.max,
                 100.0 * stats.share_below_30,
                 hidden,
+                stats_path.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// `cpf-tracker simulate --robot FILE`.
+fn run_robot(
+    args: &Args,
+    path: &std::path::Path,
+    kinect: Option<KinectConfig>,
+) -> anyhow::Result<()> {
+    // The robot crate's errors name the file and the field.
+    let name = RobotDescription::load(path)?.name;
+    let robot = SequenceRobot::from_file(name, path, None, Vec::new())?;
+    let cfg = RobotSimConfig {
+        frames: args.frames,
+        seed: args.seed,
+        fps: args.fps,
+        camera: camera(args.width, args.height),
+        kinect,
+        depth_scale: args.depth_scale,
+        max_joint_speed: args.max_joint_speed.to_radians(),
+        max_finger_speed: args.max_finger_speed.to_radians(),
+        cross: !args.no_cross,
+        ..RobotSimConfig::default()
+    };
+    let progress = progress_bar(args.quiet, cfg.frames);
+    let start = Instant::now();
+    let result = simulate_robot_sequence(&cfg, &robot, &args.out, &|done, total| {
+        progress.set_length(total as u64);
+        progress.set_position(done as u64);
+    });
+    progress.finish_and_clear();
+    let seq = match result {
+        Ok(seq) => seq,
+        Err(SimError::Invalid { field, reason }) => {
+            anyhow::bail!("{}: {reason}", flag(&field))
+        }
+        Err(e) => return Err(e).with_context(|| format!("simulating into {}", args.out.display())),
+    };
+    if !args.quiet {
+        eprintln!(
+            "wrote {} frames of robot \"{}\" ({} joints, {}×{}) to {} in {:.1} s",
+            seq.frame_count(),
+            robot.name(),
+            robot.dof(),
+            cfg.camera.width,
+            cfg.camera.height,
+            args.out.display(),
+            start.elapsed().as_secs_f64()
+        );
+        let stats_path = args.out.join(scene_sim::STATS_FILE);
+        if let Ok(stats) = std::fs::read_to_string(&stats_path)
+            .map_err(|e| e.to_string())
+            .and_then(|t| ron::from_str::<RobotStats>(&t).map_err(|e| e.to_string()))
+        {
+            let least = stats
+                .links
+                .iter()
+                .min_by(|a, b| a.visible_mean.total_cmp(&b.visible_mean));
+            let count = |n: Option<usize>| n.map_or("-".to_string(), |n| n.to_string());
+            eprintln!(
+                "joint speed p50/p90/max {:.0}/{:.0}/{:.0} °/s, palms crossed in {} frames, arms touching in {} frames, least visible link {} ({:.0} % on average) ({})",
+                stats.joint_speed_dps.p50,
+                stats.joint_speed_dps.p90,
+                stats.joint_speed_dps.max,
+                count(stats.crossed_frames),
+                count(stats.arm_contact_frames),
+                least.map_or("-", |l| l.name.as_str()),
+                100.0 * least.map_or(0.0, |l| l.visible_mean),
                 stats_path.display()
             );
         }

@@ -1,0 +1,955 @@
+//! Simulated robot sequences (`cpf-tracker simulate --robot FILE`): a robot
+//! description's kinematic tree standing on a table in front of a wall, its
+//! joints moving smoothly and independently within their limits, rendered
+//! through the same pipeline as the box scenes (CPU rasteriser, then
+//! `kinect-sim`), with the ground-truth joint values of every frame.
+//!
+//! **Placement.** The robot's root frame is taken to stand on the table top
+//! (z up), as the shipped `two_arm.ron`'s `world` frame does. The root pose
+//! (camera-from-root) is [`RobotSimConfig::root_pose`] if given, else the
+//! description's `root_pose`, or — when that is the identity, as for every
+//! URDF — [`default_root_pose`]: the camera [`DEFAULT_EYE`] in front of and
+//! above the root, looking at [`DEFAULT_TARGET`] (the view `two_arm.ron`
+//! ships with). The statics ([`StaticBox`], rendered, not tracked) are a
+//! wall [`WALL_BEHIND`] behind the root and, with
+//! [`RobotSimConfig::table`], a table whose top is the root's z = 0 plane.
+//!
+//! **Motion law** ([`crate::joint_motion`]): every joint coordinate is a
+//! bounded sum of sinusoids with its own random weights, frequencies and
+//! phases (from the seed), mapped into a sub-range of its limits, its speed
+//! at most [`RobotSimConfig::max_joint_speed`] (fingers: see below):
+//!
+//! - *finger flexion* — coordinates of a group whose name contains `hand`
+//!   with a finite range of at most [`FINGER_MAX_RANGE`] — swing over their
+//!   whole range less [`LIMIT_MARGIN`] at each end, at [`FINGER_FREQ`],
+//!   squashed with gain [`FINGER_GAIN`], at most
+//!   [`RobotSimConfig::max_finger_speed`]: the fingers open and close;
+//! - every other coordinate swings at most [`ARM_WIDTH`] (finger spread:
+//!   [`SPREAD_WIDTH`]) either side of the description's initial value, at
+//!   [`ARM_FREQ`], inside its limits less the margin.
+//!
+//! **Crossing.** With [`RobotSimConfig::cross`] and groups `left_arm` and
+//! `right_arm`, the arms also swing apart and across each other
+//! ([`Crossing`]): on top of their own motion the first joint of each arm
+//! (the shoulder's vertical axis in `two_arm.ron`) is turned outwards by
+//! [`CROSS_APART`] when apart and inwards by [`CROSS_YAW`] at the crossing,
+//! and the second (shoulder flexion) leans by [`CROSS_LEAN`] — the left arm
+//! back and up, the right one forward and down — following
+//! `0.5 − 0.5 cos(2π t / period)` with a period of [`CROSS_PERIOD`] s (or
+//! longer, see [`CROSS_SPEED_SHARE`]): apart at t = 0, the hands passing
+//! each other at different heights around `period / 2` (one arm hiding
+//! part of the other), apart again at `period`, and so on. The sum is clamped into the limits (a no-op for
+//! `two_arm.ron`; tested). The arms do not avoid each other: for
+//! `two_arm.ron` with the defaults their boxes touch in 8 of 360 frames
+//! over seeds 0–3 (recorded per sequence in `stats.ron`).
+//!
+//! Everything is fixed by [`RobotSimConfig::seed`].
+
+use std::f64::consts::PI;
+use std::path::Path;
+
+use depth_render::{Camera, Shape};
+use kinect_sim::KinectConfig;
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::joint_motion::{JointMotion, sub_range};
+use crate::layout::StaticBox;
+use crate::scenario::Percentiles;
+use crate::visibility::VisibilityCheck;
+use crate::{Progress, RenderJob, SimError};
+use sequence::{Sequence, SequenceMeta, SequenceRobot, SequenceWriter};
+
+/// Half-width of an arm joint's swing about its initial value, radians.
+pub const ARM_WIDTH: f64 = 0.35;
+/// Half-width of a finger spread joint's swing, radians.
+pub const SPREAD_WIDTH: f64 = 0.4;
+/// Hand coordinates with a range up to this (radians) are finger flexion
+/// and move over their whole range.
+pub const FINGER_MAX_RANGE: f64 = 2.5;
+/// Share of a joint's range kept free at each limit.
+pub const LIMIT_MARGIN: f64 = 0.05;
+/// Frequencies of the arm joints' sinusoids, Hz.
+pub const ARM_FREQ: (f64, f64) = (0.1, 0.4);
+/// Frequencies of the finger joints' sinusoids, Hz (before the speed bound
+/// scales them down).
+pub const FINGER_FREQ: (f64, f64) = (0.25, 0.5);
+/// How far the arms' first joints turn inwards at the crossing, radians.
+pub const CROSS_YAW: f64 = 0.7;
+/// How far the arms' first joints turn outwards when apart, radians.
+pub const CROSS_APART: f64 = 0.4;
+/// How far the arms' second joints lean at the crossing (the left arm back,
+/// the right one forward), radians.
+pub const CROSS_LEAN: f64 = 0.8;
+/// Period of the crossing swing, seconds (at least: longer where the
+/// crossing would otherwise take more than [`CROSS_SPEED_SHARE`] of the
+/// joint speed bound).
+pub const CROSS_PERIOD: f64 = 4.0;
+/// The most of [`RobotSimConfig::max_joint_speed`] the crossing swing may
+/// use; the arm joints' own motion gets the rest.
+pub const CROSS_SPEED_SHARE: f64 = 0.6;
+/// Squashing gain of the finger joints' motion ([`crate::joint_motion`]):
+/// they dwell near open and closed.
+pub const FINGER_GAIN: f64 = 1.5;
+/// The default camera position in the root frame (metres): in front (+x)
+/// and above (+z) of the root.
+pub const DEFAULT_EYE: [f64; 3] = [1.75, 0.0, 1.05];
+/// The point the default camera looks at, in the root frame.
+pub const DEFAULT_TARGET: [f64; 3] = [0.25, 0.0, 0.55];
+/// Distance of the wall's front face behind the root (root −x), metres.
+pub const WALL_BEHIND: f64 = 0.6;
+
+/// What to simulate. [`RobotSimConfig::default`] is 90 frames at 30 Hz, a
+/// Kinect v1 camera, a wall and a table, Kinect artefacts on, joints at most
+/// 90°/s (fingers 180°/s), the arms crossing, seed 0.
+#[derive(Debug, Clone)]
+pub struct RobotSimConfig {
+    /// Number of frames (≥ 1).
+    pub frames: usize,
+    /// Seed of every random choice (joint motion, sensor noise).
+    pub seed: u64,
+    /// Frame rate, Hz: frame `i` is at time `i / fps`.
+    pub fps: f64,
+    /// The camera.
+    pub camera: Camera,
+    /// Put a table under the robot (its top is the root's z = 0 plane).
+    pub table: bool,
+    /// Sensor model: `Some` passes every frame through `kinect-sim`.
+    pub kinect: Option<KinectConfig>,
+    /// Metres per PNG unit of the written depth.
+    pub depth_scale: f64,
+    /// Largest speed of any joint coordinate but finger flexion, rad/s (m/s
+    /// for prismatic joints).
+    pub max_joint_speed: f64,
+    /// Largest speed of a finger flexion coordinate, rad/s.
+    pub max_finger_speed: f64,
+    /// Swing the arms across each other (needs groups `left_arm` and
+    /// `right_arm` with at least two joints each; ignored otherwise).
+    pub cross: bool,
+    /// Camera-from-root pose overriding the description's (see the module
+    /// docs); written to the sequence as the robot's `root_pose`.
+    pub root_pose: Option<Isometry3<f64>>,
+}
+
+impl Default for RobotSimConfig {
+    fn default() -> Self {
+        RobotSimConfig {
+            frames: 90,
+            seed: 0,
+            fps: 30.0,
+            camera: Camera::KINECT_V1,
+            table: true,
+            kinect: Some(KinectConfig::default()),
+            depth_scale: 0.001,
+            max_joint_speed: std::f64::consts::FRAC_PI_2,
+            max_finger_speed: PI,
+            cross: true,
+            root_pose: None,
+        }
+    }
+}
+
+impl RobotSimConfig {
+    /// Checks every field; the error names it.
+    pub fn validate(&self) -> Result<(), SimError> {
+        // The fields shared with the box simulator are checked by its rules.
+        let shared = crate::SimConfig {
+            frames: self.frames,
+            seed: self.seed,
+            fps: self.fps,
+            camera: self.camera,
+            kinect: self.kinect,
+            depth_scale: self.depth_scale,
+            ..crate::SimConfig::default()
+        };
+        shared.validate()?;
+        for (field, v) in [
+            ("max_joint_speed", self.max_joint_speed),
+            ("max_finger_speed", self.max_finger_speed),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(SimError::invalid(
+                    field,
+                    format!("must be finite and > 0, got {v}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Camera-from-root of a camera at `eye` looking at `target` (both in the
+/// root frame, z up), level: the camera's z axis points from `eye` to
+/// `target`, its x axis (image right) is `z × up`, its y axis points down.
+pub fn look_at(eye: Vector3<f64>, target: Vector3<f64>) -> Isometry3<f64> {
+    let z = (target - eye).normalize();
+    let x = z.cross(&Vector3::z()).normalize();
+    let y = z.cross(&x);
+    let root_from_camera = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+    let camera_from_root = root_from_camera.inverse();
+    Isometry3::from_parts(
+        Translation3::from(-(camera_from_root * eye)),
+        UnitQuaternion::from_rotation_matrix(&camera_from_root),
+    )
+}
+
+/// The default camera-from-root pose: [`look_at`] from [`DEFAULT_EYE`] to
+/// [`DEFAULT_TARGET`].
+pub fn default_root_pose() -> Isometry3<f64> {
+    look_at(DEFAULT_EYE.into(), DEFAULT_TARGET.into())
+}
+
+/// The statics of a robot scene with camera-from-root `root`: a wall
+/// [`WALL_BEHIND`] behind the root facing it, and optionally a table whose
+/// top is the root's z = 0 plane, 2.4 m wide, from the wall to 1 m in front
+/// of the root.
+pub fn robot_environment(root: &Isometry3<f64>, table: bool) -> Vec<StaticBox> {
+    let thick = 0.2;
+    let at = |x: f64, y: f64, z: f64| root * Isometry3::translation(x, y, z);
+    let mut set = vec![StaticBox {
+        shape: Shape::Box {
+            size: [thick, 8.0, 6.0],
+        },
+        pose: at(-WALL_BEHIND - 0.5 * thick, 0.0, 1.0),
+    }];
+    if table {
+        let (back, front, t) = (-WALL_BEHIND, 1.0, 0.05);
+        set.push(StaticBox {
+            shape: Shape::Box {
+                size: [front - back, 2.4, t],
+            },
+            pose: at(0.5 * (back + front), 0.0, -0.5 * t),
+        });
+    }
+    set
+}
+
+/// The scripted crossing of the two arms (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Crossing {
+    /// The left arm's first and second joint coordinates.
+    pub left: [usize; 2],
+    /// The right arm's.
+    pub right: [usize; 2],
+    /// The swing's period, seconds.
+    pub period: f64,
+    /// How far the first joints turn inwards at the crossing, radians.
+    pub yaw: f64,
+    /// How far the first joints are turned outwards when the arms are
+    /// apart (phase 0), radians.
+    pub apart: f64,
+    /// What the left and the right arm's second joints add at the
+    /// crossing, radians.
+    pub lean: [f64; 2],
+}
+
+impl Crossing {
+    /// The arms' coordinates when the robot has groups `left_arm` and
+    /// `right_arm` of at least two single-coordinate joints each; the
+    /// period is [`CROSS_PERIOD`] or longer, so that the swing's speed stays
+    /// within [`CROSS_SPEED_SHARE`] of `max_joint_speed`.
+    pub fn of(tree: &robot::KinematicTree, max_joint_speed: f64) -> Option<Self> {
+        let first_two = |name: &str| -> Option<[usize; 2]> {
+            let g = tree.group(name)?;
+            let c: Vec<usize> = g
+                .joints
+                .iter()
+                .filter(|&&j| tree.joint_coordinates(j).len() == 1)
+                .map(|&j| tree.joint_coordinates(j).start)
+                .take(2)
+                .collect();
+            (c.len() == 2).then(|| [c[0], c[1]])
+        };
+        let mut x = Crossing {
+            left: first_two("left_arm")?,
+            right: first_two("right_arm")?,
+            period: CROSS_PERIOD,
+            yaw: CROSS_YAW,
+            apart: CROSS_APART,
+            lean: [-CROSS_LEAN, CROSS_LEAN],
+        };
+        let share = CROSS_SPEED_SHARE * max_joint_speed;
+        if x.speed_bound() > share {
+            x.period *= x.speed_bound() / share;
+        }
+        Some(x)
+    }
+
+    /// How far into the crossing the arms are at `t`, 0 (apart) to 1
+    /// (crossed).
+    pub fn phase(&self, t: f64) -> f64 {
+        0.5 - 0.5 * (2.0 * PI * t / self.period).cos()
+    }
+
+    /// Adds the crossing swing at `t` to `q`.
+    fn apply(&self, t: f64, q: &mut [f64]) {
+        let s = self.phase(t);
+        // The left arm (at +y) turns inwards with a negative first joint.
+        q[self.left[0]] += self.apart - (self.yaw + self.apart) * s;
+        q[self.right[0]] -= self.apart - (self.yaw + self.apart) * s;
+        q[self.left[1]] += self.lean[0] * s;
+        q[self.right[1]] += self.lean[1] * s;
+    }
+
+    /// The largest speed the crossing adds to a coordinate, rad/s.
+    pub fn speed_bound(&self) -> f64 {
+        (self.yaw + self.apart)
+            .max(self.lean[0].abs())
+            .max(self.lean[1].abs())
+            * PI
+            / self.period
+    }
+}
+
+/// Whether coordinate `c` of `tree` is finger flexion (see the module docs).
+fn is_finger(tree: &robot::KinematicTree, c: usize) -> bool {
+    let joint = tree.coordinate_joints()[c];
+    let range = tree.upper_limits()[c] - tree.lower_limits()[c];
+    range.is_finite()
+        && range <= FINGER_MAX_RANGE
+        && tree
+            .groups()
+            .iter()
+            .any(|g| g.name.contains("hand") && g.joints.contains(&joint))
+}
+
+/// Whether coordinate `c` belongs to a hand group.
+fn is_hand(tree: &robot::KinematicTree, c: usize) -> bool {
+    let joint = tree.coordinate_joints()[c];
+    tree.groups()
+        .iter()
+        .any(|g| g.name.contains("hand") && g.joints.contains(&joint))
+}
+
+/// The simulated robot scene without images.
+#[derive(Debug, Clone)]
+pub struct RobotMotion {
+    /// The robot, its root pose applied and its initial joints the true
+    /// first-frame values.
+    pub robot: SequenceRobot,
+    /// The wall (first) and the table, if any: rendered, not tracked.
+    pub statics: Vec<StaticBox>,
+    /// Time of each frame, seconds.
+    pub times: Vec<f64>,
+    /// Joint values, `[frame][coordinate]`.
+    pub joints: Vec<Vec<f64>>,
+    /// The crossing, when the arms cross.
+    pub crossing: Option<Crossing>,
+}
+
+/// The RNG seed of the robot's motion for a user seed.
+fn motion_seed(seed: u64) -> u64 {
+    crate::scene_seed(seed) ^ 0x524f_424f_545f_4d4f
+}
+
+/// Generates the robot's joint motion (no rendering); `robot` is the robot
+/// as loaded (its `initial_joints` are ignored: the first frame's values
+/// replace them). Deterministic for a configuration.
+pub fn simulate_robot_motion(
+    cfg: &RobotSimConfig,
+    robot: &SequenceRobot,
+) -> Result<RobotMotion, SimError> {
+    let crossing = if cfg.cross {
+        Crossing::of(robot.tree(), cfg.max_joint_speed)
+    } else {
+        None
+    };
+    generate(cfg, robot, crossing)
+}
+
+/// [`simulate_robot_motion`] with a given crossing.
+fn generate(
+    cfg: &RobotSimConfig,
+    robot: &SequenceRobot,
+    crossing: Option<Crossing>,
+) -> Result<RobotMotion, SimError> {
+    cfg.validate()?;
+    let tree = robot.tree();
+    let root = match cfg.root_pose {
+        Some(p) => Some(p),
+        None if robot.root_pose_override().is_none()
+            && *tree.root_pose() == Isometry3::identity() =>
+        {
+            Some(default_root_pose())
+        }
+        None => robot.root_pose_override().copied(),
+    };
+    let robot = robot.clone().with_root_pose(root);
+    let tree = robot.tree();
+    let mut rng = ChaCha8Rng::seed_from_u64(motion_seed(cfg.seed));
+    let initial = tree.initial_q();
+    let motions: Vec<JointMotion> = (0..tree.dof())
+        .map(|c| {
+            let (lo, hi) = (tree.lower_limits()[c], tree.upper_limits()[c]);
+            let crossed = crossing.is_some_and(|x| x.left.contains(&c) || x.right.contains(&c));
+            let mut max_speed = cfg.max_joint_speed;
+            if crossed {
+                let x = crossing.map_or(0.0, |x| x.speed_bound());
+                max_speed -= x;
+            }
+            let (centre, half, freq, gain) = if is_finger(tree, c) {
+                max_speed = cfg.max_finger_speed;
+                let (c, h) = sub_range(lo, hi, 0.5 * (lo + hi), hi - lo, LIMIT_MARGIN);
+                (c, h, FINGER_FREQ, FINGER_GAIN)
+            } else {
+                let width = if is_hand(tree, c) {
+                    SPREAD_WIDTH
+                } else {
+                    ARM_WIDTH
+                };
+                let (c, h) = sub_range(lo, hi, initial[c], width, LIMIT_MARGIN);
+                (c, h, ARM_FREQ, 0.0)
+            };
+            JointMotion::new(&mut rng, centre, half, freq, gain, max_speed)
+        })
+        .collect();
+    let times: Vec<f64> = (0..cfg.frames).map(|i| i as f64 / cfg.fps).collect();
+    let joints: Vec<Vec<f64>> = times
+        .iter()
+        .map(|&t| {
+            let mut q: Vec<f64> = motions.iter().map(|m| m.value(t)).collect();
+            if let Some(x) = &crossing {
+                x.apply(t, &mut q);
+                tree.clamp_to_limits(&mut q);
+            }
+            q
+        })
+        .collect();
+    let statics = robot_environment(tree.root_pose(), cfg.table);
+    let robot = robot.with_initial_joints(joints[0].clone());
+    Ok(RobotMotion {
+        robot,
+        statics,
+        times,
+        joints,
+        crossing,
+    })
+}
+
+/// One joint coordinate's motion in a sequence.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JointStats {
+    /// The coordinate's name.
+    pub name: String,
+    /// Smallest and largest value, radians (metres for prismatic joints).
+    pub range: (f64, f64),
+    /// Its limits.
+    pub limits: (f64, f64),
+    /// Speed between frames, degrees (or mm) per second.
+    pub speed_dps: Percentiles,
+}
+
+/// How much of one link the camera sees over a sequence.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinkStats {
+    /// The link's name.
+    pub name: String,
+    /// Mean over frames of the link's visible fraction (the mean of its
+    /// boxes' visible fractions; see [`crate::visibility`]).
+    pub visible_mean: f64,
+    /// Smallest visible fraction over the frames.
+    pub visible_min: f64,
+}
+
+/// The statistics a simulated robot sequence records about itself
+/// (`stats.ron` beside `sequence.ron`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotStats {
+    /// The robot's name.
+    pub robot: String,
+    /// Frames.
+    pub frames: usize,
+    /// Speed of every joint coordinate between frames, degrees per second.
+    pub joint_speed_dps: Percentiles,
+    /// Per coordinate.
+    pub joints: Vec<JointStats>,
+    /// Frames in which the palms are crossed (the left palm left of the
+    /// right one in the image), when the robot has points
+    /// `left_palm_centre` and `right_palm_centre`.
+    pub crossed_frames: Option<usize>,
+    /// Frames in which a box of one arm touches or enters a box of the
+    /// other (groups `left_arm`/`left_hand` against `right_arm`/`right_hand`).
+    pub arm_contact_frames: Option<usize>,
+    /// Per link with boxes, in link order.
+    pub links: Vec<LinkStats>,
+}
+
+impl RobotMotion {
+    /// Camera-from-link poses in frame `f`.
+    pub fn link_poses(&self, f: usize) -> Vec<Isometry3<f64>> {
+        // The joint vectors have the tree's length by construction.
+        self.robot
+            .tree()
+            .link_poses(&self.joints[f])
+            .unwrap_or_else(|_| self.robot.tree().pose_buffer())
+    }
+
+    /// Camera-from-box poses of the robot in frame `f`.
+    pub fn box_poses(&self, f: usize) -> Vec<Isometry3<f64>> {
+        let tree = self.robot.tree();
+        let mut out = vec![Isometry3::identity(); tree.boxes().len()];
+        // Lengths match by construction.
+        let _ = tree.box_poses(&self.link_poses(f), &mut out);
+        out
+    }
+
+    /// Shapes of everything rendered: the robot's boxes, then the statics.
+    pub fn render_shapes(&self) -> Vec<Shape> {
+        let mut s = self.robot.tree().shapes();
+        s.extend(self.statics.iter().map(|b| b.shape));
+        s
+    }
+
+    /// Poses of everything rendered in frame `f`, in [`render_shapes`](Self::render_shapes) order.
+    pub fn render_poses(&self, f: usize) -> Vec<Isometry3<f64>> {
+        let mut p = self.box_poses(f);
+        p.extend(self.statics.iter().map(|b| b.pose));
+        p
+    }
+
+    /// Camera-frame position of the named point `name` in frame `f`.
+    pub fn point(&self, name: &str, f: usize) -> Option<Point3<f64>> {
+        let tree = self.robot.tree();
+        let k = tree.point_index(name)?;
+        tree.point_position(k, &self.link_poses(f)).ok()
+    }
+
+    /// Whether the palms are crossed in frame `f` (`None` without the
+    /// points `left_palm_centre` and `right_palm_centre`).
+    pub fn palms_crossed(&self, f: usize) -> Option<bool> {
+        let l = self.point("left_palm_centre", f)?;
+        let r = self.point("right_palm_centre", f)?;
+        // The robot faces the camera: its left hand is on the image right.
+        Some(l.x < r.x)
+    }
+
+    /// The boxes of each arm (groups `left_*` and `right_*`): box indices.
+    fn arm_boxes(&self) -> Option<(Vec<usize>, Vec<usize>)> {
+        let tree = self.robot.tree();
+        let side = |prefix: &str| -> Vec<usize> {
+            let mut boxes = Vec::new();
+            for g in tree.groups().iter().filter(|g| g.name.starts_with(prefix)) {
+                for &j in &g.joints {
+                    boxes.extend(tree.joint_subtree_boxes(j));
+                }
+            }
+            boxes.sort_unstable();
+            boxes.dedup();
+            boxes
+        };
+        let (l, r) = (side("left_"), side("right_"));
+        (!l.is_empty() && !r.is_empty()).then_some((l, r))
+    }
+
+    /// Whether a box of one arm touches or enters a box of the other in
+    /// frame `f` (`None` without `left_*` and `right_*` groups).
+    pub fn arms_touch(&self, f: usize) -> Option<bool> {
+        let (l, r) = self.arm_boxes()?;
+        let boxes = self.robot.tree().boxes();
+        let poses = self.box_poses(f);
+        Some(l.iter().any(|&a| {
+            r.iter().any(|&b| {
+                crate::collision::boxes_intersect(
+                    &boxes[a].shape,
+                    &poses[a],
+                    &boxes[b].shape,
+                    &poses[b],
+                    0.0,
+                )
+            })
+        }))
+    }
+
+    /// The sequence metadata: the robot (initial joints = the first frame's)
+    /// and the ground-truth joints; no boxes.
+    pub fn meta(&self, camera: Camera, depth_scale: f64) -> SequenceMeta {
+        SequenceMeta {
+            camera,
+            depth_scale,
+            objects: Vec::new(),
+            times: self.times.clone(),
+            initial_poses: Vec::new(),
+            ground_truth: None,
+            robots: vec![self.robot.clone()],
+            ground_truth_joints: Some(self.joints.iter().map(|q| vec![q.clone()]).collect()),
+        }
+    }
+
+    /// The sequence's statistics, visible fractions measured with `camera`
+    /// downsampled as in [`crate::visibility`].
+    pub fn measure(&self, camera: &Camera) -> Result<RobotStats, SimError> {
+        let tree = self.robot.tree();
+        let dt: Vec<f64> = self.times.windows(2).map(|w| w[1] - w[0]).collect();
+        let speeds = |c: usize| -> Vec<f64> {
+            (1..self.joints.len())
+                .map(|f| (self.joints[f][c] - self.joints[f - 1][c]).abs() / dt[f - 1])
+                .map(f64::to_degrees)
+                .collect()
+        };
+        let all: Vec<f64> = (0..tree.dof()).flat_map(speeds).collect();
+        let joints = (0..tree.dof())
+            .map(|c| {
+                let v = self.joints.iter().map(|q| q[c]);
+                JointStats {
+                    name: tree.coordinate_names()[c].clone(),
+                    range: (
+                        v.clone().fold(f64::INFINITY, f64::min),
+                        v.fold(f64::NEG_INFINITY, f64::max),
+                    ),
+                    limits: (tree.lower_limits()[c], tree.upper_limits()[c]),
+                    speed_dps: Percentiles::of(&speeds(c)),
+                }
+            })
+            .collect();
+        let frames = self.joints.len();
+        let crossed_frames = (0..frames)
+            .map(|f| self.palms_crossed(f))
+            .try_fold(0, |n, c| c.map(|c| n + usize::from(c)));
+        let arm_contact_frames = (0..frames)
+            .map(|f| self.arms_touch(f))
+            .try_fold(0, |n, c| c.map(|c| n + usize::from(c)));
+        let mut check =
+            VisibilityCheck::reduced(camera).map_err(|e| SimError::Render(e.to_string()))?;
+        let statics = crate::layout::posed(&self.statics);
+        let shapes = tree.shapes();
+        let mut sums = vec![(0.0, f64::INFINITY); tree.links().len()];
+        for f in 0..frames {
+            let scene: Vec<_> = shapes.iter().copied().zip(self.box_poses(f)).collect();
+            let fr = check.fractions(&scene, &statics);
+            for (l, link) in tree.links().iter().enumerate() {
+                if link.boxes.is_empty() {
+                    continue;
+                }
+                let v = fr[link.boxes.clone()].iter().sum::<f64>() / link.boxes.len() as f64;
+                sums[l] = (sums[l].0 + v, sums[l].1.min(v));
+            }
+        }
+        let links = tree
+            .links()
+            .iter()
+            .zip(&sums)
+            .filter(|(l, _)| !l.boxes.is_empty())
+            .map(|(l, &(sum, min))| LinkStats {
+                name: l.name.clone(),
+                visible_mean: sum / frames as f64,
+                visible_min: min,
+            })
+            .collect();
+        Ok(RobotStats {
+            robot: self.robot.name().to_string(),
+            frames,
+            joint_speed_dps: Percentiles::of(&all),
+            joints,
+            crossed_frames,
+            arm_contact_frames,
+            links,
+        })
+    }
+
+    /// What rendering its frames takes.
+    fn job<'a>(&'a self, cfg: &'a RobotSimConfig) -> RenderJob<'a> {
+        RenderJob {
+            camera: cfg.camera,
+            kinect: cfg.kinect.as_ref(),
+            seed: cfg.seed,
+            frames: self.times.len(),
+            shapes: self.render_shapes(),
+            poses: Box::new(move |f| self.render_poses(f)),
+        }
+    }
+}
+
+/// Simulates a robot sequence in memory (for tests and experiments); equal,
+/// frame for frame, to what [`simulate_robot_sequence`] writes.
+pub fn simulate_robot_in_memory(
+    cfg: &RobotSimConfig,
+    robot: &SequenceRobot,
+    progress: Progress<'_>,
+) -> Result<Sequence, SimError> {
+    let motion = simulate_robot_motion(cfg, robot)?;
+    let depths = crate::render_in_memory(&motion.job(cfg), progress)?;
+    Ok(Sequence::in_memory(
+        motion.meta(cfg.camera, cfg.depth_scale),
+        &depths,
+    )?)
+}
+
+/// Simulates a robot sequence and writes it to `out_dir`: the depth frames,
+/// the robot's description (copied verbatim), `stats.ron`
+/// ([`RobotStats`]), then `sequence.ron` last. Returns it as loaded back.
+pub fn simulate_robot_sequence(
+    cfg: &RobotSimConfig,
+    robot: &SequenceRobot,
+    out_dir: &Path,
+    progress: Progress<'_>,
+) -> Result<Sequence, SimError> {
+    let motion = simulate_robot_motion(cfg, robot)?;
+    let writer = SequenceWriter::create(out_dir, cfg.camera, cfg.depth_scale)?;
+    crate::render_all(&motion.job(cfg), progress, |f, depth| {
+        Ok(writer.write_frame(f, &depth)?)
+    })?;
+    crate::write_stats(out_dir, &motion.measure(&cfg.camera)?)?;
+    Ok(writer.finish(&motion.meta(cfg.camera, cfg.depth_scale))?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn two_arm() -> SequenceRobot {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/two_arm.ron");
+        SequenceRobot::from_file("two_arm", &path, None, Vec::new()).unwrap()
+    }
+
+    fn cfg(frames: usize, seed: u64) -> RobotSimConfig {
+        RobotSimConfig {
+            frames,
+            seed,
+            ..RobotSimConfig::default()
+        }
+    }
+
+    /// The finger-flexion coordinates of the two-arm robot.
+    fn fingers(tree: &robot::KinematicTree) -> Vec<usize> {
+        (0..tree.dof()).filter(|&c| is_finger(tree, c)).collect()
+    }
+
+    #[test]
+    fn joints_stay_within_limits_and_move_smoothly() {
+        let robot = two_arm();
+        let tree = robot.tree().clone();
+        for seed in 0..4 {
+            let c = cfg(300, seed);
+            let m = simulate_robot_motion(&c, &robot).unwrap();
+            assert_eq!(m.joints.len(), 300);
+            let dt = 1.0 / c.fps;
+            let fingers = fingers(&tree);
+            let mut fastest: f64 = 0.0;
+            for (f, q) in m.joints.iter().enumerate() {
+                assert!(tree.within_limits(q), "seed {seed} frame {f}: {q:?}");
+                if f > 0 {
+                    for (k, (a, b)) in m.joints[f - 1].iter().zip(q).enumerate() {
+                        let v = (b - a).abs() / dt;
+                        if fingers.contains(&k) {
+                            assert!(v <= c.max_finger_speed + 1e-9, "{v}");
+                        } else {
+                            fastest = fastest.max(v);
+                        }
+                    }
+                }
+            }
+            assert!(fastest <= c.max_joint_speed + 1e-9, "{fastest}");
+            // Not frozen: the fastest joint gets near the bound.
+            assert!(fastest > 0.4 * c.max_joint_speed, "{fastest}");
+            // Every coordinate moves, independently: no two alike.
+            for c1 in 0..tree.dof() {
+                let v: Vec<f64> = m.joints.iter().map(|q| q[c1]).collect();
+                let span = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+                    - v.iter().cloned().fold(f64::INFINITY, f64::min);
+                assert!(span > 0.05, "coordinate {c1} spans {span}");
+            }
+        }
+        // Slower when asked.
+        let slow = RobotSimConfig {
+            max_joint_speed: 0.3,
+            max_finger_speed: 0.3,
+            ..cfg(200, 1)
+        };
+        let st = simulate_robot_motion(&slow, &robot)
+            .unwrap()
+            .measure(&Camera::KINECT_V1.downsample(4))
+            .unwrap();
+        assert!(
+            st.joint_speed_dps.max <= 0.3f64.to_degrees() + 1e-6,
+            "{:?}",
+            st.joint_speed_dps
+        );
+    }
+
+    #[test]
+    fn fingers_open_and_close() {
+        let robot = two_arm();
+        let tree = robot.tree().clone();
+        let f = fingers(&tree);
+        assert_eq!(f.len(), 12, "3 fingers × (inner, outer) × 2 hands");
+        for seed in 0..3 {
+            let m = simulate_robot_motion(&cfg(240, seed), &robot).unwrap();
+            for &c in &f {
+                let range = tree.upper_limits()[c] - tree.lower_limits()[c];
+                let v: Vec<f64> = m.joints.iter().map(|q| q[c]).collect();
+                // Closing then opening (or the reverse) by at least a
+                // quarter of the range each way within 8 s.
+                let (mut lo, mut hi) = (v[0], v[0]);
+                let (mut rise, mut fall) = (0.0f64, 0.0f64);
+                for &x in &v {
+                    lo = lo.min(x);
+                    hi = hi.max(x);
+                    rise = rise.max(x - lo);
+                    fall = fall.max(hi - x);
+                }
+                assert!(
+                    rise > 0.25 * range && fall > 0.25 * range,
+                    "seed {seed} {}: rise {rise:.2} fall {fall:.2} of {range:.2}",
+                    tree.coordinate_names()[c]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_arms_cross_and_one_hides_the_other() {
+        let robot = two_arm();
+        let camera = Camera::KINECT_V1.downsample(4);
+        for seed in 0..3 {
+            let m = simulate_robot_motion(&cfg(90, seed), &robot).unwrap();
+            assert_eq!(
+                m.palms_crossed(0),
+                Some(false),
+                "seed {seed} starts crossed"
+            );
+            let crossed: Vec<usize> = (0..90)
+                .filter(|&f| m.palms_crossed(f) == Some(true))
+                .collect();
+            assert!(crossed.len() >= 10, "seed {seed}: crossed in {crossed:?}");
+            // In the middle of the crossing the hands pass each other well
+            // apart (at different heights)...
+            let f = crossed[crossed.len() / 2];
+            let l = m.point("left_palm_centre", f).unwrap();
+            let r = m.point("right_palm_centre", f).unwrap();
+            assert!((r - l).norm() > 0.15, "seed {seed}: right {r} left {l}");
+            // ...and one arm hides a good part of the other's hand or forearm.
+            let st = m.measure(&camera).unwrap();
+            let at0 = {
+                let m0 = simulate_robot_motion(&cfg(1, seed), &robot).unwrap();
+                m0.measure(&camera).unwrap()
+            };
+            let vis = |s: &RobotStats, name: &str| {
+                s.links.iter().find(|l| l.name == name).unwrap().visible_min
+            };
+            let hidden = ["left_palm", "left_link4", "right_palm", "right_link4"]
+                .iter()
+                .any(|l| vis(&st, l) < vis(&at0, l) - 0.2);
+            assert!(
+                hidden,
+                "seed {seed}: no arm is ever hidden more than at the start"
+            );
+            assert_eq!(st.crossed_frames, Some(crossed.len()));
+            // The arms are boxes that do not avoid each other; they rarely touch.
+            assert!(
+                st.arm_contact_frames.unwrap() <= 15,
+                "{:?}",
+                st.arm_contact_frames
+            );
+        }
+        // Without the crossing they stay apart.
+        let apart = RobotSimConfig {
+            cross: false,
+            ..cfg(90, 0)
+        };
+        let m = simulate_robot_motion(&apart, &robot).unwrap();
+        assert!(m.crossing.is_none());
+    }
+
+    #[test]
+    fn deterministic_for_a_seed() {
+        let robot = two_arm();
+        let c = RobotSimConfig {
+            camera: Camera::KINECT_V1.downsample(8),
+            kinect: None,
+            ..cfg(4, 7)
+        };
+        let a = simulate_robot_in_memory(&c, &robot, &|_, _| {}).unwrap();
+        let b = simulate_robot_in_memory(&c, &robot, &|_, _| {}).unwrap();
+        assert_eq!(a.ground_truth_joints(), b.ground_truth_joints());
+        for f in 0..4 {
+            assert_eq!(a.load_frame_raw(f).unwrap(), b.load_frame_raw(f).unwrap());
+        }
+        let other = simulate_robot_motion(&cfg(4, 8), &robot).unwrap();
+        assert_ne!(
+            other.joints,
+            a.ground_truth_joints()
+                .unwrap()
+                .iter()
+                .map(|r| r[0].clone())
+                .collect::<Vec<_>>()
+        );
+        // The robot covers a good part of the image.
+        let d = a.load_frame(0).unwrap();
+        let near = d.iter().filter(|&&z| z < 2.4).count();
+        assert!(near > d.len() / 10, "{near} of {}", d.len());
+    }
+
+    #[test]
+    fn written_sequences_load_with_their_robot_and_stats() {
+        let robot = two_arm();
+        let dir = tempfile::tempdir().unwrap();
+        let c = RobotSimConfig {
+            camera: Camera::KINECT_V1.downsample(4),
+            ..cfg(3, 2)
+        };
+        let seq = simulate_robot_sequence(&c, &robot, dir.path(), &|_, _| {}).unwrap();
+        let back = Sequence::load(dir.path()).unwrap();
+        assert_eq!(back.robots().len(), 1);
+        let r = &back.robots()[0];
+        assert_eq!(
+            (r.name(), r.description_file(), r.dof()),
+            ("two_arm", "two_arm.ron", 30)
+        );
+        assert!(
+            r.root_pose_override().is_none(),
+            "two_arm.ron has its own root pose"
+        );
+        let gt = back.ground_truth_joints().unwrap();
+        assert_eq!(gt.len(), 3);
+        assert_eq!(r.initial_joints(), gt[0][0].as_slice());
+        assert_eq!(seq.ground_truth_joints(), back.ground_truth_joints());
+        assert!(dir.path().join("two_arm.ron").is_file());
+        let stats: RobotStats =
+            ron::from_str(&std::fs::read_to_string(dir.path().join(crate::STATS_FILE)).unwrap())
+                .unwrap();
+        assert_eq!(stats.frames, 3);
+        assert_eq!(stats.joints.len(), 30);
+        assert_eq!(
+            stats.links.len(),
+            36,
+            "every link but the world frame has boxes"
+        );
+        assert!(stats.links.iter().any(|l| l.visible_mean > 0.5));
+    }
+
+    #[test]
+    fn the_default_view_is_the_shipped_one_and_urdf_robots_get_it() {
+        let robot = two_arm();
+        let d = default_root_pose();
+        let shipped = robot.tree().root_pose();
+        assert!(
+            (d.translation.vector - shipped.translation.vector).norm() < 1e-6,
+            "{d} vs {shipped}"
+        );
+        assert!(d.rotation.angle_to(&shipped.rotation) < 1e-6);
+        let urdf =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/three_link.urdf");
+        let r = SequenceRobot::from_file("three_link", &urdf, None, Vec::new()).unwrap();
+        let m = simulate_robot_motion(&cfg(30, 0), &r).unwrap();
+        assert_eq!(m.robot.root_pose_override(), Some(&d));
+        assert!(m.crossing.is_none());
+        assert!(m.joints.iter().all(|q| m.robot.tree().within_limits(q)));
+    }
+
+    #[test]
+    fn bad_configs_name_the_field() {
+        let robot = two_arm();
+        let e = simulate_robot_motion(&cfg(0, 0), &robot)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("frames:"), "{e}");
+        let c = RobotSimConfig {
+            max_joint_speed: f64::NAN,
+            ..cfg(3, 0)
+        };
+        let e = simulate_robot_motion(&c, &robot).unwrap_err().to_string();
+        assert!(e.starts_with("max_joint_speed:"), "{e}");
+    }
+}

@@ -1,0 +1,183 @@
+//! `cpf-tracker simulate --robot` end to end: the shipped two-arm robot
+//! gives a loadable 640×480 sequence with the description copied and one
+//! ground-truth joint vector per frame within the limits; bad robot files
+//! and flags exit 2 with one line naming the file or flag, and leave
+//! nothing that looks finished.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+use sequence::{SEQUENCE_FILE, Sequence};
+
+fn two_arm() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/two_arm.ron")
+}
+
+fn simulate(args: &[&str], robot: &Path, out: &Path) -> Output {
+    common::bin()
+        .arg("simulate")
+        .arg("--robot")
+        .arg(robot)
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .expect("run cpf-tracker")
+}
+
+/// Exit code 2, one `error: ` line holding every needle, no panic, and no
+/// `sequence.ron` under `out`.
+fn assert_fails_cleanly(o: &Output, needles: &[&str], out: &Path) {
+    assert_eq!(o.status.code(), Some(2), "{o:?}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(err.starts_with("error: "), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "{n:?} in {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        !out.join(SEQUENCE_FILE).exists(),
+        "nothing finished-looking"
+    );
+}
+
+#[test]
+fn simulate_robot_writes_a_loadable_sequence() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("seq");
+    let o = simulate(&["--frames", "5", "--seed", "3"], &two_arm(), &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("wrote 5 frames of robot \"two_arm\" (30 joints, 640×480)"),
+        "{err}"
+    );
+    assert!(err.contains("joint speed p50/p90/max"), "{err}");
+    let seq = Sequence::load(&out).unwrap();
+    assert_eq!(seq.frame_count(), 5);
+    assert_eq!((seq.camera().width, seq.camera().height), (640, 480));
+    assert!(seq.objects().is_empty());
+    let robot = &seq.robots()[0];
+    assert_eq!(robot.name(), "two_arm");
+    assert_eq!(robot.dof(), 30);
+    assert_eq!(
+        std::fs::read(out.join("two_arm.ron")).unwrap(),
+        std::fs::read(two_arm()).unwrap(),
+        "the description is copied verbatim"
+    );
+    let gt = seq.ground_truth_joints().unwrap();
+    assert_eq!(gt.len(), 5);
+    assert_eq!(robot.initial_joints(), gt[0][0].as_slice());
+    for row in gt {
+        assert_eq!(row.len(), 1);
+        assert!(robot.tree().within_limits(&row[0]));
+    }
+    assert!(gt[4][0] != gt[0][0], "the joints move");
+    // Kinect-like depth: the robot and the wall, with holes.
+    let d = seq.load_frame(2).unwrap();
+    let valid = d.iter().filter(|z| z.is_finite()).count();
+    assert!(
+        valid > d.len() / 2 && valid < d.len(),
+        "{valid} of {}",
+        d.len()
+    );
+    assert!(out.join(scene_sim::STATS_FILE).is_file());
+
+    // The same seed gives the same sequence file.
+    let again = tmp.path().join("again");
+    let o = simulate(
+        &["--frames", "5", "--seed", "3", "--quiet"],
+        &two_arm(),
+        &again,
+    );
+    assert!(o.status.success());
+    assert!(o.stderr.is_empty(), "--quiet");
+    assert_eq!(
+        std::fs::read(out.join(SEQUENCE_FILE)).unwrap(),
+        std::fs::read(again.join(SEQUENCE_FILE)).unwrap()
+    );
+}
+
+#[test]
+fn bad_robot_files_and_flags_exit_2_with_one_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("seq");
+    let text = std::fs::read_to_string(two_arm()).unwrap();
+    let write = |name: &str, text: &str| {
+        let p = tmp.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let small = [
+        "--frames",
+        "2",
+        "--width",
+        "80",
+        "--height",
+        "60",
+        "--no-kinect",
+    ];
+    let cases: Vec<(PathBuf, Vec<String>)> = vec![
+        (tmp.path().join("missing.ron"), vec!["missing.ron".into()]),
+        (
+            write(
+                "inverted.ron",
+                &text.replacen("lower: -2.6, upper: 2.6", "lower: 2.6, upper: -2.6", 1),
+            ),
+            vec!["inverted.ron".into(), "joint \"left_j1\".kind.lower".into()],
+        ),
+        (
+            write(
+                "unknown_parent.ron",
+                &text.replacen("parent: \"left_base\"", "parent: \"nowhere\"", 1),
+            ),
+            vec![
+                "unknown_parent.ron".into(),
+                "unknown link \"nowhere\"".into(),
+            ],
+        ),
+        (
+            write(
+                "outside.ron",
+                &text.replacen("initial: [-0.45]", "initial: [-3.0]", 1),
+            ),
+            vec!["outside.ron".into(), "outside the limits".into()],
+        ),
+        (
+            write(
+                "cylinder.urdf",
+                r#"<robot name="r"><link name="a"><visual><geometry><cylinder radius="0.1" length="0.2"/></geometry></visual></link></robot>"#,
+            ),
+            vec![
+                "cylinder.urdf".into(),
+                "cylinder geometry is not supported".into(),
+            ],
+        ),
+    ];
+    for (robot, needles) in &cases {
+        let o = simulate(&small, robot, &out);
+        let needles: Vec<&str> = needles.iter().map(String::as_str).collect();
+        assert_fails_cleanly(&o, &needles, &out);
+        assert!(!out.exists(), "nothing written for a bad robot");
+    }
+    let flags: [(&[&str], &str); 4] = [
+        (&["--max-joint-speed", "0"], "--max-joint-speed"),
+        (&["--max-finger-speed", "NaN"], "--max-finger-speed"),
+        (&["--frames", "0"], "--frames"),
+        (&["--boxes", "3"], "--boxes"),
+    ];
+    for (extra, needle) in flags {
+        let o = simulate(extra, &two_arm(), &out);
+        assert_fails_cleanly(&o, &[needle], &out);
+    }
+    // Robot-only flags need --robot.
+    let o = common::bin()
+        .args(["simulate", "--no-cross", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_fails_cleanly(&o, &["--robot"], &out);
+}
