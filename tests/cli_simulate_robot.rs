@@ -141,6 +141,24 @@ fn bad_robot_files_and_flags_exit_2_with_one_line() {
         ),
         (
             write(
+                "cycle.ron",
+                &text.replacen(
+                    "parent: \"world\", child: \"left_base\"",
+                    "parent: \"left_link1\", child: \"left_base\"",
+                    1,
+                ),
+            ),
+            vec!["cycle.ron".into(), "cycle".into()],
+        ),
+        (
+            write(
+                "two_worlds.ron",
+                &text.replacen("(name: \"left_base\", boxes", "(name: \"world\", boxes", 1),
+            ),
+            vec!["two_worlds.ron".into(), "duplicate name \"world\"".into()],
+        ),
+        (
+            write(
                 "outside.ron",
                 &text.replacen("initial: [-0.45]", "initial: [-3.0]", 1),
             ),
