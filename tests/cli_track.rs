@@ -186,8 +186,8 @@ fn filter_flags_change_the_estimates_deterministically() {
     for (name, extra) in [
         ("random", &["--order", "random"][..]),
         ("auto", &["--order", "auto"]),
-        ("systematic", &["--scheme", "systematic"]),
-        ("ess", &["--resample-when", "ess:0.5"]),
+        ("multinomial", &["--scheme", "multinomial"]),
+        ("kl", &["--resample-when", "kl:2"]),
         ("split", &["--blocks", "split"]),
         ("paper-process", &["--process", "paper"]),
         ("noise", &["--noise-scale", "2"]),
@@ -220,7 +220,18 @@ fn filter_flags_change_the_estimates_deterministically() {
     );
     assert_eq!(
         poses("paper-damped", &["--paper", "--process", "damped"]),
-        fixed
+        poses(
+            "authors-resampling",
+            &["--scheme", "multinomial", "--resample-when", "kl:2"]
+        )
+    );
+    // The defaults are systematic resampling at ESS < N/2.
+    assert_eq!(
+        fixed,
+        poses(
+            "defaults-spelled",
+            &["--scheme", "systematic", "--resample-when", "ess:0.5"]
+        )
     );
     // Never resampling is the PF whatever the order: same particles, same
     // weights up to rounding, so the same poses to the printed digits.
