@@ -13,7 +13,8 @@
 //!   (every particle rendered in one wgpu batch per block, [`batch`]);
 //! - [`team`] runs the per-block particle loops on spinning threads;
 //! - [`track`]: run a filter over a [`sequence::Sequence`], [`metrics`] to
-//!   score it against ground truth.
+//!   score it against ground truth, [`recovery`] to detect lost boxes and
+//!   re-spread their particles.
 //!
 //! Start with [`track::track_sequence`]. Reading and writing sequences is
 //! the `sequence` crate's job, simulating them `scene-sim`'s, and the
@@ -24,6 +25,7 @@ pub mod likelihood;
 pub mod metrics;
 pub mod pose;
 pub mod process;
+pub mod recovery;
 pub mod rigid_model;
 mod spans;
 pub mod team;

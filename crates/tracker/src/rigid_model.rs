@@ -158,6 +158,12 @@ impl RigidState {
         &self.bodies[i].pose
     }
 
+    /// Body `i`, to change between frames (e.g. a lost box's re-spread,
+    /// [`crate::recovery::respread`]).
+    pub fn body_mut(&mut self, i: usize) -> &mut BodyState {
+        &mut self.bodies[i]
+    }
+
     /// Sets every body's velocity to zero (keeping the poses).
     pub fn stop(&mut self) {
         for b in &mut self.bodies {

@@ -29,6 +29,7 @@ use nalgebra::Isometry3;
 use crate::metrics::{MetricsAccumulator, TrackingMetrics};
 use crate::pose::weighted_mean_pose;
 use crate::process::NOISE_PER_BODY;
+use crate::recovery::{ObjectStatus, Recovery, RecoveryConfig, RecoveryCounts};
 use crate::rigid_model::{ModelConfig, ParticleCache, RigidModel, RigidState, Scoring};
 use sequence::{Sequence, SequenceError};
 
@@ -156,6 +157,9 @@ pub struct TrackConfig {
     /// Score only frames from this index on (0: all), e.g. to judge a
     /// rough initialisation after it has converged.
     pub metrics_from: usize,
+    /// Lost-track detection (always) and recovery (when enabled), see
+    /// [`crate::recovery`].
+    pub recovery: RecoveryConfig,
 }
 
 impl Default for TrackConfig {
@@ -174,6 +178,7 @@ impl Default for TrackConfig {
             order: BlockOrder::default(),
             init_iterations: 0,
             metrics_from: 0,
+            recovery: RecoveryConfig::default(),
         }
     }
 }
@@ -234,6 +239,11 @@ pub struct TrackResult {
     pub resamples: usize,
     /// What rendered the likelihood's depth images (backend and adapter).
     pub renderer: String,
+    /// Each box's confidence and lost flag, `[frame][object]`
+    /// ([`crate::recovery`]).
+    pub status: Vec<Vec<ObjectStatus>>,
+    /// What recovery did.
+    pub recovery: RecoveryCounts,
 }
 
 impl TrackResult {
@@ -339,6 +349,10 @@ fn track_in_pool(
         .model
         .validate()
         .map_err(|e| config_err(e.field, e.reason))?;
+    config
+        .recovery
+        .validate()
+        .map_err(|e| config_err(e.field, e.reason))?;
     let shapes: Vec<Shape> = seq.objects().iter().map(|o| o.shape).collect();
     let (blocks, particles) = blocks_and_particles(config, shapes.len())?;
     let n_blocks = blocks.len();
@@ -385,6 +399,10 @@ fn track_in_pool(
     let mut tracking = 0.0f64;
     let mut resamples = 0;
     let mut particle_poses = Vec::with_capacity(particles);
+    let mut recovery =
+        Recovery::new(config.recovery, &cam, &shapes, config.model.process.nominal_dt)
+            .map_err(TrackError::Renderer)?;
+    let mut status = Vec::with_capacity(frames);
     let k = config.downsample as usize;
     for f in 0..frames {
         let depth = seq.load_frame(f)?;
@@ -436,6 +454,17 @@ fn track_in_pool(
             })?;
             est.push(m);
         }
+        // Lost-track detection on the estimate, and the re-spread of lost
+        // boxes' particles before the next frame.
+        let st = recovery.after_frame(
+            f,
+            times[f],
+            config.seed,
+            &est,
+            &small,
+            &config.model.pixel,
+            filter.states_mut(),
+        );
         tracking += t0.elapsed().as_secs_f64();
         if let (Some(acc), Some(gt), Some(check), true) = (
             metrics.as_mut(),
@@ -451,6 +480,7 @@ fn track_in_pool(
             acc.add_frame_visible(&est, &gt[f], &visible);
         }
         poses.push(est);
+        status.push(st);
         progress(f + 1, frames);
     }
     Ok(TrackResult {
@@ -462,6 +492,8 @@ fn track_in_pool(
         tracking_seconds: tracking,
         resamples,
         renderer,
+        status,
+        recovery: recovery.counts(),
     })
 }
 

@@ -13,6 +13,7 @@ use cpf_tracker::overlay::{draw_overlay, write_png_atomic};
 use indicatif::{ProgressBar, ProgressStyle};
 use sequence::Sequence;
 use serde::Serialize;
+use tracker::recovery::RecoveryConfig;
 use tracker::track::{
     BlockKind, FilterKind, ScoringKind, TrackConfig, TrackError, TrackResult, track_sequence,
 };
@@ -82,6 +83,8 @@ pub struct Args {
     pub resampling: crate::filter_args::ResamplingArgs,
     #[command(flatten)]
     pub order: crate::filter_args::OrderArgs,
+    #[command(flatten)]
+    pub recovery: RecoveryArgs,
     /// Filter iterations on the first frame before tracking, with process
     /// noise annealed from 8 frame intervals' worth down to one, so that
     /// initial poses several centimetres and tens of degrees off converge
@@ -156,6 +159,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         downsample: args.downsample,
         seed: args.seed,
         scoring,
+        recovery: args.recovery.config(),
         ..TrackConfig::default()
     };
     // Check the settings before creating anything.
@@ -291,7 +295,9 @@ fn flagged(e: TrackError) -> anyhow::Error {
         TrackError::Renderer(_) => "renderer",
         _ => "",
     };
-    if ["evals", "downsample", "blocks", "renderer", "resample-when"].contains(&field) {
+    if ["evals", "downsample", "blocks", "renderer", "resample-when"].contains(&field)
+        || field.starts_with("recover")
+    {
         anyhow::anyhow!("--{e}")
     } else {
         e.into()
@@ -324,6 +330,12 @@ struct PoseRow<'a> {
     qz: f64,
     #[serde(serialize_with = "fixed::<7, _>")]
     qw: f64,
+    /// Agreeing over agreeing plus seen-through pixels of the estimate
+    /// (`tracker::recovery`); empty when too few were unoccluded.
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    confidence: Option<f64>,
+    /// 1 while the box is declared lost, else 0.
+    lost: u8,
 }
 
 /// One row of `metrics.csv`: one object's RMSE, or `all` objects'; then
@@ -396,8 +408,9 @@ fn write_poses(path: &Path, seq: &Sequence, result: &TrackResult) -> anyhow::Res
             .iter()
             .zip(&result.times)
             .enumerate()
-            .flat_map(|(frame, (poses, &time))| {
-                seq.objects().iter().zip(poses).map(move |(o, p)| {
+            .zip(&result.status)
+            .flat_map(|((frame, (poses, &time)), status)| {
+                seq.objects().iter().zip(poses).zip(status).map(move |((o, p), st)| {
                     let t = p.translation.vector;
                     let q = p.rotation.quaternion();
                     PoseRow {
@@ -411,6 +424,8 @@ fn write_poses(path: &Path, seq: &Sequence, result: &TrackResult) -> anyhow::Res
                         qy: q.j,
                         qz: q.k,
                         qw: q.w,
+                        confidence: st.confidence,
+                        lost: st.lost as u8,
                     }
                 })
             });
@@ -443,4 +458,111 @@ fn write_overlays(
     }
     bar.finish_and_clear();
     Ok(())
+}
+
+/// `--recover`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OnOff {
+    /// Enabled.
+    On,
+    /// Disabled.
+    Off,
+}
+
+/// Lost-track detection and recovery flags of `track` (see
+/// `tracker::recovery` and docs/recovery.md).
+#[derive(clap::Args, Clone, Debug)]
+pub struct RecoveryArgs {
+    /// Search for lost boxes (confidence below --recover-below for
+    /// --recover-after frames) and for boxes hidden that long: redraw their
+    /// particles about the nearest fitting region of the observation that no
+    /// tracked box explains (see docs/recovery.md). The confidence and lost
+    /// columns of poses.csv are written either way.
+    #[arg(long, value_enum, default_value = "on")]
+    pub recover: OnOff,
+    /// A box's confidence below this (0–1) counts towards losing it.
+    #[arg(long, default_value_t = RecoveryConfig::default().lost_below)]
+    pub recover_below: f64,
+    /// Frames in a row with a confidence below --recover-below before a box
+    /// is declared lost (frames without a confidence do not count).
+    #[arg(long, default_value_t = RecoveryConfig::default().lost_after)]
+    pub recover_after: usize,
+    /// A lost box is found again once its confidence reaches this (0–1, at
+    /// least --recover-below).
+    #[arg(long, default_value_t = RecoveryConfig::default().found_above)]
+    pub recover_found: f64,
+    /// Half-width of the agreement band, in σ(depth) of the pixel model: an
+    /// observation within it of the rendered estimate agrees, beyond it
+    /// behind is seen-through, in front is occluded.
+    #[arg(long, default_value_t = RecoveryConfig::default().agree_sigmas)]
+    pub recover_sigmas: f64,
+    /// Least agreeing plus seen-through pixels (at the tracking resolution)
+    /// for a box's confidence to be defined.
+    #[arg(long, default_value_t = RecoveryConfig::default().min_pixels)]
+    pub recover_min_pixels: usize,
+    /// Translation spread per axis (mm) of the particles redrawn about a
+    /// region (and of the first --recover-widen re-spread, which grows with
+    /// the square root of the frames lost).
+    #[arg(long, default_value_t = millis(RecoveryConfig::default().spread_translation))]
+    pub recover_spread_mm: f64,
+    /// Rotation spread per axis (degrees), as --recover-spread-mm.
+    #[arg(long, default_value_t = degrees(RecoveryConfig::default().spread_rotation))]
+    pub recover_spread_deg: f64,
+    /// Cap on the growing --recover-widen translation spread (mm).
+    #[arg(long, default_value_t = millis(RecoveryConfig::default().max_spread_translation))]
+    pub recover_max_spread_mm: f64,
+    /// Cap on the growing --recover-widen rotation spread (degrees).
+    #[arg(long, default_value_t = degrees(RecoveryConfig::default().max_spread_rotation))]
+    pub recover_max_spread_deg: f64,
+    /// How far (mm) in front of the learnt background (the farthest depth
+    /// seen at each pixel) an observation no well-tracked box explains must
+    /// be to count as a place to search a box in.
+    #[arg(long, default_value_t = millis(RecoveryConfig::default().foreground_margin))]
+    pub recover_margin_mm: f64,
+    /// Least size of such an unexplained region to search a box in, as a
+    /// share of the box's rendered area (at the region's depth).
+    #[arg(long, default_value_t = RecoveryConfig::default().region_share)]
+    pub recover_region_share: f64,
+    /// Also re-spread a lost box about its own estimate when no region
+    /// fits it.
+    #[arg(long, value_enum, default_value = "off")]
+    pub recover_widen: OnOff,
+    /// Fastest a box is assumed to move (m/s): a lost or long-hidden box is
+    /// searched for only within this speed times the time since it was last
+    /// tracked confidently of where it was then.
+    #[arg(long, default_value_t = RecoveryConfig::default().max_speed)]
+    pub recover_max_speed: f64,
+}
+
+impl RecoveryArgs {
+    /// The library's configuration (validated by `track_sequence`, whose
+    /// errors name these flags).
+    pub fn config(&self) -> RecoveryConfig {
+        RecoveryConfig {
+            enabled: self.recover == OnOff::On,
+            agree_sigmas: self.recover_sigmas,
+            min_pixels: self.recover_min_pixels,
+            lost_below: self.recover_below,
+            lost_after: self.recover_after,
+            found_above: self.recover_found,
+            spread_translation: self.recover_spread_mm * 1e-3,
+            spread_rotation: self.recover_spread_deg.to_radians(),
+            max_spread_translation: self.recover_max_spread_mm * 1e-3,
+            max_spread_rotation: self.recover_max_spread_deg.to_radians(),
+            foreground_margin: self.recover_margin_mm * 1e-3,
+            region_share: self.recover_region_share,
+            widen: self.recover_widen == OnOff::On,
+            max_speed: self.recover_max_speed,
+        }
+    }
+}
+
+/// Radians as degrees, rounded to 1e-9 (for `--help` defaults).
+fn degrees(rad: f64) -> f64 {
+    (rad.to_degrees() * 1e9).round() / 1e9
+}
+
+/// Metres as millimetres, rounded to 1e-9 (for `--help` defaults).
+fn millis(m: f64) -> f64 {
+    (m * 1e12).round() / 1e9
 }

@@ -1,0 +1,750 @@
+//! Lost-track detection and recovery.
+//!
+//! **Confidence.** After each frame the estimated (mean) poses of all boxes
+//! are rendered once together and each box once alone ([`evidence`]). Over
+//! the pixels where a box is the nearest rendered surface (its own visible
+//! pixels) and the observation is valid, each pixel is one of
+//! - *agree*: `|y − d| ≤ k·σ(y)` (σ of the pixel model, `k` =
+//!   [`RecoveryConfig::agree_sigmas`]);
+//! - *behind*: `y > d + k·σ(y)`: the camera sees through where the box
+//!   should be, evidence that it is not there;
+//! - *front*: `y < d − k·σ(y)`: something nearer hides it, no evidence
+//!   either way.
+//!
+//! The confidence is `agree / (agree + behind)`, defined only when
+//! `agree + behind ≥ min_pixels` ([`Evidence::confidence`]); a fully
+//! hidden or off-screen box has none (written as an empty field).
+//!
+//! **Lost.** A box is declared lost ([`LostMonitor`]) when its confidence
+//! has been defined and below [`RecoveryConfig::lost_below`] for
+//! [`RecoveryConfig::lost_after`] frames in a row (frames without a
+//! confidence neither count nor reset the run), and found again when a
+//! frame's confidence reaches [`RecoveryConfig::found_above`].
+//!
+//! **Search.** A box is searched for while it is lost, or once it has had
+//! no confidence for [`RecoveryConfig::lost_after`] frames (hidden: it may
+//! come out elsewhere). The places it may be are the *unexplained regions*
+//! of the observation ([`unexplained_regions`]): connected pixels in front
+//! of the learnt static background ([`Background`], the farthest depth
+//! seen at each pixel) that no box which is not searched for explains.
+//! Each searched box takes the nearest region (in the image) that has a
+//! plausible size for it and lies within reach of where it was last
+//! confidently tracked ([`RecoveryConfig::max_speed`]), and its particles
+//! are redrawn about the region's centre ([`Recovery::after_frame`],
+//! [`respread`]); the next frame's blocks refine them with the ordinary
+//! likelihood. Optionally ([`RecoveryConfig::widen`]) a lost box with no
+//! region is re-spread about its own estimate instead.
+//!
+//! The draws come from a counter-based generator keyed by `(seed, frame,
+//! object, particle)`, so they do not depend on thread count. The cost per
+//! frame is one render of every box plus one per box at the tracking
+//! resolution (80×60), and when a box is searched for one more render and
+//! a pass over the image: small next to the filter's 2000 evaluations.
+//! It runs between frames: the filter's loops are untouched.
+
+use cpf::rng::{CounterRng, hash2};
+use depth_render::raster::Rasterizer;
+use depth_render::{Camera, NO_SURFACE, RenderError, Shape};
+use nalgebra::{Isometry3, Translation3, Vector3, Vector6};
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::likelihood::PixelModel;
+use crate::pose::apply_delta;
+use crate::process::ParamError;
+use crate::rigid_model::RigidState;
+
+/// Settings of lost-track detection and recovery (the defaults are this
+/// project's choices, measured in docs/recovery.md; the authors' tracker
+/// had no recovery).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecoveryConfig {
+    /// Re-spread the particles of lost boxes (detection and the confidence
+    /// run either way).
+    pub enabled: bool,
+    /// Half-width of the agreement band, in σ(y) of the pixel model.
+    pub agree_sigmas: f64,
+    /// Least agree + behind pixels for a confidence to be defined.
+    pub min_pixels: usize,
+    /// A confidence below this counts towards being lost.
+    pub lost_below: f64,
+    /// Frames in a row with a confidence below `lost_below` before a box
+    /// is declared lost.
+    pub lost_after: usize,
+    /// A lost box is found again at a confidence of at least this.
+    pub found_above: f64,
+    /// Translation spread (metres, per axis) of a search about an
+    /// unexplained region, and of the first re-spread of a lost box about
+    /// its estimate ([`RecoveryConfig::widen`]; that one grows with
+    /// √(frames lost)).
+    pub spread_translation: f64,
+    /// Rotation spread (radians, per axis), as `spread_translation`.
+    pub spread_rotation: f64,
+    /// Cap on the growing translation spread, metres.
+    pub max_spread_translation: f64,
+    /// Cap on the growing rotation spread, radians.
+    pub max_spread_rotation: f64,
+    /// How far (metres) in front of the learnt background an unexplained
+    /// observation must be to count as a place a box may be.
+    pub foreground_margin: f64,
+    /// Least size of an unexplained region a box is searched in, as a
+    /// share of the box's rendered area.
+    pub region_share: f64,
+    /// Re-spread a lost box about its own estimate when no region fits.
+    pub widen: bool,
+    /// Fastest a box is assumed to move, m/s: a region is searched only
+    /// within this speed times the time since the box was last confidently
+    /// tracked (plus one frame interval) of where it was then.
+    pub max_speed: f64,
+}
+
+impl Default for RecoveryConfig {
+    fn default() -> Self {
+        RecoveryConfig {
+            enabled: true,
+            agree_sigmas: 3.0,
+            min_pixels: 8,
+            lost_below: 0.5,
+            lost_after: 3,
+            found_above: 0.7,
+            spread_translation: 0.02,
+            spread_rotation: 10f64.to_radians(),
+            max_spread_translation: 0.08,
+            max_spread_rotation: 35f64.to_radians(),
+            foreground_margin: 0.05,
+            region_share: 0.3,
+            widen: false,
+            max_speed: 1.0,
+        }
+    }
+}
+
+impl RecoveryConfig {
+    /// Checks every field is finite and in range; the error names the
+    /// field as its `track` flag (without the dashes).
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let bad = |field, v: f64, what: &str| ParamError {
+            field,
+            reason: format!("must be {what}, got {v}"),
+        };
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
+        let unit = |v: f64| (0.0..=1.0).contains(&v);
+        if !pos(self.agree_sigmas) {
+            return Err(bad("recover-sigmas", self.agree_sigmas, "> 0"));
+        }
+        if self.min_pixels == 0 {
+            return Err(bad("recover-min-pixels", 0.0, "≥ 1"));
+        }
+        if !unit(self.lost_below) {
+            return Err(bad("recover-below", self.lost_below, "in [0, 1]"));
+        }
+        if self.lost_after == 0 {
+            return Err(bad("recover-after", 0.0, "≥ 1"));
+        }
+        if !(unit(self.found_above) && self.found_above >= self.lost_below) {
+            return Err(bad(
+                "recover-found",
+                self.found_above,
+                "in [0, 1] and ≥ --recover-below",
+            ));
+        }
+        if !nonneg(self.spread_translation) {
+            return Err(bad(
+                "recover-spread-mm",
+                self.spread_translation * 1e3,
+                "≥ 0",
+            ));
+        }
+        if !nonneg(self.spread_rotation) {
+            return Err(bad(
+                "recover-spread-deg",
+                self.spread_rotation.to_degrees(),
+                "≥ 0",
+            ));
+        }
+        if !(nonneg(self.max_spread_translation)
+            && self.max_spread_translation >= self.spread_translation)
+        {
+            return Err(bad(
+                "recover-max-spread-mm",
+                self.max_spread_translation * 1e3,
+                "≥ --recover-spread-mm",
+            ));
+        }
+        if !(nonneg(self.max_spread_rotation) && self.max_spread_rotation >= self.spread_rotation)
+        {
+            return Err(bad(
+                "recover-max-spread-deg",
+                self.max_spread_rotation.to_degrees(),
+                "≥ --recover-spread-deg",
+            ));
+        }
+        if !pos(self.foreground_margin) {
+            return Err(bad(
+                "recover-margin-mm",
+                self.foreground_margin * 1e3,
+                "> 0",
+            ));
+        }
+        if !pos(self.max_speed) {
+            return Err(bad("recover-max-speed", self.max_speed, "> 0"));
+        }
+        if !(self.region_share.is_finite() && self.region_share > 0.0 && self.region_share <= 1.0) {
+            return Err(bad("recover-region-share", self.region_share, "in (0, 1]"));
+        }
+        if !nonneg(self.region_share) {
+            return Err(bad("recover-region-share", self.region_share, "≥ 0"));
+        }
+        Ok(())
+    }
+
+    /// The (translation m, rotation rad) spread of a re-spread after a box
+    /// has been lost `frames` frames (≥ 1).
+    pub fn spread(&self, frames: usize) -> (f64, f64) {
+        let g = (frames.max(1) as f64).sqrt();
+        (
+            (self.spread_translation * g).min(self.max_spread_translation),
+            (self.spread_rotation * g).min(self.max_spread_rotation),
+        )
+    }
+}
+
+/// One box's pixel evidence for its estimated pose (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Evidence {
+    /// Own visible pixels whose observation agrees with the rendered depth.
+    pub agree: usize,
+    /// Own visible pixels observed clearly behind the rendered surface.
+    pub behind: usize,
+    /// Own visible pixels observed clearly in front (occluded).
+    pub front: usize,
+    /// Pixels the box renders on its own (hidden by other boxes or not).
+    pub drawn: usize,
+}
+
+impl Evidence {
+    /// `agree / (agree + behind)`, or `None` with fewer than `min_pixels`
+    /// such pixels.
+    pub fn confidence(&self, min_pixels: usize) -> Option<f64> {
+        let n = self.agree + self.behind;
+        (n >= min_pixels.max(1)).then(|| self.agree as f64 / n as f64)
+    }
+
+    /// Classifies one pixel: observation `y`, rendered depth `d` (both
+    /// metres, `y` valid), band `k` σ(y).
+    pub fn add(&mut self, pixel: &PixelModel, y: f64, d: f64, k: f64) {
+        let band = k * pixel.sigma(y);
+        if y > d + band {
+            self.behind += 1;
+        } else if y < d - band {
+            self.front += 1;
+        } else {
+            self.agree += 1;
+        }
+    }
+}
+
+/// Scratch images for [`evidence`] (reused between frames).
+#[derive(Debug, Default, Clone)]
+pub struct EvidenceScratch {
+    all: Vec<f32>,
+    one: Vec<f32>,
+}
+
+/// Each box's [`Evidence`] at `poses` against the observed (downsampled)
+/// depth `obs`, rendered with `raster` (the tracking camera).
+///
+/// # Panics
+/// If `obs` does not match the camera or `poses` the shapes.
+pub fn evidence(
+    raster: &Rasterizer,
+    shapes: &[Shape],
+    poses: &[Isometry3<f64>],
+    obs: &[f32],
+    pixel: &PixelModel,
+    k: f64,
+    scratch: &mut EvidenceScratch,
+) -> Vec<Evidence> {
+    let cam = raster.camera();
+    let width = cam.width as usize;
+    let n = width * cam.height as usize;
+    assert_eq!(obs.len(), n, "observation size");
+    assert_eq!(shapes.len(), poses.len(), "one pose per shape");
+    scratch.all.resize(n, NO_SURFACE);
+    scratch.one.resize(n, NO_SURFACE);
+    let full = raster.full_rect();
+    raster.clear(full, &mut scratch.all);
+    for (s, p) in shapes.iter().zip(poses) {
+        raster.draw_box(s, p, full, &mut scratch.all);
+    }
+    let mut out = Vec::with_capacity(shapes.len());
+    for (s, p) in shapes.iter().zip(poses) {
+        let mut e = Evidence::default();
+        if let Some(r) = raster.footprint(s, p) {
+            raster.clear(r, &mut scratch.one);
+            raster.draw_box(s, p, r, &mut scratch.one);
+            for row in r.y0 as usize..=r.y1 as usize {
+                for col in r.x0 as usize..=r.x1 as usize {
+                    let i = row * width + col;
+                    let d = scratch.one[i];
+                    if !d.is_finite() {
+                        continue;
+                    }
+                    e.drawn += 1;
+                    // Its own visible pixel: nothing nearer.
+                    if d > scratch.all[i] {
+                        continue;
+                    }
+                    let y = obs[i] as f64;
+                    if pixel.is_valid_observation(y) {
+                        e.add(pixel, y, d as f64, k);
+                    }
+                }
+            }
+        }
+        out.push(e);
+    }
+    out
+}
+
+/// One box's detection state after a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ObjectStatus {
+    /// Its confidence this frame (`None`: too few unoccluded pixels).
+    pub confidence: Option<f64>,
+    /// Whether it is lost after this frame.
+    pub lost: bool,
+    /// Frames it has been lost, this one included (0 when not lost).
+    pub lost_frames: usize,
+    /// Frames in a row, this one included, without a confidence (0 when
+    /// it has one).
+    pub unseen_frames: usize,
+}
+
+/// Per-box lost detection over frames (see the module docs).
+#[derive(Debug, Clone)]
+pub struct LostMonitor {
+    config: RecoveryConfig,
+    low_run: Vec<usize>,
+    lost_frames: Vec<usize>,
+    unseen: Vec<usize>,
+}
+
+impl LostMonitor {
+    /// A monitor of `objects` boxes, none lost.
+    pub fn new(config: RecoveryConfig, objects: usize) -> Self {
+        LostMonitor {
+            config,
+            low_run: vec![0; objects],
+            lost_frames: vec![0; objects],
+            unseen: vec![0; objects],
+        }
+    }
+
+    /// Takes one frame's evidence (one per box) and returns every box's
+    /// status after it.
+    ///
+    /// # Panics
+    /// If `evidence` does not have one entry per box.
+    pub fn update(&mut self, evidence: &[Evidence]) -> Vec<ObjectStatus> {
+        assert_eq!(evidence.len(), self.low_run.len(), "one evidence per box");
+        let c = &self.config;
+        evidence
+            .iter()
+            .enumerate()
+            .map(|(j, e)| {
+                let conf = e.confidence(c.min_pixels);
+                match conf {
+                    Some(v) if v < c.lost_below => self.low_run[j] += 1,
+                    Some(_) => self.low_run[j] = 0,
+                    None => {}
+                }
+                self.unseen[j] = if conf.is_some() {
+                    0
+                } else {
+                    self.unseen[j] + 1
+                };
+                if self.lost_frames[j] > 0 {
+                    if conf.is_some_and(|v| v >= c.found_above) {
+                        self.lost_frames[j] = 0;
+                        self.low_run[j] = 0;
+                    } else {
+                        self.lost_frames[j] += 1;
+                    }
+                } else if self.low_run[j] >= c.lost_after {
+                    self.lost_frames[j] = 1;
+                }
+                ObjectStatus {
+                    confidence: conf,
+                    lost: self.lost_frames[j] > 0,
+                    lost_frames: self.lost_frames[j],
+                    unseen_frames: self.unseen[j],
+                }
+            })
+            .collect()
+    }
+}
+
+/// A connected region of observed pixels that no tracked box explains and
+/// that lies in front of the learnt background ([`unexplained_regions`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Region {
+    /// Pixels in it.
+    pub pixels: usize,
+    /// Mean column and row.
+    pub centroid: (f64, f64),
+    /// Median observed depth, metres.
+    pub depth: f64,
+}
+
+impl Region {
+    /// The camera-frame point of the region's centroid at its median depth
+    /// plus `behind` metres (the centre of a box lies behind its visible
+    /// surface).
+    pub fn point(&self, cam: &Camera, behind: f64) -> Vector3<f64> {
+        let z = self.depth + behind;
+        Vector3::new(
+            (self.centroid.0 - cam.cx) / cam.fx * z,
+            (self.centroid.1 - cam.cy) / cam.fy * z,
+            z,
+        )
+    }
+}
+
+/// The static background as the farthest valid depth seen at each pixel
+/// so far (the camera is assumed static; pixels never seen are `None`).
+#[derive(Debug, Clone, Default)]
+pub struct Background {
+    far: Vec<f32>,
+}
+
+impl Background {
+    /// Takes one observation (tracking resolution).
+    pub fn update(&mut self, obs: &[f32], pixel: &PixelModel) {
+        if self.far.len() != obs.len() {
+            self.far = vec![0.0; obs.len()];
+        }
+        for (b, &y) in self.far.iter_mut().zip(obs) {
+            if pixel.is_valid_observation(y as f64) && y > *b {
+                *b = y;
+            }
+        }
+    }
+
+    /// The farthest depth seen at pixel `i` (0 if none).
+    pub fn at(&self, i: usize) -> f32 {
+        self.far.get(i).copied().unwrap_or(0.0)
+    }
+}
+
+/// The regions (4-connected, at least `min_pixels`, largest first) of
+/// pixels whose observation `y` is valid, more than `margin + k·σ(b)` in
+/// front of the background `b`, and not within `k`·σ(y) of `explained`
+/// (the render of the boxes that are tracked well; [`NO_SURFACE`] where
+/// none).
+#[allow(clippy::too_many_arguments)]
+pub fn unexplained_regions(
+    width: usize,
+    obs: &[f32],
+    explained: &[f32],
+    background: &Background,
+    pixel: &PixelModel,
+    k: f64,
+    margin: f64,
+    min_pixels: usize,
+) -> Vec<Region> {
+    let n = obs.len();
+    let height = n / width.max(1);
+    let mask: Vec<bool> = (0..n)
+        .map(|i| {
+            let y = obs[i] as f64;
+            let b = background.at(i) as f64;
+            if !pixel.is_valid_observation(y) || y > b - margin - k * pixel.sigma(b) {
+                return false;
+            }
+            let d = explained[i] as f64;
+            !(d.is_finite() && (y - d).abs() <= k * pixel.sigma(y))
+        })
+        .collect();
+    let mut seen = vec![false; n];
+    let mut out = Vec::new();
+    let mut stack = Vec::new();
+    let mut depths = Vec::new();
+    for start in 0..n {
+        if !mask[start] || seen[start] {
+            continue;
+        }
+        seen[start] = true;
+        stack.push(start);
+        depths.clear();
+        let (mut su, mut sv) = (0.0, 0.0);
+        while let Some(i) = stack.pop() {
+            let (u, v) = (i % width, i / width);
+            su += u as f64;
+            sv += v as f64;
+            depths.push(obs[i]);
+            let mut visit = |j: usize| {
+                if mask[j] && !seen[j] {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            };
+            if u > 0 {
+                visit(i - 1);
+            }
+            if u + 1 < width {
+                visit(i + 1);
+            }
+            if v > 0 {
+                visit(i - width);
+            }
+            if v + 1 < height {
+                visit(i + width);
+            }
+        }
+        let m = depths.len();
+        if m < min_pixels.max(1) {
+            continue;
+        }
+        depths.sort_by(f32::total_cmp);
+        out.push(Region {
+            pixels: m,
+            centroid: (su / m as f64, sv / m as f64),
+            depth: depths[m / 2] as f64,
+        });
+    }
+    // Largest first; ties by position, so the order is deterministic.
+    out.sort_by(|a, b| {
+        b.pixels
+            .cmp(&a.pixels)
+            .then(a.centroid.1.total_cmp(&b.centroid.1))
+            .then(a.centroid.0.total_cmp(&b.centroid.0))
+    });
+    out
+}
+
+/// Redraws box `object`'s pose in every particle of `states`: `center`
+/// moved by N(0, σ_t²) per axis and turned by a rotation vector with
+/// N(0, σ_r²) per axis, at rest. Draw `(i, c)` comes from a counter-based
+/// generator keyed by `(key, i)`, so the result is deterministic.
+pub fn respread(
+    states: &mut [RigidState],
+    object: usize,
+    center: &Isometry3<f64>,
+    (sigma_t, sigma_r): (f64, f64),
+    key: u64,
+) {
+    for (i, s) in states.iter_mut().enumerate() {
+        let mut rng = CounterRng::new(hash2(key, i as u64));
+        let mut draw = || -> f64 { StandardNormal.sample(&mut rng) };
+        let delta = Vector6::new(
+            sigma_t * draw(),
+            sigma_t * draw(),
+            sigma_t * draw(),
+            sigma_r * draw(),
+            sigma_r * draw(),
+            sigma_r * draw(),
+        );
+        let b = s.body_mut(object);
+        b.pose = apply_delta(center, &delta);
+        b.velocity = Vector6::zeros();
+    }
+}
+
+/// The key of the re-spread of `object` after frame `frame` for `seed`.
+pub fn respread_key(seed: u64, frame: usize, object: usize) -> u64 {
+    hash2(hash2(hash2(0x10_57_7E_AC, seed), frame as u64), object as u64)
+}
+
+/// What [`Recovery::after_frame`] did over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RecoveryCounts {
+    /// (frame, box) searches seeded from an unexplained region.
+    pub seeded: usize,
+    /// (frame, box) re-spreads about the estimate of a lost box.
+    pub widened: usize,
+}
+
+/// Detection and recovery over a run: call [`Recovery::after_frame`] once
+/// after every frame's filter step, with that frame's estimate.
+#[derive(Debug, Clone)]
+pub struct Recovery {
+    config: RecoveryConfig,
+    nominal_dt: f64,
+    raster: Rasterizer,
+    shapes: Vec<Shape>,
+    monitor: LostMonitor,
+    background: Background,
+    scratch: EvidenceScratch,
+    explained: Vec<f32>,
+    counts: RecoveryCounts,
+    /// Per box: where and when (seconds) it was last confidently tracked.
+    anchor: Vec<(Isometry3<f64>, f64)>,
+}
+
+impl Recovery {
+    /// Recovery for boxes `shapes` seen by `camera` (the tracking
+    /// resolution) at a nominal frame interval of `nominal_dt` seconds.
+    pub fn new(
+        config: RecoveryConfig,
+        camera: &Camera,
+        shapes: &[Shape],
+        nominal_dt: f64,
+    ) -> Result<Self, RenderError> {
+        Ok(Recovery {
+            nominal_dt,
+            config,
+            raster: Rasterizer::new(camera)?,
+            shapes: shapes.to_vec(),
+            monitor: LostMonitor::new(config, shapes.len()),
+            background: Background::default(),
+            scratch: EvidenceScratch::default(),
+            explained: Vec::new(),
+            counts: RecoveryCounts::default(),
+            anchor: Vec::new(),
+        })
+    }
+
+    /// What it did so far.
+    pub fn counts(&self) -> RecoveryCounts {
+        self.counts
+    }
+
+    /// Scores frame `frame`'s estimate `est` against its observation `obs`
+    /// and returns every box's status; with recovery enabled, also redraws
+    /// the particles (`states`) of the boxes that are searched for: the
+    /// lost ones, and those without a confidence for
+    /// [`RecoveryConfig::lost_after`] frames (hidden, possibly elsewhere
+    /// by now). Each takes the unexplained region ([`unexplained_regions`])
+    /// nearest to it in the image that is large enough for it (at least
+    /// [`RecoveryConfig::region_share`] of its rendered area, rescaled to
+    /// the region's depth, and at most as large as its rendered area over
+    /// that share) and within reach of where it was last confidently
+    /// tracked ([`RecoveryConfig::max_speed`]), if any; (box, region)
+    /// pairs are taken nearest first, each box and region once. Its
+    /// particles are then redrawn about the region's centre (the centroid
+    /// pixel at the median depth plus the box's mean half-extent, with the
+    /// box's estimated orientation) with the first spread
+    /// ([`RecoveryConfig::spread`] of 1 frame), at rest; the next frame's
+    /// blocks refine them. A lost box without a region is re-spread about
+    /// its own estimate, with the spread growing with the frames lost, when
+    /// [`RecoveryConfig::widen`] is set.
+    #[allow(clippy::too_many_arguments)]
+    pub fn after_frame(
+        &mut self,
+        frame: usize,
+        time: f64,
+        seed: u64,
+        est: &[Isometry3<f64>],
+        obs: &[f32],
+        pixel: &PixelModel,
+        states: &mut [RigidState],
+    ) -> Vec<ObjectStatus> {
+        let c = self.config;
+        self.background.update(obs, pixel);
+        let ev = evidence(
+            &self.raster,
+            &self.shapes,
+            est,
+            obs,
+            pixel,
+            c.agree_sigmas,
+            &mut self.scratch,
+        );
+        let st = self.monitor.update(&ev);
+        if self.anchor.is_empty() {
+            self.anchor = est.iter().map(|p| (*p, time)).collect();
+        }
+        for (a, (p, s)) in self.anchor.iter_mut().zip(est.iter().zip(&st)) {
+            if !s.lost && s.confidence.is_some_and(|v| v >= c.found_above) {
+                *a = (*p, time);
+            }
+        }
+        if !c.enabled {
+            return st;
+        }
+        let searching: Vec<bool> = st
+            .iter()
+            .map(|s| s.lost || s.unseen_frames >= c.lost_after)
+            .collect();
+        if !searching.contains(&true) {
+            return st;
+        }
+        // What the boxes that are not searched for explain.
+        self.explained.resize(obs.len(), NO_SURFACE);
+        let full = self.raster.full_rect();
+        self.raster.clear(full, &mut self.explained);
+        for ((sh, p), _) in self
+            .shapes
+            .iter()
+            .zip(est)
+            .zip(&searching)
+            .filter(|(_, s)| !**s)
+        {
+            self.raster.draw_box(sh, p, full, &mut self.explained);
+        }
+        let cam = *self.raster.camera();
+        let regions = unexplained_regions(
+            cam.width as usize,
+            obs,
+            &self.explained,
+            &self.background,
+            pixel,
+            c.agree_sigmas,
+            c.foreground_margin,
+            c.min_pixels,
+        );
+        // Every (box, region) pair that fits, nearest in the image first;
+        // each box and each region is used once.
+        let mut pairs = Vec::new();
+        for j in (0..est.len()).filter(|&j| searching[j]) {
+            let p = est[j].translation.vector;
+            let (u, v) = if p.z > 0.0 {
+                (cam.cx + cam.fx * p.x / p.z, cam.cy + cam.fy * p.y / p.z)
+            } else {
+                (cam.cx, cam.cy)
+            };
+            let half = self.shapes[j].half_extents();
+            let behind = (half.x + half.y + half.z) / 3.0;
+            let (anchor, since) = self.anchor[j];
+            let reach = c.max_speed * ((time - since).max(0.0) + self.nominal_dt);
+            for (r, reg) in regions.iter().enumerate() {
+                let scale = if p.z > 0.0 { p.z / reg.depth } else { 1.0 };
+                let expected = (ev[j].drawn as f64 * scale * scale).max(1.0);
+                let size = reg.pixels as f64;
+                let near = (reg.point(&cam, behind) - anchor.translation.vector).norm() <= reach;
+                if near && size >= c.region_share * expected && size * c.region_share <= expected {
+                    let d2 = (reg.centroid.0 - u).powi(2) + (reg.centroid.1 - v).powi(2);
+                    pairs.push((d2, j, r));
+                }
+            }
+        }
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        let mut region_of: Vec<Option<usize>> = vec![None; est.len()];
+        let mut claimed = vec![false; regions.len()];
+        for &(_, j, r) in &pairs {
+            if region_of[j].is_none() && !claimed[r] {
+                region_of[j] = Some(r);
+                claimed[r] = true;
+            }
+        }
+        for j in (0..est.len()).filter(|&j| searching[j]) {
+            let frames = st[j].lost_frames.max(st[j].unseen_frames);
+            let key = respread_key(seed, frame, j);
+            if let Some(r) = region_of[j] {
+                let half = self.shapes[j].half_extents();
+                let behind = (half.x + half.y + half.z) / 3.0;
+                let center = Isometry3::from_parts(
+                    Translation3::from(regions[r].point(&cam, behind)),
+                    est[j].rotation,
+                );
+                respread(states, j, &center, c.spread(1), key);
+                self.counts.seeded += 1;
+            } else if st[j].lost && c.widen {
+                respread(states, j, &est[j], c.spread(frames), key);
+                self.counts.widened += 1;
+            }
+        }
+        st
+    }
+}
