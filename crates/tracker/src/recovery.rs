@@ -748,3 +748,234 @@ impl Recovery {
         st
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use depth_render::Camera;
+
+    fn cam() -> Camera {
+        Camera::KINECT_V1.downsample(8)
+    }
+
+    fn cube() -> Shape {
+        Shape::Box {
+            size: [0.15, 0.15, 0.15],
+        }
+    }
+
+    /// A wall at `wall` metres with `shapes` at `poses` in front, rendered.
+    fn observe(shapes: &[Shape], poses: &[Isometry3<f64>], wall: f64) -> Vec<f32> {
+        let c = cam();
+        let r = Rasterizer::new(&c).unwrap();
+        let mut all = shapes.to_vec();
+        let mut ps = poses.to_vec();
+        all.push(Shape::Box {
+            size: [6.0, 6.0, 0.1],
+        });
+        ps.push(Isometry3::translation(0.0, 0.0, wall + 0.05));
+        let mut d = vec![0.0; c.pixel_count()];
+        r.render(&all, &ps, &mut d).unwrap();
+        d
+    }
+
+    #[test]
+    fn pixels_are_classified_by_the_band() {
+        let px = PixelModel::default();
+        let y = 1.0;
+        let band = 3.0 * px.sigma(y);
+        let mut e = Evidence::default();
+        e.add(&px, y, y - 0.5 * band, 3.0); // agrees
+        e.add(&px, y, y + 0.9 * band, 3.0); // agrees
+        e.add(&px, y, y - 1.1 * band, 3.0); // seen through: behind
+        e.add(&px, y, y + 1.1 * band, 3.0); // observed in front: occluded
+        assert_eq!((e.agree, e.behind, e.front), (2, 1, 1));
+        assert_eq!(e.confidence(3), Some(2.0 / 3.0));
+        // Occluded pixels do not count towards the minimum.
+        assert_eq!(e.confidence(4), None);
+        assert_eq!(Evidence::default().confidence(0), None);
+    }
+
+    #[test]
+    fn confidence_of_a_right_a_wrong_and_a_hidden_estimate() {
+        let c = cam();
+        let r = Rasterizer::new(&c).unwrap();
+        let px = PixelModel::default();
+        let shapes = [cube()];
+        let truth = Isometry3::translation(0.0, 0.0, 1.2);
+        let obs = observe(&shapes, &[truth], 2.0);
+        let mut scratch = EvidenceScratch::default();
+        let mut conf = |p: Isometry3<f64>, obs: &[f32]| {
+            evidence(&r, &shapes, &[p], obs, &px, 3.0, &mut scratch)[0]
+        };
+        // At the truth every own pixel agrees.
+        let e = conf(truth, &obs);
+        assert!(e.agree > 20 && e.behind == 0 && e.front == 0, "{e:?}");
+        assert_eq!(e.drawn, e.agree);
+        assert_eq!(e.confidence(8), Some(1.0));
+        // 30 cm to the side the camera sees the wall through it.
+        let e = conf(Isometry3::translation(0.3, 0.0, 1.2), &obs);
+        assert_eq!(e.agree, 0, "{e:?}");
+        assert_eq!(e.confidence(8), Some(0.0));
+        // Half a box width off: some of each.
+        let v = conf(Isometry3::translation(0.075, 0.0, 1.2), &obs)
+            .confidence(8)
+            .unwrap();
+        assert!(v > 0.3 && v < 0.7, "{v}");
+        // Behind something untracked and nearer: no evidence either way.
+        let screen = Shape::Box {
+            size: [1.0, 1.0, 0.02],
+        };
+        let hidden = observe(&[cube(), screen], &[truth, Isometry3::translation(0.0, 0.0, 0.8)], 2.0);
+        let e = conf(truth, &hidden);
+        assert!(e.front > 20 && e.agree == 0 && e.behind == 0, "{e:?}");
+        assert_eq!(e.confidence(8), None);
+    }
+
+    #[test]
+    fn a_box_hidden_by_another_tracked_box_has_no_own_pixels() {
+        let c = cam();
+        let r = Rasterizer::new(&c).unwrap();
+        let px = PixelModel::default();
+        let shapes = [cube(), cube()];
+        let poses = [
+            Isometry3::translation(0.0, 0.0, 1.0),
+            Isometry3::translation(0.0, 0.0, 1.5),
+        ];
+        let obs = observe(&shapes, &poses, 2.0);
+        let mut scratch = EvidenceScratch::default();
+        let e = evidence(&r, &shapes, &poses, &obs, &px, 3.0, &mut scratch);
+        assert_eq!(e[0].confidence(8), Some(1.0));
+        // The far one is drawn but covered by the near one: none of its
+        // pixels is its own, so none is classified.
+        assert!(e[1].drawn > 0);
+        assert_eq!((e[1].agree, e[1].behind, e[1].front), (0, 0, 0));
+    }
+
+    fn ev(agree: usize, behind: usize) -> Evidence {
+        Evidence {
+            agree,
+            behind,
+            front: 0,
+            drawn: agree + behind,
+        }
+    }
+
+    #[test]
+    fn lost_after_a_run_of_low_frames_and_found_when_confident() {
+        let cfg = RecoveryConfig::default();
+        assert_eq!((cfg.lost_after, cfg.lost_below, cfg.found_above), (3, 0.5, 0.7));
+        let mut m = LostMonitor::new(cfg, 1);
+        let good = ev(30, 0);
+        let bad = ev(2, 28);
+        let unseen = Evidence::default();
+        let seq = [
+            good, bad, bad, good, // a run of 2 is not enough, reset by good
+            bad, unseen, bad, // frames without confidence do not reset
+            bad,  // the third low frame: lost
+            ev(18, 12), // 0.6: not yet found, still lost
+            unseen, good, good,
+        ];
+        let lost: Vec<bool> = seq.iter().map(|e| m.update(&[*e])[0].lost).collect();
+        assert_eq!(
+            lost,
+            [false, false, false, false, false, false, false, true, true, true, false, false]
+        );
+        let mut m = LostMonitor::new(cfg, 1);
+        let st: Vec<ObjectStatus> = [bad, bad, bad, bad, unseen, unseen]
+            .iter()
+            .map(|e| m.update(&[*e])[0])
+            .collect();
+        assert_eq!(
+            st.iter().map(|s| s.lost_frames).collect::<Vec<_>>(),
+            [0, 0, 1, 2, 3, 4]
+        );
+        assert_eq!(
+            st.iter().map(|s| s.unseen_frames).collect::<Vec<_>>(),
+            [0, 0, 0, 0, 1, 2]
+        );
+        assert_eq!(st[4].confidence, None);
+    }
+
+    #[test]
+    fn an_unexplained_box_in_front_of_the_background_is_one_region() {
+        let c = cam();
+        let r = Rasterizer::new(&c).unwrap();
+        let px = PixelModel::default();
+        let w = c.width as usize;
+        let empty = observe(&[], &[], 2.0);
+        let mut bg = Background::default();
+        bg.update(&empty, &px);
+        let truth = Isometry3::translation(0.2, -0.1, 1.2);
+        let obs = observe(&[cube()], &[truth], 2.0);
+        bg.update(&obs, &px);
+        let nothing = vec![NO_SURFACE; obs.len()];
+        let regions = unexplained_regions(w, &obs, &nothing, &bg, &px, 3.0, 0.05, 8);
+        assert_eq!(regions.len(), 1, "{regions:?}");
+        let reg = regions[0];
+        // Its centre lies within 2 cm of the cube's centre, 7.5 cm behind
+        // the front face.
+        let p = reg.point(&c, 0.075);
+        assert!((p - truth.translation.vector).norm() < 0.02, "{p} {reg:?}");
+        // Explained by a tracked box at the truth: nothing left.
+        let mut explained = vec![NO_SURFACE; obs.len()];
+        r.render(&[cube()], &[truth], &mut explained).unwrap();
+        assert!(unexplained_regions(w, &obs, &explained, &bg, &px, 3.0, 0.05, 8).is_empty());
+        // The background itself is never a region.
+        assert!(unexplained_regions(w, &empty, &nothing, &bg, &px, 3.0, 0.05, 1).is_empty());
+        // Nor is anything before the background is known there.
+        let fresh = Background::default();
+        assert!(unexplained_regions(w, &obs, &nothing, &fresh, &px, 3.0, 0.05, 1).is_empty());
+    }
+
+    #[test]
+    fn respread_moves_only_its_box_and_is_keyed() {
+        let poses = [
+            Isometry3::translation(0.0, 0.0, 1.0),
+            Isometry3::translation(0.3, 0.0, 1.0),
+        ];
+        let mut a = vec![RigidState::at_rest(&poses); 50];
+        let mut b = a.clone();
+        let center = Isometry3::translation(-0.2, 0.1, 1.3);
+        respread(&mut a, 1, &center, (0.02, 0.1), respread_key(7, 3, 1));
+        respread(&mut b, 1, &center, (0.02, 0.1), respread_key(7, 3, 1));
+        assert_eq!(a, b);
+        assert!(a.iter().all(|s| *s.pose(0) == poses[0]));
+        let n = a.len() as f64;
+        let mean: Vector3<f64> = a.iter().map(|s| s.pose(1).translation.vector).sum::<Vector3<f64>>() / n;
+        assert!((mean - center.translation.vector).norm() < 0.015, "{mean}");
+        let var = a
+            .iter()
+            .map(|s| (s.pose(1).translation.x - center.translation.x).powi(2))
+            .sum::<f64>()
+            / n;
+        assert!((var.sqrt() - 0.02).abs() < 0.008, "{}", var.sqrt());
+        assert!(a.iter().all(|s| s.bodies()[1].velocity == Vector6::zeros()));
+        let mut c = vec![RigidState::at_rest(&poses); 50];
+        respread(&mut c, 1, &center, (0.02, 0.1), respread_key(7, 4, 1));
+        assert_ne!(a, c);
+    }
+
+    #[test]
+    fn validation_names_the_flag() {
+        let bad = RecoveryConfig {
+            found_above: 0.3,
+            ..Default::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "recover-found");
+        let bad = RecoveryConfig {
+            agree_sigmas: f64::NAN,
+            ..Default::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "recover-sigmas");
+        let bad = RecoveryConfig {
+            lost_after: 0,
+            ..Default::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "recover-after");
+        assert!(RecoveryConfig::default().validate().is_ok());
+        let c = RecoveryConfig::default();
+        assert_eq!(c.spread(1), (c.spread_translation, c.spread_rotation));
+        assert_eq!(c.spread(10_000), (c.max_spread_translation, c.max_spread_rotation));
+    }
+}
