@@ -37,13 +37,16 @@ fn track_writes_poses_metrics_summary_and_overlays() {
 
     let poses = std::fs::read_to_string(out.join("poses.csv")).unwrap();
     let mut lines = poses.lines();
-    assert_eq!(lines.next(), Some("frame,time,object,tx,ty,tz,qx,qy,qz,qw"));
+    assert_eq!(
+        lines.next(),
+        Some("frame,time,object,tx,ty,tz,qx,qy,qz,qw,confidence,lost")
+    );
     let rows: Vec<Vec<String>> = lines
         .map(|l| l.split(',').map(String::from).collect())
         .collect();
     assert_eq!(rows.len(), 6 * 2);
     for r in &rows {
-        assert_eq!(r.len(), 10);
+        assert_eq!(r.len(), 12);
         let q: Vec<f64> = r[6..10].iter().map(|v| v.parse().unwrap()).collect();
         let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
         assert!((n - 1.0).abs() < 1e-5, "unit quaternion {q:?}");

@@ -171,8 +171,7 @@ impl RecoveryConfig {
                 "≥ --recover-spread-mm",
             ));
         }
-        if !(nonneg(self.max_spread_rotation) && self.max_spread_rotation >= self.spread_rotation)
-        {
+        if !(nonneg(self.max_spread_rotation) && self.max_spread_rotation >= self.spread_rotation) {
             return Err(bad(
                 "recover-max-spread-deg",
                 self.max_spread_rotation.to_degrees(),
@@ -553,7 +552,10 @@ pub fn respread(
 
 /// The key of the re-spread of `object` after frame `frame` for `seed`.
 pub fn respread_key(seed: u64, frame: usize, object: usize) -> u64 {
-    hash2(hash2(hash2(0x10_57_7E_AC, seed), frame as u64), object as u64)
+    hash2(
+        hash2(hash2(0x10_57_7E_AC, seed), frame as u64),
+        object as u64,
+    )
 }
 
 /// What [`Recovery::after_frame`] did over a run.
@@ -826,7 +828,11 @@ mod tests {
         let screen = Shape::Box {
             size: [1.0, 1.0, 0.02],
         };
-        let hidden = observe(&[cube(), screen], &[truth, Isometry3::translation(0.0, 0.0, 0.8)], 2.0);
+        let hidden = observe(
+            &[cube(), screen],
+            &[truth, Isometry3::translation(0.0, 0.0, 0.8)],
+            2.0,
+        );
         let e = conf(truth, &hidden);
         assert!(e.front > 20 && e.agree == 0 && e.behind == 0, "{e:?}");
         assert_eq!(e.confidence(8), None);
@@ -864,22 +870,34 @@ mod tests {
     #[test]
     fn lost_after_a_run_of_low_frames_and_found_when_confident() {
         let cfg = RecoveryConfig::default();
-        assert_eq!((cfg.lost_after, cfg.lost_below, cfg.found_above), (3, 0.5, 0.7));
+        assert_eq!(
+            (cfg.lost_after, cfg.lost_below, cfg.found_above),
+            (3, 0.5, 0.7)
+        );
         let mut m = LostMonitor::new(cfg, 1);
         let good = ev(30, 0);
         let bad = ev(2, 28);
         let unseen = Evidence::default();
         let seq = [
-            good, bad, bad, good, // a run of 2 is not enough, reset by good
-            bad, unseen, bad, // frames without confidence do not reset
-            bad,  // the third low frame: lost
+            good,
+            bad,
+            bad,
+            good, // a run of 2 is not enough, reset by good
+            bad,
+            unseen,
+            bad,        // frames without confidence do not reset
+            bad,        // the third low frame: lost
             ev(18, 12), // 0.6: not yet found, still lost
-            unseen, good, good,
+            unseen,
+            good,
+            good,
         ];
         let lost: Vec<bool> = seq.iter().map(|e| m.update(&[*e])[0].lost).collect();
         assert_eq!(
             lost,
-            [false, false, false, false, false, false, false, true, true, true, false, false]
+            [
+                false, false, false, false, false, false, false, true, true, true, false, false
+            ]
         );
         let mut m = LostMonitor::new(cfg, 1);
         let st: Vec<ObjectStatus> = [bad, bad, bad, bad, unseen, unseen]
@@ -942,7 +960,11 @@ mod tests {
         assert_eq!(a, b);
         assert!(a.iter().all(|s| *s.pose(0) == poses[0]));
         let n = a.len() as f64;
-        let mean: Vector3<f64> = a.iter().map(|s| s.pose(1).translation.vector).sum::<Vector3<f64>>() / n;
+        let mean: Vector3<f64> = a
+            .iter()
+            .map(|s| s.pose(1).translation.vector)
+            .sum::<Vector3<f64>>()
+            / n;
         assert!((mean - center.translation.vector).norm() < 0.015, "{mean}");
         let var = a
             .iter()
@@ -976,6 +998,9 @@ mod tests {
         assert!(RecoveryConfig::default().validate().is_ok());
         let c = RecoveryConfig::default();
         assert_eq!(c.spread(1), (c.spread_translation, c.spread_rotation));
-        assert_eq!(c.spread(10_000), (c.max_spread_translation, c.max_spread_rotation));
+        assert_eq!(
+            c.spread(10_000),
+            (c.max_spread_translation, c.max_spread_rotation)
+        );
     }
 }

@@ -399,9 +399,13 @@ fn track_in_pool(
     let mut tracking = 0.0f64;
     let mut resamples = 0;
     let mut particle_poses = Vec::with_capacity(particles);
-    let mut recovery =
-        Recovery::new(config.recovery, &cam, &shapes, config.model.process.nominal_dt)
-            .map_err(TrackError::Renderer)?;
+    let mut recovery = Recovery::new(
+        config.recovery,
+        &cam,
+        &shapes,
+        config.model.process.nominal_dt,
+    )
+    .map_err(TrackError::Renderer)?;
     let mut status = Vec::with_capacity(frames);
     let k = config.downsample as usize;
     for f in 0..frames {

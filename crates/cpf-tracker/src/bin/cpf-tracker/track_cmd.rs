@@ -402,15 +402,18 @@ struct SummaryRow {
 }
 
 fn write_poses(path: &Path, seq: &Sequence, result: &TrackResult) -> anyhow::Result<()> {
-    let rows =
-        result
-            .poses
-            .iter()
-            .zip(&result.times)
-            .enumerate()
-            .zip(&result.status)
-            .flat_map(|((frame, (poses, &time)), status)| {
-                seq.objects().iter().zip(poses).zip(status).map(move |((o, p), st)| {
+    let rows = result
+        .poses
+        .iter()
+        .zip(&result.times)
+        .enumerate()
+        .zip(&result.status)
+        .flat_map(|((frame, (poses, &time)), status)| {
+            seq.objects()
+                .iter()
+                .zip(poses)
+                .zip(status)
+                .map(move |((o, p), st)| {
                     let t = p.translation.vector;
                     let q = p.rotation.quaternion();
                     PoseRow {
@@ -428,7 +431,7 @@ fn write_poses(path: &Path, seq: &Sequence, result: &TrackResult) -> anyhow::Res
                         lost: st.lost as u8,
                     }
                 })
-            });
+        });
     write_csv(path, rows)
 }
 
@@ -481,7 +484,7 @@ pub struct RecoveryArgs {
     #[arg(long, value_enum, default_value = "on")]
     pub recover: OnOff,
     /// A box's confidence below this (0–1) counts towards losing it.
-    #[arg(long, default_value_t = RecoveryConfig::default().lost_below)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = RecoveryConfig::default().lost_below)]
     pub recover_below: f64,
     /// Frames in a row with a confidence below --recover-below before a box
     /// is declared lost (frames without a confidence do not count).
@@ -489,12 +492,12 @@ pub struct RecoveryArgs {
     pub recover_after: usize,
     /// A lost box is found again once its confidence reaches this (0–1, at
     /// least --recover-below).
-    #[arg(long, default_value_t = RecoveryConfig::default().found_above)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = RecoveryConfig::default().found_above)]
     pub recover_found: f64,
     /// Half-width of the agreement band, in σ(depth) of the pixel model: an
     /// observation within it of the rendered estimate agrees, beyond it
     /// behind is seen-through, in front is occluded.
-    #[arg(long, default_value_t = RecoveryConfig::default().agree_sigmas)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = RecoveryConfig::default().agree_sigmas)]
     pub recover_sigmas: f64,
     /// Least agreeing plus seen-through pixels (at the tracking resolution)
     /// for a box's confidence to be defined.
@@ -503,25 +506,25 @@ pub struct RecoveryArgs {
     /// Translation spread per axis (mm) of the particles redrawn about a
     /// region (and of the first --recover-widen re-spread, which grows with
     /// the square root of the frames lost).
-    #[arg(long, default_value_t = millis(RecoveryConfig::default().spread_translation))]
+    #[arg(long, allow_negative_numbers = true, default_value_t = millis(RecoveryConfig::default().spread_translation))]
     pub recover_spread_mm: f64,
     /// Rotation spread per axis (degrees), as --recover-spread-mm.
-    #[arg(long, default_value_t = degrees(RecoveryConfig::default().spread_rotation))]
+    #[arg(long, allow_negative_numbers = true, default_value_t = degrees(RecoveryConfig::default().spread_rotation))]
     pub recover_spread_deg: f64,
     /// Cap on the growing --recover-widen translation spread (mm).
-    #[arg(long, default_value_t = millis(RecoveryConfig::default().max_spread_translation))]
+    #[arg(long, allow_negative_numbers = true, default_value_t = millis(RecoveryConfig::default().max_spread_translation))]
     pub recover_max_spread_mm: f64,
     /// Cap on the growing --recover-widen rotation spread (degrees).
-    #[arg(long, default_value_t = degrees(RecoveryConfig::default().max_spread_rotation))]
+    #[arg(long, allow_negative_numbers = true, default_value_t = degrees(RecoveryConfig::default().max_spread_rotation))]
     pub recover_max_spread_deg: f64,
     /// How far (mm) in front of the learnt background (the farthest depth
     /// seen at each pixel) an observation no well-tracked box explains must
     /// be to count as a place to search a box in.
-    #[arg(long, default_value_t = millis(RecoveryConfig::default().foreground_margin))]
+    #[arg(long, allow_negative_numbers = true, default_value_t = millis(RecoveryConfig::default().foreground_margin))]
     pub recover_margin_mm: f64,
     /// Least size of such an unexplained region to search a box in, as a
     /// share of the box's rendered area (at the region's depth).
-    #[arg(long, default_value_t = RecoveryConfig::default().region_share)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = RecoveryConfig::default().region_share)]
     pub recover_region_share: f64,
     /// Also re-spread a lost box about its own estimate when no region
     /// fits it.
@@ -530,7 +533,7 @@ pub struct RecoveryArgs {
     /// Fastest a box is assumed to move (m/s): a lost or long-hidden box is
     /// searched for only within this speed times the time since it was last
     /// tracked confidently of where it was then.
-    #[arg(long, default_value_t = RecoveryConfig::default().max_speed)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = RecoveryConfig::default().max_speed)]
     pub recover_max_speed: f64,
 }
 
