@@ -42,8 +42,8 @@ fn poses_csv_has_confidence_and_lost_columns() {
         assert!((0.7..=1.0).contains(&c), "{row:?}");
         assert_eq!(row[11], "0", "{row:?}");
     }
-    // Deterministic for a seed; with recovery off the detection columns
-    // are still written and, nothing being lost here, the run is the same.
+    // Deterministic for a seed; recovery is off by default, and on, with
+    // nothing lost here, the run is the same.
     let again = tmp.path().join("again");
     ok(&track(
         &seq,
@@ -51,10 +51,10 @@ fn poses_csv_has_confidence_and_lost_columns() {
         &["--quiet", "--evals", "600", "--seed", "3"],
     ));
     assert_eq!(read(&out.join("poses.csv")), read(&again.join("poses.csv")));
-    let off = tmp.path().join("off");
+    let on = tmp.path().join("on");
     ok(&track(
         &seq,
-        &off,
+        &on,
         &[
             "--quiet",
             "--evals",
@@ -62,10 +62,10 @@ fn poses_csv_has_confidence_and_lost_columns() {
             "--seed",
             "3",
             "--recover",
-            "off",
+            "on",
         ],
     ));
-    assert_eq!(read(&out.join("poses.csv")), read(&off.join("poses.csv")));
+    assert_eq!(read(&out.join("poses.csv")), read(&on.join("poses.csv")));
 }
 
 #[test]

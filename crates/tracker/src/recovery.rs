@@ -91,6 +91,9 @@ pub struct RecoveryConfig {
     pub region_share: f64,
     /// Re-spread a lost box about its own estimate when no region fits.
     pub widen: bool,
+    /// Also search for boxes that have had no confidence (hidden) for
+    /// `lost_after` frames, not only for lost ones.
+    pub search_hidden: bool,
     /// Fastest a box is assumed to move, m/s: a region is searched only
     /// within this speed times the time since the box was last confidently
     /// tracked (plus one frame interval) of where it was then.
@@ -100,7 +103,10 @@ pub struct RecoveryConfig {
 impl Default for RecoveryConfig {
     fn default() -> Self {
         RecoveryConfig {
-            enabled: true,
+            // Off by default: it lowers the lost share on the fast, hidden
+            // and crowded scenes but raises the visible-only RMSE on hidden
+            // and crowded ones (docs/recovery.md).
+            enabled: false,
             agree_sigmas: 3.0,
             min_pixels: 8,
             lost_below: 0.5,
@@ -113,6 +119,7 @@ impl Default for RecoveryConfig {
             foreground_margin: 0.05,
             region_share: 0.3,
             widen: false,
+            search_hidden: true,
             max_speed: 1.0,
         }
     }
@@ -667,7 +674,7 @@ impl Recovery {
         }
         let searching: Vec<bool> = st
             .iter()
-            .map(|s| s.lost || s.unseen_frames >= c.lost_after)
+            .map(|s| s.lost || (c.search_hidden && s.unseen_frames >= c.lost_after))
             .collect();
         if !searching.contains(&true) {
             return st;

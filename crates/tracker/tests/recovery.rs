@@ -1,7 +1,8 @@
 //! Lost-track detection and recovery end to end: a box that is teleported
 //! out from under its estimate is found lost (low confidence, lost flag)
-//! and, with recovery on, found again where it went; with recovery off it
-//! stays lost. Deterministic for a seed.
+//! and, with recovery on, found again where it went; a box that moves on
+//! while hidden behind a screen is searched for and found when it comes
+//! out. With recovery off both stay lost. Deterministic for a seed.
 
 use depth_render::{Camera, NO_SURFACE, Rasterizer, Shape};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
@@ -47,6 +48,18 @@ fn truth(f: usize) -> Vec<Isometry3<f64>> {
 /// The boxes in front of a wall 2 m away, at 80×60 with a little noise and
 /// a few missing readings.
 fn sequence(seed: u64) -> Sequence {
+    scene(seed, FRAMES, &truth, &[])
+}
+
+/// `frames` frames of the boxes at `truth(f)` and the untracked `statics`
+/// in front of a wall 2 m away, at 80×60 with a little noise and a few
+/// missing readings.
+fn scene(
+    seed: u64,
+    frames: usize,
+    truth: &dyn Fn(usize) -> Vec<Isometry3<f64>>,
+    statics: &[(Shape, Isometry3<f64>)],
+) -> Sequence {
     let cam = Camera::KINECT_V1.downsample(8);
     let r = Rasterizer::new(&cam).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -54,10 +67,12 @@ fn sequence(seed: u64) -> Sequence {
     all.push(Shape::Box {
         size: [5.0, 5.0, 0.1],
     });
-    let depths: Vec<Vec<f32>> = (0..FRAMES)
+    all.extend(statics.iter().map(|s| s.0));
+    let depths: Vec<Vec<f32>> = (0..frames)
         .map(|f| {
             let mut poses = truth(f);
             poses.push(Isometry3::translation(0.0, 0.0, 2.05));
+            poses.extend(statics.iter().map(|s| s.1));
             let mut d = vec![0.0; cam.pixel_count()];
             r.render(&all, &poses, &mut d).unwrap();
             for v in &mut d {
@@ -81,9 +96,9 @@ fn sequence(seed: u64) -> Sequence {
                 shape,
             })
             .collect(),
-        times: (0..FRAMES).map(|f| f as f64 / 30.0).collect(),
+        times: (0..frames).map(|f| f as f64 / 30.0).collect(),
         initial_poses: truth(0),
-        ground_truth: Some((0..FRAMES).map(truth).collect()),
+        ground_truth: Some((0..frames).map(truth).collect()),
     };
     Sequence::in_memory(meta, &depths).unwrap()
 }
@@ -178,4 +193,74 @@ fn recovery_is_deterministic_and_thread_count_free() {
     assert_eq!(a.status, b.status);
     assert_eq!(a.poses, c.poses);
     assert_eq!(a.status, c.status);
+}
+
+/// Frames of the hidden-box sequence.
+const HIDDEN_FRAMES: usize = 90;
+
+/// Box `a` still; box `b` still until frame 5, then 1 cm a frame to the
+/// right for 70 frames (0.3 m/s), from x = −0.05 to 0.65 m: hidden behind
+/// the screen for about 35 frames on the way, then still.
+fn hidden_truth(f: usize) -> Vec<Isometry3<f64>> {
+    let a = pose(-0.3, 0.1, 1.2, (0.3, 0.4, 0.1));
+    let step = f.clamp(5, 75) - 5;
+    let b = pose(-0.05 + 0.01 * step as f64, 0.0, 1.3, (-0.2, 0.3, 0.5));
+    vec![a, b]
+}
+
+#[test]
+fn a_box_that_moves_on_behind_a_screen_is_found_when_it_comes_out() {
+    // A screen 0.9 m away covering x ∈ [0.02, 0.32] m at 0.9 m: at b's
+    // depth (1.3 m) about x ∈ [0.03, 0.46], wider than b.
+    let screen = (
+        Shape::Box {
+            size: [0.3, 0.6, 0.02],
+        },
+        Isometry3::translation(0.17, 0.0, 0.9),
+    );
+    let seq = scene(3, HIDDEN_FRAMES, &hidden_truth, &[screen]);
+    let run = |enabled| {
+        let cfg = TrackConfig {
+            downsample: 1,
+            evals: 600,
+            seed: 5,
+            recovery: RecoveryConfig {
+                enabled,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        track_sequence(&seq, &cfg, &mut |_, _| {}).unwrap()
+    };
+    let err = |r: &TrackResult| -> Vec<f64> {
+        (0..HIDDEN_FRAMES)
+            .map(|f| translation_error(&r.poses[f][1], &hidden_truth(f)[1]))
+            .collect()
+    };
+    let on = run(true);
+    let e = err(&on);
+    let st: Vec<_> = on.status.iter().map(|s| s[1]).collect();
+    eprintln!(
+        "errors (mm) {:?}\nconfidence {:?}",
+        e.iter().map(|v| (v * 1e3).round()).collect::<Vec<_>>(),
+        st.iter()
+            .map(|s| s.confidence.map(|c| (c * 100.0).round()))
+            .collect::<Vec<_>>()
+    );
+    // Hidden for a while: no confidence.
+    assert!(st.iter().any(|s| s.unseen_frames >= 3), "{st:?}");
+    // Out and still from frame 75: tracked within 5 mm over the last 10
+    // frames, confidently.
+    for f in HIDDEN_FRAMES - 10..HIDDEN_FRAMES {
+        assert!(e[f] < 0.005, "frame {f}: {} m", e[f]);
+        assert!(
+            !st[f].lost && st[f].confidence.unwrap() >= 0.7,
+            "{:?}",
+            st[f]
+        );
+    }
+    assert!(on.recovery.seeded > 0);
+    // Without recovery the estimate stays behind the screen, far off.
+    let off = run(false);
+    assert!(err(&off)[HIDDEN_FRAMES - 1] > 0.1, "{:?}", err(&off));
 }

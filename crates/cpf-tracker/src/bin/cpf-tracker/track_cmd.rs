@@ -480,8 +480,10 @@ pub struct RecoveryArgs {
     /// --recover-after frames) and for boxes hidden that long: redraw their
     /// particles about the nearest fitting region of the observation that no
     /// tracked box explains (see docs/recovery.md). The confidence and lost
-    /// columns of poses.csv are written either way.
-    #[arg(long, value_enum, default_value = "on")]
+    /// columns of poses.csv are written either way. Off by default: on
+    /// lowers the lost share on fast, hidden and crowded scenes but raises
+    /// the visible-only RMSE on hidden and crowded ones.
+    #[arg(long, value_enum, default_value = "off")]
     pub recover: OnOff,
     /// A box's confidence below this (0–1) counts towards losing it.
     #[arg(long, allow_negative_numbers = true, default_value_t = RecoveryConfig::default().lost_below)]
@@ -530,6 +532,10 @@ pub struct RecoveryArgs {
     /// fits it.
     #[arg(long, value_enum, default_value = "off")]
     pub recover_widen: OnOff,
+    /// Also search for boxes that have had no confidence (hidden behind
+    /// something) for --recover-after frames, not only for lost ones.
+    #[arg(long, value_enum, default_value = "on")]
+    pub recover_hidden: OnOff,
     /// Fastest a box is assumed to move (m/s): a lost or long-hidden box is
     /// searched for only within this speed times the time since it was last
     /// tracked confidently of where it was then.
@@ -555,6 +561,7 @@ impl RecoveryArgs {
             foreground_margin: self.recover_margin_mm * 1e-3,
             region_share: self.recover_region_share,
             widen: self.recover_widen == OnOff::On,
+            search_hidden: self.recover_hidden == OnOff::On,
             max_speed: self.recover_max_speed,
         }
     }
