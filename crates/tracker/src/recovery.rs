@@ -58,8 +58,8 @@ use crate::rigid_model::RigidState;
 /// had no recovery).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RecoveryConfig {
-    /// Re-spread the particles of lost boxes (detection and the confidence
-    /// run either way).
+    /// Search for lost (and long-hidden) boxes and redraw their particles
+    /// (detection and the confidence run either way).
     pub enabled: bool,
     /// Half-width of the agreement band, in σ(y) of the pixel model.
     pub agree_sigmas: f64,
@@ -87,7 +87,8 @@ pub struct RecoveryConfig {
     /// observation must be to count as a place a box may be.
     pub foreground_margin: f64,
     /// Least size of an unexplained region a box is searched in, as a
-    /// share of the box's rendered area.
+    /// share of the box's rendered area (rescaled to the region's depth);
+    /// the largest is that area over this share.
     pub region_share: f64,
     /// Re-spread a lost box about its own estimate when no region fits.
     pub widen: bool,
@@ -197,9 +198,6 @@ impl RecoveryConfig {
         }
         if !(self.region_share.is_finite() && self.region_share > 0.0 && self.region_share <= 1.0) {
             return Err(bad("recover-region-share", self.region_share, "in (0, 1]"));
-        }
-        if !nonneg(self.region_share) {
-            return Err(bad("recover-region-share", self.region_share, "≥ 0"));
         }
         Ok(())
     }
@@ -622,9 +620,9 @@ impl Recovery {
     /// Scores frame `frame`'s estimate `est` against its observation `obs`
     /// and returns every box's status; with recovery enabled, also redraws
     /// the particles (`states`) of the boxes that are searched for: the
-    /// lost ones, and those without a confidence for
-    /// [`RecoveryConfig::lost_after`] frames (hidden, possibly elsewhere
-    /// by now). Each takes the unexplained region ([`unexplained_regions`])
+    /// lost ones, and (with [`RecoveryConfig::search_hidden`]) those
+    /// without a confidence for [`RecoveryConfig::lost_after`] frames
+    /// (hidden, possibly elsewhere by now). Each takes the unexplained region ([`unexplained_regions`])
     /// nearest to it in the image that is large enough for it (at least
     /// [`RecoveryConfig::region_share`] of its rendered area, rescaled to
     /// the region's depth, and at most as large as its rendered area over

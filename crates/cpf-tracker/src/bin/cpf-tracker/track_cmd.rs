@@ -525,7 +525,8 @@ pub struct RecoveryArgs {
     #[arg(long, allow_negative_numbers = true, default_value_t = millis(RecoveryConfig::default().foreground_margin))]
     pub recover_margin_mm: f64,
     /// Least size of such an unexplained region to search a box in, as a
-    /// share of the box's rendered area (at the region's depth).
+    /// share (0–1, above 0) of the box's rendered area at the region's depth;
+    /// the largest region is that area over this share.
     #[arg(long, allow_negative_numbers = true, default_value_t = RecoveryConfig::default().region_share)]
     pub recover_region_share: f64,
     /// Also re-spread a lost box about its own estimate when no region
