@@ -99,6 +99,8 @@ fn scene(
         times: (0..frames).map(|f| f as f64 / 30.0).collect(),
         initial_poses: truth(0),
         ground_truth: Some((0..frames).map(truth).collect()),
+        robots: Vec::new(),
+        ground_truth_joints: None,
     };
     Sequence::in_memory(meta, &depths).unwrap()
 }
