@@ -533,34 +533,14 @@ struct ParamsFile {
     scenario: String,
     #[serde(default = "default_min_visible")]
     min_visible: f64,
-    #[serde(default = "default_process")]
+    #[serde(default = "store::legacy::process")]
     process: String,
-    #[serde(default = "one")]
+    #[serde(default = "store::legacy::noise_scale")]
     noise_scale: f64,
-    #[serde(default = "default_p_occlude")]
+    #[serde(default = "store::legacy::p_occlude")]
     p_occlude: f64,
-    #[serde(default = "default_p_stay_occluded")]
+    #[serde(default = "store::legacy::p_stay_occluded")]
     p_stay_occluded: f64,
-}
-
-// The defaults of fields added to params.ron after it was first written are
-// the settings that older stores were made with, spelled out: they must not
-// follow later changes of the tracker's defaults.
-
-fn default_process() -> String {
-    "damped".into()
-}
-
-fn one() -> f64 {
-    1.0
-}
-
-fn default_p_occlude() -> f64 {
-    0.1
-}
-
-fn default_p_stay_occluded() -> f64 {
-    0.7
 }
 
 fn default_scenario() -> String {

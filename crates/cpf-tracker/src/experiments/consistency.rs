@@ -670,30 +670,14 @@ struct ParamsFile {
     order: String,
     // Absent in stores written before the flags existed: the settings those
     // were made with.
-    #[serde(default = "default_process")]
+    #[serde(default = "store::legacy::process")]
     process: String,
-    #[serde(default = "one")]
+    #[serde(default = "store::legacy::noise_scale")]
     noise_scale: f64,
-    #[serde(default = "default_p_occlude")]
+    #[serde(default = "store::legacy::p_occlude")]
     p_occlude: f64,
-    #[serde(default = "default_p_stay_occluded")]
+    #[serde(default = "store::legacy::p_stay_occluded")]
     p_stay_occluded: f64,
-}
-
-fn default_process() -> String {
-    "damped".into()
-}
-
-fn one() -> f64 {
-    1.0
-}
-
-fn default_p_occlude() -> f64 {
-    0.1
-}
-
-fn default_p_stay_occluded() -> f64 {
-    0.7
 }
 
 impl ParamsFile {

@@ -310,3 +310,29 @@ impl Store<'_> {
         self.write_params(want, recorded.as_deref())
     }
 }
+
+/// Defaults of the model fields added to `params.ron` records after the
+/// first stores were written: the settings those stores were made with,
+/// spelled out, so they do not follow later changes of the tracker's
+/// defaults.
+pub mod legacy {
+    /// The process model before `--process` existed.
+    pub fn process() -> String {
+        "damped".into()
+    }
+
+    /// The noise scale before `--noise-scale` existed.
+    pub fn noise_scale() -> f64 {
+        1.0
+    }
+
+    /// p(occluded | visible) before `--p-occlude` existed.
+    pub fn p_occlude() -> f64 {
+        0.1
+    }
+
+    /// p(occluded | occluded) before `--p-stay-occluded` existed.
+    pub fn p_stay_occluded() -> f64 {
+        0.7
+    }
+}

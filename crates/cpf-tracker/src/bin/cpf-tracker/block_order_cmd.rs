@@ -99,12 +99,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         filters: crate::filter_args::parse_filters(&args.filters)?,
         orders,
         downsample: args.downsample,
-        scheme: args
-            .resampling
-            .scheme_or(base.scheme),
-        criterion: args
-            .resampling
-            .criterion_or(base.criterion),
+        scheme: args.resampling.scheme_or(base.scheme),
+        criterion: args.resampling.criterion_or(base.criterion),
         scenario: args.scene.scenario,
         min_visible: args.scene.min_visible,
         model: args.model.settings(base.model)?,

@@ -84,12 +84,8 @@ fn config(args: &Args) -> anyhow::Result<ConsistencyConfig> {
         evals: args.evals,
         downsample: args.downsample,
         seed: args.seed,
-        scheme: args
-            .resampling
-            .scheme_or(base.scheme),
-        criterion: args
-            .resampling
-            .criterion_or(base.criterion),
+        scheme: args.resampling.scheme_or(base.scheme),
+        criterion: args.resampling.criterion_or(base.criterion),
         order: args.order.order_or(base.order),
         model: args.model.settings(base.model)?,
     })
