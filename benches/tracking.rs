@@ -6,16 +6,27 @@
 //! estimates, not PNG decoding), reported per frame via criterion's
 //! throughput in elements = frames.
 //!
+//! `joints_vs_boxes` (issue 12's speed target) measures, in one run, the
+//! 12-box case and the two-arm robot (30 joints, `assets/robots/two_arm.ron`,
+//! synthetic smooth joint motion rendered as ideal depth in front of a
+//! wall, [`tracker::synthetic`]), both per-coordinate CPF at 2000
+//! evaluations, 80×60, incremental likelihood.
+//!
 //! ```sh
 //! cargo bench --bench tracking -- --warm-up-time 1 --measurement-time 5
+//! cargo bench --bench tracking -- joints_vs_boxes
 //! ```
 
 use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use scene_sim::{SimConfig, simulate_in_memory};
+use tracker::articulated::Articulated;
 use tracker::likelihood::{FrameTerms, PixelModel, TermTables};
+use tracker::process::JointProcessConfig;
+use tracker::synthetic::{joint_motion, render_depth};
 use tracker::track::{ScoringKind, TrackConfig, track_sequence};
+use tracker::track_robot::{RobotScene, track_robots};
 
 const FRAMES: usize = 20;
 
@@ -125,5 +136,60 @@ fn pixel_term(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench, pixel_term);
+/// 12 boxes against the 30-joint two-arm robot, same settings, one run.
+fn joints_vs_boxes(c: &mut Criterion) {
+    let sim = SimConfig {
+        boxes: 12,
+        frames: FRAMES,
+        seed: 11,
+        ..SimConfig::default()
+    };
+    let seq = simulate_in_memory(&sim, &|_, _| {}).expect("simulate");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/robots/two_arm.ron");
+    let desc = robot::RobotDescription::load(std::path::Path::new(path)).expect("two_arm.ron");
+    let tree = robot::KinematicTree::new(&desc).expect("two_arm tree");
+    let kin = Articulated::new(vec![tree.clone()], JointProcessConfig::default()).expect("kin");
+    let q0 = kin.initial_q();
+    let gt = joint_motion(&kin, &q0, FRAMES, 30.0, 0.3, 11);
+    let cam = depth_render::Camera::KINECT_V1;
+    let frames: Vec<Vec<f32>> = gt
+        .iter()
+        .map(|q| render_depth(&kin, q, &cam).expect("render"))
+        .collect();
+    let scene = RobotScene {
+        trees: vec![tree],
+        initial_q: q0,
+        camera: cam,
+        times: (0..FRAMES).map(|i| i as f64 / 30.0).collect(),
+        ground_truth: None,
+    };
+    let cfg = TrackConfig::default();
+    let mut group = c.benchmark_group("joints_vs_boxes_2000_evals_80x60_incremental");
+    group.throughput(Throughput::Elements(FRAMES as u64));
+    group.sample_size(10);
+    group.bench_function("12_boxes", |b| {
+        b.iter_custom(|iters| {
+            let mut total = 0.0;
+            for _ in 0..iters {
+                let r = track_sequence(&seq, &cfg, &mut |_, _| {}).expect("track");
+                total += r.tracking_seconds;
+            }
+            Duration::from_secs_f64(total)
+        })
+    });
+    group.bench_function("30_joints", |b| {
+        b.iter_custom(|iters| {
+            let mut total = 0.0;
+            for _ in 0..iters {
+                let mut load = |f: usize| Ok(frames[f].clone());
+                let r = track_robots(&scene, &mut load, &cfg, &mut |_, _| {}).expect("track");
+                total += r.tracking_seconds;
+            }
+            Duration::from_secs_f64(total)
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench, pixel_term, joints_vs_boxes);
 criterion_main!(benches);

@@ -37,7 +37,7 @@ use cpf::BoxError;
 use depth_render::pose::{PoseMatrix, RenderPose};
 use depth_render::{BackendInfo, BatchRenderer, Camera, NO_SURFACE, RenderError, Renderer, Shape};
 
-use crate::rigid_model::RigidState;
+use crate::kinematics::PosedBoxes;
 
 /// Most depth pixels read back per [`BatchRenderer::render_batch`] call
 /// (2²⁵ f32 = 128 MiB). A block whose particles need more (e.g. a
@@ -108,9 +108,9 @@ impl BatchRender {
     /// most [`MAX_READBACK_PIXELS`], normally one) and calls
     /// `f(particles, depth)` for each batch: `depth` holds the images of
     /// `states[particles]`, one after the other.
-    pub(crate) fn render_chunks(
+    pub(crate) fn render_chunks<S: PosedBoxes>(
         &self,
-        states: &[RigidState],
+        states: &[S],
         mut f: impl FnMut(Range<usize>, &[f32]),
     ) -> Result<(), BoxError> {
         let mut guard = self
@@ -131,7 +131,7 @@ impl BatchRender {
             let m = end - start;
             poses.clear();
             for s in &states[start..end] {
-                poses.extend(s.bodies().iter().map(|b| b.pose.pose_matrix()));
+                poses.extend((0..s.box_count()).map(|i| s.box_pose(i).pose_matrix()));
             }
             if depth.len() < m * px {
                 depth.resize(m * px, NO_SURFACE);
@@ -150,7 +150,7 @@ impl BatchRender {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rigid_model::{ModelConfig, ParticleCache, RigidModel, Scoring};
+    use crate::rigid_model::{ModelConfig, ParticleCache, RigidModel, RigidState, Scoring};
     use crate::test_scene::{batch_call as scores, jitter, observation, scene, try_batch_call};
     use cpf::Model;
     #[cfg(feature = "wgpu")]

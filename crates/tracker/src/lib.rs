@@ -19,15 +19,19 @@
 //! the `sequence` crate's job, simulating them `scene-sim`'s, and the
 //! command line, experiments and plots `cpf-tracker`'s.
 
+pub mod articulated;
 pub mod batch;
+pub mod kinematics;
 pub mod likelihood;
 pub mod metrics;
 pub mod pose;
 pub mod process;
 pub mod rigid_model;
 mod spans;
+pub mod synthetic;
 pub mod team;
 #[cfg(test)]
 mod test_scene;
 mod tiles;
 pub mod track;
+pub mod track_robot;

@@ -105,6 +105,43 @@ impl ProcessConfig {
     }
 }
 
+/// The process model of joint coordinates: an independent Wiener process
+/// per coordinate, `q' = q + σ·√dt·w` (variance `dt·σ²`), kept inside the
+/// joint limits by **reflection** at the limits (see
+/// [`crate::articulated::reflect`]).
+///
+/// σ = 0.2 rad/√s for rotational coordinates is the authors' value for
+/// every arm and hand joint of their robot tracker (≈ 0.036 rad ≈ 2.1° per
+/// frame at 30 Hz). The linear σ (prismatic joints and the translation of
+/// free joints) is ours: the robots here have none.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointProcessConfig {
+    /// σ of rotational coordinates (revolute, continuous, a free joint's
+    /// rotation vector), rad/√s.
+    pub sigma_angle: f64,
+    /// σ of linear coordinates (prismatic, a free joint's translation), m/√s.
+    pub sigma_linear: f64,
+}
+
+impl Default for JointProcessConfig {
+    fn default() -> Self {
+        JointProcessConfig {
+            sigma_angle: 0.2,
+            sigma_linear: 0.05,
+        }
+    }
+}
+
+impl JointProcessConfig {
+    /// Checks both σ are finite and ≥ 0.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let a = self.sigma_angle;
+        check("joints.sigma_angle", a, a >= 0.0, "≥ 0")?;
+        let l = self.sigma_linear;
+        check("joints.sigma_linear", l, l >= 0.0, "≥ 0")
+    }
+}
+
 /// The process coefficients for one frame interval (see [`ProcessConfig::step`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ProcessStep {

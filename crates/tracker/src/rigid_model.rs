@@ -69,10 +69,9 @@ use depth_render::{Camera, NO_SURFACE, Renderer, Shape};
 use nalgebra::{Isometry3, Vector3};
 
 use crate::batch::BatchRender;
+use crate::kinematics::{FreeBoxes, Kinematics, PosedBoxes};
 use crate::likelihood::{FrameTerms, PixelModel, SUM_LANES, TermTables};
-use crate::process::{
-    BodyState, NOISE_PER_BODY, OcclusionConfig, ParamError, ProcessConfig, ProcessStep,
-};
+use crate::process::{BodyState, JointProcessConfig, OcclusionConfig, ParamError, ProcessConfig};
 use crate::spans::{Span, union_spans};
 use crate::team::Team;
 use crate::tiles::{OccChain, OccImage, TILE_LEN, TermTile, TiledImage, predict, row_segments};
@@ -110,6 +109,8 @@ pub struct ModelConfig {
     pub occlusion: OcclusionConfig,
     /// The pixel likelihood.
     pub pixel: PixelModel,
+    /// The joint process model (articulated scenes only).
+    pub joints: JointProcessConfig,
 }
 
 impl ModelConfig {
@@ -117,6 +118,7 @@ impl ModelConfig {
     pub fn validate(&self) -> Result<(), ParamError> {
         self.process.validate()?;
         self.occlusion.validate()?;
+        self.joints.validate()?;
         self.pixel.validate()
     }
 }
@@ -154,8 +156,14 @@ impl RigidState {
     }
 
     /// Pose of object `i`.
+    #[inline]
     pub fn pose(&self, i: usize) -> &Isometry3<f64> {
         &self.bodies[i].pose
+    }
+
+    /// The bodies, writable (for the process model).
+    pub(crate) fn bodies_mut(&mut self) -> &mut Vec<BodyState> {
+        &mut self.bodies
     }
 
     /// Sets every body's velocity to zero (keeping the poses).
@@ -273,8 +281,10 @@ thread_local! {
     static ROW: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
 }
 
-/// The tracking model (see the module docs).
-pub struct RigidModel {
+/// The tracking model (see the module docs), for the scene kinematics `K`:
+/// free boxes by default, or kinematic trees
+/// ([`crate::articulated::Articulated`]).
+pub struct RigidModel<K: Kinematics = FreeBoxes> {
     shapes: Vec<Shape>,
     halves: Vec<Vector3<f64>>,
     raster: Rasterizer,
@@ -282,7 +292,8 @@ pub struct RigidModel {
     height: usize,
     config: ModelConfig,
     tables: TermTables,
-    step: ProcessStep,
+    /// State layout and process model.
+    kin: K,
     /// (p(occ | vis), p(occ | occ)) over the current frame interval.
     occ_transition: (f32, f32),
     /// One occlusion prediction per frame begun: the caches' tiles catch
@@ -305,6 +316,9 @@ pub enum ModelError {
     /// Sizes that must agree do not.
     #[error("{0}")]
     Mismatch(String),
+    /// Forward kinematics refused the joint values (articulated scenes).
+    #[error(transparent)]
+    Kinematics(#[from] robot::KinematicsError),
 }
 
 impl RigidModel {
@@ -317,6 +331,27 @@ impl RigidModel {
         camera: &Camera,
         config: ModelConfig,
         scoring: Scoring,
+    ) -> Result<Self, ModelError> {
+        config.validate()?;
+        Self::build(
+            shapes,
+            camera,
+            config,
+            scoring,
+            FreeBoxes::new(shapes.len(), config.process),
+        )
+    }
+}
+
+impl<K: Kinematics> RigidModel<K> {
+    /// A model drawing `shapes` (one per box of a state, in
+    /// [`PosedBoxes`] order) whose states move by `kin`.
+    pub(crate) fn build(
+        shapes: &[Shape],
+        camera: &Camera,
+        config: ModelConfig,
+        scoring: Scoring,
+        kin: K,
     ) -> Result<Self, ModelError> {
         config.validate()?;
         for (i, s) in shapes.iter().enumerate() {
@@ -340,7 +375,7 @@ impl RigidModel {
             height: camera.height as usize,
             config,
             tables: TermTables::new(&config.pixel),
-            step: config.process.step(config.process.nominal_dt),
+            kin,
             occ_transition: (a as f32, b as f32),
             chain: OccChain::default(),
             path,
@@ -390,7 +425,7 @@ impl RigidModel {
     /// before every filter step): sets the process coefficients and the
     /// occlusion transition, and starts the frame's occlusion prediction.
     pub fn begin_frame(&mut self, dt: f64) {
-        self.step = self.config.process.step(dt);
+        self.kin.set_interval(dt);
         let (a, b) = self.config.occlusion.transition(dt);
         self.occ_transition = (a as f32, b as f32);
         self.chain.push(self.occ_transition);
@@ -399,6 +434,11 @@ impl RigidModel {
     /// The boxes.
     pub fn shapes(&self) -> &[Shape] {
         &self.shapes
+    }
+
+    /// The scene's kinematics (state layout and process model).
+    pub fn kinematics(&self) -> &K {
+        &self.kin
     }
 
     /// The configuration.
@@ -454,13 +494,13 @@ impl RigidModel {
             .for_each_mut(&mut jobs, |i, (cache, r)| **r = f(i, cache));
     }
 
-    fn set_poses(&self, cache: &mut ParticleCache, state: &RigidState) {
+    fn set_poses(&self, cache: &mut ParticleCache, state: &K::State) {
         let n = self.shapes.len();
         cache.isos.clear();
         cache.boxes.clear();
         cache.rects.clear();
         for i in 0..n {
-            let iso = state.bodies[i].pose;
+            let iso = *state.box_pose(i);
             let (r, b) = self.place(i, &iso);
             cache.isos.push(iso);
             cache.rects.push(r);
@@ -536,7 +576,7 @@ impl RigidModel {
     }
 
     /// Caches the poses of `state` and marks the cache scored in this epoch.
-    fn begin_scoring(&self, cache: &mut ParticleCache, state: &RigidState, chain: &OccChain) {
+    fn begin_scoring(&self, cache: &mut ParticleCache, state: &K::State, chain: &OccChain) {
         self.set_poses(cache, state);
         cache.scored_epoch = chain.epoch();
         cache.scored = true;
@@ -549,7 +589,7 @@ impl RigidModel {
     fn score_full(
         &self,
         cache: &mut ParticleCache,
-        state: &RigidState,
+        state: &K::State,
         obs: &FrameTerms,
         chain: &OccChain,
         rendered: Option<&[f32]>,
@@ -597,7 +637,7 @@ impl RigidModel {
     fn score_first(
         &self,
         cache: &mut ParticleCache,
-        state: &RigidState,
+        state: &K::State,
         obs: &FrameTerms,
         chain: &OccChain,
     ) -> f64 {
@@ -650,13 +690,13 @@ impl RigidModel {
     fn score_incremental(
         &self,
         cache: &mut ParticleCache,
-        state: &RigidState,
+        state: &K::State,
         obs: &FrameTerms,
         chain: &OccChain,
     ) -> f64 {
         let mut dirty: Option<PixelRect> = None;
         for i in 0..self.shapes.len() {
-            let iso = state.bodies[i].pose;
+            let iso = *state.box_pose(i);
             if iso == cache.isos[i] {
                 continue;
             }
@@ -825,7 +865,7 @@ impl RigidModel {
     fn posterior(
         &self,
         cache: &mut ParticleCache,
-        state: &RigidState,
+        state: &K::State,
         obs: &FrameTerms,
         rendered: Option<&[f32]>,
     ) -> f64 {
@@ -835,12 +875,12 @@ impl RigidModel {
         // is its depth, in incremental scoring).
         let cached = incremental
             && cache.scored
-            && cache.isos.len() == state.bodies.len()
+            && cache.isos.len() == state.box_count()
             && cache
                 .isos
                 .iter()
-                .zip(&state.bodies)
-                .all(|(a, b)| *a == b.pose);
+                .enumerate()
+                .all(|(i, a)| a == state.box_pose(i));
         if !cached {
             if incremental {
                 // Keeps the cached render in step with the poses.
@@ -893,7 +933,7 @@ impl RigidModel {
     fn check_batch(
         &self,
         obs: &FrameTerms,
-        states: &[RigidState],
+        states: &[K::State],
         caches: &[ParticleCache],
         out: &[f64],
     ) -> Result<(), BoxError> {
@@ -917,10 +957,10 @@ impl RigidModel {
             .into());
         }
         let n_obj = self.shapes.len();
-        if let Some(i) = states.iter().position(|s| s.bodies.len() != n_obj) {
+        if let Some(i) = states.iter().position(|s| s.box_count() != n_obj) {
             return Err(format!(
-                "particle {i} has {} bodies, the model tracks {n_obj}",
-                states[i].bodies.len()
+                "particle {i} has {} boxes, the model tracks {n_obj}",
+                states[i].box_count()
             )
             .into());
         }
@@ -931,75 +971,47 @@ impl RigidModel {
     }
 }
 
-impl Model for RigidModel {
-    type State = RigidState;
+impl<K: Kinematics> Model for RigidModel<K> {
+    type State = K::State;
     type Aux = ParticleCache;
     type Observation = FrameTerms;
 
     fn noise_dim(&self) -> usize {
-        NOISE_PER_BODY * self.shapes.len()
+        self.kin.noise_dim()
     }
 
-    /// For [`cpf::BlockOrder::Model`]: nearest box first (the negated
-    /// weighted mean depth of each box's centre), so a box is sampled before
-    /// the boxes it may hide. The group ids are the box indices
-    /// ([`crate::track::blocks_and_particles`]).
-    fn group_priorities(&self, states: &[RigidState], weights: &[f64]) -> Option<Vec<f64>> {
-        let mut depth = vec![0.0; self.shapes.len()];
-        for (s, &w) in states.iter().zip(weights) {
-            for (d, b) in depth.iter_mut().zip(&s.bodies) {
-                *d += w * b.pose.translation.vector.z;
-            }
-        }
-        Some(depth.into_iter().map(|z| -z).collect())
+    /// The kinematics' ranking ([`Kinematics::group_priorities`]; for free
+    /// boxes: nearest box first).
+    fn group_priorities(&self, states: &[K::State], weights: &[f64]) -> Option<Vec<f64>> {
+        self.kin.group_priorities(states, weights)
     }
 
-    fn propagate(&self, previous: &RigidState, noise: &[f64]) -> RigidState {
+    fn propagate(&self, previous: &K::State, noise: &[f64]) -> K::State {
         let mut out = previous.clone();
-        self.propagate_into(previous, noise, &mut out);
+        self.kin.propagate_into(previous, noise, &mut out);
         out
     }
 
-    fn propagate_into(&self, previous: &RigidState, noise: &[f64], out: &mut RigidState) {
-        out.bodies.clear();
-        out.bodies.extend(
-            previous
-                .bodies
-                .iter()
-                .zip(noise.chunks_exact(NOISE_PER_BODY))
-                .map(|(b, w)| b.propagate(&self.step, w)),
-        );
+    fn propagate_into(&self, previous: &K::State, noise: &[f64], out: &mut K::State) {
+        self.kin.propagate_into(previous, noise, out);
     }
 
-    /// Only the bodies that own a coordinate of `coords` move (the noise of
-    /// body `j` is coordinates `6j..6j+6`): one body per block for the
-    /// CPF's per-coordinate and per-object blocks.
+    /// Only what the block's coordinates move is recomputed
+    /// ([`Kinematics::propagate_block`]).
     fn propagate_block(
         &self,
-        previous: &RigidState,
+        previous: &K::State,
         noise: &[f64],
         coords: &[usize],
-        out: &mut RigidState,
+        out: &mut K::State,
     ) {
-        if out.bodies.len() != previous.bodies.len() {
-            return self.propagate_into(previous, noise, out);
-        }
-        let mut last = usize::MAX;
-        for &c in coords {
-            let j = c / NOISE_PER_BODY;
-            if j == last {
-                continue;
-            }
-            last = j;
-            let w = &noise[j * NOISE_PER_BODY..(j + 1) * NOISE_PER_BODY];
-            out.bodies[j] = previous.bodies[j].propagate(&self.step, w);
-        }
+        self.kin.propagate_block(previous, noise, coords, out);
     }
 
     fn log_likelihoods(
         &self,
         obs: &FrameTerms,
-        batch: Batch<'_, RigidState, ParticleCache>,
+        batch: Batch<'_, K::State, ParticleCache>,
         out: &mut [f64],
     ) -> Result<(), BoxError> {
         self.check_batch(obs, batch.states, batch.aux, out)?;
@@ -1033,7 +1045,7 @@ impl Model for RigidModel {
     fn end_frame(
         &self,
         obs: &FrameTerms,
-        states: &[RigidState],
+        states: &[K::State],
         aux: &mut [ParticleCache],
     ) -> Result<(), BoxError> {
         let mut scratch = vec![0.0; states.len()];
@@ -1060,6 +1072,7 @@ impl Model for RigidModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::process::NOISE_PER_BODY;
     use crate::test_scene::{batch_call, jitter, observation, scene, try_batch_call};
     use cpf::{Blocks, CoordinateParticleFilter, Criterion, FilterConfig, Scheme};
     use rand::SeedableRng;

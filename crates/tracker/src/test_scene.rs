@@ -7,8 +7,9 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::kinematics::Kinematics;
 use crate::likelihood::FrameTerms;
-use crate::rigid_model::{ParticleCache, RigidModel, RigidState};
+use crate::rigid_model::{ParticleCache, RigidModel};
 
 /// Three boxes in front of a Kinect camera downsampled to 80×60.
 pub fn scene() -> (Vec<Shape>, Vec<Isometry3<f64>>, Camera) {
@@ -84,24 +85,24 @@ pub fn jitter(poses: &[Isometry3<f64>], rng: &mut ChaCha8Rng, s: f64) -> Vec<Iso
 }
 
 /// One `log_likelihoods` call of block `block` (zero noise), returning the scores.
-pub fn batch_call(
-    model: &RigidModel,
+pub fn batch_call<K: Kinematics>(
+    model: &RigidModel<K>,
     obs: &FrameTerms,
     frame: u64,
     block: usize,
-    states: &[RigidState],
+    states: &[K::State],
     aux: &mut [ParticleCache],
 ) -> Vec<f64> {
     try_batch_call(model, obs, frame, block, states, aux).unwrap()
 }
 
 /// [`batch_call`], returning the model's error instead of panicking on it.
-pub fn try_batch_call(
-    model: &RigidModel,
+pub fn try_batch_call<K: Kinematics>(
+    model: &RigidModel<K>,
     obs: &FrameTerms,
     frame: u64,
     block: usize,
-    states: &[RigidState],
+    states: &[K::State],
     aux: &mut [ParticleCache],
 ) -> Result<Vec<f64>, cpf::BoxError> {
     let d = model.noise_dim();
@@ -124,4 +125,42 @@ pub fn try_batch_call(
         &mut out,
     )?;
     Ok(out)
+}
+
+/// A 3-link chain 1.2 m in front of the camera: a base cube, then links of
+/// 16, 14 and 12 cm joined by revolute joints about the camera's z (in the
+/// image plane), y (in depth) and z axes.
+pub fn chain() -> robot::KinematicTree {
+    let text = r#"(
+        name: "chain",
+        root_pose: (xyz: (-0.15, 0.0, 1.2)),
+        links: [
+            (name: "base", boxes: [(size: (0.08, 0.08, 0.08))]),
+            (name: "l1", boxes: [(size: (0.16, 0.05, 0.05), offset: (xyz: (0.08, 0.0, 0.0)))]),
+            (name: "l2", boxes: [(size: (0.14, 0.045, 0.045), offset: (xyz: (0.07, 0.0, 0.0)))]),
+            (name: "l3", boxes: [(size: (0.12, 0.04, 0.04), offset: (xyz: (0.06, 0.0, 0.0)))]),
+        ],
+        joints: [
+            (name: "j1", parent: "base", child: "l1", origin: (xyz: (0.04, 0.0, 0.0)),
+             kind: Revolute(axis: (0.0, 0.0, 1.0), lower: -1.5, upper: 1.5), initial: [0.2]),
+            (name: "j2", parent: "l1", child: "l2", origin: (xyz: (0.16, 0.0, 0.0)),
+             kind: Revolute(axis: (0.0, 1.0, 0.0), lower: -1.5, upper: 1.5), initial: [-0.3]),
+            (name: "j3", parent: "l2", child: "l3", origin: (xyz: (0.14, 0.0, 0.0)),
+             kind: Revolute(axis: (0.0, 0.0, 1.0), lower: -1.5, upper: 1.5), initial: [0.4]),
+        ],
+        groups: [(name: "first", joints: ["j1", "j2"]), (name: "last", joints: ["j3"])],
+        points: [(name: "tip", link: "l3", xyz: (0.12, 0.0, 0.0))],
+    )"#;
+    let desc = robot::RobotDescription::from_ron_str(text, "chain.ron").unwrap();
+    robot::KinematicTree::new(&desc).unwrap()
+}
+
+/// The workspace's two-arm robot (`assets/robots/two_arm.ron`).
+pub fn two_arm() -> robot::KinematicTree {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../assets/robots/two_arm.ron"
+    );
+    let desc = robot::RobotDescription::load(std::path::Path::new(path)).unwrap();
+    robot::KinematicTree::new(&desc).unwrap()
 }

@@ -84,6 +84,9 @@ pub enum BlockKind {
     /// Two blocks per box: its translation (x, y, z), then its rotation
     /// (rx, ry, rz).
     Split,
+    /// Robots only: one block per limb (each group of the robot file: each
+    /// arm, each hand; see [`crate::articulated::JointBlocks::Limb`]).
+    Limb,
 }
 
 impl BlockKind {
@@ -93,6 +96,7 @@ impl BlockKind {
             BlockKind::Coordinate => "coordinate",
             BlockKind::Object => "object",
             BlockKind::Split => "split",
+            BlockKind::Limb => "limb",
         }
     }
 }
@@ -271,6 +275,12 @@ pub fn blocks_and_particles(
         (FilterKind::Cpf, BlockKind::Coordinate) => Blocks::per_coordinate(dim),
         (FilterKind::Cpf, BlockKind::Object) => Blocks::grouped(dim, NOISE_PER_BODY),
         (FilterKind::Cpf, BlockKind::Split) => Blocks::grouped(dim, NOISE_PER_BODY / 2),
+        (FilterKind::Cpf, BlockKind::Limb) => {
+            return Err(config_err(
+                "blocks",
+                "limb blocks need a robot; this sequence has only boxes",
+            ));
+        }
     }
     .and_then(|b| {
         // A reordering (`--order random|auto`) keeps each box's blocks
@@ -293,6 +303,53 @@ pub fn blocks_and_particles(
         )
     })?;
     Ok((blocks, particles))
+}
+
+/// Checks the settings every tracking run shares against the full-size
+/// camera `full_cam`.
+pub(crate) fn check_config(config: &TrackConfig, full_cam: &Camera) -> Result<(), TrackError> {
+    if config.downsample == 0 {
+        return Err(config_err("downsample", "must be ≥ 1"));
+    }
+    config
+        .criterion
+        .validate()
+        .map_err(|e| config_err("resample-when", e.to_string()))?;
+    if config.downsample > full_cam.width.min(full_cam.height) {
+        return Err(config_err(
+            "downsample",
+            format!(
+                "{} is larger than the {}×{} image",
+                config.downsample, full_cam.width, full_cam.height
+            ),
+        ));
+    }
+    config
+        .model
+        .validate()
+        .map_err(|e| config_err(e.field, e.reason))?;
+    Ok(())
+}
+
+/// The model's scoring path for `config` (opens the wgpu renderer if asked).
+pub(crate) fn scoring_of(config: &TrackConfig) -> Result<Scoring, TrackError> {
+    Ok(match config.scoring {
+        ScoringKind::Incremental => Scoring::Incremental,
+        ScoringKind::Full => Scoring::Full,
+        ScoringKind::Wgpu => {
+            Scoring::Batch(Renderer::new(BackendChoice::Wgpu).map_err(TrackError::Renderer)?)
+        }
+    })
+}
+
+/// The filter settings of `config` with `blocks`.
+pub(crate) fn filter_config(config: &TrackConfig, blocks: Blocks) -> FilterConfig {
+    FilterConfig::new(blocks)
+        .with_seed(config.seed)
+        .with_degenerate(DegeneratePolicy::ResetUniform)
+        .with_resampling(config.scheme, config.criterion)
+        .with_order(config.order)
+        .with_parallel(config.parallel)
 }
 
 /// Tracks every box of `seq` through all its frames.
@@ -318,47 +375,17 @@ fn track_in_pool(
     config: &TrackConfig,
     progress: &mut (dyn FnMut(usize, usize) + Send),
 ) -> Result<TrackResult, TrackError> {
-    if config.downsample == 0 {
-        return Err(config_err("downsample", "must be ≥ 1"));
-    }
-    config
-        .criterion
-        .validate()
-        .map_err(|e| config_err("resample-when", e.to_string()))?;
     let full_cam = *seq.camera();
-    if config.downsample > full_cam.width.min(full_cam.height) {
-        return Err(config_err(
-            "downsample",
-            format!(
-                "{} is larger than the {}×{} image",
-                config.downsample, full_cam.width, full_cam.height
-            ),
-        ));
-    }
-    config
-        .model
-        .validate()
-        .map_err(|e| config_err(e.field, e.reason))?;
+    check_config(config, &full_cam)?;
     let shapes: Vec<Shape> = seq.objects().iter().map(|o| o.shape).collect();
     let (blocks, particles) = blocks_and_particles(config, shapes.len())?;
     let n_blocks = blocks.len();
     let cam: Camera = full_cam.downsample(config.downsample);
-    let scoring = match config.scoring {
-        ScoringKind::Incremental => Scoring::Incremental,
-        ScoringKind::Full => Scoring::Full,
-        ScoringKind::Wgpu => {
-            Scoring::Batch(Renderer::new(BackendChoice::Wgpu).map_err(TrackError::Renderer)?)
-        }
-    };
+    let scoring = scoring_of(config)?;
     let mut model = RigidModel::new(&shapes, &cam, config.model, scoring)?;
     let renderer = model.renderer_info();
     let init = RigidState::at_rest(seq.initial_poses());
-    let filter_cfg = FilterConfig::new(blocks)
-        .with_seed(config.seed)
-        .with_degenerate(DegeneratePolicy::ResetUniform)
-        .with_resampling(config.scheme, config.criterion)
-        .with_order(config.order)
-        .with_parallel(config.parallel);
+    let filter_cfg = filter_config(config, blocks);
     let mut filter: CoordinateParticleFilter<RigidState, ParticleCache> =
         CoordinateParticleFilter::new(
             filter_cfg,

@@ -1,0 +1,514 @@
+//! Tracking robots through a sequence of depth frames: [`track_robots`].
+//!
+//! The same loop as [`crate::track::track_sequence`] (downsampling, frame
+//! intervals from the time stamps, one CPF or PF step per frame, timing of
+//! the tracker alone), with the articulated model
+//! (`RigidModel<`[`Articulated`]`>`): the estimate of a frame is the
+//! importance-weighted mean joint vector ([`Articulated::mean_joints`]) and
+//! the link poses forward kinematics gives for it. Frames come from a
+//! callback, so in-memory sequences and files both work.
+//!
+//! With ground-truth joints, [`JointMetrics`] gives the RMSE per joint
+//! coordinate, pooled over the rotational ones, and the end-effector error
+//! (every named point whose name ends in `palm_centre`, else every named
+//! point).
+
+use std::time::Instant;
+
+use cpf::{CoordinateParticleFilter, equal_budget};
+use depth_render::Camera;
+use nalgebra::Isometry3;
+use robot::KinematicTree;
+
+use crate::articulated::{Articulated, ArticulatedState, JointBlocks};
+use crate::rigid_model::{ModelError, ParticleCache, RigidModel};
+use crate::track::{
+    BlockKind, FilterKind, TrackConfig, TrackError, check_config, downsample_depth, filter_config,
+    scoring_of,
+};
+
+/// A robot scene to track: the trees, where they start, the camera and the
+/// frame times.
+#[derive(Debug, Clone)]
+pub struct RobotScene {
+    /// The robots (their root poses place them in the camera frame).
+    pub trees: Vec<KinematicTree>,
+    /// The initial joint vector, tree after tree.
+    pub initial_q: Vec<f64>,
+    /// The full-resolution camera of the frames.
+    pub camera: Camera,
+    /// Time stamp of each frame, seconds.
+    pub times: Vec<f64>,
+    /// Ground-truth joint vector of each frame, when known.
+    pub ground_truth: Option<Vec<Vec<f64>>>,
+}
+
+/// Error of one joint coordinate or one end effector over a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedError {
+    /// `robot/joint` or `robot/point`.
+    pub name: String,
+    /// Root mean square error: radians for rotational coordinates, metres
+    /// for linear ones and points.
+    pub rmse: f64,
+    /// Whether it is a rotational coordinate.
+    pub angular: bool,
+}
+
+/// Accuracy of a robot track against ground truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointMetrics {
+    /// RMSE per joint coordinate, scene order.
+    pub joints: Vec<NamedError>,
+    /// RMSE over every rotational coordinate and frame, radians.
+    pub joint_rmse_rad: f64,
+    /// Position RMSE per end effector, metres.
+    pub end_effectors: Vec<NamedError>,
+    /// Position RMSE over every end effector and frame, metres (`None`
+    /// without named points).
+    pub ee_rmse_m: Option<f64>,
+    /// Frames scored.
+    pub frames: usize,
+}
+
+/// The outcome of [`track_robots`].
+#[derive(Debug, Clone)]
+pub struct RobotTrackResult {
+    /// Estimated joint vector per frame.
+    pub joints: Vec<Vec<f64>>,
+    /// Camera-from-link of every link (tree after tree) per frame.
+    pub link_poses: Vec<Vec<Isometry3<f64>>>,
+    /// Camera-from-box of every box per frame (for overlays).
+    pub box_poses: Vec<Vec<Isometry3<f64>>>,
+    /// Time stamp of each frame.
+    pub times: Vec<f64>,
+    /// Particles the filter ran with.
+    pub particles: usize,
+    /// Sampling blocks per frame.
+    pub blocks: usize,
+    /// Metrics when the scene has ground truth.
+    pub metrics: Option<JointMetrics>,
+    /// Tracking time in seconds (excluding frame loading).
+    pub tracking_seconds: f64,
+    /// Blocks that resampled, over the run.
+    pub resamples: usize,
+    /// What rendered the likelihood's depth images.
+    pub renderer: String,
+}
+
+impl RobotTrackResult {
+    /// Tracking time per frame in milliseconds.
+    pub fn ms_per_frame(&self) -> f64 {
+        1e3 * self.tracking_seconds / self.joints.len().max(1) as f64
+    }
+}
+
+fn config_err(field: &str, reason: impl Into<String>) -> TrackError {
+    TrackError::Config {
+        field: field.to_string(),
+        reason: reason.into(),
+    }
+}
+
+/// The CPF blocks `config` asks for on the robots of `kin`.
+pub fn joint_blocks(config: &TrackConfig) -> Result<JointBlocks, TrackError> {
+    Ok(match (config.filter, config.blocks) {
+        (FilterKind::Pf, _) => JointBlocks::Single,
+        (FilterKind::Cpf, BlockKind::Coordinate) => JointBlocks::Coordinate,
+        (FilterKind::Cpf, BlockKind::Limb) => JointBlocks::Limb,
+        (FilterKind::Cpf, BlockKind::Object) => JointBlocks::Object,
+        (FilterKind::Cpf, BlockKind::Split) => {
+            return Err(config_err(
+                "blocks",
+                "split blocks are for boxes; robots take coordinate, limb or object",
+            ));
+        }
+    })
+}
+
+/// Tracks the robots of `scene`; `load(f)` gives frame `f`'s full-resolution
+/// depth (metres, row-major, [`NO_SURFACE`](depth_render::NO_SURFACE) or 0
+/// where invalid, as the sequences store it). `progress(done, total)` is
+/// called after each frame. [`TrackConfig::init_iterations`] is not
+/// supported for robots (an error when set).
+pub fn track_robots(
+    scene: &RobotScene,
+    load: &mut (dyn FnMut(usize) -> Result<Vec<f32>, TrackError> + Send),
+    config: &TrackConfig,
+    progress: &mut (dyn FnMut(usize, usize) + Send),
+) -> Result<RobotTrackResult, TrackError> {
+    rayon::scope(|_| track_in_pool(scene, load, config, progress))
+}
+
+fn track_in_pool(
+    scene: &RobotScene,
+    load: &mut (dyn FnMut(usize) -> Result<Vec<f32>, TrackError> + Send),
+    config: &TrackConfig,
+    progress: &mut (dyn FnMut(usize, usize) + Send),
+) -> Result<RobotTrackResult, TrackError> {
+    let full_cam = scene.camera;
+    check_config(config, &full_cam)?;
+    if config.init_iterations > 0 {
+        return Err(config_err(
+            "init-iterations",
+            "annealed initialisation is not supported for robots yet",
+        ));
+    }
+    let frames = scene.times.len();
+    if let Some(gt) = &scene.ground_truth
+        && gt.len() != frames
+    {
+        return Err(config_err(
+            "ground_truth",
+            format!("{} ground-truth frames for {frames} frames", gt.len()),
+        ));
+    }
+    let cam = full_cam.downsample(config.downsample);
+    let scoring = scoring_of(config)?;
+    let mut model = RigidModel::articulated(scene.trees.clone(), &cam, config.model, scoring)?;
+    let kin = model.kinematics().clone();
+    let blocks = kin
+        .blocks(joint_blocks(config)?)
+        .map_err(|e| config_err("blocks", e.to_string()))?;
+    let n_blocks = blocks.len();
+    let particles = equal_budget(config.evals, &blocks).map_err(|_| {
+        config_err(
+            "evals",
+            format!(
+                "{} evaluations per frame is fewer than the {n_blocks} sampling blocks",
+                config.evals
+            ),
+        )
+    })?;
+    let init = kin
+        .state_at(&scene.initial_q)
+        .map_err(|e| config_err("initial joints", e.to_string()))?;
+    if let Some(gt) = &scene.ground_truth
+        && let Some((f, q)) = gt.iter().enumerate().find(|(_, q)| q.len() != kin.dof())
+    {
+        return Err(config_err(
+            "ground_truth",
+            format!(
+                "frame {f} has {} joint values, the robots have {}",
+                q.len(),
+                kin.dof()
+            ),
+        ));
+    }
+    let renderer = model.renderer_info();
+    let mut filter: CoordinateParticleFilter<ArticulatedState, ParticleCache> =
+        CoordinateParticleFilter::new(
+            filter_config(config, blocks),
+            vec![init; particles],
+            model.initial_aux(particles),
+        )
+        .map_err(|e| TrackError::Filter {
+            frame: 0,
+            source: e,
+        })?;
+
+    let (w, h, k) = (
+        full_cam.width as usize,
+        full_cam.height as usize,
+        config.downsample as usize,
+    );
+    let mut out = RobotTrackResult {
+        joints: Vec::with_capacity(frames),
+        link_poses: Vec::with_capacity(frames),
+        box_poses: Vec::with_capacity(frames),
+        times: scene.times.clone(),
+        particles,
+        blocks: n_blocks,
+        metrics: None,
+        tracking_seconds: 0.0,
+        resamples: 0,
+        renderer,
+    };
+    for f in 0..frames {
+        let depth = load(f)?;
+        if depth.len() != w * h {
+            return Err(config_err(
+                "frames",
+                format!(
+                    "frame {f} has {} pixels, the {w}×{h} camera needs {}",
+                    depth.len(),
+                    w * h
+                ),
+            ));
+        }
+        let small = downsample_depth(&depth, w, h, k);
+        drop(depth);
+        let t0 = Instant::now();
+        let dt = if f == 0 {
+            config.model.process.nominal_dt
+        } else {
+            scene.times[f] - scene.times[f - 1]
+        };
+        let obs = model.observe(&small)?;
+        model.begin_frame(dt);
+        let report = filter.step(&model, &obs).map_err(|e| TrackError::Filter {
+            frame: f,
+            source: e,
+        })?;
+        out.resamples += report.resample_count();
+        let q = kin
+            .mean_joints(filter.states(), filter.weights())
+            .ok_or_else(|| {
+                config_err(
+                    "weights",
+                    format!("frame {f}: the particle weights cannot be averaged"),
+                )
+            })?;
+        let est = kin.state_at(&q)?;
+        out.tracking_seconds += t0.elapsed().as_secs_f64();
+        out.link_poses.push(est.link_poses().to_vec());
+        out.box_poses.push(est.box_poses().to_vec());
+        out.joints.push(q);
+        progress(f + 1, frames);
+    }
+    if let Some(gt) = &scene.ground_truth {
+        out.metrics = Some(joint_metrics(&kin, &out.joints, gt, config.metrics_from)?);
+    }
+    Ok(out)
+}
+
+/// Scores estimated joint vectors `est` against `gt` (frames from `from`
+/// on; both one joint vector per frame of `kin`'s scene).
+pub fn joint_metrics(
+    kin: &Articulated,
+    est: &[Vec<f64>],
+    gt: &[Vec<f64>],
+    from: usize,
+) -> Result<JointMetrics, TrackError> {
+    let d = kin.dof();
+    let mut sq = vec![0.0; d];
+    let mut angular = vec![false; d];
+    let mut names = Vec::with_capacity(d);
+    // End effectors: (tree, point index) pairs.
+    let mut ees = Vec::new();
+    for (t, tree) in kin.trees().iter().enumerate() {
+        let r = kin.tree_coordinates(t);
+        for (c, name) in tree.coordinate_names().iter().enumerate() {
+            let j = tree.coordinate_joints()[c];
+            let first = tree.joint_coordinates(j).start;
+            angular[r.start + c] = match tree.joints()[j].motion {
+                robot::Motion::Revolute(_) => true,
+                robot::Motion::Free => c - first >= 3,
+                robot::Motion::Prismatic(_) | robot::Motion::Fixed => false,
+            };
+            names.push(format!("{}/{name}", tree.name()));
+        }
+        let palms: Vec<usize> = (0..tree.points().len())
+            .filter(|&p| tree.points()[p].name.ends_with("palm_centre"))
+            .collect();
+        let points = if palms.is_empty() {
+            (0..tree.points().len()).collect()
+        } else {
+            palms
+        };
+        ees.extend(points.into_iter().map(|p| (t, p)));
+    }
+    let mut ee_sq = vec![0.0; ees.len()];
+    let mut frames = 0;
+    for (e, g) in est.iter().zip(gt).skip(from) {
+        for c in 0..d {
+            sq[c] += (e[c] - g[c]).powi(2);
+        }
+        let se = kin.state_at(e)?;
+        let sg = kin
+            .state_at(g)
+            .map_err(|err| config_err("ground_truth", format!("frame {}: {err}", from + frames)))?;
+        for (acc, &(t, p)) in ee_sq.iter_mut().zip(&ees) {
+            let links = kin.tree_links(t);
+            let tree = &kin.trees()[t];
+            let a = tree
+                .point_position(p, &se.link_poses()[links.clone()])
+                .map_err(ModelError::from)?;
+            let b = tree
+                .point_position(p, &sg.link_poses()[links])
+                .map_err(ModelError::from)?;
+            *acc += (a - b).norm_squared();
+        }
+        frames += 1;
+    }
+    if frames == 0 {
+        return Err(config_err("metrics-from", "no frame left to score"));
+    }
+    let n = frames as f64;
+    let joints: Vec<NamedError> = (0..d)
+        .map(|c| NamedError {
+            name: names[c].clone(),
+            rmse: (sq[c] / n).sqrt(),
+            angular: angular[c],
+        })
+        .collect();
+    let rot: Vec<f64> = (0..d).filter(|&c| angular[c]).map(|c| sq[c]).collect();
+    let joint_rmse_rad = if rot.is_empty() {
+        0.0
+    } else {
+        (rot.iter().sum::<f64>() / (n * rot.len() as f64)).sqrt()
+    };
+    let end_effectors: Vec<NamedError> = ees
+        .iter()
+        .zip(&ee_sq)
+        .map(|(&(t, p), s)| NamedError {
+            name: format!(
+                "{}/{}",
+                kin.trees()[t].name(),
+                kin.trees()[t].points()[p].name
+            ),
+            rmse: (s / n).sqrt(),
+            angular: false,
+        })
+        .collect();
+    let ee_rmse_m =
+        (!ees.is_empty()).then(|| (ee_sq.iter().sum::<f64>() / (n * ees.len() as f64)).sqrt());
+    Ok(JointMetrics {
+        joints,
+        joint_rmse_rad,
+        end_effectors,
+        ee_rmse_m,
+        frames,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    //! Bounds: at 80×60 (f = 72.5 px) one pixel spans 16.5 mm at the
+    //! chain's 1.2 m and 24–30 mm at the two arms' 1.7–2.1 m. On ideal depth
+    //! a held track is sub-pixel at the link ends: for a link of length
+    //! ℓ, an angle error θ moves its far end by ℓ·θ, so one pixel at the end
+    //! of the chain's 14 cm links is ≈ 7°; a lost joint drifts by tens of
+    //! degrees within a second (the motion is up to 0.9 rad/s). The bounds
+    //! below are half a pixel's worth or less, far from a lost track.
+    use super::*;
+    use crate::process::JointProcessConfig;
+    use crate::synthetic::{joint_motion, render_depth};
+    use crate::test_scene::{chain, two_arm};
+    use crate::track::ScoringKind;
+
+    fn scene(tree: KinematicTree, frames: usize, seed: u64) -> (RobotScene, Articulated) {
+        let kin = Articulated::new(vec![tree.clone()], JointProcessConfig::default()).unwrap();
+        let q0 = kin.initial_q();
+        let gt = joint_motion(&kin, &q0, frames, 30.0, 0.3, seed);
+        let scene = RobotScene {
+            trees: vec![tree],
+            initial_q: q0,
+            camera: Camera::KINECT_V1,
+            times: (0..frames).map(|i| i as f64 / 30.0).collect(),
+            ground_truth: Some(gt),
+        };
+        (scene, kin)
+    }
+
+    fn run(scene: &RobotScene, kin: &Articulated, cfg: &TrackConfig) -> RobotTrackResult {
+        let gt = scene.ground_truth.clone().unwrap();
+        let cam = scene.camera;
+        let kin = kin.clone();
+        let mut load = move |f: usize| Ok(render_depth(&kin, &gt[f], &cam).unwrap());
+        track_robots(scene, &mut load, cfg, &mut |_, _| {}).unwrap()
+    }
+
+    fn report(name: &str, r: &RobotTrackResult) -> (f64, f64) {
+        let m = r.metrics.as_ref().unwrap();
+        let deg = m.joint_rmse_rad.to_degrees();
+        let mm = m.ee_rmse_m.unwrap() * 1e3;
+        eprintln!(
+            "{name}: joint RMSE {deg:.2}°, end effector {mm:.1} mm, {:.1} ms/frame, {} particles",
+            r.ms_per_frame(),
+            r.particles
+        );
+        (deg, mm)
+    }
+
+    #[test]
+    fn same_seed_same_joints_on_one_and_two_threads() {
+        let (scene, kin) = scene(chain(), 8, 3);
+        let cfg = TrackConfig {
+            evals: 300,
+            seed: 9,
+            ..TrackConfig::default()
+        };
+        let on = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| run(&scene, &kin, &cfg))
+        };
+        let (a, b) = (on(1), on(2));
+        assert_eq!(a.joints, b.joints);
+        // The seed matters (the comparison is not vacuous).
+        let c = run(&scene, &kin, &TrackConfig { seed: 10, ..cfg });
+        assert_ne!(a.joints, c.joints);
+    }
+
+    #[test]
+    fn chain_is_tracked() {
+        let (scene, kin) = scene(chain(), 45, 5);
+        let r = run(&scene, &kin, &TrackConfig::default());
+        let (deg, mm) = report("chain cpf", &r);
+        assert!(deg < 3.0 && mm < 8.0, "{deg}° {mm} mm");
+    }
+
+    /// The arms' links are 20–60 cm long (one pixel at 2 m at the end of a
+    /// 0.3 m link is ≈ 5°), the fingers' 5.5–7 cm (one pixel is ≈ 25°), so
+    /// the fingers are barely resolved at 80×60: arm joints are held to
+    /// 3° (the target) with per-joint blocks (the paper's filter),
+    /// the pooled RMSE with the fingers to 10°, and the palm centres to
+    /// 15 mm (half a pixel), for per-joint and per-limb blocks. Per-limb
+    /// blocks sample 7–8 joints at once (500 particles for 8 dimensions)
+    /// and are expected to be less accurate on the arms, so they are held to
+    /// "tracked" (palms, pooled), not to the 3° target.
+    #[test]
+    fn two_arm_robot_is_tracked() {
+        let (scene, kin) = scene(two_arm(), 30, 7);
+        for blocks in [BlockKind::Coordinate, BlockKind::Limb] {
+            let cfg = TrackConfig {
+                blocks,
+                ..TrackConfig::default()
+            };
+            let r = run(&scene, &kin, &cfg);
+            let (deg, mm) = report(&format!("two_arm cpf {}", blocks.name()), &r);
+            let m = r.metrics.as_ref().unwrap();
+            let arm: Vec<f64> = m
+                .joints
+                .iter()
+                .filter(|j| j.name.contains("_j"))
+                .map(|j| j.rmse.to_degrees())
+                .collect();
+            assert_eq!(arm.len(), 14);
+            let arm_rmse = (arm.iter().map(|v| v * v).sum::<f64>() / 14.0).sqrt();
+            eprintln!("  arm joints {arm_rmse:.2}°: {arm:.1?}");
+            let arm_ok = blocks != BlockKind::Coordinate || arm_rmse < 3.0;
+            assert!(
+                arm_ok && deg < 10.0 && mm < 15.0,
+                "{}: arms {arm_rmse}°, all {deg}°, {mm} mm",
+                blocks.name()
+            );
+        }
+    }
+
+    #[test]
+    fn bad_settings_name_their_field() {
+        let (scene, kin) = scene(chain(), 2, 1);
+        let mut load = |_f: usize| Ok(vec![0.0f32; 640 * 480]);
+        let split = TrackConfig {
+            blocks: BlockKind::Split,
+            ..TrackConfig::default()
+        };
+        let e = track_robots(&scene, &mut load, &split, &mut |_, _| {}).unwrap_err();
+        assert!(e.to_string().starts_with("blocks:"), "{e}");
+        let mut bad = scene.clone();
+        bad.initial_q.pop();
+        let e = track_robots(&bad, &mut load, &TrackConfig::default(), &mut |_, _| {}).unwrap_err();
+        assert!(e.to_string().starts_with("initial joints:"), "{e}");
+        let full = TrackConfig {
+            scoring: ScoringKind::Full,
+            evals: 30,
+            ..TrackConfig::default()
+        };
+        let r = run(&scene, &kin, &full);
+        assert_eq!(r.joints.len(), 2);
+    }
+}
