@@ -19,6 +19,7 @@ use cpf::{CoordinateParticleFilter, equal_budget};
 use depth_render::Camera;
 use nalgebra::Isometry3;
 use robot::KinematicTree;
+use sequence::Sequence;
 
 use crate::articulated::{Articulated, ArticulatedState, JointBlocks};
 use crate::rigid_model::{ModelError, ParticleCache, RigidModel};
@@ -101,6 +102,48 @@ impl RobotTrackResult {
     pub fn ms_per_frame(&self) -> f64 {
         1e3 * self.tracking_seconds / self.joints.len().max(1) as f64
     }
+}
+
+impl RobotScene {
+    /// The robots of `seq`, with their initial joints and ground truth.
+    /// Sequences mixing boxes and robots are not tracked yet (an error
+    /// naming `objects`).
+    pub fn from_sequence(seq: &Sequence) -> Result<Self, TrackError> {
+        if seq.robots().is_empty() {
+            return Err(config_err("robots", "the sequence has no robots"));
+        }
+        if !seq.objects().is_empty() {
+            return Err(config_err(
+                "objects",
+                "sequences with both boxes and robots are not tracked yet",
+            ));
+        }
+        Ok(RobotScene {
+            trees: seq.robots().iter().map(|r| r.tree().clone()).collect(),
+            initial_q: seq
+                .robots()
+                .iter()
+                .flat_map(|r| r.initial_joints().iter().copied())
+                .collect(),
+            camera: *seq.camera(),
+            times: seq.times().to_vec(),
+            ground_truth: seq
+                .ground_truth_joints()
+                .map(|gt| gt.iter().map(|row| row.concat()).collect()),
+        })
+    }
+}
+
+/// Tracks the robots of `seq` ([`RobotScene::from_sequence`],
+/// [`track_robots`] with the sequence's frames).
+pub fn track_robot_sequence(
+    seq: &Sequence,
+    config: &TrackConfig,
+    progress: &mut (dyn FnMut(usize, usize) + Send),
+) -> Result<RobotTrackResult, TrackError> {
+    let scene = RobotScene::from_sequence(seq)?;
+    let mut load = |f: usize| Ok(seq.load_frame(f)?);
+    track_robots(&scene, &mut load, config, progress)
 }
 
 fn config_err(field: &str, reason: impl Into<String>) -> TrackError {
