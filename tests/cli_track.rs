@@ -75,7 +75,7 @@ fn track_writes_poses_metrics_summary_and_overlays() {
     let s: Vec<&str> = summary.lines().collect();
     assert_eq!(
         s[0],
-        "filter,blocks,evals,particles,frames,trans_rmse_mm,rot_rmse_deg,visible_trans_rmse_mm,visible_rot_rmse_deg,lost_share,ms_per_frame"
+        "filter,blocks,evals,particles,frames,trans_rmse_mm,rot_rmse_deg,visible_trans_rmse_mm,visible_rot_rmse_deg,lost_share,ms_per_frame,joint_rmse_deg,ee_rmse_mm"
     );
     let f: Vec<&str> = s[1].split(',').collect();
     assert_eq!(&f[..5], &["cpf", "coordinate", "600", "50", "6"]);

@@ -13,6 +13,7 @@ mod lg_cmd;
 mod render_cmd;
 mod simulate_cmd;
 mod track_cmd;
+mod track_robot_cmd;
 
 /// Real-time multi-object depth tracking with the Coordinate Particle Filter
 /// (Wüthrich et al., ICRA 2015).

@@ -35,6 +35,9 @@ pub enum BlocksArg {
     Object,
     /// Two blocks per box: translation, then rotation.
     Split,
+    /// Robots: one block per limb (each group of the robot file: each arm,
+    /// each hand).
+    Limb,
 }
 
 /// `--renderer`.
@@ -146,6 +149,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             BlocksArg::Coordinate => BlockKind::Coordinate,
             BlocksArg::Object => BlockKind::Object,
             BlocksArg::Split => BlockKind::Split,
+            BlocksArg::Limb => BlockKind::Limb,
         },
         scheme: args.resampling.scheme,
         criterion: args.resampling.resample_when,
@@ -158,6 +162,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         scoring,
         ..TrackConfig::default()
     };
+    if !seq.robots().is_empty() {
+        return crate::track_robot_cmd::run(&args, &seq, &config);
+    }
     // Check the settings before creating anything.
     tracker::track::blocks_and_particles(&config, seq.objects().len()).map_err(flagged)?;
     std::fs::create_dir_all(&args.out)
@@ -230,6 +237,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .filter(|m| m.lost.visible > 0)
             .map(|m| m.lost.share()),
         ms_per_frame: result.ms_per_frame(),
+        joint_rmse_deg: None,
+        ee_rmse_mm: None,
     };
     write_csv(&args.out.join("summary.csv"), [&summary])?;
     if !args.quiet {
@@ -285,7 +294,7 @@ fn scoring(
 
 /// Names the flag in errors about one (`evals: …` becomes `--evals: …`);
 /// every other error is passed on with its causes.
-fn flagged(e: TrackError) -> anyhow::Error {
+pub(crate) fn flagged(e: TrackError) -> anyhow::Error {
     let field = match &e {
         TrackError::Config { field, .. } => field.as_str(),
         TrackError::Renderer(_) => "renderer",
@@ -299,31 +308,35 @@ fn flagged(e: TrackError) -> anyhow::Error {
 }
 
 /// Writes `rows` as CSV to `path` atomically (`csv_io::write_csv`).
-fn write_csv<R: Serialize>(path: &Path, rows: impl IntoIterator<Item = R>) -> anyhow::Result<()> {
+pub(crate) fn write_csv<R: Serialize>(
+    path: &Path,
+    rows: impl IntoIterator<Item = R>,
+) -> anyhow::Result<()> {
     csv_io::write_csv(path, rows).with_context(|| format!("{}: cannot write", path.display()))
 }
 
-/// One row of `poses.csv`: the estimated pose of one object at one frame.
+/// One row of `poses.csv`: the estimated pose of one object (or robot
+/// link) at one frame.
 #[derive(Serialize)]
-struct PoseRow<'a> {
-    frame: usize,
+pub(crate) struct PoseRow<'a> {
+    pub frame: usize,
     #[serde(serialize_with = "csv_io::display")]
-    time: f64,
-    object: &'a str,
+    pub time: f64,
+    pub object: &'a str,
     #[serde(serialize_with = "fixed::<6, _>")]
-    tx: f64,
+    pub tx: f64,
     #[serde(serialize_with = "fixed::<6, _>")]
-    ty: f64,
+    pub ty: f64,
     #[serde(serialize_with = "fixed::<6, _>")]
-    tz: f64,
+    pub tz: f64,
     #[serde(serialize_with = "fixed::<7, _>")]
-    qx: f64,
+    pub qx: f64,
     #[serde(serialize_with = "fixed::<7, _>")]
-    qy: f64,
+    pub qy: f64,
     #[serde(serialize_with = "fixed::<7, _>")]
-    qz: f64,
+    pub qz: f64,
     #[serde(serialize_with = "fixed::<7, _>")]
-    qw: f64,
+    pub qw: f64,
 }
 
 /// One row of `metrics.csv`: one object's RMSE, or `all` objects'; then
@@ -367,26 +380,32 @@ impl<'a> MetricsRow<'a> {
 }
 
 /// The one row of `summary.csv`; the RMSE fields are empty without ground
-/// truth.
+/// truth, the box fields for robots and the joint fields for boxes.
 #[derive(Serialize)]
-struct SummaryRow {
-    filter: &'static str,
-    blocks: &'static str,
-    evals: usize,
-    particles: usize,
-    frames: usize,
+pub(crate) struct SummaryRow {
+    pub filter: &'static str,
+    pub blocks: &'static str,
+    pub evals: usize,
+    pub particles: usize,
+    pub frames: usize,
     #[serde(serialize_with = "opt_fixed::<4, _>")]
-    trans_rmse_mm: Option<f64>,
+    pub trans_rmse_mm: Option<f64>,
     #[serde(serialize_with = "opt_fixed::<4, _>")]
-    rot_rmse_deg: Option<f64>,
+    pub rot_rmse_deg: Option<f64>,
     #[serde(serialize_with = "opt_fixed::<4, _>")]
-    visible_trans_rmse_mm: Option<f64>,
+    pub visible_trans_rmse_mm: Option<f64>,
     #[serde(serialize_with = "opt_fixed::<4, _>")]
-    visible_rot_rmse_deg: Option<f64>,
+    pub visible_rot_rmse_deg: Option<f64>,
     #[serde(serialize_with = "opt_fixed::<4, _>")]
-    lost_share: Option<f64>,
+    pub lost_share: Option<f64>,
     #[serde(serialize_with = "fixed::<3, _>")]
-    ms_per_frame: f64,
+    pub ms_per_frame: f64,
+    /// Robots: RMSE over every rotational joint coordinate and frame.
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    pub joint_rmse_deg: Option<f64>,
+    /// Robots: position RMSE of the end effectors (palm centres).
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    pub ee_rmse_mm: Option<f64>,
 }
 
 fn write_poses(path: &Path, seq: &Sequence, result: &TrackResult) -> anyhow::Result<()> {

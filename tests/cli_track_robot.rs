@@ -1,0 +1,143 @@
+//! `cpf-tracker track` on a robot sequence: the outputs (joints, every
+//! link's pose, joint and end-effector metrics, summary with the joint
+//! columns, overlays), determinism, and bad input failing cleanly.
+//!
+//! The sequence is the two-arm robot (`assets/robots/two_arm.ron`) moving
+//! smoothly ([`tracker::synthetic`]), ideal depth, 8 frames. Accuracy bound:
+//! 8 frames from the true initial joints, palm centres within 15 mm (half
+//! an 80×60 pixel at the arms' 2 m) — a lost arm is centimetres off.
+
+use std::path::{Path, PathBuf};
+
+use sequence::{Sequence, SequenceMeta, SequenceRobot};
+use tracker::articulated::Articulated;
+use tracker::process::JointProcessConfig;
+use tracker::synthetic::{joint_motion, render_depth};
+
+mod common;
+
+use common::{assert_fails_cleanly, read, track};
+
+const FRAMES: usize = 8;
+
+/// Writes the robot sequence into `tmp/seq`.
+fn robot_sequence(tmp: &tempfile::TempDir) -> PathBuf {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/two_arm.ron");
+    let robot = SequenceRobot::from_file("two_arm", &path, None, Vec::new()).unwrap();
+    let q0 = robot.tree().initial_q().to_vec();
+    let robot = robot.with_initial_joints(q0.clone());
+    let kin = Articulated::new(vec![robot.tree().clone()], JointProcessConfig::default()).unwrap();
+    let gt = joint_motion(&kin, &q0, FRAMES, 30.0, 0.3, 3);
+    let cam = depth_render::Camera::KINECT_V1;
+    let depths: Vec<Vec<f32>> = gt
+        .iter()
+        .map(|q| render_depth(&kin, q, &cam).unwrap())
+        .collect();
+    let meta = SequenceMeta {
+        camera: cam,
+        depth_scale: 0.001,
+        objects: Vec::new(),
+        times: (0..FRAMES).map(|i| i as f64 / 30.0).collect(),
+        initial_poses: Vec::new(),
+        ground_truth: None,
+        robots: vec![robot],
+        ground_truth_joints: Some(gt.into_iter().map(|q| vec![q]).collect()),
+    };
+    let dir = tmp.path().join("seq");
+    Sequence::in_memory(meta, &depths)
+        .unwrap()
+        .save(&dir)
+        .unwrap();
+    dir
+}
+
+#[test]
+fn track_writes_joints_link_poses_metrics_summary_and_overlays() {
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = robot_sequence(&tmp);
+    let out = tmp.path().join("out");
+    let o = track(&seq, &out, &["--evals", "600", "--overlay", "--seed", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let joints = read(&out.join("joints.csv"));
+    let lines: Vec<&str> = joints.lines().collect();
+    assert_eq!(lines[0], "frame,time,robot,joint,value");
+    assert_eq!(lines.len(), 1 + FRAMES * 30);
+    assert!(lines[1].starts_with("0,0,two_arm,left_j1,"), "{}", lines[1]);
+
+    let poses = read(&out.join("poses.csv"));
+    let links = 1 + 2 * (8 + 1 + 8); // world, then per side base + 7 links, palm, 8 finger links
+    let pl: Vec<&str> = poses.lines().collect();
+    assert_eq!(pl[0], "frame,time,object,tx,ty,tz,qx,qy,qz,qw");
+    assert_eq!((pl.len() - 1) % FRAMES, 0);
+    assert!(pl.len() - 1 >= FRAMES * links.min(30), "{}", pl.len());
+    assert!(pl[1].starts_with("0,0,two_arm/world,"), "{}", pl[1]);
+
+    let metrics = read(&out.join("metrics.csv"));
+    let ml: Vec<&str> = metrics.lines().collect();
+    assert_eq!(ml[0], "joint,rmse_deg,ee_rmse_mm");
+    assert_eq!(ml.len(), 1 + 30 + 2 + 1);
+    assert!(ml[1].starts_with("two_arm/left_j1,"));
+    assert!(
+        ml[31].starts_with("two_arm/left_palm_centre,,"),
+        "{}",
+        ml[31]
+    );
+    let all: Vec<&str> = ml[33].split(',').collect();
+    assert_eq!(all[0], "all");
+    let ee: f64 = all[2].parse().unwrap();
+    assert!(ee < 15.0, "{ee} mm");
+
+    let summary = read(&out.join("summary.csv"));
+    let s: Vec<&str> = summary.lines().collect();
+    assert_eq!(
+        s[0],
+        "filter,blocks,evals,particles,frames,trans_rmse_mm,rot_rmse_deg,visible_trans_rmse_mm,visible_rot_rmse_deg,lost_share,ms_per_frame,joint_rmse_deg,ee_rmse_mm"
+    );
+    let f: Vec<&str> = s[1].split(',').collect();
+    assert_eq!(
+        &f[..10],
+        &["cpf", "coordinate", "600", "20", "8", "", "", "", "", ""]
+    );
+    assert!(f[11].parse::<f64>().unwrap() >= 0.0);
+    assert_eq!(f[12], all[2]);
+
+    for i in 0..FRAMES {
+        assert!(out.join("overlay").join(format!("{i:06}.png")).exists());
+    }
+
+    // Same seed, same joints; limb blocks run.
+    let out2 = tmp.path().join("out2");
+    let o = track(&seq, &out2, &["--evals", "600", "--seed", "2"]);
+    assert!(o.status.success());
+    assert_eq!(read(&out2.join("joints.csv")), joints);
+    let out3 = tmp.path().join("out3");
+    let o = track(&seq, &out3, &["--evals", "600", "--blocks", "limb"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        read(&out3.join("summary.csv"))
+            .lines()
+            .nth(1)
+            .unwrap()
+            .starts_with("cpf,limb,600,150,")
+    );
+}
+
+#[test]
+fn bad_robot_input_fails_cleanly() {
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = robot_sequence(&tmp);
+    let out = tmp.path().join("out");
+    let o = track(&seq, &out, &["--blocks", "split"]);
+    assert_fails_cleanly(&o, &["--blocks", "robots"], &out);
+
+    // One initial joint value too few.
+    let file = seq.join("sequence.ron");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let start = text.find("initial_joints: [").unwrap() + "initial_joints: [".len();
+    let comma = start + text[start..].find(',').unwrap();
+    let bad = format!("{}{}", &text[..start], &text[comma + 1..]);
+    std::fs::write(&file, bad).unwrap();
+    let o = track(&seq, &out, &[]);
+    assert_fails_cleanly(&o, &["sequence.ron", "robots[0].initial_joints"], &out);
+}
