@@ -66,11 +66,15 @@ fn track_writes_joints_link_poses_metrics_summary_and_overlays() {
     assert!(lines[1].starts_with("0,0,two_arm,left_j1,"), "{}", lines[1]);
 
     let poses = read(&out.join("poses.csv"));
-    let links = 1 + 2 * (8 + 1 + 8); // world, then per side base + 7 links, palm, 8 finger links
+    let two_arm = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/two_arm.ron");
+    let links = SequenceRobot::from_file("two_arm", &two_arm, None, Vec::new())
+        .unwrap()
+        .tree()
+        .links()
+        .len();
     let pl: Vec<&str> = poses.lines().collect();
     assert_eq!(pl[0], "frame,time,object,tx,ty,tz,qx,qy,qz,qw");
-    assert_eq!((pl.len() - 1) % FRAMES, 0);
-    assert!(pl.len() - 1 >= FRAMES * links.min(30), "{}", pl.len());
+    assert_eq!(pl.len(), 1 + FRAMES * links);
     assert!(pl[1].starts_with("0,0,two_arm/world,"), "{}", pl[1]);
 
     let metrics = read(&out.join("metrics.csv"));

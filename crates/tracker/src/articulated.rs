@@ -632,6 +632,32 @@ mod tests {
         assert_eq!(limb.block(2)[0], 3);
     }
 
+    /// What a block moves on the two-arm robot: a finger's outer joint one
+    /// link, its inner joint two, a shoulder the whole arm and hand (and
+    /// nothing of the other arm).
+    #[test]
+    fn a_block_moves_its_joints_subtree() {
+        let tree = two_arm();
+        let j = |n: &str| tree.joint_index(n).unwrap();
+        assert_eq!(tree.joint_subtree(j("left_f1_outer")).len(), 1);
+        assert_eq!(tree.joint_subtree(j("left_f1_inner")).len(), 2);
+        let arm = tree.joint_subtree(j("left_j1"));
+        let names: Vec<&str> = arm.iter().map(|&l| tree.links()[l].name.as_str()).collect();
+        assert!(names.contains(&"left_link7") && names.contains(&"left_f3_outer"));
+        assert!(names.iter().all(|n| n.starts_with("left_")), "{names:?}");
+        // Boxes re-placed per particle and frame by per-joint blocks (one
+        // block per coordinate): Σ over joints of the subtree's boxes.
+        let per_frame: usize = (0..tree.joints().len())
+            .filter(|&k| !tree.joint_coordinates(k).is_empty())
+            .map(|k| tree.joint_subtree_boxes(k).len())
+            .sum();
+        eprintln!(
+            "two_arm: {} boxes; per-joint blocks re-place {per_frame} boxes per particle and frame (12 boxes, per-coordinate blocks: 72)",
+            tree.boxes().len()
+        );
+        assert!(per_frame > 72);
+    }
+
     #[test]
     fn bad_joint_values_are_errors_naming_the_joint() {
         let kin = Articulated::new(vec![chain()], JointProcessConfig::default()).unwrap();

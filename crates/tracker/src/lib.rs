@@ -7,15 +7,25 @@
 //!   (v' = 0.8·v + σ⊙w, pose' = pose + v');
 //! - [`likelihood`]: the robust per-pixel depth likelihood with the
 //!   Rao-Blackwellised occlusion probability per pixel and particle;
-//! - [`rigid_model`]: the [`cpf::Model`] of N boxes, scored along one
+//! - [`kinematics`]: what a particle is made of — [`kinematics::FreeBoxes`]
+//!   (independent boxes, the box experiment) or [`articulated::Articulated`]
+//!   (kinematic trees: robots tracked by their joint coordinates, a Wiener
+//!   process per joint reflected at the limits, forward kinematics posing
+//!   the link boxes);
+//! - [`rigid_model`]: the [`cpf::Model`] `RigidModel<K>` of the boxes of any
+//!   [`kinematics::Kinematics`] `K` (one model for boxes and robots: the
+//!   likelihood, caches and incremental evaluation are shared), scored along one
 //!   [`rigid_model::Scoring`] path chosen when it is built: incremental CPU
 //!   (re-render only what a block moved), full CPU, or a batch renderer
 //!   (every particle rendered in one wgpu batch per block, [`batch`]);
 //! - [`team`] runs the per-block particle loops on spinning threads;
-//! - [`track`]: run a filter over a [`sequence::Sequence`], [`metrics`] to
-//!   score it against ground truth.
+//! - [`track`]: run a filter over a [`sequence::Sequence`] of boxes,
+//!   [`metrics`] to score it against ground truth; [`track_robot`]: the same
+//!   for robots, with joint and end-effector errors; [`synthetic`]: a small
+//!   robot scene for tests and benchmarks.
 //!
-//! Start with [`track::track_sequence`]. Reading and writing sequences is
+//! Start with [`track::track_sequence`] (boxes) or
+//! [`track_robot::track_robot_sequence`] (robots). Reading and writing sequences is
 //! the `sequence` crate's job, simulating them `scene-sim`'s, and the
 //! command line, experiments and plots `cpf-tracker`'s.
 

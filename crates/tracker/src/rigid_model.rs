@@ -1,8 +1,15 @@
 //! The multi-box tracking model as a [`cpf::Model`]: process model, pixel
 //! likelihood with per-particle occlusion, and the incremental evaluation.
 //!
+//! The model is generic over the scene's [`Kinematics`]: what a particle is
+//! and how it moves. `RigidModel` (= `RigidModel<FreeBoxes>`) tracks free
+//! boxes as described below; `RigidModel<`[`crate::articulated::Articulated`]`>`
+//! tracks robots by their joints, with everything from the pixel likelihood
+//! down shared: the scoring sees only each particle's box poses
+//! ([`PosedBoxes`]), and a block's moved boxes are those whose pose changed.
+//!
 //! # State and noise
-//! A particle is a [`RigidState`]: one [`BodyState`] (pose and velocity)
+//! For free boxes a particle is a [`RigidState`]: one [`BodyState`] (pose and velocity)
 //! per box. The noise vector has 6 coordinates per box (x, y, z, rx, ry,
 //! rz), object after object, so per-coordinate CPF blocks are
 //! `Blocks::per_coordinate(6·n)` and per-object blocks `Blocks::grouped(6·n, 6)`.

@@ -2,6 +2,7 @@
 //! its CSVs and plots. [`shard`] holds what they share to spread their cells
 //! over many processes (`--shard K/N`, `--merge`).
 
+pub mod arm;
 pub mod block_order;
 pub mod boxes;
 pub mod consistency;

@@ -4,6 +4,7 @@
 
 use clap::{Parser, Subcommand};
 
+mod arm_cmd;
 mod block_order_cmd;
 mod boxes_cmd;
 mod common;
@@ -47,6 +48,8 @@ enum Experiment {
     Consistency(consistency_cmd::Args),
     /// The paper's open question: does the CPF's block order (and grouping) matter?
     BlockOrder(block_order_cmd::Args),
+    /// Issue 12: PF vs CPF per joint vs CPF per limb on the 30-joint two-arm robot.
+    Arm(arm_cmd::Args),
 }
 
 /// Help and version go to stdout with exit code 0; a flag error prints one
@@ -83,6 +86,7 @@ fn main() {
         Command::Experiment(Experiment::Boxes(a)) => boxes_cmd::run(a),
         Command::Experiment(Experiment::Consistency(a)) => consistency_cmd::run(a),
         Command::Experiment(Experiment::BlockOrder(a)) => block_order_cmd::run(a),
+        Command::Experiment(Experiment::Arm(a)) => arm_cmd::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {}", one_line(&e));

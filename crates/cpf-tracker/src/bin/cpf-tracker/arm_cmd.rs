@@ -1,0 +1,121 @@
+//! `cpf-tracker experiment arm`: PF vs CPF per joint vs CPF per limb on the
+//! 30-joint two-arm robot (see `cpf_tracker::experiments::arm`).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use cpf_tracker::experiments::arm::{ArmConfig, ArmFilter, OUTPUT_FILES, run_arm};
+
+/// Flags of `experiment arm`. The defaults (3 runs × 3 filters, 60 frames)
+/// take a few minutes on 2 cores; `--paper` runs 10 runs of 300 frames.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Seed of the simulated sequence.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Frames of the sequence, at 30 Hz [default: 60; 300 with --paper].
+    #[arg(long)]
+    frames: Option<usize>,
+    /// Tracking runs per filter (run k tracks with seed k) [default: 3; 10
+    /// with --paper].
+    #[arg(long)]
+    runs: Option<usize>,
+    /// The paper's scale: 10 runs of 300 frames.
+    #[arg(long)]
+    paper: bool,
+    /// Likelihood evaluations per frame, shared equally by the blocks.
+    #[arg(long, default_value_t = 2000)]
+    evals: usize,
+    /// Filters, comma-separated: pf, cpf (one block per joint), cpf-limb
+    /// (one block per arm and per hand).
+    #[arg(long, value_delimiter = ',', default_value = "pf,cpf,cpf-limb")]
+    filters: Vec<String>,
+    /// Keep every k-th pixel of the 640×480 depth images.
+    #[arg(long, default_value_t = 8)]
+    downsample: u32,
+    /// Ideal rendered depth instead of the Kinect v1 simulator.
+    #[arg(long)]
+    no_kinect: bool,
+    /// Start over in a directory that holds a run with other parameters.
+    /// Refused with --shard and --merge.
+    #[arg(long)]
+    force: bool,
+    /// Compute only shard K of N of the missing cells (cell i, filters then
+    /// runs from 0, belongs to the shard with i mod N = K-1); writes no
+    /// summary.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Compute nothing: write the summaries from the cells in OUT.
+    #[arg(long)]
+    merge: bool,
+    /// Output directory (resumable): params.ron, cells/, summary.csv,
+    /// summary.md, joint_rmse_over_time.png, per_joint.png.
+    #[arg(long)]
+    out: PathBuf,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+/// Runs the experiment.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let filters = args
+        .filters
+        .iter()
+        .map(|s| {
+            ArmFilter::parse(s.trim()).ok_or_else(|| {
+                anyhow::anyhow!("--filters: unknown filter {s:?} (pf, cpf, cpf-limb)")
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    if args.downsample == 0 {
+        anyhow::bail!("--downsample: must be ≥ 1");
+    }
+    let cfg = ArmConfig {
+        seed: args.seed,
+        frames: args.frames.unwrap_or(if args.paper { 300 } else { 60 }),
+        runs: args.runs.unwrap_or(if args.paper { 10 } else { 3 }),
+        evals: args.evals,
+        downsample: args.downsample,
+        kinect: !args.no_kinect,
+        filters,
+    };
+    if cfg.frames == 0 {
+        anyhow::bail!("--frames: must be ≥ 1");
+    }
+    if cfg.runs == 0 {
+        anyhow::bail!("--runs: must be ≥ 1");
+    }
+    let mode = crate::common::mode(args.shard.as_deref(), args.merge, args.force)?;
+    let bar = crate::common::progress_bar(
+        args.quiet,
+        "arm {bar:40} {pos}/{len} runs {elapsed} (eta {eta})",
+    );
+    let t0 = Instant::now();
+    let cells = {
+        let bar = bar.clone();
+        run_arm(
+            &cfg,
+            &args.out,
+            mode,
+            args.force,
+            &mut move |done, total| {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            },
+        )?
+    };
+    bar.finish_and_clear();
+    if !args.quiet {
+        println!(
+            "arm: {} runs in {:.1} s",
+            cells.len(),
+            t0.elapsed().as_secs_f64()
+        );
+        if mode.summarises() {
+            let paths: Vec<PathBuf> = OUTPUT_FILES.iter().map(|f| args.out.join(f)).collect();
+            crate::common::print_written(&paths);
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,482 @@
+//! The articulated experiment (issue 12): PF vs CPF with one block per
+//! joint vs CPF with one block per limb, at the same likelihood budget,
+//! tracking the 30 joints of the two-arm robot (`assets/robots/two_arm.ron`).
+//!
+//! **The sequence.** One simulated sequence per experiment: the robot's
+//! joints move smoothly from the description's initial values
+//! ([`tracker::synthetic::joint_motion`], amplitude up to 0.3 rad, 0.15–0.5
+//! Hz), the links are rendered at 640×480 in front of a wall
+//! ([`tracker::synthetic::render_depth`]) and, by default, passed through
+//! the Kinect v1 simulator (`kinect-sim` defaults). It is generated in
+//! memory from `--seed` (deterministic), not written to disk.
+//!
+//! **Cells.** One tracking run per (filter, run), in that order (filters in
+//! the order given, runs 0‥N−1); run k tracks with seed k. Each finished
+//! cell is `OUT/cells/<filter>-run<k>.csv` (written atomically), so an
+//! interrupted experiment resumes where it stopped (`OUT/params.ron`
+//! records the parameters, as for `experiment boxes`), and `--shard K/N`,
+//! `--merge` split the cells over processes.
+//!
+//! **Outputs.** `summary.csv`
+//! (`filter,blocks,run,joint_rmse_deg,ee_rmse_mm,ms_per_frame`; joint RMSE
+//! over every joint and frame, end-effector error over both palm centres),
+//! `summary.md` (mean ± sample std over runs), `joint_rmse_over_time.png`
+//! (per-frame RMSE over the 30 joints, mean ± std over runs, per filter),
+//! and `per_joint.png` (each joint's RMSE, mean ± std over runs, per filter;
+//! drawn as points with error bars against the joint index).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use depth_render::Camera;
+use kinect_sim::{KinectConfig, KinectSim};
+use robot::{KinematicTree, RobotDescription};
+use serde::{Deserialize, Serialize};
+use tracker::articulated::Articulated;
+use tracker::process::JointProcessConfig;
+use tracker::synthetic::{joint_motion, render_depth};
+use tracker::track::{BlockKind, FilterKind, TrackConfig, TrackError};
+use tracker::track_robot::{RobotScene, track_robots};
+
+use crate::experiments::shard::Mode;
+use crate::experiments::store::{Record, Store, StoreError, cell_reader, list, write_atomic};
+use crate::plot::{LinePlot, PlotError, Series, line_plot};
+
+/// The files the experiment writes besides its cells.
+pub const OUTPUT_FILES: [&str; 4] = [
+    "summary.csv",
+    "summary.md",
+    "joint_rmse_over_time.png",
+    "per_joint.png",
+];
+
+/// The cell directory.
+const CELLS: &str = "cells";
+
+/// Header of a cell file: one summary line, then one `joint` line per
+/// joint (`joint,<index>,rmse_deg`) and one `frame` line per frame.
+const CELL_HEADER: &str = "kind,index,joint_rmse_deg,ee_rmse_mm,ms_per_frame";
+
+/// A filter of the experiment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ArmFilter {
+    /// The bootstrap PF (2000 particles).
+    Pf,
+    /// CPF, one block per joint (the paper).
+    Cpf,
+    /// CPF, one block per limb (each arm, each hand).
+    CpfLimb,
+}
+
+impl ArmFilter {
+    /// The name in flags and files.
+    pub fn name(self) -> &'static str {
+        match self {
+            ArmFilter::Pf => "pf",
+            ArmFilter::Cpf => "cpf",
+            ArmFilter::CpfLimb => "cpf-limb",
+        }
+    }
+
+    /// Parses a name of [`ArmFilter::name`].
+    pub fn parse(s: &str) -> Option<Self> {
+        [ArmFilter::Pf, ArmFilter::Cpf, ArmFilter::CpfLimb]
+            .into_iter()
+            .find(|f| f.name() == s)
+    }
+
+    fn kinds(self) -> (FilterKind, BlockKind) {
+        match self {
+            ArmFilter::Pf => (FilterKind::Pf, BlockKind::Coordinate),
+            ArmFilter::Cpf => (FilterKind::Cpf, BlockKind::Coordinate),
+            ArmFilter::CpfLimb => (FilterKind::Cpf, BlockKind::Limb),
+        }
+    }
+
+    fn blocks_name(self) -> &'static str {
+        match self {
+            ArmFilter::Pf => "single",
+            ArmFilter::Cpf => "coordinate",
+            ArmFilter::CpfLimb => "limb",
+        }
+    }
+}
+
+/// The experiment's parameters (recorded in `OUT/params.ron`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArmConfig {
+    /// Seed of the simulated sequence.
+    pub seed: u64,
+    /// Frames at 30 Hz.
+    pub frames: usize,
+    /// Tracking runs per filter.
+    pub runs: usize,
+    /// Likelihood evaluations per frame.
+    pub evals: usize,
+    /// Keep every k-th pixel.
+    pub downsample: u32,
+    /// Pass the depth through the Kinect simulator.
+    pub kinect: bool,
+    /// The filters, in cell order.
+    pub filters: Vec<ArmFilter>,
+}
+
+impl Record for ArmConfig {
+    fn fields(&self) -> Vec<(&'static str, String)> {
+        let names: Vec<&str> = self.filters.iter().map(|f| f.name()).collect();
+        vec![
+            ("seed", self.seed.to_string()),
+            ("frames", self.frames.to_string()),
+            ("runs", self.runs.to_string()),
+            ("evals", self.evals.to_string()),
+            ("downsample", self.downsample.to_string()),
+            ("kinect", self.kinect.to_string()),
+            ("filters", list(&names)),
+        ]
+    }
+}
+
+/// Errors of the experiment.
+#[derive(Debug, thiserror::Error)]
+pub enum ArmError {
+    /// A flag out of range.
+    #[error("{field}: {reason}")]
+    Config {
+        /// The flag.
+        field: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The robot description.
+    #[error(transparent)]
+    Robot(#[from] robot::RobotError),
+    /// The Kinect simulator.
+    #[error(transparent)]
+    Kinect(#[from] kinect_sim::KinectError),
+    /// Tracking (or building the model).
+    #[error(transparent)]
+    Track(#[from] TrackError),
+    /// The cell store.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// A plot.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+}
+
+/// One finished cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmCell {
+    /// The filter.
+    pub filter: ArmFilter,
+    /// The run (its tracking seed).
+    pub run: usize,
+    /// RMSE over every joint and frame, degrees.
+    pub joint_rmse_deg: f64,
+    /// Palm-centre position RMSE, mm.
+    pub ee_rmse_mm: f64,
+    /// Tracker time per frame, ms.
+    pub ms_per_frame: f64,
+    /// Each joint's RMSE, degrees.
+    pub per_joint_deg: Vec<f64>,
+    /// Each frame's RMSE over the joints, degrees.
+    pub per_frame_deg: Vec<f64>,
+}
+
+/// The two-arm robot shipped with the workspace.
+pub fn two_arm_tree() -> Result<KinematicTree, robot::RobotError> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/two_arm.ron");
+    let desc = RobotDescription::load(&path)?;
+    KinematicTree::new(&desc)
+}
+
+/// The simulated scene and its (downsample-ready, full-size) depth frames.
+fn simulate(cfg: &ArmConfig) -> Result<(RobotScene, Vec<Vec<f32>>), ArmError> {
+    let tree = two_arm_tree()?;
+    let kin = Articulated::new(vec![tree.clone()], JointProcessConfig::default())
+        .map_err(TrackError::from)?;
+    let q0 = kin.initial_q();
+    let gt = joint_motion(&kin, &q0, cfg.frames, 30.0, 0.3, cfg.seed);
+    let cam = Camera::KINECT_V1;
+    let sim = if cfg.kinect {
+        Some(KinectSim::new(KinectConfig::default(), cam)?)
+    } else {
+        None
+    };
+    let mut frames = Vec::with_capacity(cfg.frames);
+    for (f, q) in gt.iter().enumerate() {
+        let ideal = render_depth(&kin, q, &cam).map_err(TrackError::from)?;
+        frames.push(match &sim {
+            Some(s) => s.simulate(&ideal, cfg.seed, f as u64)?,
+            None => ideal,
+        });
+    }
+    let scene = RobotScene {
+        trees: vec![tree],
+        initial_q: q0,
+        camera: cam,
+        times: (0..cfg.frames).map(|i| i as f64 / 30.0).collect(),
+        ground_truth: Some(gt),
+    };
+    Ok((scene, frames))
+}
+
+/// Per-frame RMSE over every rotational joint, degrees.
+fn per_frame_rmse(est: &[Vec<f64>], gt: &[Vec<f64>]) -> Vec<f64> {
+    est.iter()
+        .zip(gt)
+        .map(|(e, g)| {
+            let s: f64 = e.iter().zip(g).map(|(a, b)| (a - b).powi(2)).sum();
+            (s / e.len().max(1) as f64).sqrt().to_degrees()
+        })
+        .collect()
+}
+
+fn cell_path(out: &Path, f: ArmFilter, run: usize) -> PathBuf {
+    out.join(CELLS).join(format!("{}-run{run}.csv", f.name()))
+}
+
+fn write_cell(path: &Path, c: &ArmCell) -> Result<(), StoreError> {
+    let mut s = format!("{CELL_HEADER}\n");
+    let _ = writeln!(
+        s,
+        "summary,0,{:.6},{:.6},{:.3}",
+        c.joint_rmse_deg, c.ee_rmse_mm, c.ms_per_frame
+    );
+    for (j, v) in c.per_joint_deg.iter().enumerate() {
+        let _ = writeln!(s, "joint,{j},{v:.6},,");
+    }
+    for (f, v) in c.per_frame_deg.iter().enumerate() {
+        let _ = writeln!(s, "frame,{f},{v:.6},,");
+    }
+    write_atomic(path, s.as_bytes())
+}
+
+fn bad_cell(path: &Path, reason: impl Into<String>) -> StoreError {
+    StoreError::Cell {
+        path: path.to_path_buf(),
+        reason: reason.into(),
+        source: None,
+    }
+}
+
+fn read_cell(path: &Path, f: ArmFilter, run: usize) -> Result<Option<ArmCell>, StoreError> {
+    let bytes = match std::fs::read(path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(crate::experiments::store::io_err(path)(e)),
+    };
+    let mut reader = cell_reader(path, &bytes, CELL_HEADER)?;
+    let mut cell = ArmCell {
+        filter: f,
+        run,
+        joint_rmse_deg: f64::NAN,
+        ee_rmse_mm: f64::NAN,
+        ms_per_frame: f64::NAN,
+        per_joint_deg: Vec::new(),
+        per_frame_deg: Vec::new(),
+    };
+    let num = |s: &str| -> Result<f64, StoreError> {
+        s.parse::<f64>()
+            .map_err(|_| bad_cell(path, format!("{s:?} is not a number")))
+    };
+    for rec in reader.records() {
+        let rec = rec.map_err(|e| bad_cell(path, e.to_string()))?;
+        match rec.get(0) {
+            Some("summary") => {
+                cell.joint_rmse_deg = num(&rec[2])?;
+                cell.ee_rmse_mm = num(&rec[3])?;
+                cell.ms_per_frame = num(&rec[4])?;
+            }
+            Some("joint") => cell.per_joint_deg.push(num(&rec[2])?),
+            Some("frame") => cell.per_frame_deg.push(num(&rec[2])?),
+            other => return Err(bad_cell(path, format!("unknown row kind {other:?}"))),
+        }
+    }
+    if cell.joint_rmse_deg.is_nan() {
+        return Err(bad_cell(path, "has no summary row"));
+    }
+    Ok(Some(cell))
+}
+
+/// Runs the experiment into `out` (see the module docs): computes the
+/// missing cells `mode` asks for, then (unless a shard) writes the
+/// summaries. `progress(done, total)` after each cell.
+pub fn run_arm(
+    cfg: &ArmConfig,
+    out: &Path,
+    mode: Mode,
+    force: bool,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Vec<ArmCell>, ArmError> {
+    if cfg.runs == 0 || cfg.frames == 0 || cfg.filters.is_empty() {
+        return Err(ArmError::Config {
+            field: "runs",
+            reason: "runs, frames and filters must not be empty".into(),
+        });
+    }
+    let store = Store {
+        dir: out,
+        experiment: "arm",
+        leftovers: &[CELLS],
+        outputs: &OUTPUT_FILES,
+    };
+    store.prepare(cfg, force)?;
+    std::fs::create_dir_all(out.join(CELLS))
+        .map_err(crate::experiments::store::io_err(&out.join(CELLS)))?;
+    let cells: Vec<(ArmFilter, usize)> = cfg
+        .filters
+        .iter()
+        .flat_map(|&f| (0..cfg.runs).map(move |r| (f, r)))
+        .collect();
+    let mut sim: Option<(RobotScene, Vec<Vec<f32>>)> = None;
+    let mut done = Vec::new();
+    for (i, &(f, run)) in cells.iter().enumerate() {
+        let path = cell_path(out, f, run);
+        if let Some(c) = read_cell(&path, f, run)? {
+            done.push(c);
+        } else if mode.computes(i) {
+            if sim.is_none() {
+                sim = Some(simulate(cfg)?);
+            }
+            let (scene, frames) = sim.as_ref().expect("simulated above");
+            let (filter, blocks) = f.kinds();
+            let tc = TrackConfig {
+                filter,
+                blocks,
+                evals: cfg.evals,
+                downsample: cfg.downsample,
+                seed: run as u64,
+                ..TrackConfig::default()
+            };
+            let mut load = |k: usize| Ok(frames[k].clone());
+            let r = track_robots(scene, &mut load, &tc, &mut |_, _| {})?;
+            let m = r.metrics.as_ref().expect("the scene has ground truth");
+            let gt = scene.ground_truth.as_ref().expect("ground truth");
+            let c = ArmCell {
+                filter: f,
+                run,
+                joint_rmse_deg: m.joint_rmse_rad.to_degrees(),
+                ee_rmse_mm: m.ee_rmse_m.unwrap_or(f64::NAN) * 1e3,
+                ms_per_frame: r.ms_per_frame(),
+                per_joint_deg: m.joints.iter().map(|j| j.rmse.to_degrees()).collect(),
+                per_frame_deg: per_frame_rmse(&r.joints, gt),
+            };
+            write_cell(&path, &c)?;
+            done.push(c);
+        }
+        progress(i + 1, cells.len());
+    }
+    if mode.summarises() {
+        if done.len() != cells.len() {
+            return Err(ArmError::Config {
+                field: "merge",
+                reason: format!(
+                    "{} of the {} cells are missing",
+                    cells.len() - done.len(),
+                    cells.len()
+                ),
+            });
+        }
+        write_summaries(cfg, out, &done)?;
+    }
+    Ok(done)
+}
+
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let s = if v.len() > 1 {
+        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        0.0
+    };
+    (m, s)
+}
+
+fn write_summaries(cfg: &ArmConfig, out: &Path, cells: &[ArmCell]) -> Result<(), ArmError> {
+    let mut csv = String::from("filter,blocks,run,joint_rmse_deg,ee_rmse_mm,ms_per_frame\n");
+    for c in cells {
+        let _ = writeln!(
+            csv,
+            "{},{},{},{:.4},{:.4},{:.3}",
+            c.filter.name(),
+            c.filter.blocks_name(),
+            c.run,
+            c.joint_rmse_deg,
+            c.ee_rmse_mm,
+            c.ms_per_frame
+        );
+    }
+    let mut md = format!(
+        "Two-arm robot, 30 joints, {} frames, {} runs, {} evaluations per frame, {}×{} observations{}; mean ± sample std over runs.\n\n| filter | blocks | joint RMSE (deg) | end effector RMSE (mm) | ms/frame |\n|---|---|---:|---:|---:|\n",
+        cfg.frames,
+        cfg.runs,
+        cfg.evals,
+        640u32.div_ceil(cfg.downsample),
+        480u32.div_ceil(cfg.downsample),
+        if cfg.kinect {
+            ", Kinect simulator"
+        } else {
+            ", ideal depth"
+        }
+    );
+    let mut over_time = Vec::new();
+    let mut per_joint = Vec::new();
+    for &f in &cfg.filters {
+        let mine: Vec<&ArmCell> = cells.iter().filter(|c| c.filter == f).collect();
+        let col =
+            |g: &dyn Fn(&ArmCell) -> f64| mean_std(&mine.iter().map(|c| g(c)).collect::<Vec<_>>());
+        let (j, js) = col(&|c| c.joint_rmse_deg);
+        let (e, es) = col(&|c| c.ee_rmse_mm);
+        let (t, _) = col(&|c| c.ms_per_frame);
+        let _ = writeln!(
+            md,
+            "| {} | {} | {j:.2} ± {js:.2} | {e:.2} ± {es:.2} | {t:.1} |",
+            f.name(),
+            f.blocks_name()
+        );
+        let series = |get: &dyn Fn(&ArmCell) -> &Vec<f64>| {
+            let n = mine.first().map_or(0, |c| get(c).len());
+            let (m, s): (Vec<f64>, Vec<f64>) = (0..n)
+                .map(|k| mean_std(&mine.iter().map(|c| get(c)[k]).collect::<Vec<_>>()))
+                .unzip();
+            Series {
+                name: f.name().to_string(),
+                mean: m,
+                std: Some(s),
+            }
+        };
+        over_time.push(series(&|c| &c.per_frame_deg));
+        per_joint.push(series(&|c| &c.per_joint_deg));
+    }
+    write_atomic(&out.join("summary.csv"), csv.as_bytes())?;
+    write_atomic(&out.join("summary.md"), md.as_bytes())?;
+    line_plot(
+        &out.join("joint_rmse_over_time.png"),
+        &LinePlot {
+            title: "Joint RMSE over time (30 joints, mean ± std over runs)".into(),
+            x_label: "frame".into(),
+            y_label: "joint RMSE (deg)".into(),
+            x: (0..cfg.frames).map(|f| f as f64).collect(),
+            log_x: false,
+            series: over_time,
+        },
+        (900, 500),
+    )?;
+    line_plot(
+        &out.join("per_joint.png"),
+        &LinePlot {
+            title:
+                "RMSE per joint (0–6 left arm, 7–14 left hand, 15–21 right arm, 22–29 right hand)"
+                    .into(),
+            x_label: "joint index".into(),
+            y_label: "RMSE (deg)".into(),
+            x: (0..30).map(|j| j as f64).collect(),
+            log_x: false,
+            series: per_joint,
+        },
+        (900, 500),
+    )?;
+    Ok(())
+}

@@ -1,0 +1,76 @@
+//! `cpf-tracker experiment arm` at a tiny scale: the schema of every
+//! output, determinism of the accuracy columns, resuming (finished cells are
+//! not recomputed) and a changed parameter refused without --force.
+
+use std::path::Path;
+use std::process::Output;
+
+mod common;
+
+use common::{ok, read, without_last_column};
+
+fn arm(args: &[&str], out: &Path) -> Output {
+    common::experiment("arm", args, out)
+}
+
+const TINY: [&str; 8] = [
+    "--runs",
+    "2",
+    "--frames",
+    "3",
+    "--evals",
+    "300",
+    "--no-kinect",
+    "-q",
+];
+
+#[test]
+fn tiny_arm_experiment_writes_its_outputs_and_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("arm");
+    ok(&arm(&TINY, &out));
+    let summary = read(&out.join("summary.csv"));
+    let lines: Vec<&str> = summary.lines().collect();
+    assert_eq!(
+        lines[0],
+        "filter,blocks,run,joint_rmse_deg,ee_rmse_mm,ms_per_frame"
+    );
+    assert_eq!(lines.len(), 1 + 3 * 2);
+    assert!(lines[1].starts_with("pf,single,0,"));
+    assert!(lines[3].starts_with("cpf,coordinate,0,"));
+    assert!(lines[5].starts_with("cpf-limb,limb,0,"));
+    for l in &lines[1..] {
+        let f: Vec<f64> = l.split(',').skip(3).map(|v| v.parse().unwrap()).collect();
+        assert!(f.iter().all(|v| v.is_finite() && *v >= 0.0), "{l}");
+    }
+    let md = read(&out.join("summary.md"));
+    assert!(md.contains("| cpf-limb | limb |"), "{md}");
+    for png in ["joint_rmse_over_time.png", "per_joint.png"] {
+        assert!(out.join(png).exists(), "{png}");
+    }
+
+    // Resume: every cell is there, nothing is recomputed (same files).
+    let cell = out.join("cells").join("cpf-run1.csv");
+    let before = read(&cell);
+    std::fs::remove_file(out.join("summary.csv")).unwrap();
+    ok(&arm(&TINY, &out));
+    assert_eq!(read(&cell), before);
+    assert_eq!(read(&out.join("summary.csv")), summary);
+
+    // Same parameters in a new directory: same accuracy (timing aside).
+    let out2 = tmp.path().join("arm2");
+    ok(&arm(&TINY, &out2));
+    assert_eq!(
+        without_last_column(&read(&out2.join("summary.csv")), ','),
+        without_last_column(&summary, ',')
+    );
+
+    // Other parameters without --force: refused, naming the field.
+    let mut other = TINY.to_vec();
+    other[3] = "4";
+    let o = arm(&other, &out);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("frames"), "{err}");
+    ok(&arm(&[other.as_slice(), &["--force"]].concat(), &out));
+}
