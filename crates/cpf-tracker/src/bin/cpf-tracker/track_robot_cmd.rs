@@ -133,7 +133,7 @@ pub fn run(args: &Args, seq: &Sequence, config: &TrackConfig) -> anyhow::Result<
             _ => String::from("no ground truth"),
         };
         println!(
-            "tracked {} frames of {} robots ({} joint coordinates) with {} particles, {} blocks ({} likelihood, {}): {acc}, {:.2} ms/frame -> {}",
+            "tracked {} frames of {} robot(s) ({} joint coordinates) with {} particles, {} blocks ({} likelihood, {}): {acc}, {:.2} ms/frame -> {}",
             result.joints.len(),
             seq.robots().len(),
             result.joints.first().map_or(0, |q| q.len()),
