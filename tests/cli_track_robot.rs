@@ -145,3 +145,30 @@ fn bad_robot_input_fails_cleanly() {
     let o = track(&seq, &out, &[]);
     assert_fails_cleanly(&o, &["sequence.ron", "robots[0].initial_joints"], &out);
 }
+
+/// The simulator's robot sequences are what `track` reads: simulate a few
+/// frames with `simulate --robot`, track them, get every output.
+#[test]
+fn simulated_robot_sequences_are_tracked() {
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = tmp.path().join("sim");
+    let desc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/two_arm.ron");
+    let o = common::bin()
+        .args(["simulate", "--frames", "4", "--quiet", "--robot"])
+        .arg(&desc)
+        .arg("--out")
+        .arg(&seq)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = tmp.path().join("out");
+    let o = track(&seq, &out, &["--evals", "300", "-q"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(read(&out.join("joints.csv")).lines().count(), 1 + 4 * 30);
+    let summary = read(&out.join("summary.csv"));
+    let f: Vec<&str> = summary.lines().nth(1).unwrap().split(',').collect();
+    assert!(
+        f[11].parse::<f64>().is_ok() && f[12].parse::<f64>().is_ok(),
+        "{summary}"
+    );
+}
