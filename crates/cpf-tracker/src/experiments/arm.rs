@@ -2,13 +2,13 @@
 //! joint vs CPF with one block per limb, at the same likelihood budget,
 //! tracking the 30 joints of the two-arm robot (`assets/robots/two_arm.ron`).
 //!
-//! **The sequence.** One simulated sequence per experiment: the robot's
-//! joints move smoothly from the description's initial values
-//! ([`tracker::synthetic::joint_motion`], amplitude up to 0.3 rad, 0.15–0.5
-//! Hz), the links are rendered at 640×480 in front of a wall
-//! ([`tracker::synthetic::render_depth`]) and, by default, passed through
-//! the Kinect v1 simulator (`kinect-sim` defaults). It is generated in
-//! memory from `--seed` (deterministic), not written to disk.
+//! **The sequence.** One simulated sequence per experiment: the
+//! simulator's robot sequence (`scene_sim::robot_scene`, what `cpf-tracker
+//! simulate --robot assets/robots/two_arm.ron --seed S` writes, with its
+//! defaults: sinusoid joint motion within the limits, arm joints up to
+//! 90°/s, finger flexion up to 180°/s, the arms crossing, wall and table,
+//! 640×480, Kinect v1 model unless `--no-kinect`), generated in memory from
+//! `--seed` (deterministic), not written to disk.
 //!
 //! **Cells.** One tracking run per (filter, run), in that order (filters in
 //! the order given, runs 0‥N−1); run k tracks with seed k. Each finished
@@ -28,15 +28,11 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use depth_render::Camera;
-use kinect_sim::{KinectConfig, KinectSim};
-use robot::{KinematicTree, RobotDescription};
+use scene_sim::robot_scene::{RobotSimConfig, simulate_robot_in_memory};
+use sequence::{Sequence, SequenceRobot};
 use serde::{Deserialize, Serialize};
-use tracker::articulated::Articulated;
-use tracker::process::JointProcessConfig;
-use tracker::synthetic::{joint_motion, render_depth};
 use tracker::track::{BlockKind, FilterKind, TrackConfig, TrackError};
-use tracker::track_robot::{RobotScene, track_robots};
+use tracker::track_robot::track_robot_sequence;
 
 use crate::experiments::shard::Mode;
 use crate::experiments::store::{Record, Store, StoreError, cell_reader, list, write_atomic};
@@ -150,9 +146,9 @@ pub enum ArmError {
     /// The robot description.
     #[error(transparent)]
     Robot(#[from] robot::RobotError),
-    /// The Kinect simulator.
+    /// The simulator.
     #[error(transparent)]
-    Kinect(#[from] kinect_sim::KinectError),
+    Sim(#[from] scene_sim::SimError),
     /// Tracking (or building the model).
     #[error(transparent)]
     Track(#[from] TrackError),
@@ -184,41 +180,24 @@ pub struct ArmCell {
 }
 
 /// The two-arm robot shipped with the workspace.
-pub fn two_arm_tree() -> Result<KinematicTree, robot::RobotError> {
+pub fn two_arm() -> Result<SequenceRobot, robot::RobotError> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/two_arm.ron");
-    let desc = RobotDescription::load(&path)?;
-    KinematicTree::new(&desc)
+    SequenceRobot::from_file("two_arm", &path, None, Vec::new())
 }
 
-/// The simulated scene and its (downsample-ready, full-size) depth frames.
-fn simulate(cfg: &ArmConfig) -> Result<(RobotScene, Vec<Vec<f32>>), ArmError> {
-    let tree = two_arm_tree()?;
-    let kin = Articulated::new(vec![tree.clone()], JointProcessConfig::default())
-        .map_err(TrackError::from)?;
-    let q0 = kin.initial_q();
-    let gt = joint_motion(&kin, &q0, cfg.frames, 30.0, 0.3, cfg.seed);
-    let cam = Camera::KINECT_V1;
-    let sim = if cfg.kinect {
-        Some(KinectSim::new(KinectConfig::default(), cam)?)
-    } else {
-        None
+/// The simulated sequence of `cfg` (the simulator's defaults otherwise).
+fn simulate(cfg: &ArmConfig) -> Result<Sequence, ArmError> {
+    let sim = RobotSimConfig {
+        frames: cfg.frames,
+        seed: cfg.seed,
+        kinect: if cfg.kinect {
+            RobotSimConfig::default().kinect
+        } else {
+            None
+        },
+        ..RobotSimConfig::default()
     };
-    let mut frames = Vec::with_capacity(cfg.frames);
-    for (f, q) in gt.iter().enumerate() {
-        let ideal = render_depth(&kin, q, &cam).map_err(TrackError::from)?;
-        frames.push(match &sim {
-            Some(s) => s.simulate(&ideal, cfg.seed, f as u64)?,
-            None => ideal,
-        });
-    }
-    let scene = RobotScene {
-        trees: vec![tree],
-        initial_q: q0,
-        camera: cam,
-        times: (0..cfg.frames).map(|i| i as f64 / 30.0).collect(),
-        ground_truth: Some(gt),
-    };
-    Ok((scene, frames))
+    Ok(simulate_robot_in_memory(&sim, &two_arm()?, &|_, _| {})?)
 }
 
 /// Per-frame RMSE over every rotational joint, degrees.
@@ -329,7 +308,7 @@ pub fn run_arm(
         .iter()
         .flat_map(|&f| (0..cfg.runs).map(move |r| (f, r)))
         .collect();
-    let mut sim: Option<(RobotScene, Vec<Vec<f32>>)> = None;
+    let mut sim: Option<Sequence> = None;
     let mut done = Vec::new();
     for (i, &(f, run)) in cells.iter().enumerate() {
         let path = cell_path(out, f, run);
@@ -339,7 +318,7 @@ pub fn run_arm(
             if sim.is_none() {
                 sim = Some(simulate(cfg)?);
             }
-            let (scene, frames) = sim.as_ref().expect("simulated above");
+            let seq = sim.as_ref().expect("simulated above");
             let (filter, blocks) = f.kinds();
             let tc = TrackConfig {
                 filter,
@@ -349,10 +328,14 @@ pub fn run_arm(
                 seed: run as u64,
                 ..TrackConfig::default()
             };
-            let mut load = |k: usize| Ok(frames[k].clone());
-            let r = track_robots(scene, &mut load, &tc, &mut |_, _| {})?;
+            let r = track_robot_sequence(seq, &tc, &mut |_, _| {})?;
             let m = r.metrics.as_ref().expect("the scene has ground truth");
-            let gt = scene.ground_truth.as_ref().expect("ground truth");
+            let gt: Vec<Vec<f64>> = seq
+                .ground_truth_joints()
+                .expect("ground truth")
+                .iter()
+                .map(|row| row.concat())
+                .collect();
             let c = ArmCell {
                 filter: f,
                 run,
@@ -360,7 +343,7 @@ pub fn run_arm(
                 ee_rmse_mm: m.ee_rmse_m.unwrap_or(f64::NAN) * 1e3,
                 ms_per_frame: r.ms_per_frame(),
                 per_joint_deg: m.joints.iter().map(|j| j.rmse.to_degrees()).collect(),
-                per_frame_deg: per_frame_rmse(&r.joints, gt),
+                per_frame_deg: per_frame_rmse(&r.joints, &gt),
             };
             write_cell(&path, &c)?;
             done.push(c);
@@ -416,9 +399,9 @@ fn write_summaries(cfg: &ArmConfig, out: &Path, cells: &[ArmCell]) -> Result<(),
         640u32.div_ceil(cfg.downsample),
         480u32.div_ceil(cfg.downsample),
         if cfg.kinect {
-            ", Kinect simulator"
+            ", the simulator's robot sequence with the Kinect model"
         } else {
-            ", ideal depth"
+            ", the simulator's robot sequence, ideal depth"
         }
     );
     let mut over_time = Vec::new();
