@@ -3,6 +3,7 @@
 //! over many processes (`--shard K/N`, `--merge`).
 
 pub mod ablation;
+pub mod arm;
 pub mod block_order;
 pub mod boxes;
 pub mod consistency;

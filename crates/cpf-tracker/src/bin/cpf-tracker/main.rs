@@ -5,6 +5,7 @@
 use clap::{Parser, Subcommand};
 
 mod ablation_cmd;
+mod arm_cmd;
 mod block_order_cmd;
 mod boxes_cmd;
 mod common;
@@ -14,6 +15,7 @@ mod lg_cmd;
 mod render_cmd;
 mod simulate_cmd;
 mod track_cmd;
+mod track_robot_cmd;
 
 /// Real-time multi-object depth tracking with the Coordinate Particle Filter
 /// (Wüthrich et al., ICRA 2015).
@@ -49,6 +51,8 @@ enum Experiment {
     BlockOrder(block_order_cmd::Args),
     /// Which knobs matter: resampling, process model, occlusion chain, on the default and the harder scenes.
     Ablation(ablation_cmd::Args),
+    /// Issue 12: PF vs CPF per joint vs CPF per limb on the 30-joint two-arm robot.
+    Arm(arm_cmd::Args),
 }
 
 /// Help and version go to stdout with exit code 0; a flag error prints one
@@ -95,6 +99,7 @@ fn main() {
         Command::Experiment(Experiment::Consistency(a)) => consistency_cmd::run(a),
         Command::Experiment(Experiment::BlockOrder(a)) => block_order_cmd::run(a),
         Command::Experiment(Experiment::Ablation(a)) => ablation_cmd::run(a),
+        Command::Experiment(Experiment::Arm(a)) => arm_cmd::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {}", one_line(&e));

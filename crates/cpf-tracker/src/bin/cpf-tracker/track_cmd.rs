@@ -36,6 +36,9 @@ pub enum BlocksArg {
     Object,
     /// Two blocks per box: translation, then rotation.
     Split,
+    /// Robots: one block per limb (each group of the robot file: each arm,
+    /// each hand).
+    Limb,
 }
 
 /// `--renderer`.
@@ -167,6 +170,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             BlocksArg::Coordinate => BlockKind::Coordinate,
             BlocksArg::Object => BlockKind::Object,
             BlocksArg::Split => BlockKind::Split,
+            BlocksArg::Limb => BlockKind::Limb,
         },
         scheme: args.resampling.scheme_or(base.scheme),
         criterion: args.resampling.criterion_or(base.criterion),
@@ -181,6 +185,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         recovery: args.recovery.config(),
         ..base
     };
+    if !seq.robots().is_empty() {
+        return crate::track_robot_cmd::run(&args, &seq, &config);
+    }
     // Check the settings before creating anything.
     tracker::track::blocks_and_particles(&config, seq.objects().len()).map_err(flagged)?;
     std::fs::create_dir_all(&args.out)
@@ -253,6 +260,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .filter(|m| m.lost.visible > 0)
             .map(|m| m.lost.share()),
         ms_per_frame: result.ms_per_frame(),
+        joint_rmse_deg: None,
+        ee_rmse_mm: None,
     };
     write_csv(&args.out.join("summary.csv"), [&summary])?;
     if !args.quiet {
@@ -308,7 +317,7 @@ fn scoring(
 
 /// Names the flag in errors about one (`evals: …` becomes `--evals: …`);
 /// every other error is passed on with its causes.
-fn flagged(e: TrackError) -> anyhow::Error {
+pub(crate) fn flagged(e: TrackError) -> anyhow::Error {
     let field = match &e {
         TrackError::Config { field, .. } => field.as_str(),
         TrackError::Renderer(_) => "renderer",
@@ -324,37 +333,42 @@ fn flagged(e: TrackError) -> anyhow::Error {
 }
 
 /// Writes `rows` as CSV to `path` atomically (`csv_io::write_csv`).
-fn write_csv<R: Serialize>(path: &Path, rows: impl IntoIterator<Item = R>) -> anyhow::Result<()> {
+pub(crate) fn write_csv<R: Serialize>(
+    path: &Path,
+    rows: impl IntoIterator<Item = R>,
+) -> anyhow::Result<()> {
     csv_io::write_csv(path, rows).with_context(|| format!("{}: cannot write", path.display()))
 }
 
-/// One row of `poses.csv`: the estimated pose of one object at one frame.
+/// One row of `poses.csv`: the estimated pose of one object (or robot
+/// link) at one frame.
 #[derive(Serialize)]
-struct PoseRow<'a> {
-    frame: usize,
+pub(crate) struct PoseRow<'a> {
+    pub frame: usize,
     #[serde(serialize_with = "csv_io::display")]
-    time: f64,
-    object: &'a str,
+    pub time: f64,
+    pub object: &'a str,
     #[serde(serialize_with = "fixed::<6, _>")]
-    tx: f64,
+    pub tx: f64,
     #[serde(serialize_with = "fixed::<6, _>")]
-    ty: f64,
+    pub ty: f64,
     #[serde(serialize_with = "fixed::<6, _>")]
-    tz: f64,
+    pub tz: f64,
     #[serde(serialize_with = "fixed::<7, _>")]
-    qx: f64,
+    pub qx: f64,
     #[serde(serialize_with = "fixed::<7, _>")]
-    qy: f64,
+    pub qy: f64,
     #[serde(serialize_with = "fixed::<7, _>")]
-    qz: f64,
+    pub qz: f64,
     #[serde(serialize_with = "fixed::<7, _>")]
-    qw: f64,
+    pub qw: f64,
     /// Agreeing over agreeing plus seen-through pixels of the estimate
-    /// (`tracker::recovery`); empty when too few were unoccluded.
+    /// (`tracker::recovery`); empty when too few were unoccluded, and for
+    /// robot links (no detection for robots yet).
     #[serde(serialize_with = "opt_fixed::<4, _>")]
-    confidence: Option<f64>,
-    /// 1 while the box is declared lost, else 0.
-    lost: u8,
+    pub confidence: Option<f64>,
+    /// 1 while the box is declared lost, else 0 (always 0 for robot links).
+    pub lost: u8,
 }
 
 /// One row of `metrics.csv`: one object's RMSE, or `all` objects'; then
@@ -398,26 +412,32 @@ impl<'a> MetricsRow<'a> {
 }
 
 /// The one row of `summary.csv`; the RMSE fields are empty without ground
-/// truth.
+/// truth, the box fields for robots and the joint fields for boxes.
 #[derive(Serialize)]
-struct SummaryRow {
-    filter: &'static str,
-    blocks: &'static str,
-    evals: usize,
-    particles: usize,
-    frames: usize,
+pub(crate) struct SummaryRow {
+    pub filter: &'static str,
+    pub blocks: &'static str,
+    pub evals: usize,
+    pub particles: usize,
+    pub frames: usize,
     #[serde(serialize_with = "opt_fixed::<4, _>")]
-    trans_rmse_mm: Option<f64>,
+    pub trans_rmse_mm: Option<f64>,
     #[serde(serialize_with = "opt_fixed::<4, _>")]
-    rot_rmse_deg: Option<f64>,
+    pub rot_rmse_deg: Option<f64>,
     #[serde(serialize_with = "opt_fixed::<4, _>")]
-    visible_trans_rmse_mm: Option<f64>,
+    pub visible_trans_rmse_mm: Option<f64>,
     #[serde(serialize_with = "opt_fixed::<4, _>")]
-    visible_rot_rmse_deg: Option<f64>,
+    pub visible_rot_rmse_deg: Option<f64>,
     #[serde(serialize_with = "opt_fixed::<4, _>")]
-    lost_share: Option<f64>,
+    pub lost_share: Option<f64>,
     #[serde(serialize_with = "fixed::<3, _>")]
-    ms_per_frame: f64,
+    pub ms_per_frame: f64,
+    /// Robots: RMSE over every rotational joint coordinate and frame.
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    pub joint_rmse_deg: Option<f64>,
+    /// Robots: position RMSE of the end effectors (palm centres).
+    #[serde(serialize_with = "opt_fixed::<4, _>")]
+    pub ee_rmse_mm: Option<f64>,
 }
 
 fn write_poses(path: &Path, seq: &Sequence, result: &TrackResult) -> anyhow::Result<()> {
