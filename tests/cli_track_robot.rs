@@ -73,7 +73,13 @@ fn track_writes_joints_link_poses_metrics_summary_and_overlays() {
         .links()
         .len();
     let pl: Vec<&str> = poses.lines().collect();
-    assert_eq!(pl[0], "frame,time,object,tx,ty,tz,qx,qy,qz,qw");
+    // The box schema; lost-track detection is for boxes, so a link's
+    // confidence and lost flag are empty.
+    assert_eq!(
+        pl[0],
+        "frame,time,object,tx,ty,tz,qx,qy,qz,qw,confidence,lost"
+    );
+    assert!(pl[1].ends_with(",,"), "{}", pl[1]);
     assert_eq!(pl.len(), 1 + FRAMES * links);
     assert!(pl[1].starts_with("0,0,two_arm/world,"), "{}", pl[1]);
 

@@ -28,6 +28,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use cpf::{Criterion, Scheme};
 use scene_sim::robot_scene::{RobotSimConfig, simulate_robot_in_memory};
 use sequence::{Sequence, SequenceRobot};
 use serde::{Deserialize, Serialize};
@@ -115,6 +116,41 @@ pub struct ArmConfig {
     pub kinect: bool,
     /// The filters, in cell order.
     pub filters: Vec<ArmFilter>,
+    /// Resampling scheme of every filter (absent in older records: the
+    /// multinomial they were made with).
+    #[serde(with = "as_text", default = "authors_scheme")]
+    pub scheme: Scheme,
+    /// When every filter resamples after a block (absent in older records:
+    /// kl:2).
+    #[serde(with = "as_text", default = "authors_criterion")]
+    pub criterion: Criterion,
+}
+
+fn authors_scheme() -> Scheme {
+    Scheme::Multinomial
+}
+
+fn authors_criterion() -> Criterion {
+    Criterion::KlAbove(2.0)
+}
+
+/// (De)serialises a value as its `Display` / `FromStr` text.
+mod as_text {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<T: std::fmt::Display, S: Serializer>(v: &T, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&v.to_string())
+    }
+
+    pub fn deserialize<'de, T, D>(d: D) -> Result<T, D::Error>
+    where
+        T: std::str::FromStr,
+        T::Err: std::fmt::Display,
+        D: Deserializer<'de>,
+    {
+        let text = String::deserialize(d)?;
+        text.parse().map_err(serde::de::Error::custom)
+    }
 }
 
 impl Record for ArmConfig {
@@ -128,6 +164,8 @@ impl Record for ArmConfig {
             ("downsample", self.downsample.to_string()),
             ("kinect", self.kinect.to_string()),
             ("filters", list(&names)),
+            ("scheme", self.scheme.to_string()),
+            ("resample-when", self.criterion.to_string()),
         ]
     }
 }
@@ -326,6 +364,8 @@ pub fn run_arm(
                 evals: cfg.evals,
                 downsample: cfg.downsample,
                 seed: run as u64,
+                scheme: cfg.scheme,
+                criterion: cfg.criterion,
                 ..TrackConfig::default()
             };
             let r = track_robot_sequence(seq, &tc, &mut |_, _| {})?;

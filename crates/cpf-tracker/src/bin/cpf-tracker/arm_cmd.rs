@@ -20,7 +20,10 @@ pub struct Args {
     /// with --paper].
     #[arg(long)]
     runs: Option<usize>,
-    /// The paper's scale: 10 runs of 300 frames.
+    #[command(flatten)]
+    resampling: crate::filter_args::ResamplingArgs,
+    /// The paper's scale and the authors' resampling: 10 runs of 300
+    /// frames, multinomial at kl:2; flags given explicitly override it.
     #[arg(long)]
     paper: bool,
     /// Likelihood evaluations per frame, shared equally by the blocks.
@@ -79,7 +82,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         downsample: args.downsample,
         kinect: !args.no_kinect,
         filters,
+        scheme: args.resampling.scheme_or(if args.paper {
+            tracker::track::TrackConfig::paper().scheme
+        } else {
+            tracker::track::DEFAULT_SCHEME
+        }),
+        criterion: args.resampling.criterion_or(if args.paper {
+            tracker::track::TrackConfig::paper().criterion
+        } else {
+            tracker::track::DEFAULT_CRITERION
+        }),
     };
+    if let Err(e) = cfg.criterion.validate() {
+        anyhow::bail!("--resample-when: {e}");
+    }
     if cfg.frames == 0 {
         anyhow::bail!("--frames: must be ≥ 1");
     }

@@ -367,8 +367,9 @@ pub(crate) struct PoseRow<'a> {
     /// robot links (no detection for robots yet).
     #[serde(serialize_with = "opt_fixed::<4, _>")]
     pub confidence: Option<f64>,
-    /// 1 while the box is declared lost, else 0 (always 0 for robot links).
-    pub lost: u8,
+    /// 1 while the box is declared lost, else 0; empty for robot links
+    /// (lost-track detection is for boxes only).
+    pub lost: Option<u8>,
 }
 
 /// One row of `metrics.csv`: one object's RMSE, or `all` objects'; then
@@ -467,7 +468,7 @@ fn write_poses(path: &Path, seq: &Sequence, result: &TrackResult) -> anyhow::Res
                         qz: q.k,
                         qw: q.w,
                         confidence: st.confidence,
-                        lost: st.lost as u8,
+                        lost: Some(st.lost as u8),
                     }
                 })
         });

@@ -219,7 +219,7 @@ fn write_link_poses(
                     qz: q.k,
                     qw: q.w,
                     confidence: None,
-                    lost: 0,
+                    lost: None,
                 }
             })
         });
