@@ -190,28 +190,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     // Check the settings before creating anything.
     tracker::track::blocks_and_particles(&config, seq.objects().len()).map_err(flagged)?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("{}: cannot create the output directory", args.out.display()))?;
-    // A previous run's finished marker must not survive a failed rerun.
-    for name in ["summary.csv", "poses.csv", "metrics.csv"] {
-        let p = args.out.join(name);
-        if p.exists() {
-            std::fs::remove_file(&p).with_context(|| format!("{}: cannot replace", p.display()))?;
-        }
-    }
-
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::new(seq.frame_count() as u64);
-        b.set_style(
-            ProgressStyle::with_template(
-                "tracking {bar:40} {pos}/{len} frames {elapsed} (eta {eta})",
-            )
-            .expect("valid template"),
-        );
-        b
-    };
+    prepare_out(&args.out, &["summary.csv", "poses.csv", "metrics.csv"])?;
+    let bar = frame_bar(args.quiet, seq.frame_count());
     let result = {
         let bar = bar.clone();
         track_sequence(&seq, &config, &mut move |done, _| {
@@ -338,6 +318,33 @@ pub(crate) fn write_csv<R: Serialize>(
     rows: impl IntoIterator<Item = R>,
 ) -> anyhow::Result<()> {
     csv_io::write_csv(path, rows).with_context(|| format!("{}: cannot write", path.display()))
+}
+
+/// Creates the output directory and removes the files a run writes, so
+/// that a previous run's finished marker cannot survive a failed rerun.
+pub(crate) fn prepare_out(out: &Path, names: &[&str]) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("{}: cannot create the output directory", out.display()))?;
+    for name in names {
+        let p = out.join(name);
+        if p.exists() {
+            std::fs::remove_file(&p).with_context(|| format!("{}: cannot replace", p.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// The tracking progress bar over `frames` frames (hidden when `quiet`).
+pub(crate) fn frame_bar(quiet: bool, frames: usize) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let b = ProgressBar::new(frames as u64);
+    b.set_style(
+        ProgressStyle::with_template("tracking {bar:40} {pos}/{len} frames {elapsed} (eta {eta})")
+            .expect("valid template"),
+    );
+    b
 }
 
 /// One row of `poses.csv`: the estimated pose of one object (or robot

@@ -11,7 +11,6 @@
 use anyhow::Context;
 use cpf_tracker::csv_io::{self, fixed, opt_fixed};
 use cpf_tracker::overlay::{draw_overlay, write_png_atomic};
-use indicatif::{ProgressBar, ProgressStyle};
 use sequence::Sequence;
 use serde::Serialize;
 use tracker::track::{FilterKind, TrackConfig};
@@ -45,26 +44,11 @@ struct JointMetricsRow<'a> {
 
 /// Runs `track` for the robots of `seq` (no boxes) with `config`.
 pub fn run(args: &Args, seq: &Sequence, config: &TrackConfig) -> anyhow::Result<()> {
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("{}: cannot create the output directory", args.out.display()))?;
-    for name in ["summary.csv", "poses.csv", "metrics.csv", "joints.csv"] {
-        let p = args.out.join(name);
-        if p.exists() {
-            std::fs::remove_file(&p).with_context(|| format!("{}: cannot replace", p.display()))?;
-        }
-    }
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::new(seq.frame_count() as u64);
-        b.set_style(
-            ProgressStyle::with_template(
-                "tracking {bar:40} {pos}/{len} frames {elapsed} (eta {eta})",
-            )
-            .expect("valid template"),
-        );
-        b
-    };
+    crate::track_cmd::prepare_out(
+        &args.out,
+        &["summary.csv", "poses.csv", "metrics.csv", "joints.csv"],
+    )?;
+    let bar = crate::track_cmd::frame_bar(args.quiet, seq.frame_count());
     let result = {
         let bar = bar.clone();
         track_robot_sequence(seq, config, &mut move |done, _| {
