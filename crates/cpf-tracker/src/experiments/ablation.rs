@@ -32,6 +32,7 @@ use tracker::process::{ModelSettings, ProcessModel};
 use crate::csv_io::{self, fixed, opt_fixed};
 use crate::experiments::boxes::{self, BoxFilter, BoxesConfig, BoxesError, CellRow};
 use crate::experiments::shard::Mode;
+use crate::experiments::store;
 use crate::plot::{self, Heatmap, PlotError};
 
 /// The files [`write_outputs`] writes, relative to the output directory.
@@ -271,13 +272,8 @@ impl AblationConfig {
         if self.scenarios.is_empty() {
             return bad("scenarios", "the list is empty".into());
         }
-        if let Some(i) =
-            (0..self.scenarios.len()).find(|&i| self.scenarios[..i].contains(&self.scenarios[i]))
-        {
-            return bad(
-                "scenarios",
-                format!("{} is listed twice", self.scenarios[i]),
-            );
+        if let Some(scenario) = store::first_duplicate(&self.scenarios) {
+            return bad("scenarios", format!("{scenario} is listed twice"));
         }
         if self.variants.is_empty() {
             return bad("variants", "the list is empty".into());

@@ -25,6 +25,7 @@ use serde::Serialize;
 use crate::csv_io::{self, fixed};
 use crate::experiments::boxes::{self, BoxFilter, BoxesConfig, BoxesError, CellRow};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
+use crate::experiments::store;
 use crate::plot::{self, PlotError, TransRotText};
 
 /// The files [`write_outputs`] writes, relative to the output directory.
@@ -147,16 +148,14 @@ impl OrderStudyConfig {
         if self.seeds.is_empty() {
             return bad("seeds", "the list is empty".into());
         }
-        if let Some(i) = (0..self.seeds.len()).find(|&i| self.seeds[..i].contains(&self.seeds[i])) {
-            return bad("seeds", format!("{} is listed twice", self.seeds[i]));
+        if let Some(seed) = store::first_duplicate(&self.seeds) {
+            return bad("seeds", format!("{seed} is listed twice"));
         }
         if self.orders.is_empty() {
             return bad("orders", "the list is empty".into());
         }
-        if let Some(i) =
-            (0..self.orders.len()).find(|&i| self.orders[..i].contains(&self.orders[i]))
-        {
-            return bad("orders", format!("{} is listed twice", self.orders[i]));
+        if let Some(order) = store::first_duplicate(&self.orders) {
+            return bad("orders", format!("{order} is listed twice"));
         }
         self.boxes_config(self.seeds[0], self.orders[0])
             .validate()

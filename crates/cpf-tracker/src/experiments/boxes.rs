@@ -276,13 +276,13 @@ impl BoxesConfig {
         if self.boxes.contains(&0) {
             return bad("boxes", "box counts must be at least 1".into());
         }
-        if let Some(n) = first_duplicate(&self.boxes) {
+        if let Some(n) = store::first_duplicate(&self.boxes) {
             return bad("boxes", format!("{n} is listed twice"));
         }
         if self.filters.is_empty() {
             return bad("filters", "the list is empty".into());
         }
-        if let Some(f) = first_duplicate(&self.filters) {
+        if let Some(f) = store::first_duplicate(&self.filters) {
             return bad("filters", format!("{} is listed twice", f.name()));
         }
         if self.runs == 0 {
@@ -362,14 +362,6 @@ impl BoxesConfig {
     pub fn cell_count(&self) -> usize {
         self.boxes.len() * self.filters.len() * self.runs
     }
-}
-
-fn first_duplicate<T: PartialEq + Copy>(items: &[T]) -> Option<T> {
-    items
-        .iter()
-        .enumerate()
-        .find(|(i, x)| items[..*i].contains(x))
-        .map(|(_, x)| *x)
 }
 
 /// Sampling blocks of `filter` for `boxes` boxes.

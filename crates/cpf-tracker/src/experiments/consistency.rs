@@ -238,13 +238,8 @@ impl ConsistencyConfig {
         if self.sequences.is_empty() {
             return bad("sequences", "no sequence directory given".into());
         }
-        if let Some(i) =
-            (0..self.sequences.len()).find(|&i| self.sequences[..i].contains(&self.sequences[i]))
-        {
-            return bad(
-                "sequences",
-                format!("{} is listed twice", self.sequences[i].display()),
-            );
+        if let Some(d) = store::first_duplicate(&self.sequences) {
+            return bad("sequences", format!("{} is listed twice", d.display()));
         }
         if self.runs == 0 {
             return bad("runs", "must be at least 1".into());
@@ -252,13 +247,8 @@ impl ConsistencyConfig {
         if self.filters.is_empty() {
             return bad("filters", "the list is empty".into());
         }
-        if let Some(i) =
-            (0..self.filters.len()).find(|&i| self.filters[..i].contains(&self.filters[i]))
-        {
-            return bad(
-                "filters",
-                format!("{} is listed twice", self.filters[i].name()),
-            );
+        if let Some(f) = store::first_duplicate(&self.filters) {
+            return bad("filters", format!("{} is listed twice", f.name()));
         }
         if self.evals == 0 {
             return bad("evals", "must be at least 1".into());

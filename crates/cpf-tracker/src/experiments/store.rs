@@ -171,6 +171,16 @@ pub fn cell_reader<'a>(
     Ok(reader)
 }
 
+/// The first item of `items` that an earlier one equals (the check behind
+/// every experiment's "is listed twice").
+pub fn first_duplicate<T: PartialEq>(items: &[T]) -> Option<&T> {
+    items
+        .iter()
+        .enumerate()
+        .find(|(i, x)| items[..*i].contains(x))
+        .map(|(_, x)| x)
+}
+
 pub fn list<T: std::fmt::Display>(v: &[T]) -> String {
     v.iter()
         .map(|x| x.to_string())
