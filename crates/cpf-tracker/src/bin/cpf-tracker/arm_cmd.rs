@@ -74,6 +74,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.downsample == 0 {
         anyhow::bail!("--downsample: must be ≥ 1");
     }
+    let preset = if args.paper {
+        tracker::track::TrackConfig::paper()
+    } else {
+        tracker::track::TrackConfig::default()
+    };
     let cfg = ArmConfig {
         seed: args.seed,
         frames: args.frames.unwrap_or(if args.paper { 300 } else { 60 }),
@@ -82,16 +87,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         downsample: args.downsample,
         kinect: !args.no_kinect,
         filters,
-        scheme: args.resampling.scheme_or(if args.paper {
-            tracker::track::TrackConfig::paper().scheme
-        } else {
-            tracker::track::DEFAULT_SCHEME
-        }),
-        criterion: args.resampling.criterion_or(if args.paper {
-            tracker::track::TrackConfig::paper().criterion
-        } else {
-            tracker::track::DEFAULT_CRITERION
-        }),
+        scheme: args.resampling.scheme_or(preset.scheme),
+        criterion: args.resampling.criterion_or(preset.criterion),
     };
     if let Err(e) = cfg.criterion.validate() {
         anyhow::bail!("--resample-when: {e}");
