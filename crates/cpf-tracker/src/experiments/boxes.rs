@@ -60,6 +60,13 @@ pub const CSV_HEADER: &str = "boxes,dims,filter,blocks,run,trans_rmse_mm,rot_rms
 /// such a store is refused with a hint to start over with `--force`.
 const OLD_CSV_HEADER: &str = "boxes,dims,filter,blocks,run,trans_rmse_mm,rot_rmse_deg,ms_per_frame";
 
+/// Whether a cell file's contents start with [`OLD_CSV_HEADER`].
+fn is_old_cell(bytes: &[u8]) -> bool {
+    bytes
+        .strip_prefix(OLD_CSV_HEADER.as_bytes())
+        .is_some_and(|rest| rest.starts_with(b"\n"))
+}
+
 /// The name of the parameter record inside the output directory.
 pub use crate::experiments::store::PARAMS_FILE;
 
@@ -447,7 +454,7 @@ fn parse_cell(path: &Path, bytes: &[u8]) -> Result<CellRow, BoxesError> {
         }
         .into()
     };
-    if bytes.starts_with(format!("{OLD_CSV_HEADER}\n").as_bytes()) {
+    if is_old_cell(bytes) {
         return Err(bad(
             "was written by an older version, without the visible-only columns".into(),
             None,
@@ -649,9 +656,7 @@ fn old_cell(cells: &Path) -> Option<PathBuf> {
         .ok()?
         .flatten()
         .map(|e| e.path())
-        .find(|p| {
-            std::fs::read(p).is_ok_and(|b| b.starts_with(format!("{OLD_CSV_HEADER}\n").as_bytes()))
-        })
+        .find(|p| std::fs::read(p).is_ok_and(|b| is_old_cell(&b)))
 }
 
 /// Reads a finished cell file, checking it belongs to this cell.
