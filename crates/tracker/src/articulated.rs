@@ -437,10 +437,28 @@ impl Kinematics for Articulated {
         coords: &[usize],
         out: &mut ArticulatedState,
     ) {
+        self.propagate_block_shifted(previous, noise, coords, 0, out);
+    }
+}
+
+impl Articulated {
+    /// [`Kinematics::propagate_block`] for a block whose coordinates are
+    /// numbered `shift` past this scene's (the robots' part of a larger
+    /// noise vector, [`crate::scene::Scene`]): coordinate `c` of `coords` is
+    /// joint coordinate `c - shift`, its noise `noise[c - shift]`.
+    pub(crate) fn propagate_block_shifted(
+        &self,
+        previous: &ArticulatedState,
+        noise: &[f64],
+        coords: &[usize],
+        shift: usize,
+        out: &mut ArticulatedState,
+    ) {
         if out.q.len() != previous.q.len() || out.boxes.len() != previous.boxes.len() {
             return self.propagate_into(previous, noise, out);
         }
         for &c in coords {
+            let c = c - shift;
             out.q[c] = reflect(
                 previous.q[c] + self.scale[c] * noise[c],
                 self.lower[c],
@@ -448,7 +466,7 @@ impl Kinematics for Articulated {
             );
         }
         if let [c] = coords {
-            let (t, j) = self.coord_joint[*c];
+            let (t, j) = self.coord_joint[*c - shift];
             return self.pose_subtree(t, j, out);
         }
         // Joints by (tree, child link): in pre-order an ancestor comes before
@@ -456,7 +474,7 @@ impl Kinematics for Articulated {
         let mut joints: Vec<(usize, usize, usize)> = coords
             .iter()
             .map(|&c| {
-                let (t, j) = self.coord_joint[c];
+                let (t, j) = self.coord_joint[c - shift];
                 (t, self.trees[t].joints()[j].child, j)
             })
             .collect();
