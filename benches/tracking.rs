@@ -156,13 +156,13 @@ fn joints_vs_boxes(c: &mut Criterion) {
         .iter()
         .map(|q| render_depth(&kin, q, &cam).expect("render"))
         .collect();
-    let scene = RobotScene {
-        trees: vec![tree],
-        initial_q: q0,
-        camera: cam,
-        times: (0..FRAMES).map(|i| i as f64 / 30.0).collect(),
-        ground_truth: None,
-    };
+    let scene = RobotScene::robots(
+        vec![tree],
+        q0,
+        cam,
+        (0..FRAMES).map(|i| i as f64 / 30.0).collect(),
+        None,
+    );
     let cfg = TrackConfig::default();
     let mut group = c.benchmark_group("joints_vs_boxes_2000_evals_80x60_incremental");
     group.throughput(Throughput::Elements(FRAMES as u64));

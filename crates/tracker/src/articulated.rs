@@ -374,8 +374,12 @@ impl Articulated {
     /// not be normalised; `None` when they cannot be averaged). Angles are
     /// averaged as numbers: right for joints whose range is shorter than a
     /// turn, not for continuous joints near ±π.
-    pub fn mean_joints(&self, states: &[ArticulatedState], weights: &[f64]) -> Option<Vec<f64>> {
-        if states.is_empty() || states.len() != weights.len() {
+    pub fn mean_joints<'a>(
+        &self,
+        states: impl ExactSizeIterator<Item = &'a ArticulatedState>,
+        weights: &[f64],
+    ) -> Option<Vec<f64>> {
+        if states.len() == 0 || states.len() != weights.len() {
             return None;
         }
         let total: f64 = weights.iter().sum();
@@ -383,7 +387,7 @@ impl Articulated {
             return None;
         }
         let mut q = vec![0.0; self.dof()];
-        for (s, &w) in states.iter().zip(weights) {
+        for (s, &w) in states.zip(weights) {
             for (m, v) in q.iter_mut().zip(&s.q) {
                 *m += w * v;
             }

@@ -159,12 +159,24 @@ impl Kinematics for FreeBoxes {
     /// centre), so a box is sampled before the boxes it may hide. The group
     /// ids are the box indices ([`crate::track::blocks_and_particles`]).
     fn group_priorities(&self, states: &[RigidState], weights: &[f64]) -> Option<Vec<f64>> {
+        Some(self.depth_priorities(states.iter(), weights))
+    }
+}
+
+impl FreeBoxes {
+    /// [`Kinematics::group_priorities`] of the boxes of `states`: the
+    /// negated weighted mean depth of each box's centre.
+    pub(crate) fn depth_priorities<'a>(
+        &self,
+        states: impl Iterator<Item = &'a RigidState>,
+        weights: &[f64],
+    ) -> Vec<f64> {
         let mut depth = vec![0.0; self.boxes];
-        for (s, &w) in states.iter().zip(weights) {
+        for (s, &w) in states.zip(weights) {
             for (d, b) in depth.iter_mut().zip(s.bodies()) {
                 *d += w * b.pose.translation.vector.z;
             }
         }
-        Some(depth.into_iter().map(|z| -z).collect())
+        depth.into_iter().map(|z| -z).collect()
     }
 }

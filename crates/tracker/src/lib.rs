@@ -39,6 +39,7 @@ pub mod pose;
 pub mod process;
 pub mod recovery;
 pub mod rigid_model;
+pub mod scene;
 mod spans;
 pub mod synthetic;
 pub mod team;

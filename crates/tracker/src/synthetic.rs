@@ -70,9 +70,22 @@ fn limits(kin: &Articulated) -> (Vec<f64>, Vec<f64>) {
 /// fills the view) of the robots of `kin` at joint vector `q`, with a wall at
 /// [`WALL_DEPTH`] behind them, seen by `camera`.
 pub fn render_depth(kin: &Articulated, q: &[f64], camera: &Camera) -> Result<Vec<f32>, ModelError> {
+    render_depth_with(kin, q, &[], camera)
+}
+
+/// [`render_depth`] with the boxes `boxes` (shape, camera-from-box) in the
+/// scene as well.
+pub fn render_depth_with(
+    kin: &Articulated,
+    q: &[f64],
+    boxes: &[(Shape, Isometry3<f64>)],
+    camera: &Camera,
+) -> Result<Vec<f32>, ModelError> {
     let state = kin.state_at(q)?;
-    let mut shapes: Vec<Shape> = kin.shapes();
-    let mut poses: Vec<Isometry3<f64>> = state.box_poses().to_vec();
+    let mut shapes: Vec<Shape> = boxes.iter().map(|b| b.0).collect();
+    let mut poses: Vec<Isometry3<f64>> = boxes.iter().map(|b| b.1).collect();
+    shapes.extend(kin.shapes());
+    poses.extend_from_slice(state.box_poses());
     shapes.push(Shape::Box {
         size: [20.0, 20.0, 0.1],
     });

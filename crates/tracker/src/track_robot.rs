@@ -1,47 +1,84 @@
-//! Tracking robots through a sequence of depth frames: [`track_robots`].
+//! Tracking robots — and free boxes beside them — through a sequence of
+//! depth frames: [`track_robots`].
 //!
 //! The same loop as [`crate::track::track_sequence`] (downsampling, frame
 //! intervals from the time stamps, one CPF or PF step per frame, timing of
-//! the tracker alone), with the articulated model
-//! (`RigidModel<`[`Articulated`]`>`): the estimate of a frame is the
-//! importance-weighted mean joint vector ([`Articulated::mean_joints`]) and
-//! the link poses forward kinematics gives for it. Frames come from a
-//! callback, so in-memory sequences and files both work.
+//! the tracker alone), with the model of a [`Scene`](crate::scene::Scene)
+//! (`RigidModel<`[`Scene`](crate::scene::Scene)`>`: the free boxes' poses and the robots' joint
+//! coordinates in one state, every link and box scored by one likelihood).
+//! The estimate of a frame is the importance-weighted mean of each free
+//! box's pose and of the joint vector ([`Scene::mean`](crate::scene::Scene::mean)), with the link
+//! poses forward kinematics gives for it. Frames come from a callback, so
+//! in-memory sequences and files both work.
 //!
 //! With ground-truth joints, [`JointMetrics`] gives the RMSE per joint
 //! coordinate, pooled over the rotational ones, and the end-effector error
 //! (every named point whose name ends in `palm_centre`, else every named
-//! point).
+//! point); with ground-truth box poses, the boxes are scored as in box
+//! scenes ([`TrackingMetrics`], visible-only figures included, with the
+//! robots' links counted as occluders).
 
 use std::time::Instant;
 
 use cpf::{CoordinateParticleFilter, equal_budget};
-use depth_render::Camera;
+use depth_render::visibility::VisibilityCheck;
+use depth_render::{Camera, Shape};
 use nalgebra::Isometry3;
 use robot::KinematicTree;
 use sequence::Sequence;
 
-use crate::articulated::{Articulated, ArticulatedState, JointBlocks};
+use crate::articulated::{Articulated, JointBlocks};
+use crate::kinematics::PosedBoxes;
+use crate::metrics::{MetricsAccumulator, TrackingMetrics};
 use crate::rigid_model::{ModelError, ParticleCache, RigidModel};
+use crate::scene::{BoxBlocks, SceneState};
 use crate::track::{
-    BlockKind, FilterKind, TrackConfig, TrackError, check_config, downsample_depth, filter_config,
-    scoring_of,
+    BlockKind, FilterKind, OCCLUDER_MARGIN, TrackConfig, TrackError, check_config,
+    downsample_depth, filter_config, scoring_of,
 };
 
-/// A robot scene to track: the trees, where they start, the camera and the
-/// frame times.
+/// A scene with robots to track: the trees and any free boxes beside them,
+/// where they start, the camera and the frame times.
 #[derive(Debug, Clone)]
 pub struct RobotScene {
     /// The robots (their root poses place them in the camera frame).
     pub trees: Vec<KinematicTree>,
     /// The initial joint vector, tree after tree.
     pub initial_q: Vec<f64>,
+    /// The free boxes' shapes (none for a scene of robots only).
+    pub box_shapes: Vec<Shape>,
+    /// The free boxes' camera-from-box poses at the first frame.
+    pub initial_poses: Vec<Isometry3<f64>>,
     /// The full-resolution camera of the frames.
     pub camera: Camera,
     /// Time stamp of each frame, seconds.
     pub times: Vec<f64>,
     /// Ground-truth joint vector of each frame, when known.
     pub ground_truth: Option<Vec<Vec<f64>>>,
+    /// Ground-truth free-box poses of each frame, when known.
+    pub ground_truth_poses: Option<Vec<Vec<Isometry3<f64>>>>,
+}
+
+impl RobotScene {
+    /// A scene of the robots `trees` alone, starting at `initial_q`.
+    pub fn robots(
+        trees: Vec<KinematicTree>,
+        initial_q: Vec<f64>,
+        camera: Camera,
+        times: Vec<f64>,
+        ground_truth: Option<Vec<Vec<f64>>>,
+    ) -> Self {
+        RobotScene {
+            trees,
+            initial_q,
+            box_shapes: Vec::new(),
+            initial_poses: Vec::new(),
+            camera,
+            times,
+            ground_truth,
+            ground_truth_poses: None,
+        }
+    }
 }
 
 /// Error of one joint coordinate or one end effector over a run.
@@ -79,7 +116,10 @@ pub struct RobotTrackResult {
     pub joints: Vec<Vec<f64>>,
     /// Camera-from-link of every link (tree after tree) per frame.
     pub link_poses: Vec<Vec<Isometry3<f64>>>,
-    /// Camera-from-box of every box per frame (for overlays).
+    /// Estimated camera-from-box pose of every free box, `[frame][box]`.
+    pub object_poses: Vec<Vec<Isometry3<f64>>>,
+    /// Camera-from-box of every rendered box per frame, the free boxes
+    /// first, then the links' (for overlays).
     pub box_poses: Vec<Vec<Isometry3<f64>>>,
     /// Time stamp of each frame.
     pub times: Vec<f64>,
@@ -87,8 +127,10 @@ pub struct RobotTrackResult {
     pub particles: usize,
     /// Sampling blocks per frame.
     pub blocks: usize,
-    /// Metrics when the scene has ground truth.
+    /// Joint metrics when the scene has ground-truth joints.
     pub metrics: Option<JointMetrics>,
+    /// Free-box metrics when the scene has boxes and their ground truth.
+    pub box_metrics: Option<TrackingMetrics>,
     /// Tracking time in seconds (excluding frame loading).
     pub tracking_seconds: f64,
     /// Blocks that resampled, over the run.
@@ -105,18 +147,11 @@ impl RobotTrackResult {
 }
 
 impl RobotScene {
-    /// The robots of `seq`, with their initial joints and ground truth.
-    /// Sequences mixing boxes and robots are not tracked yet (an error
-    /// naming `objects`).
+    /// The robots and free boxes of `seq`, with their initial state and
+    /// ground truth.
     pub fn from_sequence(seq: &Sequence) -> Result<Self, TrackError> {
         if seq.robots().is_empty() {
             return Err(config_err("robots", "the sequence has no robots"));
-        }
-        if !seq.objects().is_empty() {
-            return Err(config_err(
-                "objects",
-                "sequences with both boxes and robots are not tracked yet",
-            ));
         }
         Ok(RobotScene {
             trees: seq.robots().iter().map(|r| r.tree().clone()).collect(),
@@ -125,16 +160,19 @@ impl RobotScene {
                 .iter()
                 .flat_map(|r| r.initial_joints().iter().copied())
                 .collect(),
+            box_shapes: seq.objects().iter().map(|o| o.shape).collect(),
+            initial_poses: seq.initial_poses().to_vec(),
             camera: *seq.camera(),
             times: seq.times().to_vec(),
             ground_truth: seq
                 .ground_truth_joints()
                 .map(|gt| gt.iter().map(|row| row.concat()).collect()),
+            ground_truth_poses: seq.ground_truth().map(|gt| gt.to_vec()),
         })
     }
 }
 
-/// Tracks the robots of `seq` ([`RobotScene::from_sequence`],
+/// Tracks the robots and free boxes of `seq` ([`RobotScene::from_sequence`],
 /// [`track_robots`] with the sequence's frames).
 pub fn track_robot_sequence(
     seq: &Sequence,
@@ -153,7 +191,7 @@ fn config_err(field: &str, reason: impl Into<String>) -> TrackError {
     }
 }
 
-/// The CPF blocks `config` asks for on the robots of `kin`.
+/// The CPF blocks `config` asks for on the robots of a scene.
 pub fn joint_blocks(config: &TrackConfig) -> Result<JointBlocks, TrackError> {
     Ok(match (config.filter, config.blocks) {
         (FilterKind::Pf, _) => JointBlocks::Single,
@@ -169,7 +207,19 @@ pub fn joint_blocks(config: &TrackConfig) -> Result<JointBlocks, TrackError> {
     })
 }
 
-/// Tracks the robots of `scene`; `load(f)` gives frame `f`'s full-resolution
+/// The split of a scene's boxes and robots into blocks for `config`:
+/// `None` for the PF; per coordinate (boxes) and per joint (robots), per
+/// box and per limb, or per box and per robot.
+pub fn scene_blocks(config: &TrackConfig) -> Result<Option<(BoxBlocks, JointBlocks)>, TrackError> {
+    let joints = joint_blocks(config)?;
+    Ok(match joints {
+        JointBlocks::Single => None,
+        JointBlocks::Coordinate => Some((BoxBlocks::Coordinate, joints)),
+        JointBlocks::Limb | JointBlocks::Object => Some((BoxBlocks::Object, joints)),
+    })
+}
+
+/// Tracks the robots and free boxes of `scene`; `load(f)` gives frame `f`'s full-resolution
 /// depth (metres, row-major, [`NO_SURFACE`](depth_render::NO_SURFACE) or 0
 /// where invalid, as the sequences store it). `progress(done, total)` is
 /// called after each frame. [`TrackConfig::init_iterations`] is not
@@ -197,6 +247,12 @@ fn track_in_pool(
             "annealed initialisation is not supported for robots yet",
         ));
     }
+    if config.recovery.enabled {
+        return Err(config_err(
+            "recover",
+            "lost-box recovery is for scenes of boxes only, not with robots",
+        ));
+    }
     let frames = scene.times.len();
     if let Some(gt) = &scene.ground_truth
         && gt.len() != frames
@@ -206,12 +262,51 @@ fn track_in_pool(
             format!("{} ground-truth frames for {frames} frames", gt.len()),
         ));
     }
+    if scene.initial_poses.len() != scene.box_shapes.len() {
+        return Err(config_err(
+            "initial_poses",
+            format!(
+                "{} initial poses for {} boxes",
+                scene.initial_poses.len(),
+                scene.box_shapes.len()
+            ),
+        ));
+    }
+    if let Some(gt) = &scene.ground_truth_poses {
+        if gt.len() != frames {
+            return Err(config_err(
+                "ground_truth",
+                format!("{} ground-truth box frames for {frames} frames", gt.len()),
+            ));
+        }
+        if let Some((f, p)) = gt
+            .iter()
+            .enumerate()
+            .find(|(_, p)| p.len() != scene.box_shapes.len())
+        {
+            return Err(config_err(
+                "ground_truth",
+                format!(
+                    "frame {f} has {} box poses, the scene has {} boxes",
+                    p.len(),
+                    scene.box_shapes.len()
+                ),
+            ));
+        }
+    }
     let cam = full_cam.downsample(config.downsample);
     let scoring = scoring_of(config)?;
-    let mut model = RigidModel::articulated(scene.trees.clone(), &cam, config.model, scoring)?;
+    let mut model = RigidModel::scene(
+        scene.box_shapes.clone(),
+        scene.trees.clone(),
+        &cam,
+        config.model,
+        scoring,
+    )?;
     let kin = model.kinematics().clone();
+    let robots = kin.robots();
     let blocks = kin
-        .blocks(joint_blocks(config)?)
+        .blocks(scene_blocks(config)?)
         .map_err(|e| config_err("blocks", e.to_string()))?;
     let n_blocks = blocks.len();
     let particles = equal_budget(config.evals, &blocks).map_err(|_| {
@@ -224,22 +319,22 @@ fn track_in_pool(
         )
     })?;
     let init = kin
-        .state_at(&scene.initial_q)
+        .state_at(&scene.initial_poses, &scene.initial_q)
         .map_err(|e| config_err("initial joints", e.to_string()))?;
     if let Some(gt) = &scene.ground_truth
-        && let Some((f, q)) = gt.iter().enumerate().find(|(_, q)| q.len() != kin.dof())
+        && let Some((f, q)) = gt.iter().enumerate().find(|(_, q)| q.len() != robots.dof())
     {
         return Err(config_err(
             "ground_truth",
             format!(
                 "frame {f} has {} joint values, the robots have {}",
                 q.len(),
-                kin.dof()
+                robots.dof()
             ),
         ));
     }
     let renderer = model.renderer_info();
-    let mut filter: CoordinateParticleFilter<ArticulatedState, ParticleCache> =
+    let mut filter: CoordinateParticleFilter<SceneState, ParticleCache> =
         CoordinateParticleFilter::new(
             filter_config(config, blocks),
             vec![init; particles],
@@ -250,6 +345,18 @@ fn track_in_pool(
             source: e,
         })?;
 
+    // The boxes' metrics, as for box scenes: visible fractions from the
+    // ground truth at the tracking resolution, every link a possible
+    // occluder.
+    let nb = scene.box_shapes.len();
+    let mut box_metrics = match (&scene.ground_truth_poses, nb) {
+        (Some(_), 1..) => Some((
+            MetricsAccumulator::new(&scene.box_shapes),
+            VisibilityCheck::new(&cam).map_err(TrackError::Renderer)?,
+        )),
+        _ => None,
+    };
+    let shapes = kin.shapes();
     let (w, h, k) = (
         full_cam.width as usize,
         full_cam.height as usize,
@@ -258,11 +365,13 @@ fn track_in_pool(
     let mut out = RobotTrackResult {
         joints: Vec::with_capacity(frames),
         link_poses: Vec::with_capacity(frames),
+        object_poses: Vec::with_capacity(frames),
         box_poses: Vec::with_capacity(frames),
         times: scene.times.clone(),
         particles,
         blocks: n_blocks,
         metrics: None,
+        box_metrics: None,
         tracking_seconds: 0.0,
         resamples: 0,
         renderer,
@@ -294,24 +403,49 @@ fn track_in_pool(
             source: e,
         })?;
         out.resamples += report.resample_count();
-        let q = kin
-            .mean_joints(filter.states(), filter.weights())
-            .ok_or_else(|| {
-                config_err(
-                    "weights",
-                    format!("frame {f}: the particle weights cannot be averaged"),
-                )
-            })?;
-        let est = kin.state_at(&q)?;
+        let (poses, q) = kin.mean(filter.states(), filter.weights()).ok_or_else(|| {
+            config_err(
+                "weights",
+                format!("frame {f}: the particle weights cannot be averaged"),
+            )
+        })?;
+        let est = kin.state_at(&poses, &q)?;
         out.tracking_seconds += t0.elapsed().as_secs_f64();
-        out.link_poses.push(est.link_poses().to_vec());
-        out.box_poses.push(est.box_poses().to_vec());
+        if let (Some((acc, check)), Some(gt), true) = (
+            box_metrics.as_mut(),
+            &scene.ground_truth_poses,
+            f >= config.metrics_from,
+        ) {
+            // The true boxes, and the true links where the joints are known.
+            let mut posed: Vec<(Shape, Isometry3<f64>)> =
+                shapes.iter().copied().zip(gt[f].iter().copied()).collect();
+            if let Some(gq) = &scene.ground_truth {
+                let truth = robots
+                    .state_at(&gq[f])
+                    .map_err(|e| config_err("ground_truth", format!("frame {f}: {e}")))?;
+                posed.extend(
+                    shapes[nb..]
+                        .iter()
+                        .copied()
+                        .zip(truth.box_poses().iter().copied()),
+                );
+            }
+            let visible = check
+                .fractions_observed(&posed, &small, OCCLUDER_MARGIN)
+                .map_err(TrackError::Renderer)?;
+            acc.add_frame_visible(&poses, &gt[f], &visible[..nb]);
+        }
+        out.link_poses.push(est.robots().link_poses().to_vec());
+        out.box_poses
+            .push((0..shapes.len()).map(|i| *est.box_pose(i)).collect());
+        out.object_poses.push(poses);
         out.joints.push(q);
         progress(f + 1, frames);
     }
     if let Some(gt) = &scene.ground_truth {
-        out.metrics = Some(joint_metrics(&kin, &out.joints, gt, config.metrics_from)?);
+        out.metrics = Some(joint_metrics(robots, &out.joints, gt, config.metrics_from)?);
     }
+    out.box_metrics = box_metrics.map(|(acc, _)| acc.finish());
     Ok(out)
 }
 
@@ -434,13 +568,13 @@ mod tests {
         let kin = Articulated::new(vec![tree.clone()], JointProcessConfig::default()).unwrap();
         let q0 = kin.initial_q();
         let gt = joint_motion(&kin, &q0, frames, 30.0, 0.3, seed);
-        let scene = RobotScene {
-            trees: vec![tree],
-            initial_q: q0,
-            camera: Camera::KINECT_V1,
-            times: (0..frames).map(|i| i as f64 / 30.0).collect(),
-            ground_truth: Some(gt),
-        };
+        let scene = RobotScene::robots(
+            vec![tree],
+            q0,
+            Camera::KINECT_V1,
+            (0..frames).map(|i| i as f64 / 30.0).collect(),
+            Some(gt),
+        );
         (scene, kin)
     }
 
@@ -530,6 +664,78 @@ mod tests {
                 blocks.name()
             );
         }
+    }
+
+    /// The chain with two free boxes: one sliding across in front of it at
+    /// 0.95 m (hiding its links for part of the run), one turning beside it
+    /// at 1.5 m. Ideal depth, the default filter. Bounds as for boxes on
+    /// ideal depth (`tests/tracking_accuracy.rs`: 8 mm / 4°) and as for the
+    /// chain alone (3°, 8 mm at the tip): holding the tracks while the
+    /// near box hides the links is what the shared occlusion model buys.
+    #[test]
+    fn boxes_and_a_chain_are_tracked_together() {
+        use nalgebra::{Translation3, UnitQuaternion};
+        let frames = 45;
+        let (mut scene, kin) = scene(chain(), frames, 5);
+        let (kin2, gt2) = (kin.clone(), scene.ground_truth.clone().unwrap());
+        let shapes = vec![
+            Shape::Box {
+                size: [0.10, 0.14, 0.08],
+            },
+            Shape::Box {
+                size: [0.16, 0.09, 0.12],
+            },
+        ];
+        let pose = |f: usize| {
+            let t = f as f64 / 30.0;
+            vec![
+                Isometry3::from_parts(
+                    Translation3::new(-0.3 + 0.3 * t, 0.03, 0.95),
+                    UnitQuaternion::from_euler_angles(0.2, 0.3 * t, 0.1),
+                ),
+                Isometry3::from_parts(
+                    Translation3::new(0.05, -0.22, 1.5),
+                    UnitQuaternion::from_euler_angles(0.1 + 0.4 * t, -0.2, 0.3),
+                ),
+            ]
+        };
+        let gt_poses: Vec<_> = (0..frames).map(pose).collect();
+        scene.box_shapes = shapes.clone();
+        scene.initial_poses = gt_poses[0].clone();
+        scene.ground_truth_poses = Some(gt_poses.clone());
+        let gt = scene.ground_truth.clone().unwrap();
+        let cam = scene.camera;
+        let render = move |f: usize| {
+            let boxes: Vec<_> = shapes.iter().copied().zip(gt_poses[f].clone()).collect();
+            crate::synthetic::render_depth_with(&kin, &gt[f], &boxes, &cam).unwrap()
+        };
+        // The near box does hide the chain's links for part of the run: the
+        // least visible fraction of a link, the box in the observation.
+        let mut check = VisibilityCheck::new(&cam).unwrap();
+        let least = (0..frames)
+            .map(|f| {
+                let links = kin2.state_at(&gt2[f]).unwrap();
+                let posed: Vec<_> = kin2
+                    .shapes()
+                    .into_iter()
+                    .zip(links.box_poses().iter().copied())
+                    .collect();
+                let seen = check.fractions_observed(&posed, &render(f), 0.05).unwrap();
+                seen.into_iter().fold(1.0, f64::min)
+            })
+            .fold(1.0, f64::min);
+        assert!(least < 0.2, "a link is at least {least} visible");
+        let mut load = move |f: usize| Ok(render(f));
+        let r = track_robots(&scene, &mut load, &TrackConfig::default(), &mut |_, _| {}).unwrap();
+        let (deg, mm) = report("chain + 2 boxes cpf", &r);
+        let b = r.box_metrics.as_ref().unwrap();
+        let (bt, br) = (b.all.trans_rmse_m * 1e3, b.all.rot_rmse_rad.to_degrees());
+        eprintln!("  boxes {bt:.2} mm, {br:.2}°; {} blocks", r.blocks);
+        assert_eq!(r.blocks, 2 * 6 + 3);
+        assert_eq!(r.object_poses[0].len(), 2);
+        assert_eq!(r.box_poses[0].len(), 2 + 4);
+        assert!(deg < 3.0 && mm < 8.0, "chain: {deg}° {mm} mm");
+        assert!(bt < 8.0 && br < 4.0, "boxes: {bt} mm {br}°");
     }
 
     #[test]

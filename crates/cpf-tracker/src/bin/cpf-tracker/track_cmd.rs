@@ -13,6 +13,7 @@ use cpf_tracker::overlay::{draw_overlay, write_png_atomic};
 use indicatif::{ProgressBar, ProgressStyle};
 use sequence::Sequence;
 use serde::Serialize;
+use tracker::metrics::TrackingMetrics;
 use tracker::recovery::RecoveryConfig;
 use tracker::track::{
     BlockKind, FilterKind, ScoringKind, TrackConfig, TrackError, TrackResult, track_sequence,
@@ -206,64 +207,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     write_poses(&args.out.join("poses.csv"), &seq, &result)?;
     if let Some(m) = &result.metrics {
-        let per_object = seq.objects().iter().zip(&m.per_object);
-        let rows = per_object
-            .zip(m.per_object_visible.iter().zip(&m.per_object_lost))
-            .map(|((o, s), (v, l))| MetricsRow::new(&o.name, s, v, l))
-            .chain([MetricsRow::new("all", &m.all, &m.visible, &m.lost)]);
-        write_csv(&args.out.join("metrics.csv"), rows)?;
+        write_box_metrics(&args.out.join("metrics.csv"), &seq, m)?;
     }
-    let visible = result
-        .metrics
-        .as_ref()
-        .map(|m| m.visible)
-        .filter(|v| v.samples > 0);
-    let summary = SummaryRow {
-        filter: config.filter.name(),
-        blocks: match config.filter {
-            FilterKind::Pf => "single",
-            FilterKind::Cpf => config.blocks.name(),
-        },
-        evals: config.evals,
-        particles: result.particles,
-        frames: result.poses.len(),
-        trans_rmse_mm: result.metrics.as_ref().map(|m| m.all.trans_rmse_m * 1e3),
-        rot_rmse_deg: result
-            .metrics
-            .as_ref()
-            .map(|m| m.all.rot_rmse_rad.to_degrees()),
-        visible_trans_rmse_mm: visible.map(|v| v.trans_rmse_m * 1e3),
-        visible_rot_rmse_deg: visible.map(|v| v.rot_rmse_rad.to_degrees()),
-        lost_share: result
-            .metrics
-            .as_ref()
-            .filter(|m| m.lost.visible > 0)
-            .map(|m| m.lost.share()),
-        ms_per_frame: result.ms_per_frame(),
-        joint_rmse_deg: None,
-        ee_rmse_mm: None,
-    };
+    let summary = SummaryRow::new(
+        &config,
+        result.particles,
+        result.poses.len(),
+        result.ms_per_frame(),
+        result.metrics.as_ref(),
+    );
     write_csv(&args.out.join("summary.csv"), [&summary])?;
     if !args.quiet {
-        let acc = match (summary.trans_rmse_mm, summary.rot_rmse_deg) {
-            (Some(t), Some(r)) => {
-                let mut a = format!("RMSE {t:.4} mm, {r:.4}°");
-                if let (Some(vt), Some(vr)) =
-                    (summary.visible_trans_rmse_mm, summary.visible_rot_rmse_deg)
-                {
-                    a += &format!(" (where ≥ 30 % visible: {vt:.2} mm, {vr:.2}°");
-                    if let Some(l) = summary.lost_share {
-                        a += &format!(
-                            "; {:.1} % of ≥ 50 %-visible box-frames off by > 30 mm",
-                            100.0 * l
-                        );
-                    }
-                    a += ")";
-                }
-                a
-            }
-            _ => String::from("no ground truth"),
-        };
+        let acc = summary
+            .box_accuracy()
+            .unwrap_or_else(|| String::from("no ground truth"));
         let likelihood = config.scoring.likelihood_name();
         println!(
             "tracked {} frames of {} boxes with {} particles ({likelihood} likelihood, {}): {acc}, {:.2} ms/frame -> {}",
@@ -448,6 +405,71 @@ pub(crate) struct SummaryRow {
     pub ee_rmse_mm: Option<f64>,
 }
 
+impl SummaryRow {
+    /// The row of a run of `config` with `particles` particles over `frames`
+    /// frames at `ms_per_frame`, the box columns from `boxes` (empty
+    /// without) and the joint columns empty.
+    pub fn new(
+        config: &TrackConfig,
+        particles: usize,
+        frames: usize,
+        ms_per_frame: f64,
+        boxes: Option<&TrackingMetrics>,
+    ) -> Self {
+        let visible = boxes.map(|m| m.visible).filter(|v| v.samples > 0);
+        SummaryRow {
+            filter: config.filter.name(),
+            blocks: match config.filter {
+                FilterKind::Pf => "single",
+                FilterKind::Cpf => config.blocks.name(),
+            },
+            evals: config.evals,
+            particles,
+            frames,
+            trans_rmse_mm: boxes.map(|m| m.all.trans_rmse_m * 1e3),
+            rot_rmse_deg: boxes.map(|m| m.all.rot_rmse_rad.to_degrees()),
+            visible_trans_rmse_mm: visible.map(|v| v.trans_rmse_m * 1e3),
+            visible_rot_rmse_deg: visible.map(|v| v.rot_rmse_rad.to_degrees()),
+            lost_share: boxes.filter(|m| m.lost.visible > 0).map(|m| m.lost.share()),
+            ms_per_frame,
+            joint_rmse_deg: None,
+            ee_rmse_mm: None,
+        }
+    }
+
+    /// The boxes' figures for the summary line (`None` without them).
+    pub fn box_accuracy(&self) -> Option<String> {
+        let (t, r) = (self.trans_rmse_mm?, self.rot_rmse_deg?);
+        let mut a = format!("RMSE {t:.4} mm, {r:.4}°");
+        if let (Some(vt), Some(vr)) = (self.visible_trans_rmse_mm, self.visible_rot_rmse_deg) {
+            a += &format!(" (where ≥ 30 % visible: {vt:.2} mm, {vr:.2}°");
+            if let Some(l) = self.lost_share {
+                a += &format!(
+                    "; {:.1} % of ≥ 50 %-visible box-frames off by > 30 mm",
+                    100.0 * l
+                );
+            }
+            a += ")";
+        }
+        Some(a)
+    }
+}
+
+/// The box metrics (`metrics.csv` of box sequences): one row per object of
+/// `seq`, then `all`.
+pub(crate) fn write_box_metrics(
+    path: &Path,
+    seq: &Sequence,
+    m: &TrackingMetrics,
+) -> anyhow::Result<()> {
+    let per_object = seq.objects().iter().zip(&m.per_object);
+    let rows = per_object
+        .zip(m.per_object_visible.iter().zip(&m.per_object_lost))
+        .map(|((o, s), (v, l))| MetricsRow::new(&o.name, s, v, l))
+        .chain([MetricsRow::new("all", &m.all, &m.visible, &m.lost)]);
+    write_csv(path, rows)
+}
+
 fn write_poses(path: &Path, seq: &Sequence, result: &TrackResult) -> anyhow::Result<()> {
     let rows = result
         .poses
@@ -488,21 +510,33 @@ fn write_overlays(
     out: &Path,
     quiet: bool,
 ) -> anyhow::Result<()> {
+    let shapes: Vec<_> = seq.objects().iter().map(|o| o.shape).collect();
+    write_overlay_frames(seq, &shapes, &result.poses, out, quiet)
+}
+
+/// `OUT/overlay/NNNNNN.png`: each frame's observed depth with `shapes`
+/// drawn at that frame's `poses`, with a progress bar.
+pub(crate) fn write_overlay_frames(
+    seq: &Sequence,
+    shapes: &[depth_render::Shape],
+    poses: &[Vec<nalgebra::Isometry3<f64>>],
+    out: &Path,
+    quiet: bool,
+) -> anyhow::Result<()> {
     let dir = out.join("overlay");
     std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
-    let shapes: Vec<_> = seq.objects().iter().map(|o| o.shape).collect();
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
-        let b = ProgressBar::new(result.poses.len() as u64);
+        let b = ProgressBar::new(poses.len() as u64);
         b.set_style(
             ProgressStyle::with_template("overlays {bar:40} {pos}/{len}").expect("valid template"),
         );
         b
     };
-    for (f, poses) in result.poses.iter().enumerate() {
+    for (f, poses) in poses.iter().enumerate() {
         let depth = seq.load_frame(f)?;
-        let img = draw_overlay(&depth, seq.camera(), &shapes, poses)?;
+        let img = draw_overlay(&depth, seq.camera(), shapes, poses)?;
         write_png_atomic(&img, &dir.join(format!("{f:06}.png")))?;
         bar.inc(1);
     }

@@ -1,22 +1,24 @@
-//! `cpf-tracker track` on a sequence with robots: tracks their joints with
-//! the articulated model and writes `joints.csv`
-//! (`frame,time,robot,joint,value`), `poses.csv` (every link's pose, the
-//! object named `robot/link`, columns as for boxes), with ground truth
-//! `metrics.csv` (`joint,rmse_deg,ee_rmse_mm`: one row per joint
-//! coordinate, one per end effector, then `all`), `summary.csv` (the box
-//! columns empty, `joint_rmse_deg` and `ee_rmse_mm` filled) and, with
-//! `--overlay`, PNGs with the estimated links drawn. Every file is written
-//! atomically; `summary.csv` last.
+//! `cpf-tracker track` on a sequence with robots (and possibly free boxes
+//! beside them): tracks the robots' joints and the boxes' poses with one
+//! model and writes `joints.csv` (`frame,time,robot,joint,value`),
+//! `poses.csv` (each frame's boxes as for box sequences, with empty
+//! `confidence,lost`, then every link, the object named `robot/link`), with
+//! ground truth `metrics.csv` (`joint,rmse_deg,ee_rmse_mm`: one row per
+//! joint coordinate, one per end effector, then `all`) and, when there are
+//! boxes, `box_metrics.csv` (the box sequences' `metrics.csv` columns),
+//! `summary.csv` (`joint_rmse_deg`, `ee_rmse_mm` and, with boxes, the box
+//! columns filled) and, with `--overlay`, PNGs with the estimated boxes and
+//! links drawn. Every file is written atomically; `summary.csv` last.
 
-use anyhow::Context;
 use cpf_tracker::csv_io::{self, fixed, opt_fixed};
-use cpf_tracker::overlay::{draw_overlay, write_png_atomic};
 use sequence::Sequence;
 use serde::Serialize;
-use tracker::track::{FilterKind, TrackConfig};
+use tracker::track::TrackConfig;
 use tracker::track_robot::{RobotTrackResult, track_robot_sequence};
 
-use crate::track_cmd::{Args, PoseRow, SummaryRow, flagged, write_csv};
+use crate::track_cmd::{
+    Args, PoseRow, SummaryRow, flagged, write_box_metrics, write_csv, write_overlay_frames,
+};
 
 /// One row of `joints.csv`.
 #[derive(Serialize)]
@@ -42,11 +44,17 @@ struct JointMetricsRow<'a> {
     ee_rmse_mm: Option<f64>,
 }
 
-/// Runs `track` for the robots of `seq` (no boxes) with `config`.
+/// Runs `track` for the robots and boxes of `seq` with `config`.
 pub fn run(args: &Args, seq: &Sequence, config: &TrackConfig) -> anyhow::Result<()> {
     crate::track_cmd::prepare_out(
         &args.out,
-        &["summary.csv", "poses.csv", "metrics.csv", "joints.csv"],
+        &[
+            "summary.csv",
+            "poses.csv",
+            "metrics.csv",
+            "box_metrics.csv",
+            "joints.csv",
+        ],
     )?;
     let bar = crate::track_cmd::frame_bar(args.quiet, seq.frame_count());
     let result = {
@@ -59,10 +67,15 @@ pub fn run(args: &Args, seq: &Sequence, config: &TrackConfig) -> anyhow::Result<
     bar.finish_and_clear();
 
     if args.overlay {
-        write_overlays(seq, &result, &args.out)?;
+        let mut shapes: Vec<_> = seq.objects().iter().map(|o| o.shape).collect();
+        shapes.extend(seq.robots().iter().flat_map(|rb| rb.tree().shapes()));
+        write_overlay_frames(seq, &shapes, &result.box_poses, &args.out, args.quiet)?;
     }
     write_joints(&args.out, seq, &result)?;
-    write_link_poses(&args.out, seq, &result)?;
+    write_poses(&args.out, seq, &result)?;
+    if let Some(m) = &result.box_metrics {
+        write_box_metrics(&args.out.join("box_metrics.csv"), seq, m)?;
+    }
     if let Some(m) = &result.metrics {
         let joints = m.joints.iter().map(|j| JointMetricsRow {
             joint: &j.name,
@@ -85,20 +98,6 @@ pub fn run(args: &Args, seq: &Sequence, config: &TrackConfig) -> anyhow::Result<
         )?;
     }
     let summary = SummaryRow {
-        filter: config.filter.name(),
-        blocks: match config.filter {
-            FilterKind::Pf => "single",
-            FilterKind::Cpf => config.blocks.name(),
-        },
-        evals: config.evals,
-        particles: result.particles,
-        frames: result.joints.len(),
-        trans_rmse_mm: None,
-        rot_rmse_deg: None,
-        visible_trans_rmse_mm: None,
-        visible_rot_rmse_deg: None,
-        lost_share: None,
-        ms_per_frame: result.ms_per_frame(),
         joint_rmse_deg: result
             .metrics
             .as_ref()
@@ -108,19 +107,40 @@ pub fn run(args: &Args, seq: &Sequence, config: &TrackConfig) -> anyhow::Result<
             .as_ref()
             .and_then(|m| m.ee_rmse_m)
             .map(|v| v * 1e3),
+        ..SummaryRow::new(
+            config,
+            result.particles,
+            result.joints.len(),
+            result.ms_per_frame(),
+            result.box_metrics.as_ref(),
+        )
     };
     write_csv(&args.out.join("summary.csv"), [&summary])?;
     if !args.quiet {
-        let acc = match (summary.joint_rmse_deg, summary.ee_rmse_mm) {
+        let mut acc = match (summary.joint_rmse_deg, summary.ee_rmse_mm) {
             (Some(j), Some(e)) => format!("joint RMSE {j:.3}°, end effector {e:.2} mm"),
             (Some(j), None) => format!("joint RMSE {j:.3}°"),
             _ => String::from("no ground truth"),
         };
+        let boxes = seq.objects().len();
+        if boxes > 0 {
+            acc += &format!(
+                "; {boxes} boxes: {}",
+                summary
+                    .box_accuracy()
+                    .unwrap_or_else(|| String::from("no ground truth"))
+            );
+        }
         println!(
-            "tracked {} frames of {} robot(s) ({} joint coordinates) with {} particles, {} blocks ({} likelihood, {}): {acc}, {:.2} ms/frame -> {}",
+            "tracked {} frames of {} robot(s) ({} joint coordinates){} with {} particles, {} blocks ({} likelihood, {}): {acc}, {:.2} ms/frame -> {}",
             result.joints.len(),
             seq.robots().len(),
             result.joints.first().map_or(0, |q| q.len()),
+            if boxes > 0 {
+                format!(" and {boxes} boxes")
+            } else {
+                String::new()
+            },
             result.particles,
             result.blocks,
             config.scoring.likelihood_name(),
@@ -165,13 +185,10 @@ fn write_joints(out: &std::path::Path, seq: &Sequence, r: &RobotTrackResult) -> 
     write_csv(&out.join("joints.csv"), rows)
 }
 
-/// `poses.csv`: every link of every robot at every frame.
-fn write_link_poses(
-    out: &std::path::Path,
-    seq: &Sequence,
-    r: &RobotTrackResult,
-) -> anyhow::Result<()> {
-    let names: Vec<String> = seq
+/// `poses.csv`: every box, then every link of every robot, at every frame.
+fn write_poses(out: &std::path::Path, seq: &Sequence, r: &RobotTrackResult) -> anyhow::Result<()> {
+    let boxes: Vec<String> = seq.objects().iter().map(|o| o.name.clone()).collect();
+    let links: Vec<String> = seq
         .robots()
         .iter()
         .flat_map(|rb| {
@@ -181,14 +198,16 @@ fn write_link_poses(
                 .map(move |l| format!("{}/{}", rb.name(), l.name))
         })
         .collect();
-    let names = &names;
+    let (boxes, links) = (&boxes, &links);
     let rows = r
-        .link_poses
+        .object_poses
         .iter()
+        .zip(&r.link_poses)
         .zip(&r.times)
         .enumerate()
-        .flat_map(|(frame, (poses, &time))| {
-            names.iter().zip(poses).map(move |(name, p)| {
+        .flat_map(|(frame, ((objects, poses), &time))| {
+            let named = boxes.iter().zip(objects).chain(links.iter().zip(poses));
+            named.map(move |(name, p)| {
                 let t = p.translation.vector;
                 let q = p.rotation.quaternion();
                 PoseRow {
@@ -208,25 +227,4 @@ fn write_link_poses(
             })
         });
     write_csv(&out.join("poses.csv"), rows)
-}
-
-/// `overlay/NNNNNN.png`: the observed depth with every estimated link box.
-fn write_overlays(
-    seq: &Sequence,
-    r: &RobotTrackResult,
-    out: &std::path::Path,
-) -> anyhow::Result<()> {
-    let dir = out.join("overlay");
-    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
-    let shapes: Vec<_> = seq
-        .robots()
-        .iter()
-        .flat_map(|rb| rb.tree().shapes())
-        .collect();
-    for (f, poses) in r.box_poses.iter().enumerate() {
-        let depth = seq.load_frame(f)?;
-        let img = draw_overlay(&depth, seq.camera(), &shapes, poses)?;
-        write_png_atomic(&img, &dir.join(format!("{f:06}.png")))?;
-    }
-    Ok(())
 }
