@@ -11,11 +11,12 @@
 //! are those of [`RigidModel`] unchanged: `RigidModel<Articulated>` is the
 //! articulated tracker, `RigidModel` (= `RigidModel<FreeBoxes>`) the box
 //! tracker. What differs is only the state layout and the process model.
-//! A scene mixing free boxes and robots is not supported yet (a free box is
-//! not expressed as a one-link tree, because the box process model — a
+//! Scenes mixing free boxes and robots put [`crate::kinematics::FreeBoxes`]
+//! and `Articulated` side by side ([`crate::scene::Scene`]) rather than
+//! making a free box a one-link tree, because the box process model — a
 //! damped velocity with the rotation about the box centre in camera axes —
-//! is not a joint-space Wiener process, and the box tracks must stay
-//! byte-identical).
+//! is not a joint-space Wiener process, and a box must be tracked the same
+//! with or without a robot beside it.
 //!
 //! # Noise layout and blocks
 //! The noise vector has one coordinate per joint coordinate: tree after
