@@ -28,9 +28,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Simulate a multi-box depth sequence (Kinect-like) with ground truth.
+    /// Simulate a depth sequence (Kinect-like) with ground truth: moving boxes, or a robot (with --robot; boxes in front of it with --boxes).
     Simulate(simulate_cmd::Args),
-    /// Track the boxes of a recorded depth sequence.
+    /// Track the boxes and robots of a recorded depth sequence.
     Track(track_cmd::Args),
     /// Render a scene file to a 16-bit depth PNG.
     Render(render_cmd::Args),

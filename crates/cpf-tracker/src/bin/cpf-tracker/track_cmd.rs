@@ -1,8 +1,10 @@
 //! `cpf-tracker track`: track the boxes of a recorded sequence and write
 //! `poses.csv`, `metrics.csv` (with ground truth), `summary.csv` and, with
 //! `--overlay`, PNGs of the observed depth with the estimated boxes drawn.
-//! Every file is written atomically (`depth_render::atomic`), the CSVs
-//! through serde rows and the `csv` crate; `summary.csv` is written last.
+//! Sequences with robots (alone or with boxes beside them) go to
+//! [`crate::track_robot_cmd`]. Every file is written atomically
+//! (`depth_render::atomic`), the CSVs through serde rows and the `csv`
+//! crate; `summary.csv` is written last.
 
 use std::path::{Path, PathBuf};
 
@@ -31,14 +33,15 @@ pub enum FilterArg {
 /// `--blocks`.
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum BlocksArg {
-    /// One block per scalar coordinate (6 per box; the paper).
+    /// One block per scalar coordinate: 6 per box, one per robot joint
+    /// coordinate (the paper).
     Coordinate,
-    /// One block per box.
+    /// One block per box; with robots, one per robot as well.
     Object,
-    /// Two blocks per box: translation, then rotation.
+    /// Two blocks per box: translation, then rotation (boxes only).
     Split,
-    /// Robots: one block per limb (each group of the robot file: each arm,
-    /// each hand).
+    /// With robots: one block per limb (each group of the robot file: each
+    /// arm, each hand), and one per box beside them.
     Limb,
 }
 
@@ -124,7 +127,8 @@ pub struct Args {
     /// Seed of every random draw.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Also write OUT/overlay/NNNNNN.png: observed depth with the estimated boxes.
+    /// Also write OUT/overlay/NNNNNN.png: observed depth with the estimated
+    /// boxes (and robot links).
     #[arg(long)]
     pub overlay: bool,
     /// Output directory (created if needed).
