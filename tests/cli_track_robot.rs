@@ -9,10 +9,12 @@
 
 use std::path::{Path, PathBuf};
 
-use sequence::{Sequence, SequenceMeta, SequenceRobot};
+use depth_render::Shape;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use sequence::{ObjectDef, Sequence, SequenceMeta, SequenceRobot};
 use tracker::articulated::Articulated;
 use tracker::process::JointProcessConfig;
-use tracker::synthetic::{joint_motion, render_depth};
+use tracker::synthetic::{joint_motion, render_depth_with};
 
 mod common;
 
@@ -22,24 +24,65 @@ const FRAMES: usize = 8;
 
 /// Writes the robot sequence into `tmp/seq`.
 fn robot_sequence(tmp: &tempfile::TempDir) -> PathBuf {
+    sequence_with_boxes(tmp, &[])
+}
+
+/// Two boxes in front of the robot (at 1.3 and 1.5 m, the arms at 1.7–2.1 m),
+/// drifting sideways at 0.15 m/s and turning.
+fn two_boxes(frames: usize) -> Vec<Vec<Isometry3<f64>>> {
+    (0..frames)
+        .map(|f| {
+            let t = f as f64 / 30.0;
+            vec![
+                Isometry3::from_parts(
+                    Translation3::new(-0.1 + 0.15 * t, 0.05, 1.3),
+                    UnitQuaternion::from_euler_angles(0.3, 0.2 + 0.5 * t, 0.1),
+                ),
+                Isometry3::from_parts(
+                    Translation3::new(0.3, -0.1 - 0.15 * t, 1.5),
+                    UnitQuaternion::from_euler_angles(-0.2, 0.4, 0.6 * t),
+                ),
+            ]
+        })
+        .collect()
+}
+
+/// Writes the robot sequence into `tmp/seq`, with the free boxes `shapes`
+/// moving as [`two_boxes`] (the first `shapes.len()` of them).
+fn sequence_with_boxes(tmp: &tempfile::TempDir, shapes: &[Shape]) -> PathBuf {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/two_arm.ron");
     let robot = SequenceRobot::from_file("two_arm", &path, None, Vec::new()).unwrap();
     let q0 = robot.tree().initial_q().to_vec();
     let robot = robot.with_initial_joints(q0.clone());
     let kin = Articulated::new(vec![robot.tree().clone()], JointProcessConfig::default()).unwrap();
     let gt = joint_motion(&kin, &q0, FRAMES, 30.0, 0.3, 3);
+    let poses: Vec<Vec<Isometry3<f64>>> = two_boxes(FRAMES)
+        .into_iter()
+        .map(|p| p[..shapes.len()].to_vec())
+        .collect();
     let cam = depth_render::Camera::KINECT_V1;
     let depths: Vec<Vec<f32>> = gt
         .iter()
-        .map(|q| render_depth(&kin, q, &cam).unwrap())
+        .zip(&poses)
+        .map(|(q, p)| {
+            let boxes: Vec<_> = shapes.iter().copied().zip(p.iter().copied()).collect();
+            render_depth_with(&kin, q, &boxes, &cam).unwrap()
+        })
         .collect();
     let meta = SequenceMeta {
         camera: cam,
         depth_scale: 0.001,
-        objects: Vec::new(),
+        objects: shapes
+            .iter()
+            .enumerate()
+            .map(|(i, &shape)| ObjectDef {
+                name: format!("box{i}"),
+                shape,
+            })
+            .collect(),
         times: (0..FRAMES).map(|i| i as f64 / 30.0).collect(),
-        initial_poses: Vec::new(),
-        ground_truth: None,
+        initial_poses: poses[0].clone(),
+        ground_truth: (!shapes.is_empty()).then(|| poses.clone()),
         robots: vec![robot],
         ground_truth_joints: Some(gt.into_iter().map(|q| vec![q]).collect()),
     };
@@ -131,6 +174,83 @@ fn track_writes_joints_link_poses_metrics_summary_and_overlays() {
             .unwrap()
             .starts_with("cpf,limb,600,150,")
     );
+}
+
+/// Boxes in front of the robot: one model tracks both; `poses.csv` lists
+/// each frame's boxes, then the links; `box_metrics.csv` scores the boxes
+/// as `metrics.csv` does for box sequences, and the summary has both the
+/// box and the joint columns. Bounds: boxes on ideal depth as in
+/// `tests/tracking_accuracy.rs` (8 mm), palms as above (15 mm).
+#[test]
+fn boxes_in_front_of_a_robot_are_tracked_with_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let shapes = [
+        Shape::Box {
+            size: [0.12, 0.16, 0.08],
+        },
+        Shape::Box {
+            size: [0.18, 0.10, 0.12],
+        },
+    ];
+    let seq = sequence_with_boxes(&tmp, &shapes);
+    let out = tmp.path().join("out");
+    let o = track(&seq, &out, &["--evals", "1000", "--overlay", "--seed", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        said.contains("(30 joint coordinates) and 2 boxes"),
+        "{said}"
+    );
+
+    let poses = read(&out.join("poses.csv"));
+    let pl: Vec<&str> = poses.lines().collect();
+    assert!(pl[1].starts_with("0,0,box0,"), "{}", pl[1]);
+    assert!(pl[2].starts_with("0,0,box1,"), "{}", pl[2]);
+    assert!(pl[3].starts_with("0,0,two_arm/world,"), "{}", pl[3]);
+    let per_frame = (pl.len() - 1) / FRAMES;
+    assert_eq!(pl.len(), 1 + FRAMES * per_frame);
+    assert!(pl[1 + per_frame].starts_with("1,"), "{}", pl[1 + per_frame]);
+
+    let bm = read(&out.join("box_metrics.csv"));
+    let bl: Vec<&str> = bm.lines().collect();
+    assert_eq!(
+        bl[0],
+        "object,trans_rmse_mm,rot_rmse_deg,visible_trans_rmse_mm,visible_rot_rmse_deg,visible_frames,lost_share"
+    );
+    assert_eq!(bl.len(), 1 + 2 + 1);
+    assert!(bl[1].starts_with("box0,") && bl[3].starts_with("all,"));
+    let summary = read(&out.join("summary.csv"));
+    eprintln!("{summary}{bm}");
+    let f: Vec<&str> = summary.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(&f[..5], &["cpf", "coordinate", "1000", "23", "8"]);
+    let trans: f64 = f[5].parse().unwrap();
+    let all: Vec<&str> = bl[3].split(',').collect();
+    assert_eq!(f[5], all[1]);
+    let ee: f64 = f[12].parse().unwrap();
+    assert!(f[11].parse::<f64>().is_ok());
+    let rot: f64 = f[6].parse().unwrap();
+    assert!(
+        trans < 8.0 && rot < 4.0 && ee < 15.0,
+        "boxes {trans} mm {rot}°, palms {ee} mm"
+    );
+    assert!(read(&out.join("metrics.csv")).starts_with("joint,rmse_deg,ee_rmse_mm\n"));
+    assert!(out.join("overlay").join("000007.png").exists());
+
+    // Limb blocks: one per box and one per limb; recovery is for boxes only.
+    let o = track(
+        &seq,
+        &tmp.path().join("limb"),
+        &["--evals", "600", "--blocks", "limb", "-q"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = read(&tmp.path().join("limb").join("summary.csv"));
+    assert!(
+        s.lines().nth(1).unwrap().starts_with("cpf,limb,600,100,"),
+        "{s}"
+    );
+    let bad = tmp.path().join("bad");
+    let o = track(&seq, &bad, &["--recover", "on"]);
+    assert_fails_cleanly(&o, &["--recover", "robots"], &bad);
 }
 
 #[test]
