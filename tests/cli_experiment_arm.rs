@@ -73,4 +73,17 @@ fn tiny_arm_experiment_writes_its_outputs_and_resumes() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("frames"), "{err}");
     ok(&arm(&[other.as_slice(), &["--force"]].concat(), &out));
+
+    // The joints' process noise is a parameter of the store too.
+    let wide = [other.as_slice(), &["--joint-sigma", "0.4"]].concat();
+    let o = arm(&wide, &out);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("joint-sigma"), "{err}");
+    let o = arm(
+        &[TINY.as_slice(), &["--joint-sigma", "-1"]].concat(),
+        &tmp.path().join("bad"),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--joint-sigma"));
 }

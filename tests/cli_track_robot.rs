@@ -260,6 +260,14 @@ fn bad_robot_input_fails_cleanly() {
     let out = tmp.path().join("out");
     let o = track(&seq, &out, &["--blocks", "split"]);
     assert_fails_cleanly(&o, &["--blocks", "robots"], &out);
+    let o = track(&seq, &out, &["--joint-sigma", "0"]);
+    assert_fails_cleanly(&o, &["--joint-sigma", "> 0"], &out);
+    // A wider process noise changes the track.
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    assert!(track(&seq, &a, &["--evals", "300", "-q"]).status.success());
+    let o = track(&seq, &b, &["--evals", "300", "-q", "--joint-sigma", "0.4"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_ne!(read(&a.join("joints.csv")), read(&b.join("joints.csv")));
 
     // One initial joint value too few.
     let file = seq.join("sequence.ron");

@@ -361,6 +361,9 @@ pub struct ModelSettings {
     pub p_occlude: f64,
     /// p(occluded | occluded) per 1/30 s.
     pub p_stay_occluded: f64,
+    /// σ of the joints' Wiener process for rotational coordinates, rad/√s
+    /// ([`JointProcessConfig::sigma_angle`]; robots only).
+    pub joint_sigma: f64,
 }
 
 impl Default for ModelSettings {
@@ -373,6 +376,7 @@ impl Default for ModelSettings {
             noise_scale: 1.0,
             p_occlude: occ.p_occ_given_vis,
             p_stay_occluded: occ.p_occ_given_occ,
+            joint_sigma: JointProcessConfig::default().sigma_angle,
         }
     }
 }
@@ -391,6 +395,8 @@ impl ModelSettings {
     pub fn validate(&self) -> Result<(), ParamError> {
         let s = self.noise_scale;
         check("noise-scale", s, s > 0.0, "> 0")?;
+        let j = self.joint_sigma;
+        check("joint-sigma", j, j > 0.0, "> 0")?;
         self.config().validate().map_err(|e| ParamError {
             field: match e.field {
                 "occlusion.p_occ_given_vis" => "p-occlude",
@@ -409,6 +415,10 @@ impl ModelSettings {
                 p_occ_given_vis: self.p_occlude,
                 p_occ_given_occ: self.p_stay_occluded,
                 ..OcclusionConfig::default()
+            },
+            joints: JointProcessConfig {
+                sigma_angle: self.joint_sigma,
+                ..JointProcessConfig::default()
             },
             ..Default::default()
         }
@@ -501,6 +511,17 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(bad.validate().unwrap_err().field, "p-stay-occluded");
+        let bad = ModelSettings {
+            joint_sigma: f64::NAN,
+            ..Default::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "joint-sigma");
+        let wide = ModelSettings {
+            joint_sigma: 0.4,
+            ..Default::default()
+        };
+        assert_eq!(wide.config().joints.sigma_angle, 0.4);
+        assert_eq!(wide.config().joints.sigma_linear, 0.05);
         let bad = ModelSettings {
             noise_scale: 0.0,
             ..Default::default()

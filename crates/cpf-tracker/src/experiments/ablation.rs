@@ -194,6 +194,7 @@ impl Variant {
                 noise_scale: self.noise_scale.unwrap_or(base.model.noise_scale),
                 p_occlude: self.p_occlude.unwrap_or(base.model.p_occlude),
                 p_stay_occluded: self.p_stay_occluded.unwrap_or(base.model.p_stay_occluded),
+                ..base.model
             },
             ..base.clone()
         }

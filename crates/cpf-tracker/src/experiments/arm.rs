@@ -124,6 +124,14 @@ pub struct ArmConfig {
     /// kl:2).
     #[serde(with = "as_text", default = "authors_criterion")]
     pub criterion: Criterion,
+    /// σ of the rotational joints' Wiener process, rad/√s (absent in older
+    /// records: the authors' 0.2 they were made with).
+    #[serde(default = "authors_joint_sigma")]
+    pub joint_sigma: f64,
+}
+
+fn authors_joint_sigma() -> f64 {
+    0.2
 }
 
 fn authors_scheme() -> Scheme {
@@ -166,6 +174,7 @@ impl Record for ArmConfig {
             ("filters", list(&names)),
             ("scheme", self.scheme.to_string()),
             ("resample-when", self.criterion.to_string()),
+            ("joint-sigma", self.joint_sigma.to_string()),
         ]
     }
 }
@@ -366,6 +375,11 @@ pub fn run_arm(
                 seed: run as u64,
                 scheme: cfg.scheme,
                 criterion: cfg.criterion,
+                model: tracker::process::ModelSettings {
+                    joint_sigma: cfg.joint_sigma,
+                    ..Default::default()
+                }
+                .config(),
                 ..TrackConfig::default()
             };
             let r = track_robot_sequence(seq, &tc, &mut |_, _| {})?;

@@ -22,6 +22,8 @@ pub struct Args {
     runs: Option<usize>,
     #[command(flatten)]
     resampling: crate::filter_args::ResamplingArgs,
+    #[command(flatten)]
+    joints: crate::filter_args::JointArgs,
     /// The paper's scale and the authors' resampling: 10 runs of 300
     /// frames, multinomial at kl:2; flags given explicitly override it.
     #[arg(long)]
@@ -89,6 +91,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         filters,
         scheme: args.resampling.scheme_or(preset.scheme),
         criterion: args.resampling.criterion_or(preset.criterion),
+        joint_sigma: args
+            .joints
+            .settings(tracker::process::ModelSettings::default())?
+            .joint_sigma,
     };
     if let Err(e) = cfg.criterion.validate() {
         anyhow::bail!("--resample-when: {e}");

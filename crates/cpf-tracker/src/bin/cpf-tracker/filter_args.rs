@@ -58,6 +58,32 @@ pub struct ModelArgs {
     pub p_stay_occluded: Option<f64>,
 }
 
+/// The robots' process-model flag (`track`, `experiment arm`).
+#[derive(clap::Args, Clone, Debug)]
+pub struct JointArgs {
+    /// Robots: σ of every rotational joint's Wiener process, rad/√s (> 0;
+    /// the per-frame spread is σ·√dt, 2.1° at 30 Hz for the default)
+    /// [default: 0.2, the authors'].
+    #[arg(long, allow_negative_numbers = true)]
+    pub joint_sigma: Option<f64>,
+}
+
+impl JointArgs {
+    /// `base` with the σ given; validated, an error naming the flag.
+    pub fn settings(
+        &self,
+        base: tracker::process::ModelSettings,
+    ) -> anyhow::Result<tracker::process::ModelSettings> {
+        let s = tracker::process::ModelSettings {
+            joint_sigma: self.joint_sigma.unwrap_or(base.joint_sigma),
+            ..base
+        };
+        s.validate()
+            .map_err(|e| anyhow::anyhow!("--{}: {}", e.field, e.reason))?;
+        Ok(s)
+    }
+}
+
 impl ModelArgs {
     /// The settings given, each unset one taken from `base`; validated, an
     /// error naming the flag.
@@ -70,6 +96,7 @@ impl ModelArgs {
             noise_scale: self.noise_scale.unwrap_or(base.noise_scale),
             p_occlude: self.p_occlude.unwrap_or(base.p_occlude),
             p_stay_occluded: self.p_stay_occluded.unwrap_or(base.p_stay_occluded),
+            ..base
         };
         s.validate()
             .map_err(|e| anyhow::anyhow!("--{}: {}", e.field, e.reason))?;

@@ -93,6 +93,8 @@ pub struct Args {
     #[command(flatten)]
     pub model: crate::filter_args::ModelArgs,
     #[command(flatten)]
+    pub joints: crate::filter_args::JointArgs,
+    #[command(flatten)]
     pub recovery: RecoveryArgs,
     /// The authors' exact paper-era settings (ICRA 2015): multinomial
     /// resampling at kl:2, fixed block order, the paper-era process model,
@@ -180,7 +182,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         scheme: args.resampling.scheme_or(base.scheme),
         criterion: args.resampling.criterion_or(base.criterion),
         order: args.order.order_or(base.order),
-        model: args.model.settings(model_base)?.config(),
+        model: args
+            .joints
+            .settings(args.model.settings(model_base)?)?
+            .config(),
         init_iterations: args.init_iterations.unwrap_or(base.init_iterations),
         metrics_from: args.metrics_from,
         evals: args.evals,
