@@ -74,14 +74,20 @@ impl JointArgs {
         &self,
         base: tracker::process::ModelSettings,
     ) -> anyhow::Result<tracker::process::ModelSettings> {
-        let s = tracker::process::ModelSettings {
+        validated(tracker::process::ModelSettings {
             joint_sigma: self.joint_sigma.unwrap_or(base.joint_sigma),
             ..base
-        };
-        s.validate()
-            .map_err(|e| anyhow::anyhow!("--{}: {}", e.field, e.reason))?;
-        Ok(s)
+        })
     }
+}
+
+/// `s` if it validates, else an error naming the flag.
+fn validated(
+    s: tracker::process::ModelSettings,
+) -> anyhow::Result<tracker::process::ModelSettings> {
+    s.validate()
+        .map_err(|e| anyhow::anyhow!("--{}: {}", e.field, e.reason))?;
+    Ok(s)
 }
 
 impl ModelArgs {
@@ -91,16 +97,13 @@ impl ModelArgs {
         &self,
         base: tracker::process::ModelSettings,
     ) -> anyhow::Result<tracker::process::ModelSettings> {
-        let s = tracker::process::ModelSettings {
+        validated(tracker::process::ModelSettings {
             process: self.process.unwrap_or(base.process),
             noise_scale: self.noise_scale.unwrap_or(base.noise_scale),
             p_occlude: self.p_occlude.unwrap_or(base.p_occlude),
             p_stay_occluded: self.p_stay_occluded.unwrap_or(base.p_stay_occluded),
             ..base
-        };
-        s.validate()
-            .map_err(|e| anyhow::anyhow!("--{}: {}", e.field, e.reason))?;
-        Ok(s)
+        })
     }
 }
 
