@@ -24,7 +24,7 @@
 //!   `z = d / (n · r)`, evaluated as `1/z`, which is linear in pixel
 //!   coordinates; the z-buffer keeps the minimum.
 
-use nalgebra::Vector3;
+use nalgebra::{Point3, Vector3};
 
 use crate::NO_SURFACE;
 use crate::camera::Camera;
@@ -254,10 +254,43 @@ impl Rasterizer {
     /// that does not depend on the rectangle. Non-finite poses or sizes
     /// prepare a box that draws nothing.
     pub fn prepare_box_matrix(&self, half: &Vector3<f64>, pose: &PoseMatrix) -> PreparedBox {
-        if !(half.iter().all(|h| h.is_finite() && *h > 0.0) && pose.is_finite()) {
+        if !drawable(half, pose) {
             return PreparedBox::default();
         }
+        self.prepare_corners(half, pose, &box_corners_camera(half, pose))
+    }
+
+    /// [`footprint_matrix`] and [`Rasterizer::prepare_box_matrix`] of one
+    /// box at once, its corners transformed once: the same rectangle, and
+    /// the same prepared box where the rectangle exists (a box with no
+    /// footprint gets the default, which draws nothing, as the prepared box
+    /// would draw nothing in the image either).
+    pub fn place_box_matrix(
+        &self,
+        half: &Vector3<f64>,
+        pose: &PoseMatrix,
+    ) -> (Option<PixelRect>, PreparedBox) {
+        if !drawable(half, pose) {
+            return (None, PreparedBox::default());
+        }
         let corners = box_corners_camera(half, pose);
+        let r = footprint_corners(&self.camera, &corners);
+        let b = match r {
+            Some(_) => self.prepare_corners(half, pose, &corners),
+            None => PreparedBox::default(),
+        };
+        (r, b)
+    }
+
+    /// [`Rasterizer::prepare_box_matrix`] of a drawable box whose camera-frame
+    /// corners are `corners`.
+    #[inline]
+    fn prepare_corners(
+        &self,
+        half: &Vector3<f64>,
+        pose: &PoseMatrix,
+        corners: &[Point3<f64>; 8],
+    ) -> PreparedBox {
         if corners.iter().all(|c| c.z < Z_NEAR) {
             return PreparedBox::default();
         }
@@ -274,7 +307,7 @@ impl Rasterizer {
         let c = &self.camera;
         let mut proj = [Vert::default(); 8];
         let (mut zmin, mut zmax) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (o, p) in proj.iter_mut().zip(&corners) {
+        for (o, p) in proj.iter_mut().zip(corners) {
             let iz = 1.0 / p.z;
             *o = Vert {
                 x: c.fx * p.x * iz + c.cx,
@@ -663,10 +696,23 @@ pub fn footprint_matrix(
     half: &Vector3<f64>,
     pose: &PoseMatrix,
 ) -> Option<PixelRect> {
-    if !(half.iter().all(|h| h.is_finite() && *h > 0.0) && pose.is_finite()) {
+    if !drawable(half, pose) {
         return None;
     }
-    let corners = box_corners_camera(half, pose);
+    footprint_corners(camera, &box_corners_camera(half, pose))
+}
+
+/// Whether a box of half extents `half` at `pose` can be drawn at all
+/// (finite pose, finite positive sizes).
+#[inline]
+fn drawable(half: &Vector3<f64>, pose: &PoseMatrix) -> bool {
+    half.iter().all(|h| h.is_finite() && *h > 0.0) && pose.is_finite()
+}
+
+/// [`footprint_matrix`] of a drawable box whose camera-frame corners are
+/// `corners`.
+#[inline]
+fn footprint_corners(camera: &Camera, corners: &[Point3<f64>; 8]) -> Option<PixelRect> {
     let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
     let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
     let mut add = |p: &[f64; 3]| {
@@ -678,7 +724,7 @@ pub fn footprint_matrix(
         ymax = ymax.max(y);
     };
     let mut any = false;
-    for c in &corners {
+    for c in corners {
         if c.z >= Z_NEAR {
             add(&[c.x, c.y, c.z]);
             any = true;
@@ -880,5 +926,30 @@ mod tests {
         r.render(&[Shape::Box { size: [1.0; 3] }], &[nan], &mut d)
             .unwrap();
         assert!(d.iter().all(|v| *v == NO_SURFACE));
+    }
+
+    /// The fused placement gives the footprint and prepared box of the two
+    /// separate calls, bit for bit.
+    #[test]
+    fn place_equals_footprint_and_prepare() {
+        let camera = cam(80, 60);
+        let r = Rasterizer::new(&camera).unwrap();
+        let half = Vector3::new(0.05, 0.1, 0.02);
+        for k in 0..200 {
+            let a = k as f64 * 0.173;
+            let pose = Isometry3::from_parts(
+                Translation3::new(0.3 * a.sin(), 0.2 * a.cos(), 0.05 + 0.01 * k as f64),
+                UnitQuaternion::from_euler_angles(a, 0.7 * a, 1.3 * a),
+            );
+            let m = pose.pose_matrix();
+            let (rect, b) = r.place_box_matrix(&half, &m);
+            assert_eq!(rect, footprint_matrix(&camera, &half, &m));
+            let (mut d1, mut d2) = (vec![NO_SURFACE; 4800], vec![NO_SURFACE; 4800]);
+            if rect.is_some() {
+                r.draw_prepared(&r.prepare_box_matrix(&half, &m), r.full_rect(), &mut d1);
+            }
+            r.draw_prepared(&b, r.full_rect(), &mut d2);
+            assert!(d1.iter().zip(&d2).all(|(x, y)| x.to_bits() == y.to_bits()));
+        }
     }
 }

@@ -70,7 +70,7 @@ use std::cell::RefCell;
 
 use cpf::{Batch, BoxError, Model};
 use depth_render::pose::RenderPose;
-use depth_render::raster::{PreparedBox, Rasterizer, footprint_matrix};
+use depth_render::raster::{PreparedBox, Rasterizer};
 use depth_render::rect::PixelRect;
 use depth_render::{Camera, NO_SURFACE, Renderer, Shape};
 use nalgebra::{Isometry3, Vector3};
@@ -524,13 +524,8 @@ impl<K: Kinematics> RigidModel<K> {
     /// Object `i` at `iso`: its footprint and, when it has one, the box
     /// projected for drawing.
     fn place(&self, i: usize, iso: &Isometry3<f64>) -> (Option<PixelRect>, PreparedBox) {
-        let m = iso.pose_matrix();
-        let r = footprint_matrix(self.raster.camera(), &self.halves[i], &m);
-        let b = match r {
-            Some(_) => self.raster.prepare_box_matrix(&self.halves[i], &m),
-            None => PreparedBox::default(),
-        };
-        (r, b)
+        self.raster
+            .place_box_matrix(&self.halves[i], &iso.pose_matrix())
     }
 
     /// Draws every cached object whose footprint overlaps `rect` into
