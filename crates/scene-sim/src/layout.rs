@@ -14,8 +14,12 @@ pub const EDGE_RANGE: (f64, f64) = (0.06, 0.25);
 /// Least difference between two edges of one box, metres: with distinct
 /// edges a box's only symmetries are the 180° turns about its axes.
 pub const EDGE_GAP: f64 = 0.015;
-/// Nearest and farthest box centre depth (camera z), metres.
+/// Nearest and farthest box centre depth (camera z), metres: the default
+/// of [`crate::SimConfig::depth_range`].
 pub const DEPTH_RANGE: (f64, f64) = (0.8, 2.5);
+/// Depth margin of a new box centre from either end of the depth range
+/// when placing boxes, metres.
+pub const DEPTH_MARGIN: f64 = 0.1;
 /// Camera z of the wall's front face, metres.
 pub const WALL_Z: f64 = 3.0;
 /// Camera y of the table top (y points down), metres.
@@ -30,6 +34,9 @@ pub const PLACEMENT_ATTEMPTS: usize = 2000;
 /// `min_visible` is (with `min_visible = 0` later frames may hide a box
 /// completely).
 pub const MIN_INITIAL_VISIBLE: f64 = 0.3;
+/// Depth offset (nearest, farthest) of a box placed in front of or behind
+/// an earlier one, metres (capped by the depth range's width).
+const OVERLAP_DZ: (f64, f64) = (0.25, 0.6);
 /// Fraction of the image kept free at each border for box centres.
 const IMAGE_MARGIN: f64 = 0.08;
 
@@ -71,22 +78,41 @@ pub fn environment(camera: &Camera, table: bool) -> Vec<StaticBox> {
     set
 }
 
-/// The volume box centres stay in: depth in [`DEPTH_RANGE`] and projecting
-/// inside the image less a border of 8 %.
+/// The volume box centres stay in: depth (camera z) in a range —
+/// [`DEPTH_RANGE`] by default, a narrower slab in front of the robot in a
+/// mixed robot scene ([`crate::robot_scene`]) — and projecting inside the
+/// image less a border of 8 %.
 #[derive(Debug, Clone, Copy)]
 pub struct Workspace {
     camera: Camera,
+    depth: (f64, f64),
 }
 
 impl Workspace {
-    /// The workspace of `camera`.
+    /// The workspace of `camera`, depths in [`DEPTH_RANGE`].
     pub fn new(camera: Camera) -> Self {
-        Workspace { camera }
+        Self::with_depth(camera, DEPTH_RANGE)
+    }
+
+    /// The workspace of `camera` with centre depths in `depth` (nearest,
+    /// farthest), metres.
+    pub fn with_depth(camera: Camera, depth: (f64, f64)) -> Self {
+        Workspace { camera, depth }
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// The range of centre depths (nearest, farthest), metres.
+    pub fn depth(&self) -> (f64, f64) {
+        self.depth
     }
 
     /// Whether a box centre at `p` (camera frame) is inside.
     pub fn contains(&self, p: &Point3<f64>) -> bool {
-        if !(p.z >= DEPTH_RANGE.0 && p.z <= DEPTH_RANGE.1) {
+        if !(p.z >= self.depth.0 && p.z <= self.depth.1) {
             return false;
         }
         let q = self.camera.project(p);
@@ -98,6 +124,15 @@ impl Workspace {
             && q.x <= (1.0 - IMAGE_MARGIN) * w
             && q.y >= IMAGE_MARGIN * h
             && q.y <= (1.0 - IMAGE_MARGIN) * h
+    }
+
+    /// A uniformly random depth for a new box centre: the depth range less
+    /// [`DEPTH_MARGIN`] at each end (less a quarter of the range each end
+    /// when the range is narrower than four margins).
+    fn random_depth<R: rand::Rng>(&self, rng: &mut R) -> f64 {
+        let (near, far) = self.depth;
+        let m = DEPTH_MARGIN.min(0.25 * (far - near));
+        rng.random_range(near + m..=far - m)
     }
 
     /// A uniformly random centre pixel inside the margins.
@@ -126,6 +161,18 @@ pub fn random_box<R: rand::Rng>(rng: &mut R) -> Shape {
         edges.swap(k, j);
     }
     Shape::Box { size: edges }
+}
+
+/// Half the space diagonal of the largest box [`random_box`] can draw
+/// (edges 25, 23.5 and 22 cm): no point of a box is farther than this from
+/// its centre, metres.
+pub fn max_half_diagonal() -> f64 {
+    let e = [
+        EDGE_RANGE.1,
+        EDGE_RANGE.1 - EDGE_GAP,
+        EDGE_RANGE.1 - 2.0 * EDGE_GAP,
+    ];
+    0.5 * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
 }
 
 /// A uniformly random rotation (normalised 4-D Gaussian).
@@ -172,7 +219,7 @@ pub fn visible_fractions(
     }
 }
 
-/// Places `count` random boxes without collisions. About half of the boxes
+/// Places `count` random boxes in `ws` without collisions. About half of the boxes
 /// after the first are put in front of or behind an earlier one with
 /// overlapping image footprints, so that they occlude one another; but
 /// every box keeps at least `min_visible` (and at least
@@ -184,13 +231,18 @@ pub fn visible_fractions(
 pub fn place_boxes<R: rand::Rng>(
     rng: &mut R,
     count: usize,
-    camera: &Camera,
+    ws: &Workspace,
     statics: &[StaticBox],
     check: &mut VisibilityCheck,
     min_visible: f64,
 ) -> Result<Vec<(Shape, Isometry3<f64>)>, usize> {
     let fixed = posed(statics);
-    let ws = Workspace::new(*camera);
+    let camera = ws.camera();
+    // The depth offset of a box put in front of or behind an earlier one:
+    // 0.25–0.6 m, or less in a depth range narrower than that (the slab of
+    // a mixed robot scene).
+    let width = ws.depth.1 - ws.depth.0;
+    let overlap_dz = (OVERLAP_DZ.0.min(0.25 * width), OVERLAP_DZ.1.min(width));
     let min_visible = min_visible.max(MIN_INITIAL_VISIBLE);
     let mut placed: Vec<(Shape, Isometry3<f64>)> = Vec::with_capacity(count);
     for i in 0..count {
@@ -202,8 +254,8 @@ pub fn place_boxes<R: rand::Rng>(
                 // Overlap an earlier box's footprint at another depth.
                 let (_, other) = placed[rng.random_range(0..i)];
                 let c = other.translation.vector;
-                let dz =
-                    rng.random_range(0.25..0.6) * if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+                let dz = rng.random_range(overlap_dz.0..overlap_dz.1)
+                    * if rng.random_bool(0.5) { 1.0 } else { -1.0 };
                 let z = c.z + dz;
                 let px = camera.project(&Point3::from(c));
                 let reach = 0.12 * camera.fx / c.z; // about a box size in pixels
@@ -212,7 +264,7 @@ pub fn place_boxes<R: rand::Rng>(
                 camera.unproject(col, row, z)
             } else {
                 let (col, row) = ws.random_pixel(rng);
-                let z = rng.random_range(DEPTH_RANGE.0 + 0.1..=DEPTH_RANGE.1 - 0.1);
+                let z = ws.random_depth(rng);
                 camera.unproject(col, row, z)
             };
             if !ws.contains(&centre) {
@@ -273,7 +325,7 @@ mod tests {
         let set = environment(&cam, true);
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let mut check = VisibilityCheck::reduced(&cam).unwrap();
-        let boxes = place_boxes(&mut rng, 12, &cam, &set, &mut check, 0.0).unwrap();
+        let boxes = place_boxes(&mut rng, 12, &Workspace::new(cam), &set, &mut check, 0.0).unwrap();
         for (i, (s, p)) in boxes.iter().enumerate() {
             assert!(Workspace::new(cam).contains(&Point3::from(p.translation.vector)));
             assert!(is_free(s, p, &set, boxes[..i].iter().copied(), 0.0));
@@ -289,6 +341,6 @@ mod tests {
         assert!(vis.iter().any(|&v| v < 0.99), "{vis:?}");
         // The working volume has no room for a thousand boxes.
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        assert!(place_boxes(&mut rng, 1000, &cam, &set, &mut check, 0.0).is_err());
+        assert!(place_boxes(&mut rng, 1000, &Workspace::new(cam), &set, &mut check, 0.0).is_err());
     }
 }

@@ -137,6 +137,12 @@ pub struct SimConfig {
     /// this angle about a random axis (seeded; the ground truth stays
     /// exact). (0, 0), the default, writes the true poses.
     pub init_error: (f64, f64),
+    /// Nearest and farthest box centre depth (camera z), metres, of the
+    /// working volume ([`Workspace`]); default [`layout::DEPTH_RANGE`]
+    /// (0.8–2.5 m). A mixed robot scene ([`robot_scene`]) narrows it to the
+    /// slab in front of the robot. The scripted scenarios (crowded, hidden)
+    /// ignore it.
+    pub depth_range: (f64, f64),
 }
 
 impl Default for SimConfig {
@@ -155,6 +161,7 @@ impl Default for SimConfig {
             min_visible: 0.5,
             scenario: Scenario::Default,
             init_error: (0.0, 0.0),
+            depth_range: layout::DEPTH_RANGE,
         }
     }
 }
@@ -212,6 +219,13 @@ impl SimConfig {
             return Err(SimError::invalid(
                 "init_error",
                 format!("needs a distance ≥ 0 and an angle in [0, 180°], got {t} m, {r} rad"),
+            ));
+        }
+        let (near, far) = self.depth_range;
+        if !(near.is_finite() && far.is_finite() && near > 0.0 && far > near) {
+            return Err(SimError::invalid(
+                "depth_range",
+                format!("needs 0 < nearest < farthest, got {near}–{far} m"),
             ));
         }
         if let Some(k) = &self.kinect {
@@ -365,30 +379,54 @@ pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
             scenario: cfg.scenario,
         });
     }
+    let (shapes, poses, stats) = free_box_motion(&mut rng, cfg, &statics, &times)?;
+    Ok(SimMotion {
+        shapes,
+        statics,
+        times,
+        poses,
+        stats,
+        scenario: cfg.scenario,
+    })
+}
+
+/// The free boxes of a scene: their shapes, their camera-from-box poses
+/// `[frame][box]` and the motion counts.
+pub(crate) type FreeBoxes = (Vec<Shape>, Vec<Vec<Isometry3<f64>>>, MotionStats);
+
+/// Places `cfg.boxes` random boxes in the working volume
+/// ([`Workspace`] with [`SimConfig::depth_range`]) among `statics` and
+/// moves them over `times` by the box simulator's rules (see the crate
+/// docs): [`BoxMotion`] (with bursts for [`Scenario::Fast`]), no
+/// interpenetration between boxes or with a static, every box at least
+/// [`SimConfig::min_visible`] visible among the boxes and the statics,
+/// reverse-then-hold on a rejected step. Serves box sequences
+/// ([`simulate_motion`]) and the boxes of mixed robot scenes
+/// ([`robot_scene`]) alike.
+pub(crate) fn free_box_motion(
+    rng: &mut ChaCha8Rng,
+    cfg: &SimConfig,
+    statics: &[StaticBox],
+    times: &[f64],
+) -> Result<FreeBoxes, SimError> {
+    let ws = Workspace::with_depth(cfg.camera, cfg.depth_range);
     let mut check =
         VisibilityCheck::reduced(&cfg.camera).map_err(|e| SimError::Render(e.to_string()))?;
-    let placed = layout::place_boxes(
-        &mut rng,
-        cfg.boxes,
-        &cfg.camera,
-        &statics,
-        &mut check,
-        cfg.min_visible,
-    )
-    .map_err(|placed| SimError::Placement {
-        boxes: cfg.boxes,
-        placed,
-        attempts: layout::PLACEMENT_ATTEMPTS,
-    })?;
+    let placed = layout::place_boxes(rng, cfg.boxes, &ws, statics, &mut check, cfg.min_visible)
+        .map_err(|placed| SimError::Placement {
+            boxes: cfg.boxes,
+            placed,
+            attempts: layout::PLACEMENT_ATTEMPTS,
+        })?;
     let shapes: Vec<Shape> = placed.iter().map(|(s, _)| *s).collect();
     let mut motions: Vec<BoxMotion> = (0..cfg.boxes)
-        .map(|_| BoxMotion::random(&mut rng, cfg.max_speed, cfg.max_angular_speed))
+        .map(|_| BoxMotion::random(rng, cfg.max_speed, cfg.max_angular_speed))
         .collect();
     if cfg.scenario == Scenario::Fast {
         let duration = times.last().copied().unwrap_or(0.0);
         for m in &mut motions {
             m.bursts = scenario::Bursts::random(
-                &mut rng,
+                rng,
                 duration,
                 (
                     scenario::BURST_GAIN * cfg.max_speed,
@@ -397,13 +435,12 @@ pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
             );
         }
     }
-    let ws = Workspace::new(cfg.camera);
     let mut current: Vec<(Shape, Isometry3<f64>)> = placed;
-    let mut poses = Vec::with_capacity(cfg.frames);
+    let mut poses = Vec::with_capacity(times.len());
     poses.push(current.iter().map(|(_, p)| *p).collect::<Vec<_>>());
     let mut stats = MotionStats::default();
-    let fixed = layout::posed(&statics);
-    for f in 1..cfg.frames {
+    let fixed = layout::posed(statics);
+    for f in 1..times.len() {
         let (t0, t1) = (times[f - 1], times[f]);
         for i in 0..cfg.boxes {
             // Whether moving box i to `cand` keeps every constraint. The
@@ -418,7 +455,7 @@ pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
                     && layout::is_free(
                         &shapes[i],
                         &cand,
-                        &statics,
+                        statics,
                         (0..cfg.boxes).filter(|&j| j != i).map(|j| current[j]),
                         MOTION_CLEARANCE,
                     );
@@ -455,14 +492,7 @@ pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
         poses.push(current.iter().map(|(_, p)| *p).collect());
     }
     stats.visibility = check.stats();
-    Ok(SimMotion {
-        shapes,
-        statics,
-        times,
-        poses,
-        stats,
-        scenario: cfg.scenario,
-    })
+    Ok((shapes, poses, stats))
 }
 
 /// What rendering the frames of a simulated sequence takes: the camera, the
