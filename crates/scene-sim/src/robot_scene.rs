@@ -100,10 +100,13 @@ pub const DEFAULT_EYE: [f64; 3] = [1.75, 0.0, 1.05];
 pub const DEFAULT_TARGET: [f64; 3] = [0.25, 0.0, 0.55];
 /// Distance of the wall's front face behind the root (root −x), metres.
 pub const WALL_BEHIND: f64 = 0.6;
+/// Clearance kept between the free boxes of a mixed scene and the robot's
+/// nearest point, metres (on top of the largest box's half-diagonal).
+pub const ROBOT_CLEARANCE: f64 = 0.02;
 
 /// What to simulate. [`RobotSimConfig::default`] is 90 frames at 30 Hz, a
 /// Kinect v1 camera, a wall and a table, Kinect artefacts on, joints at most
-/// 90°/s (fingers 180°/s), the arms crossing, seed 0.
+/// 90°/s (fingers 180°/s), the arms crossing, no free boxes, seed 0.
 #[derive(Debug, Clone)]
 pub struct RobotSimConfig {
     /// Number of frames (≥ 1).
@@ -131,6 +134,22 @@ pub struct RobotSimConfig {
     /// Camera-from-root pose overriding the description's (see the module
     /// docs); written to the sequence as the robot's `root_pose`.
     pub root_pose: Option<Isometry3<f64>>,
+    /// Free boxes moving in front of the robot (see *Mixed scenes* in the
+    /// module docs), named `box0`, `box1`, … in the sequence. 0, the
+    /// default, simulates the robot alone.
+    pub boxes: usize,
+    /// Largest speed of a free box, m/s (as
+    /// [`SimConfig::max_speed`](crate::SimConfig::max_speed)).
+    pub max_speed: f64,
+    /// Largest angular speed of a free box, rad/s (as
+    /// [`SimConfig::max_angular_speed`](crate::SimConfig::max_angular_speed)).
+    pub max_angular_speed: f64,
+    /// Least visible fraction of every free box in every frame, among the
+    /// boxes and the statics (as
+    /// [`SimConfig::min_visible`](crate::SimConfig::min_visible); the robot
+    /// is always behind the boxes, so it never hides one). The robot's
+    /// links have no such bound: the boxes may hide them.
+    pub min_visible: f64,
 }
 
 impl Default for RobotSimConfig {
@@ -147,6 +166,10 @@ impl Default for RobotSimConfig {
             max_finger_speed: PI,
             cross: true,
             root_pose: None,
+            boxes: 0,
+            max_speed: 0.3,
+            max_angular_speed: std::f64::consts::FRAC_PI_2,
+            min_visible: 0.5,
         }
     }
 }
@@ -155,16 +178,7 @@ impl RobotSimConfig {
     /// Checks every field; the error names it.
     pub fn validate(&self) -> Result<(), SimError> {
         // The fields shared with the box simulator are checked by its rules.
-        let shared = crate::SimConfig {
-            frames: self.frames,
-            seed: self.seed,
-            fps: self.fps,
-            camera: self.camera,
-            kinect: self.kinect,
-            depth_scale: self.depth_scale,
-            ..crate::SimConfig::default()
-        };
-        shared.validate()?;
+        self.box_config(crate::layout::DEPTH_RANGE).validate()?;
         for (field, v) in [
             ("max_joint_speed", self.max_joint_speed),
             ("max_finger_speed", self.max_finger_speed),
@@ -177,6 +191,30 @@ impl RobotSimConfig {
             }
         }
         Ok(())
+    }
+}
+
+impl RobotSimConfig {
+    /// The box simulator's configuration of the free boxes, centre depths
+    /// in `depth_range` (boxes: at least 1, for validation).
+    fn box_config(&self, depth_range: (f64, f64)) -> crate::SimConfig {
+        crate::SimConfig {
+            boxes: self.boxes.max(1),
+            frames: self.frames,
+            seed: self.seed,
+            fps: self.fps,
+            camera: self.camera,
+            // The statics are the robot scene's.
+            table: false,
+            kinect: self.kinect,
+            depth_scale: self.depth_scale,
+            max_speed: self.max_speed,
+            max_angular_speed: self.max_angular_speed,
+            min_visible: self.min_visible,
+            scenario: crate::Scenario::Default,
+            init_error: (0.0, 0.0),
+            depth_range,
+        }
     }
 }
 
@@ -337,6 +375,56 @@ pub struct RobotMotion {
     pub joints: Vec<Vec<f64>>,
     /// The crossing, when the arms cross.
     pub crossing: Option<Crossing>,
+    /// The free boxes in front of the robot; `None` without
+    /// [`RobotSimConfig::boxes`].
+    pub boxes: Option<FrontBoxes>,
+}
+
+/// The free boxes of a mixed scene (see the module docs).
+#[derive(Debug, Clone)]
+pub struct FrontBoxes {
+    /// Their shapes (`box0`, `box1`, … in the sequence).
+    pub shapes: Vec<Shape>,
+    /// Camera-from-box poses, `[frame][box]`.
+    pub poses: Vec<Vec<Isometry3<f64>>>,
+    /// The robot's nearest point over the whole sequence (smallest camera z
+    /// of any corner of any of its boxes in any frame), metres.
+    pub robot_nearest: f64,
+    /// The slab the box centres stay in, (nearest, farthest) camera z,
+    /// metres: from [`DEPTH_RANGE`](crate::layout::DEPTH_RANGE)`.0` to
+    /// `robot_nearest` less the largest box's half-diagonal
+    /// ([`max_half_diagonal`](crate::layout::max_half_diagonal)) and
+    /// [`ROBOT_CLEARANCE`].
+    pub slab: (f64, f64),
+    /// What generating their motion took.
+    pub stats: crate::MotionStats,
+}
+
+/// The slab in front of a robot whose nearest point is `robot_nearest`
+/// metres from the camera (see [`FrontBoxes::slab`]); the error names
+/// `boxes` when it is empty.
+pub fn front_slab(robot_nearest: f64) -> Result<(f64, f64), SimError> {
+    let near = crate::layout::DEPTH_RANGE.0;
+    let far = robot_nearest - crate::layout::max_half_diagonal() - ROBOT_CLEARANCE;
+    if far > near {
+        Ok((near, far))
+    } else {
+        Err(SimError::invalid(
+            "boxes",
+            format!(
+                "no room for boxes in front of the robot: its nearest point is {robot_nearest:.3} m from the camera, so box centres would have to be nearer than {far:.3} m (its distance less {:.3} m for the largest box and {ROBOT_CLEARANCE} m clearance) but not nearer than {near} m",
+                crate::layout::max_half_diagonal()
+            ),
+        ))
+    }
+}
+
+/// Smallest camera z of any corner of `shape` at `pose`.
+fn nearest_z(shape: &Shape, pose: &Isometry3<f64>) -> f64 {
+    let h = shape.half_extents();
+    let r = pose.rotation.to_rotation_matrix();
+    let m = r.matrix();
+    pose.translation.z - (m[(2, 0)].abs() * h.x + m[(2, 1)].abs() * h.y + m[(2, 2)].abs() * h.z)
 }
 
 /// The RNG seed of the robot's motion for a user seed.
@@ -419,13 +507,23 @@ fn generate(
         .collect();
     let statics = robot_environment(tree.root_pose(), cfg.table);
     let robot = robot.with_initial_joints(joints[0].clone());
-    Ok(RobotMotion {
+    let mut motion = RobotMotion {
         robot,
         statics,
         times,
         joints,
         crossing,
-    })
+        boxes: None,
+    };
+    if cfg.boxes > 0 {
+        motion.boxes = Some(motion.front_boxes(cfg)?);
+    }
+    Ok(motion)
+}
+
+/// The RNG seed of the free boxes of a mixed scene for a user seed.
+fn boxes_seed(seed: u64) -> u64 {
+    crate::scene_seed(seed) ^ 0x424f_5845_535f_494e
 }
 
 /// One joint coordinate's motion in a sequence.
@@ -472,11 +570,120 @@ pub struct RobotStats {
     /// Frames in which a box of one arm touches or enters a box of the
     /// other (groups `left_arm`/`left_hand` against `right_arm`/`right_hand`).
     pub arm_contact_frames: Option<usize>,
-    /// Per link with boxes, in link order.
+    /// Per link with boxes, in link order. In a mixed scene the free boxes
+    /// count as occluders.
     pub links: Vec<LinkStats>,
+    /// The free boxes of a mixed scene (absent without them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boxes: Option<FrontBoxStats>,
+}
+
+/// What the free boxes of a mixed scene did (`boxes` in a robot
+/// sequence's `stats.ron`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrontBoxStats {
+    /// The robot's nearest point over the sequence, metres from the camera
+    /// ([`FrontBoxes::robot_nearest`]).
+    pub robot_nearest_m: f64,
+    /// The slab the box centres stay in, (nearest, farthest) camera z,
+    /// metres ([`FrontBoxes::slab`]).
+    pub depth_slab_m: (f64, f64),
+    /// Box steps tried (see [`crate::MotionStats`]).
+    pub steps_tried: u64,
+    /// Steps rejected for a collision (box, wall or table) or for leaving
+    /// the slab or the image.
+    pub rejected_collision: u64,
+    /// Steps rejected because some box would have been less than
+    /// [`RobotSimConfig::min_visible`] visible.
+    pub rejected_visibility: u64,
+    /// Box-frames in which a box stayed put.
+    pub held: u64,
+    /// Speed over every box and frame, m/s.
+    pub speed_mps: Percentiles,
+    /// Angular speed over every box and frame, degrees per second.
+    pub angular_speed_dps: Percentiles,
+    /// Share of box-frames less than 30 % visible.
+    pub share_below_30: f64,
+    /// Per box, as in a box sequence's `stats.ron` (visible fractions among
+    /// the boxes and the statics; the robot is behind them all).
+    pub per_box: Vec<crate::scenario::BoxStats>,
+}
+
+impl FrontBoxStats {
+    /// Measures `b` among `statics` seen by `camera` (downsampled as in
+    /// [`crate::visibility`]).
+    fn measure(
+        b: &FrontBoxes,
+        camera: &Camera,
+        statics: &[StaticBox],
+        times: &[f64],
+    ) -> Result<Self, SimError> {
+        let m = crate::scenario::measure(
+            crate::Scenario::Default,
+            camera,
+            &b.shapes,
+            statics,
+            times,
+            &b.poses,
+        )?;
+        Ok(FrontBoxStats {
+            robot_nearest_m: b.robot_nearest,
+            depth_slab_m: b.slab,
+            steps_tried: b.stats.steps_tried,
+            rejected_collision: b.stats.rejected_collision,
+            rejected_visibility: b.stats.rejected_visibility,
+            held: b.stats.held,
+            speed_mps: m.speed_mps,
+            angular_speed_dps: m.angular_speed_dps,
+            share_below_30: m.share_below_30,
+            per_box: m.boxes,
+        })
+    }
 }
 
 impl RobotMotion {
+    /// The robot's nearest point over the sequence: the smallest camera z of
+    /// any corner of any of its boxes in any frame, metres.
+    pub fn nearest_depth(&self) -> f64 {
+        let shapes = self.robot.tree().shapes();
+        (0..self.joints.len())
+            .flat_map(|f| {
+                let poses = self.box_poses(f);
+                shapes
+                    .iter()
+                    .zip(poses)
+                    .map(|(s, p)| nearest_z(s, &p))
+                    .collect::<Vec<_>>()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Places and moves `cfg.boxes` free boxes in the slab in front of the
+    /// robot by the box simulator's rules, among this scene's statics.
+    fn front_boxes(&self, cfg: &RobotSimConfig) -> Result<FrontBoxes, SimError> {
+        let box_names = (0..cfg.boxes).map(|i| format!("box{i}"));
+        if let Some(name) = box_names.into_iter().find(|n| n == self.robot.name()) {
+            return Err(SimError::invalid(
+                "boxes",
+                format!("the robot is called \"{name}\", like one of the boxes; rename it"),
+            ));
+        }
+        let robot_nearest = self.nearest_depth();
+        let slab = front_slab(robot_nearest)?;
+        let bc = cfg.box_config(slab);
+        bc.validate()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(boxes_seed(cfg.seed));
+        let (shapes, poses, stats) =
+            crate::free_box_motion(&mut rng, &bc, &self.statics, &self.times)?;
+        Ok(FrontBoxes {
+            shapes,
+            poses,
+            robot_nearest,
+            slab,
+            stats,
+        })
+    }
+
     /// Camera-from-link poses in frame `f`.
     pub fn link_poses(&self, f: usize) -> Vec<Isometry3<f64>> {
         // The joint vectors have the tree's length by construction.
@@ -495,9 +702,13 @@ impl RobotMotion {
         out
     }
 
-    /// Shapes of everything rendered: the robot's boxes, then the statics.
+    /// Shapes of everything rendered: the robot's boxes, the free boxes (if
+    /// any), then the statics.
     pub fn render_shapes(&self) -> Vec<Shape> {
         let mut s = self.robot.tree().shapes();
+        if let Some(b) = &self.boxes {
+            s.extend(b.shapes.iter().copied());
+        }
         s.extend(self.statics.iter().map(|b| b.shape));
         s
     }
@@ -505,6 +716,9 @@ impl RobotMotion {
     /// Poses of everything rendered in frame `f`, in [`render_shapes`](Self::render_shapes) order.
     pub fn render_poses(&self, f: usize) -> Vec<Isometry3<f64>> {
         let mut p = self.box_poses(f);
+        if let Some(b) = &self.boxes {
+            p.extend(b.poses[f].iter().copied());
+        }
         p.extend(self.statics.iter().map(|b| b.pose));
         p
     }
@@ -562,16 +776,33 @@ impl RobotMotion {
         }))
     }
 
-    /// The sequence metadata: the robot (initial joints = the first frame's)
-    /// and the ground-truth joints; no boxes.
+    /// The sequence metadata: the free boxes (objects `box0`, `box1`, …,
+    /// their true first poses as initial poses and their ground truth) if
+    /// any, the robot (initial joints = the first frame's) and the
+    /// ground-truth joints.
     pub fn meta(&self, camera: Camera, depth_scale: f64) -> SequenceMeta {
+        let (objects, initial_poses, ground_truth) = match &self.boxes {
+            None => (Vec::new(), Vec::new(), None),
+            Some(b) => (
+                b.shapes
+                    .iter()
+                    .enumerate()
+                    .map(|(i, s)| sequence::ObjectDef {
+                        name: format!("box{i}"),
+                        shape: *s,
+                    })
+                    .collect(),
+                b.poses[0].clone(),
+                Some(b.poses.clone()),
+            ),
+        };
         SequenceMeta {
             camera,
             depth_scale,
-            objects: Vec::new(),
+            objects,
             times: self.times.clone(),
-            initial_poses: Vec::new(),
-            ground_truth: None,
+            initial_poses,
+            ground_truth,
             robots: vec![self.robot.clone()],
             ground_truth_joints: Some(self.joints.iter().map(|q| vec![q.clone()]).collect()),
         }
@@ -617,7 +848,12 @@ impl RobotMotion {
         let mut sums = vec![(0.0, f64::INFINITY); tree.links().len()];
         for f in 0..frames {
             let scene: Vec<_> = shapes.iter().copied().zip(self.box_poses(f)).collect();
-            let fr = check.fractions(&scene, &statics);
+            // The free boxes occlude the links like the statics do.
+            let mut occluders = statics.clone();
+            if let Some(b) = &self.boxes {
+                occluders.extend(b.shapes.iter().copied().zip(b.poses[f].iter().copied()));
+            }
+            let fr = check.fractions(&scene, &occluders);
             for (l, link) in tree.links().iter().enumerate() {
                 if link.boxes.is_empty() {
                     continue;
@@ -637,6 +873,15 @@ impl RobotMotion {
                 visible_min: min,
             })
             .collect();
+        let boxes = match &self.boxes {
+            None => None,
+            Some(b) => Some(FrontBoxStats::measure(
+                b,
+                camera,
+                &self.statics,
+                &self.times,
+            )?),
+        };
         Ok(RobotStats {
             robot: self.robot.name().to_string(),
             frames,
@@ -645,6 +890,7 @@ impl RobotMotion {
             crossed_frames,
             arm_contact_frames,
             links,
+            boxes,
         })
     }
 

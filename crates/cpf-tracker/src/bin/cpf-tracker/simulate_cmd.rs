@@ -1,6 +1,7 @@
 //! `cpf-tracker simulate`: write a simulated multi-box depth sequence with
 //! ground truth, or with `--robot FILE` a robot sequence with ground-truth
-//! joint values (see the `scene-sim` crate).
+//! joint values, and with `--robot FILE --boxes N` a mixed one: N free
+//! boxes moving in front of the robot (see the `scene-sim` crate).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -26,8 +27,11 @@ pub struct Args {
     /// arms in groups left_arm/right_arm swing across each other every 4 s
     /// (first crossing at 2 s). The description is copied into OUT; the
     /// sequence holds the ground-truth joint values of every frame and
-    /// OUT/stats.ron the joint speeds and per-link visible fractions.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["boxes", "table", "max_speed", "max_angular_speed", "min_visible", "scenario", "init_error"])]
+    /// OUT/stats.ron the joint speeds and per-link visible fractions. With
+    /// --boxes N, N free boxes (box0, …) also move in front of the robot,
+    /// hiding parts of it (see --boxes). --table, --scenario and
+    /// --init-error are for box sequences only.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["table", "scenario", "init_error"])]
     pub robot: Option<PathBuf>,
     /// With --robot: largest speed of any joint but finger flexion, degrees
     /// per second.
@@ -41,17 +45,25 @@ pub struct Args {
     /// then moves on its own only).
     #[arg(long, requires = "robot")]
     pub no_cross: bool,
-    /// Number of boxes (edges 6–25 cm, distinct within each box).
-    #[arg(long, default_value_t = 3)]
-    pub boxes: usize,
+    /// Number of boxes (edges 6–25 cm, distinct within each box) [default:
+    /// 3; with --robot: 0]. With --robot the boxes move by the same rules
+    /// in a depth slab in front of the robot: centres from 0.8 m to the
+    /// robot's nearest point over the sequence less 22 cm (the largest
+    /// box's half-diagonal and 2 cm), so they never touch it but may hide
+    /// it; the sequence then holds both the boxes' ground-truth poses and
+    /// the robot's joints, and OUT/stats.ron the boxes' speeds and visible
+    /// fractions too (link visible fractions count the boxes as occluders).
+    #[arg(long)]
+    pub boxes: Option<usize>,
     /// Number of frames.
     #[arg(long, default_value_t = 90)]
     pub frames: usize,
-    /// Seed of every random choice: box sizes, placement, motion (robot: the
-    /// joint motion), sensor noise.
+    /// Seed of every random choice: box sizes, placement, motion (with
+    /// --robot: the joint motion and the boxes'), sensor noise.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Put a table below the boxes (the wall is always there).
+    /// Put a table below the boxes (the wall is always there). Box
+    /// sequences only: a --robot scene always has its table.
     #[arg(long)]
     pub table: bool,
     /// Output directory (created; an existing sequence there is replaced).
@@ -78,12 +90,14 @@ pub struct Args {
     /// Metres per PNG unit of the written depth (0.001 = millimetres).
     #[arg(long, default_value_t = 0.001)]
     pub depth_scale: f64,
-    /// Largest box speed in m/s.
-    #[arg(long, default_value_t = 0.3)]
-    pub max_speed: f64,
-    /// Largest box angular speed in degrees per second.
-    #[arg(long, default_value_t = 90.0)]
-    pub max_angular_speed: f64,
+    /// Largest box speed in m/s [default: 0.3]. With --robot: of the free
+    /// boxes (needs --boxes N ≥ 1).
+    #[arg(long)]
+    pub max_speed: Option<f64>,
+    /// Largest box angular speed in degrees per second [default: 90]. With
+    /// --robot: of the free boxes (needs --boxes N ≥ 1).
+    #[arg(long)]
+    pub max_angular_speed: Option<f64>,
     /// Least visible fraction of every box in every frame, 0–1: pixels it
     /// covers in the image over the pixels of its whole silhouette (parts
     /// behind other boxes or outside the image count as hidden), checked on
@@ -91,9 +105,12 @@ pub struct Args {
     /// A step that would hide any box
     /// more is retried reversed, then the box waits a frame, as for
     /// collisions. 0 turns the check off (boxes then only start ≥ 30 %
-    /// visible).
-    #[arg(long, default_value_t = 0.5)]
-    pub min_visible: f64,
+    /// visible). [default: 0.5] With --robot (needs --boxes N ≥ 1): the
+    /// same rule among the free boxes, the wall and the table (the robot is
+    /// always behind the boxes, so it never hides one); the robot's links
+    /// have no such bound.
+    #[arg(long)]
+    pub min_visible: Option<f64>,
     /// Kind of scene: default (boxes floating independently), crowded (two
     /// depth layers, about 1.05 m and 1.6 m, sweeping sideways past each
     /// other at up to --max-speed, so near boxes hide far ones for long
@@ -102,13 +119,13 @@ pub struct Args {
     /// behind a thin screen, fully hidden for up to about a second; at most
     /// 12 boxes). crowded and hidden follow a scripted motion and ignore
     /// --min-visible. Every sequence records its speeds and visible
-    /// fractions in OUT/stats.ron.
+    /// fractions in OUT/stats.ron. Box sequences only.
     #[arg(long, default_value = "default", value_parser = crate::filter_args::parse_scenario)]
     pub scenario: Scenario,
     /// Rough initial poses: T,R writes every box's initial pose T metres
     /// off (in a random direction) and R degrees turned (about a random
     /// axis) from its true first pose; the ground truth stays exact. For
-    /// testing `track --init-iterations`.
+    /// testing `track --init-iterations`. Box sequences only.
     #[arg(long, value_name = "T,R", default_value = "0,0", value_parser = parse_init_error, allow_hyphen_values = true)]
     pub init_error: (f64, f64),
     /// Do not show a progress bar or the summary line.
@@ -166,8 +183,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(path) = &args.robot {
         return run_robot(&args, path, kinect);
     }
+    let box_defaults = SimConfig::default();
     let cfg = SimConfig {
-        boxes: args.boxes,
+        boxes: args.boxes.unwrap_or(box_defaults.boxes),
         frames: args.frames,
         seed: args.seed,
         fps: args.fps,
@@ -175,11 +193,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         table: args.table,
         kinect,
         depth_scale: args.depth_scale,
-        max_speed: args.max_speed,
-        max_angular_speed: args.max_angular_speed.to_radians(),
-        min_visible: args.min_visible,
+        max_speed: args.max_speed.unwrap_or(box_defaults.max_speed),
+        max_angular_speed: args
+            .max_angular_speed
+            .map_or(box_defaults.max_angular_speed, f64::to_radians),
+        min_visible: args.min_visible.unwrap_or(box_defaults.min_visible),
         scenario: args.scenario,
         init_error: (args.init_error.0, args.init_error.1.to_radians()),
+        ..box_defaults
     };
     let progress = progress_bar(args.quiet, cfg.frames);
     let start = Instant::now();
@@ -242,6 +263,21 @@ fn run_robot(
     kinect: Option<KinectConfig>,
 ) -> anyhow::Result<()> {
     // The robot crate's errors name the file and the field.
+    let defaults = RobotSimConfig::default();
+    let boxes = args.boxes.unwrap_or(defaults.boxes);
+    if boxes == 0 {
+        for (given, flag) in [
+            (args.max_speed.is_some(), "--max-speed"),
+            (args.max_angular_speed.is_some(), "--max-angular-speed"),
+            (args.min_visible.is_some(), "--min-visible"),
+        ] {
+            if given {
+                anyhow::bail!(
+                    "{flag}: with --robot it applies to the free boxes; give --boxes N (N ≥ 1) too"
+                );
+            }
+        }
+    }
     let name = RobotDescription::load(path)?.name;
     let robot = SequenceRobot::from_file(name, path, None, Vec::new())?;
     let cfg = RobotSimConfig {
@@ -254,7 +290,13 @@ fn run_robot(
         max_joint_speed: args.max_joint_speed.to_radians(),
         max_finger_speed: args.max_finger_speed.to_radians(),
         cross: !args.no_cross,
-        ..RobotSimConfig::default()
+        boxes,
+        max_speed: args.max_speed.unwrap_or(defaults.max_speed),
+        max_angular_speed: args
+            .max_angular_speed
+            .map_or(defaults.max_angular_speed, f64::to_radians),
+        min_visible: args.min_visible.unwrap_or(defaults.min_visible),
+        ..defaults
     };
     let progress = progress_bar(args.quiet, cfg.frames);
     let start = Instant::now();
@@ -268,11 +310,29 @@ fn run_robot(
         Err(SimError::Invalid { field, reason }) => {
             anyhow::bail!("{}: {reason}", flag(&field))
         }
+        Err(SimError::Placement { boxes, placed, .. }) => anyhow::bail!(
+            "--boxes: cannot place {boxes} boxes in front of the robot without collisions (only {placed} fit); use fewer boxes"
+        ),
         Err(e) => return Err(e).with_context(|| format!("simulating into {}", args.out.display())),
     };
     if !args.quiet {
+        let stats_path = args.out.join(scene_sim::STATS_FILE);
+        let stats = std::fs::read_to_string(&stats_path)
+            .map_err(|e| e.to_string())
+            .and_then(|t| ron::from_str::<RobotStats>(&t).map_err(|e| e.to_string()));
+        let with_boxes = match stats.as_ref().ok().and_then(|s| s.boxes.as_ref()) {
+            Some(b) => format!(
+                " and {} boxes (centres {:.2}–{:.2} m from the camera, the robot's nearest point at {:.2} m)",
+                seq.objects().len(),
+                b.depth_slab_m.0,
+                b.depth_slab_m.1,
+                b.robot_nearest_m
+            ),
+            None if !seq.objects().is_empty() => format!(" and {} boxes", seq.objects().len()),
+            None => String::new(),
+        };
         eprintln!(
-            "wrote {} frames of robot \"{}\" ({} joints, {}×{}) to {} in {:.1} s",
+            "wrote {} frames of robot \"{}\" ({} joints, {}×{}){with_boxes} to {} in {:.1} s",
             seq.frame_count(),
             robot.name(),
             robot.dof(),
@@ -281,11 +341,7 @@ fn run_robot(
             args.out.display(),
             start.elapsed().as_secs_f64()
         );
-        let stats_path = args.out.join(scene_sim::STATS_FILE);
-        if let Ok(stats) = std::fs::read_to_string(&stats_path)
-            .map_err(|e| e.to_string())
-            .and_then(|t| ron::from_str::<RobotStats>(&t).map_err(|e| e.to_string()))
-        {
+        if let Ok(stats) = stats {
             let least = stats
                 .links
                 .iter()
@@ -302,6 +358,18 @@ fn run_robot(
                 100.0 * least.map_or(0.0, |l| l.visible_mean),
                 stats_path.display()
             );
+            if let Some(b) = &stats.boxes {
+                eprintln!(
+                    "boxes: speed p50/p90/max {:.2}/{:.2}/{:.2} m/s, angular p90/max {:.0}/{:.0} °/s, {:.1} % of box-frames under 30 % visible, {} box-frames held still",
+                    b.speed_mps.p50,
+                    b.speed_mps.p90,
+                    b.speed_mps.max,
+                    b.angular_speed_dps.p90,
+                    b.angular_speed_dps.max,
+                    100.0 * b.share_below_30,
+                    b.held
+                );
+            }
         }
     }
     Ok(())
