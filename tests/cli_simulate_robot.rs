@@ -1,8 +1,9 @@
 //! `cpf-tracker simulate --robot` end to end: the shipped two-arm robot
 //! gives a loadable 640×480 sequence with the description copied and one
-//! ground-truth joint vector per frame within the limits; bad robot files
-//! and flags exit 2 with one line naming the file or flag, and leave
-//! nothing that looks finished.
+//! ground-truth joint vector per frame within the limits; with `--boxes N`
+//! the sequence also holds N free boxes with their ground-truth poses; bad
+//! robot files and flags exit 2 with one line naming the file or flag, and
+//! leave nothing that looks finished.
 
 mod common;
 
@@ -181,11 +182,22 @@ fn bad_robot_files_and_flags_exit_2_with_one_line() {
         assert_fails_cleanly(&o, &needles, &out);
         assert!(!out.exists(), "nothing written for a bad robot");
     }
-    let flags: [(&[&str], &str); 4] = [
+    let flags: [(&[&str], &str); 10] = [
         (&["--max-joint-speed", "0"], "--max-joint-speed"),
         (&["--max-finger-speed", "NaN"], "--max-finger-speed"),
         (&["--frames", "0"], "--frames"),
-        (&["--boxes", "3"], "--boxes"),
+        (&["--boxes", "200"], "--boxes"),
+        // Box flags apply to the free boxes, so they need some.
+        (&["--max-speed", "0.2"], "--max-speed"),
+        (&["--boxes", "0", "--min-visible", "0.3"], "--min-visible"),
+        (
+            &["--boxes", "2", "--max-angular-speed", "NaN"],
+            "--max-angular-speed",
+        ),
+        // Box-sequence-only flags.
+        (&["--boxes", "2", "--scenario", "crowded"], "--scenario"),
+        (&["--table"], "--table"),
+        (&["--init-error", "0.05,10"], "--init-error"),
     ];
     for (extra, needle) in flags {
         let o = simulate(extra, &two_arm(), &out);
@@ -198,4 +210,61 @@ fn bad_robot_files_and_flags_exit_2_with_one_line() {
         .output()
         .unwrap();
     assert_fails_cleanly(&o, &["--robot"], &out);
+}
+
+#[test]
+fn simulate_robot_with_boxes_writes_boxes_and_robot() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("mixed");
+    let o = simulate(&["--boxes", "3", "--frames", "4"], &two_arm(), &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("wrote 4 frames of robot \"two_arm\" (30 joints, 640×480) and 3 boxes"),
+        "{err}"
+    );
+    assert!(err.contains("boxes: speed p50/p90/max"), "{err}");
+    let seq = Sequence::load(&out).unwrap();
+    let names: Vec<&str> = seq.objects().iter().map(|o| o.name.as_str()).collect();
+    assert_eq!(names, ["box0", "box1", "box2"]);
+    assert_eq!(seq.robots().len(), 1);
+    assert_eq!(seq.robots()[0].name(), "two_arm");
+    let gt = seq.ground_truth().unwrap();
+    assert_eq!(gt.len(), 4);
+    assert!(gt.iter().all(|row| row.len() == 3));
+    assert_eq!(seq.initial_poses(), gt[0].as_slice());
+    let joints = seq.ground_truth_joints().unwrap();
+    assert_eq!(joints.len(), 4);
+    let stats: scene_sim::robot_scene::RobotStats =
+        ron::from_str(&std::fs::read_to_string(out.join(scene_sim::STATS_FILE)).unwrap()).unwrap();
+    let b = stats.boxes.expect("box statistics");
+    assert_eq!(b.per_box.len(), 3);
+    // Every box centre is in the slab, in front of the robot.
+    for row in gt {
+        for p in row {
+            let z = p.translation.z;
+            assert!(b.depth_slab_m.0 <= z && z <= b.depth_slab_m.1, "{z}");
+        }
+    }
+    assert!(b.depth_slab_m.1 < b.robot_nearest_m);
+
+    // The robot moves as it does alone, and --boxes 0 is the robot alone.
+    let alone = tmp.path().join("alone");
+    let zero = tmp.path().join("zero");
+    for (dir, extra) in [(&alone, &[][..]), (&zero, &["--boxes", "0"][..])] {
+        let mut args = vec!["--frames", "4", "--quiet"];
+        args.extend_from_slice(extra);
+        let o = simulate(&args, &two_arm(), dir);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let a = Sequence::load(&alone).unwrap();
+    assert_eq!(a.ground_truth_joints(), seq.ground_truth_joints());
+    assert!(a.objects().is_empty() && a.ground_truth().is_none());
+    for f in [SEQUENCE_FILE, scene_sim::STATS_FILE] {
+        assert_eq!(
+            std::fs::read(alone.join(f)).unwrap(),
+            std::fs::read(zero.join(f)).unwrap(),
+            "{f}"
+        );
+    }
 }

@@ -320,6 +320,16 @@ mod tests {
     }
 
     #[test]
+    fn no_box_reaches_past_the_largest_half_diagonal() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let h = max_half_diagonal();
+        assert!((h - 0.2038).abs() < 1e-4, "{h}");
+        for _ in 0..500 {
+            assert!(random_box(&mut rng).half_extents().norm() <= h + 1e-12);
+        }
+    }
+
+    #[test]
     fn twelve_boxes_fit_and_too_many_do_not() {
         let cam = Camera::KINECT_V1;
         let set = environment(&cam, true);

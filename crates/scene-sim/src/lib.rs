@@ -15,6 +15,12 @@
 //! each other. Frames are rendered by `depth-render`'s CPU rasteriser and passed
 //! through `kinect-sim` (or written ideal).
 //!
+//! The boxes' working volume ([`layout::Workspace`]) is the image less a
+//! border and centre depths in [`SimConfig::depth_range`] (default
+//! [`layout::DEPTH_RANGE`]). The same placement and motion code moves the
+//! free boxes of mixed robot scenes ([`robot_scene`], *Mixed scenes*), in a
+//! depth slab in front of the robot.
+//!
 //! Everything is fixed by [`SimConfig::seed`]: the same configuration gives
 //! byte-identical files, whatever the number of threads.
 //!
@@ -829,6 +835,32 @@ mod tests {
         assert!(st.boxes.iter().any(|b| b.longest_hidden_s >= 0.5));
         let e = simulate_motion(&scenario(Scenario::Hidden, 13, 2, 0)).unwrap_err();
         assert!(e.to_string().starts_with("boxes:"), "{e}");
+    }
+
+    #[test]
+    fn a_narrower_depth_range_holds_the_boxes() {
+        let cfg = SimConfig {
+            depth_range: (1.0, 1.3),
+            ..small(4, 60, 2)
+        };
+        let m = simulate_motion(&cfg).unwrap();
+        assert_no_interpenetration(&m);
+        for row in &m.poses {
+            for p in row {
+                assert!((1.0..=1.3).contains(&p.translation.z), "{p}");
+            }
+        }
+        // The default range is the former constant: same scene as before.
+        assert_eq!(SimConfig::default().depth_range, layout::DEPTH_RANGE);
+        assert_ne!(simulate_motion(&small(4, 60, 2)).unwrap().poses, m.poses);
+        for bad in [(0.0, 1.0), (1.2, 1.2), (1.0, f64::NAN)] {
+            let c = SimConfig {
+                depth_range: bad,
+                ..small(2, 2, 0)
+            };
+            let e = simulate_motion(&c).unwrap_err().to_string();
+            assert!(e.starts_with("depth_range:"), "{e}");
+        }
     }
 
     #[test]

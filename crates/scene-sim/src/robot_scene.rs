@@ -1,4 +1,5 @@
-//! Simulated robot sequences (`cpf-tracker simulate --robot FILE`): a robot
+//! Simulated robot sequences (`cpf-tracker simulate --robot FILE`, with
+//! `--boxes N` free boxes in front of it, see *Mixed scenes*): a robot
 //! description's kinematic tree standing on a table in front of a wall, its
 //! joints moving smoothly and independently within their limits, rendered
 //! through the same pipeline as the box scenes (CPU rasteriser, then
@@ -42,6 +43,31 @@
 //! `two_arm.ron`; tested). The arms do not avoid each other: for
 //! `two_arm.ron` with the defaults their boxes touch in 8 of 360 frames
 //! over seeds 0–3 (recorded per sequence in `stats.ron`).
+//!
+//! **Mixed scenes.** With [`RobotSimConfig::boxes`] `= N > 0`, N free boxes
+//! (`box0`, `box1`, … in the sequence, with their ground-truth poses) move
+//! in front of the robot by the box simulator's rules — the same code as
+//! [`crate::simulate_motion`]'s (placement, [`crate::motion::BoxMotion`],
+//! no interpenetration between boxes or with the wall and table,
+//! reverse-then-hold, the [`RobotSimConfig::min_visible`] rule), with
+//! [`RobotSimConfig::max_speed`] and [`RobotSimConfig::max_angular_speed`]
+//! — but with their centres in a depth slab ([`FrontBoxes::slab`],
+//! [`front_slab`]): from [`DEPTH_RANGE`](crate::layout::DEPTH_RANGE)`.0`
+//! (0.8 m) to the robot's nearest point over the whole sequence
+//! ([`RobotMotion::nearest_depth`], from the simulated joints) less the
+//! largest box's half-diagonal
+//! ([`max_half_diagonal`](crate::layout::max_half_diagonal)) and
+//! [`ROBOT_CLEARANCE`]. So every box is, in every frame, entirely at least
+//! the clearance nearer to the camera than any part of the robot: the boxes
+//! never touch the robot and may hide it, and the robot never hides a box.
+//! The visibility rule therefore applies among the boxes (and the statics)
+//! as in a box scene; the robot's links have no visibility bound. An empty
+//! slab, or boxes that do not fit in it, is a [`SimError`] naming `boxes`.
+//! The robot's joints are the same as without boxes (the boxes have their
+//! own random stream), and with `boxes: 0` everything written is
+//! byte-identical to the robot-alone simulator. `stats.ron` then also holds
+//! [`RobotStats::boxes`] ([`FrontBoxStats`]), and the links' visible
+//! fractions count the boxes as occluders.
 //!
 //! Everything is fixed by [`RobotSimConfig::seed`].
 
@@ -412,7 +438,7 @@ pub fn front_slab(robot_nearest: f64) -> Result<(f64, f64), SimError> {
         Err(SimError::invalid(
             "boxes",
             format!(
-                "no room for boxes in front of the robot: its nearest point is {robot_nearest:.3} m from the camera, so box centres would have to be nearer than {far:.3} m (its distance less {:.3} m for the largest box and {ROBOT_CLEARANCE} m clearance) but not nearer than {near} m",
+                "no room for boxes in front of the robot: its nearest point is {robot_nearest:.3} m from the camera, so box centres would have to be nearer than {far:.3} m (its distance less {:.3} m for the largest box and {ROBOT_CLEARANCE} m clearance) but not nearer than {near} m; another seed (or no arm crossing) may leave room",
                 crate::layout::max_half_diagonal()
             ),
         ))
@@ -1182,6 +1208,238 @@ mod tests {
         assert_eq!(m.robot.root_pose_override(), Some(&d));
         assert!(m.crossing.is_none());
         assert!(m.joints.iter().all(|q| m.robot.tree().within_limits(q)));
+    }
+
+    fn mixed(boxes: usize, frames: usize, seed: u64) -> RobotSimConfig {
+        RobotSimConfig {
+            boxes,
+            ..cfg(frames, seed)
+        }
+    }
+
+    #[test]
+    fn free_boxes_stay_apart_and_in_front_of_the_robot() {
+        let robot = two_arm();
+        let h = crate::layout::max_half_diagonal();
+        for seed in 0..3 {
+            let c = mixed(5, 90, seed);
+            let m = simulate_robot_motion(&c, &robot).unwrap();
+            let b = m.boxes.as_ref().unwrap();
+            assert_eq!(b.shapes.len(), 5);
+            assert_eq!(b.poses.len(), 90);
+            assert!(
+                b.slab.0 == crate::layout::DEPTH_RANGE.0
+                    && (b.slab.1 - (b.robot_nearest - h - ROBOT_CLEARANCE)).abs() < 1e-12
+                    && b.slab.1 > b.slab.0,
+                "{:?}",
+                b.slab
+            );
+            // The robot moves as without boxes.
+            let alone = simulate_robot_motion(&cfg(90, seed), &robot).unwrap();
+            assert_eq!(m.joints, alone.joints);
+            assert!(alone.boxes.is_none());
+            let tree = m.robot.tree();
+            let dt = 1.0 / c.fps;
+            let mut moved = 0.0;
+            for f in 0..90 {
+                let robot_boxes = m.box_poses(f);
+                let robot_near = tree
+                    .shapes()
+                    .iter()
+                    .zip(&robot_boxes)
+                    .map(|(s, p)| nearest_z(s, p))
+                    .fold(f64::INFINITY, f64::min);
+                assert!(robot_near >= b.robot_nearest - 1e-12);
+                for (i, (s, p)) in b.shapes.iter().zip(&b.poses[f]).enumerate() {
+                    let z = p.translation.z;
+                    assert!(b.slab.0 <= z && z <= b.slab.1, "frame {f} box {i}: z {z}");
+                    // Its farthest corner keeps the clearance from the
+                    // robot's nearest point in this frame.
+                    let far = 2.0 * z - nearest_z(s, p);
+                    assert!(
+                        far + ROBOT_CLEARANCE <= robot_near + 1e-9,
+                        "frame {f} box {i}: reaches {far}, robot at {robot_near}"
+                    );
+                    for (rs, rp) in tree.shapes().iter().zip(&robot_boxes) {
+                        assert!(
+                            !crate::collision::boxes_intersect(s, p, rs, rp, ROBOT_CLEARANCE),
+                            "frame {f}: box {i} within {ROBOT_CLEARANCE} m of the robot"
+                        );
+                    }
+                    for st in &m.statics {
+                        assert!(
+                            !crate::collision::boxes_intersect(s, p, &st.shape, &st.pose, 0.0),
+                            "frame {f}: box {i} inside a static"
+                        );
+                    }
+                    for j in i + 1..b.shapes.len() {
+                        assert!(
+                            !crate::collision::boxes_intersect(
+                                s,
+                                p,
+                                &b.shapes[j],
+                                &b.poses[f][j],
+                                0.0
+                            ),
+                            "frame {f}: boxes {i} and {j} interpenetrate"
+                        );
+                    }
+                    if f > 0 {
+                        let a = b.poses[f - 1][i];
+                        let v = (p.translation.vector - a.translation.vector).norm() / dt;
+                        let w = a.rotation.angle_to(&p.rotation) / dt;
+                        assert!(v <= c.max_speed + 1e-9 && w <= c.max_angular_speed + 1e-9);
+                        moved += v * dt;
+                    }
+                }
+            }
+            assert!(moved / 5.0 > 0.05, "the boxes move: {moved}");
+            // Deterministic for a seed, different for another.
+            let again = simulate_robot_motion(&c, &robot).unwrap();
+            assert_eq!(again.boxes.unwrap().poses, b.poses);
+            let other = simulate_robot_motion(&mixed(5, 90, seed + 10), &robot).unwrap();
+            assert_ne!(other.boxes.unwrap().poses[0], b.poses[0]);
+        }
+    }
+
+    #[test]
+    fn free_boxes_hide_parts_of_the_robot_and_are_counted() {
+        let robot = two_arm();
+        let camera = Camera::KINECT_V1;
+        let with = simulate_robot_motion(&mixed(6, 45, 1), &robot)
+            .unwrap()
+            .measure(&camera)
+            .unwrap();
+        let without = simulate_robot_motion(&cfg(45, 1), &robot)
+            .unwrap()
+            .measure(&camera)
+            .unwrap();
+        assert!(without.boxes.is_none());
+        let b = with.boxes.as_ref().unwrap();
+        assert_eq!(b.per_box.len(), 6);
+        assert_eq!(b.per_box[5].name, "box5");
+        assert!(b.steps_tried >= 6 * 44, "{b:?}");
+        // The boxes keep the default visibility rule among themselves.
+        assert!(b.per_box.iter().all(|x| x.visible_min >= 0.45), "{b:?}");
+        // Occluded links lose visible fraction; none gains any.
+        let drop: Vec<f64> = without
+            .links
+            .iter()
+            .zip(&with.links)
+            .map(|(a, w)| a.visible_mean - w.visible_mean)
+            .collect();
+        assert!(drop.iter().all(|&d| d >= -1e-12), "{drop:?}");
+        assert!(drop.iter().any(|&d| d > 0.1), "{drop:?}");
+        assert_eq!(with.joints, without.joints);
+    }
+
+    #[test]
+    fn robot_only_scenes_are_the_previous_ones() {
+        let robot = two_arm();
+        let m = simulate_robot_motion(&cfg(90, 0), &robot).unwrap();
+        // Joint values written by the simulator before free boxes existed
+        // (`simulate --robot two_arm.ron`, seed 0, frame 45).
+        assert_eq!(
+            m.joints[45][..4],
+            [
+                -1.023827650774491,
+                -0.30146652635964843,
+                0.026666498785473575,
+                1.2491906088703395
+            ]
+        );
+        assert!(m.boxes.is_none());
+        let mut shapes = m.robot.tree().shapes();
+        shapes.extend(m.statics.iter().map(|s| s.shape));
+        assert_eq!(m.render_shapes(), shapes);
+        let meta = m.meta(Camera::KINECT_V1, 0.001);
+        assert!(meta.objects.is_empty() && meta.initial_poses.is_empty());
+        assert!(meta.ground_truth.is_none());
+        let stats = m.measure(&Camera::KINECT_V1.downsample(4)).unwrap();
+        let text = ron::ser::to_string_pretty(&stats, ron::ser::PrettyConfig::new()).unwrap();
+        assert!(!text.contains("boxes"), "{text}");
+        assert_eq!(ron::from_str::<RobotStats>(&text).unwrap(), stats);
+    }
+
+    #[test]
+    fn mixed_sequences_round_trip_with_boxes_and_robot() {
+        let robot = two_arm();
+        let dir = tempfile::tempdir().unwrap();
+        let c = RobotSimConfig {
+            camera: Camera::KINECT_V1.downsample(2),
+            ..mixed(3, 4, 2)
+        };
+        let seq = simulate_robot_sequence(&c, &robot, dir.path(), &|_, _| {}).unwrap();
+        let back = Sequence::load(dir.path()).unwrap();
+        let names: Vec<&str> = back.objects().iter().map(|o| o.name.as_str()).collect();
+        assert_eq!(names, ["box0", "box1", "box2"]);
+        assert_eq!(back.robots().len(), 1);
+        assert_eq!(back.robots()[0].name(), "two_arm");
+        let gt = back.ground_truth().unwrap();
+        assert_eq!(gt.len(), 4);
+        assert!(gt.iter().all(|row| row.len() == 3));
+        assert_eq!(back.initial_poses(), gt[0].as_slice());
+        assert_eq!(back.ground_truth_joints().unwrap().len(), 4);
+        assert_eq!(seq.ground_truth(), back.ground_truth());
+        let m = simulate_robot_motion(&c, &robot).unwrap();
+        for (row, want) in gt.iter().zip(&m.boxes.as_ref().unwrap().poses) {
+            for (a, b) in row.iter().zip(want) {
+                assert!((a.translation.vector - b.translation.vector).norm() < 1e-9);
+                assert!(a.rotation.angle_to(&b.rotation) < 1e-9);
+            }
+        }
+        let stats: RobotStats =
+            ron::from_str(&std::fs::read_to_string(dir.path().join(crate::STATS_FILE)).unwrap())
+                .unwrap();
+        let b = stats.boxes.unwrap();
+        assert_eq!(b.per_box.len(), 3);
+        assert!(b.depth_slab_m.0 < b.depth_slab_m.1 && b.depth_slab_m.1 < b.robot_nearest_m);
+        // The boxes are in the picture, in front of the robot.
+        let d = back.load_frame(0).unwrap();
+        let near = d
+            .iter()
+            .filter(|&&z| z.is_finite() && z > 0.0 && z < b.depth_slab_m.1 as f32 + 0.15)
+            .count();
+        assert!(near > d.len() / 50, "{near} of {}", d.len());
+    }
+
+    #[test]
+    fn boxes_that_do_not_fit_name_the_field() {
+        let robot = two_arm();
+        let e = simulate_robot_motion(&mixed(200, 3, 0), &robot).unwrap_err();
+        assert!(matches!(e, SimError::Placement { boxes: 200, .. }), "{e}");
+        assert!(e.to_string().starts_with("boxes:"), "{e}");
+        // A robot close to the camera leaves no slab in front of it.
+        let close = RobotSimConfig {
+            root_pose: Some(look_at(Vector3::new(1.0, 0.0, 0.9), DEFAULT_TARGET.into())),
+            ..mixed(2, 3, 0)
+        };
+        let e = simulate_robot_motion(&close, &robot)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("boxes: no room for boxes in front of the robot"),
+            "{e}"
+        );
+        let named = SequenceRobot::from_file(
+            "box1",
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/two_arm.ron"),
+            None,
+            Vec::new(),
+        )
+        .unwrap();
+        let e = simulate_robot_motion(&mixed(2, 3, 0), &named)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("boxes:") && e.contains("box1"), "{e}");
+        let c = RobotSimConfig {
+            min_visible: 1.5,
+            ..mixed(2, 3, 0)
+        };
+        let e = simulate_robot_motion(&c, &robot).unwrap_err().to_string();
+        assert!(e.starts_with("min_visible:"), "{e}");
+        assert!(front_slab(0.9).is_err());
+        assert!(front_slab(1.5).is_ok());
     }
 
     #[test]

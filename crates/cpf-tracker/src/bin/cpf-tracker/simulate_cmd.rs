@@ -15,6 +15,9 @@ use scene_sim::robot_scene::{RobotSimConfig, RobotStats, simulate_robot_sequence
 use scene_sim::{Scenario, SequenceStats, SimConfig, SimError, simulate_sequence};
 use sequence::SequenceRobot;
 
+/// `--max-angular-speed` when not given, degrees per second.
+const DEFAULT_MAX_ANGULAR_SPEED_DPS: f64 = 90.0;
+
 /// Flags of `cpf-tracker simulate`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -196,7 +199,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         max_speed: args.max_speed.unwrap_or(box_defaults.max_speed),
         max_angular_speed: args
             .max_angular_speed
-            .map_or(box_defaults.max_angular_speed, f64::to_radians),
+            .unwrap_or(DEFAULT_MAX_ANGULAR_SPEED_DPS)
+            .to_radians(),
         min_visible: args.min_visible.unwrap_or(box_defaults.min_visible),
         scenario: args.scenario,
         init_error: (args.init_error.0, args.init_error.1.to_radians()),
@@ -294,7 +298,8 @@ fn run_robot(
         max_speed: args.max_speed.unwrap_or(defaults.max_speed),
         max_angular_speed: args
             .max_angular_speed
-            .map_or(defaults.max_angular_speed, f64::to_radians),
+            .unwrap_or(DEFAULT_MAX_ANGULAR_SPEED_DPS)
+            .to_radians(),
         min_visible: args.min_visible.unwrap_or(defaults.min_visible),
         ..defaults
     };
