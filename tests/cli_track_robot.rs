@@ -305,4 +305,33 @@ fn simulated_robot_sequences_are_tracked() {
         f[11].parse::<f64>().is_ok() && f[12].parse::<f64>().is_ok(),
         "{summary}"
     );
+    assert!(!out.join("box_metrics.csv").exists());
+
+    // With boxes in front of the robot (`simulate --robot … --boxes 2`).
+    let mixed = tmp.path().join("mixed");
+    let o = common::bin()
+        .args([
+            "simulate", "--frames", "4", "--quiet", "--boxes", "2", "--robot",
+        ])
+        .arg(&desc)
+        .arg("--out")
+        .arg(&mixed)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = tmp.path().join("out-mixed");
+    let o = track(&mixed, &out, &["--evals", "300", "-q"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bm = read(&out.join("box_metrics.csv"));
+    let names: Vec<&str> = bm.lines().skip(1).map(|l| &l[..4]).collect();
+    assert_eq!(names, ["box0", "box1", "all,"]);
+    let summary = read(&out.join("summary.csv"));
+    let f: Vec<&str> = summary.lines().nth(1).unwrap().split(',').collect();
+    assert!(
+        f[5..7]
+            .iter()
+            .chain(&f[11..13])
+            .all(|v| v.parse::<f64>().is_ok()),
+        "{summary}"
+    );
 }
