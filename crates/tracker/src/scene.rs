@@ -81,6 +81,11 @@ impl SceneState {
     pub fn robots(&self) -> &ArticulatedState {
         &self.robots
     }
+
+    /// Sets every box's velocity to zero (the joints carry none).
+    pub fn stop(&mut self) {
+        self.boxes.stop();
+    }
 }
 
 impl PosedBoxes for SceneState {

@@ -33,7 +33,7 @@ use crate::metrics::{MetricsAccumulator, TrackingMetrics};
 use crate::rigid_model::{ModelError, ParticleCache, RigidModel};
 use crate::scene::{BoxBlocks, SceneState};
 use crate::track::{
-    BlockKind, FilterKind, OCCLUDER_MARGIN, TrackConfig, TrackError, check_config,
+    BlockKind, FilterKind, OCCLUDER_MARGIN, TrackConfig, TrackError, anneal_scale, check_config,
     downsample_depth, filter_config, scoring_of,
 };
 
@@ -222,8 +222,8 @@ pub fn scene_blocks(config: &TrackConfig) -> Result<Option<(BoxBlocks, JointBloc
 /// Tracks the robots and free boxes of `scene`; `load(f)` gives frame `f`'s full-resolution
 /// depth (metres, row-major, [`NO_SURFACE`](depth_render::NO_SURFACE) or 0
 /// where invalid, as the sequences store it). `progress(done, total)` is
-/// called after each frame. [`TrackConfig::init_iterations`] is not
-/// supported for robots (an error when set).
+/// called after each frame. [`TrackConfig::init_iterations`] anneals the
+/// first frame as for boxes, joints included.
 pub fn track_robots(
     scene: &RobotScene,
     load: &mut (dyn FnMut(usize) -> Result<Vec<f32>, TrackError> + Send),
@@ -241,12 +241,6 @@ fn track_in_pool(
 ) -> Result<RobotTrackResult, TrackError> {
     let full_cam = scene.camera;
     check_config(config, &full_cam)?;
-    if config.init_iterations > 0 {
-        return Err(config_err(
-            "init-iterations",
-            "annealed initialisation is not supported for robots yet",
-        ));
-    }
     if config.recovery.enabled {
         return Err(config_err(
             "recover",
@@ -397,6 +391,27 @@ fn track_in_pool(
             scene.times[f] - scene.times[f - 1]
         };
         let obs = model.observe(&small)?;
+        if f == 0 && config.init_iterations > 0 {
+            // Rough initial joints (and poses): as for boxes
+            // (`crate::track`), iterations on the first frame with the
+            // process noise of a longer, shrinking interval; the boxes stop
+            // after each and the caches start fresh.
+            for i in 0..config.init_iterations {
+                let scale = anneal_scale(i, config.init_iterations);
+                model.begin_frame(config.model.process.nominal_dt * scale);
+                filter.step(&model, &obs).map_err(|e| TrackError::Filter {
+                    frame: f,
+                    source: e,
+                })?;
+                for s in filter.states_mut() {
+                    s.stop();
+                }
+                let fresh = model.initial_aux(filter.len());
+                for (a, b) in filter.aux_mut().iter_mut().zip(fresh) {
+                    *a = b;
+                }
+            }
+        }
         model.begin_frame(dt);
         let report = filter.step(&model, &obs).map_err(|e| TrackError::Filter {
             frame: f,
@@ -736,6 +751,31 @@ mod tests {
         assert_eq!(r.box_poses[0].len(), 2 + 4);
         assert!(deg < 3.0 && mm < 8.0, "chain: {deg}° {mm} mm");
         assert!(bt < 8.0 && br < 4.0, "boxes: {bt} mm {br}°");
+    }
+
+    /// Initial joints 0.6 rad (34°) off on every joint of the chain: the tip
+    /// starts 15–20 cm away. Without annealed first-frame iterations the
+    /// track is lost (measured: 25°, 180 mm from frame 10 on); with 10 it
+    /// holds the chain's bounds (3°, 8 mm) from frame 10 on (measured 0.8°,
+    /// 5 mm; 20 iterations: 0.3°, 0.8 mm).
+    #[test]
+    fn rough_initial_joints_converge_with_init_iterations() {
+        let (mut scene, kin) = scene(chain(), 30, 5);
+        for (q, d) in scene.initial_q.iter_mut().zip([0.6, -0.6, 0.6]) {
+            *q += d;
+        }
+        let cfg = |init_iterations| TrackConfig {
+            init_iterations,
+            metrics_from: 10,
+            ..TrackConfig::default()
+        };
+        let (d0, m0) = report("chain, rough start", &run(&scene, &kin, &cfg(0)));
+        let (d1, m1) = report(
+            "chain, rough start, 10 iterations",
+            &run(&scene, &kin, &cfg(10)),
+        );
+        assert!(d0 > 10.0 && m0 > 50.0, "the start is rough: {d0}° {m0} mm");
+        assert!(d1 < 3.0 && m1 < 8.0, "{d1}° {m1} mm");
     }
 
     #[test]

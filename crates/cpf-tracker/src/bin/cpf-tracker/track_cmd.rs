@@ -104,8 +104,9 @@ pub struct Args {
     pub paper: bool,
     /// Filter iterations on the first frame before tracking, with process
     /// noise annealed from 5 frame intervals' worth down to one, so that
-    /// initial poses several centimetres and tens of degrees off converge
-    /// (0: trust the initial poses, as the paper) [default: 0].
+    /// initial poses several centimetres and tens of degrees off (and robot
+    /// joints tens of degrees off) converge (0: trust the initial state, as
+    /// the paper) [default: 0].
     #[arg(long)]
     pub init_iterations: Option<usize>,
     /// Score (metrics.csv, summary.csv) only the frames from this index on,
