@@ -207,6 +207,11 @@ fn boxes_in_front_of_a_robot_are_tracked_with_it() {
     assert!(pl[1].starts_with("0,0,box0,"), "{}", pl[1]);
     assert!(pl[2].starts_with("0,0,box1,"), "{}", pl[2]);
     assert!(pl[3].starts_with("0,0,two_arm/world,"), "{}", pl[3]);
+    // Box rows carry lost-box detection (confident, not lost); link rows
+    // leave it empty.
+    let conf: f64 = pl[1].split(',').nth(10).unwrap().parse().unwrap();
+    assert!(conf > 0.5 && pl[1].ends_with(",0"), "{}", pl[1]);
+    assert!(pl[3].ends_with(",,"), "{}", pl[3]);
     let per_frame = (pl.len() - 1) / FRAMES;
     assert_eq!(pl.len(), 1 + FRAMES * per_frame);
     assert!(pl[1 + per_frame].starts_with("1,"), "{}", pl[1 + per_frame]);

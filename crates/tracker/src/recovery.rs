@@ -269,6 +269,27 @@ pub fn evidence(
     k: f64,
     scratch: &mut EvidenceScratch,
 ) -> Vec<Evidence> {
+    evidence_of_first(raster, shapes, poses, shapes.len(), obs, pixel, k, scratch)
+}
+
+/// [`evidence`] of the first `scored` boxes only, every box of `shapes`
+/// drawn as a possible occluder (a scene's free boxes, with its robot
+/// links in front of or behind them).
+///
+/// # Panics
+/// As [`evidence`], and if `scored > shapes.len()`.
+#[allow(clippy::too_many_arguments)]
+pub fn evidence_of_first(
+    raster: &Rasterizer,
+    shapes: &[Shape],
+    poses: &[Isometry3<f64>],
+    scored: usize,
+    obs: &[f32],
+    pixel: &PixelModel,
+    k: f64,
+    scratch: &mut EvidenceScratch,
+) -> Vec<Evidence> {
+    assert!(scored <= shapes.len(), "scored boxes among the shapes");
     let cam = raster.camera();
     let width = cam.width as usize;
     let n = width * cam.height as usize;
@@ -281,8 +302,8 @@ pub fn evidence(
     for (s, p) in shapes.iter().zip(poses) {
         raster.draw_box(s, p, full, &mut scratch.all);
     }
-    let mut out = Vec::with_capacity(shapes.len());
-    for (s, p) in shapes.iter().zip(poses) {
+    let mut out = Vec::with_capacity(scored);
+    for (s, p) in shapes.iter().zip(poses).take(scored) {
         let mut e = Evidence::default();
         if let Some(r) = raster.footprint(s, p) {
             raster.clear(r, &mut scratch.one);

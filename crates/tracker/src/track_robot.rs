@@ -22,7 +22,7 @@ use std::time::Instant;
 
 use cpf::{CoordinateParticleFilter, equal_budget};
 use depth_render::visibility::VisibilityCheck;
-use depth_render::{Camera, Shape};
+use depth_render::{Camera, Rasterizer, Shape};
 use nalgebra::Isometry3;
 use robot::KinematicTree;
 use sequence::Sequence;
@@ -30,6 +30,7 @@ use sequence::Sequence;
 use crate::articulated::{Articulated, JointBlocks};
 use crate::kinematics::PosedBoxes;
 use crate::metrics::{MetricsAccumulator, TrackingMetrics};
+use crate::recovery::{EvidenceScratch, LostMonitor, ObjectStatus, evidence_of_first};
 use crate::rigid_model::{ModelError, ParticleCache, RigidModel};
 use crate::scene::{BoxBlocks, SceneState};
 use crate::track::{
@@ -131,6 +132,10 @@ pub struct RobotTrackResult {
     pub metrics: Option<JointMetrics>,
     /// Free-box metrics when the scene has boxes and their ground truth.
     pub box_metrics: Option<TrackingMetrics>,
+    /// Each free box's confidence and lost flag, `[frame][box]`
+    /// ([`crate::recovery`]'s detection, the links drawn as possible
+    /// occluders; no recovery).
+    pub status: Vec<Vec<ObjectStatus>>,
     /// Tracking time in seconds (excluding frame loading).
     pub tracking_seconds: f64,
     /// Blocks that resampled, over the run.
@@ -351,6 +356,15 @@ fn track_in_pool(
         _ => None,
     };
     let shapes = kin.shapes();
+    // Lost-box detection, as in box scenes (the links count as occluders).
+    let mut detection = match nb {
+        0 => None,
+        _ => Some((
+            Rasterizer::new(&cam).map_err(TrackError::Renderer)?,
+            LostMonitor::new(config.recovery, nb),
+            EvidenceScratch::default(),
+        )),
+    };
     let (w, h, k) = (
         full_cam.width as usize,
         full_cam.height as usize,
@@ -366,6 +380,7 @@ fn track_in_pool(
         blocks: n_blocks,
         metrics: None,
         box_metrics: None,
+        status: Vec::with_capacity(frames),
         tracking_seconds: 0.0,
         resamples: 0,
         renderer,
@@ -425,6 +440,20 @@ fn track_in_pool(
             )
         })?;
         let est = kin.state_at(&poses, &q)?;
+        let est_boxes: Vec<Isometry3<f64>> = (0..shapes.len()).map(|i| *est.box_pose(i)).collect();
+        let status = match detection.as_mut() {
+            Some((raster, monitor, scratch)) => monitor.update(&evidence_of_first(
+                raster,
+                &shapes,
+                &est_boxes,
+                nb,
+                &small,
+                &config.model.pixel,
+                config.recovery.agree_sigmas,
+                scratch,
+            )),
+            None => Vec::new(),
+        };
         out.tracking_seconds += t0.elapsed().as_secs_f64();
         if let (Some((acc, check)), Some(gt), true) = (
             box_metrics.as_mut(),
@@ -451,8 +480,8 @@ fn track_in_pool(
             acc.add_frame_visible(&poses, &gt[f], &visible[..nb]);
         }
         out.link_poses.push(est.robots().link_poses().to_vec());
-        out.box_poses
-            .push((0..shapes.len()).map(|i| *est.box_pose(i)).collect());
+        out.box_poses.push(est_boxes);
+        out.status.push(status);
         out.object_poses.push(poses);
         out.joints.push(q);
         progress(f + 1, frames);
@@ -751,6 +780,60 @@ mod tests {
         assert_eq!(r.box_poses[0].len(), 2 + 4);
         assert!(deg < 3.0 && mm < 8.0, "chain: {deg}° {mm} mm");
         assert!(bt < 8.0 && br < 4.0, "boxes: {bt} mm {br}°");
+        // Lost-box detection: both boxes confident and held throughout.
+        assert_eq!(r.status.len(), frames);
+        for st in r.status.iter().flatten() {
+            assert!(st.confidence.is_some_and(|c| c > 0.5) && !st.lost, "{st:?}");
+        }
+    }
+
+    /// A free box that jumps 25 cm sideways between two frames (faster than
+    /// any process model follows) is declared lost by the detection,
+    /// the links drawn as occluders; the chain and the other box are not.
+    #[test]
+    fn a_box_that_jumps_beside_a_robot_is_declared_lost() {
+        use nalgebra::{Translation3, UnitQuaternion};
+        let frames = 20;
+        let (mut scene, kin) = scene(chain(), frames, 5);
+        let shapes = vec![
+            Shape::Box {
+                size: [0.10, 0.14, 0.08],
+            },
+            Shape::Box {
+                size: [0.16, 0.09, 0.12],
+            },
+        ];
+        let pose = |f: usize| {
+            let jump = if f >= 8 { 0.25 } else { 0.0 };
+            vec![
+                Isometry3::from_parts(
+                    Translation3::new(-0.25 + jump, 0.2, 1.0),
+                    UnitQuaternion::from_euler_angles(0.2, 0.3, 0.1),
+                ),
+                Isometry3::from_parts(
+                    Translation3::new(0.05, -0.22, 1.5),
+                    UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3),
+                ),
+            ]
+        };
+        let gt_poses: Vec<_> = (0..frames).map(pose).collect();
+        scene.box_shapes = shapes.clone();
+        scene.initial_poses = gt_poses[0].clone();
+        scene.ground_truth_poses = Some(gt_poses.clone());
+        let gt = scene.ground_truth.clone().unwrap();
+        let cam = scene.camera;
+        let mut load = move |f: usize| {
+            let boxes: Vec<_> = shapes.iter().copied().zip(gt_poses[f].clone()).collect();
+            Ok(crate::synthetic::render_depth_with(&kin, &gt[f], &boxes, &cam).unwrap())
+        };
+        let r = track_robots(&scene, &mut load, &TrackConfig::default(), &mut |_, _| {}).unwrap();
+        let lost: Vec<[bool; 2]> = r.status.iter().map(|s| [s[0].lost, s[1].lost]).collect();
+        assert!(lost[..8].iter().all(|l| l == &[false, false]), "{lost:?}");
+        assert!(lost[frames - 1][0], "the jumped box is lost: {lost:?}");
+        assert!(
+            lost.iter().all(|l| !l[1]),
+            "the other box is held: {lost:?}"
+        );
     }
 
     /// Initial joints 0.6 rad (34°) off on every joint of the chain: the tip

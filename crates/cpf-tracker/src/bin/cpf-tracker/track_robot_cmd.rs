@@ -1,8 +1,9 @@
 //! `cpf-tracker track` on a sequence with robots (and possibly free boxes
 //! beside them): tracks the robots' joints and the boxes' poses with one
 //! model and writes `joints.csv` (`frame,time,robot,joint,value`),
-//! `poses.csv` (each frame's boxes as for box sequences, with empty
-//! `confidence,lost`, then every link, the object named `robot/link`), with
+//! `poses.csv` (each frame's boxes as for box sequences, with their
+//! `confidence,lost` from lost-box detection, then every link, the object
+//! named `robot/link`, with those two empty), with
 //! ground truth `metrics.csv` (`joint,rmse_deg,ee_rmse_mm`: one row per
 //! joint coordinate, one per end effector, then `all`) and, when there are
 //! boxes, `box_metrics.csv` (the box sequences' `metrics.csv` columns),
@@ -204,27 +205,32 @@ fn write_poses(out: &std::path::Path, seq: &Sequence, r: &RobotTrackResult) -> a
         .iter()
         .zip(&r.link_poses)
         .zip(&r.times)
+        .zip(&r.status)
         .enumerate()
-        .flat_map(|(frame, ((objects, poses), &time))| {
-            let named = boxes.iter().zip(objects).chain(links.iter().zip(poses));
-            named.map(move |(name, p)| {
-                let t = p.translation.vector;
-                let q = p.rotation.quaternion();
-                PoseRow {
-                    frame,
-                    time,
-                    object: name,
-                    tx: t.x,
-                    ty: t.y,
-                    tz: t.z,
-                    qx: q.i,
-                    qy: q.j,
-                    qz: q.k,
-                    qw: q.w,
-                    confidence: None,
-                    lost: None,
-                }
-            })
+        .flat_map(|(frame, (((objects, poses), &time), status))| {
+            let detected = status.iter().map(|s| (s.confidence, Some(s.lost as u8)));
+            let boxes = boxes.iter().zip(objects).zip(detected);
+            let links = links.iter().zip(poses).zip(std::iter::repeat((None, None)));
+            boxes
+                .chain(links)
+                .map(move |((name, p), (confidence, lost))| {
+                    let t = p.translation.vector;
+                    let q = p.rotation.quaternion();
+                    PoseRow {
+                        frame,
+                        time,
+                        object: name,
+                        tx: t.x,
+                        ty: t.y,
+                        tz: t.z,
+                        qx: q.i,
+                        qy: q.j,
+                        qz: q.k,
+                        qw: q.w,
+                        confidence,
+                        lost,
+                    }
+                })
         });
     write_csv(&out.join("poses.csv"), rows)
 }
