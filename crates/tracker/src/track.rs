@@ -26,6 +26,7 @@ use depth_render::visibility::VisibilityCheck;
 use depth_render::{BackendChoice, Camera, Renderer, Shape};
 use nalgebra::Isometry3;
 
+use crate::likelihood::FrameTerms;
 use crate::metrics::{MetricsAccumulator, TrackingMetrics};
 use crate::pose::weighted_mean_pose;
 use crate::process::NOISE_PER_BODY;
@@ -399,6 +400,37 @@ pub(crate) fn filter_config(config: &TrackConfig, blocks: Blocks) -> FilterConfi
         .with_parallel(config.parallel)
 }
 
+/// Rough initial states: [`TrackConfig::init_iterations`] filter steps on
+/// the first frame's observation `obs`, with the process noise of a longer,
+/// shrinking interval ([`anneal_scale`]); after each the particles `stop`
+/// (the kicks are not a velocity) and start from fresh caches (the
+/// per-pixel occlusion must not learn from one frame n times, or it
+/// explains a misplaced box away). Nothing when the setting is 0.
+pub(crate) fn anneal_first_frame<K: crate::kinematics::Kinematics>(
+    filter: &mut CoordinateParticleFilter<K::State, ParticleCache>,
+    model: &mut RigidModel<K>,
+    obs: &FrameTerms,
+    config: &TrackConfig,
+    stop: impl Fn(&mut K::State),
+) -> Result<(), TrackError> {
+    for i in 0..config.init_iterations {
+        let scale = anneal_scale(i, config.init_iterations);
+        model.begin_frame(config.model.process.nominal_dt * scale);
+        filter.step(&*model, obs).map_err(|e| TrackError::Filter {
+            frame: 0,
+            source: e,
+        })?;
+        for s in filter.states_mut() {
+            stop(s);
+        }
+        let fresh = model.initial_aux(filter.len());
+        for (a, b) in filter.aux_mut().iter_mut().zip(fresh) {
+            *a = b;
+        }
+    }
+    Ok(())
+}
+
 /// Tracks every box of `seq` through all its frames.
 ///
 /// `progress(done, total)` is called after each frame. Errors name the
@@ -483,27 +515,8 @@ fn track_in_pool(
             times[f] - times[f - 1]
         };
         let obs = model.observe(&small)?;
-        if f == 0 && config.init_iterations > 0 {
-            // Rough initial poses: several iterations on the first frame
-            // with large, shrinking process noise; after each the particles
-            // stop (the kicks are not a velocity) and start from fresh
-            // caches (the per-pixel occlusion must not learn from one frame
-            // n times, or it explains a misplaced box away).
-            for i in 0..config.init_iterations {
-                let scale = anneal_scale(i, config.init_iterations);
-                model.begin_frame(config.model.process.nominal_dt * scale);
-                filter.step(&model, &obs).map_err(|e| TrackError::Filter {
-                    frame: f,
-                    source: e,
-                })?;
-                for s in filter.states_mut() {
-                    s.stop();
-                }
-                let fresh = model.initial_aux(filter.len());
-                for (a, b) in filter.aux_mut().iter_mut().zip(fresh) {
-                    *a = b;
-                }
-            }
+        if f == 0 {
+            anneal_first_frame(&mut filter, &mut model, &obs, config, RigidState::stop)?;
         }
         model.begin_frame(dt);
         let report = filter.step(&model, &obs).map_err(|e| TrackError::Filter {

@@ -34,8 +34,8 @@ use crate::recovery::{EvidenceScratch, LostMonitor, ObjectStatus, evidence_of_fi
 use crate::rigid_model::{ModelError, ParticleCache, RigidModel};
 use crate::scene::{BoxBlocks, SceneState};
 use crate::track::{
-    BlockKind, FilterKind, OCCLUDER_MARGIN, TrackConfig, TrackError, anneal_scale, check_config,
-    downsample_depth, filter_config, scoring_of,
+    BlockKind, FilterKind, OCCLUDER_MARGIN, TrackConfig, TrackError, anneal_first_frame,
+    check_config, downsample_depth, filter_config, scoring_of,
 };
 
 /// A scene with robots to track: the trees and any free boxes beside them,
@@ -406,26 +406,9 @@ fn track_in_pool(
             scene.times[f] - scene.times[f - 1]
         };
         let obs = model.observe(&small)?;
-        if f == 0 && config.init_iterations > 0 {
-            // Rough initial joints (and poses): as for boxes
-            // (`crate::track`), iterations on the first frame with the
-            // process noise of a longer, shrinking interval; the boxes stop
-            // after each and the caches start fresh.
-            for i in 0..config.init_iterations {
-                let scale = anneal_scale(i, config.init_iterations);
-                model.begin_frame(config.model.process.nominal_dt * scale);
-                filter.step(&model, &obs).map_err(|e| TrackError::Filter {
-                    frame: f,
-                    source: e,
-                })?;
-                for s in filter.states_mut() {
-                    s.stop();
-                }
-                let fresh = model.initial_aux(filter.len());
-                for (a, b) in filter.aux_mut().iter_mut().zip(fresh) {
-                    *a = b;
-                }
-            }
+        if f == 0 {
+            // Rough initial joints (and poses), as for boxes.
+            anneal_first_frame(&mut filter, &mut model, &obs, config, SceneState::stop)?;
         }
         model.begin_frame(dt);
         let report = filter.step(&model, &obs).map_err(|e| TrackError::Filter {
@@ -710,6 +693,35 @@ mod tests {
         }
     }
 
+    /// The chain (`scene(chain(), frames, 5)`) with two free boxes of
+    /// fixed shapes at `pose(f)` in frame `f`, and a function rendering
+    /// frame `f` (ideal depth).
+    fn chain_with_boxes(
+        frames: usize,
+        pose: impl Fn(usize) -> Vec<Isometry3<f64>>,
+    ) -> (RobotScene, impl Fn(usize) -> Vec<f32> + Send + Clone) {
+        let (mut scene, kin) = scene(chain(), frames, 5);
+        let shapes = vec![
+            Shape::Box {
+                size: [0.10, 0.14, 0.08],
+            },
+            Shape::Box {
+                size: [0.16, 0.09, 0.12],
+            },
+        ];
+        let gt_poses: Vec<_> = (0..frames).map(pose).collect();
+        scene.box_shapes = shapes.clone();
+        scene.initial_poses = gt_poses[0].clone();
+        scene.ground_truth_poses = Some(gt_poses.clone());
+        let gt = scene.ground_truth.clone().unwrap();
+        let cam = scene.camera;
+        let render = move |f: usize| {
+            let boxes: Vec<_> = shapes.iter().copied().zip(gt_poses[f].clone()).collect();
+            crate::synthetic::render_depth_with(&kin, &gt[f], &boxes, &cam).unwrap()
+        };
+        (scene, render)
+    }
+
     /// The chain with two free boxes: one sliding across in front of it at
     /// 0.95 m (hiding its links for part of the run), one turning beside it
     /// at 1.5 m. Ideal depth, the default filter. Bounds as for boxes on
@@ -720,17 +732,7 @@ mod tests {
     fn boxes_and_a_chain_are_tracked_together() {
         use nalgebra::{Translation3, UnitQuaternion};
         let frames = 45;
-        let (mut scene, kin) = scene(chain(), frames, 5);
-        let (kin2, gt2) = (kin.clone(), scene.ground_truth.clone().unwrap());
-        let shapes = vec![
-            Shape::Box {
-                size: [0.10, 0.14, 0.08],
-            },
-            Shape::Box {
-                size: [0.16, 0.09, 0.12],
-            },
-        ];
-        let pose = |f: usize| {
+        let (scene, render) = chain_with_boxes(frames, |f| {
             let t = f as f64 / 30.0;
             vec![
                 Isometry3::from_parts(
@@ -742,24 +744,16 @@ mod tests {
                     UnitQuaternion::from_euler_angles(0.1 + 0.4 * t, -0.2, 0.3),
                 ),
             ]
-        };
-        let gt_poses: Vec<_> = (0..frames).map(pose).collect();
-        scene.box_shapes = shapes.clone();
-        scene.initial_poses = gt_poses[0].clone();
-        scene.ground_truth_poses = Some(gt_poses.clone());
-        let gt = scene.ground_truth.clone().unwrap();
-        let cam = scene.camera;
-        let render = move |f: usize| {
-            let boxes: Vec<_> = shapes.iter().copied().zip(gt_poses[f].clone()).collect();
-            crate::synthetic::render_depth_with(&kin, &gt[f], &boxes, &cam).unwrap()
-        };
+        });
         // The near box does hide the chain's links for part of the run: the
         // least visible fraction of a link, the box in the observation.
-        let mut check = VisibilityCheck::new(&cam).unwrap();
+        let kin = Articulated::new(scene.trees.clone(), JointProcessConfig::default()).unwrap();
+        let gt = scene.ground_truth.clone().unwrap();
+        let mut check = VisibilityCheck::new(&scene.camera).unwrap();
         let least = (0..frames)
             .map(|f| {
-                let links = kin2.state_at(&gt2[f]).unwrap();
-                let posed: Vec<_> = kin2
+                let links = kin.state_at(&gt[f]).unwrap();
+                let posed: Vec<_> = kin
                     .shapes()
                     .into_iter()
                     .zip(links.box_poses().iter().copied())
@@ -789,21 +783,12 @@ mod tests {
 
     /// A free box that jumps 25 cm sideways between two frames (faster than
     /// any process model follows) is declared lost by the detection,
-    /// the links drawn as occluders; the chain and the other box are not.
+    /// the links drawn as occluders; the other box is not.
     #[test]
     fn a_box_that_jumps_beside_a_robot_is_declared_lost() {
         use nalgebra::{Translation3, UnitQuaternion};
         let frames = 20;
-        let (mut scene, kin) = scene(chain(), frames, 5);
-        let shapes = vec![
-            Shape::Box {
-                size: [0.10, 0.14, 0.08],
-            },
-            Shape::Box {
-                size: [0.16, 0.09, 0.12],
-            },
-        ];
-        let pose = |f: usize| {
+        let (scene, render) = chain_with_boxes(frames, |f| {
             let jump = if f >= 8 { 0.25 } else { 0.0 };
             vec![
                 Isometry3::from_parts(
@@ -815,17 +800,8 @@ mod tests {
                     UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3),
                 ),
             ]
-        };
-        let gt_poses: Vec<_> = (0..frames).map(pose).collect();
-        scene.box_shapes = shapes.clone();
-        scene.initial_poses = gt_poses[0].clone();
-        scene.ground_truth_poses = Some(gt_poses.clone());
-        let gt = scene.ground_truth.clone().unwrap();
-        let cam = scene.camera;
-        let mut load = move |f: usize| {
-            let boxes: Vec<_> = shapes.iter().copied().zip(gt_poses[f].clone()).collect();
-            Ok(crate::synthetic::render_depth_with(&kin, &gt[f], &boxes, &cam).unwrap())
-        };
+        });
+        let mut load = move |f: usize| Ok(render(f));
         let r = track_robots(&scene, &mut load, &TrackConfig::default(), &mut |_, _| {}).unwrap();
         let lost: Vec<[bool; 2]> = r.status.iter().map(|s| [s[0].lost, s[1].lost]).collect();
         assert!(lost[..8].iter().all(|l| l == &[false, false]), "{lost:?}");

@@ -346,6 +346,35 @@ pub(crate) struct PoseRow<'a> {
     pub lost: Option<u8>,
 }
 
+impl<'a> PoseRow<'a> {
+    /// The row of `object` at pose `p` in `frame` (at `time`).
+    pub fn new(
+        frame: usize,
+        time: f64,
+        object: &'a str,
+        p: &nalgebra::Isometry3<f64>,
+        confidence: Option<f64>,
+        lost: Option<u8>,
+    ) -> Self {
+        let t = p.translation.vector;
+        let q = p.rotation.quaternion();
+        PoseRow {
+            frame,
+            time,
+            object,
+            tx: t.x,
+            ty: t.y,
+            tz: t.z,
+            qx: q.i,
+            qy: q.j,
+            qz: q.k,
+            qw: q.w,
+            confidence,
+            lost,
+        }
+    }
+}
+
 /// One row of `metrics.csv`: one object's RMSE, or `all` objects'; then
 /// the RMSE over its box-frames at least 30 % visible, how many those are,
 /// and the share of its ≥ 50 %-visible box-frames off by more than 30 mm
@@ -493,22 +522,7 @@ fn write_poses(path: &Path, seq: &Sequence, result: &TrackResult) -> anyhow::Res
                 .zip(poses)
                 .zip(status)
                 .map(move |((o, p), st)| {
-                    let t = p.translation.vector;
-                    let q = p.rotation.quaternion();
-                    PoseRow {
-                        frame,
-                        time,
-                        object: &o.name,
-                        tx: t.x,
-                        ty: t.y,
-                        tz: t.z,
-                        qx: q.i,
-                        qy: q.j,
-                        qz: q.k,
-                        qw: q.w,
-                        confidence: st.confidence,
-                        lost: Some(st.lost as u8),
-                    }
+                    PoseRow::new(frame, time, &o.name, p, st.confidence, Some(st.lost as u8))
                 })
         });
     write_csv(path, rows)

@@ -214,22 +214,7 @@ fn write_poses(out: &std::path::Path, seq: &Sequence, r: &RobotTrackResult) -> a
             boxes
                 .chain(links)
                 .map(move |((name, p), (confidence, lost))| {
-                    let t = p.translation.vector;
-                    let q = p.rotation.quaternion();
-                    PoseRow {
-                        frame,
-                        time,
-                        object: name,
-                        tx: t.x,
-                        ty: t.y,
-                        tz: t.z,
-                        qx: q.i,
-                        qy: q.j,
-                        qz: q.k,
-                        qw: q.w,
-                        confidence,
-                        lost,
-                    }
+                    PoseRow::new(frame, time, name, p, confidence, lost)
                 })
         });
     write_csv(&out.join("poses.csv"), rows)
