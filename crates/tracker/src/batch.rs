@@ -10,7 +10,7 @@
 //! 1. every particle's boxes are rendered, whole image, in **one**
 //!    [`BatchRenderer::render_batch`] call (hypothesis-major: particle `i`'s
 //!    boxes are poses `i·n_obj .. (i+1)·n_obj`) and read back into a reused
-//!    buffer ([`BatchRender::render_chunks`]);
+//!    buffer (`BatchRender::render_chunks`);
 //! 2. each particle is scored on the model's threads exactly as the CPU
 //!    full likelihood scores it, with the same cache and the same lazy
 //!    occlusion prediction: only the depth comes from the batch.

@@ -31,7 +31,7 @@
 //! log terms and the rendered depths they were computed for, its per-pixel
 //! occlusion probabilities and its total log-likelihood. Terms with their
 //! depths (one tile holds both) and occlusion probabilities are stored as
-//! 64×16-pixel tiles shared copy-on-write ([`crate::tiles`]), so a clone is
+//! 64×16-pixel tiles shared copy-on-write (the `tiles` module), so a clone is
 //! a copy of tile pointers (none for tiles never written) and a later
 //! write copies only the tiles it changes.
 //!
@@ -48,7 +48,7 @@
 //! posterior reuses the cached depths instead of re-rendering. The first
 //! block of a frame (every object moved with its velocity, and the
 //! observation changed) re-renders and re-scores the row spans of the union
-//! of every object's old and new footprints ([`crate::spans`]); nothing
+//! of every object's old and new footprints (the `spans` module); nothing
 //! outside them holds a rendered pixel. Each object's projection is cached
 //! per pose ([`depth_render::PreparedBox`]), so redrawing the unmoved
 //! neighbours inside a moved object's rectangle skips it.
@@ -62,7 +62,7 @@
 //! after the last block ([`cpf::Model::end_frame`]) replaced by the
 //! posterior `p_o·o / (p_v(1−o) + p_o·o)` at the pixels the particle renders.
 //! The prediction is applied lazily, per tile, when a tile is next read or
-//! updated ([`crate::tiles::OccImage`]), with the same f32 arithmetic as
+//! updated (`tiles::OccImage`), with the same f32 arithmetic as
 //! predicting every pixel every frame, so the result is the same to the bit
 //! while a frame touches only the tiles near the boxes.
 
@@ -639,7 +639,7 @@ impl<K: Kinematics> RigidModel<K> {
     /// may have moved, and the observation and occlusion prior changed, so
     /// every pixel an object covered or now covers is re-rendered and
     /// re-scored, visiting the row spans of the union of the old and new
-    /// footprints ([`crate::spans`]) rather than their bounding rectangle.
+    /// footprints (the `spans` module) rather than their bounding rectangle.
     /// Every other pixel stays empty (no surface, term 0). Stores terms and
     /// depths for the later blocks.
     fn score_first(
