@@ -176,23 +176,20 @@ impl Scene {
     /// The sampling blocks: the boxes' of `boxes` kind, then the robots' of
     /// `robots` kind; `None` for both gives the PF's single block. Every
     /// block is its own group except a box's blocks, which share the box's
-    /// (a reordering keeps them together, as for box scenes).
+    /// (a reordering keeps them together, as for box scenes:
+    /// [`crate::track::box_blocks`] lays them out).
     pub fn blocks(&self, split: Option<(BoxBlocks, JointBlocks)>) -> Result<Blocks, FilterError> {
         let (nb, shift) = (self.box_count(), self.shift());
         let dim = shift + self.robots.dof();
         let Some((boxes, robots)) = split else {
             return Blocks::single(dim);
         };
-        let per_box = match boxes {
-            BoxBlocks::Coordinate => NOISE_PER_BODY,
-            BoxBlocks::Object => 1,
-            BoxBlocks::Split => 2,
-        };
-        let size = NOISE_PER_BODY / per_box;
-        let mut list: Vec<Vec<usize>> = (0..nb * per_box)
-            .map(|k| (k * size..(k + 1) * size).collect())
-            .collect();
-        let mut groups: Vec<usize> = (0..list.len()).map(|k| k / per_box).collect();
+        let (mut list, mut groups) = (Vec::new(), Vec::new());
+        if nb > 0 {
+            let b = crate::track::box_blocks(Some(boxes), nb)?;
+            list.extend(b.iter().map(<[usize]>::to_vec));
+            groups.extend((0..b.len()).map(|k| b.group(k)));
+        }
         let joint = self.robots.blocks(robots)?;
         for (k, b) in joint.iter().enumerate() {
             list.push(b.iter().map(|&c| c + shift).collect());

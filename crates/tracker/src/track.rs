@@ -20,7 +20,7 @@ use std::time::Instant;
 
 use cpf::{
     BlockOrder, Blocks, CoordinateParticleFilter, Criterion, DegeneratePolicy, FilterConfig,
-    Scheme, equal_budget,
+    FilterError, Scheme, equal_budget,
 };
 use depth_render::visibility::VisibilityCheck;
 use depth_render::{BackendChoice, Camera, Renderer, Shape};
@@ -32,6 +32,7 @@ use crate::pose::weighted_mean_pose;
 use crate::process::NOISE_PER_BODY;
 use crate::recovery::{ObjectStatus, Recovery, RecoveryConfig, RecoveryCounts};
 use crate::rigid_model::{ModelConfig, ParticleCache, RigidModel, RigidState, Scoring};
+use crate::scene::BoxBlocks;
 use sequence::{Sequence, SequenceError};
 
 /// How much nearer than a box (metres) the observed depth must be for a
@@ -312,32 +313,43 @@ pub fn downsample_depth(depth: &[f32], width: usize, height: usize, k: usize) ->
     out
 }
 
+/// The boxes' sampling blocks: `None` gives the PF's single block, else one
+/// block per pose coordinate, per box, or per box half (translation, then
+/// rotation), box after box. A reordering (`--order random|auto`) keeps
+/// each box's blocks together: the group of a block is its box.
+pub(crate) fn box_blocks(kind: Option<BoxBlocks>, objects: usize) -> Result<Blocks, FilterError> {
+    let dim = NOISE_PER_BODY * objects;
+    match kind {
+        None => Blocks::single(dim),
+        Some(BoxBlocks::Coordinate) => Blocks::per_coordinate(dim),
+        Some(BoxBlocks::Object) => Blocks::grouped(dim, NOISE_PER_BODY),
+        Some(BoxBlocks::Split) => Blocks::grouped(dim, NOISE_PER_BODY / 2),
+    }
+    .and_then(|b| {
+        let per_box = (b.len() / objects.max(1)).max(1);
+        let groups = (0..b.len()).map(|k| k / per_box).collect();
+        b.with_groups(groups)
+    })
+}
+
 /// The sampling blocks and particle count for `config` and `objects` boxes.
 pub fn blocks_and_particles(
     config: &TrackConfig,
     objects: usize,
 ) -> Result<(Blocks, usize), TrackError> {
-    let dim = NOISE_PER_BODY * objects;
-    let blocks = match (config.filter, config.blocks) {
-        (FilterKind::Pf, _) => Blocks::single(dim),
-        (FilterKind::Cpf, BlockKind::Coordinate) => Blocks::per_coordinate(dim),
-        (FilterKind::Cpf, BlockKind::Object) => Blocks::grouped(dim, NOISE_PER_BODY),
-        (FilterKind::Cpf, BlockKind::Split) => Blocks::grouped(dim, NOISE_PER_BODY / 2),
+    let kind = match (config.filter, config.blocks) {
+        (FilterKind::Pf, _) => None,
+        (FilterKind::Cpf, BlockKind::Coordinate) => Some(BoxBlocks::Coordinate),
+        (FilterKind::Cpf, BlockKind::Object) => Some(BoxBlocks::Object),
+        (FilterKind::Cpf, BlockKind::Split) => Some(BoxBlocks::Split),
         (FilterKind::Cpf, BlockKind::Limb) => {
             return Err(config_err(
                 "blocks",
                 "limb blocks need a robot; this sequence has only boxes",
             ));
         }
-    }
-    .and_then(|b| {
-        // A reordering (`--order random|auto`) keeps each box's blocks
-        // together: the group of a block is its box.
-        let per_box = (b.len() / objects.max(1)).max(1);
-        let groups = (0..b.len()).map(|k| k / per_box).collect();
-        b.with_groups(groups)
-    })
-    .map_err(|e| config_err("blocks", e.to_string()))?;
+    };
+    let blocks = box_blocks(kind, objects).map_err(|e| config_err("blocks", e.to_string()))?;
     let particles = equal_budget(config.evals, &blocks).map_err(|_| {
         config_err(
             "evals",
