@@ -18,6 +18,25 @@ pub fn apply_delta(pose: &Isometry3<f64>, delta: &Vector6<f64>) -> Isometry3<f64
     Isometry3::from_parts(Translation3::from(pose.translation.vector + dt), rotation)
 }
 
+/// The [`weighted_mean_pose`] of each of `count` objects over `states`:
+/// object `j`'s pose in a state is `pose(state, j)`. `None` as for one
+/// pose (the first object that cannot be averaged stops it).
+pub fn weighted_mean_poses<S>(
+    states: &[S],
+    count: usize,
+    pose: impl Fn(&S, usize) -> Isometry3<f64>,
+    weights: &[f64],
+) -> Option<Vec<Isometry3<f64>>> {
+    let mut buf = Vec::with_capacity(states.len());
+    (0..count)
+        .map(|j| {
+            buf.clear();
+            buf.extend(states.iter().map(|s| pose(s, j)));
+            weighted_mean_pose(&buf, weights)
+        })
+        .collect()
+}
+
 /// Weighted mean of poses: the weighted mean of the translations and the
 /// weighted quaternion average of the rotations (the principal eigenvector
 /// of `Σ wᵢ qᵢ qᵢᵀ`, Markley et al. 2007), which is independent of the

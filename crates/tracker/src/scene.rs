@@ -208,13 +208,12 @@ impl Scene {
         let q = self
             .robots
             .mean_joints(states.iter().map(|s| &s.robots), weights)?;
-        let mut poses = Vec::with_capacity(self.box_count());
-        let mut buf = Vec::with_capacity(states.len());
-        for j in 0..self.box_count() {
-            buf.clear();
-            buf.extend(states.iter().map(|s| *s.boxes.pose(j)));
-            poses.push(crate::pose::weighted_mean_pose(&buf, weights)?);
-        }
+        let poses = crate::pose::weighted_mean_poses(
+            states,
+            self.box_count(),
+            |s, j| *s.boxes.pose(j),
+            weights,
+        )?;
         Some((poses, q))
     }
 }

@@ -28,7 +28,7 @@ use nalgebra::Isometry3;
 
 use crate::likelihood::FrameTerms;
 use crate::metrics::{MetricsAccumulator, TrackingMetrics};
-use crate::pose::weighted_mean_pose;
+use crate::pose::weighted_mean_poses;
 use crate::process::NOISE_PER_BODY;
 use crate::recovery::{ObjectStatus, Recovery, RecoveryConfig, RecoveryCounts};
 use crate::rigid_model::{ModelConfig, ParticleCache, RigidModel, RigidState, Scoring};
@@ -506,7 +506,6 @@ fn track_in_pool(
     };
     let mut tracking = 0.0f64;
     let mut resamples = 0;
-    let mut particle_poses = Vec::with_capacity(particles);
     let mut recovery = Recovery::new(
         config.recovery,
         &cam,
@@ -536,17 +535,16 @@ fn track_in_pool(
             source: e,
         })?;
         resamples += report.resample_count();
-        let w = filter.weights();
-        let mut est = Vec::with_capacity(shapes.len());
-        for j in 0..shapes.len() {
-            particle_poses.clear();
-            particle_poses.extend(filter.states().iter().map(|s| *s.pose(j)));
-            let m = weighted_mean_pose(&particle_poses, w).ok_or_else(|| TrackError::Config {
-                field: "weights".into(),
-                reason: format!("frame {f}: the particle weights cannot be averaged"),
-            })?;
-            est.push(m);
-        }
+        let est = weighted_mean_poses(
+            filter.states(),
+            shapes.len(),
+            |s, j| *s.pose(j),
+            filter.weights(),
+        )
+        .ok_or_else(|| TrackError::Config {
+            field: "weights".into(),
+            reason: format!("frame {f}: the particle weights cannot be averaged"),
+        })?;
         // Lost-track detection on the estimate, and the re-spread of lost
         // boxes' particles before the next frame.
         let st = recovery.after_frame(
