@@ -20,13 +20,12 @@ use std::time::Instant;
 
 use cpf::{
     BlockOrder, Blocks, CoordinateParticleFilter, Criterion, DegeneratePolicy, FilterConfig,
-    FilterError, Scheme, equal_budget,
+    FilterError, Scheme, StepReport, equal_budget,
 };
 use depth_render::visibility::VisibilityCheck;
 use depth_render::{BackendChoice, Camera, Renderer, Shape};
 use nalgebra::Isometry3;
 
-use crate::likelihood::FrameTerms;
 use crate::metrics::{MetricsAccumulator, TrackingMetrics};
 use crate::pose::weighted_mean_poses;
 use crate::process::NOISE_PER_BODY;
@@ -412,35 +411,49 @@ pub(crate) fn filter_config(config: &TrackConfig, blocks: Blocks) -> FilterConfi
         .with_parallel(config.parallel)
 }
 
-/// Rough initial states: [`TrackConfig::init_iterations`] filter steps on
-/// the first frame's observation `obs`, with the process noise of a longer,
-/// shrinking interval ([`anneal_scale`]); after each the particles `stop`
-/// (the kicks are not a velocity) and start from fresh caches (the
-/// per-pixel occlusion must not learn from one frame n times, or it
-/// explains a misplaced box away). Nothing when the setting is 0.
-pub(crate) fn anneal_first_frame<K: crate::kinematics::Kinematics>(
+/// One frame of tracking: `small` (the downsampled depth of frame `f`,
+/// at `times[f]`) observed, the filter stepped over the interval since the
+/// previous frame (the nominal one for the first), and before that, on the
+/// first frame, the annealing iterations of
+/// [`TrackConfig::init_iterations`]: filter steps with the process noise of
+/// a longer, shrinking interval ([`anneal_scale`]), after each of which the
+/// particles `stop` (the kicks are not a velocity) and start from fresh
+/// caches (the per-pixel occlusion must not learn from one frame n times,
+/// or it explains a misplaced box away).
+pub(crate) fn filter_frame<K: crate::kinematics::Kinematics>(
     filter: &mut CoordinateParticleFilter<K::State, ParticleCache>,
     model: &mut RigidModel<K>,
-    obs: &FrameTerms,
+    small: &[f32],
+    f: usize,
+    times: &[f64],
     config: &TrackConfig,
     stop: impl Fn(&mut K::State),
-) -> Result<(), TrackError> {
-    for i in 0..config.init_iterations {
-        let scale = anneal_scale(i, config.init_iterations);
-        model.begin_frame(config.model.process.nominal_dt * scale);
-        filter.step(&*model, obs).map_err(|e| TrackError::Filter {
-            frame: 0,
-            source: e,
-        })?;
-        for s in filter.states_mut() {
-            stop(s);
-        }
-        let fresh = model.initial_aux(filter.len());
-        for (a, b) in filter.aux_mut().iter_mut().zip(fresh) {
-            *a = b;
+) -> Result<StepReport, TrackError> {
+    let nominal = config.model.process.nominal_dt;
+    let step_err = |e| TrackError::Filter {
+        frame: f,
+        source: e,
+    };
+    let obs = model.observe(small)?;
+    if f == 0 {
+        for i in 0..config.init_iterations {
+            model.begin_frame(nominal * anneal_scale(i, config.init_iterations));
+            filter.step(&*model, &obs).map_err(step_err)?;
+            for s in filter.states_mut() {
+                stop(s);
+            }
+            let fresh = model.initial_aux(filter.len());
+            for (a, b) in filter.aux_mut().iter_mut().zip(fresh) {
+                *a = b;
+            }
         }
     }
-    Ok(())
+    model.begin_frame(if f == 0 {
+        nominal
+    } else {
+        times[f] - times[f - 1]
+    });
+    filter.step(&*model, &obs).map_err(step_err)
 }
 
 /// Tracks every box of `seq` through all its frames.
@@ -520,20 +533,15 @@ fn track_in_pool(
         let small = downsample_depth(&depth, full_cam.width as usize, full_cam.height as usize, k);
         drop(depth);
         let t0 = Instant::now();
-        let dt = if f == 0 {
-            config.model.process.nominal_dt
-        } else {
-            times[f] - times[f - 1]
-        };
-        let obs = model.observe(&small)?;
-        if f == 0 {
-            anneal_first_frame(&mut filter, &mut model, &obs, config, RigidState::stop)?;
-        }
-        model.begin_frame(dt);
-        let report = filter.step(&model, &obs).map_err(|e| TrackError::Filter {
-            frame: f,
-            source: e,
-        })?;
+        let report = filter_frame(
+            &mut filter,
+            &mut model,
+            &small,
+            f,
+            &times,
+            config,
+            RigidState::stop,
+        )?;
         resamples += report.resample_count();
         let est = weighted_mean_poses(
             filter.states(),

@@ -34,8 +34,8 @@ use crate::recovery::{EvidenceScratch, LostMonitor, ObjectStatus, evidence_of_fi
 use crate::rigid_model::{ModelError, ParticleCache, RigidModel};
 use crate::scene::{BoxBlocks, SceneState};
 use crate::track::{
-    BlockKind, FilterKind, OCCLUDER_MARGIN, TrackConfig, TrackError, anneal_first_frame,
-    check_config, downsample_depth, filter_config, scoring_of,
+    BlockKind, FilterKind, OCCLUDER_MARGIN, TrackConfig, TrackError, check_config,
+    downsample_depth, filter_config, filter_frame, scoring_of,
 };
 
 /// A scene with robots to track: the trees and any free boxes beside them,
@@ -400,21 +400,16 @@ fn track_in_pool(
         let small = downsample_depth(&depth, w, h, k);
         drop(depth);
         let t0 = Instant::now();
-        let dt = if f == 0 {
-            config.model.process.nominal_dt
-        } else {
-            scene.times[f] - scene.times[f - 1]
-        };
-        let obs = model.observe(&small)?;
-        if f == 0 {
-            // Rough initial joints (and poses), as for boxes.
-            anneal_first_frame(&mut filter, &mut model, &obs, config, SceneState::stop)?;
-        }
-        model.begin_frame(dt);
-        let report = filter.step(&model, &obs).map_err(|e| TrackError::Filter {
-            frame: f,
-            source: e,
-        })?;
+        // Rough initial joints (and poses) are annealed as for boxes.
+        let report = filter_frame(
+            &mut filter,
+            &mut model,
+            &small,
+            f,
+            &scene.times,
+            config,
+            SceneState::stop,
+        )?;
         out.resamples += report.resample_count();
         let (poses, q) = kin.mean(filter.states(), filter.weights()).ok_or_else(|| {
             config_err(
