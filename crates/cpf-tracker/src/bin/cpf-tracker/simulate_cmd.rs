@@ -13,7 +13,7 @@ use kinect_sim::KinectConfig;
 use robot::RobotDescription;
 use scene_sim::robot_scene::{RobotSimConfig, RobotStats, simulate_robot_sequence};
 use scene_sim::{Scenario, SequenceStats, SimConfig, SimError, simulate_sequence};
-use sequence::SequenceRobot;
+use sequence::{Sequence, SequenceRobot};
 
 /// `--max-angular-speed` when not given, degrees per second.
 const DEFAULT_MAX_ANGULAR_SPEED_DPS: f64 = 90.0;
@@ -174,6 +174,40 @@ fn progress_bar(quiet: bool, frames: usize) -> ProgressBar {
     pb
 }
 
+/// Runs `simulate` (given the progress callback) under a progress bar and
+/// turns its errors into one line naming the flag; `place` says where the
+/// boxes did not fit (`""`, or `" in front of the robot"`).
+fn with_progress(
+    args: &Args,
+    frames: usize,
+    place: &str,
+    simulate: impl FnOnce(scene_sim::Progress<'_>) -> Result<Sequence, SimError>,
+) -> anyhow::Result<Sequence> {
+    let progress = progress_bar(args.quiet, frames);
+    let result = simulate(&|done, total| {
+        progress.set_length(total as u64);
+        progress.set_position(done as u64);
+    });
+    progress.finish_and_clear();
+    match result {
+        Ok(seq) => Ok(seq),
+        Err(SimError::Invalid { field, reason }) => {
+            anyhow::bail!("{}: {reason}", flag(&field))
+        }
+        Err(SimError::Placement { boxes, placed, .. }) => anyhow::bail!(
+            "--boxes: cannot place {boxes} boxes{place} without collisions (only {placed} fit); use fewer boxes"
+        ),
+        Err(e) => Err(e).with_context(|| format!("simulating into {}", args.out.display())),
+    }
+}
+
+/// The `stats.ron` the simulator wrote at `path`, if it reads (the summary
+/// lines are skipped otherwise).
+fn read_stats<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Option<T> {
+    let text = std::fs::read_to_string(path).ok()?;
+    ron::from_str(&text).ok()
+}
+
 /// Runs `cpf-tracker simulate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let kinect = if args.no_kinect {
@@ -206,23 +240,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         init_error: (args.init_error.0, args.init_error.1.to_radians()),
         ..box_defaults
     };
-    let progress = progress_bar(args.quiet, cfg.frames);
     let start = Instant::now();
-    let result = simulate_sequence(&cfg, &args.out, &|done, total| {
-        progress.set_length(total as u64);
-        progress.set_position(done as u64);
-    });
-    progress.finish_and_clear();
-    let seq = match result {
-        Ok(seq) => seq,
-        Err(SimError::Invalid { field, reason }) => {
-            anyhow::bail!("{}: {reason}", flag(&field))
-        }
-        Err(SimError::Placement { boxes, placed, .. }) => anyhow::bail!(
-            "--boxes: cannot place {boxes} boxes without collisions (only {placed} fit); use fewer boxes"
-        ),
-        Err(e) => return Err(e).with_context(|| format!("simulating into {}", args.out.display())),
-    };
+    let seq = with_progress(&args, cfg.frames, "", |p| {
+        simulate_sequence(&cfg, &args.out, p)
+    })?;
     if !args.quiet {
         eprintln!(
             "wrote {} frames of {} boxes ({}×{}, {} scenario) to {} in {:.1} s",
@@ -235,10 +256,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             start.elapsed().as_secs_f64()
         );
         let stats_path = args.out.join(scene_sim::STATS_FILE);
-        if let Ok(stats) = std::fs::read_to_string(&stats_path)
-            .map_err(|e| e.to_string())
-            .and_then(|t| ron::from_str::<SequenceStats>(&t).map_err(|e| e.to_string()))
-        {
+        if let Some(stats) = read_stats::<SequenceStats>(&stats_path) {
             let hidden = stats
                 .boxes
                 .iter()
@@ -303,29 +321,14 @@ fn run_robot(
         min_visible: args.min_visible.unwrap_or(defaults.min_visible),
         ..defaults
     };
-    let progress = progress_bar(args.quiet, cfg.frames);
     let start = Instant::now();
-    let result = simulate_robot_sequence(&cfg, &robot, &args.out, &|done, total| {
-        progress.set_length(total as u64);
-        progress.set_position(done as u64);
-    });
-    progress.finish_and_clear();
-    let seq = match result {
-        Ok(seq) => seq,
-        Err(SimError::Invalid { field, reason }) => {
-            anyhow::bail!("{}: {reason}", flag(&field))
-        }
-        Err(SimError::Placement { boxes, placed, .. }) => anyhow::bail!(
-            "--boxes: cannot place {boxes} boxes in front of the robot without collisions (only {placed} fit); use fewer boxes"
-        ),
-        Err(e) => return Err(e).with_context(|| format!("simulating into {}", args.out.display())),
-    };
+    let seq = with_progress(args, cfg.frames, " in front of the robot", |p| {
+        simulate_robot_sequence(&cfg, &robot, &args.out, p)
+    })?;
     if !args.quiet {
         let stats_path = args.out.join(scene_sim::STATS_FILE);
-        let stats = std::fs::read_to_string(&stats_path)
-            .map_err(|e| e.to_string())
-            .and_then(|t| ron::from_str::<RobotStats>(&t).map_err(|e| e.to_string()));
-        let with_boxes = match stats.as_ref().ok().and_then(|s| s.boxes.as_ref()) {
+        let stats = read_stats::<RobotStats>(&stats_path);
+        let with_boxes = match stats.as_ref().and_then(|s| s.boxes.as_ref()) {
             Some(b) => format!(
                 " and {} boxes (centres {:.2}–{:.2} m from the camera, the robot's nearest point at {:.2} m)",
                 seq.objects().len(),
@@ -346,7 +349,7 @@ fn run_robot(
             args.out.display(),
             start.elapsed().as_secs_f64()
         );
-        if let Ok(stats) = stats {
+        if let Some(stats) = stats {
             let least = stats
                 .links
                 .iter()
