@@ -31,14 +31,7 @@ fn simulate(args: &[&str], robot: &Path, out: &Path) -> Output {
 /// Exit code 2, one `error: ` line holding every needle, no panic, and no
 /// `sequence.ron` under `out`.
 fn assert_fails_cleanly(o: &Output, needles: &[&str], out: &Path) {
-    assert_eq!(o.status.code(), Some(2), "{o:?}");
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
-    assert!(err.starts_with("error: "), "{err}");
-    for n in needles {
-        assert!(err.contains(n), "{n:?} in {err}");
-    }
-    assert!(!err.contains("panicked"), "{err}");
+    common::assert_one_error_line(o, needles);
     assert!(
         !out.join(SEQUENCE_FILE).exists(),
         "nothing finished-looking"

@@ -47,9 +47,9 @@ pub fn track(seq: &Path, out: &Path, extra: &[&str]) -> Output {
         .expect("run track")
 }
 
-/// Exit code 2, one line on stderr starting `error: ` and containing every
-/// needle, no panic, and no finished-looking summary or poses under `out`.
-pub fn assert_fails_cleanly(o: &Output, needles: &[&str], out: &Path) {
+/// Exit code 2 and one line on stderr starting `error: ` and containing
+/// every needle, no panic.
+pub fn assert_one_error_line(o: &Output, needles: &[&str]) {
     assert_eq!(
         o.status.code(),
         Some(2),
@@ -63,6 +63,12 @@ pub fn assert_fails_cleanly(o: &Output, needles: &[&str], out: &Path) {
         assert!(err.contains(n), "{n:?} in {err}");
     }
     assert!(!err.contains("panicked"), "{err}");
+}
+
+/// [`assert_one_error_line`], and no finished-looking summary or poses
+/// under `out`.
+pub fn assert_fails_cleanly(o: &Output, needles: &[&str], out: &Path) {
+    assert_one_error_line(o, needles);
     assert!(
         !out.join("summary.csv").exists(),
         "no finished-looking summary"
