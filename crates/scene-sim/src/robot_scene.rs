@@ -180,6 +180,8 @@ pub struct RobotSimConfig {
 
 impl Default for RobotSimConfig {
     fn default() -> Self {
+        // The free boxes move by the box simulator's defaults.
+        let boxes = crate::SimConfig::default();
         RobotSimConfig {
             frames: 90,
             seed: 0,
@@ -193,9 +195,9 @@ impl Default for RobotSimConfig {
             cross: true,
             root_pose: None,
             boxes: 0,
-            max_speed: 0.3,
-            max_angular_speed: std::f64::consts::FRAC_PI_2,
-            min_visible: 0.5,
+            max_speed: boxes.max_speed,
+            max_angular_speed: boxes.max_angular_speed,
+            min_visible: boxes.min_visible,
         }
     }
 }
