@@ -1,7 +1,7 @@
 //! Kinect simulation speed: one 640×480 frame of the demo scene (floor and
 //! four boxes, `crates/kinect-sim/examples/demo_scene.ron`) through the
-//! default simulator, single-threaded (issue 4's target: ≤ 20 ms per frame
-//! on one core). Also each effect alone, to see where the time goes.
+//! default simulator, single-threaded (the simulator's speed goal: ≤ 20 ms
+//! per frame on one core). Also each effect alone, to see where the time goes.
 //!
 //! ```sh
 //! cargo bench --bench kinect -- --warm-up-time 1 --measurement-time 3

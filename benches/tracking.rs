@@ -1,12 +1,14 @@
 //! Tracking speed on a simulated 12-box sequence, 2000 evaluations per frame
-//! (issue 5's targets: ≥ 200 frames/s at 80×60, ≥ 30 frames/s at 320×240).
+//! (the tracker's speed goals: ≥ 200 frames/s at 80×60, ≥ 30 frames/s at
+//! 320×240).
 //!
 //! Each iteration tracks the whole sequence; the time measured is the
 //! tracker's own (`TrackResult::tracking_seconds`: filter steps and pose
 //! estimates, not PNG decoding), reported per frame via criterion's
 //! throughput in elements = frames.
 //!
-//! `joints_vs_boxes` (issue 12's speed target) measures, in one run, the
+//! `joints_vs_boxes` (the goal: the robot tracked at least half as fast as
+//! the 12 boxes) measures, in one run, the
 //! 12-box case and the two-arm robot (30 joints, `assets/robots/two_arm.ron`,
 //! synthetic smooth joint motion rendered as ideal depth in front of a
 //! wall, [`tracker::synthetic`]), both per-coordinate CPF at 2000

@@ -9,7 +9,7 @@ use depth_render::{Camera, NO_SURFACE, Shape};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use sequence::{ObjectDef, Sequence, SequenceMeta, SequenceWriter};
 
-/// The example of `datasets/README.md` and of the issue, verbatim.
+/// The example of `datasets/README.md`, verbatim.
 const EXAMPLE: &str = r#"(
     camera: (width: 640, height: 480, fx: 580.0, fy: 580.0, cx: 320.0, cy: 240.0),
     depth_scale: 0.001,

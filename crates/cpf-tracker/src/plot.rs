@@ -3,13 +3,22 @@
 //! named series with mean ± std error bars. Plots are drawn into an
 //! in-memory RGB image, encoded as PNG and written atomically
 //! ([`write_png`]).
+//!
+//! All text is drawn with DejaVu Sans, embedded in the binary
+//! (`assets/fonts/DejaVuSans.ttf`, licence in `assets/fonts/LICENSE-DejaVu.txt`)
+//! and rasterised by `ab_glyph`: drawing needs no system fonts or font
+//! libraries.
 
 use std::io;
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 use image::RgbImage;
 use plotters::coord::Shift;
 use plotters::prelude::*;
+
+mod backend;
+pub use backend::PlotBackend;
 
 /// The error of a plotters drawing call, with its cause.
 pub type DrawError = Box<dyn std::error::Error + Send + Sync>;
@@ -69,17 +78,59 @@ pub fn write_png(path: &Path, img: &RgbImage) -> io::Result<()> {
     })
 }
 
-/// A drawing area of [`render`].
-pub type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+/// DejaVu Sans (Book), the font of every plot's text.
+const DEJAVU_SANS: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
 
-/// Draws with `draw` on a white `size` canvas in memory and returns the image.
+/// The font family names the plots ask for (plotters' default family
+/// included). plotters is given [`DEJAVU_SANS`] under each, for the text
+/// sizes it estimates itself (legend boxes); [`PlotBackend`] draws every
+/// family with it.
+const FONT_FAMILIES: [&str; 1] = ["sans-serif"];
+
+/// The embedded plot font could not be loaded.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum FontError {
+    /// The font file is not a font `ab_glyph` can read.
+    #[error("the embedded font DejaVu Sans could not be parsed")]
+    Parse(#[source] ab_glyph::InvalidFont),
+    /// plotters could not read the font for a family.
+    #[error("plotters could not load the embedded font DejaVu Sans as {family:?}")]
+    Register {
+        /// The font family it was to serve.
+        family: &'static str,
+    },
+}
+
+/// The plot font, DejaVu Sans (embedded), parsed and registered with
+/// plotters under every font family name the plots use (`"sans-serif"`).
+/// Done once per process: later calls return the first call's outcome.
+pub fn plot_font() -> Result<&'static ab_glyph::FontRef<'static>, FontError> {
+    static FONT: OnceLock<Result<ab_glyph::FontRef<'static>, FontError>> = OnceLock::new();
+    FONT.get_or_init(|| {
+        let font = ab_glyph::FontRef::try_from_slice(DEJAVU_SANS).map_err(FontError::Parse)?;
+        for family in FONT_FAMILIES {
+            plotters::style::register_font(family, FontStyle::Normal, DEJAVU_SANS)
+                .map_err(|_| FontError::Register { family })?;
+        }
+        Ok(font)
+    })
+    .as_ref()
+    .map_err(Clone::clone)
+}
+
+/// A drawing area of [`render`].
+pub type Area<'a> = DrawingArea<PlotBackend<'a>, Shift>;
+
+/// Draws with `draw` on a white `size` canvas in memory and returns the image
+/// (text in the embedded font, see [`plot_font`]).
 pub fn render(
     size: (u32, u32),
     draw: impl FnOnce(&Area<'_>) -> Result<(), DrawError>,
 ) -> Result<RgbImage, DrawError> {
+    let font = plot_font()?;
     let mut buf = vec![0u8; size.0 as usize * size.1 as usize * 3];
     {
-        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
+        let root = PlotBackend::with_buffer(&mut buf, size, font).into_drawing_area();
         root.fill(&WHITE)?;
         draw(&root)?;
         root.present()?;
@@ -494,6 +545,41 @@ mod tests {
         assert_eq!(diverging(0.0), RGBColor(33, 102, 172));
         assert_eq!(diverging(2.0), diverging(1.0));
         assert_eq!(diverging(f64::NAN), diverging(0.5));
+    }
+
+    #[test]
+    fn text_is_drawn_in_the_embedded_font() {
+        let img = render((120, 40), |root| {
+            let font = ("sans-serif", 20).into_font().color(&BLACK);
+            root.draw(&Text::new("Hg 0.5", (10, 10), font))?;
+            Ok(())
+        })
+        .unwrap();
+        let dark: Vec<(u32, u32)> = img
+            .enumerate_pixels()
+            .filter(|(_, _, p)| p.0[0] < 128)
+            .map(|(x, y, _)| (x, y))
+            .collect();
+        assert!(dark.len() > 50, "{} dark pixels", dark.len());
+        // Size 20 is an em of 16 px: "Hg 0.5" is about 53 px wide, its
+        // capitals start about 1.4 px below the box top (y = 10) and the
+        // descender of the g ends about 17 px below it.
+        let (x0, x1) = (
+            dark.iter().map(|p| p.0).min().unwrap(),
+            dark.iter().map(|p| p.0).max().unwrap(),
+        );
+        let (y0, y1) = (
+            dark.iter().map(|p| p.1).min().unwrap(),
+            dark.iter().map(|p| p.1).max().unwrap(),
+        );
+        assert!(
+            (10..=12).contains(&x0) && (60..=66).contains(&x1),
+            "x {x0}..{x1}"
+        );
+        assert!(
+            (10..=13).contains(&y0) && (25..=28).contains(&y1),
+            "y {y0}..{y1}"
+        );
     }
 
     #[test]

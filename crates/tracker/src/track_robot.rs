@@ -653,12 +653,12 @@ mod tests {
     /// The arms' links are 20–60 cm long (one pixel at 2 m at the end of a
     /// 0.3 m link is ≈ 5°), the fingers' 5.5–7 cm (one pixel is ≈ 25°), so
     /// the fingers are barely resolved at 80×60: arm joints are held to
-    /// 3° (the target) with per-joint blocks (the paper's filter),
-    /// the pooled RMSE with the fingers to 10°, and the palm centres to
-    /// 15 mm (half a pixel), for per-joint and per-limb blocks. Per-limb
-    /// blocks sample 7–8 joints at once (500 particles for 8 dimensions)
-    /// and are expected to be less accurate on the arms, so they are held to
-    /// "tracked" (palms, pooled), not to the 3° target.
+    /// 3° (the accuracy goal for the arms) with per-joint blocks (the
+    /// paper's filter), the pooled RMSE with the fingers to 10°, and the
+    /// palm centres to 15 mm (half a pixel), for per-joint and per-limb
+    /// blocks. Per-limb blocks sample 7–8 joints at once (500 particles for
+    /// 8 dimensions) and are expected to be less accurate on the arms, so
+    /// they are held to "tracked" (palms, pooled), not to the 3° goal.
     #[test]
     fn two_arm_robot_is_tracked() {
         let (scene, kin) = scene(two_arm(), 30, 7);

@@ -1,4 +1,4 @@
-//! The articulated experiment (issue 12): PF vs CPF with one block per
+//! The articulated experiment: PF vs CPF with one block per
 //! joint vs CPF with one block per limb, at the same likelihood budget,
 //! tracking the 30 joints of the two-arm robot (`assets/robots/two_arm.ron`).
 //!

@@ -10,6 +10,8 @@ mod block_order_cmd;
 mod boxes_cmd;
 mod common;
 mod consistency_cmd;
+#[cfg(test)]
+mod docs_commands;
 mod filter_args;
 mod lg_cmd;
 mod render_cmd;
@@ -51,7 +53,7 @@ enum Experiment {
     BlockOrder(block_order_cmd::Args),
     /// Which knobs matter: resampling, process model, occlusion chain, on the default and the harder scenes.
     Ablation(ablation_cmd::Args),
-    /// Issue 12: PF vs CPF per joint vs CPF per limb on the 30-joint two-arm robot.
+    /// The articulated experiment: PF vs CPF per joint vs CPF per limb on the 30-joint two-arm robot.
     Arm(arm_cmd::Args),
 }
 
