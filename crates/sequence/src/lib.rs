@@ -80,11 +80,16 @@
 //! simulator produces it for tests and benchmarks; its depth is quantised to
 //! the `depth_scale` grid exactly as a PNG would be, so tracking an in-memory
 //! sequence and its saved copy gives the same numbers.
+//!
+//! What the tracker consumes is the [`DepthFrames`] trait: a [`Sequence`]
+//! implements it, and so does [`InMemoryFrames`] (unquantised frames in
+//! memory); other input formats implement it too.
 
 #![forbid(unsafe_code)]
 
 mod error;
 mod file;
+mod frames;
 mod robots;
 
 use std::collections::HashSet;
@@ -97,6 +102,7 @@ use nalgebra::Isometry3;
 
 pub use error::SequenceError;
 pub use file::{FrameDef, ObjectDef, RobotDef, SequenceDef};
+pub use frames::{DepthFrames, InMemoryFrames};
 pub use robots::SequenceRobot;
 
 /// The name of the sequence description inside a sequence directory.
