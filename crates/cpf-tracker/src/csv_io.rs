@@ -4,7 +4,8 @@
 //! [`fixed`] (`#[serde(serialize_with = "fixed::<4, _>")]`), optional ones
 //! with [`opt_fixed`] (an empty field when `None`), and values printed as
 //! Rust prints them (`0.4`, `1`, not the `csv` crate's `1.0`) with
-//! [`display`].
+//! [`display`]. Long tables are streamed row by row with [`CsvStream`]
+//! (same bytes, a temporary file renamed when finished).
 
 use std::io;
 use std::path::Path;
@@ -43,6 +44,35 @@ pub fn to_csv<R: Serialize>(rows: impl IntoIterator<Item = R>) -> Result<Vec<u8>
 pub fn write_csv<R: Serialize>(path: &Path, rows: impl IntoIterator<Item = R>) -> io::Result<()> {
     let bytes = to_csv(rows)?;
     depth_render::atomic::write_atomic(path, &bytes)
+}
+
+/// A CSV file written row by row (the bytes [`to_csv`] gives for the same
+/// rows) to a temporary file beside `path`, renamed to `path` by
+/// [`CsvStream::finish`]; dropped unfinished, it leaves no file behind
+/// ([`depth_render::atomic::AtomicFile`]).
+pub struct CsvStream {
+    w: csv::Writer<depth_render::atomic::AtomicFile>,
+}
+
+impl CsvStream {
+    /// Starts writing `path`.
+    pub fn create(path: &Path) -> io::Result<CsvStream> {
+        let file = depth_render::atomic::AtomicFile::create(path)?;
+        Ok(CsvStream {
+            w: csv::Writer::from_writer(file),
+        })
+    }
+
+    /// Appends one row (the header first, before the first row).
+    pub fn write<R: Serialize>(&mut self, row: R) -> Result<(), csv::Error> {
+        self.w.serialize(row)
+    }
+
+    /// Flushes the rows and renames the file to its final name.
+    pub fn finish(self) -> io::Result<()> {
+        let file = self.w.into_inner().map_err(|e| e.into_error())?;
+        file.commit()
+    }
 }
 
 #[cfg(test)]
@@ -84,5 +114,19 @@ mod tests {
             text,
             "name,n,x,y,z\nbox0,1,0.4,2.000,1.2346\n\"a,\"\"b\"\"\",20,1,-0.000,\n"
         );
+    }
+
+    #[test]
+    fn a_stream_writes_what_to_csv_does() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.csv");
+        let rows = [("a", 1.5), ("b", 2.0)];
+        let mut s = CsvStream::create(&p).unwrap();
+        for r in &rows {
+            s.write(r).unwrap();
+        }
+        assert!(!p.exists());
+        s.finish().unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), to_csv(&rows).unwrap());
     }
 }

@@ -16,14 +16,9 @@ use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
-/// Writes `path` atomically (see the module docs) with `write`, which gets
-/// a buffered writer on the temporary file (seekable, as image encoders
-/// want). On any error the temporary file is removed and the destination
-/// is untouched.
-pub fn write_atomic_with<T>(
-    path: &Path,
-    write: impl FnOnce(&mut BufWriter<&mut File>) -> io::Result<T>,
-) -> io::Result<T> {
+/// A temporary file beside `path` (same directory), named as the module
+/// docs say, with the permissions `File::create` would give.
+fn temp_beside(path: &Path) -> io::Result<tempfile::NamedTempFile> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
@@ -42,7 +37,18 @@ pub fn write_atomic_with<T>(
         use std::os::unix::fs::PermissionsExt;
         builder.permissions(std::fs::Permissions::from_mode(0o666));
     }
-    let mut tmp = builder.tempfile_in(dir)?;
+    builder.tempfile_in(dir)
+}
+
+/// Writes `path` atomically (see the module docs) with `write`, which gets
+/// a buffered writer on the temporary file (seekable, as image encoders
+/// want). On any error the temporary file is removed and the destination
+/// is untouched.
+pub fn write_atomic_with<T>(
+    path: &Path,
+    write: impl FnOnce(&mut BufWriter<&mut File>) -> io::Result<T>,
+) -> io::Result<T> {
+    let mut tmp = temp_beside(path)?;
     let value = {
         let mut w = BufWriter::new(tmp.as_file_mut());
         let value = write(&mut w)?;
@@ -52,6 +58,50 @@ pub fn write_atomic_with<T>(
     tmp.as_file().sync_all()?;
     tmp.persist(path).map_err(|e| e.error)?;
     Ok(value)
+}
+
+/// A file written atomically a piece at a time (e.g. a CSV row per frame
+/// of a long run): buffered writes go to the temporary file, and
+/// [`AtomicFile::commit`] renames it to the final name. Dropped without a
+/// commit (an error, a panic, an interrupted run), it removes its temporary
+/// file and leaves the destination as it was.
+#[derive(Debug)]
+pub struct AtomicFile {
+    path: std::path::PathBuf,
+    out: BufWriter<tempfile::NamedTempFile>,
+}
+
+impl AtomicFile {
+    /// Starts writing `path` (its temporary file is created now).
+    pub fn create(path: &Path) -> io::Result<AtomicFile> {
+        Ok(AtomicFile {
+            path: path.to_path_buf(),
+            out: BufWriter::new(temp_beside(path)?),
+        })
+    }
+
+    /// The final name.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Flushes, syncs and renames the temporary file to the final name.
+    pub fn commit(self) -> io::Result<()> {
+        let tmp = self.out.into_inner().map_err(|e| e.into_error())?;
+        tmp.as_file().sync_all()?;
+        tmp.persist(&self.path).map_err(|e| e.error)?;
+        Ok(())
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.out.write(buf)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.out.flush()
+    }
 }
 
 /// Writes `bytes` to `path` atomically (see the module docs).
@@ -109,5 +159,26 @@ mod tests {
         std::fs::write(&b, b"x").unwrap();
         let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
         assert_eq!(mode(&a), mode(&b));
+    }
+
+    #[test]
+    fn an_atomic_file_appears_only_when_committed() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("rows.csv");
+        let mut f = AtomicFile::create(&p).unwrap();
+        f.write_all(b"a\n").unwrap();
+        f.write_all(b"b\n").unwrap();
+        assert!(!p.exists(), "not before the commit");
+        f.commit().unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"a\nb\n");
+        // Dropped without a commit: nothing but the finished file is left.
+        let mut g = AtomicFile::create(&p).unwrap();
+        g.write_all(b"half").unwrap();
+        drop(g);
+        assert_eq!(std::fs::read(&p).unwrap(), b"a\nb\n");
+        assert_eq!(
+            names(dir.path()),
+            vec![std::ffi::OsString::from("rows.csv")]
+        );
     }
 }
