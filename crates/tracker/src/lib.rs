@@ -25,8 +25,13 @@
 //!   for robots, with joint and end-effector errors; [`synthetic`]: a small
 //!   robot scene for tests and benchmarks.
 //!
-//! Start with [`track::track_sequence`] (boxes) or
-//! [`track_robot::track_robot_sequence`] (robots). Reading and writing sequences is
+//! [`stream`]: the streaming tracker, [`stream::Tracker::step`] one frame at a
+//! time for every scene (boxes, robots, both), and [`stream::track`], the one
+//! per-frame loop over any [`sequence::DepthFrames`].
+//!
+//! Start with [`stream::Tracker`] (one frame at a time), [`stream::track`]
+//! (a whole run, streamed), or [`track::track_sequence`] (boxes) and
+//! [`track_robot::track_robot_sequence`] (robots), which keep every frame. Reading and writing sequences is
 //! the `sequence` crate's job, simulating them `scene-sim`'s, and the
 //! command line, experiments and plots `cpf-tracker`'s.
 
@@ -41,6 +46,7 @@ pub mod recovery;
 pub mod rigid_model;
 pub mod scene;
 mod spans;
+pub mod stream;
 pub mod synthetic;
 pub mod team;
 #[cfg(test)]

@@ -1,4 +1,7 @@
-//! Tracking a whole sequence end to end: [`track_sequence`].
+//! Tracking a whole sequence of boxes end to end, keeping every frame's
+//! estimate: [`track_sequence`]; and the settings every run shares
+//! ([`TrackConfig`], [`TrackError`]). The per-frame loop is
+//! [`crate::stream`]'s.
 //!
 //! For each frame: load and downsample the depth (keep pixel (k·col, k·row),
 //! camera via [`Camera::downsample`]), set the frame interval from the time
@@ -16,22 +19,19 @@
 //! ([`ScoringKind::Wgpu`]: the full likelihood with every particle rendered
 //! in one batch per block, see [`crate::batch`]).
 
-use std::time::Instant;
-
 use cpf::{
     BlockOrder, Blocks, CoordinateParticleFilter, Criterion, DegeneratePolicy, FilterConfig,
     FilterError, Scheme, StepReport, equal_budget,
 };
-use depth_render::visibility::VisibilityCheck;
-use depth_render::{BackendChoice, Camera, Renderer, Shape};
+use depth_render::{BackendChoice, Camera, Renderer};
 use nalgebra::Isometry3;
 
-use crate::metrics::{MetricsAccumulator, TrackingMetrics};
-use crate::pose::weighted_mean_poses;
+use crate::metrics::TrackingMetrics;
 use crate::process::NOISE_PER_BODY;
-use crate::recovery::{ObjectStatus, Recovery, RecoveryConfig, RecoveryCounts};
-use crate::rigid_model::{ModelConfig, ParticleCache, RigidModel, RigidState, Scoring};
+use crate::recovery::{ObjectStatus, RecoveryConfig, RecoveryCounts};
+use crate::rigid_model::{ModelConfig, ParticleCache, RigidModel, Scoring};
 use crate::scene::BoxBlocks;
+use crate::stream::{GroundTruth, TrackScene};
 use sequence::{Sequence, SequenceError};
 
 /// How much nearer than a box (metres) the observed depth must be for a
@@ -245,6 +245,16 @@ pub enum TrackError {
     /// The wgpu renderer could not be opened (no adapter, or no device).
     #[error("renderer: {0}")]
     Renderer(#[source] depth_render::RenderError),
+    /// What the caller does with each frame's estimate failed (e.g.
+    /// writing it to a file; see [`crate::stream::track`]).
+    #[error("{what}: {source}")]
+    Output {
+        /// What was being done, e.g. the file being written.
+        what: String,
+        /// The underlying error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
     /// The filter failed.
     #[error("frame {frame}: {source}")]
     Filter {
@@ -411,9 +421,10 @@ pub(crate) fn filter_config(config: &TrackConfig, blocks: Blocks) -> FilterConfi
         .with_parallel(config.parallel)
 }
 
-/// One frame of tracking: `small` (the downsampled depth of frame `f`,
-/// at `times[f]`) observed, the filter stepped over the interval since the
-/// previous frame (the nominal one for the first), and before that, on the
+/// One frame of tracking: `small` (the downsampled depth of frame `f`)
+/// observed, the filter stepped over `interval`, the time since the
+/// previous frame (`None`: the first frame, stepped over the nominal
+/// interval), and before that, on the
 /// first frame, the annealing iterations of
 /// [`TrackConfig::init_iterations`]: filter steps with the process noise of
 /// a longer, shrinking interval ([`anneal_scale`]), after each of which the
@@ -425,7 +436,7 @@ pub(crate) fn filter_frame<K: crate::kinematics::Kinematics>(
     model: &mut RigidModel<K>,
     small: &[f32],
     f: usize,
-    times: &[f64],
+    interval: Option<f64>,
     config: &TrackConfig,
     stop: impl Fn(&mut K::State),
 ) -> Result<StepReport, TrackError> {
@@ -448,15 +459,13 @@ pub(crate) fn filter_frame<K: crate::kinematics::Kinematics>(
             }
         }
     }
-    model.begin_frame(if f == 0 {
-        nominal
-    } else {
-        times[f] - times[f - 1]
-    });
+    model.begin_frame(interval.unwrap_or(nominal));
     filter.step(&*model, &obs).map_err(step_err)
 }
 
-/// Tracks every box of `seq` through all its frames.
+/// Tracks every box of `seq` through all its frames, keeping every frame's
+/// estimate: [`crate::stream::track`] with the sequence's scene and ground
+/// truth, the estimates collected.
 ///
 /// `progress(done, total)` is called after each frame. Errors name the
 /// flag, field or file: a corrupt frame mid-sequence stops the run with an
@@ -466,133 +475,45 @@ pub fn track_sequence(
     config: &TrackConfig,
     progress: &mut (dyn FnMut(usize, usize) + Send),
 ) -> Result<TrackResult, TrackError> {
-    // Run the frame loop on a rayon worker: the filter's own parallel loops
-    // (propagating 512 particles or more, e.g. the PF's 2000) then start
-    // from inside the pool instead of handing work from an outside thread
-    // and sleeping on it at every block. The model scores on its own
-    // spinning `Team` either way (see `crate::team` for why not rayon).
-    rayon::scope(|_| track_in_pool(seq, config, progress))
-}
-
-fn track_in_pool(
-    seq: &Sequence,
-    config: &TrackConfig,
-    progress: &mut (dyn FnMut(usize, usize) + Send),
-) -> Result<TrackResult, TrackError> {
-    let full_cam = *seq.camera();
-    check_config(config, &full_cam)?;
-    config
-        .recovery
-        .validate()
-        .map_err(|e| config_err(e.field, e.reason))?;
-    let shapes: Vec<Shape> = seq.objects().iter().map(|o| o.shape).collect();
-    let (blocks, particles) = blocks_and_particles(config, shapes.len())?;
-    let n_blocks = blocks.len();
-    let cam: Camera = full_cam.downsample(config.downsample);
-    let scoring = scoring_of(config)?;
-    let mut model = RigidModel::new(&shapes, &cam, config.model, scoring)?;
-    let renderer = model.renderer_info();
-    let init = RigidState::at_rest(seq.initial_poses());
-    let filter_cfg = filter_config(config, blocks);
-    let mut filter: CoordinateParticleFilter<RigidState, ParticleCache> =
-        CoordinateParticleFilter::new(
-            filter_cfg,
-            vec![init; particles],
-            model.initial_aux(particles),
-        )
-        .map_err(|e| TrackError::Filter {
-            frame: 0,
-            source: e,
-        })?;
-
-    let frames = seq.frame_count();
-    let times = seq.times().to_vec();
-    let mut poses = Vec::with_capacity(frames);
-    let mut metrics = seq.ground_truth().map(|_| MetricsAccumulator::new(&shapes));
-    // Each box's visible fraction per frame, for the visible-only metrics:
-    // the ground truth rendered with and without the other boxes at the
-    // tracking resolution, and a pixel also counts as hidden where the
-    // observation is nearer than the box (an occluder that is not tracked).
-    let mut visibility = match seq.ground_truth() {
-        Some(_) => Some(VisibilityCheck::new(&cam).map_err(TrackError::Renderer)?),
-        None => None,
-    };
-    let mut tracking = 0.0f64;
-    let mut resamples = 0;
-    let mut recovery = Recovery::new(
-        config.recovery,
-        &cam,
-        &shapes,
-        config.model.process.nominal_dt,
-    )
-    .map_err(TrackError::Renderer)?;
-    let mut status = Vec::with_capacity(frames);
-    let k = config.downsample as usize;
-    for f in 0..frames {
-        let depth = seq.load_frame(f)?;
-        let small = downsample_depth(&depth, full_cam.width as usize, full_cam.height as usize, k);
-        drop(depth);
-        let t0 = Instant::now();
-        let report = filter_frame(
-            &mut filter,
-            &mut model,
-            &small,
-            f,
-            &times,
-            config,
-            RigidState::stop,
-        )?;
-        resamples += report.resample_count();
-        let est = weighted_mean_poses(
-            filter.states(),
-            shapes.len(),
-            |s, j| *s.pose(j),
-            filter.weights(),
-        )
-        .ok_or_else(|| TrackError::Config {
-            field: "weights".into(),
-            reason: format!("frame {f}: the particle weights cannot be averaged"),
-        })?;
-        // Lost-track detection on the estimate, and the re-spread of lost
-        // boxes' particles before the next frame.
-        let st = recovery.after_frame(
-            f,
-            times[f],
-            config.seed,
-            &est,
-            &small,
-            &config.model.pixel,
-            filter.states_mut(),
-        );
-        tracking += t0.elapsed().as_secs_f64();
-        if let (Some(acc), Some(gt), Some(check), true) = (
-            metrics.as_mut(),
-            seq.ground_truth(),
-            visibility.as_mut(),
-            f >= config.metrics_from,
-        ) {
-            let posed: Vec<(Shape, Isometry3<f64>)> =
-                shapes.iter().copied().zip(gt[f].iter().copied()).collect();
-            let visible = check
-                .fractions_observed(&posed, &small, OCCLUDER_MARGIN)
-                .map_err(TrackError::Renderer)?;
-            acc.add_frame_visible(&est, &gt[f], &visible);
-        }
-        poses.push(est);
-        status.push(st);
-        progress(f + 1, frames);
+    // The frame loop runs on a rayon worker (`stream::track` uses
+    // `rayon::scope`): the filter's own parallel loops (propagating 512
+    // particles or more, e.g. the PF's 2000) then start from inside the pool
+    // instead of handing work from an outside thread and sleeping on it at
+    // every block. The model scores on its own spinning `Team` either way
+    // (see `crate::team` for why not rayon).
+    let scene = TrackScene::from_sequence(seq);
+    if scene.has_robots() {
+        return Err(config_err(
+            "robots",
+            "the sequence has robots; track it with track_robot_sequence",
+        ));
     }
+    let frames = seq.frame_count();
+    let mut poses = Vec::with_capacity(frames);
+    let mut status = Vec::with_capacity(frames);
+    let run = crate::stream::track(
+        seq,
+        &scene,
+        &GroundTruth::from_sequence(seq),
+        config,
+        &mut |est, _| {
+            poses.push(est.boxes.clone());
+            status.push(est.status.clone());
+            Ok(())
+        },
+        progress,
+    )?;
     Ok(TrackResult {
         poses,
-        times,
-        particles,
-        blocks: n_blocks,
-        metrics: metrics.map(|m| m.finish()),
-        tracking_seconds: tracking,
-        resamples,
-        renderer,
+        times: seq.times().to_vec(),
+        particles: run.particles,
+        blocks: run.blocks,
+        metrics: run.box_metrics,
+        tracking_seconds: run.tracking_seconds,
+        resamples: run.resamples,
+        renderer: run.renderer,
         status,
-        recovery: recovery.counts(),
+        recovery: run.recovery,
     })
 }
 

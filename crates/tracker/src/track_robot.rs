@@ -1,9 +1,10 @@
 //! Tracking robots — and free boxes beside them — through a sequence of
 //! depth frames: [`track_robots`].
 //!
-//! The same loop as [`crate::track::track_sequence`] (downsampling, frame
+//! The loop is [`crate::stream`]'s, shared with
+//! [`crate::track::track_sequence`] (downsampling, frame
 //! intervals from the time stamps, one CPF or PF step per frame, timing of
-//! the tracker alone), with the model of a [`Scene`](crate::scene::Scene)
+//! the tracker alone); scenes with robots run it with the model of a [`Scene`](crate::scene::Scene)
 //! (`RigidModel<`[`Scene`](crate::scene::Scene)`>`: the free boxes' poses and the robots' joint
 //! coordinates in one state, every link and box scored by one likelihood).
 //! The estimate of a frame is the importance-weighted mean of each free
@@ -18,25 +19,20 @@
 //! scenes ([`TrackingMetrics`], visible-only figures included, with the
 //! robots' links counted as occluders).
 
-use std::time::Instant;
+use std::borrow::Cow;
 
-use cpf::{CoordinateParticleFilter, equal_budget};
-use depth_render::visibility::VisibilityCheck;
-use depth_render::{Camera, Rasterizer, Shape};
+use depth_render::{Camera, Shape};
 use nalgebra::Isometry3;
 use robot::KinematicTree;
 use sequence::Sequence;
 
 use crate::articulated::{Articulated, JointBlocks};
-use crate::kinematics::PosedBoxes;
-use crate::metrics::{MetricsAccumulator, TrackingMetrics};
-use crate::recovery::{EvidenceScratch, LostMonitor, ObjectStatus, evidence_of_first};
-use crate::rigid_model::{ModelError, ParticleCache, RigidModel};
-use crate::scene::{BoxBlocks, SceneState};
-use crate::track::{
-    BlockKind, FilterKind, OCCLUDER_MARGIN, TrackConfig, TrackError, check_config,
-    downsample_depth, filter_config, filter_frame, scoring_of,
-};
+use crate::metrics::TrackingMetrics;
+use crate::recovery::ObjectStatus;
+use crate::rigid_model::ModelError;
+use crate::scene::BoxBlocks;
+use crate::stream::{Estimate, GroundTruth, RunSummary, TrackScene, run_frames};
+use crate::track::{BlockKind, FilterKind, TrackConfig, TrackError};
 
 /// A scene with robots to track: the trees and any free boxes beside them,
 /// where they start, the camera and the frame times.
@@ -177,16 +173,66 @@ impl RobotScene {
     }
 }
 
-/// Tracks the robots and free boxes of `seq` ([`RobotScene::from_sequence`],
-/// [`track_robots`] with the sequence's frames).
+/// Tracks the robots and free boxes of `seq` (its scene and ground truth,
+/// through [`crate::stream::track`]), keeping every frame's estimate.
 pub fn track_robot_sequence(
     seq: &Sequence,
     config: &TrackConfig,
     progress: &mut (dyn FnMut(usize, usize) + Send),
 ) -> Result<RobotTrackResult, TrackError> {
-    let scene = RobotScene::from_sequence(seq)?;
-    let mut load = |f: usize| Ok(seq.load_frame(f)?);
-    track_robots(&scene, &mut load, config, progress)
+    if seq.robots().is_empty() {
+        return Err(config_err("robots", "the sequence has no robots"));
+    }
+    let scene = TrackScene::from_sequence(seq);
+    let mut out = Collected::default();
+    let run = crate::stream::track(
+        seq,
+        &scene,
+        &GroundTruth::from_sequence(seq),
+        config,
+        &mut |est, _| out.push(est),
+        progress,
+    )?;
+    Ok(out.finish(seq.times().to_vec(), run))
+}
+
+/// The per-frame estimates of a run, kept.
+#[derive(Default)]
+struct Collected {
+    joints: Vec<Vec<f64>>,
+    link_poses: Vec<Vec<Isometry3<f64>>>,
+    object_poses: Vec<Vec<Isometry3<f64>>>,
+    box_poses: Vec<Vec<Isometry3<f64>>>,
+    status: Vec<Vec<ObjectStatus>>,
+}
+
+impl Collected {
+    fn push(&mut self, est: &Estimate) -> Result<(), TrackError> {
+        self.joints.push(est.joints.clone());
+        self.link_poses.push(est.links.clone());
+        self.object_poses.push(est.boxes.clone());
+        self.box_poses.push(est.shape_poses.clone());
+        self.status.push(est.status.clone());
+        Ok(())
+    }
+
+    fn finish(self, times: Vec<f64>, run: RunSummary) -> RobotTrackResult {
+        RobotTrackResult {
+            joints: self.joints,
+            link_poses: self.link_poses,
+            object_poses: self.object_poses,
+            box_poses: self.box_poses,
+            times,
+            particles: run.particles,
+            blocks: run.blocks,
+            metrics: run.joint_metrics,
+            box_metrics: run.box_metrics,
+            status: self.status,
+            tracking_seconds: run.tracking_seconds,
+            resamples: run.resamples,
+            renderer: run.renderer,
+        }
+    }
 }
 
 fn config_err(field: &str, reason: impl Into<String>) -> TrackError {
@@ -225,299 +271,132 @@ pub fn scene_blocks(config: &TrackConfig) -> Result<Option<(BoxBlocks, JointBloc
 }
 
 /// Tracks the robots and free boxes of `scene`; `load(f)` gives frame `f`'s full-resolution
-/// depth (metres, row-major, [`NO_SURFACE`](depth_render::NO_SURFACE) or 0
-/// where invalid, as the sequences store it). `progress(done, total)` is
+/// depth (metres, row-major, [`NO_SURFACE`](depth_render::NO_SURFACE)
+/// where invalid, the [`sequence::DepthFrames`] convention). `progress(done, total)` is
 /// called after each frame. [`TrackConfig::init_iterations`] anneals the
-/// first frame as for boxes, joints included.
+/// first frame as for boxes, joints included. The loop is
+/// [`crate::stream`]'s, the estimates kept.
 pub fn track_robots(
     scene: &RobotScene,
     load: &mut (dyn FnMut(usize) -> Result<Vec<f32>, TrackError> + Send),
     config: &TrackConfig,
     progress: &mut (dyn FnMut(usize, usize) + Send),
 ) -> Result<RobotTrackResult, TrackError> {
-    rayon::scope(|_| track_in_pool(scene, load, config, progress))
-}
-
-fn track_in_pool(
-    scene: &RobotScene,
-    load: &mut (dyn FnMut(usize) -> Result<Vec<f32>, TrackError> + Send),
-    config: &TrackConfig,
-    progress: &mut (dyn FnMut(usize, usize) + Send),
-) -> Result<RobotTrackResult, TrackError> {
-    let full_cam = scene.camera;
-    check_config(config, &full_cam)?;
-    if config.recovery.enabled {
-        return Err(config_err(
-            "recover",
-            "lost-box recovery is for scenes of boxes only, not with robots",
-        ));
-    }
-    let frames = scene.times.len();
-    if let Some(gt) = &scene.ground_truth
-        && gt.len() != frames
-    {
-        return Err(config_err(
-            "ground_truth",
-            format!("{} ground-truth frames for {frames} frames", gt.len()),
-        ));
-    }
-    if scene.initial_poses.len() != scene.box_shapes.len() {
-        return Err(config_err(
-            "initial_poses",
-            format!(
-                "{} initial poses for {} boxes",
-                scene.initial_poses.len(),
-                scene.box_shapes.len()
-            ),
-        ));
-    }
-    if let Some(gt) = &scene.ground_truth_poses {
-        if gt.len() != frames {
-            return Err(config_err(
-                "ground_truth",
-                format!("{} ground-truth box frames for {frames} frames", gt.len()),
-            ));
-        }
-        if let Some((f, p)) = gt
-            .iter()
-            .enumerate()
-            .find(|(_, p)| p.len() != scene.box_shapes.len())
-        {
-            return Err(config_err(
-                "ground_truth",
-                format!(
-                    "frame {f} has {} box poses, the scene has {} boxes",
-                    p.len(),
-                    scene.box_shapes.len()
-                ),
-            ));
-        }
-    }
-    let cam = full_cam.downsample(config.downsample);
-    let scoring = scoring_of(config)?;
-    let mut model = RigidModel::scene(
-        scene.box_shapes.clone(),
-        scene.trees.clone(),
-        &cam,
-        config.model,
-        scoring,
-    )?;
-    let kin = model.kinematics().clone();
-    let robots = kin.robots();
-    let blocks = kin
-        .blocks(scene_blocks(config)?)
-        .map_err(|e| config_err("blocks", e.to_string()))?;
-    let n_blocks = blocks.len();
-    let particles = equal_budget(config.evals, &blocks).map_err(|_| {
-        config_err(
-            "evals",
-            format!(
-                "{} evaluations per frame is fewer than the {n_blocks} sampling blocks",
-                config.evals
-            ),
+    let track_scene = TrackScene {
+        camera: scene.camera,
+        box_names: (0..scene.box_shapes.len())
+            .map(|i| format!("box{i}"))
+            .collect(),
+        box_shapes: scene.box_shapes.clone(),
+        initial_poses: scene.initial_poses.clone(),
+        robots: scene.trees.clone(),
+        initial_q: scene.initial_q.clone(),
+    };
+    let truth = GroundTruth {
+        poses: scene.ground_truth_poses.as_deref(),
+        joints: scene.ground_truth.as_deref().map(Cow::Borrowed),
+    };
+    let mut out = Collected::default();
+    let times = &scene.times;
+    let run = rayon::scope(|_| {
+        run_frames(
+            &track_scene,
+            &truth,
+            config,
+            times.len(),
+            &|f| times[f],
+            load,
+            &mut |est, _| out.push(est),
+            progress,
         )
     })?;
-    let init = kin
-        .state_at(&scene.initial_poses, &scene.initial_q)
-        .map_err(|e| config_err("initial joints", e.to_string()))?;
-    if let Some(gt) = &scene.ground_truth
-        && let Some((f, q)) = gt.iter().enumerate().find(|(_, q)| q.len() != robots.dof())
-    {
-        return Err(config_err(
-            "ground_truth",
-            format!(
-                "frame {f} has {} joint values, the robots have {}",
-                q.len(),
-                robots.dof()
-            ),
-        ));
-    }
-    let renderer = model.renderer_info();
-    let mut filter: CoordinateParticleFilter<SceneState, ParticleCache> =
-        CoordinateParticleFilter::new(
-            filter_config(config, blocks),
-            vec![init; particles],
-            model.initial_aux(particles),
-        )
-        .map_err(|e| TrackError::Filter {
-            frame: 0,
-            source: e,
-        })?;
-
-    // The boxes' metrics, as for box scenes: visible fractions from the
-    // ground truth at the tracking resolution, every link a possible
-    // occluder.
-    let nb = scene.box_shapes.len();
-    let mut box_metrics = match (&scene.ground_truth_poses, nb) {
-        (Some(_), 1..) => Some((
-            MetricsAccumulator::new(&scene.box_shapes),
-            VisibilityCheck::new(&cam).map_err(TrackError::Renderer)?,
-        )),
-        _ => None,
-    };
-    let shapes = kin.shapes();
-    // Lost-box detection, as in box scenes (the links count as occluders).
-    let mut detection = match nb {
-        0 => None,
-        _ => Some((
-            Rasterizer::new(&cam).map_err(TrackError::Renderer)?,
-            LostMonitor::new(config.recovery, nb),
-            EvidenceScratch::default(),
-        )),
-    };
-    let (w, h, k) = (
-        full_cam.width as usize,
-        full_cam.height as usize,
-        config.downsample as usize,
-    );
-    let mut out = RobotTrackResult {
-        joints: Vec::with_capacity(frames),
-        link_poses: Vec::with_capacity(frames),
-        object_poses: Vec::with_capacity(frames),
-        box_poses: Vec::with_capacity(frames),
-        times: scene.times.clone(),
-        particles,
-        blocks: n_blocks,
-        metrics: None,
-        box_metrics: None,
-        status: Vec::with_capacity(frames),
-        tracking_seconds: 0.0,
-        resamples: 0,
-        renderer,
-    };
-    for f in 0..frames {
-        let depth = load(f)?;
-        if depth.len() != w * h {
-            return Err(config_err(
-                "frames",
-                format!(
-                    "frame {f} has {} pixels, the {w}×{h} camera needs {}",
-                    depth.len(),
-                    w * h
-                ),
-            ));
-        }
-        let small = downsample_depth(&depth, w, h, k);
-        drop(depth);
-        let t0 = Instant::now();
-        // Rough initial joints (and poses) are annealed as for boxes.
-        let report = filter_frame(
-            &mut filter,
-            &mut model,
-            &small,
-            f,
-            &scene.times,
-            config,
-            SceneState::stop,
-        )?;
-        out.resamples += report.resample_count();
-        let (poses, q) = kin.mean(filter.states(), filter.weights()).ok_or_else(|| {
-            config_err(
-                "weights",
-                format!("frame {f}: the particle weights cannot be averaged"),
-            )
-        })?;
-        let est = kin.state_at(&poses, &q)?;
-        let est_boxes: Vec<Isometry3<f64>> = (0..shapes.len()).map(|i| *est.box_pose(i)).collect();
-        let status = match detection.as_mut() {
-            Some((raster, monitor, scratch)) => monitor.update(&evidence_of_first(
-                raster,
-                &shapes,
-                &est_boxes,
-                nb,
-                &small,
-                &config.model.pixel,
-                config.recovery.agree_sigmas,
-                scratch,
-            )),
-            None => Vec::new(),
-        };
-        out.tracking_seconds += t0.elapsed().as_secs_f64();
-        if let (Some((acc, check)), Some(gt), true) = (
-            box_metrics.as_mut(),
-            &scene.ground_truth_poses,
-            f >= config.metrics_from,
-        ) {
-            // The true boxes, and the true links where the joints are known.
-            let mut posed: Vec<(Shape, Isometry3<f64>)> =
-                shapes.iter().copied().zip(gt[f].iter().copied()).collect();
-            if let Some(gq) = &scene.ground_truth {
-                let truth = robots
-                    .state_at(&gq[f])
-                    .map_err(|e| config_err("ground_truth", format!("frame {f}: {e}")))?;
-                posed.extend(
-                    shapes[nb..]
-                        .iter()
-                        .copied()
-                        .zip(truth.box_poses().iter().copied()),
-                );
-            }
-            let visible = check
-                .fractions_observed(&posed, &small, OCCLUDER_MARGIN)
-                .map_err(TrackError::Renderer)?;
-            acc.add_frame_visible(&poses, &gt[f], &visible[..nb]);
-        }
-        out.link_poses.push(est.robots().link_poses().to_vec());
-        out.box_poses.push(est_boxes);
-        out.status.push(status);
-        out.object_poses.push(poses);
-        out.joints.push(q);
-        progress(f + 1, frames);
-    }
-    if let Some(gt) = &scene.ground_truth {
-        out.metrics = Some(joint_metrics(robots, &out.joints, gt, config.metrics_from)?);
-    }
-    out.box_metrics = box_metrics.map(|(acc, _)| acc.finish());
-    Ok(out)
+    Ok(out.finish(scene.times.clone(), run))
 }
 
 /// Scores estimated joint vectors `est` against `gt` (frames from `from`
-/// on; both one joint vector per frame of `kin`'s scene).
+/// on; both one joint vector per frame of `kin`'s scene): a
+/// [`JointMetricsAccumulator`] fed every frame.
 pub fn joint_metrics(
     kin: &Articulated,
     est: &[Vec<f64>],
     gt: &[Vec<f64>],
     from: usize,
 ) -> Result<JointMetrics, TrackError> {
-    let d = kin.dof();
-    let mut sq = vec![0.0; d];
-    let mut angular = vec![false; d];
-    let mut names = Vec::with_capacity(d);
-    // End effectors: (tree, point index) pairs.
-    let mut ees = Vec::new();
-    for (t, tree) in kin.trees().iter().enumerate() {
-        let r = kin.tree_coordinates(t);
-        for (c, name) in tree.coordinate_names().iter().enumerate() {
-            let j = tree.coordinate_joints()[c];
-            let first = tree.joint_coordinates(j).start;
-            angular[r.start + c] = match tree.joints()[j].motion {
-                robot::Motion::Revolute(_) => true,
-                robot::Motion::Free => c - first >= 3,
-                robot::Motion::Prismatic(_) | robot::Motion::Fixed => false,
-            };
-            names.push(format!("{}/{name}", tree.name()));
-        }
-        let palms: Vec<usize> = (0..tree.points().len())
-            .filter(|&p| tree.points()[p].name.ends_with("palm_centre"))
-            .collect();
-        let points = if palms.is_empty() {
-            (0..tree.points().len()).collect()
-        } else {
-            palms
-        };
-        ees.extend(points.into_iter().map(|p| (t, p)));
+    let mut acc = JointMetricsAccumulator::new(kin);
+    for (f, (e, g)) in est.iter().zip(gt).enumerate().skip(from) {
+        acc.add_frame(f, e, g)?;
     }
-    let mut ee_sq = vec![0.0; ees.len()];
-    let mut frames = 0;
-    for (e, g) in est.iter().zip(gt).skip(from) {
-        for c in 0..d {
-            sq[c] += (e[c] - g[c]).powi(2);
+    acc.finish()
+}
+
+/// Running sums of a robot track's squared errors, frame by frame, for
+/// [`JointMetrics`]: what a streaming run keeps instead of every estimate.
+#[derive(Debug, Clone)]
+pub struct JointMetricsAccumulator {
+    kin: Articulated,
+    names: Vec<String>,
+    angular: Vec<bool>,
+    /// End effectors: (tree, point index) pairs.
+    ees: Vec<(usize, usize)>,
+    sq: Vec<f64>,
+    ee_sq: Vec<f64>,
+    frames: usize,
+}
+
+impl JointMetricsAccumulator {
+    /// An empty accumulator for the robots `kin` (joint names, which
+    /// coordinates are rotational, and the end effectors: every named point
+    /// ending in `palm_centre`, else every named point, per tree).
+    pub fn new(kin: &Articulated) -> Self {
+        let d = kin.dof();
+        let mut angular = vec![false; d];
+        let mut names = Vec::with_capacity(d);
+        let mut ees = Vec::new();
+        for (t, tree) in kin.trees().iter().enumerate() {
+            let r = kin.tree_coordinates(t);
+            for (c, name) in tree.coordinate_names().iter().enumerate() {
+                let j = tree.coordinate_joints()[c];
+                let first = tree.joint_coordinates(j).start;
+                angular[r.start + c] = match tree.joints()[j].motion {
+                    robot::Motion::Revolute(_) => true,
+                    robot::Motion::Free => c - first >= 3,
+                    robot::Motion::Prismatic(_) | robot::Motion::Fixed => false,
+                };
+                names.push(format!("{}/{name}", tree.name()));
+            }
+            let palms: Vec<usize> = (0..tree.points().len())
+                .filter(|&p| tree.points()[p].name.ends_with("palm_centre"))
+                .collect();
+            let points = if palms.is_empty() {
+                (0..tree.points().len()).collect()
+            } else {
+                palms
+            };
+            ees.extend(points.into_iter().map(|p| (t, p)));
         }
-        let se = kin.state_at(e)?;
+        JointMetricsAccumulator {
+            kin: kin.clone(),
+            names,
+            angular,
+            ee_sq: vec![0.0; ees.len()],
+            ees,
+            sq: vec![0.0; d],
+            frames: 0,
+        }
+    }
+
+    /// Adds frame `frame`'s estimated joint vector `est` against the truth
+    /// `gt` (errors name the frame of an impossible truth).
+    pub fn add_frame(&mut self, frame: usize, est: &[f64], gt: &[f64]) -> Result<(), TrackError> {
+        let kin = &self.kin;
+        for c in 0..kin.dof() {
+            self.sq[c] += (est[c] - gt[c]).powi(2);
+        }
+        let se = kin.state_at(est)?;
         let sg = kin
-            .state_at(g)
-            .map_err(|err| config_err("ground_truth", format!("frame {}: {err}", from + frames)))?;
-        for (acc, &(t, p)) in ee_sq.iter_mut().zip(&ees) {
+            .state_at(gt)
+            .map_err(|err| config_err("ground_truth", format!("frame {frame}: {err}")))?;
+        for (acc, &(t, p)) in self.ee_sq.iter_mut().zip(&self.ees) {
             let links = kin.tree_links(t);
             let tree = &kin.trees()[t];
             let a = tree
@@ -528,47 +407,63 @@ pub fn joint_metrics(
                 .map_err(ModelError::from)?;
             *acc += (a - b).norm_squared();
         }
-        frames += 1;
+        self.frames += 1;
+        Ok(())
     }
-    if frames == 0 {
-        return Err(config_err("metrics-from", "no frame left to score"));
+
+    /// The metrics over the frames added (an error naming `metrics-from`
+    /// when there were none).
+    pub fn finish(self) -> Result<JointMetrics, TrackError> {
+        let JointMetricsAccumulator {
+            kin,
+            names,
+            angular,
+            ees,
+            sq,
+            ee_sq,
+            frames,
+        } = self;
+        if frames == 0 {
+            return Err(config_err("metrics-from", "no frame left to score"));
+        }
+        let d = kin.dof();
+        let n = frames as f64;
+        let joints: Vec<NamedError> = (0..d)
+            .map(|c| NamedError {
+                name: names[c].clone(),
+                rmse: (sq[c] / n).sqrt(),
+                angular: angular[c],
+            })
+            .collect();
+        let rot: Vec<f64> = (0..d).filter(|&c| angular[c]).map(|c| sq[c]).collect();
+        let joint_rmse_rad = if rot.is_empty() {
+            0.0
+        } else {
+            (rot.iter().sum::<f64>() / (n * rot.len() as f64)).sqrt()
+        };
+        let end_effectors: Vec<NamedError> = ees
+            .iter()
+            .zip(&ee_sq)
+            .map(|(&(t, p), s)| NamedError {
+                name: format!(
+                    "{}/{}",
+                    kin.trees()[t].name(),
+                    kin.trees()[t].points()[p].name
+                ),
+                rmse: (s / n).sqrt(),
+                angular: false,
+            })
+            .collect();
+        let ee_rmse_m =
+            (!ees.is_empty()).then(|| (ee_sq.iter().sum::<f64>() / (n * ees.len() as f64)).sqrt());
+        Ok(JointMetrics {
+            joints,
+            joint_rmse_rad,
+            end_effectors,
+            ee_rmse_m,
+            frames,
+        })
     }
-    let n = frames as f64;
-    let joints: Vec<NamedError> = (0..d)
-        .map(|c| NamedError {
-            name: names[c].clone(),
-            rmse: (sq[c] / n).sqrt(),
-            angular: angular[c],
-        })
-        .collect();
-    let rot: Vec<f64> = (0..d).filter(|&c| angular[c]).map(|c| sq[c]).collect();
-    let joint_rmse_rad = if rot.is_empty() {
-        0.0
-    } else {
-        (rot.iter().sum::<f64>() / (n * rot.len() as f64)).sqrt()
-    };
-    let end_effectors: Vec<NamedError> = ees
-        .iter()
-        .zip(&ee_sq)
-        .map(|(&(t, p), s)| NamedError {
-            name: format!(
-                "{}/{}",
-                kin.trees()[t].name(),
-                kin.trees()[t].points()[p].name
-            ),
-            rmse: (s / n).sqrt(),
-            angular: false,
-        })
-        .collect();
-    let ee_rmse_m =
-        (!ees.is_empty()).then(|| (ee_sq.iter().sum::<f64>() / (n * ees.len() as f64)).sqrt());
-    Ok(JointMetrics {
-        joints,
-        joint_rmse_rad,
-        end_effectors,
-        ee_rmse_m,
-        frames,
-    })
 }
 
 #[cfg(test)]
@@ -585,6 +480,7 @@ mod tests {
     use crate::synthetic::{joint_motion, render_depth};
     use crate::test_scene::{chain, two_arm};
     use crate::track::ScoringKind;
+    use depth_render::visibility::VisibilityCheck;
 
     fn scene(tree: KinematicTree, frames: usize, seed: u64) -> (RobotScene, Articulated) {
         let kin = Articulated::new(vec![tree.clone()], JointProcessConfig::default()).unwrap();
