@@ -261,6 +261,41 @@ fn corrupt_frame_mid_sequence_leaves_no_finished_output() {
     std::fs::write(&frame, b"not a png at all").unwrap();
     let o = track(&seq, &out, &["--evals", "120"]);
     assert_fails_cleanly(&o, "000003.png", &out);
+    // The streamed poses' temporary file went with the failed run.
+    let left: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".part"))
+        .collect();
+    assert!(left.is_empty(), "temporary files left: {left:?}");
+}
+
+/// A reader that closes stdout before the summary line is printed
+/// (`cpf-tracker track … | head -0`) ends the run with code 0 and no panic,
+/// and the files are all written.
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    use std::process::Stdio;
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = seq_dir(&tmp);
+    let out = tmp.path().join("out");
+    let mut child = common::bin()
+        .arg("track")
+        .arg(&seq)
+        .arg("--out")
+        .arg(&out)
+        .args(["--evals", "120"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Close the read end now: the summary line meets a broken pipe.
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(o.status.success(), "{:?}: {err}", o.status);
+    assert!(out.join("summary.csv").exists());
 }
 
 /// Rough initial poses (5 cm, 25° off, written by `simulate --init-error`)

@@ -126,14 +126,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     bar.finish_and_clear();
     if !args.quiet {
-        println!(
+        crate::say(format_args!(
             "arm: {} runs in {:.1} s",
             cells.len(),
             t0.elapsed().as_secs_f64()
-        );
+        ))?;
         if mode.summarises() {
             let paths: Vec<PathBuf> = OUTPUT_FILES.iter().map(|f| args.out.join(f)).collect();
-            crate::common::print_written(&paths);
+            crate::common::print_written(&paths)?;
         }
     }
     Ok(())

@@ -127,7 +127,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let outcome = boxes::run_mode(&cfg, &args.out, mode, args.force, &bar);
     bar.finish_and_clear();
     let outcome = outcome.map_err(flag_error)?;
-    println!(
+    crate::say(format_args!(
         "{}: {} cells computed, {} skipped (already in {}), {} sequences simulated, {} reused, in {:.1} s",
         common::run_name("box experiment", mode),
         outcome.computed,
@@ -136,9 +136,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outcome.simulated,
         outcome.reused_sequences,
         start.elapsed().as_secs_f64()
-    );
-    common::print_shard_note(mode, outcome.left_to_others, "cells");
-    common::print_written(&outcome.written);
+    ))?;
+    common::print_shard_note(mode, outcome.left_to_others, "cells")?;
+    common::print_written(&outcome.written)?;
     Ok(())
 }
 

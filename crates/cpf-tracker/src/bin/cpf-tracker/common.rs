@@ -35,17 +35,19 @@ pub fn run_name(what: &str, mode: Mode) -> String {
 
 /// For a shard, the line saying how many `units` (e.g. `cells`) it left
 /// to the others and that it wrote no summary; nothing otherwise.
-pub fn print_shard_note(mode: Mode, left: usize, units: &str) {
+pub fn print_shard_note(mode: Mode, left: usize, units: &str) -> anyhow::Result<()> {
     if let Mode::Shard(s) = mode {
-        println!(
+        crate::say(format_args!(
             "shard {s}: {left} {units} left to the other shards; no summary written (run with --merge once every shard has finished)"
-        );
+        ))?;
     }
+    Ok(())
 }
 
 /// One `wrote PATH` line per file written.
-pub fn print_written(paths: &[PathBuf]) {
+pub fn print_written(paths: &[PathBuf]) -> anyhow::Result<()> {
     for p in paths {
-        println!("wrote {}", p.display());
+        crate::say(format_args!("wrote {}", p.display()))?;
     }
+    Ok(())
 }

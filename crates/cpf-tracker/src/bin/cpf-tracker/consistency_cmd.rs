@@ -103,14 +103,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let outcome = consistency::run(&cfg, &args.out, args.force, &bar);
     bar.finish_and_clear();
     let outcome = outcome.map_err(flag_error)?;
-    println!(
+    crate::say(format_args!(
         "consistency experiment: {} runs tracked, {} reused (already in {}), in {:.1} s",
         outcome.tracked,
         outcome.reused,
         args.out.join(consistency::RUNS_DIR).display(),
         start.elapsed().as_secs_f64()
-    );
-    crate::common::print_written(&outcome.written);
+    ))?;
+    crate::common::print_written(&outcome.written)?;
     Ok(())
 }
 

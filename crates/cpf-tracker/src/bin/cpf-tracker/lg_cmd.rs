@@ -110,7 +110,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     bar.finish_and_clear();
     // The library's errors name the file or flag concerned.
     let outcome = outcome.map_err(flag_error)?;
-    println!(
+    crate::say(format_args!(
         "{}: {} cells x {} runs x {} steps: {} trajectories computed, {} skipped (already in {}), in {:.1} s",
         crate::common::run_name("linear-Gaussian study", mode),
         config.dims.len() * config.rhos.len(),
@@ -120,9 +120,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outcome.skipped,
         args.out.join("cells").display(),
         start.elapsed().as_secs_f64()
-    );
-    crate::common::print_shard_note(mode, outcome.left_to_others, "trajectories");
-    crate::common::print_written(&outcome.written);
+    ))?;
+    crate::common::print_shard_note(mode, outcome.left_to_others, "trajectories")?;
+    crate::common::print_written(&outcome.written)?;
     Ok(())
 }
 

@@ -1,6 +1,9 @@
 //! `cpf-tracker`: the command-line front end of the workspace. A thin layer:
 //! parse flags, call the libraries, print, exit. Every user error prints one
-//! line `error: …` naming the file or flag and exits with code 2.
+//! line `error: …` naming the file or flag and exits with code 2. Output
+//! goes through [`say`]: a reader that closes the pipe early
+//! (`cpf-tracker … | head -1`) ends the run quietly with code 0 instead of
+//! a panic.
 
 use clap::{Parser, Subcommand};
 
@@ -102,9 +105,32 @@ fn main() {
         Command::Experiment(Experiment::Arm(a)) => arm_cmd::run(a),
     };
     if let Err(e) = result {
+        if is_broken_pipe(&e) {
+            // Whoever read stdout has gone: nothing is left to tell them.
+            std::process::exit(0);
+        }
         eprintln!("error: {}", one_line(&e));
         std::process::exit(2);
     }
+}
+
+/// Prints one line to stdout. Unlike `println!`, which panics when stdout
+/// is a closed pipe, the write error is returned (and [`main`] treats a
+/// broken pipe as a clean exit).
+pub(crate) fn say(line: std::fmt::Arguments<'_>) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{line}")
+        .and_then(|()| out.flush())
+        .map_err(anyhow::Error::from)
+}
+
+/// Whether `e` (or one of its causes) is a write to a closed pipe.
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }
 
 /// The error and its causes on one line, joined with ": ". The library

@@ -2,7 +2,10 @@
 //! `poses.csv`, `metrics.csv` (with ground truth), `summary.csv` and, with
 //! `--overlay`, PNGs of the observed depth with the estimated boxes drawn.
 //! Sequences with robots (alone or with boxes beside them) go to
-//! [`crate::track_robot_cmd`]. Every file is written atomically
+//! [`crate::track_robot_cmd`]. Both stream their per-frame files
+//! ([`track_streaming`]: rows written as frames are tracked, to temporary
+//! files renamed when the run succeeded, so memory stays flat however long
+//! the sequence); every other file is written atomically
 //! (`depth_render::atomic`), the CSVs through serde rows and the `csv`
 //! crate; `summary.csv` is written last.
 
@@ -10,16 +13,15 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::ValueEnum;
-use cpf_tracker::csv_io::{self, fixed, opt_fixed};
+use cpf_tracker::csv_io::{self, CsvStream, fixed, opt_fixed};
 use cpf_tracker::overlay::{draw_overlay, write_png_atomic};
 use indicatif::{ProgressBar, ProgressStyle};
 use sequence::Sequence;
 use serde::Serialize;
 use tracker::metrics::TrackingMetrics;
 use tracker::recovery::RecoveryConfig;
-use tracker::track::{
-    BlockKind, FilterKind, ScoringKind, TrackConfig, TrackError, TrackResult, track_sequence,
-};
+use tracker::stream::{Estimate, GroundTruth, RunSummary, TrackScene};
+use tracker::track::{BlockKind, FilterKind, ScoringKind, TrackConfig, TrackError};
 
 /// `--filter`.
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -202,29 +204,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // Check the settings before creating anything.
     tracker::track::blocks_and_particles(&config, seq.objects().len()).map_err(flagged)?;
     prepare_out(&args.out, &["summary.csv", "poses.csv", "metrics.csv"])?;
-    let bar = frame_bar(args.quiet, seq.frame_count());
-    let result = {
-        let bar = bar.clone();
-        track_sequence(&seq, &config, &mut move |done, _| {
-            bar.set_position(done as u64)
-        })
-    }
-    .map_err(flagged)?;
-    bar.finish_and_clear();
-
-    if args.overlay {
-        write_overlays(&seq, &result, &args.out, args.quiet)?;
-    }
-    write_poses(&args.out.join("poses.csv"), &seq, &result)?;
-    if let Some(m) = &result.metrics {
+    let run = track_streaming(&args, &seq, &config)?;
+    if let Some(m) = &run.box_metrics {
         write_box_metrics(&args.out.join("metrics.csv"), &seq, m)?;
     }
     let summary = SummaryRow::new(
         &config,
-        result.particles,
-        result.poses.len(),
-        result.ms_per_frame(),
-        result.metrics.as_ref(),
+        run.particles,
+        run.frames,
+        run.ms_per_frame(),
+        run.box_metrics.as_ref(),
     );
     write_csv(&args.out.join("summary.csv"), [&summary])?;
     if !args.quiet {
@@ -232,17 +221,127 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .box_accuracy()
             .unwrap_or_else(|| String::from("no ground truth"));
         let likelihood = config.scoring.likelihood_name();
-        println!(
+        crate::say(format_args!(
             "tracked {} frames of {} boxes with {} particles ({likelihood} likelihood, {}): {acc}, {:.2} ms/frame -> {}",
-            result.poses.len(),
+            run.frames,
             seq.objects().len(),
-            result.particles,
-            result.renderer,
-            result.ms_per_frame(),
+            run.particles,
+            run.renderer,
+            run.ms_per_frame(),
             args.out.display()
-        );
+        ))?;
     }
     Ok(())
+}
+
+/// Tracks the boxes and robots of `seq` with `config` ([`tracker::stream::track`]),
+/// writing as each frame is tracked: `poses.csv` (every box with its
+/// `confidence,lost`, then every robot link, `robot/link`, with those two
+/// empty), for robots `joints.csv`, and with `--overlay` the overlay PNGs.
+/// The CSVs go to temporary files renamed when the whole run has
+/// succeeded; nothing per frame is kept in memory.
+pub(crate) fn track_streaming(
+    args: &Args,
+    seq: &Sequence,
+    config: &TrackConfig,
+) -> anyhow::Result<RunSummary> {
+    let scene = TrackScene::from_sequence(seq);
+    let links: Vec<String> = seq
+        .robots()
+        .iter()
+        .flat_map(|rb| {
+            rb.tree()
+                .links()
+                .iter()
+                .map(move |l| format!("{}/{}", rb.name(), l.name))
+        })
+        .collect();
+    let coordinates: Vec<(&str, &str)> = seq
+        .robots()
+        .iter()
+        .flat_map(|rb| {
+            rb.tree()
+                .coordinate_names()
+                .iter()
+                .map(move |c| (rb.name(), c.as_str()))
+        })
+        .collect();
+    let stream = |name: &str| {
+        let path = args.out.join(name);
+        CsvStream::create(&path)
+            .map(|s| (s, path.clone()))
+            .with_context(|| format!("{}: cannot write", path.display()))
+    };
+    let mut poses = stream("poses.csv")?;
+    let mut joints = match seq.robots().is_empty() {
+        true => None,
+        false => Some(stream("joints.csv")?),
+    };
+    let overlay = match args.overlay {
+        false => None,
+        true => {
+            let dir = args.out.join("overlay");
+            std::fs::create_dir_all(&dir)
+                .with_context(|| format!("{}: cannot create", dir.display()))?;
+            let mut shapes: Vec<_> = scene.box_shapes.clone();
+            shapes.extend(seq.robots().iter().flat_map(|rb| rb.tree().shapes()));
+            Some((dir, shapes))
+        }
+    };
+    let output = |path: &Path, e: Box<dyn std::error::Error + Send + Sync>| TrackError::Output {
+        what: format!("{}: cannot write", path.display()),
+        source: e,
+    };
+    let mut on_frame = |est: &Estimate, depth: &[f32]| -> Result<(), TrackError> {
+        let (f, time) = (est.frame, est.time);
+        let boxes = scene.box_names.iter().zip(&est.boxes).zip(&est.status);
+        for ((name, p), st) in boxes {
+            let row = PoseRow::new(f, time, name, p, st.confidence, Some(st.lost as u8));
+            poses.0.write(row).map_err(|e| output(&poses.1, e.into()))?;
+        }
+        for (name, p) in links.iter().zip(&est.links) {
+            let row = PoseRow::new(f, time, name, p, None, None);
+            poses.0.write(row).map_err(|e| output(&poses.1, e.into()))?;
+        }
+        if let Some((w, path)) = joints.as_mut() {
+            for (&(robot, joint), &value) in coordinates.iter().zip(&est.joints) {
+                let row = JointRow {
+                    frame: f,
+                    time,
+                    robot,
+                    joint,
+                    value,
+                };
+                w.write(row).map_err(|e| output(path, e.into()))?;
+            }
+        }
+        if let Some((dir, shapes)) = &overlay {
+            let path = dir.join(format!("{f:06}.png"));
+            draw_overlay(depth, seq.camera(), shapes, &est.shape_poses)
+                .and_then(|img| write_png_atomic(&img, &path))
+                .map_err(|e| output(&path, e.into()))?;
+        }
+        Ok(())
+    };
+    let bar = frame_bar(args.quiet, seq.frame_count());
+    let run = {
+        let bar = bar.clone();
+        tracker::stream::track(
+            seq,
+            &scene,
+            &GroundTruth::from_sequence(seq),
+            config,
+            &mut on_frame,
+            &mut move |done, _| bar.set_position(done as u64),
+        )
+    }
+    .map_err(flagged)?;
+    bar.finish_and_clear();
+    for (w, path) in [Some(poses), joints].into_iter().flatten() {
+        w.finish()
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    Ok(run)
 }
 
 /// The scoring path `--renderer` and `--likelihood` ask for: the one place
@@ -509,63 +608,16 @@ pub(crate) fn write_box_metrics(
     write_csv(path, rows)
 }
 
-fn write_poses(path: &Path, seq: &Sequence, result: &TrackResult) -> anyhow::Result<()> {
-    let rows = result
-        .poses
-        .iter()
-        .zip(&result.times)
-        .enumerate()
-        .zip(&result.status)
-        .flat_map(|((frame, (poses, &time)), status)| {
-            seq.objects()
-                .iter()
-                .zip(poses)
-                .zip(status)
-                .map(move |((o, p), st)| {
-                    PoseRow::new(frame, time, &o.name, p, st.confidence, Some(st.lost as u8))
-                })
-        });
-    write_csv(path, rows)
-}
-
-fn write_overlays(
-    seq: &Sequence,
-    result: &TrackResult,
-    out: &Path,
-    quiet: bool,
-) -> anyhow::Result<()> {
-    let shapes: Vec<_> = seq.objects().iter().map(|o| o.shape).collect();
-    write_overlay_frames(seq, &shapes, &result.poses, out, quiet)
-}
-
-/// `OUT/overlay/NNNNNN.png`: each frame's observed depth with `shapes`
-/// drawn at that frame's `poses`, with a progress bar.
-pub(crate) fn write_overlay_frames(
-    seq: &Sequence,
-    shapes: &[depth_render::Shape],
-    poses: &[Vec<nalgebra::Isometry3<f64>>],
-    out: &Path,
-    quiet: bool,
-) -> anyhow::Result<()> {
-    let dir = out.join("overlay");
-    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::new(poses.len() as u64);
-        b.set_style(
-            ProgressStyle::with_template("overlays {bar:40} {pos}/{len}").expect("valid template"),
-        );
-        b
-    };
-    for (f, poses) in poses.iter().enumerate() {
-        let depth = seq.load_frame(f)?;
-        let img = draw_overlay(&depth, seq.camera(), shapes, poses)?;
-        write_png_atomic(&img, &dir.join(format!("{f:06}.png")))?;
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    Ok(())
+/// One row of `joints.csv`.
+#[derive(Serialize)]
+struct JointRow<'a> {
+    frame: usize,
+    #[serde(serialize_with = "csv_io::display")]
+    time: f64,
+    robot: &'a str,
+    joint: &'a str,
+    #[serde(serialize_with = "fixed::<6, _>")]
+    value: f64,
 }
 
 /// `--recover`.
