@@ -404,6 +404,10 @@ impl Sequence {
             path: path.clone(),
             source: Box::new(e),
         })?;
+        // The text (megabytes for a long sequence) is not needed any more:
+        // free it before the validated copy is built, so a long sequence's
+        // peak memory holds two forms of it, not three.
+        drop(text);
         Sequence::from_def(&def, dir, &path.display().to_string())
     }
 
