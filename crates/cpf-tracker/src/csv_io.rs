@@ -50,6 +50,7 @@ pub fn write_csv<R: Serialize>(path: &Path, rows: impl IntoIterator<Item = R>) -
 /// rows) to a temporary file beside `path`, renamed to `path` by
 /// [`CsvStream::finish`]; dropped unfinished, it leaves no file behind
 /// ([`depth_render::atomic::AtomicFile`]).
+#[derive(Debug)]
 pub struct CsvStream {
     w: csv::Writer<depth_render::atomic::AtomicFile>,
 }

@@ -702,7 +702,7 @@ pub struct RecoveryArgs {
 }
 
 impl RecoveryArgs {
-    /// The library's configuration (validated by `track_sequence`, whose
+    /// The library's configuration (validated by `tracker::stream::Tracker::new`, whose
     /// errors name these flags).
     pub fn config(&self) -> RecoveryConfig {
         RecoveryConfig {
