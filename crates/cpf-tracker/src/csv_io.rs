@@ -128,6 +128,6 @@ mod tests {
         }
         assert!(!p.exists());
         s.finish().unwrap();
-        assert_eq!(std::fs::read(&p).unwrap(), to_csv(&rows).unwrap());
+        assert_eq!(std::fs::read(&p).unwrap(), to_csv(rows).unwrap());
     }
 }
