@@ -54,7 +54,7 @@ use crate::rigid_model::{ParticleCache, RigidModel, RigidState};
 use crate::scene::{Scene, SceneState};
 use crate::track::{
     OCCLUDER_MARGIN, TrackConfig, TrackError, blocks_and_particles, check_config, downsample_depth,
-    filter_config, filter_frame, scoring_of,
+    filter_frame, new_filter, scoring_of,
 };
 use crate::track_robot::{JointMetrics, JointMetricsAccumulator, scene_blocks};
 
@@ -275,15 +275,13 @@ impl Tracker {
         let model = RigidModel::new(&shapes, cam, config.model, scoring)?;
         let renderer = model.renderer_info();
         let init = RigidState::at_rest(&scene.initial_poses);
-        let filter = CoordinateParticleFilter::new(
-            filter_config(config, blocks),
-            vec![init; particles],
+        let filter = new_filter(
+            config,
+            blocks,
+            init,
+            particles,
             model.initial_aux(particles),
-        )
-        .map_err(|e| TrackError::Filter {
-            frame: 0,
-            source: e,
-        })?;
+        )?;
         let recovery = Recovery::new(
             config.recovery,
             cam,
@@ -338,15 +336,13 @@ impl Tracker {
             .state_at(&scene.initial_poses, &scene.initial_q)
             .map_err(|e| config_err("initial joints", e.to_string()))?;
         let renderer = model.renderer_info();
-        let filter = CoordinateParticleFilter::new(
-            filter_config(config, blocks),
-            vec![init; particles],
+        let filter = new_filter(
+            config,
+            blocks,
+            init,
+            particles,
             model.initial_aux(particles),
-        )
-        .map_err(|e| TrackError::Filter {
-            frame: 0,
-            source: e,
-        })?;
+        )?;
         let shapes = kin.shapes();
         let nb = scene.box_shapes.len();
         // Lost-box detection, as in box scenes (the links count as occluders).

@@ -411,14 +411,31 @@ pub(crate) fn scoring_of(config: &TrackConfig) -> Result<Scoring, TrackError> {
     })
 }
 
-/// The filter settings of `config` with `blocks`.
-pub(crate) fn filter_config(config: &TrackConfig, blocks: Blocks) -> FilterConfig {
-    FilterConfig::new(blocks)
+/// The filter of `config` over `blocks`: `particles` copies of `init`,
+/// each with its cache from `aux`.
+pub(crate) fn new_filter<S, A>(
+    config: &TrackConfig,
+    blocks: Blocks,
+    init: S,
+    particles: usize,
+    aux: Vec<A>,
+) -> Result<CoordinateParticleFilter<S, A>, TrackError>
+where
+    S: Clone + Send + Sync,
+    A: Clone + Send + Sync,
+{
+    let filter_config = FilterConfig::new(blocks)
         .with_seed(config.seed)
         .with_degenerate(DegeneratePolicy::ResetUniform)
         .with_resampling(config.scheme, config.criterion)
         .with_order(config.order)
-        .with_parallel(config.parallel)
+        .with_parallel(config.parallel);
+    CoordinateParticleFilter::new(filter_config, vec![init; particles], aux).map_err(|e| {
+        TrackError::Filter {
+            frame: 0,
+            source: e,
+        }
+    })
 }
 
 /// One frame of tracking: `small` (the downsampled depth of frame `f`)
