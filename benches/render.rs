@@ -13,7 +13,7 @@
 //! ```
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use depth_render::{BatchRenderer, Camera, CpuRenderer, PixelFn, Shape, WgpuRenderer};
+use depth_render::{BatchRenderer, Camera, CpuRenderer, Shape, WgpuRenderer};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -95,32 +95,17 @@ fn bench_wgpu(c: &mut Criterion) {
         }
     };
     eprintln!("wgpu benchmarks on {}", gpu.info());
-    let f = PixelFn::new(
-        "fn pixel_score(rendered: f32, observed: f32) -> f32 { return abs(rendered - observed); }",
-        |d: f32, y: f32| (d - y).abs(),
-    );
     let mut g = c.benchmark_group("render_wgpu");
     g.sample_size(10);
     for (_, cam) in sizes() {
         for n in [1, 3, 12] {
             let (shapes, poses) = scene(n, 1);
             let mut out = vec![0.0f32; BATCH * cam.pixel_count()];
-            let observed = vec![1.2f32; cam.pixel_count()];
-            let mut sums = vec![0.0f32; BATCH];
             let size = format!("{}x{}", cam.width, cam.height);
             g.throughput(Throughput::Elements((BATCH * cam.pixel_count()) as u64));
             g.bench_function(
                 BenchmarkId::new(format!("readback_{size}"), format!("{n}_boxes")),
                 |b| b.iter(|| gpu.render_batch(&cam, &shapes, &poses, &mut out).unwrap()),
-            );
-            g.bench_function(
-                BenchmarkId::new(format!("reduce_{size}"), format!("{n}_boxes")),
-                |b| {
-                    b.iter(|| {
-                        gpu.reduce_batch(&cam, &shapes, &poses, &observed, &f, &mut sums)
-                            .unwrap()
-                    })
-                },
             );
         }
     }

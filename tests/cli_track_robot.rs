@@ -180,7 +180,7 @@ fn track_writes_joints_link_poses_metrics_summary_and_overlays() {
 /// each frame's boxes, then the links; `box_metrics.csv` scores the boxes
 /// as `metrics.csv` does for box sequences, and the summary has both the
 /// box and the joint columns. Bounds: boxes on ideal depth as in
-/// `tests/tracking_accuracy.rs` (8 mm), palms as above (15 mm).
+/// `crates/tracker/tests/tracking_accuracy.rs` (8 mm), palms as above (15 mm).
 #[test]
 fn boxes_in_front_of_a_robot_are_tracked_with_it() {
     let tmp = tempfile::tempdir().unwrap();

@@ -52,7 +52,7 @@ fn rmse(r: &TrackResult) -> (f64, f64) {
 /// change some resampling draws, so the two runs are two samples of one
 /// filter, not one trajectory. Both
 /// must hold the track (ideal depth: 8 mm / 4°, the bound of
-/// `tracking_accuracy.rs` and its reasoning), so per frame they can be at
+/// `crates/tracker/tests/tracking_accuracy.rs` and its reasoning), so per frame they can be at
 /// most about twice that apart; a wrong GPU likelihood loses the boxes
 /// (several cm within a few frames).
 #[test]

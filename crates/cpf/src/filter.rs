@@ -381,16 +381,7 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
                 self.log_w[i] += inc;
                 self.cached[i] = l;
             }
-            // Normalise with one exp per particle: w = exp(lw − max) / Σ.
-            let max = self.log_w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let mut sum = 0.0;
-            if max.is_finite() {
-                for (lw, w) in self.log_w.iter().zip(&mut self.w) {
-                    *w = (lw - max).exp();
-                    sum += *w;
-                }
-            }
-            let lse = max + sum.ln();
+            // Normalise (one exp per particle), with ESS and KL in the same pass.
             let uniform = -(n as f64).ln();
             let mut block_report = BlockReport {
                 id,
@@ -400,9 +391,8 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
                 log_evidence: 0.0,
                 degenerate: false,
             };
-            if !lse.is_finite() {
-                self.log_w.fill(uniform);
-                self.w.fill(1.0 / n as f64);
+            let Some(norm) = weights::normalize(&mut self.log_w, &mut self.w) else {
+                // Every weight zero: the weights are left uniform.
                 match self.config.degenerate {
                     DegeneratePolicy::Error => {
                         self.frame += 1;
@@ -421,23 +411,11 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
                         continue;
                     }
                 }
-            }
-            // ESS and entropy from the normalised weights and log-weights
-            // (H = −Σ w log w needs no logarithm here).
-            let inv = 1.0 / sum;
-            let (mut sq, mut h) = (0.0, 0.0);
-            for (lw, w) in self.log_w.iter_mut().zip(&mut self.w) {
-                *lw -= lse;
-                *w *= inv;
-                sq += *w * *w;
-                if *w > 0.0 {
-                    h -= *w * *lw;
-                }
-            }
-            self.log_evidence += lse;
-            block_report.log_evidence = lse;
-            block_report.ess = 1.0 / sq;
-            block_report.kl = ((n as f64).ln() - h).max(0.0);
+            };
+            self.log_evidence += norm.log_sum;
+            block_report.log_evidence = norm.log_sum;
+            block_report.ess = norm.ess;
+            block_report.kl = norm.kl;
             self.order.observe(id, ess_before, block_report.ess);
             ess_before = block_report.ess;
             // 2d. Resample if the weights are too uneven.

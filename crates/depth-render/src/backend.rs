@@ -1,8 +1,6 @@
 //! One API over the backends: [`BatchRenderer`], the [`Renderer`] that
-//! picks a backend ([`BackendChoice`]), what it reports ([`BackendInfo`]),
-//! and the per-pixel scoring function of GPU-side reductions ([`PixelFn`]).
+//! picks a backend ([`BackendChoice`]) and what it reports ([`BackendInfo`]).
 
-use std::borrow::Cow;
 use std::fmt;
 use std::str::FromStr;
 
@@ -106,44 +104,6 @@ impl fmt::Display for BackendInfo {
     }
 }
 
-/// A per-pixel score `f(rendered, observed)` for reductions, given twice:
-/// as WGSL for the GPU and as a Rust closure for the CPU. Both must compute
-/// the same function.
-///
-/// The WGSL must define `fn pixel_score(rendered: f32, observed: f32) -> f32`
-/// (it may define helpers too; names starting with `cpf_` are reserved).
-///
-/// A reduction computes, per hypothesis, the sum of `f` over the pixels
-/// where the hypothesis renders a surface (pixels with [`crate::NO_SURFACE`]
-/// contribute nothing). Observed values that are not finite (no reading)
-/// are passed to `f` as `0.0`.
-#[derive(Debug, Clone)]
-pub struct PixelFn<F> {
-    wgsl: Cow<'static, str>,
-    cpu: F,
-}
-
-impl<F: Fn(f32, f32) -> f32 + Sync> PixelFn<F> {
-    /// A scoring function from its WGSL source and its Rust twin.
-    pub fn new(wgsl: impl Into<Cow<'static, str>>, cpu: F) -> PixelFn<F> {
-        PixelFn {
-            wgsl: wgsl.into(),
-            cpu,
-        }
-    }
-
-    /// The WGSL source.
-    pub fn wgsl(&self) -> &str {
-        &self.wgsl
-    }
-
-    /// Evaluates the Rust twin.
-    #[inline(always)]
-    pub fn eval(&self, rendered: f32, observed: f32) -> f32 {
-        (self.cpu)(rendered, observed)
-    }
-}
-
 /// A backend that renders batches of hypotheses.
 ///
 /// A batch is `n` hypotheses sharing a camera and a shape list, differing in
@@ -165,19 +125,6 @@ pub trait BatchRenderer {
         camera: &Camera,
         shapes: &[Shape],
         poses: &[P],
-        out: &mut [f32],
-    ) -> Result<(), RenderError>;
-
-    /// Renders `n = out.len()` hypotheses and writes, per hypothesis, the sum
-    /// of `f(rendered, observed)` over its rendered pixels (see [`PixelFn`])
-    /// into `out`. `observed` is one `width × height` image.
-    fn reduce_batch<P: RenderPose, F: Fn(f32, f32) -> f32 + Sync>(
-        &mut self,
-        camera: &Camera,
-        shapes: &[Shape],
-        poses: &[P],
-        observed: &[f32],
-        f: &PixelFn<F>,
         out: &mut [f32],
     ) -> Result<(), RenderError>;
 }
@@ -307,22 +254,6 @@ impl BatchRenderer for Renderer {
             Renderer::Cpu(c) => c.render_batch(camera, shapes, poses, out),
             #[cfg(feature = "wgpu")]
             Renderer::Wgpu(g) => g.render_batch(camera, shapes, poses, out),
-        }
-    }
-
-    fn reduce_batch<P: RenderPose, F: Fn(f32, f32) -> f32 + Sync>(
-        &mut self,
-        camera: &Camera,
-        shapes: &[Shape],
-        poses: &[P],
-        observed: &[f32],
-        f: &PixelFn<F>,
-        out: &mut [f32],
-    ) -> Result<(), RenderError> {
-        match self {
-            Renderer::Cpu(c) => c.reduce_batch(camera, shapes, poses, observed, f, out),
-            #[cfg(feature = "wgpu")]
-            Renderer::Wgpu(g) => g.reduce_batch(camera, shapes, poses, observed, f, out),
         }
     }
 }

@@ -6,7 +6,7 @@ use std::cell::RefCell;
 use rayon::prelude::*;
 
 use crate::NO_SURFACE;
-use crate::backend::{BackendInfo, BatchRenderer, PixelFn, check_batch};
+use crate::backend::{BackendInfo, BatchRenderer, check_batch};
 use crate::camera::Camera;
 use crate::error::RenderError;
 use crate::pose::RenderPose;
@@ -133,11 +133,9 @@ pub fn check_cpu_size(camera: &Camera) -> Result<(), RenderError> {
     Ok(())
 }
 
-/// The CPU backend as a [`BatchRenderer`]. Keeps one scratch buffer for
-/// [`BatchRenderer::reduce_batch`], grown on demand and reused.
+/// The CPU backend as a [`BatchRenderer`].
 #[derive(Debug, Default)]
 pub struct CpuRenderer {
-    scratch: Vec<f32>,
     pub(crate) note: Option<String>,
 }
 
@@ -169,69 +167,6 @@ impl BatchRenderer for CpuRenderer {
     ) -> Result<(), RenderError> {
         render_batch(camera, shapes, poses, out)
     }
-
-    fn reduce_batch<P: RenderPose, F: Fn(f32, f32) -> f32 + Sync>(
-        &mut self,
-        camera: &Camera,
-        shapes: &[Shape],
-        poses: &[P],
-        observed: &[f32],
-        f: &PixelFn<F>,
-        out: &mut [f32],
-    ) -> Result<(), RenderError> {
-        check_cpu_size(camera)?;
-        let tile = camera.pixel_count();
-        check_reduce(camera, observed, out.len())?;
-        check_batch(camera, shapes, poses.len(), out.len() * tile)?;
-        let r = Rasterizer::new(camera)?;
-        let need = out.len() * tile;
-        if self.scratch.len() < need {
-            self.scratch.resize(need, 0.0);
-        }
-        let n_obj = shapes.len();
-        let full = r.full_rect();
-        self.scratch[..need]
-            .par_chunks_mut(tile)
-            .zip(out.par_iter_mut())
-            .enumerate()
-            .for_each(|(h, (t, o))| {
-                t.fill(NO_SURFACE);
-                for (i, s) in shapes.iter().enumerate() {
-                    r.draw_box(s, &poses[h * n_obj + i], full, t);
-                }
-                let mut sum = 0.0f64;
-                for (&d, &y) in t.iter().zip(observed) {
-                    if d != NO_SURFACE {
-                        let y = if y.is_finite() { y } else { 0.0 };
-                        sum += f.eval(d, y) as f64;
-                    }
-                }
-                *o = sum as f32;
-            });
-        Ok(())
-    }
-}
-
-/// Checks the observed image and output of a reduction.
-pub(crate) fn check_reduce(
-    camera: &Camera,
-    observed: &[f32],
-    n_out: usize,
-) -> Result<(), RenderError> {
-    if observed.len() != camera.pixel_count() {
-        return Err(RenderError::invalid(
-            "observed",
-            format!(
-                "has {} values, the {}×{} camera needs {}",
-                observed.len(),
-                camera.width,
-                camera.height,
-                camera.pixel_count()
-            ),
-        ));
-    }
-    let _ = n_out;
-    Ok(())
 }
 
 #[cfg(test)]

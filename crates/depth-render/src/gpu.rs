@@ -23,15 +23,13 @@
 //! - Validation and out-of-memory errors are caught with error scopes and
 //!   returned as [`RenderError::Gpu`]; nothing panics on them.
 
-use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
 use bytemuck::{Pod, Zeroable};
 
 use crate::NO_SURFACE;
-use crate::backend::{Backend, BackendInfo, BatchRenderer, PixelFn, check_batch};
+use crate::backend::{Backend, BackendInfo, BatchRenderer, check_batch};
 use crate::camera::Camera;
-use crate::cpu::check_reduce;
 use crate::error::RenderError;
 use crate::geometry::BOX_TRIANGLES;
 use crate::pose::RenderPose;
@@ -149,56 +147,6 @@ fn fs(in: VOut) -> @location(0) u32 {{
     )
 }
 
-/// The reduction shader around the user's `pixel_score`.
-fn reduce_wgsl(user: &str) -> String {
-    format!(
-        r#"
-struct Params {{
-    fx: f32, fy: f32, cx: f32, cy: f32,
-    atlas_w: f32, atlas_h: f32, z_near: f32, _pad0: f32,
-    tile_w: u32, tile_h: u32, cols: u32, n_obj: u32,
-    n_hyp: u32, _p1: u32, _p2: u32, _p3: u32,
-}};
-@group(0) @binding(0) var<uniform> params: Params;
-@group(0) @binding(1) var cpf_atlas: texture_2d<u32>;
-@group(0) @binding(2) var<storage, read> cpf_observed: array<f32>;
-@group(0) @binding(3) var<storage, read_write> cpf_sums: array<f32>;
-
-var<workgroup> cpf_part: array<f32, 256>;
-
-{user}
-
-@compute @workgroup_size(256)
-fn cpf_reduce(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {{
-    let hyp = wg.x;
-    let ox = (hyp % params.cols) * params.tile_w;
-    let oy = (hyp / params.cols) * params.tile_h;
-    let n = params.tile_w * params.tile_h;
-    var acc = 0.0;
-    for (var i = li; i < n; i = i + 256u) {{
-        let x = i % params.tile_w;
-        let y = i / params.tile_w;
-        let bits = textureLoad(cpf_atlas, vec2<i32>(i32(ox + x), i32(oy + y)), 0).x;
-        if (bits != 0x7f800000u) {{
-            acc = acc + pixel_score(bitcast<f32>(bits), cpf_observed[i]);
-        }}
-    }}
-    cpf_part[li] = acc;
-    workgroupBarrier();
-    for (var s = 128u; s > 0u; s = s >> 1u) {{
-        if (li < s) {{
-            cpf_part[li] = cpf_part[li] + cpf_part[li + s];
-        }}
-        workgroupBarrier();
-    }}
-    if (li == 0u) {{
-        cpf_sums[hyp] = cpf_part[0];
-    }}
-}}
-"#
-    )
-}
-
 /// Atlas targets sized for one tile size and capacity.
 #[derive(Debug)]
 struct Atlas {
@@ -242,15 +190,10 @@ pub struct WgpuRenderer {
     limits: wgpu::Limits,
     render_bgl: wgpu::BindGroupLayout,
     render_pipeline: wgpu::RenderPipeline,
-    reduce_bgl: wgpu::BindGroupLayout,
-    reduce_pipelines: HashMap<String, wgpu::ComputePipeline>,
     atlas: Option<Atlas>,
     params: wgpu::Buffer,
     poses: Option<StorageBuf>,
     halves: Option<StorageBuf>,
-    observed: Option<StorageBuf>,
-    sums: Option<StorageBuf>,
-    sums_readback: Option<StorageBuf>,
     pose_staging: Vec<[f32; 12]>,
     max_atlas_pixels: u64,
     uncaptured: Arc<Mutex<Option<String>>>,
@@ -395,24 +338,6 @@ impl WgpuRenderer {
             multiview_mask: None,
             cache: None,
         });
-        let reduce_bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("depth-render reduce"),
-            entries: &[
-                uniform(wgpu::ShaderStages::COMPUTE),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Uint,
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                storage(2, wgpu::ShaderStages::COMPUTE, true),
-                storage(3, wgpu::ShaderStages::COMPUTE, false),
-            ],
-        });
         let params = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("depth-render params"),
             size: std::mem::size_of::<Params>() as u64,
@@ -433,15 +358,10 @@ impl WgpuRenderer {
             limits,
             render_bgl,
             render_pipeline,
-            reduce_bgl,
-            reduce_pipelines: HashMap::new(),
             atlas: None,
             params,
             poses: None,
             halves: None,
-            observed: None,
-            sums: None,
-            sums_readback: None,
             pose_staging: Vec::new(),
             max_atlas_pixels: MAX_ATLAS_PIXELS,
             uncaptured,
@@ -761,39 +681,6 @@ impl WgpuRenderer {
         }
         Ok(())
     }
-
-    fn reduce_pipeline(&mut self, user: &str) -> Result<(), RenderError> {
-        if self.reduce_pipelines.contains_key(user) {
-            return Ok(());
-        }
-        let scope = Scopes::push(&self.device);
-        let module = self
-            .device
-            .create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("depth-render reduce"),
-                source: wgpu::ShaderSource::Wgsl(reduce_wgsl(user).into()),
-            });
-        let layout = self
-            .device
-            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("depth-render reduce"),
-                bind_group_layouts: &[Some(&self.reduce_bgl)],
-                immediate_size: 0,
-            });
-        let pipeline = self
-            .device
-            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some("depth-render reduce"),
-                layout: Some(&layout),
-                module: &module,
-                entry_point: Some("cpf_reduce"),
-                compilation_options: Default::default(),
-                cache: None,
-            });
-        scope.pop("compiling the pixel_score WGSL")?;
-        self.reduce_pipelines.insert(user.to_string(), pipeline);
-        Ok(())
-    }
 }
 
 /// A validation + out-of-memory error scope pair.
@@ -910,128 +797,6 @@ impl BatchRenderer for WgpuRenderer {
                 }
             }
             atlas.readback.unmap();
-            first += m;
-        }
-        self.take_uncaptured()
-    }
-
-    fn reduce_batch<P: RenderPose, F: Fn(f32, f32) -> f32 + Sync>(
-        &mut self,
-        camera: &Camera,
-        shapes: &[Shape],
-        poses: &[P],
-        observed: &[f32],
-        f: &PixelFn<F>,
-        out: &mut [f32],
-    ) -> Result<(), RenderError> {
-        self.check_size(camera)?;
-        check_reduce(camera, observed, out.len())?;
-        let n = check_batch(
-            camera,
-            shapes,
-            poses.len(),
-            out.len() * camera.pixel_count(),
-        )?;
-        if n == 0 {
-            return Ok(());
-        }
-        if shapes.is_empty() {
-            out.fill(0.0);
-            return Ok(());
-        }
-        self.take_uncaptured()?;
-        self.reduce_pipeline(f.wgsl())?;
-        let (w, h) = (camera.width, camera.height);
-        let scope = Scopes::push(&self.device);
-        self.ensure_atlas(w, h, n);
-        self.upload_shapes(shapes);
-        let obs: Vec<f32> = observed
-            .iter()
-            .map(|&y| if y.is_finite() { y } else { 0.0 })
-            .collect();
-        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
-        Self::ensure_buf(
-            &self.device,
-            &mut self.observed,
-            obs.len() as u64 * 4,
-            storage,
-            "depth-render observed",
-        );
-        let cap = self.atlas.as_ref().map_or(1, |a| a.capacity());
-        let sums_size = cap.min(n) as u64 * 4;
-        Self::ensure_buf(
-            &self.device,
-            &mut self.sums,
-            sums_size,
-            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            "depth-render sums",
-        );
-        Self::ensure_buf(
-            &self.device,
-            &mut self.sums_readback,
-            sums_size,
-            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            "depth-render sums readback",
-        );
-        let observed_buf = &self.observed.as_ref().expect("observed").buf;
-        self.queue
-            .write_buffer(observed_buf, 0, bytemuck::cast_slice(&obs));
-        scope.pop("allocating the reduction buffers")?;
-        let mut first = 0;
-        while first < n {
-            let m = cap.min(n - first);
-            let scope = Scopes::push(&self.device);
-            let bind = self.upload_chunk(camera, shapes.len(), poses, first, m);
-            let atlas = self.atlas.as_ref().expect("atlas");
-            let sums = &self.sums.as_ref().expect("sums").buf;
-            let readback = &self.sums_readback.as_ref().expect("sums readback").buf;
-            let observed_buf = &self.observed.as_ref().expect("observed").buf;
-            let reduce_bind = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("depth-render reduce"),
-                layout: &self.reduce_bgl,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: self.params.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: wgpu::BindingResource::TextureView(&atlas.color_view),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: observed_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 3,
-                        resource: sums.as_entire_binding(),
-                    },
-                ],
-            });
-            let mut encoder = self.device.create_command_encoder(&Default::default());
-            self.encode_render(&mut encoder, &bind, (m * shapes.len()) as u32);
-            {
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_pipeline(&self.reduce_pipelines[f.wgsl()]);
-                pass.set_bind_group(0, &reduce_bind, &[]);
-                pass.dispatch_workgroups(m as u32, 1, 1);
-            }
-            let size = m as u64 * 4;
-            encoder.copy_buffer_to_buffer(sums, 0, readback, 0, size);
-            self.queue.submit([encoder.finish()]);
-            let mapped = self.map_wait(readback, size);
-            scope.pop("running the reduction")?;
-            mapped?;
-            {
-                let view = readback
-                    .slice(..size)
-                    .get_mapped_range()
-                    .map_err(|e| RenderError::Gpu(format!("reading the sums: {e}")))?;
-                for (o, b) in out[first..first + m].iter_mut().zip(view.chunks_exact(4)) {
-                    *o = f32::from_ne_bytes([b[0], b[1], b[2], b[3]]);
-                }
-            }
-            readback.unmap();
             first += m;
         }
         self.take_uncaptured()

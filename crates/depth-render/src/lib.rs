@@ -4,9 +4,7 @@
 //! The tracker's engine: every likelihood evaluation renders a hypothesis.
 //! A *batch* is many hypotheses that share a camera and a shape list but
 //! differ in poses; it renders into a caller-owned buffer, one
-//! `width × height` tile per hypothesis, or reduces each tile to one number
-//! with a per-pixel scoring function ([`PixelFn`]) so that images need not
-//! leave the GPU.
+//! `width × height` tile per hypothesis.
 //!
 //! Conventions (shared with the whole workspace): OpenCV camera frame (x
 //! right, y down, z forward); pixel `(col, row)` samples the ray through
@@ -16,7 +14,7 @@
 //!
 //! # Where to start
 //! - [`Renderer::new`] with a [`BackendChoice`] (`Auto`, `Cpu`, `Wgpu`) and
-//!   the [`BatchRenderer`] methods `render_batch` / `reduce_batch`.
+//!   the [`BatchRenderer`] method `render_batch`.
 //! - [`Rasterizer`] for single-hypothesis CPU renders restricted to a
 //!   [`PixelRect`], and [`footprint`] for the rectangle an object covers —
 //!   the tools of incremental likelihoods; allocation-free and callable from
@@ -56,7 +54,7 @@ pub mod rect;
 pub mod scene;
 pub mod visibility;
 
-pub use backend::{Backend, BackendChoice, BackendInfo, BatchRenderer, PixelFn, Renderer};
+pub use backend::{Backend, BackendChoice, BackendInfo, BatchRenderer, Renderer};
 pub use camera::Camera;
 pub use cpu::CpuRenderer;
 pub use error::RenderError;

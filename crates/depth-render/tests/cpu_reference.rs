@@ -5,8 +5,8 @@ mod common;
 
 use common::differences_on_edges;
 use depth_render::{
-    BatchRenderer, Camera, CpuRenderer, NO_SURFACE, PixelFn, PixelRect, Rasterizer, RenderPose,
-    Shape, Z_NEAR, cpu, footprint,
+    BatchRenderer, Camera, CpuRenderer, NO_SURFACE, PixelRect, Rasterizer, RenderPose, Shape,
+    Z_NEAR, cpu, footprint,
 };
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use parry3d::query::{Ray, RayCast};
@@ -311,47 +311,4 @@ fn empty_scene_and_bad_batches() {
         .unwrap_err()
         .to_string();
     assert!(e.starts_with("camera.width"), "{e}");
-}
-
-#[test]
-fn cpu_reduction_sums_the_pixel_function_over_rendered_pixels() {
-    let cam = camera();
-    let mut rng = ChaCha8Rng::seed_from_u64(4);
-    let n_hyp = 9;
-    let (shapes, _) = random_scene(&mut rng, 3, false);
-    let mut poses = Vec::new();
-    for _ in 0..n_hyp {
-        poses.extend(random_scene(&mut rng, 3, false).1);
-    }
-    let observed: Vec<f32> = (0..cam.pixel_count())
-        .map(|i| {
-            if i % 5 == 0 {
-                NO_SURFACE
-            } else {
-                1.0 + (i % 7) as f32 * 0.1
-            }
-        })
-        .collect();
-    let f = PixelFn::new("unused on the cpu", |d: f32, y: f32| (d - y).abs() + 0.5);
-    let mut sums = vec![0.0; n_hyp];
-    let mut r = CpuRenderer::new();
-    r.reduce_batch(&cam, &shapes, &poses, &observed, &f, &mut sums)
-        .unwrap();
-    let mut images = vec![0.0; n_hyp * cam.pixel_count()];
-    r.render_batch(&cam, &shapes, &poses, &mut images).unwrap();
-    for h in 0..n_hyp {
-        let img = &images[h * cam.pixel_count()..(h + 1) * cam.pixel_count()];
-        let expect: f64 = img
-            .iter()
-            .zip(&observed)
-            .filter(|(d, _)| **d != NO_SURFACE)
-            .map(|(d, y)| ((d - if y.is_finite() { *y } else { 0.0 }).abs() + 0.5) as f64)
-            .sum();
-        assert!(
-            (sums[h] as f64 - expect).abs() <= 1e-4 * expect.max(1.0),
-            "{h}: {} vs {expect}",
-            sums[h]
-        );
-    }
-    assert!(sums.iter().any(|s| *s > 10.0));
 }

@@ -10,8 +10,7 @@ mod common;
 use std::sync::{LazyLock, Mutex};
 
 use depth_render::{
-    BatchRenderer, Camera, CpuRenderer, NO_SURFACE, PixelFn, RenderError, Shape, WgpuRenderer, cpu,
-    raster::Z_NEAR,
+    BatchRenderer, Camera, CpuRenderer, NO_SURFACE, Shape, WgpuRenderer, raster::Z_NEAR,
 };
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
@@ -216,72 +215,6 @@ fn split_batches_equal_single_renders() {
             "{differ} pixels differ"
         );
         assert!(whole.iter().filter(|v| v.is_finite()).count() > whole.len() / 20);
-    });
-}
-
-#[test]
-fn reduction_matches_the_cpu_backend() {
-    with_gpu(|gpu| {
-        let cam = camera(80, 60);
-        let mut rng = ChaCha8Rng::seed_from_u64(9);
-        let shapes = random_shapes(&mut rng, 3);
-        let n_hyp = 300;
-        let poses: Vec<_> = (0..n_hyp * 3)
-            .map(|_| random_pose(&mut rng, (0.7, 1.8)))
-            .collect();
-        // Observed: a render of the first hypothesis plus a wall, with holes.
-        let mut observed = vec![0.0; cam.pixel_count()];
-        cpu::render_batch(&cam, &shapes, &poses[..3], &mut observed).unwrap();
-        for (i, y) in observed.iter_mut().enumerate() {
-            if *y == NO_SURFACE {
-                *y = if i % 7 == 0 { NO_SURFACE } else { 2.0 };
-            }
-        }
-        let f = PixelFn::new(
-            "fn pixel_score(rendered: f32, observed: f32) -> f32 {
-                if (observed <= 0.0) { return 0.0; }
-                return min(abs(rendered - observed), 0.05);
-            }",
-            |d: f32, y: f32| {
-                if y <= 0.0 {
-                    0.0
-                } else {
-                    (d - y).abs().min(0.05)
-                }
-            },
-        );
-        let mut a = vec![0.0; n_hyp];
-        let mut b = vec![0.0; n_hyp];
-        CpuRenderer::new()
-            .reduce_batch(&cam, &shapes, &poses, &observed, &f, &mut a)
-            .unwrap();
-        gpu.reduce_batch(&cam, &shapes, &poses, &observed, &f, &mut b)
-            .unwrap();
-        // Edge pixels may differ (≤ 0.05 each); allow 1 % plus a few edge pixels.
-        for k in 0..n_hyp {
-            assert!(
-                (a[k] - b[k]).abs() <= 0.01 * a[k].abs() + 0.25,
-                "#{k}: cpu {} gpu {}",
-                a[k],
-                b[k]
-            );
-        }
-        assert!(
-            a.iter().filter(|v| **v > 1.0).count() > n_hyp / 2,
-            "scores are not trivial"
-        );
-        // Invalid WGSL is an error, not a panic.
-        let bad = PixelFn::new(
-            "fn pixel_score(r: f32) -> f32 { return r; }",
-            |d: f32, _y: f32| d,
-        );
-        let e = gpu
-            .reduce_batch(&cam, &shapes, &poses, &observed, &bad, &mut b)
-            .unwrap_err();
-        assert!(matches!(e, RenderError::Gpu(_)), "{e}");
-        // And the renderer still works afterwards.
-        gpu.reduce_batch(&cam, &shapes, &poses, &observed, &f, &mut b)
-            .unwrap();
     });
 }
 

@@ -111,11 +111,6 @@ impl Scenario {
     pub fn from_name(name: &str) -> Option<Scenario> {
         Scenario::ALL.into_iter().find(|s| s.name() == name)
     }
-
-    /// Whether the motion is scripted (no collision or visibility retries).
-    pub fn is_scripted(self) -> bool {
-        matches!(self, Scenario::Crowded | Scenario::Hidden)
-    }
 }
 
 impl std::fmt::Display for Scenario {

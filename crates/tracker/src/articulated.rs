@@ -169,6 +169,9 @@ pub struct Articulated {
     coord_joint: Vec<(usize, usize)>,
     lower: Vec<f64>,
     upper: Vec<f64>,
+    /// Per coordinate: an angle without limits (a continuous joint), which
+    /// is averaged on the circle and whose errors are wrapped.
+    circular: Vec<bool>,
     sigma: Vec<f64>,
     /// σ·√dt per coordinate for the current interval.
     scale: Vec<f64>,
@@ -185,6 +188,7 @@ impl Articulated {
         let mut spans = Vec::with_capacity(trees.len());
         let (mut coord_joint, mut lower, mut upper, mut sigma) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut circular = Vec::new();
         let (mut q0, mut l0, mut b0) = (0, 0, 0);
         for (t, tree) in trees.iter().enumerate() {
             let (q1, l1, b1) = (
@@ -199,8 +203,14 @@ impl Articulated {
             });
             for (c, &j) in tree.coordinate_joints().iter().enumerate() {
                 coord_joint.push((t, j));
-                lower.push(tree.lower_limits()[c]);
-                upper.push(tree.upper_limits()[c]);
+                let (lo, hi) = (tree.lower_limits()[c], tree.upper_limits()[c]);
+                lower.push(lo);
+                upper.push(hi);
+                circular.push(
+                    matches!(tree.joints()[j].motion, robot::Motion::Revolute(_))
+                        && lo == f64::NEG_INFINITY
+                        && hi == f64::INFINITY,
+                );
                 let first = tree.joint_coordinates(j).start;
                 let linear = match tree.joints()[j].motion {
                     robot::Motion::Prismatic(_) => true,
@@ -226,6 +236,7 @@ impl Articulated {
             coord_joint,
             lower,
             upper,
+            circular,
             scale: sigma.clone(),
             sigma,
         };
@@ -236,6 +247,13 @@ impl Articulated {
     /// The trees, in scene order.
     pub fn trees(&self) -> &[KinematicTree] {
         &self.trees
+    }
+
+    /// Per scene coordinate: whether it is an angle without limits (a
+    /// continuous joint), averaged on the circle ([`Articulated::mean_joints`])
+    /// and compared modulo a turn ([`joint_difference`]).
+    pub fn circular(&self) -> &[bool] {
+        &self.circular
     }
 
     /// Number of joint coordinates of the scene (all trees).
@@ -251,11 +269,6 @@ impl Articulated {
     /// Tree `t`'s links in [`ArticulatedState::link_poses`].
     pub fn tree_links(&self, t: usize) -> Range<usize> {
         self.spans[t].links.clone()
-    }
-
-    /// Tree `t`'s boxes in [`ArticulatedState::box_poses`].
-    pub fn tree_boxes(&self, t: usize) -> Range<usize> {
-        self.spans[t].boxes.clone()
     }
 
     /// Every box's shape, tree after tree (what the model draws).
@@ -372,9 +385,10 @@ impl Articulated {
     }
 
     /// The importance-weighted mean joint vector of `states` (weights need
-    /// not be normalised; `None` when they cannot be averaged). Angles are
-    /// averaged as numbers: right for joints whose range is shorter than a
-    /// turn, not for continuous joints near ±π.
+    /// not be normalised; `None` when they cannot be averaged). Joints with
+    /// limits are averaged as numbers (and clamped into them); continuous
+    /// joints ([`Articulated::circular`]) on the circle, as the direction of
+    /// the weighted mean of their unit vectors, in (−π, π].
     pub fn mean_joints<'a>(
         &self,
         states: impl ExactSizeIterator<Item = &'a ArticulatedState>,
@@ -387,16 +401,48 @@ impl Articulated {
         if !(total.is_finite() && total > 0.0) || weights.iter().any(|w| *w < 0.0) {
             return None;
         }
-        let mut q = vec![0.0; self.dof()];
+        let d = self.dof();
+        let mut q = vec![0.0; d];
+        let any_circular = self.circular.iter().any(|&c| c);
+        // Σ w·sin q for the circular coordinates (their `q` entry holds
+        // Σ w·cos q).
+        let mut sin = vec![0.0; if any_circular { d } else { 0 }];
         for (s, &w) in states.zip(weights) {
-            for (m, v) in q.iter_mut().zip(&s.q) {
-                *m += w * v;
+            if any_circular {
+                for c in 0..d {
+                    if self.circular[c] {
+                        q[c] += w * s.q[c].cos();
+                        sin[c] += w * s.q[c].sin();
+                    } else {
+                        q[c] += w * s.q[c];
+                    }
+                }
+            } else {
+                for (m, v) in q.iter_mut().zip(&s.q) {
+                    *m += w * v;
+                }
             }
         }
         for (c, m) in q.iter_mut().enumerate() {
-            *m = (*m / total).clamp(self.lower[c], self.upper[c]);
+            *m = if any_circular && self.circular[c] {
+                sin[c].atan2(*m)
+            } else {
+                (*m / total).clamp(self.lower[c], self.upper[c])
+            };
         }
         Some(q)
+    }
+}
+
+/// `a − b` for joint coordinates: for a circular one (a continuous joint,
+/// [`Articulated::circular`]) wrapped into [−π, π), so 3.1 against −3.1 is
+/// 0.08 rad, not 6.2; for every other coordinate the plain difference.
+pub fn joint_difference(a: f64, b: f64, circular: bool) -> f64 {
+    let d = a - b;
+    if circular {
+        (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+    } else {
+        d
     }
 }
 
@@ -545,6 +591,60 @@ mod tests {
     fn observe_at(kin: &Articulated, q: &[f64], seed: u64) -> Vec<f32> {
         let s = kin.state_at(q).unwrap();
         observation(&kin.shapes(), s.box_poses(), &cam(), seed)
+    }
+
+    /// A two-link arm whose first joint is continuous (no limits).
+    fn continuous_arm() -> KinematicTree {
+        let text = r#"(
+            name: "wheel",
+            root_pose: (xyz: (0.0, 0.0, 1.2)),
+            links: [
+                (name: "base", boxes: [(size: (0.08, 0.08, 0.08))]),
+                (name: "l1", boxes: [(size: (0.16, 0.05, 0.05), offset: (xyz: (0.08, 0.0, 0.0)))]),
+                (name: "l2", boxes: [(size: (0.14, 0.045, 0.045), offset: (xyz: (0.07, 0.0, 0.0)))]),
+            ],
+            joints: [
+                (name: "spin", parent: "base", child: "l1", origin: (xyz: (0.04, 0.0, 0.0)),
+                 kind: Continuous(axis: (0.0, 0.0, 1.0)), initial: [3.0]),
+                (name: "bend", parent: "l1", child: "l2", origin: (xyz: (0.16, 0.0, 0.0)),
+                 kind: Revolute(axis: (0.0, 1.0, 0.0), lower: -1.5, upper: 1.5), initial: [0.2]),
+            ],
+        )"#;
+        let desc = robot::RobotDescription::from_ron_str(text, "wheel.ron").unwrap();
+        KinematicTree::new(&desc).unwrap()
+    }
+
+    #[test]
+    fn continuous_joints_are_averaged_on_the_circle_and_their_errors_wrapped() {
+        let kin = Articulated::new(vec![continuous_arm()], JointProcessConfig::default()).unwrap();
+        assert_eq!(kin.circular(), &[true, false]);
+        // Two particles either side of ±π: the mean is π (not 0); the
+        // limited joint is averaged as a number.
+        let a = kin.state_at(&[3.1, 0.1]).unwrap();
+        let b = kin.state_at(&[-3.1, 0.3]).unwrap();
+        let m = kin.mean_joints([&a, &b].into_iter(), &[1.0, 1.0]).unwrap();
+        assert!((m[0].abs() - std::f64::consts::PI).abs() < 1e-12, "{m:?}");
+        assert!((m[1] - 0.2).abs() < 1e-12, "{m:?}");
+        // Weighted 3:1 towards 3.1: the mean lies on the short arc, nearer 3.1.
+        let m = kin.mean_joints([&a, &b].into_iter(), &[3.0, 1.0]).unwrap();
+        let off = joint_difference(m[0], 3.1, true);
+        assert!(off > 0.0 && off < 0.05, "{m:?}");
+        // A joint vector a turn away is the same configuration.
+        let c = kin.state_at(&[3.1 + std::f64::consts::TAU, 0.1]).unwrap();
+        let m = kin.mean_joints([&a, &c].into_iter(), &[1.0, 1.0]).unwrap();
+        assert!(joint_difference(m[0], 3.1, true).abs() < 1e-9, "{m:?}");
+        // Errors: wrapped for the continuous joint only.
+        assert!((joint_difference(3.1, -3.1, true) - (6.2 - std::f64::consts::TAU)).abs() < 1e-12);
+        assert!((joint_difference(-3.1, 3.1, true) + (6.2 - std::f64::consts::TAU)).abs() < 1e-12);
+        assert_eq!(joint_difference(3.1, -3.1, false), 3.1 + 3.1);
+        assert!((joint_difference(0.5, 0.5 + 4.0 * std::f64::consts::PI, true)).abs() < 1e-12);
+        // And the metrics use it: estimate 3.1 against truth −3.1 scores 0.08 rad.
+        let mut acc = crate::track_robot::JointMetricsAccumulator::new(&kin);
+        acc.add_frame(0, &[3.1, 0.2], &[-3.1, 0.2]).unwrap();
+        let jm = acc.finish().unwrap();
+        let err = 6.2 - std::f64::consts::TAU;
+        assert!((jm.joints[0].rmse - err.abs()).abs() < 1e-9, "{jm:?}");
+        assert_eq!(jm.joints[1].rmse, 0.0);
     }
 
     #[test]

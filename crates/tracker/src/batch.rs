@@ -5,8 +5,7 @@
 //! # What runs where
 //! The pixel likelihood needs each particle's own per-pixel occlusion
 //! probabilities, so a GPU-side reduction with one shared scoring function
-//! (depth-render's `reduce_batch`) cannot evaluate it. Instead, per filter
-//! block:
+//! cannot evaluate it. Instead, per filter block:
 //! 1. every particle's boxes are rendered, whole image, in **one**
 //!    [`BatchRenderer::render_batch`] call (hypothesis-major: particle `i`'s
 //!    boxes are poses `i·n_obj .. (i+1)·n_obj`) and read back into a reused

@@ -236,13 +236,6 @@ impl Clone for ParticleCache {
     }
 }
 
-impl ParticleCache {
-    /// The cached total log-likelihood.
-    pub fn log_likelihood(&self) -> f64 {
-        self.loglik
-    }
-}
-
 /// The pixels an incremental evaluation re-scores: row-major index, offset
 /// in its cache tile, new rendered depth, occlusion prior, old term and
 /// (after scoring) new term; the runs of the list that lie in one tile

@@ -58,13 +58,6 @@ use crate::track::{
 };
 use crate::track_robot::{JointMetrics, JointMetricsAccumulator, scene_blocks};
 
-fn config_err(field: &str, reason: impl Into<String>) -> TrackError {
-    TrackError::Config {
-        field: field.to_string(),
-        reason: reason.into(),
-    }
-}
-
 /// What a run tracks and where it starts (see the module docs).
 #[derive(Debug, Clone)]
 pub struct TrackScene {
@@ -216,13 +209,13 @@ impl Tracker {
         check_config(config, &full_cam)?;
         let nb = scene.box_shapes.len();
         if scene.box_names.len() != nb {
-            return Err(config_err(
+            return Err(TrackError::input(
                 "box_names",
                 format!("{} names for {nb} boxes", scene.box_names.len()),
             ));
         }
         if scene.initial_poses.len() != nb {
-            return Err(config_err(
+            return Err(TrackError::input(
                 "initial_poses",
                 format!("{} initial poses for {nb} boxes", scene.initial_poses.len()),
             ));
@@ -259,15 +252,12 @@ impl Tracker {
         cam: &Camera,
     ) -> Result<(Engine, Vec<Shape>, usize, usize, String), TrackError> {
         if scene.box_shapes.is_empty() {
-            return Err(config_err(
+            return Err(TrackError::input(
                 "objects",
                 "the scene has neither boxes nor robots",
             ));
         }
-        config
-            .recovery
-            .validate()
-            .map_err(|e| config_err(e.field, e.reason))?;
+        config.recovery.validate().map_err(TrackError::parameter)?;
         let shapes = scene.box_shapes.clone();
         let (blocks, particles) = blocks_and_particles(config, shapes.len())?;
         let n_blocks = blocks.len();
@@ -305,7 +295,7 @@ impl Tracker {
         cam: &Camera,
     ) -> Result<(Engine, Vec<Shape>, usize, usize, String), TrackError> {
         if config.recovery.enabled {
-            return Err(config_err(
+            return Err(TrackError::setting(
                 "recover",
                 "lost-box recovery is for scenes of boxes only, not with robots",
             ));
@@ -321,10 +311,10 @@ impl Tracker {
         let kin = model.kinematics().clone();
         let blocks = kin
             .blocks(scene_blocks(config)?)
-            .map_err(|e| config_err("blocks", e.to_string()))?;
+            .map_err(|e| TrackError::setting_because("blocks", e))?;
         let n_blocks = blocks.len();
         let particles = equal_budget(config.evals, &blocks).map_err(|_| {
-            config_err(
+            TrackError::setting(
                 "evals",
                 format!(
                     "{} evaluations per frame is fewer than the {n_blocks} sampling blocks",
@@ -334,7 +324,7 @@ impl Tracker {
         })?;
         let init = kin
             .state_at(&scene.initial_poses, &scene.initial_q)
-            .map_err(|e| config_err("initial joints", e.to_string()))?;
+            .map_err(|e| TrackError::input_because("initial joints", e))?;
         let renderer = model.renderer_info();
         let filter = new_filter(
             config,
@@ -370,7 +360,7 @@ impl Tracker {
         let f = self.frames();
         let (w, h) = (self.full_cam.width as usize, self.full_cam.height as usize);
         if depth.len() != w * h {
-            return Err(config_err(
+            return Err(TrackError::input(
                 "frames",
                 format!(
                     "frame {f} has {} pixels, the {w}×{h} camera needs {}",
@@ -380,7 +370,7 @@ impl Tracker {
             ));
         }
         if !time.is_finite() || self.prev_time.is_some_and(|p| time <= p) {
-            return Err(config_err(
+            return Err(TrackError::input(
                 "time",
                 format!("frame {f}: {time} is not finite and after the previous frame's time"),
             ));
@@ -558,7 +548,7 @@ impl Tracker {
 }
 
 fn unaveraged(f: usize) -> TrackError {
-    config_err(
+    TrackError::input(
         "weights",
         format!("frame {f}: the particle weights cannot be averaged"),
     )
@@ -615,7 +605,7 @@ pub fn track(
     progress: &mut Progress<'_>,
 ) -> Result<RunSummary, TrackError> {
     if frames.camera() != &scene.camera {
-        return Err(config_err(
+        return Err(TrackError::input(
             "camera",
             "the frames' camera is not the scene's",
         ));
@@ -658,7 +648,7 @@ pub(crate) fn run_frames(
     if let (Some(gt), Some(robots)) = (&truth.joints, tracker.robots())
         && let Some((f, q)) = gt.iter().enumerate().find(|(_, q)| q.len() != robots.dof())
     {
-        return Err(config_err(
+        return Err(TrackError::input(
             "ground_truth",
             format!(
                 "frame {f} has {} joint values, the robots have {}",
@@ -695,7 +685,7 @@ pub(crate) fn run_frames(
             if let (Some(gq), Some(robots)) = (&truth.joints, tracker.robots()) {
                 let links = robots
                     .state_at(&gq[f])
-                    .map_err(|e| config_err("ground_truth", format!("frame {f}: {e}")))?;
+                    .map_err(|e| TrackError::frame_input_because("ground_truth", f, e))?;
                 posed.extend(
                     tracker.shapes()[nb..]
                         .iter()
@@ -737,21 +727,21 @@ fn check_truth(scene: &TrackScene, truth: &GroundTruth<'_>, n: usize) -> Result<
     if let Some(gt) = &truth.joints
         && gt.len() != n
     {
-        return Err(config_err(
+        return Err(TrackError::input(
             "ground_truth",
             format!("{} ground-truth frames for {n} frames", gt.len()),
         ));
     }
     if let Some(gt) = truth.poses {
         if gt.len() != n {
-            return Err(config_err(
+            return Err(TrackError::input(
                 "ground_truth",
                 format!("{} ground-truth box frames for {n} frames", gt.len()),
             ));
         }
         let nb = scene.box_shapes.len();
         if let Some((f, p)) = gt.iter().enumerate().find(|(_, p)| p.len() != nb) {
-            return Err(config_err(
+            return Err(TrackError::input(
                 "ground_truth",
                 format!(
                     "frame {f} has {} box poses, the scene has {nb} boxes",

@@ -228,13 +228,16 @@ impl TrackConfig {
 /// Everything that can stop a tracking run.
 #[derive(Debug, thiserror::Error)]
 pub enum TrackError {
-    /// An impossible setting: `field` names the flag or parameter.
+    /// An impossible setting or an inconsistent input: `field` says which.
     #[error("{field}: {reason}")]
     Config {
-        /// The flag or parameter.
-        field: String,
+        /// The setting (by its flag) or the part of the input.
+        field: ConfigField,
         /// What is wrong.
         reason: String,
+        /// The error this one was found through, if any.
+        #[source]
+        source: Option<Box<dyn std::error::Error + Send + Sync>>,
     },
     /// The sequence (or one of its frames) could not be read.
     #[error(transparent)]
@@ -265,10 +268,106 @@ pub enum TrackError {
     },
 }
 
-fn config_err(field: &str, reason: impl Into<String>) -> TrackError {
-    TrackError::Config {
-        field: field.to_string(),
-        reason: reason.into(),
+/// What a [`TrackError::Config`] is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConfigField {
+    /// A tracking setting, named as its `track` flag without the dashes
+    /// (`evals`, `blocks`, `resample-when`).
+    Setting(&'static str),
+    /// A part of the scene or of the frames (`initial_poses`,
+    /// `ground_truth`, `time`).
+    Input(&'static str),
+}
+
+impl ConfigField {
+    /// The setting's flag or the input's field name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ConfigField::Setting(n) | ConfigField::Input(n) => n,
+        }
+    }
+}
+
+impl std::fmt::Display for ConfigField {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl TrackError {
+    /// An impossible setting, named by its flag (without the dashes).
+    pub(crate) fn setting(flag: &'static str, reason: impl Into<String>) -> TrackError {
+        TrackError::Config {
+            field: ConfigField::Setting(flag),
+            reason: reason.into(),
+            source: None,
+        }
+    }
+
+    /// A setting refused by `source` (whose message is the reason).
+    pub(crate) fn setting_because(
+        flag: &'static str,
+        source: impl std::error::Error + Send + Sync + 'static,
+    ) -> TrackError {
+        TrackError::Config {
+            field: ConfigField::Setting(flag),
+            reason: source.to_string(),
+            source: Some(Box::new(source)),
+        }
+    }
+
+    /// A scene or frame input that does not fit.
+    pub fn input(field: &'static str, reason: impl Into<String>) -> TrackError {
+        TrackError::Config {
+            field: ConfigField::Input(field),
+            reason: reason.into(),
+            source: None,
+        }
+    }
+
+    /// An input refused by `source` (whose message is the reason).
+    pub(crate) fn input_because(
+        field: &'static str,
+        source: impl std::error::Error + Send + Sync + 'static,
+    ) -> TrackError {
+        TrackError::Config {
+            field: ConfigField::Input(field),
+            reason: source.to_string(),
+            source: Some(Box::new(source)),
+        }
+    }
+
+    /// Frame `frame`'s input refused by `source`.
+    pub(crate) fn frame_input_because(
+        field: &'static str,
+        frame: usize,
+        source: impl std::error::Error + Send + Sync + 'static,
+    ) -> TrackError {
+        TrackError::Config {
+            field: ConfigField::Input(field),
+            reason: format!("frame {frame}: {source}"),
+            source: Some(Box::new(source)),
+        }
+    }
+
+    /// An impossible model or recovery parameter: the setting its flag
+    /// names (the [`crate::process::ParamError`] is carried whole: its
+    /// field and reason).
+    pub(crate) fn parameter(e: crate::process::ParamError) -> TrackError {
+        TrackError::setting(e.field, e.reason)
+    }
+
+    /// The `track` flag (without the dashes) this error is about, if it is
+    /// about a setting: the CLI names it as `--flag`.
+    pub fn flag(&self) -> Option<&'static str> {
+        match self {
+            TrackError::Config {
+                field: ConfigField::Setting(flag),
+                ..
+            } => Some(flag),
+            TrackError::Renderer(_) => Some("renderer"),
+            _ => None,
+        }
     }
 }
 
@@ -352,15 +451,15 @@ pub fn blocks_and_particles(
         (FilterKind::Cpf, BlockKind::Object) => Some(BoxBlocks::Object),
         (FilterKind::Cpf, BlockKind::Split) => Some(BoxBlocks::Split),
         (FilterKind::Cpf, BlockKind::Limb) => {
-            return Err(config_err(
+            return Err(TrackError::setting(
                 "blocks",
                 "limb blocks need a robot; this sequence has only boxes",
             ));
         }
     };
-    let blocks = box_blocks(kind, objects).map_err(|e| config_err("blocks", e.to_string()))?;
+    let blocks = box_blocks(kind, objects).map_err(|e| TrackError::setting_because("blocks", e))?;
     let particles = equal_budget(config.evals, &blocks).map_err(|_| {
-        config_err(
+        TrackError::setting(
             "evals",
             format!(
                 "{} evaluations per frame is fewer than the {} sampling blocks ({} boxes, {} blocks)",
@@ -378,14 +477,14 @@ pub fn blocks_and_particles(
 /// camera `full_cam`.
 pub(crate) fn check_config(config: &TrackConfig, full_cam: &Camera) -> Result<(), TrackError> {
     if config.downsample == 0 {
-        return Err(config_err("downsample", "must be ≥ 1"));
+        return Err(TrackError::setting("downsample", "must be ≥ 1"));
     }
     config
         .criterion
         .validate()
-        .map_err(|e| config_err("resample-when", e.to_string()))?;
+        .map_err(|e| TrackError::setting_because("resample-when", e))?;
     if config.downsample > full_cam.width.min(full_cam.height) {
-        return Err(config_err(
+        return Err(TrackError::setting(
             "downsample",
             format!(
                 "{} is larger than the {}×{} image",
@@ -393,10 +492,7 @@ pub(crate) fn check_config(config: &TrackConfig, full_cam: &Camera) -> Result<()
             ),
         ));
     }
-    config
-        .model
-        .validate()
-        .map_err(|e| config_err(e.field, e.reason))?;
+    config.model.validate().map_err(TrackError::parameter)?;
     Ok(())
 }
 
@@ -500,7 +596,7 @@ pub fn track_sequence(
     // (see `crate::team` for why not rayon).
     let scene = TrackScene::from_sequence(seq);
     if scene.has_robots() {
-        return Err(config_err(
+        return Err(TrackError::input(
             "robots",
             "the sequence has robots; track it with track_robot_sequence",
         ));

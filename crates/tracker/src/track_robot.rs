@@ -152,7 +152,7 @@ impl RobotScene {
     /// ground truth.
     pub fn from_sequence(seq: &Sequence) -> Result<Self, TrackError> {
         if seq.robots().is_empty() {
-            return Err(config_err("robots", "the sequence has no robots"));
+            return Err(TrackError::input("robots", "the sequence has no robots"));
         }
         Ok(RobotScene {
             trees: seq.robots().iter().map(|r| r.tree().clone()).collect(),
@@ -181,7 +181,7 @@ pub fn track_robot_sequence(
     progress: &mut (dyn FnMut(usize, usize) + Send),
 ) -> Result<RobotTrackResult, TrackError> {
     if seq.robots().is_empty() {
-        return Err(config_err("robots", "the sequence has no robots"));
+        return Err(TrackError::input("robots", "the sequence has no robots"));
     }
     let scene = TrackScene::from_sequence(seq);
     let mut out = Collected::default();
@@ -235,13 +235,6 @@ impl Collected {
     }
 }
 
-fn config_err(field: &str, reason: impl Into<String>) -> TrackError {
-    TrackError::Config {
-        field: field.to_string(),
-        reason: reason.into(),
-    }
-}
-
 /// The CPF blocks `config` asks for on the robots of a scene.
 pub fn joint_blocks(config: &TrackConfig) -> Result<JointBlocks, TrackError> {
     Ok(match (config.filter, config.blocks) {
@@ -250,7 +243,7 @@ pub fn joint_blocks(config: &TrackConfig) -> Result<JointBlocks, TrackError> {
         (FilterKind::Cpf, BlockKind::Limb) => JointBlocks::Limb,
         (FilterKind::Cpf, BlockKind::Object) => JointBlocks::Object,
         (FilterKind::Cpf, BlockKind::Split) => {
-            return Err(config_err(
+            return Err(TrackError::setting(
                 "blocks",
                 "split blocks are for boxes; robots take coordinate, limb or object",
             ));
@@ -389,13 +382,14 @@ impl JointMetricsAccumulator {
     /// `gt` (errors name the frame of an impossible truth).
     pub fn add_frame(&mut self, frame: usize, est: &[f64], gt: &[f64]) -> Result<(), TrackError> {
         let kin = &self.kin;
+        let circular = kin.circular();
         for c in 0..kin.dof() {
-            self.sq[c] += (est[c] - gt[c]).powi(2);
+            self.sq[c] += crate::articulated::joint_difference(est[c], gt[c], circular[c]).powi(2);
         }
         let se = kin.state_at(est)?;
         let sg = kin
             .state_at(gt)
-            .map_err(|err| config_err("ground_truth", format!("frame {frame}: {err}")))?;
+            .map_err(|err| TrackError::frame_input_because("ground_truth", frame, err))?;
         for (acc, &(t, p)) in self.ee_sq.iter_mut().zip(&self.ees) {
             let links = kin.tree_links(t);
             let tree = &kin.trees()[t];
@@ -424,7 +418,10 @@ impl JointMetricsAccumulator {
             frames,
         } = self;
         if frames == 0 {
-            return Err(config_err("metrics-from", "no frame left to score"));
+            return Err(TrackError::setting(
+                "metrics-from",
+                "no frame left to score",
+            ));
         }
         let d = kin.dof();
         let n = frames as f64;
@@ -616,7 +613,7 @@ mod tests {
     /// The chain with two free boxes: one sliding across in front of it at
     /// 0.95 m (hiding its links for part of the run), one turning beside it
     /// at 1.5 m. Ideal depth, the default filter. Bounds as for boxes on
-    /// ideal depth (`tests/tracking_accuracy.rs`: 8 mm / 4°) and as for the
+    /// ideal depth (`crates/tracker/tests/tracking_accuracy.rs`: 8 mm / 4°) and as for the
     /// chain alone (3°, 8 mm at the tip): holding the tracks while the
     /// near box hides the links is what the shared occlusion model buys.
     #[test]

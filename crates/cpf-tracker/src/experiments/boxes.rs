@@ -932,12 +932,10 @@ fn track_cell(
         source,
     };
     let result = track_sequence(seq, &tc, &mut |_, _| progress.inc(1)).map_err(wrap)?;
-    let metrics = result.metrics.as_ref().ok_or_else(|| {
-        wrap(TrackError::Config {
-            field: "sequence".into(),
-            reason: "has no ground truth".into(),
-        })
-    })?;
+    let metrics = result
+        .metrics
+        .as_ref()
+        .ok_or_else(|| wrap(TrackError::input("sequence", "has no ground truth")))?;
     Ok(CellRow {
         boxes,
         dims: NOISE_PER_BODY * boxes,

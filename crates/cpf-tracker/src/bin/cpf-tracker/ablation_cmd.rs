@@ -8,7 +8,7 @@ use cpf_tracker::experiments::ablation::{self, AblationConfig, AblationError, Va
 use cpf_tracker::experiments::boxes::{BoxesConfig, BoxesError};
 use cpf_tracker::experiments::store::StoreError;
 
-use crate::lg_cmd::parse_list;
+use crate::common::parse_list;
 
 /// Flags of `experiment ablation`. The defaults (13 variants × 4 scenarios
 /// × 5 runs of 12 boxes) take about 15–40 minutes on 2 cores.

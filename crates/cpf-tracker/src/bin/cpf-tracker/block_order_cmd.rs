@@ -9,7 +9,7 @@ use cpf_tracker::experiments::block_order::{self, OrderStudyConfig, OrderStudyEr
 use cpf_tracker::experiments::boxes::BoxesError;
 use cpf_tracker::experiments::store::StoreError;
 
-use crate::lg_cmd::parse_list;
+use crate::common::parse_list;
 
 /// Flags of `experiment block-order`. The defaults take about 15–30 minutes
 /// on 2 cores.

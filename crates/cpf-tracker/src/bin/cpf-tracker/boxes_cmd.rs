@@ -10,7 +10,7 @@ use cpf_tracker::experiments::store::StoreError;
 use scene_sim::SimError;
 
 use crate::common;
-use crate::lg_cmd::parse_list;
+use crate::common::parse_list;
 
 /// Flags of `experiment boxes`. Without `--paper` the defaults are the README
 /// scale (about 4 minutes on 2 cores); `--paper` selects the paper's grid.

@@ -1,10 +1,29 @@
-//! What the experiment commands share: the `--shard`/`--merge` mode, the
-//! progress bar and the lines they print when done.
+//! What the experiment commands share: list flags, the `--shard`/`--merge`
+//! mode, the progress bar and the lines they print when done.
 
 use std::path::PathBuf;
 
 use cpf_tracker::experiments::shard::Mode;
 use indicatif::{ProgressBar, ProgressStyle};
+
+/// Parses a comma-separated list flag; one error line naming the flag.
+pub fn parse_list<T: std::str::FromStr>(flag: &str, items: &[String]) -> anyhow::Result<Vec<T>> {
+    let items: Vec<&str> = items
+        .iter()
+        .map(|s| s.trim())
+        .filter(|s| !s.is_empty())
+        .collect();
+    if items.is_empty() {
+        anyhow::bail!("--{flag}: the list is empty");
+    }
+    items
+        .iter()
+        .map(|s| {
+            s.parse::<T>()
+                .map_err(|_| anyhow::anyhow!("--{flag}: cannot parse {s:?}"))
+        })
+        .collect()
+}
 
 /// The mode `--shard`, `--merge` and `--force` ask for; one error line
 /// naming the flag.

@@ -150,7 +150,7 @@ pub fn parse_filters(
     items: &[String],
 ) -> anyhow::Result<Vec<cpf_tracker::experiments::boxes::BoxFilter>> {
     use cpf_tracker::experiments::boxes::BoxFilter;
-    crate::lg_cmd::parse_list::<String>("filters", items)?
+    crate::common::parse_list::<String>("filters", items)?
         .iter()
         .map(|name| {
             BoxFilter::from_name(name).ok_or_else(|| {

@@ -1,6 +1,7 @@
 //! `cpf-tracker experiment linear-gaussian`: the paper's linear-Gaussian
 //! study (Kalman vs PF vs CPF exact/Dirac over a D × ρ grid).
 
+use crate::common::parse_list;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -59,28 +60,6 @@ pub struct Args {
     /// and exits with code 2.
     #[arg(long)]
     merge: bool,
-}
-
-/// Parses a comma-separated list flag; one error line naming the flag.
-pub(crate) fn parse_list<T: std::str::FromStr>(
-    flag: &str,
-    items: &[String],
-) -> anyhow::Result<Vec<T>> {
-    let items: Vec<&str> = items
-        .iter()
-        .map(|s| s.trim())
-        .filter(|s| !s.is_empty())
-        .collect();
-    if items.is_empty() {
-        anyhow::bail!("--{flag}: the list is empty");
-    }
-    items
-        .iter()
-        .map(|s| {
-            s.parse::<T>()
-                .map_err(|_| anyhow::anyhow!("--{flag}: cannot parse {s:?}"))
-        })
-        .collect()
 }
 
 /// Runs the study and writes its files.

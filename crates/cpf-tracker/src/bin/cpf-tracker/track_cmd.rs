@@ -364,14 +364,7 @@ fn scoring(
 /// Names the flag in errors about one (`evals: …` becomes `--evals: …`);
 /// every other error is passed on with its causes.
 pub(crate) fn flagged(e: TrackError) -> anyhow::Error {
-    let field = match &e {
-        TrackError::Config { field, .. } => field.as_str(),
-        TrackError::Renderer(_) => "renderer",
-        _ => "",
-    };
-    if ["evals", "downsample", "blocks", "renderer", "resample-when"].contains(&field)
-        || field.starts_with("recover")
-    {
+    if e.flag().is_some() {
         anyhow::anyhow!("--{e}")
     } else {
         e.into()
