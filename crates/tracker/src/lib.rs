@@ -25,6 +25,9 @@
 //!   for robots, with joint and end-effector errors; [`synthetic`]: a small
 //!   robot scene for tests and benchmarks.
 //!
+//! [`filter_spec::FilterSpec`] names a filter and its blocks (`pf`, `cpf`,
+//! `cpf-object`, `cpf-split`, `cpf-limb`) for every caller.
+//!
 //! [`stream`]: the streaming tracker, [`stream::Tracker::step`] one frame at a
 //! time for every scene (boxes, robots, both), and [`stream::track`], the one
 //! per-frame loop over any [`sequence::DepthFrames`].
@@ -37,6 +40,7 @@
 
 pub mod articulated;
 pub mod batch;
+pub mod filter_spec;
 pub mod kinematics;
 pub mod likelihood;
 pub mod metrics;

@@ -30,10 +30,11 @@ use serde::Serialize;
 use tracker::process::{ModelSettings, ProcessModel};
 
 use crate::csv_io::{self, fixed, opt_fixed};
-use crate::experiments::boxes::{self, BoxFilter, BoxesConfig, BoxesError, CellRow};
+use crate::experiments::boxes::{self, BoxesConfig, BoxesError, CellRow};
 use crate::experiments::shard::Mode;
 use crate::experiments::store;
 use crate::plot::{self, Heatmap, PlotError};
+use tracker::filter_spec::FilterSpec;
 
 /// The files [`write_outputs`] writes, relative to the output directory.
 pub const OUTPUT_FILES: [&str; 3] = ["summary.csv", "summary.md", "ablation.png"];
@@ -246,7 +247,7 @@ impl Default for AblationConfig {
             base: BoxesConfig {
                 boxes: vec![12],
                 runs: 5,
-                filters: vec![BoxFilter::Cpf],
+                filters: vec![FilterSpec::Cpf],
                 ..BoxesConfig::default()
             },
             scenarios: Scenario::ALL.to_vec(),

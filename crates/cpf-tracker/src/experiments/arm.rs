@@ -32,7 +32,8 @@ use cpf::{Criterion, Scheme};
 use scene_sim::robot_scene::{RobotSimConfig, simulate_robot_in_memory};
 use sequence::{Sequence, SequenceRobot};
 use serde::{Deserialize, Serialize};
-use tracker::track::{BlockKind, FilterKind, TrackConfig, TrackError};
+use tracker::filter_spec::FilterSpec;
+use tracker::track::{FilterKind, TrackConfig, TrackError};
 use tracker::track_robot::track_robot_sequence;
 
 use crate::experiments::shard::Mode;
@@ -54,48 +55,20 @@ const CELLS: &str = "cells";
 /// joint (`joint,<index>,rmse_deg`) and one `frame` line per frame.
 const CELL_HEADER: &str = "kind,index,joint_rmse_deg,ee_rmse_mm,ms_per_frame";
 
-/// A filter of the experiment.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum ArmFilter {
-    /// The bootstrap PF (2000 particles).
-    Pf,
-    /// CPF, one block per joint (the paper).
-    Cpf,
-    /// CPF, one block per limb (each arm, each hand).
-    CpfLimb,
+/// The filters of the experiment: the PF, the CPF per joint (the paper)
+/// and per limb.
+pub const ARM_FILTERS: [FilterSpec; 3] = [FilterSpec::Pf, FilterSpec::Cpf, FilterSpec::CpfLimb];
+
+/// The arm filter of this name, if it is one of [`ARM_FILTERS`].
+pub fn arm_filter(name: &str) -> Option<FilterSpec> {
+    name.parse().ok().filter(|f| ARM_FILTERS.contains(f))
 }
 
-impl ArmFilter {
-    /// The name in flags and files.
-    pub fn name(self) -> &'static str {
-        match self {
-            ArmFilter::Pf => "pf",
-            ArmFilter::Cpf => "cpf",
-            ArmFilter::CpfLimb => "cpf-limb",
-        }
-    }
-
-    /// Parses a name of [`ArmFilter::name`].
-    pub fn parse(s: &str) -> Option<Self> {
-        [ArmFilter::Pf, ArmFilter::Cpf, ArmFilter::CpfLimb]
-            .into_iter()
-            .find(|f| f.name() == s)
-    }
-
-    fn kinds(self) -> (FilterKind, BlockKind) {
-        match self {
-            ArmFilter::Pf => (FilterKind::Pf, BlockKind::Coordinate),
-            ArmFilter::Cpf => (FilterKind::Cpf, BlockKind::Coordinate),
-            ArmFilter::CpfLimb => (FilterKind::Cpf, BlockKind::Limb),
-        }
-    }
-
-    fn blocks_name(self) -> &'static str {
-        match self {
-            ArmFilter::Pf => "single",
-            ArmFilter::Cpf => "coordinate",
-            ArmFilter::CpfLimb => "limb",
-        }
+/// The `blocks` column of the experiment's files.
+fn blocks_name(f: FilterSpec) -> &'static str {
+    match f.kinds() {
+        (FilterKind::Pf, _) => "single",
+        (FilterKind::Cpf, blocks) => blocks.name(),
     }
 }
 
@@ -115,7 +88,7 @@ pub struct ArmConfig {
     /// Pass the depth through the Kinect simulator.
     pub kinect: bool,
     /// The filters, in cell order.
-    pub filters: Vec<ArmFilter>,
+    pub filters: Vec<FilterSpec>,
     /// Resampling scheme of every filter (absent in older records: the
     /// multinomial they were made with).
     #[serde(with = "as_text", default = "authors_scheme")]
@@ -211,7 +184,7 @@ pub enum ArmError {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArmCell {
     /// The filter.
-    pub filter: ArmFilter,
+    pub filter: FilterSpec,
     /// The run (its tracking seed).
     pub run: usize,
     /// RMSE over every joint and frame, degrees.
@@ -258,7 +231,7 @@ fn per_frame_rmse(est: &[Vec<f64>], gt: &[Vec<f64>]) -> Vec<f64> {
         .collect()
 }
 
-fn cell_path(out: &Path, f: ArmFilter, run: usize) -> PathBuf {
+fn cell_path(out: &Path, f: FilterSpec, run: usize) -> PathBuf {
     out.join(CELLS).join(format!("{}-run{run}.csv", f.name()))
 }
 
@@ -286,7 +259,7 @@ fn bad_cell(path: &Path, reason: impl Into<String>) -> StoreError {
     }
 }
 
-fn read_cell(path: &Path, f: ArmFilter, run: usize) -> Result<Option<ArmCell>, StoreError> {
+fn read_cell(path: &Path, f: FilterSpec, run: usize) -> Result<Option<ArmCell>, StoreError> {
     let bytes = match std::fs::read(path) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
@@ -350,7 +323,7 @@ pub fn run_arm(
     store.prepare(cfg, force)?;
     std::fs::create_dir_all(out.join(CELLS))
         .map_err(crate::experiments::store::io_err(&out.join(CELLS)))?;
-    let cells: Vec<(ArmFilter, usize)> = cfg
+    let cells: Vec<(FilterSpec, usize)> = cfg
         .filters
         .iter()
         .flat_map(|&f| (0..cfg.runs).map(move |r| (f, r)))
@@ -438,7 +411,7 @@ fn write_summaries(cfg: &ArmConfig, out: &Path, cells: &[ArmCell]) -> Result<(),
             csv,
             "{},{},{},{:.4},{:.4},{:.3}",
             c.filter.name(),
-            c.filter.blocks_name(),
+            blocks_name(c.filter),
             c.run,
             c.joint_rmse_deg,
             c.ee_rmse_mm,
@@ -471,7 +444,7 @@ fn write_summaries(cfg: &ArmConfig, out: &Path, cells: &[ArmCell]) -> Result<(),
             md,
             "| {} | {} | {j:.2} ± {js:.2} | {e:.2} ± {es:.2} | {t:.1} |",
             f.name(),
-            f.blocks_name()
+            blocks_name(f)
         );
         let series = |get: &dyn Fn(&ArmCell) -> &Vec<f64>| {
             let n = mine.first().map_or(0, |c| get(c).len());

@@ -23,10 +23,11 @@ use scene_sim::Scenario;
 use serde::Serialize;
 
 use crate::csv_io::{self, fixed};
-use crate::experiments::boxes::{self, BoxFilter, BoxesConfig, BoxesError, CellRow};
+use crate::experiments::boxes::{self, BoxesConfig, BoxesError, CellRow};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
 use crate::experiments::store;
 use crate::plot::{self, PlotError, TransRotText};
+use tracker::filter_spec::FilterSpec;
 
 /// The files [`write_outputs`] writes, relative to the output directory.
 pub const OUTPUT_FILES: [&str; 3] = ["summary.csv", "summary.md", "block_order.png"];
@@ -82,7 +83,7 @@ pub struct OrderStudyConfig {
     /// Likelihood evaluations per frame.
     pub evals: usize,
     /// The filters (block groupings) compared.
-    pub filters: Vec<BoxFilter>,
+    pub filters: Vec<FilterSpec>,
     /// The block orders compared.
     pub orders: Vec<BlockOrder>,
     /// Keep every k-th pixel.
@@ -110,7 +111,7 @@ impl Default for OrderStudyConfig {
             runs: 5,
             frames: 100,
             evals: 2000,
-            filters: vec![BoxFilter::Cpf, BoxFilter::CpfObject, BoxFilter::CpfSplit],
+            filters: vec![FilterSpec::Cpf, FilterSpec::CpfObject, FilterSpec::CpfSplit],
             orders: BlockOrder::ALL.to_vec(),
             downsample: 8,
             scheme: BoxesConfig::default().scheme,
@@ -482,7 +483,7 @@ mod tests {
         let cfg = OrderStudyConfig {
             seeds: vec![0, 1],
             runs: 2,
-            filters: vec![BoxFilter::Cpf],
+            filters: vec![FilterSpec::Cpf],
             orders: vec![BlockOrder::Fixed, BlockOrder::Auto],
             ..OrderStudyConfig::default()
         };

@@ -47,10 +47,9 @@ use crate::plot::{self, PlotError, TransRotLine, TransRotText};
 use cpf::{BlockOrder, Criterion, Scheme};
 use scene_sim::{Scenario, SimConfig, SimError, simulate_sequence};
 use sequence::{SEQUENCE_FILE, Sequence};
+use tracker::filter_spec::FilterSpec;
 use tracker::process::{ModelSettings, NOISE_PER_BODY};
-use tracker::track::{
-    BlockKind, FilterKind, TrackConfig, TrackError, blocks_and_particles, track_sequence,
-};
+use tracker::track::{TrackConfig, TrackError, blocks_and_particles, track_sequence};
 
 /// The header of `summary.csv` and of every cell file (the field names of
 /// [`CellRow`]).
@@ -137,66 +136,23 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> BoxesError + '_ {
     move |source| store::io_err(path)(source).into()
 }
 
-/// The three filters of the experiment.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum BoxFilter {
-    /// Bootstrap particle filter: one block, `evals` particles.
-    Pf,
-    /// CPF with one block per scalar coordinate (the paper).
-    Cpf,
-    /// CPF with one block per box (the authors' later tracker).
-    CpfObject,
-    /// CPF with two blocks per box: translation, then rotation.
-    CpfSplit,
-}
+/// The filters a box experiment can run (every [`FilterSpec`] but the
+/// robots' `cpf-limb`), in output order.
+pub const BOX_FILTERS: [FilterSpec; 4] = [
+    FilterSpec::Pf,
+    FilterSpec::Cpf,
+    FilterSpec::CpfObject,
+    FilterSpec::CpfSplit,
+];
 
-impl BoxFilter {
-    /// Every filter, in output order.
-    pub const ALL: [BoxFilter; 4] = [
-        BoxFilter::Pf,
-        BoxFilter::Cpf,
-        BoxFilter::CpfObject,
-        BoxFilter::CpfSplit,
-    ];
+/// The box experiments' default filters: the paper's two and the authors'
+/// later per-object CPF.
+pub const DEFAULT_FILTERS: [FilterSpec; 3] =
+    [FilterSpec::Pf, FilterSpec::Cpf, FilterSpec::CpfObject];
 
-    /// The experiment's default filters: the paper's two and the authors'
-    /// later per-object CPF.
-    pub const DEFAULT: [BoxFilter; 3] = [BoxFilter::Pf, BoxFilter::Cpf, BoxFilter::CpfObject];
-
-    /// The name in flags and files: `pf`, `cpf`, `cpf-object`, `cpf-split`.
-    pub fn name(self) -> &'static str {
-        match self {
-            BoxFilter::Pf => "pf",
-            BoxFilter::Cpf => "cpf",
-            BoxFilter::CpfObject => "cpf-object",
-            BoxFilter::CpfSplit => "cpf-split",
-        }
-    }
-
-    /// The filter of this name, if any.
-    pub fn from_name(name: &str) -> Option<BoxFilter> {
-        BoxFilter::ALL.into_iter().find(|f| f.name() == name)
-    }
-
-    /// The tracker's filter and block settings.
-    pub fn kinds(self) -> (FilterKind, BlockKind) {
-        match self {
-            BoxFilter::Pf => (FilterKind::Pf, BlockKind::Coordinate),
-            BoxFilter::Cpf => (FilterKind::Cpf, BlockKind::Coordinate),
-            BoxFilter::CpfObject => (FilterKind::Cpf, BlockKind::Object),
-            BoxFilter::CpfSplit => (FilterKind::Cpf, BlockKind::Split),
-        }
-    }
-
-    /// A stable number per filter, mixed into the seeds of its runs.
-    pub fn seed_word(self) -> u64 {
-        match self {
-            BoxFilter::Pf => 1,
-            BoxFilter::Cpf => 2,
-            BoxFilter::CpfObject => 3,
-            BoxFilter::CpfSplit => 4,
-        }
-    }
+/// The box filter of this name, if it is one of [`BOX_FILTERS`].
+pub fn box_filter(name: &str) -> Option<FilterSpec> {
+    name.parse().ok().filter(|f| BOX_FILTERS.contains(f))
 }
 
 /// The experiment's grid and budget.
@@ -211,7 +167,7 @@ pub struct BoxesConfig {
     /// Likelihood evaluations per frame, shared equally by every filter.
     pub evals: usize,
     /// The filters compared, in output order.
-    pub filters: Vec<BoxFilter>,
+    pub filters: Vec<FilterSpec>,
     /// Seed of every random draw (sequences and tracking).
     pub seed: u64,
     /// Keep every k-th pixel of the 640×480 observation.
@@ -242,7 +198,7 @@ impl Default for BoxesConfig {
             runs: 3,
             frames: 100,
             evals: 2000,
-            filters: BoxFilter::DEFAULT.to_vec(),
+            filters: DEFAULT_FILTERS.to_vec(),
             seed: 0,
             downsample: 8,
             scheme: tracker_default.scheme,
@@ -337,7 +293,7 @@ impl BoxesConfig {
 
     /// The tracker configuration of one cell (seed derived from the
     /// experiment seed, the box count, the filter and the run).
-    pub fn track_config(&self, filter: BoxFilter, boxes: usize, run: usize) -> TrackConfig {
+    pub fn track_config(&self, filter: FilterSpec, boxes: usize, run: usize) -> TrackConfig {
         let (kind, blocks) = filter.kinds();
         TrackConfig {
             filter: kind,
@@ -371,13 +327,15 @@ impl BoxesConfig {
     }
 }
 
-/// Sampling blocks of `filter` for `boxes` boxes.
-pub fn blocks_of(filter: BoxFilter, boxes: usize) -> usize {
+/// Sampling blocks of `filter` for `boxes` boxes (0 for `cpf-limb`, which
+/// scenes of boxes alone refuse: it is not one of [`BOX_FILTERS`]).
+pub fn blocks_of(filter: FilterSpec, boxes: usize) -> usize {
     match filter {
-        BoxFilter::Pf => 1,
-        BoxFilter::Cpf => NOISE_PER_BODY * boxes,
-        BoxFilter::CpfSplit => 2 * boxes,
-        BoxFilter::CpfObject => boxes,
+        FilterSpec::Pf => 1,
+        FilterSpec::Cpf => NOISE_PER_BODY * boxes,
+        FilterSpec::CpfSplit => 2 * boxes,
+        FilterSpec::CpfObject => boxes,
+        FilterSpec::CpfLimb => 0,
     }
 }
 
@@ -387,7 +345,7 @@ pub fn sequence_seed(seed: u64, boxes: usize) -> u64 {
 }
 
 /// The tracking seed of one cell.
-pub fn track_seed(seed: u64, boxes: usize, filter: BoxFilter, run: usize) -> u64 {
+pub fn track_seed(seed: u64, boxes: usize, filter: FilterSpec, run: usize) -> u64 {
     let h = cpf::rng::hash2(cpf::rng::hash2(seed, 0x0007_EAC4), boxes as u64);
     cpf::rng::hash2(cpf::rng::hash2(h, filter.seed_word()), run as u64)
 }
@@ -403,7 +361,7 @@ pub struct CellRow {
     pub dims: usize,
     /// The filter.
     #[serde(serialize_with = "filter_name", deserialize_with = "filter_from_name")]
-    pub filter: BoxFilter,
+    pub filter: FilterSpec,
     /// Sampling blocks per frame.
     pub blocks: usize,
     /// Run index (0-based).
@@ -432,15 +390,14 @@ pub struct CellRow {
     pub ms_per_frame: f64,
 }
 
-/// Serialises a filter as its [`BoxFilter::name`] (CSV columns).
-pub(crate) fn filter_name<S: Serializer>(f: &BoxFilter, s: S) -> Result<S::Ok, S::Error> {
+/// Serialises a filter as its [`FilterSpec::name`] (CSV columns).
+pub(crate) fn filter_name<S: Serializer>(f: &FilterSpec, s: S) -> Result<S::Ok, S::Error> {
     s.serialize_str(f.name())
 }
 
-fn filter_from_name<'de, D: Deserializer<'de>>(d: D) -> Result<BoxFilter, D::Error> {
+fn filter_from_name<'de, D: Deserializer<'de>>(d: D) -> Result<FilterSpec, D::Error> {
     let name = String::deserialize(d)?;
-    BoxFilter::from_name(&name)
-        .ok_or_else(|| serde::de::Error::custom(format!("unknown filter {name:?}")))
+    box_filter(&name).ok_or_else(|| serde::de::Error::custom(format!("unknown filter {name:?}")))
 }
 
 /// Parses the contents of a cell file (`bytes`, read from `path`): the
@@ -482,7 +439,7 @@ fn parse_cell(path: &Path, bytes: &[u8]) -> Result<CellRow, BoxesError> {
 }
 
 /// The file name of a cell under `DIR/cells/`.
-pub fn cell_file_name(boxes: usize, filter: BoxFilter, run: usize) -> String {
+pub fn cell_file_name(boxes: usize, filter: FilterSpec, run: usize) -> String {
     format!("{boxes}boxes_{}_run{run}.csv", filter.name())
 }
 
@@ -663,7 +620,7 @@ fn old_cell(cells: &Path) -> Option<PathBuf> {
 fn read_cell(
     path: &Path,
     boxes: usize,
-    filter: BoxFilter,
+    filter: FilterSpec,
     run: usize,
 ) -> Result<CellRow, BoxesError> {
     let bytes = std::fs::read(path).map_err(io_err(path))?;
@@ -920,7 +877,7 @@ fn track_cell(
     cfg: &BoxesConfig,
     seq: &Sequence,
     boxes: usize,
-    filter: BoxFilter,
+    filter: FilterSpec,
     run: usize,
     progress: &ProgressBar,
 ) -> Result<CellRow, BoxesError> {
@@ -959,7 +916,7 @@ pub struct Aggregate {
     /// Box count.
     pub boxes: usize,
     /// The filter.
-    pub filter: BoxFilter,
+    pub filter: FilterSpec,
     /// Sampling blocks.
     pub blocks: usize,
     /// Particles (evals / blocks).
@@ -1120,10 +1077,10 @@ pub fn plot_rmse_vs_dims(
 /// filter): at each of the `positions` x positions the point `point` gives
 /// for (filter, position), or `missing` where it gives none.
 pub(crate) fn filter_lines(
-    filters: &[BoxFilter],
+    filters: &[FilterSpec],
     positions: usize,
     missing: [(f64, f64); 2],
-    point: impl Fn(BoxFilter, usize) -> Option<[(f64, f64); 2]>,
+    point: impl Fn(FilterSpec, usize) -> Option<[(f64, f64); 2]>,
 ) -> Vec<TransRotLine> {
     filters
         .iter()
@@ -1161,7 +1118,7 @@ mod tests {
             runs: 1,
             frames: 3,
             evals: 60,
-            filters: BoxFilter::DEFAULT.to_vec(),
+            filters: DEFAULT_FILTERS.to_vec(),
             seed: 5,
             downsample: 16,
             ..BoxesConfig::default()
@@ -1245,7 +1202,7 @@ mod tests {
         // ... but only 12 with object blocks.
         let obj = BoxesConfig {
             evals: 12,
-            filters: vec![BoxFilter::Pf, BoxFilter::CpfObject],
+            filters: vec![FilterSpec::Pf, FilterSpec::CpfObject],
             ..base
         };
         assert!(obj.validate().is_ok());
@@ -1256,7 +1213,7 @@ mod tests {
         let row = CellRow {
             boxes: 12,
             dims: 72,
-            filter: BoxFilter::CpfObject,
+            filter: FilterSpec::CpfObject,
             blocks: 12,
             run: 2,
             trans_rmse_mm: 3.25,
@@ -1304,15 +1261,15 @@ mod tests {
                 .unwrap()
                 .1
         };
-        assert_eq!(particles(BoxFilter::Pf, 12), 2000);
-        assert_eq!(particles(BoxFilter::Cpf, 1), 333);
-        assert_eq!(particles(BoxFilter::Cpf, 12), 27);
-        assert_eq!(particles(BoxFilter::CpfObject, 12), 166);
+        assert_eq!(particles(FilterSpec::Pf, 12), 2000);
+        assert_eq!(particles(FilterSpec::Cpf, 1), 333);
+        assert_eq!(particles(FilterSpec::Cpf, 12), 27);
+        assert_eq!(particles(FilterSpec::CpfObject, 12), 166);
         // Seeds differ between runs, filters and box counts.
         let s = |n, f, r| track_seed(0, n, f, r);
-        assert_ne!(s(1, BoxFilter::Pf, 0), s(1, BoxFilter::Pf, 1));
-        assert_ne!(s(1, BoxFilter::Pf, 0), s(1, BoxFilter::Cpf, 0));
-        assert_ne!(s(1, BoxFilter::Pf, 0), s(2, BoxFilter::Pf, 0));
+        assert_ne!(s(1, FilterSpec::Pf, 0), s(1, FilterSpec::Pf, 1));
+        assert_ne!(s(1, FilterSpec::Pf, 0), s(1, FilterSpec::Cpf, 0));
+        assert_ne!(s(1, FilterSpec::Pf, 0), s(2, FilterSpec::Pf, 0));
         assert_ne!(sequence_seed(0, 1), sequence_seed(0, 2));
     }
 
@@ -1343,7 +1300,7 @@ mod tests {
         std::fs::remove_file(
             dir.path()
                 .join("cells")
-                .join(cell_file_name(2, BoxFilter::Cpf, 0)),
+                .join(cell_file_name(2, FilterSpec::Cpf, 0)),
         )
         .unwrap();
         let c = run(&cfg, dir.path(), false, &hidden).unwrap();
@@ -1399,7 +1356,7 @@ mod tests {
                 total: 6,
                 first,
                 ..
-            }) => assert_eq!(first, cell_file_name(1, BoxFilter::Cpf, 0)),
+            }) => assert_eq!(first, cell_file_name(1, FilterSpec::Cpf, 0)),
             r => panic!("expected 5 of 6 missing, got {r:?}"),
         }
         // A half-written sequence left by an older, in-place writer is

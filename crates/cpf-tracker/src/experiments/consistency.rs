@@ -3,7 +3,7 @@
 //! mean estimate over all runs ("consistency").
 //!
 //! Every sequence directory is tracked `runs` times by every filter (the
-//! filters of [`BoxFilter`], at the same budget of likelihood evaluations per
+//! filters of [`FilterSpec`], at the same budget of likelihood evaluations per
 //! frame as in [`crate::experiments::boxes`]), each run with its own seed
 //! ([`consistency_seed`]: the experiment seed, the sequence's index in the
 //! list, the filter and the run). Ground truth is never used: a sequence's
@@ -70,11 +70,12 @@ use serde::{Deserialize, Serialize};
 use cpf::{BlockOrder, Criterion, Scheme};
 
 use crate::csv_io::{self, display, fixed};
-use crate::experiments::boxes::{BoxFilter, filter_lines};
+use crate::experiments::boxes::{DEFAULT_FILTERS, filter_lines};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
 use crate::experiments::store::{self, Record, Store, StoreError};
 use crate::plot::{self, PlotError, TransRotText};
 use sequence::{Sequence, SequenceDef, SequenceError};
+use tracker::filter_spec::FilterSpec;
 use tracker::metrics::{rotation_error, symmetry_rotations};
 use tracker::track::{TrackConfig, TrackError, blocks_and_particles, track_sequence};
 
@@ -188,7 +189,7 @@ pub struct ConsistencyConfig {
     /// Tracking runs per (sequence, filter), each with its own seed.
     pub runs: usize,
     /// The filters compared, in output order.
-    pub filters: Vec<BoxFilter>,
+    pub filters: Vec<FilterSpec>,
     /// Likelihood evaluations per frame, shared equally by every filter.
     pub evals: usize,
     /// Keep every k-th pixel of the observation.
@@ -212,7 +213,7 @@ impl Default for ConsistencyConfig {
         ConsistencyConfig {
             sequences: Vec::new(),
             runs: 5,
-            filters: BoxFilter::DEFAULT.to_vec(),
+            filters: DEFAULT_FILTERS.to_vec(),
             evals: 2000,
             downsample: 8,
             seed: 0,
@@ -260,7 +261,7 @@ impl ConsistencyConfig {
     }
 
     /// The tracker configuration of one run of sequence number `index`.
-    pub fn track_config(&self, filter: BoxFilter, index: usize, run: usize) -> TrackConfig {
+    pub fn track_config(&self, filter: FilterSpec, index: usize, run: usize) -> TrackConfig {
         let (kind, blocks) = filter.kinds();
         TrackConfig {
             filter: kind,
@@ -284,13 +285,13 @@ impl ConsistencyConfig {
 
 /// The tracking seed of run `run` of `filter` on sequence number `index`
 /// (0-based position in [`ConsistencyConfig::sequences`]).
-pub fn consistency_seed(seed: u64, index: usize, filter: BoxFilter, run: usize) -> u64 {
+pub fn consistency_seed(seed: u64, index: usize, filter: FilterSpec, run: usize) -> u64 {
     let h = cpf::rng::hash2(cpf::rng::hash2(seed, 0x00C0_5157), index as u64);
     cpf::rng::hash2(cpf::rng::hash2(h, filter.seed_word()), run as u64)
 }
 
 /// The file name of a run under `DIR/runs/`.
-pub fn run_file_name(index: usize, filter: BoxFilter, run: usize) -> String {
+pub fn run_file_name(index: usize, filter: FilterSpec, run: usize) -> String {
     format!("{index}-{}-{run}.csv", filter.name())
 }
 
@@ -509,7 +510,7 @@ pub struct DeviationRow {
     pub sequence: String,
     /// The filter.
     #[serde(serialize_with = "crate::experiments::boxes::filter_name")]
-    pub filter: BoxFilter,
+    pub filter: FilterSpec,
     /// Run index (0-based).
     pub run: usize,
     /// Translation RMSE against the reference over every frame and box, mm.
@@ -826,7 +827,7 @@ pub fn run(
         let names: Vec<&str> = seq.objects().iter().map(|o| o.name.as_str()).collect();
         let shapes: Vec<Shape> = seq.objects().iter().map(|o| o.shape).collect();
         let frames = seq.frame_count();
-        let mut trajectories: Vec<(BoxFilter, usize, Trajectory)> = Vec::new();
+        let mut trajectories: Vec<(FilterSpec, usize, Trajectory)> = Vec::new();
         for &f in &cfg.filters {
             for r in 0..cfg.runs {
                 let path = runs_dir.join(run_file_name(i, f, r));
@@ -896,7 +897,7 @@ pub struct Aggregate {
     /// Index of the sequence in the input list.
     pub index: usize,
     /// The filter.
-    pub filter: BoxFilter,
+    pub filter: FilterSpec,
     /// Translation deviation over runs, mm.
     pub trans_mm: ErrorStats,
     /// Rotation deviation over runs, degrees.
@@ -1224,19 +1225,19 @@ mod tests {
         assert_eq!(field(with(&|c| c.sequences.push("a".into()))), "sequences");
         assert_eq!(field(with(&|c| c.runs = 0)), "runs");
         assert_eq!(field(with(&|c| c.filters.clear())), "filters");
-        assert_eq!(field(with(&|c| c.filters.push(BoxFilter::Pf))), "filters");
+        assert_eq!(field(with(&|c| c.filters.push(FilterSpec::Pf))), "filters");
         assert_eq!(field(with(&|c| c.evals = 0)), "evals");
         assert_eq!(field(with(&|c| c.downsample = 0)), "downsample");
         let s = |i, f, r| consistency_seed(0, i, f, r);
-        assert_ne!(s(0, BoxFilter::Pf, 0), s(0, BoxFilter::Pf, 1));
-        assert_ne!(s(0, BoxFilter::Pf, 0), s(0, BoxFilter::Cpf, 0));
-        assert_ne!(s(0, BoxFilter::Pf, 0), s(1, BoxFilter::Pf, 0));
+        assert_ne!(s(0, FilterSpec::Pf, 0), s(0, FilterSpec::Pf, 1));
+        assert_ne!(s(0, FilterSpec::Pf, 0), s(0, FilterSpec::Cpf, 0));
+        assert_ne!(s(0, FilterSpec::Pf, 0), s(1, FilterSpec::Pf, 0));
         assert_ne!(
-            s(0, BoxFilter::Pf, 0),
-            consistency_seed(1, 0, BoxFilter::Pf, 0)
+            s(0, FilterSpec::Pf, 0),
+            consistency_seed(1, 0, FilterSpec::Pf, 0)
         );
         assert_eq!(
-            run_file_name(2, BoxFilter::CpfObject, 3),
+            run_file_name(2, FilterSpec::CpfObject, 3),
             "2-cpf-object-3.csv"
         );
     }
@@ -1266,7 +1267,7 @@ mod tests {
         let cfg = ConsistencyConfig {
             sequences: vec![seq_dir.clone()],
             runs: 2,
-            filters: vec![BoxFilter::Pf, BoxFilter::CpfObject],
+            filters: vec![FilterSpec::Pf, FilterSpec::CpfObject],
             evals: 60,
             downsample: 16,
             seed: 1,
@@ -1282,7 +1283,7 @@ mod tests {
         let b = run(&cfg, &out, false, &hidden).unwrap();
         assert_eq!((b.tracked, b.reused), (0, 4));
         assert_eq!(a.rows, b.rows);
-        std::fs::remove_file(out.join(RUNS_DIR).join(run_file_name(0, BoxFilter::Pf, 1))).unwrap();
+        std::fs::remove_file(out.join(RUNS_DIR).join(run_file_name(0, FilterSpec::Pf, 1))).unwrap();
         let c = run(&cfg, &out, false, &hidden).unwrap();
         assert_eq!((c.tracked, c.reused), (1, 3));
         assert_eq!(a.rows, c.rows);

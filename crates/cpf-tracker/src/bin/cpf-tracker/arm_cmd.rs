@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use cpf_tracker::experiments::arm::{ArmConfig, ArmFilter, OUTPUT_FILES, run_arm};
+use cpf_tracker::experiments::arm::{ArmConfig, OUTPUT_FILES, arm_filter, run_arm};
 
 /// Flags of `experiment arm`. The defaults (3 runs × 3 filters, 60 frames)
 /// take a few minutes on 2 cores; `--paper` runs 10 runs of 300 frames.
@@ -68,7 +68,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .filters
         .iter()
         .map(|s| {
-            ArmFilter::parse(s.trim()).ok_or_else(|| {
+            arm_filter(s.trim()).ok_or_else(|| {
                 anyhow::anyhow!("--filters: unknown filter {s:?} (pf, cpf, cpf-limb)")
             })
         })

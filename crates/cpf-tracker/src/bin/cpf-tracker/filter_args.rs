@@ -146,18 +146,15 @@ where
 
 /// Parses `--filters` (a comma-separated list of the box experiments'
 /// filter names); one error line naming the flag.
-pub fn parse_filters(
-    items: &[String],
-) -> anyhow::Result<Vec<cpf_tracker::experiments::boxes::BoxFilter>> {
-    use cpf_tracker::experiments::boxes::BoxFilter;
+pub fn parse_filters(items: &[String]) -> anyhow::Result<Vec<tracker::filter_spec::FilterSpec>> {
+    use cpf_tracker::experiments::boxes::{BOX_FILTERS, box_filter};
     crate::common::parse_list::<String>("filters", items)?
         .iter()
         .map(|name| {
-            BoxFilter::from_name(name).ok_or_else(|| {
-                let names: Vec<&str> = BoxFilter::ALL.iter().map(|f| f.name()).collect();
+            box_filter(name).ok_or_else(|| {
                 anyhow::anyhow!(
                     "--filters: unknown filter {name:?} (expected one of {})",
-                    names.join(", ")
+                    tracker::filter_spec::FilterSpec::names(&BOX_FILTERS)
                 )
             })
         })
