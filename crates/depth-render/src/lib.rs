@@ -63,7 +63,7 @@ pub use gpu::WgpuRenderer;
 pub use pose::{PoseMatrix, RenderPose};
 pub use raster::{PreparedBox, Rasterizer, Z_NEAR, footprint};
 pub use rect::PixelRect;
-pub use scene::{PoseDef, Scene, SceneDef, SceneObjectDef, Shape};
+pub use scene::{QuaternionPoseDef, Scene, SceneDef, SceneObjectDef, Shape};
 
 /// The depth value meaning "no surface" in in-memory depth images
 /// (`f32::INFINITY`). On disk (16-bit PNG) "no surface" is 0.

@@ -4,7 +4,10 @@
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
 /// A rigid camera-from-object transform as a rotation matrix and a
-/// translation, in f64.
+/// translation, in f64: nalgebra's `IsometryMatrix3` laid out as the plain
+/// `Matrix3` and `Vector3` the rasteriser's per-pixel loops and the GPU
+/// upload read directly (a quaternion isometry is converted once per object
+/// and call, not per pixel).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PoseMatrix {
     /// Rotation (columns are the object's axes in the camera frame).

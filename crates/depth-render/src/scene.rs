@@ -64,16 +64,19 @@ impl Shape {
     }
 }
 
-/// A pose as written in files: `(translation: (x, y, z), rotation: (x, y, z, w))`.
+/// A pose as written in scene and sequence files, with its rotation as a
+/// unit quaternion: `(translation: (x, y, z), rotation: (x, y, z, w))`.
+/// (Robot files write poses as translation and roll-pitch-yaw instead:
+/// `robot::RpyPoseDef`.)
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct PoseDef {
+pub struct QuaternionPoseDef {
     /// Translation in metres.
     pub translation: [f64; 3],
     /// Unit quaternion (x, y, z, w).
     pub rotation: [f64; 4],
 }
 
-impl PoseDef {
+impl QuaternionPoseDef {
     /// Converts to an isometry, validating finiteness and the quaternion norm
     /// (see the module docs); `field` names the pose in errors.
     pub fn to_isometry(&self, field: &str) -> Result<Isometry3<f64>, RenderError> {
@@ -106,7 +109,7 @@ impl PoseDef {
     pub fn from_isometry(iso: &Isometry3<f64>) -> Self {
         let t = iso.translation.vector;
         let q = iso.rotation.quaternion();
-        PoseDef {
+        QuaternionPoseDef {
             translation: [t.x, t.y, t.z],
             rotation: [q.i, q.j, q.k, q.w],
         }
@@ -119,7 +122,7 @@ pub struct SceneObjectDef {
     /// Its shape.
     pub shape: Shape,
     /// Camera-from-object pose.
-    pub pose: PoseDef,
+    pub pose: QuaternionPoseDef,
 }
 
 /// A scene file as written on disk.
@@ -192,7 +195,7 @@ impl Scene {
                 .zip(&self.poses)
                 .map(|(s, p)| SceneObjectDef {
                     shape: *s,
-                    pose: PoseDef::from_isometry(p),
+                    pose: QuaternionPoseDef::from_isometry(p),
                 })
                 .collect(),
         }

@@ -8,7 +8,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Problem, RobotError};
-use crate::pose::{PoseDef, check_finite};
+use crate::pose::{RpyPoseDef, check_finite};
 
 /// A robot: a tree of rigid links joined by joints, posed in the camera
 /// frame by `root_pose`. The file form of `robot.ron`; see the crate README
@@ -21,7 +21,7 @@ pub struct RobotDescription {
     /// Camera-from-root: the root link's frame in the camera frame (OpenCV
     /// camera: x right, y down, z forward, metres). Defaults to the identity.
     #[serde(default)]
-    pub root_pose: PoseDef,
+    pub root_pose: RpyPoseDef,
     /// The links, in any order (a parent-before-child, depth-first order
     /// keeps the file's numbering in [`KinematicTree`](crate::KinematicTree)).
     pub links: Vec<Link>,
@@ -56,7 +56,7 @@ pub struct BoxDef {
     /// Link-from-box: where the box centre sits in the link frame, and how
     /// it is turned. Defaults to the identity.
     #[serde(default)]
-    pub offset: PoseDef,
+    pub offset: RpyPoseDef,
 }
 
 /// A joint: moves `child` relative to `parent`.
@@ -76,7 +76,7 @@ pub struct Joint {
     pub child: String,
     /// Parent-from-joint frame at zero motion. Defaults to the identity.
     #[serde(default)]
-    pub origin: PoseDef,
+    pub origin: RpyPoseDef,
     /// How the joint moves.
     pub kind: JointKind,
     /// Initial values, one per coordinate (empty: each coordinate 0, or the

@@ -14,7 +14,7 @@
 //!   the renderer, and named points (end effectors) in the camera frame.
 //!
 //! Conventions: poses are parent-from-child (`p_parent = R · p_child + t`),
-//! rotations in files are URDF fixed-axis roll-pitch-yaw ([`PoseDef`]), the
+//! rotations in files are URDF fixed-axis roll-pitch-yaw ([`RpyPoseDef`]), the
 //! camera frame is the workspace's (x right, y down, z forward, metres),
 //! angles in radians.
 //!
@@ -54,5 +54,5 @@ pub use description::{
     BoxDef, Joint, JointGroup, JointKind, Link, MIN_AXIS_NORM, NamedPoint, RobotDescription,
 };
 pub use error::{KinematicsError, Problem, RobotError};
-pub use pose::PoseDef;
+pub use pose::RpyPoseDef;
 pub use tree::{KinematicTree, LinkBox, Motion, TreeGroup, TreeJoint, TreeLink, TreePoint};

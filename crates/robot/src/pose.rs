@@ -5,7 +5,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Problem, RobotError};
 
-/// A rigid transform as written in files: `(xyz: (x, y, z), rpy: (r, p, y))`.
+/// A rigid transform as written in robot files, with its rotation as URDF
+/// roll-pitch-yaw: `(xyz: (x, y, z), rpy: (r, p, y))`. (Scene and sequence
+/// files write quaternions instead: `depth_render::QuaternionPoseDef`.)
 ///
 /// `xyz` is in metres, `rpy` in radians, both default to zero (so `()` is the
 /// identity). The rotation follows URDF: **fixed-axis roll, pitch, yaw** —
@@ -16,7 +18,7 @@ use crate::error::{Problem, RobotError};
 /// `p_parent = R · p_child + xyz`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct PoseDef {
+pub struct RpyPoseDef {
     /// Translation (metres).
     #[serde(default)]
     pub xyz: [f64; 3],
@@ -25,20 +27,20 @@ pub struct PoseDef {
     pub rpy: [f64; 3],
 }
 
-impl PoseDef {
+impl RpyPoseDef {
     /// The identity.
-    pub const IDENTITY: PoseDef = PoseDef {
+    pub const IDENTITY: RpyPoseDef = RpyPoseDef {
         xyz: [0.0; 3],
         rpy: [0.0; 3],
     };
 
     /// A pose from a translation and roll-pitch-yaw.
     pub fn new(xyz: [f64; 3], rpy: [f64; 3]) -> Self {
-        PoseDef { xyz, rpy }
+        RpyPoseDef { xyz, rpy }
     }
 
     /// The transform as an isometry (parent-from-child). Does not validate:
-    /// use [`PoseDef::check`] first for file input.
+    /// use [`RpyPoseDef::check`] first for file input.
     pub fn to_isometry(&self) -> Isometry3<f64> {
         let [x, y, z] = self.xyz;
         let [r, p, yaw] = self.rpy;
@@ -54,7 +56,7 @@ impl PoseDef {
     pub fn from_isometry(iso: &Isometry3<f64>) -> Self {
         let t = iso.translation.vector;
         let (r, p, y) = iso.rotation.euler_angles();
-        PoseDef {
+        RpyPoseDef {
             xyz: [t.x, t.y, t.z],
             rpy: [r, p, y],
         }
@@ -83,7 +85,7 @@ mod tests {
     #[test]
     fn rpy_is_fixed_axis_roll_then_pitch_then_yaw() {
         let (r, p, y) = (0.3, -0.7, 1.9);
-        let pose = PoseDef::new([0.1, 0.2, 0.3], [r, p, y]).to_isometry();
+        let pose = RpyPoseDef::new([0.1, 0.2, 0.3], [r, p, y]).to_isometry();
         let rx = Rotation3::from_axis_angle(&Vector3::x_axis(), r);
         let ry = Rotation3::from_axis_angle(&Vector3::y_axis(), p);
         let rz = Rotation3::from_axis_angle(&Vector3::z_axis(), y);
@@ -92,7 +94,7 @@ mod tests {
         let got = pose * q;
         let want = expected * q + Vector3::new(0.1, 0.2, 0.3);
         assert!((got - want).norm() < 1e-12, "{got} vs {want}");
-        let back = PoseDef::from_isometry(&pose).to_isometry();
+        let back = RpyPoseDef::from_isometry(&pose).to_isometry();
         assert!((back * q - got).norm() < 1e-12);
     }
 }

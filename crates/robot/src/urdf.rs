@@ -31,7 +31,7 @@ use std::path::Path;
 
 use crate::description::{BoxDef, Joint, JointKind, Link, RobotDescription, read_text};
 use crate::error::{Problem, RobotError};
-use crate::pose::PoseDef;
+use crate::pose::RpyPoseDef;
 
 impl RobotDescription {
     /// Imports and validates URDF text (see the [module docs](crate::urdf));
@@ -127,7 +127,7 @@ impl RobotDescription {
 
         let desc = RobotDescription {
             name: robot.name,
-            root_pose: PoseDef::IDENTITY,
+            root_pose: RpyPoseDef::IDENTITY,
             links,
             joints,
             groups: Vec::new(),
@@ -202,8 +202,8 @@ impl RobotDescription {
     }
 }
 
-fn pose_def(pose: &urdf_rs::Pose) -> PoseDef {
-    PoseDef {
+fn pose_def(pose: &urdf_rs::Pose) -> RpyPoseDef {
+    RpyPoseDef {
         xyz: pose.xyz.0,
         rpy: pose.rpy.0,
     }
@@ -213,7 +213,7 @@ fn triple(v: &[f64; 3]) -> String {
     format!("{} {} {}", v[0], v[1], v[2])
 }
 
-fn origin(p: &PoseDef) -> String {
+fn origin(p: &RpyPoseDef) -> String {
     format!(
         "<origin xyz=\"{}\" rpy=\"{}\"/>",
         triple(&p.xyz),

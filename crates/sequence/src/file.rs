@@ -1,6 +1,6 @@
 //! The file form of a sequence: what `sequence.ron` holds, field for field.
 
-use depth_render::{Camera, PoseDef, Shape};
+use depth_render::{Camera, QuaternionPoseDef, Shape};
 use serde::{Deserialize, Serialize};
 
 /// One tracked object: a name (unique within the sequence) and its shape.
@@ -36,10 +36,10 @@ pub struct SequenceDef {
     pub frames: Vec<FrameDef>,
     /// Camera-from-object pose of every object at the first frame, in
     /// `objects` order.
-    pub initial_poses: Vec<PoseDef>,
+    pub initial_poses: Vec<QuaternionPoseDef>,
     /// Optional ground truth: one row per frame, one pose per object.
     #[serde(default)]
-    pub ground_truth: Option<Vec<Vec<PoseDef>>>,
+    pub ground_truth: Option<Vec<Vec<QuaternionPoseDef>>>,
     /// The tracked robots (articulated objects). Absent in box-only files,
     /// and not written when empty, so those stay byte-for-byte as before.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -66,7 +66,7 @@ pub struct RobotDef {
     /// Camera-from-root pose of the robot, overriding the description's
     /// `root_pose` (URDF files have none). Absent: the description's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub root_pose: Option<PoseDef>,
+    pub root_pose: Option<QuaternionPoseDef>,
     /// Joint vector at the first frame: one value per joint coordinate, in
     /// the robot's coordinate order, each within its limits.
     pub initial_joints: Vec<f64>,

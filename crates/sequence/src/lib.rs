@@ -97,7 +97,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 use depth_render::png::{depth_to_u16, read_u16_png, u16_to_depth, write_u16_png};
-use depth_render::{Camera, PoseDef, RenderError};
+use depth_render::{Camera, QuaternionPoseDef, RenderError};
 use nalgebra::Isometry3;
 
 pub use error::SequenceError;
@@ -365,7 +365,7 @@ fn robots_from_defs(
 
 /// Converts file poses to isometries; `field` is the list's name in errors.
 fn poses_from_defs(
-    defs: &[PoseDef],
+    defs: &[QuaternionPoseDef],
     field: &str,
     path: &str,
 ) -> Result<Vec<Isometry3<f64>>, SequenceError> {
@@ -379,14 +379,14 @@ fn poses_from_defs(
 }
 
 /// Checks that in-memory poses are finite (file poses are checked by
-/// [`PoseDef::to_isometry`]).
+/// [`QuaternionPoseDef::to_isometry`]).
 fn check_finite_poses(
     poses: &[Isometry3<f64>],
     field: &str,
     path: &str,
 ) -> Result<(), SequenceError> {
     for (i, p) in poses.iter().enumerate() {
-        PoseDef::from_isometry(p)
+        QuaternionPoseDef::from_isometry(p)
             .to_isometry(&format!("{field}[{i}]"))
             .map_err(|e| from_render(path, e))?;
     }
@@ -703,11 +703,11 @@ fn meta_to_def(meta: &SequenceMeta) -> SequenceDef {
         initial_poses: meta
             .initial_poses
             .iter()
-            .map(PoseDef::from_isometry)
+            .map(QuaternionPoseDef::from_isometry)
             .collect(),
         ground_truth: meta.ground_truth.as_ref().map(|gt| {
             gt.iter()
-                .map(|row| row.iter().map(PoseDef::from_isometry).collect())
+                .map(|row| row.iter().map(QuaternionPoseDef::from_isometry).collect())
                 .collect()
         }),
         robots: meta
@@ -716,7 +716,7 @@ fn meta_to_def(meta: &SequenceMeta) -> SequenceDef {
             .map(|r| RobotDef {
                 name: r.name().to_string(),
                 description: r.description_file().to_string(),
-                root_pose: r.root_pose_override().map(PoseDef::from_isometry),
+                root_pose: r.root_pose_override().map(QuaternionPoseDef::from_isometry),
                 initial_joints: r.initial_joints().to_vec(),
             })
             .collect(),

@@ -68,7 +68,7 @@ fn export_then_import_round_trips() {
         );
     }
     // URDF has no camera: the root pose comes back as the identity.
-    assert_eq!(back.root_pose, robot::PoseDef::IDENTITY);
+    assert_eq!(back.root_pose, robot::RpyPoseDef::IDENTITY);
     back.root_pose = desc.root_pose;
     let back_tree = KinematicTree::new(&back).unwrap();
     assert_eq!(back_tree.dof(), tree.dof());

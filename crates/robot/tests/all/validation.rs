@@ -3,8 +3,8 @@
 use std::path::Path;
 
 use robot::{
-    BoxDef, Joint, JointGroup, JointKind, KinematicTree, Link, NamedPoint, PoseDef, Problem,
-    RobotDescription, RobotError,
+    BoxDef, Joint, JointGroup, JointKind, KinematicTree, Link, NamedPoint, Problem,
+    RobotDescription, RobotError, RpyPoseDef,
 };
 
 use crate::asset;
@@ -14,7 +14,7 @@ fn link(name: &str) -> Link {
         name: name.into(),
         boxes: vec![BoxDef {
             size: [0.1, 0.1, 0.3],
-            offset: PoseDef::new([0.0, 0.0, 0.15], [0.0; 3]),
+            offset: RpyPoseDef::new([0.0, 0.0, 0.15], [0.0; 3]),
         }],
     }
 }
@@ -24,7 +24,7 @@ fn revolute(name: &str, parent: &str, child: &str) -> Joint {
         name: name.into(),
         parent: parent.into(),
         child: child.into(),
-        origin: PoseDef::new([0.0, 0.0, 0.3], [0.0; 3]),
+        origin: RpyPoseDef::new([0.0, 0.0, 0.3], [0.0; 3]),
         kind: JointKind::Revolute {
             axis: [0.0, 1.0, 0.0],
             lower: -1.0,
@@ -38,7 +38,7 @@ fn revolute(name: &str, parent: &str, child: &str) -> Joint {
 fn valid() -> RobotDescription {
     RobotDescription {
         name: "chain".into(),
-        root_pose: PoseDef::new([0.0, 0.0, 1.5], [0.0; 3]),
+        root_pose: RpyPoseDef::new([0.0, 0.0, 1.5], [0.0; 3]),
         links: vec![link("base"), link("a"), link("b"), link("c")],
         joints: vec![
             revolute("j1", "base", "a"),
