@@ -1,12 +1,16 @@
-//! Pose maths for the tracker: applying 6-vector deltas to rigid poses and
-//! averaging weighted sets of poses with correct rotation averaging.
+//! Pose maths for the tracker: applying 6-vector deltas to rigid poses, and
+//! every average of poses in the workspace — the weighted mean of a
+//! particle set ([`weighted_mean_pose`]) and the symmetry-aware mean of
+//! estimates of one box ([`symmetric_mean_pose`]).
 //!
 //! A pose is camera-from-object, `Isometry3<f64>`. A *delta* is a 6-vector
 //! `(dx, dy, dz, rx, ry, rz)`: a translation of the object's centre in the
 //! camera frame and a rotation vector (axis · angle, radians, camera-frame
 //! axes) applied about the object's centre.
 
-use nalgebra::{Isometry3, Matrix4, Translation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{
+    Isometry3, Matrix4, Quaternion, Translation3, UnitQuaternion, Vector3, Vector4, Vector6,
+};
 
 /// Applies `delta` to `pose`: the centre moves by `delta[0..3]` and the
 /// orientation turns by the rotation vector `delta[3..6]` about the centre
@@ -82,6 +86,91 @@ pub fn weighted_mean_pose(poses: &[Isometry3<f64>], weights: &[f64]) -> Option<I
         Translation3::from(t),
         UnitQuaternion::from_quaternion(q),
     ))
+}
+
+/// The most rounds of [`symmetric_mean_rotation`].
+pub const MEAN_ITERATIONS: usize = 20;
+
+/// The rotation among `r·s` (`s` in `symmetries`) closest to `target`,
+/// with its quaternion in `target`'s hemisphere; and the index of `s`.
+fn closest_equivalent(
+    r: &UnitQuaternion<f64>,
+    target: &UnitQuaternion<f64>,
+    symmetries: &[UnitQuaternion<f64>],
+) -> (usize, Vector4<f64>) {
+    let mut best = (0, f64::INFINITY, *r);
+    for (k, s) in symmetries.iter().enumerate() {
+        let q = r * s;
+        let a = target.angle_to(&q);
+        if a < best.1 {
+            best = (k, a, q);
+        }
+    }
+    let mut c = best.2.quaternion().coords;
+    if c.dot(&target.quaternion().coords) < 0.0 {
+        c = -c;
+    }
+    (best.0, c)
+}
+
+/// The symmetry-aware mean of `rotations`: each
+/// rotation is mapped to its equivalent under `symmetries` (from
+/// [`crate::metrics::symmetry_rotations`]; just the identity for none) closest to the
+/// current mean, sign-aligned, averaged and normalised, starting from the
+/// first rotation and repeating until the chosen equivalents no longer
+/// change (at most [`MEAN_ITERATIONS`] rounds). `None` when `rotations` is
+/// empty or the aligned quaternions cancel out.
+pub fn symmetric_mean_rotation(
+    rotations: &[UnitQuaternion<f64>],
+    symmetries: &[UnitQuaternion<f64>],
+) -> Option<UnitQuaternion<f64>> {
+    let identity = [UnitQuaternion::identity()];
+    let symmetries = if symmetries.is_empty() {
+        &identity[..]
+    } else {
+        symmetries
+    };
+    let mut mean = *rotations.first()?;
+    let mut picks: Vec<usize> = Vec::new();
+    for _ in 0..MEAN_ITERATIONS {
+        let mut sum = Vector4::zeros();
+        let mut now = Vec::with_capacity(rotations.len());
+        for r in rotations {
+            let (k, c) = closest_equivalent(r, &mean, symmetries);
+            sum += c;
+            now.push(k);
+        }
+        mean = UnitQuaternion::try_new(Quaternion::from(sum), 1e-12)?;
+        if now == picks {
+            break;
+        }
+        picks = now;
+    }
+    let finite = mean.quaternion().coords.iter().all(|v| v.is_finite());
+    finite.then_some(mean)
+}
+
+/// The mean pose of `poses` with the symmetries of their shape: the
+/// arithmetic mean of the translations and the [`symmetric_mean_rotation`]
+/// of the rotations. `None` when there are no
+/// poses or they cannot be averaged.
+pub fn symmetric_mean_pose(
+    poses: &[Isometry3<f64>],
+    symmetries: &[UnitQuaternion<f64>],
+) -> Option<Isometry3<f64>> {
+    if poses.is_empty() {
+        return None;
+    }
+    let t = poses
+        .iter()
+        .fold(Vector3::zeros(), |acc, p| acc + p.translation.vector)
+        / poses.len() as f64;
+    if !t.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let rotations: Vec<UnitQuaternion<f64>> = poses.iter().map(|p| p.rotation).collect();
+    let r = symmetric_mean_rotation(&rotations, symmetries)?;
+    Some(Isometry3::from_parts(Translation3::from(t), r))
 }
 
 #[cfg(test)]
@@ -181,5 +270,76 @@ mod tests {
         assert!(weighted_mean_pose(&[p], &[f64::NAN]).is_none());
         assert!(weighted_mean_pose(&[p, p], &[1.0]).is_none());
         assert!(weighted_mean_pose(&[p, p], &[-1.0, 2.0]).is_none());
+    }
+
+    mod symmetric {
+        use super::super::*;
+        use crate::metrics::{rotation_error, symmetry_rotations};
+        use depth_render::Shape;
+        use std::f64::consts::PI;
+
+        fn boxed(a: f64, b: f64, c: f64) -> Shape {
+            Shape::Box { size: [a, b, c] }
+        }
+
+        fn rot(v: [f64; 3]) -> UnitQuaternion<f64> {
+            UnitQuaternion::from_scaled_axis(Vector3::from(v))
+        }
+
+        fn pose(t: [f64; 3], r: [f64; 3]) -> Isometry3<f64> {
+            Isometry3::from_parts(Translation3::new(t[0], t[1], t[2]), rot(r))
+        }
+
+        #[test]
+        fn symmetric_mean_undoes_box_symmetries() {
+            let shape = boxed(0.1, 0.2, 0.3);
+            let sym = symmetry_rotations(&shape);
+            let base = rot([0.3, -0.2, 0.9]);
+            let flip_y = rot([0.0, PI, 0.0]);
+            let flip_z = rot([0.0, 0.0, PI]);
+            // Rotations ±0.1 rad about x from `base`, reported in different
+            // symmetric forms: the mean is `base` (up to a symmetry).
+            let a = base * rot([0.1, 0.0, 0.0]);
+            let b = base * rot([-0.1, 0.0, 0.0]);
+            let rots = [a, b * flip_y, a * flip_z, b];
+            let m = symmetric_mean_rotation(&rots, &sym).unwrap();
+            assert!(rotation_error(&m, &base, &sym) < 1e-9, "{m:?}");
+            // Without symmetries, the flipped ones pull the mean far away.
+            let plain = symmetric_mean_rotation(&rots, &[]).unwrap();
+            assert!(rotation_error(&plain, &base, &sym) > 0.05);
+            // Starting from a flipped first run changes nothing.
+            let rots2 = [b * flip_y, a, b, a * flip_z];
+            let m2 = symmetric_mean_rotation(&rots2, &sym).unwrap();
+            assert!(rotation_error(&m2, &base, &sym) < 1e-9);
+            // q and -q are the same rotation.
+            let neg = UnitQuaternion::new_unchecked(-a.into_inner());
+            let m3 = symmetric_mean_rotation(&[a, neg, b], &[]).unwrap();
+            let want = symmetric_mean_rotation(&[a, a, b], &[]).unwrap();
+            assert!(m3.angle_to(&want) < 1e-12);
+            // A cube: 90° turns are symmetries too.
+            let cube = symmetry_rotations(&boxed(0.2, 0.2, 0.2));
+            let quarter = rot([PI / 2.0, 0.0, 0.0]);
+            let m4 = symmetric_mean_rotation(&[a, b * quarter], &cube).unwrap();
+            assert!(rotation_error(&m4, &base, &cube) < 1e-9);
+            assert!(symmetric_mean_rotation(&[], &sym).is_none());
+        }
+
+        #[test]
+        fn mean_pose_averages_translations() {
+            let sym = symmetry_rotations(&boxed(0.1, 0.2, 0.3));
+            let m = symmetric_mean_pose(
+                &[
+                    pose([0.0, 0.0, 1.0], [0.0; 3]),
+                    pose([0.2, 0.4, 1.2], [0.0, PI, 0.0]),
+                ],
+                &sym,
+            )
+            .unwrap();
+            assert!((m.translation.vector - Vector3::new(0.1, 0.2, 1.1)).norm() < 1e-12);
+            assert!(rotation_error(&m.rotation, &UnitQuaternion::identity(), &sym) < 1e-9);
+            assert!(symmetric_mean_pose(&[], &sym).is_none());
+            let nan = pose([f64::NAN, 0.0, 1.0], [0.0; 3]);
+            assert!(symmetric_mean_pose(&[nan], &sym).is_none());
+        }
     }
 }

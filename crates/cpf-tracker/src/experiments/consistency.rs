@@ -17,7 +17,7 @@
 //! run of every filter ([`reference()`]):
 //!
 //! - translation: the arithmetic mean of the runs' box centres;
-//! - rotation ([`symmetric_mean_rotation`]): a box looks the same after any
+//! - rotation ([`tracker::pose::symmetric_mean_rotation`]): a box looks the same after any
 //!   of its symmetry rotations S ([`tracker::metrics::symmetry_rotations`],
 //!   4 for distinct edges, up to 24 for a cube), so two runs can report
 //!   rotations R and R·S that are the same estimate. Starting from the
@@ -26,7 +26,8 @@
 //!   R̄⁻¹·R·S), its quaternion's sign is flipped to lie in R̄'s hemisphere
 //!   (q and −q are the same rotation), the quaternions are averaged and the
 //!   mean normalised to give the new R̄. This repeats until no run changes
-//!   its chosen equivalent (at most [`MEAN_ITERATIONS`] rounds).
+//!   its chosen equivalent (at most
+//!   [`tracker::pose::MEAN_ITERATIONS`] rounds).
 //!
 //! A run's *deviation* ([`deviation`]) is the root-mean-square over every
 //! frame and object of its translation error (mm) and its symmetry-aware
@@ -64,7 +65,7 @@ use std::path::{Path, PathBuf};
 
 use depth_render::Shape;
 use indicatif::ProgressBar;
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3, Vector4};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
 use cpf::{BlockOrder, Criterion, Scheme};
@@ -77,6 +78,7 @@ use crate::plot::{self, PlotError, TransRotText};
 use sequence::{Sequence, SequenceDef, SequenceError};
 use tracker::filter_spec::FilterSpec;
 use tracker::metrics::{rotation_error, symmetry_rotations};
+use tracker::pose::symmetric_mean_pose;
 use tracker::track::{TrackConfig, TrackError, blocks_and_particles, track_sequence};
 
 /// The header of `summary.csv` (the field names of [`DeviationRow`]).
@@ -94,9 +96,6 @@ pub const RUNS_DIR: &str = "runs";
 
 /// The files [`write_outputs`] writes, relative to the output directory.
 pub const OUTPUT_FILES: [&str; 3] = ["summary.csv", "summary.md", "deviation.png"];
-
-/// The most rounds of [`symmetric_mean_rotation`].
-pub const MEAN_ITERATIONS: usize = 20;
 
 /// A quaternion read back from a run file may be off unit length by at most
 /// this much (it is then normalised).
@@ -374,91 +373,11 @@ pub fn load_sequences(cfg: &ConsistencyConfig) -> Result<Vec<Sequence>, Consiste
     Ok(out)
 }
 
-/// The rotation among `r·s` (`s` in `symmetries`) closest to `target`,
-/// with its quaternion in `target`'s hemisphere; and the index of `s`.
-fn closest_equivalent(
-    r: &UnitQuaternion<f64>,
-    target: &UnitQuaternion<f64>,
-    symmetries: &[UnitQuaternion<f64>],
-) -> (usize, Vector4<f64>) {
-    let mut best = (0, f64::INFINITY, *r);
-    for (k, s) in symmetries.iter().enumerate() {
-        let q = r * s;
-        let a = target.angle_to(&q);
-        if a < best.1 {
-            best = (k, a, q);
-        }
-    }
-    let mut c = best.2.quaternion().coords;
-    if c.dot(&target.quaternion().coords) < 0.0 {
-        c = -c;
-    }
-    (best.0, c)
-}
-
-/// The symmetry-aware mean of `rotations` (see the module docs): each
-/// rotation is mapped to its equivalent under `symmetries` (from
-/// [`symmetry_rotations`]; just the identity for none) closest to the
-/// current mean, sign-aligned, averaged and normalised, starting from the
-/// first rotation and repeating until the chosen equivalents no longer
-/// change (at most [`MEAN_ITERATIONS`] rounds). `None` when `rotations` is
-/// empty or the aligned quaternions cancel out.
-pub fn symmetric_mean_rotation(
-    rotations: &[UnitQuaternion<f64>],
-    symmetries: &[UnitQuaternion<f64>],
-) -> Option<UnitQuaternion<f64>> {
-    let identity = [UnitQuaternion::identity()];
-    let symmetries = if symmetries.is_empty() {
-        &identity[..]
-    } else {
-        symmetries
-    };
-    let mut mean = *rotations.first()?;
-    let mut picks: Vec<usize> = Vec::new();
-    for _ in 0..MEAN_ITERATIONS {
-        let mut sum = Vector4::zeros();
-        let mut now = Vec::with_capacity(rotations.len());
-        for r in rotations {
-            let (k, c) = closest_equivalent(r, &mean, symmetries);
-            sum += c;
-            now.push(k);
-        }
-        mean = UnitQuaternion::try_new(Quaternion::from(sum), 1e-12)?;
-        if now == picks {
-            break;
-        }
-        picks = now;
-    }
-    let finite = mean.quaternion().coords.iter().all(|v| v.is_finite());
-    finite.then_some(mean)
-}
-
-/// The mean pose of `poses`: arithmetic mean of the translations and
-/// [`symmetric_mean_rotation`] of the rotations. `None` when there are no
-/// poses or they cannot be averaged.
-pub fn mean_pose(
-    poses: &[Isometry3<f64>],
-    symmetries: &[UnitQuaternion<f64>],
-) -> Option<Isometry3<f64>> {
-    if poses.is_empty() {
-        return None;
-    }
-    let t = poses
-        .iter()
-        .fold(Vector3::zeros(), |acc, p| acc + p.translation.vector)
-        / poses.len() as f64;
-    if !t.iter().all(|v| v.is_finite()) {
-        return None;
-    }
-    let rotations: Vec<UnitQuaternion<f64>> = poses.iter().map(|p| p.rotation).collect();
-    let r = symmetric_mean_rotation(&rotations, symmetries)?;
-    Some(Isometry3::from_parts(Translation3::from(t), r))
-}
-
 /// The estimated poses of one run, `[frame][object]`.
 pub type Trajectory = Vec<Vec<Isometry3<f64>>>;
 
-/// The reference of one sequence: per frame and object the [`mean_pose`]
+/// The reference of one sequence: per frame and object the
+/// [`symmetric_mean_pose`]
 /// over `runs` (every run of every filter), with the symmetries of
 /// `shapes`. Every run must have the same frames and objects as the first;
 /// on an error the `(frame, object)` that cannot be averaged is returned.
@@ -475,7 +394,7 @@ pub fn reference(runs: &[&Trajectory], shapes: &[Shape]) -> Result<Trajectory, (
             if poses.len() != runs.len() {
                 return Err((f, j));
             }
-            row.push(mean_pose(&poses, sym).ok_or((f, j))?);
+            row.push(symmetric_mean_pose(&poses, sym).ok_or((f, j))?);
         }
         out.push(row);
     }
@@ -1043,6 +962,7 @@ pub fn write_outputs(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector3;
     use std::f64::consts::PI;
 
     fn boxed(a: f64, b: f64, c: f64) -> Shape {
@@ -1055,58 +975,6 @@ mod tests {
 
     fn pose(t: [f64; 3], r: [f64; 3]) -> Isometry3<f64> {
         Isometry3::from_parts(Translation3::new(t[0], t[1], t[2]), rot(r))
-    }
-
-    #[test]
-    fn symmetric_mean_undoes_box_symmetries() {
-        let shape = boxed(0.1, 0.2, 0.3);
-        let sym = symmetry_rotations(&shape);
-        let base = rot([0.3, -0.2, 0.9]);
-        let flip_y = rot([0.0, PI, 0.0]);
-        let flip_z = rot([0.0, 0.0, PI]);
-        // Rotations ±0.1 rad about x from `base`, reported in different
-        // symmetric forms: the mean is `base` (up to a symmetry).
-        let a = base * rot([0.1, 0.0, 0.0]);
-        let b = base * rot([-0.1, 0.0, 0.0]);
-        let rots = [a, b * flip_y, a * flip_z, b];
-        let m = symmetric_mean_rotation(&rots, &sym).unwrap();
-        assert!(rotation_error(&m, &base, &sym) < 1e-9, "{m:?}");
-        // Without symmetries, the flipped ones pull the mean far away.
-        let plain = symmetric_mean_rotation(&rots, &[]).unwrap();
-        assert!(rotation_error(&plain, &base, &sym) > 0.05);
-        // Starting from a flipped first run changes nothing.
-        let rots2 = [b * flip_y, a, b, a * flip_z];
-        let m2 = symmetric_mean_rotation(&rots2, &sym).unwrap();
-        assert!(rotation_error(&m2, &base, &sym) < 1e-9);
-        // q and -q are the same rotation.
-        let neg = UnitQuaternion::new_unchecked(-a.into_inner());
-        let m3 = symmetric_mean_rotation(&[a, neg, b], &[]).unwrap();
-        let want = symmetric_mean_rotation(&[a, a, b], &[]).unwrap();
-        assert!(m3.angle_to(&want) < 1e-12);
-        // A cube: 90° turns are symmetries too.
-        let cube = symmetry_rotations(&boxed(0.2, 0.2, 0.2));
-        let quarter = rot([PI / 2.0, 0.0, 0.0]);
-        let m4 = symmetric_mean_rotation(&[a, b * quarter], &cube).unwrap();
-        assert!(rotation_error(&m4, &base, &cube) < 1e-9);
-        assert!(symmetric_mean_rotation(&[], &sym).is_none());
-    }
-
-    #[test]
-    fn mean_pose_averages_translations() {
-        let sym = symmetry_rotations(&boxed(0.1, 0.2, 0.3));
-        let m = mean_pose(
-            &[
-                pose([0.0, 0.0, 1.0], [0.0; 3]),
-                pose([0.2, 0.4, 1.2], [0.0, PI, 0.0]),
-            ],
-            &sym,
-        )
-        .unwrap();
-        assert!((m.translation.vector - Vector3::new(0.1, 0.2, 1.1)).norm() < 1e-12);
-        assert!(rotation_error(&m.rotation, &UnitQuaternion::identity(), &sym) < 1e-9);
-        assert!(mean_pose(&[], &sym).is_none());
-        let nan = pose([f64::NAN, 0.0, 1.0], [0.0; 3]);
-        assert!(mean_pose(&[nan], &sym).is_none());
     }
 
     #[test]
