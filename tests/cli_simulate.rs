@@ -539,3 +539,29 @@ fn scenarios_record_their_statistics() {
     let h = stats("hidden");
     assert!(h.boxes.iter().any(|b| b.frames_hidden > 0), "{h:?}");
 }
+
+/// With stderr closed (a reader that has gone away), the closing
+/// "wrote …" lines are dropped: the run still succeeds and its sequence
+/// loads (an `eprintln!` would panic, exit 101).
+#[test]
+fn a_closed_stderr_is_not_a_panic() {
+    use std::process::Stdio;
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("seq");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_cpf-tracker"))
+        .arg("simulate")
+        .args([
+            "--boxes", "1", "--frames", "3", "--width", "80", "--height", "60",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Close the read end now: the summary lines meet a broken pipe.
+    drop(child.stderr.take());
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status:?}");
+    assert_eq!(Sequence::load(&out).unwrap().frame_count(), 3);
+}

@@ -81,9 +81,12 @@ fn exit_on_parse_error(e: clap::Error) -> ! {
                 _ => Vec::new(),
             };
             if missing.is_empty() {
-                eprintln!("error: {first} (see --help)");
+                note(format_args!("error: {first} (see --help)"));
             } else {
-                eprintln!("error: {first} {} (see --help)", missing.join(", "));
+                note(format_args!(
+                    "error: {first} {} (see --help)",
+                    missing.join(", ")
+                ));
             }
             std::process::exit(2);
         }
@@ -111,7 +114,7 @@ fn main() {
             // Whoever read stdout has gone: nothing is left to tell them.
             std::process::exit(0);
         }
-        eprintln!("error: {}", one_line(&e));
+        note(format_args!("error: {}", one_line(&e)));
         std::process::exit(2);
     }
 }
@@ -125,6 +128,15 @@ pub(crate) fn say(line: std::fmt::Arguments<'_>) -> anyhow::Result<()> {
     writeln!(out, "{line}")
         .and_then(|()| out.flush())
         .map_err(anyhow::Error::from)
+}
+
+/// Prints one line to stderr (messages beside the results: progress notes,
+/// warnings, the error line). Unlike `eprintln!`, which panics when stderr
+/// is closed, a failed write is ignored: there is nobody left to tell.
+pub(crate) fn note(line: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let mut err = std::io::stderr().lock();
+    let _ = writeln!(err, "{line}").and_then(|()| err.flush());
 }
 
 /// Whether `e` (or one of its causes) is a write to a closed pipe.

@@ -245,7 +245,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         simulate_sequence(&cfg, &args.out, p)
     })?;
     if !args.quiet {
-        eprintln!(
+        crate::note(format_args!(
             "wrote {} frames of {} boxes ({}×{}, {} scenario) to {} in {:.1} s",
             seq.frame_count(),
             seq.objects().len(),
@@ -254,7 +254,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             cfg.scenario,
             args.out.display(),
             start.elapsed().as_secs_f64()
-        );
+        ));
         let stats_path = args.out.join(scene_sim::STATS_FILE);
         if let Some(stats) = read_stats::<SequenceStats>(&stats_path) {
             let hidden = stats
@@ -262,7 +262,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .iter()
                 .map(|b| b.longest_hidden_s)
                 .fold(0.0, f64::max);
-            eprintln!(
+            crate::note(format_args!(
                 "speed p50/p90/max {:.2}/{:.2}/{:.2} m/s, angular p90/max {:.0}/{:.0} °/s, {:.1} % of box-frames under 30 % visible, longest fully hidden {:.2} s ({})",
                 stats.speed_mps.p50,
                 stats.speed_mps.p90,
@@ -272,7 +272,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 100.0 * stats.share_below_30,
                 hidden,
                 stats_path.display()
-            );
+            ));
         }
     }
     Ok(())
@@ -339,7 +339,7 @@ fn run_robot(
             None if !seq.objects().is_empty() => format!(" and {} boxes", seq.objects().len()),
             None => String::new(),
         };
-        eprintln!(
+        crate::note(format_args!(
             "wrote {} frames of robot \"{}\" ({} joints, {}×{}){with_boxes} to {} in {:.1} s",
             seq.frame_count(),
             robot.name(),
@@ -348,14 +348,14 @@ fn run_robot(
             cfg.camera.height,
             args.out.display(),
             start.elapsed().as_secs_f64()
-        );
+        ));
         if let Some(stats) = stats {
             let least = stats
                 .links
                 .iter()
                 .min_by(|a, b| a.visible_mean.total_cmp(&b.visible_mean));
             let count = |n: Option<usize>| n.map_or("-".to_string(), |n| n.to_string());
-            eprintln!(
+            crate::note(format_args!(
                 "joint speed p50/p90/max {:.0}/{:.0}/{:.0} °/s, palms crossed in {} frames, arms touching in {} frames, least visible link {} ({:.0} % on average) ({})",
                 stats.joint_speed_dps.p50,
                 stats.joint_speed_dps.p90,
@@ -365,9 +365,9 @@ fn run_robot(
                 least.map_or("-", |l| l.name.as_str()),
                 100.0 * least.map_or(0.0, |l| l.visible_mean),
                 stats_path.display()
-            );
+            ));
             if let Some(b) = &stats.boxes {
-                eprintln!(
+                crate::note(format_args!(
                     "boxes: speed p50/p90/max {:.2}/{:.2}/{:.2} m/s, angular p90/max {:.0}/{:.0} °/s, {:.1} % of box-frames under 30 % visible, {} box-frames held still",
                     b.speed_mps.p50,
                     b.speed_mps.p90,
@@ -376,7 +376,7 @@ fn run_robot(
                     b.angular_speed_dps.max,
                     100.0 * b.share_below_30,
                     b.held
-                );
+                ));
             }
         }
     }
