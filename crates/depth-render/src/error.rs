@@ -16,8 +16,7 @@ pub enum RenderError {
         /// What is wrong with it.
         reason: String,
     },
-    /// A scene file that cannot be read or parsed, or a PNG of the wrong
-    /// kind (no underlying error to keep).
+    /// A PNG of the wrong kind (no underlying error to keep).
     #[error("{path}: {reason}")]
     File {
         /// The file.
@@ -48,6 +47,24 @@ pub enum RenderError {
         #[source]
         source: Box<image::ImageError>,
     },
+    /// A scene file that is not valid RON for a scene.
+    #[error("{path}: not a valid scene: {source}")]
+    Parse {
+        /// The file (or the origin given for text).
+        path: String,
+        /// The parser's error, with its line and column (boxed: it is large).
+        #[source]
+        source: Box<ron::error::SpannedError>,
+    },
+    /// A scene file whose content is refused (`source` names the field).
+    #[error("{path}: {source}")]
+    InFile {
+        /// The file (or the origin given for text).
+        path: String,
+        /// What is wrong in it.
+        #[source]
+        source: Box<RenderError>,
+    },
     /// The GPU backend could not be used or failed.
     #[error("wgpu: {0}")]
     Gpu(String),
@@ -59,6 +76,8 @@ impl RenderError {
     pub fn reason(&self) -> String {
         match self {
             RenderError::File { reason, .. } => reason.clone(),
+            RenderError::Parse { source, .. } => format!("not a valid scene: {source}"),
+            RenderError::InFile { source, .. } => source.to_string(),
             RenderError::Io { action, source, .. } => format!("{action}: {source}"),
             RenderError::Image { action, source, .. } => format!("{action}: {source}"),
             other => other.to_string(),

@@ -149,21 +149,22 @@ impl Scene {
     /// Parses and validates a scene from RON text; `origin` names the
     /// source (a file name) in errors.
     pub fn from_ron_str(text: &str, origin: &str) -> Result<Scene, RenderError> {
-        let def: SceneDef = ron::from_str(text).map_err(|e| RenderError::File {
+        let def: SceneDef = ron::from_str(text).map_err(|source| RenderError::Parse {
             path: origin.to_string(),
-            reason: format!("not a valid scene: {e}"),
+            source: Box::new(source),
         })?;
-        Scene::from_def(&def).map_err(|e| RenderError::File {
+        Scene::from_def(&def).map_err(|e| RenderError::InFile {
             path: origin.to_string(),
-            reason: e.to_string(),
+            source: Box::new(e),
         })
     }
 
     /// Reads, parses and validates a scene file.
     pub fn load(path: &Path) -> Result<Scene, RenderError> {
-        let text = std::fs::read_to_string(path).map_err(|e| RenderError::File {
-            path: path.display().to_string(),
-            reason: e.to_string(),
+        let text = std::fs::read_to_string(path).map_err(|source| RenderError::Io {
+            path: path.to_path_buf(),
+            action: "cannot read",
+            source,
         })?;
         Scene::from_ron_str(&text, &path.display().to_string())
     }
