@@ -126,7 +126,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     bar.finish_and_clear();
     if !args.quiet {
-        crate::say(format_args!(
+        crate::console::say(format_args!(
             "arm: {} runs in {:.1} s",
             cells.len(),
             t0.elapsed().as_secs_f64()

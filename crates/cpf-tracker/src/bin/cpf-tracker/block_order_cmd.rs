@@ -114,7 +114,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let result = block_order::run(&cfg, &args.out, args.force, &bar);
     bar.finish_and_clear();
     let (rows, written) = result.map_err(flag_error)?;
-    crate::say(format_args!(
+    crate::console::say(format_args!(
         "block-order study: {} runs in {:.1} s",
         rows.len(),
         start.elapsed().as_secs_f64()

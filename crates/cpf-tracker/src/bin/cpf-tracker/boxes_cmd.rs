@@ -127,7 +127,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let outcome = boxes::run_mode(&cfg, &args.out, mode, args.force, &bar);
     bar.finish_and_clear();
     let outcome = outcome.map_err(flag_error)?;
-    crate::say(format_args!(
+    crate::console::say(format_args!(
         "{}: {} cells computed, {} skipped (already in {}), {} sequences simulated, {} reused, in {:.1} s",
         common::run_name("box experiment", mode),
         outcome.computed,

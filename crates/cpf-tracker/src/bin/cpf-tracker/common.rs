@@ -56,7 +56,7 @@ pub fn run_name(what: &str, mode: Mode) -> String {
 /// to the others and that it wrote no summary; nothing otherwise.
 pub fn print_shard_note(mode: Mode, left: usize, units: &str) -> anyhow::Result<()> {
     if let Mode::Shard(s) = mode {
-        crate::say(format_args!(
+        crate::console::say(format_args!(
             "shard {s}: {left} {units} left to the other shards; no summary written (run with --merge once every shard has finished)"
         ))?;
     }
@@ -66,7 +66,7 @@ pub fn print_shard_note(mode: Mode, left: usize, units: &str) -> anyhow::Result<
 /// One `wrote PATH` line per file written.
 pub fn print_written(paths: &[PathBuf]) -> anyhow::Result<()> {
     for p in paths {
-        crate::say(format_args!("wrote {}", p.display()))?;
+        crate::console::say(format_args!("wrote {}", p.display()))?;
     }
     Ok(())
 }

@@ -103,7 +103,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let outcome = consistency::run(&cfg, &args.out, args.force, &bar);
     bar.finish_and_clear();
     let outcome = outcome.map_err(flag_error)?;
-    crate::say(format_args!(
+    crate::console::say(format_args!(
         "consistency experiment: {} runs tracked, {} reused (already in {}), in {:.1} s",
         outcome.tracked,
         outcome.reused,

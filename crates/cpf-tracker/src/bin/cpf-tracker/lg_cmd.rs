@@ -89,7 +89,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     bar.finish_and_clear();
     // The library's errors name the file or flag concerned.
     let outcome = outcome.map_err(flag_error)?;
-    crate::say(format_args!(
+    crate::console::say(format_args!(
         "{}: {} cells x {} runs x {} steps: {} trajectories computed, {} skipped (already in {}), in {:.1} s",
         crate::common::run_name("linear-Gaussian study", mode),
         config.dims.len() * config.rhos.len(),

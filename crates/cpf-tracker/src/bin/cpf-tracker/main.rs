@@ -1,7 +1,7 @@
 //! `cpf-tracker`: the command-line front end of the workspace. A thin layer:
 //! parse flags, call the libraries, print, exit. Every user error prints one
 //! line `error: …` naming the file or flag and exits with code 2. Output
-//! goes through [`say`]: a reader that closes the pipe early
+//! goes through [`console::say`]: a reader that closes the pipe early
 //! (`cpf-tracker … | head -1`) ends the run quietly with code 0 instead of
 //! a panic.
 
@@ -13,6 +13,7 @@ mod block_order_cmd;
 mod boxes_cmd;
 mod common;
 mod consistency_cmd;
+mod console;
 #[cfg(test)]
 mod docs_commands;
 mod filter_args;
@@ -20,7 +21,7 @@ mod lg_cmd;
 mod render_cmd;
 mod simulate_cmd;
 mod track_cmd;
-mod track_robot_cmd;
+mod track_out;
 
 /// Real-time multi-object depth tracking with the Coordinate Particle Filter
 /// (Wüthrich et al., ICRA 2015).
@@ -81,9 +82,9 @@ fn exit_on_parse_error(e: clap::Error) -> ! {
                 _ => Vec::new(),
             };
             if missing.is_empty() {
-                note(format_args!("error: {first} (see --help)"));
+                console::note(format_args!("error: {first} (see --help)"));
             } else {
-                note(format_args!(
+                console::note(format_args!(
                     "error: {first} {} (see --help)",
                     missing.join(", ")
                 ));
@@ -114,29 +115,9 @@ fn main() {
             // Whoever read stdout has gone: nothing is left to tell them.
             std::process::exit(0);
         }
-        note(format_args!("error: {}", one_line(&e)));
+        console::note(format_args!("error: {}", one_line(&e)));
         std::process::exit(2);
     }
-}
-
-/// Prints one line to stdout. Unlike `println!`, which panics when stdout
-/// is a closed pipe, the write error is returned (and [`main`] treats a
-/// broken pipe as a clean exit).
-pub(crate) fn say(line: std::fmt::Arguments<'_>) -> anyhow::Result<()> {
-    use std::io::Write;
-    let mut out = std::io::stdout().lock();
-    writeln!(out, "{line}")
-        .and_then(|()| out.flush())
-        .map_err(anyhow::Error::from)
-}
-
-/// Prints one line to stderr (messages beside the results: progress notes,
-/// warnings, the error line). Unlike `eprintln!`, which panics when stderr
-/// is closed, a failed write is ignored: there is nobody left to tell.
-pub(crate) fn note(line: std::fmt::Arguments<'_>) {
-    use std::io::Write;
-    let mut err = std::io::stderr().lock();
-    let _ = writeln!(err, "{line}").and_then(|()| err.flush());
 }
 
 /// Whether `e` (or one of its causes) is a write to a closed pipe.

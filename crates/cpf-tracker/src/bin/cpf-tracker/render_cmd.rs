@@ -116,17 +116,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .filter(|d| d.is_finite() && (**d as f64 / args.depth_scale).round() > u16::MAX as f64)
         .count();
-    crate::say(format_args!("rendered with {info}"))?;
+    crate::console::say(format_args!("rendered with {info}"))?;
     if let Some(cfg) = &kinect {
         let read = depth.iter().filter(|d| d.is_finite()).count();
-        crate::say(format_args!(
+        crate::console::say(format_args!(
             "Kinect simulation (seed {}, baseline {} m): {read} of {} pixels with a reading",
             args.seed,
             cfg.baseline_m,
             cam.pixel_count()
         ))?;
     }
-    crate::say(format_args!(
+    crate::console::say(format_args!(
         "{} → {}: {}×{}, {} objects, {covered} of {} pixels with a surface",
         args.scene.display(),
         args.out.display(),
@@ -136,7 +136,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         cam.pixel_count()
     ))?;
     if too_far > 0 {
-        crate::say(format_args!(
+        crate::console::say(format_args!(
             "note: {too_far} pixels lie beyond 65535 × {} m and were written as 0 (no reading)",
             args.depth_scale
         ))?;

@@ -245,7 +245,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         simulate_sequence(&cfg, &args.out, p)
     })?;
     if !args.quiet {
-        crate::note(format_args!(
+        crate::console::note(format_args!(
             "wrote {} frames of {} boxes ({}×{}, {} scenario) to {} in {:.1} s",
             seq.frame_count(),
             seq.objects().len(),
@@ -262,7 +262,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .iter()
                 .map(|b| b.longest_hidden_s)
                 .fold(0.0, f64::max);
-            crate::note(format_args!(
+            crate::console::note(format_args!(
                 "speed p50/p90/max {:.2}/{:.2}/{:.2} m/s, angular p90/max {:.0}/{:.0} °/s, {:.1} % of box-frames under 30 % visible, longest fully hidden {:.2} s ({})",
                 stats.speed_mps.p50,
                 stats.speed_mps.p90,
@@ -339,7 +339,7 @@ fn run_robot(
             None if !seq.objects().is_empty() => format!(" and {} boxes", seq.objects().len()),
             None => String::new(),
         };
-        crate::note(format_args!(
+        crate::console::note(format_args!(
             "wrote {} frames of robot \"{}\" ({} joints, {}×{}){with_boxes} to {} in {:.1} s",
             seq.frame_count(),
             robot.name(),
@@ -355,7 +355,7 @@ fn run_robot(
                 .iter()
                 .min_by(|a, b| a.visible_mean.total_cmp(&b.visible_mean));
             let count = |n: Option<usize>| n.map_or("-".to_string(), |n| n.to_string());
-            crate::note(format_args!(
+            crate::console::note(format_args!(
                 "joint speed p50/p90/max {:.0}/{:.0}/{:.0} °/s, palms crossed in {} frames, arms touching in {} frames, least visible link {} ({:.0} % on average) ({})",
                 stats.joint_speed_dps.p50,
                 stats.joint_speed_dps.p90,
@@ -367,7 +367,7 @@ fn run_robot(
                 stats_path.display()
             ));
             if let Some(b) = &stats.boxes {
-                crate::note(format_args!(
+                crate::console::note(format_args!(
                     "boxes: speed p50/p90/max {:.2}/{:.2}/{:.2} m/s, angular p90/max {:.0}/{:.0} °/s, {:.1} % of box-frames under 30 % visible, {} box-frames held still",
                     b.speed_mps.p50,
                     b.speed_mps.p90,
