@@ -145,9 +145,7 @@ impl PyBoxShape {
     #[new]
     #[pyo3(signature = (size, name=None))]
     fn new(size: [f64; 3], name: Option<String>) -> PyResult<Self> {
-        Shape::Box { size }
-            .validate("Box")
-            .map_err(|e| to_py(&e))?;
+        Shape::Box { size }.validate("Box").map_err(|e| to_py(&e))?;
         Ok(PyBoxShape { size, name })
     }
 
@@ -515,7 +513,10 @@ impl PyTracker {
     /// `resample_when`, on/off flags as bools), with the same defaults; the
     /// same settings give the same TrackConfig and so the same tracks.
     #[new]
-    #[pyo3(signature = (camera, boxes=None, robots=None, initial_poses=None, filter=None, evals=None, seed=None, **settings))]
+    #[pyo3(
+        signature = (camera, boxes=None, robots=None, initial_poses=None, filter=None, evals=None, seed=None, **settings),
+        text_signature = "(camera, boxes=None, robots=None, initial_poses=None, filter='cpf', evals=2000, seed=0, **settings)"
+    )]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -630,9 +631,7 @@ fn frame_of<'py>(
     seq: &Sequence,
     f: usize,
 ) -> PyResult<(f64, Bound<'py, PyArrayDyn<f32>>)> {
-    let mut d = py
-        .detach(|| seq.load_frame(f))
-        .map_err(|e| to_py(&e))?;
+    let mut d = py.detach(|| seq.load_frame(f)).map_err(|e| to_py(&e))?;
     nan_for_no_surface(&mut d);
     let c = seq.camera();
     Ok((
@@ -715,7 +714,11 @@ impl PySequence {
         }
     }
     /// Frame `i` as `(time, depth)` (see `frames`).
-    fn frame<'py>(&self, py: Python<'py>, i: usize) -> PyResult<(f64, Bound<'py, PyArrayDyn<f32>>)> {
+    fn frame<'py>(
+        &self,
+        py: Python<'py>,
+        i: usize,
+    ) -> PyResult<(f64, Bound<'py, PyArrayDyn<f32>>)> {
         if i >= self.inner.frame_count() {
             return Err(pyo3::exceptions::PyIndexError::new_err(format!(
                 "frame {i} is out of range: the sequence has {} frames",
@@ -772,9 +775,7 @@ impl PyFrames {
 /// are read lazily by `Sequence.frames()`).
 #[pyfunction]
 fn read_sequence(py: Python<'_>, path: PathBuf) -> PyResult<PySequence> {
-    let seq = py
-        .detach(|| Sequence::load(&path))
-        .map_err(|e| to_py(&e))?;
+    let seq = py.detach(|| Sequence::load(&path)).map_err(|e| to_py(&e))?;
     Ok(PySequence {
         inner: Arc::new(seq),
     })
@@ -797,9 +798,7 @@ fn track<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let s = Settings::from_kwargs(settings)?;
     let config = s.config()?;
-    let seq = py
-        .detach(|| Sequence::load(&path))
-        .map_err(|e| to_py(&e))?;
+    let seq = py.detach(|| Sequence::load(&path)).map_err(|e| to_py(&e))?;
     if s.metrics_from >= seq.frame_count() {
         return Err(value_error(format!(
             "metrics_from: {} is not below the sequence's {} frames",
@@ -808,8 +807,7 @@ fn track<'py>(
         )));
     }
     if seq.robots().is_empty() {
-        tracker::track::blocks_and_particles(&config, seq.objects().len())
-            .map_err(track_error)?;
+        tracker::track::blocks_and_particles(&config, seq.objects().len()).map_err(track_error)?;
     }
     let scene = TrackScene::from_sequence(&seq);
     let mut rows: Vec<Estimate> = Vec::with_capacity(seq.frame_count());

@@ -198,7 +198,9 @@ impl Default for Settings {
 /// A whole number ≥ 0 (Python `int`, not `bool`).
 fn count(v: &Bound<'_, PyAny>, name: &str) -> PyResult<u64> {
     if v.is_instance_of::<PyBool>() {
-        return Err(value_error(format!("{name}: expected an integer, got a bool")));
+        return Err(value_error(format!(
+            "{name}: expected an integer, got a bool"
+        )));
     }
     let i: i128 = v
         .extract()
@@ -215,7 +217,9 @@ fn usize_of(v: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
 /// A float keyword (ints accepted).
 fn float(v: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
     if v.is_instance_of::<PyBool>() {
-        return Err(value_error(format!("{name}: expected a number, got a bool")));
+        return Err(value_error(format!(
+            "{name}: expected a number, got a bool"
+        )));
     }
     v.extract()
         .map_err(|_| value_error(format!("{name}: expected a number, got {v}")))
@@ -349,8 +353,8 @@ impl Settings {
             "metrics_from" => self.metrics_from = usize_of(v, key)?,
             "downsample" => {
                 let n = count(v, key)?;
-                self.downsample = u32::try_from(n)
-                    .map_err(|_| value_error(format!("{key}: {n} is too large")))?
+                self.downsample =
+                    u32::try_from(n).map_err(|_| value_error(format!("{key}: {n} is too large")))?
             }
             "renderer" => {
                 self.renderer = choice(

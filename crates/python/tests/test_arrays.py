@@ -135,7 +135,7 @@ def test_step_checks_the_depth_image():
     with pytest.raises(ValueError, match=r"depth: expected shape \(120, 160\).*got \[60, 80\]"):
         t.step(depth[::2, ::2], 0.0)
     with pytest.raises(ValueError, match="depth: dtype int32 is not a depth image"):
-        t.step(depth.astype(np.int32), 0.0)
+        t.step(np.nan_to_num(depth).astype(np.int32), 0.0)
     with pytest.raises(ValueError, match="depth: expected a numpy array"):
         t.step(depth.tolist(), 0.0)
     neg = depth.copy()
