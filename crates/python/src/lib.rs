@@ -840,7 +840,7 @@ fn track<'py>(
         .iter()
         .flat_map(|e| e.status.iter().map(|s| s.lost))
         .collect();
-    let ns = if f > 0 { conf.len() / f } else { 0 };
+    let ns = conf.len().checked_div(f).unwrap_or(0);
     out.set_item("confidence", array(py, conf, &[f, ns])?)?;
     out.set_item("lost", array(py, lost, &[f, ns])?)?;
     if scene.has_robots() {
