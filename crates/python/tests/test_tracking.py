@@ -168,3 +168,47 @@ def test_frames_are_the_pngs_in_metres(three_boxes):
         want[raw == 0] = np.nan
         np.testing.assert_array_equal(depth, want)
         assert np.isnan(depth).any() == (raw == 0).any()
+
+
+def test_more_recovery_settings_give_the_cli_tracks(cli, three_boxes, tmp_path):
+    out, seq = three_boxes
+    settings = {"evals": 300, "downsample": 4, "recover": True, "recover_found": 0.6,
+                "recover_sigmas": 2.5, "recover_min_pixels": 5, "recover_max_spread_mm": 80,
+                "recover_max_spread_deg": 40, "metrics_from": 2}
+    rows = cli_track(cli, out, tmp_path / "cli", *flags_of(settings))
+    run = ct.track(out, **settings)
+    assert_same_tracks(rows, run["poses"], run["confidence"], run["lost"],
+                       [b.name for b in seq.boxes])
+
+
+@pytest.mark.parametrize("settings", [{}, {"blocks": "limb", "joint_sigma": 0.3}],
+                         ids=["defaults", "limb,joint_sigma"])
+def test_robot_tracks_as_the_cli(cli, tmp_path, settings):
+    seq_dir = tmp_path / "robot"
+    cli("simulate", "--robot", REPO / "assets" / "robots" / "two_arm.ron", "--frames", 4,
+        "--width", 160, "--height", 120, "--out", seq_dir, "--quiet")
+    base = {"evals": 120, "downsample": 4, **settings}
+    cli_track(cli, seq_dir, tmp_path / "cli", *flags_of(base))
+    joints = read_poses_csv(tmp_path / "cli" / "joints.csv")
+    seq = ct.read_sequence(seq_dir)
+    (robot,) = seq.robots
+    run = ct.track(seq_dir, **base)
+    assert run["joints"].shape == (4, robot.dof)
+    assert len(joints) == 4 * robot.dof
+    for k, row in enumerate(joints):
+        f, j = divmod(k, robot.dof)
+        assert row["joint"] == robot.joint_names[j]
+        assert row["value"] == f"{run['joints'][f, j]:.6f}"
+    links = read_poses_csv(tmp_path / "cli" / "poses.csv")
+    nl = len(robot.link_names)
+    assert len(links) == 4 * nl
+    for k, row in enumerate(links):
+        f, i = divmod(k, nl)
+        assert row["object"] == f"{robot.name}/{robot.link_names[i]}"
+        assert cli_fields(row) == pose_fields(run["links"][f, i])
+    # Stepped frame by frame: the same joints and links, bit for bit.
+    t = ct.Tracker(seq.camera, robots=seq.robots, **base)
+    est = [t.step(d, time) for time, d in seq.frames()]
+    np.testing.assert_array_equal(np.stack([e.joints for e in est]), run["joints"])
+    np.testing.assert_array_equal(np.stack([e.links for e in est]), run["links"])
+    assert run["links"].shape == (4, len(robot.link_names), 7)
