@@ -162,6 +162,22 @@ pub fn depth_from(
     height: u32,
     depth_scale: f64,
 ) -> PyResult<Vec<f32>> {
+    let mut out = Vec::new();
+    depth_into(obj, field, width, height, depth_scale, &mut out)?;
+    Ok(out)
+}
+
+/// [`depth_from`] into `out` (cleared first; its capacity is reused, so a
+/// loop over frames does not allocate).
+pub fn depth_into(
+    obj: &Bound<'_, PyAny>,
+    field: &str,
+    width: u32,
+    height: u32,
+    depth_scale: f64,
+    out: &mut Vec<f32>,
+) -> PyResult<()> {
+    out.clear();
     let arr = obj.cast::<PyUntypedArray>().map_err(|_| {
         value_error(format!(
             "{field}: expected a numpy array (float32/float64 metres or uint16), got {}",
@@ -178,34 +194,54 @@ pub fn depth_from(
             "{field}: expected shape ({h}, {w}) (the camera's height, width), got {shape:?}"
         )));
     }
-    let metres = |v: f64, k: usize| -> PyResult<f32> {
-        if v.is_nan() || v == 0.0 || v == f64::INFINITY {
-            Ok(NO_SURFACE)
-        } else if v > 0.0 {
-            Ok(v as f32)
-        } else {
-            Err(value_error(format!(
-                "{field}[{}, {}]: depth must be ≥ 0 metres (NaN or 0 = no reading), got {v}",
-                k / w,
-                k % w
-            )))
-        }
+    let negative = |k: usize, v: f64| {
+        value_error(format!(
+            "{field}[{}, {}]: depth must be ≥ 0 metres (NaN or 0 = no reading), got {v}",
+            k / w,
+            k % w
+        ))
     };
+    // One pass that converts and notes a negative value (the error then
+    // looks for it); `v > 0` is false for NaN and 0, +inf stays NO_SURFACE.
     if let Ok(a) = obj.extract::<PyReadonlyArrayDyn<'_, f32>>() {
-        return a
-            .as_array()
-            .iter()
-            .enumerate()
-            .map(|(k, &v)| metres(v as f64, k))
-            .collect();
+        let view = a.as_array();
+        let owned;
+        let src = match view.as_slice() {
+            Some(s) => s,
+            None => {
+                owned = view.iter().copied().collect::<Vec<f32>>();
+                &owned
+            }
+        };
+        let mut bad = false;
+        out.extend(src.iter().map(|&v| {
+            bad |= v < 0.0;
+            if v > 0.0 { v } else { NO_SURFACE }
+        }));
+        if bad && let Some(k) = src.iter().position(|&v| v < 0.0) {
+            return Err(negative(k, src[k] as f64));
+        }
+        return Ok(());
     }
     if let Ok(a) = obj.extract::<PyReadonlyArrayDyn<'_, f64>>() {
-        return a
-            .as_array()
-            .iter()
-            .enumerate()
-            .map(|(k, &v)| metres(v, k))
-            .collect();
+        let view = a.as_array();
+        let owned;
+        let src = match view.as_slice() {
+            Some(s) => s,
+            None => {
+                owned = view.iter().copied().collect::<Vec<f64>>();
+                &owned
+            }
+        };
+        let mut bad = false;
+        out.extend(src.iter().map(|&v| {
+            bad |= v < 0.0;
+            if v > 0.0 { v as f32 } else { NO_SURFACE }
+        }));
+        if bad && let Some(k) = src.iter().position(|&v| v < 0.0) {
+            return Err(negative(k, src[k]));
+        }
+        return Ok(());
     }
     if let Ok(a) = obj.extract::<PyReadonlyArrayDyn<'_, u16>>() {
         if !(depth_scale.is_finite() && depth_scale > 0.0) {
@@ -213,9 +249,18 @@ pub fn depth_from(
                 "depth_scale: must be finite and > 0, got {depth_scale}"
             )));
         }
-        let values: Vec<u16> = a.as_array().iter().copied().collect();
-        return depth_render::png::u16_to_depth(&values, depth_scale)
-            .map_err(|e| value_error(e.to_string()));
+        // As `depth_render::png::u16_to_depth` (and so `Sequence::load_frame`).
+        let convert = |v: u16| {
+            // Computed for every value so that the loop is branch-free.
+            let m = (v as f64 * depth_scale) as f32;
+            if v == 0 { NO_SURFACE } else { m }
+        };
+        let view = a.as_array();
+        match view.as_slice() {
+            Some(src) => out.extend(src.iter().map(|&v| convert(v))),
+            None => out.extend(view.iter().map(|&v| convert(v))),
+        }
+        return Ok(());
     }
     Err(value_error(format!(
         "{field}: dtype {} is not a depth image (expected float32 or float64 metres, or uint16)",

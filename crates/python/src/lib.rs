@@ -460,6 +460,8 @@ impl PyEstimate {
 #[pyclass(module = "cpf_tracker", name = "Tracker")]
 pub struct PyTracker {
     inner: Mutex<Tracker>,
+    /// The last frame's converted depth (reused: no allocation per frame).
+    depth: Mutex<Vec<f32>>,
     camera: Camera,
     boxes: usize,
 }
@@ -544,6 +546,7 @@ impl PyTracker {
             .map_err(track_error)?;
         Ok(PyTracker {
             inner: Mutex::new(tracker),
+            depth: Mutex::new(Vec::new()),
             camera: camera.inner,
             boxes: boxes.len(),
         })
@@ -561,16 +564,19 @@ impl PyTracker {
         time: f64,
         depth_scale: f64,
     ) -> PyResult<PyEstimate> {
-        let d = depth_from(
+        let mut d = self.depth.lock().unwrap_or_else(|p| p.into_inner());
+        convert::depth_into(
             depth,
             "depth",
             self.camera.width,
             self.camera.height,
             depth_scale,
+            &mut d,
         )?;
+        let d = &*d;
         let est = py.detach(|| {
             let mut t = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-            t.step(&d, time).cloned()
+            t.step(d, time).cloned()
         });
         PyEstimate::new(py, &est.map_err(track_error)?)
     }
