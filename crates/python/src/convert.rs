@@ -3,7 +3,7 @@
 //! `(H, W)` arrays in metres (NaN = no reading) or uint16 millimetres.
 
 use depth_render::NO_SURFACE;
-use depth_render::scene::PoseDef;
+use depth_render::scene::QuaternionPoseDef;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
 use numpy::ndarray::{ArrayD, IxDyn};
 use numpy::{IntoPyArray, PyArrayDyn, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods};
@@ -97,7 +97,7 @@ pub fn poses_from(
         .map(|(k, c)| {
             let name = format!("{field}{}", index_of(k, &lead));
             if rows {
-                PoseDef {
+                QuaternionPoseDef {
                     translation: [c[0], c[1], c[2]],
                     rotation: [c[3], c[4], c[5], c[6]],
                 }

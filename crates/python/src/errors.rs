@@ -62,22 +62,18 @@ pub fn to_py(e: &(dyn std::error::Error + 'static)) -> PyErr {
     }
 }
 
-/// [`to_py`] of a tracker error; a setting's field is named as its
-/// keyword (`resample-when` as `resample_when`).
+/// [`to_py`] of a tracker error; a setting is named as its keyword
+/// (`resample-when` as `resample_when`), an input field as it is.
 pub fn track_error(e: tracker::track::TrackError) -> PyErr {
+    use tracker::track::{ConfigField, TrackError};
     match &e {
-        tracker::track::TrackError::Config { field, reason } => {
-            PyValueError::new_err(format!("{}: {reason}", keyword(field)))
+        TrackError::Config { field, reason, .. } => {
+            let name = match field {
+                ConfigField::Setting(flag) => flag.replace('-', "_"),
+                ConfigField::Input(name) => name.to_string(),
+            };
+            PyValueError::new_err(format!("{name}: {reason}"))
         }
         _ => to_py(&e),
-    }
-}
-
-/// A flag-style field name as its keyword (`recover-below` → `recover_below`).
-fn keyword(field: &str) -> String {
-    if field.contains(' ') {
-        field.to_string()
-    } else {
-        field.replace('-', "_")
     }
 }
