@@ -23,12 +23,13 @@ use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use scene_sim::{SimConfig, simulate_in_memory};
+use sequence::InMemoryFrames;
 use tracker::articulated::Articulated;
 use tracker::likelihood::{FrameTerms, PixelModel, TermTables};
 use tracker::process::JointProcessConfig;
+use tracker::stream::{GroundTruth, TrackScene};
 use tracker::synthetic::{joint_motion, render_depth};
-use tracker::track::{ScoringKind, TrackConfig, track_sequence};
-use tracker::track_robot::{RobotScene, track_robots};
+use tracker::track::{ScoringKind, TrackConfig, track_frames, track_sequence};
 
 const FRAMES: usize = 20;
 
@@ -158,13 +159,16 @@ fn joints_vs_boxes(c: &mut Criterion) {
         .iter()
         .map(|q| render_depth(&kin, q, &cam).expect("render"))
         .collect();
-    let scene = RobotScene::robots(
-        vec![tree],
-        q0,
-        cam,
-        (0..FRAMES).map(|i| i as f64 / 30.0).collect(),
-        None,
-    );
+    let scene = TrackScene {
+        camera: cam,
+        box_names: Vec::new(),
+        box_shapes: Vec::new(),
+        initial_poses: Vec::new(),
+        robots: vec![tree],
+        initial_q: q0,
+    };
+    let times = (0..FRAMES).map(|i| i as f64 / 30.0).collect();
+    let frames = InMemoryFrames::new(cam, times, frames).expect("frames");
     let cfg = TrackConfig::default();
     let mut group = c.benchmark_group("joints_vs_boxes_2000_evals_80x60_incremental");
     group.throughput(Throughput::Elements(FRAMES as u64));
@@ -183,8 +187,14 @@ fn joints_vs_boxes(c: &mut Criterion) {
         b.iter_custom(|iters| {
             let mut total = 0.0;
             for _ in 0..iters {
-                let mut load = |f: usize| Ok(frames[f].clone());
-                let r = track_robots(&scene, &mut load, &cfg, &mut |_, _| {}).expect("track");
+                let r = track_frames(
+                    &frames,
+                    &scene,
+                    &GroundTruth::default(),
+                    &cfg,
+                    &mut |_, _| {},
+                )
+                .expect("track");
                 total += r.tracking_seconds;
             }
             Duration::from_secs_f64(total)

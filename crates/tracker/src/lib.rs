@@ -33,8 +33,9 @@
 //! per-frame loop over any [`sequence::DepthFrames`].
 //!
 //! Start with [`stream::Tracker`] (one frame at a time), [`stream::track`]
-//! (a whole run, streamed), or [`track::track_sequence`] (boxes) and
-//! [`track_robot::track_robot_sequence`] (robots), which keep every frame. Reading and writing sequences is
+//! (a whole run, streamed), or [`track::track_sequence`] and
+//! [`track::track_frames`] (a whole run of any scene, every frame kept in
+//! one [`track::TrackResult`]). Reading and writing sequences is
 //! the `sequence` crate's job, simulating them `scene-sim`'s, and the
 //! command line, experiments and plots `cpf-tracker`'s.
 

@@ -16,9 +16,10 @@
 //! lost-box detection and, when enabled, recovery); a scene with robots runs
 //! the scene model (`RigidModel<`[`Scene`]`>`: the free boxes' poses and the
 //! joints in one state, lost-box detection with the links drawn as
-//! occluders, no recovery). Both are exactly what
-//! [`crate::track::track_sequence`] and [`crate::track_robot::track_robots`]
-//! ran before there was a streaming tracker, so the numbers are the same.
+//! occluders, no recovery). Both are exactly what the box and robot
+//! tracking loops ran before there was a streaming tracker, so the numbers
+//! are the same; [`crate::track::track_frames`] is the loop over this one
+//! that keeps every frame.
 //!
 //! **Per frame**: the depth is downsampled (pixel (k·col, k·row)), the filter
 //! steps over the interval since the previous frame's time (the nominal
@@ -765,7 +766,6 @@ mod tests {
     use crate::synthetic::{joint_motion, render_depth_with};
     use crate::test_scene::chain;
     use crate::track::track_sequence;
-    use crate::track_robot::{RobotScene, track_robots};
     use nalgebra::{Translation3, UnitQuaternion};
     use sequence::{InMemoryFrames, ObjectDef, SequenceMeta};
 
@@ -898,12 +898,7 @@ mod tests {
             })
             .collect();
         let times: Vec<f64> = (0..frames).map(|f| f as f64 / 30.0).collect();
-        let robot = RobotScene {
-            box_shapes: boxes(),
-            initial_poses: box_poses(0),
-            ground_truth_poses: Some((0..frames).map(box_poses).collect()),
-            ..RobotScene::robots(vec![tree.clone()], q0.clone(), cam, times.clone(), Some(gt))
-        };
+        let gt_poses: Vec<_> = (0..frames).map(box_poses).collect();
         let scene = TrackScene {
             camera: cam,
             box_names: vec!["a".into(), "b".into()],
@@ -923,17 +918,21 @@ mod tests {
                 blocks,
                 ..TrackConfig::default()
             };
-            let mut load = |f: usize| Ok(depths[f].clone());
-            let batch = track_robots(&robot, &mut load, &cfg, &mut |_, _| {}).unwrap();
+            let truth = GroundTruth {
+                poses: Some(&gt_poses),
+                joints: Some(Cow::Borrowed(&gt)),
+            };
+            let batch =
+                crate::track::track_frames(&memory, &scene, &truth, &cfg, &mut |_, _| {}).unwrap();
             let steps = stepped(&scene, &memory, &cfg);
             for (f, est) in steps.iter().enumerate() {
                 assert_eq!(est.joints, batch.joints[f], "frame {f}");
                 assert_eq!(est.links, batch.link_poses[f], "frame {f}");
-                assert_eq!(est.boxes, batch.object_poses[f], "frame {f}");
-                assert_eq!(est.shape_poses, batch.box_poses[f], "frame {f}");
+                assert_eq!(est.boxes, batch.poses[f], "frame {f}");
+                assert_eq!(est.shape_poses, batch.shape_poses[f], "frame {f}");
                 assert_eq!(est.status, batch.status[f], "frame {f}");
             }
-            assert!(batch.metrics.is_some() && batch.box_metrics.is_some());
+            assert!(batch.joint_metrics.is_some() && batch.metrics.is_some());
         }
     }
 

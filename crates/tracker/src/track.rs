@@ -32,7 +32,9 @@ use crate::recovery::{ObjectStatus, RecoveryConfig, RecoveryCounts};
 use crate::rigid_model::{ModelConfig, ParticleCache, RigidModel, Scoring};
 use crate::scene::BoxBlocks;
 use crate::stream::{GroundTruth, TrackScene};
-use sequence::{Sequence, SequenceError};
+use sequence::{DepthFrames, Sequence, SequenceError};
+
+use crate::track_robot::JointMetrics;
 
 /// How much nearer than a box (metres) the observed depth must be for a
 /// pixel of it to count as hidden by something untracked (visible-only
@@ -374,16 +376,29 @@ impl TrackError {
 /// The outcome of [`track_sequence`].
 #[derive(Debug, Clone)]
 pub struct TrackResult {
-    /// Estimated camera-from-object poses, `[frame][object]`.
+    /// Estimated camera-from-box poses of the free boxes, `[frame][box]`.
     pub poses: Vec<Vec<Isometry3<f64>>>,
+    /// The robots' estimated joint vector (tree after tree) per frame;
+    /// empty rows without robots.
+    pub joints: Vec<Vec<f64>>,
+    /// Camera-from-link of every link (tree after tree) per frame; empty
+    /// rows without robots.
+    pub link_poses: Vec<Vec<Isometry3<f64>>>,
+    /// Camera-from-shape of every rendered shape per frame: the free boxes,
+    /// then the links' boxes (for overlays).
+    pub shape_poses: Vec<Vec<Isometry3<f64>>>,
     /// Time stamp of each frame.
     pub times: Vec<f64>,
     /// Particles the filter ran with.
     pub particles: usize,
     /// Sampling blocks per frame.
     pub blocks: usize,
-    /// Error metrics when the sequence has ground truth.
+    /// The free boxes' error metrics when the scene has boxes and their
+    /// ground truth.
     pub metrics: Option<TrackingMetrics>,
+    /// The robots' joint and end-effector metrics when the scene has robots
+    /// and their ground-truth joints.
+    pub joint_metrics: Option<JointMetrics>,
     /// Total tracking time in seconds (excluding file loading).
     pub tracking_seconds: f64,
     /// How many blocks resampled, over the whole run.
@@ -400,7 +415,7 @@ pub struct TrackResult {
 impl TrackResult {
     /// Tracking time per frame in milliseconds.
     pub fn ms_per_frame(&self) -> f64 {
-        1e3 * self.tracking_seconds / self.poses.len().max(1) as f64
+        1e3 * self.tracking_seconds / self.times.len().max(1) as f64
     }
 }
 
@@ -576,9 +591,9 @@ pub(crate) fn filter_frame<K: crate::kinematics::Kinematics>(
     filter.step(&*model, &obs).map_err(step_err)
 }
 
-/// Tracks every box of `seq` through all its frames, keeping every frame's
-/// estimate: [`crate::stream::track`] with the sequence's scene and ground
-/// truth, the estimates collected.
+/// Tracks the boxes and robots of `seq` through all its frames, keeping
+/// every frame's estimate: [`track_frames`] with the sequence's scene and
+/// ground truth.
 ///
 /// `progress(done, total)` is called after each frame. Errors name the
 /// flag, field or file: a corrupt frame mid-sequence stops the run with an
@@ -588,40 +603,62 @@ pub fn track_sequence(
     config: &TrackConfig,
     progress: &mut (dyn FnMut(usize, usize) + Send),
 ) -> Result<TrackResult, TrackError> {
+    track_frames(
+        seq,
+        &TrackScene::from_sequence(seq),
+        &GroundTruth::from_sequence(seq),
+        config,
+        progress,
+    )
+}
+
+/// Tracks `scene` (boxes, robots or both) through every frame of `frames`,
+/// keeping every frame's estimate: [`crate::stream::track`] with the
+/// estimates collected into one [`TrackResult`], scored against `truth`.
+pub fn track_frames(
+    frames: &dyn DepthFrames,
+    scene: &TrackScene,
+    truth: &GroundTruth<'_>,
+    config: &TrackConfig,
+    progress: &mut (dyn FnMut(usize, usize) + Send),
+) -> Result<TrackResult, TrackError> {
     // The frame loop runs on a rayon worker (`stream::track` uses
     // `rayon::scope`): the filter's own parallel loops (propagating 512
     // particles or more, e.g. the PF's 2000) then start from inside the pool
     // instead of handing work from an outside thread and sleeping on it at
     // every block. The model scores on its own spinning `Team` either way
     // (see `crate::team` for why not rayon).
-    let scene = TrackScene::from_sequence(seq);
-    if scene.has_robots() {
-        return Err(TrackError::input(
-            "robots",
-            "the sequence has robots; track it with track_robot_sequence",
-        ));
-    }
-    let frames = seq.frame_count();
-    let mut poses = Vec::with_capacity(frames);
-    let mut status = Vec::with_capacity(frames);
+    let n = frames.frame_count();
+    let mut poses = Vec::with_capacity(n);
+    let mut status = Vec::with_capacity(n);
+    let mut joints = Vec::with_capacity(n);
+    let mut link_poses = Vec::with_capacity(n);
+    let mut shape_poses = Vec::with_capacity(n);
     let run = crate::stream::track(
-        seq,
-        &scene,
-        &GroundTruth::from_sequence(seq),
+        frames,
+        scene,
+        truth,
         config,
         &mut |est, _| {
             poses.push(est.boxes.clone());
             status.push(est.status.clone());
+            joints.push(est.joints.clone());
+            link_poses.push(est.links.clone());
+            shape_poses.push(est.shape_poses.clone());
             Ok(())
         },
         progress,
     )?;
     Ok(TrackResult {
         poses,
-        times: seq.times().to_vec(),
+        joints,
+        link_poses,
+        shape_poses,
+        times: (0..n).map(|i| frames.time(i)).collect(),
         particles: run.particles,
         blocks: run.blocks,
         metrics: run.box_metrics,
+        joint_metrics: run.joint_metrics,
         tracking_seconds: run.tracking_seconds,
         resamples: run.resamples,
         renderer: run.renderer,

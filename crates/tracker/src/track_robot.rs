@@ -1,82 +1,24 @@
-//! Tracking robots — and free boxes beside them — through a sequence of
-//! depth frames: [`track_robots`].
+//! What tracking robots needs beyond boxes: the CPF blocks of their joint
+//! coordinates ([`joint_blocks`], [`scene_blocks`]) and their accuracy
+//! against ground truth ([`JointMetrics`]: the RMSE per joint coordinate,
+//! pooled over the rotational ones, and the end-effector error — every
+//! named point whose name ends in `palm_centre`, else every named point).
 //!
-//! The loop is [`crate::stream`]'s, shared with
-//! [`crate::track::track_sequence`] (downsampling, frame
-//! intervals from the time stamps, one CPF or PF step per frame, timing of
-//! the tracker alone); scenes with robots run it with the model of a [`Scene`](crate::scene::Scene)
-//! (`RigidModel<`[`Scene`](crate::scene::Scene)`>`: the free boxes' poses and the robots' joint
-//! coordinates in one state, every link and box scored by one likelihood).
-//! The estimate of a frame is the importance-weighted mean of each free
-//! box's pose and of the joint vector ([`Scene::mean`](crate::scene::Scene::mean)), with the link
-//! poses forward kinematics gives for it. Frames come from a callback, so
-//! in-memory sequences and files both work.
-//!
-//! With ground-truth joints, [`JointMetrics`] gives the RMSE per joint
-//! coordinate, pooled over the rotational ones, and the end-effector error
-//! (every named point whose name ends in `palm_centre`, else every named
-//! point); with ground-truth box poses, the boxes are scored as in box
-//! scenes ([`TrackingMetrics`], visible-only figures included, with the
-//! robots' links counted as occluders).
-
-use std::borrow::Cow;
-
-use depth_render::{Camera, Shape};
-use nalgebra::Isometry3;
-use robot::KinematicTree;
-use sequence::Sequence;
+//! The tracking loop is [`crate::stream`]'s, shared by every scene
+//! ([`crate::track::track_sequence`] and [`crate::track::track_frames`]
+//! keep every frame); scenes with robots run it with the model of a
+//! [`Scene`](crate::scene::Scene) (`RigidModel<`[`Scene`](crate::scene::Scene)`>`:
+//! the free boxes' poses and the robots' joint coordinates in one state,
+//! every link and box scored by one likelihood). The estimate of a frame is
+//! the importance-weighted mean of each free box's pose and of the joint
+//! vector ([`Scene::mean`](crate::scene::Scene::mean)), with the link poses
+//! forward kinematics gives for it; free boxes beside robots are scored as
+//! in box scenes, the links counted as occluders.
 
 use crate::articulated::{Articulated, JointBlocks};
-use crate::metrics::TrackingMetrics;
-use crate::recovery::ObjectStatus;
 use crate::rigid_model::ModelError;
 use crate::scene::BoxBlocks;
-use crate::stream::{Estimate, GroundTruth, RunSummary, TrackScene, run_frames};
 use crate::track::{BlockKind, FilterKind, TrackConfig, TrackError};
-
-/// A scene with robots to track: the trees and any free boxes beside them,
-/// where they start, the camera and the frame times.
-#[derive(Debug, Clone)]
-pub struct RobotScene {
-    /// The robots (their root poses place them in the camera frame).
-    pub trees: Vec<KinematicTree>,
-    /// The initial joint vector, tree after tree.
-    pub initial_q: Vec<f64>,
-    /// The free boxes' shapes (none for a scene of robots only).
-    pub box_shapes: Vec<Shape>,
-    /// The free boxes' camera-from-box poses at the first frame.
-    pub initial_poses: Vec<Isometry3<f64>>,
-    /// The full-resolution camera of the frames.
-    pub camera: Camera,
-    /// Time stamp of each frame, seconds.
-    pub times: Vec<f64>,
-    /// Ground-truth joint vector of each frame, when known.
-    pub ground_truth: Option<Vec<Vec<f64>>>,
-    /// Ground-truth free-box poses of each frame, when known.
-    pub ground_truth_poses: Option<Vec<Vec<Isometry3<f64>>>>,
-}
-
-impl RobotScene {
-    /// A scene of the robots `trees` alone, starting at `initial_q`.
-    pub fn robots(
-        trees: Vec<KinematicTree>,
-        initial_q: Vec<f64>,
-        camera: Camera,
-        times: Vec<f64>,
-        ground_truth: Option<Vec<Vec<f64>>>,
-    ) -> Self {
-        RobotScene {
-            trees,
-            initial_q,
-            box_shapes: Vec::new(),
-            initial_poses: Vec::new(),
-            camera,
-            times,
-            ground_truth,
-            ground_truth_poses: None,
-        }
-    }
-}
 
 /// Error of one joint coordinate or one end effector over a run.
 #[derive(Debug, Clone, PartialEq)]
@@ -106,135 +48,6 @@ pub struct JointMetrics {
     pub frames: usize,
 }
 
-/// The outcome of [`track_robots`].
-#[derive(Debug, Clone)]
-pub struct RobotTrackResult {
-    /// Estimated joint vector per frame.
-    pub joints: Vec<Vec<f64>>,
-    /// Camera-from-link of every link (tree after tree) per frame.
-    pub link_poses: Vec<Vec<Isometry3<f64>>>,
-    /// Estimated camera-from-box pose of every free box, `[frame][box]`.
-    pub object_poses: Vec<Vec<Isometry3<f64>>>,
-    /// Camera-from-box of every rendered box per frame, the free boxes
-    /// first, then the links' (for overlays).
-    pub box_poses: Vec<Vec<Isometry3<f64>>>,
-    /// Time stamp of each frame.
-    pub times: Vec<f64>,
-    /// Particles the filter ran with.
-    pub particles: usize,
-    /// Sampling blocks per frame.
-    pub blocks: usize,
-    /// Joint metrics when the scene has ground-truth joints.
-    pub metrics: Option<JointMetrics>,
-    /// Free-box metrics when the scene has boxes and their ground truth.
-    pub box_metrics: Option<TrackingMetrics>,
-    /// Each free box's confidence and lost flag, `[frame][box]`
-    /// ([`crate::recovery`]'s detection, the links drawn as possible
-    /// occluders; no recovery).
-    pub status: Vec<Vec<ObjectStatus>>,
-    /// Tracking time in seconds (excluding frame loading).
-    pub tracking_seconds: f64,
-    /// Blocks that resampled, over the run.
-    pub resamples: usize,
-    /// What rendered the likelihood's depth images.
-    pub renderer: String,
-}
-
-impl RobotTrackResult {
-    /// Tracking time per frame in milliseconds.
-    pub fn ms_per_frame(&self) -> f64 {
-        1e3 * self.tracking_seconds / self.joints.len().max(1) as f64
-    }
-}
-
-impl RobotScene {
-    /// The robots and free boxes of `seq`, with their initial state and
-    /// ground truth.
-    pub fn from_sequence(seq: &Sequence) -> Result<Self, TrackError> {
-        if seq.robots().is_empty() {
-            return Err(TrackError::input("robots", "the sequence has no robots"));
-        }
-        Ok(RobotScene {
-            trees: seq.robots().iter().map(|r| r.tree().clone()).collect(),
-            initial_q: seq
-                .robots()
-                .iter()
-                .flat_map(|r| r.initial_joints().iter().copied())
-                .collect(),
-            box_shapes: seq.objects().iter().map(|o| o.shape).collect(),
-            initial_poses: seq.initial_poses().to_vec(),
-            camera: *seq.camera(),
-            times: seq.times().to_vec(),
-            ground_truth: seq
-                .ground_truth_joints()
-                .map(|gt| gt.iter().map(|row| row.concat()).collect()),
-            ground_truth_poses: seq.ground_truth().map(|gt| gt.to_vec()),
-        })
-    }
-}
-
-/// Tracks the robots and free boxes of `seq` (its scene and ground truth,
-/// through [`crate::stream::track`]), keeping every frame's estimate.
-pub fn track_robot_sequence(
-    seq: &Sequence,
-    config: &TrackConfig,
-    progress: &mut (dyn FnMut(usize, usize) + Send),
-) -> Result<RobotTrackResult, TrackError> {
-    if seq.robots().is_empty() {
-        return Err(TrackError::input("robots", "the sequence has no robots"));
-    }
-    let scene = TrackScene::from_sequence(seq);
-    let mut out = Collected::default();
-    let run = crate::stream::track(
-        seq,
-        &scene,
-        &GroundTruth::from_sequence(seq),
-        config,
-        &mut |est, _| out.push(est),
-        progress,
-    )?;
-    Ok(out.finish(seq.times().to_vec(), run))
-}
-
-/// The per-frame estimates of a run, kept.
-#[derive(Default)]
-struct Collected {
-    joints: Vec<Vec<f64>>,
-    link_poses: Vec<Vec<Isometry3<f64>>>,
-    object_poses: Vec<Vec<Isometry3<f64>>>,
-    box_poses: Vec<Vec<Isometry3<f64>>>,
-    status: Vec<Vec<ObjectStatus>>,
-}
-
-impl Collected {
-    fn push(&mut self, est: &Estimate) -> Result<(), TrackError> {
-        self.joints.push(est.joints.clone());
-        self.link_poses.push(est.links.clone());
-        self.object_poses.push(est.boxes.clone());
-        self.box_poses.push(est.shape_poses.clone());
-        self.status.push(est.status.clone());
-        Ok(())
-    }
-
-    fn finish(self, times: Vec<f64>, run: RunSummary) -> RobotTrackResult {
-        RobotTrackResult {
-            joints: self.joints,
-            link_poses: self.link_poses,
-            object_poses: self.object_poses,
-            box_poses: self.box_poses,
-            times,
-            particles: run.particles,
-            blocks: run.blocks,
-            metrics: run.joint_metrics,
-            box_metrics: run.box_metrics,
-            status: self.status,
-            tracking_seconds: run.tracking_seconds,
-            resamples: run.resamples,
-            renderer: run.renderer,
-        }
-    }
-}
-
 /// The CPF blocks `config` asks for on the robots of a scene.
 pub fn joint_blocks(config: &TrackConfig) -> Result<JointBlocks, TrackError> {
     Ok(match (config.filter, config.blocks) {
@@ -261,49 +74,6 @@ pub fn scene_blocks(config: &TrackConfig) -> Result<Option<(BoxBlocks, JointBloc
         JointBlocks::Coordinate => Some((BoxBlocks::Coordinate, joints)),
         JointBlocks::Limb | JointBlocks::Object => Some((BoxBlocks::Object, joints)),
     })
-}
-
-/// Tracks the robots and free boxes of `scene`; `load(f)` gives frame `f`'s full-resolution
-/// depth (metres, row-major, [`NO_SURFACE`](depth_render::NO_SURFACE)
-/// where invalid, the [`sequence::DepthFrames`] convention). `progress(done, total)` is
-/// called after each frame. [`TrackConfig::init_iterations`] anneals the
-/// first frame as for boxes, joints included. The loop is
-/// [`crate::stream`]'s, the estimates kept.
-pub fn track_robots(
-    scene: &RobotScene,
-    load: &mut (dyn FnMut(usize) -> Result<Vec<f32>, TrackError> + Send),
-    config: &TrackConfig,
-    progress: &mut (dyn FnMut(usize, usize) + Send),
-) -> Result<RobotTrackResult, TrackError> {
-    let track_scene = TrackScene {
-        camera: scene.camera,
-        box_names: (0..scene.box_shapes.len())
-            .map(|i| format!("box{i}"))
-            .collect(),
-        box_shapes: scene.box_shapes.clone(),
-        initial_poses: scene.initial_poses.clone(),
-        robots: scene.trees.clone(),
-        initial_q: scene.initial_q.clone(),
-    };
-    let truth = GroundTruth {
-        poses: scene.ground_truth_poses.as_deref(),
-        joints: scene.ground_truth.as_deref().map(Cow::Borrowed),
-    };
-    let mut out = Collected::default();
-    let times = &scene.times;
-    let run = rayon::scope(|_| {
-        run_frames(
-            &track_scene,
-            &truth,
-            config,
-            times.len(),
-            &|f| times[f],
-            load,
-            &mut |est, _| out.push(est),
-            progress,
-        )
-    })?;
-    Ok(out.finish(scene.times.clone(), run))
 }
 
 /// Scores estimated joint vectors `est` against `gt` (frames from `from`
@@ -474,35 +244,70 @@ mod tests {
     //! below are half a pixel's worth or less, far from a lost track.
     use super::*;
     use crate::process::JointProcessConfig;
+    use crate::stream::{GroundTruth, TrackScene};
     use crate::synthetic::{joint_motion, render_depth};
     use crate::test_scene::{chain, two_arm};
     use crate::track::ScoringKind;
+    use crate::track::{TrackResult, track_frames};
     use depth_render::visibility::VisibilityCheck;
+    use depth_render::{Camera, Shape};
+    use nalgebra::Isometry3;
+    use robot::KinematicTree;
+    use sequence::InMemoryFrames;
+    use std::borrow::Cow;
 
-    fn scene(tree: KinematicTree, frames: usize, seed: u64) -> (RobotScene, Articulated) {
+    /// A scene of `tree` alone with its true joint motion, at 30 Hz.
+    struct Case {
+        scene: TrackScene,
+        gt: Vec<Vec<f64>>,
+        gt_poses: Option<Vec<Vec<Isometry3<f64>>>>,
+        times: Vec<f64>,
+    }
+
+    fn scene(tree: KinematicTree, frames: usize, seed: u64) -> (Case, Articulated) {
         let kin = Articulated::new(vec![tree.clone()], JointProcessConfig::default()).unwrap();
         let q0 = kin.initial_q();
         let gt = joint_motion(&kin, &q0, frames, 30.0, 0.3, seed);
-        let scene = RobotScene::robots(
-            vec![tree],
-            q0,
-            Camera::KINECT_V1,
-            (0..frames).map(|i| i as f64 / 30.0).collect(),
-            Some(gt),
-        );
-        (scene, kin)
+        let scene = TrackScene {
+            camera: Camera::KINECT_V1,
+            box_names: Vec::new(),
+            box_shapes: Vec::new(),
+            initial_poses: Vec::new(),
+            robots: vec![tree],
+            initial_q: q0,
+        };
+        let times = (0..frames).map(|i| i as f64 / 30.0).collect();
+        let case = Case {
+            scene,
+            gt,
+            gt_poses: None,
+            times,
+        };
+        (case, kin)
     }
 
-    fn run(scene: &RobotScene, kin: &Articulated, cfg: &TrackConfig) -> RobotTrackResult {
-        let gt = scene.ground_truth.clone().unwrap();
-        let cam = scene.camera;
-        let kin = kin.clone();
-        let mut load = move |f: usize| Ok(render_depth(&kin, &gt[f], &cam).unwrap());
-        track_robots(scene, &mut load, cfg, &mut |_, _| {}).unwrap()
+    /// Tracks `case` on the frames `render(f)` gives.
+    fn track_case(
+        case: &Case,
+        render: impl Fn(usize) -> Vec<f32>,
+        cfg: &TrackConfig,
+    ) -> Result<TrackResult, TrackError> {
+        let depths = (0..case.times.len()).map(render).collect();
+        let frames = InMemoryFrames::new(case.scene.camera, case.times.clone(), depths).unwrap();
+        let truth = GroundTruth {
+            poses: case.gt_poses.as_deref(),
+            joints: Some(Cow::Borrowed(&case.gt)),
+        };
+        track_frames(&frames, &case.scene, &truth, cfg, &mut |_, _| {})
     }
 
-    fn report(name: &str, r: &RobotTrackResult) -> (f64, f64) {
-        let m = r.metrics.as_ref().unwrap();
+    fn run(case: &Case, kin: &Articulated, cfg: &TrackConfig) -> TrackResult {
+        let cam = case.scene.camera;
+        track_case(case, |f| render_depth(kin, &case.gt[f], &cam).unwrap(), cfg).unwrap()
+    }
+
+    fn report(name: &str, r: &TrackResult) -> (f64, f64) {
+        let m = r.joint_metrics.as_ref().unwrap();
         let deg = m.joint_rmse_rad.to_degrees();
         let mm = m.ee_rmse_m.unwrap() * 1e3;
         eprintln!(
@@ -562,7 +367,7 @@ mod tests {
             };
             let r = run(&scene, &kin, &cfg);
             let (deg, mm) = report(&format!("two_arm cpf {}", blocks.name()), &r);
-            let m = r.metrics.as_ref().unwrap();
+            let m = r.joint_metrics.as_ref().unwrap();
             let arm: Vec<f64> = m
                 .joints
                 .iter()
@@ -587,8 +392,8 @@ mod tests {
     fn chain_with_boxes(
         frames: usize,
         pose: impl Fn(usize) -> Vec<Isometry3<f64>>,
-    ) -> (RobotScene, impl Fn(usize) -> Vec<f32> + Send + Clone) {
-        let (mut scene, kin) = scene(chain(), frames, 5);
+    ) -> (Case, impl Fn(usize) -> Vec<f32> + Send + Clone) {
+        let (mut case, kin) = scene(chain(), frames, 5);
         let shapes = vec![
             Shape::Box {
                 size: [0.10, 0.14, 0.08],
@@ -598,16 +403,17 @@ mod tests {
             },
         ];
         let gt_poses: Vec<_> = (0..frames).map(pose).collect();
-        scene.box_shapes = shapes.clone();
-        scene.initial_poses = gt_poses[0].clone();
-        scene.ground_truth_poses = Some(gt_poses.clone());
-        let gt = scene.ground_truth.clone().unwrap();
-        let cam = scene.camera;
+        case.scene.box_names = vec!["box0".into(), "box1".into()];
+        case.scene.box_shapes = shapes.clone();
+        case.scene.initial_poses = gt_poses[0].clone();
+        case.gt_poses = Some(gt_poses.clone());
+        let gt = case.gt.clone();
+        let cam = case.scene.camera;
         let render = move |f: usize| {
             let boxes: Vec<_> = shapes.iter().copied().zip(gt_poses[f].clone()).collect();
             crate::synthetic::render_depth_with(&kin, &gt[f], &boxes, &cam).unwrap()
         };
-        (scene, render)
+        (case, render)
     }
 
     /// The chain with two free boxes: one sliding across in front of it at
@@ -635,9 +441,10 @@ mod tests {
         });
         // The near box does hide the chain's links for part of the run: the
         // least visible fraction of a link, the box in the observation.
-        let kin = Articulated::new(scene.trees.clone(), JointProcessConfig::default()).unwrap();
-        let gt = scene.ground_truth.clone().unwrap();
-        let mut check = VisibilityCheck::new(&scene.camera).unwrap();
+        let kin =
+            Articulated::new(scene.scene.robots.clone(), JointProcessConfig::default()).unwrap();
+        let gt = scene.gt.clone();
+        let mut check = VisibilityCheck::new(&scene.scene.camera).unwrap();
         let least = (0..frames)
             .map(|f| {
                 let links = kin.state_at(&gt[f]).unwrap();
@@ -651,15 +458,14 @@ mod tests {
             })
             .fold(1.0, f64::min);
         assert!(least < 0.2, "a link is at least {least} visible");
-        let mut load = move |f: usize| Ok(render(f));
-        let r = track_robots(&scene, &mut load, &TrackConfig::default(), &mut |_, _| {}).unwrap();
+        let r = track_case(&scene, render, &TrackConfig::default()).unwrap();
         let (deg, mm) = report("chain + 2 boxes cpf", &r);
-        let b = r.box_metrics.as_ref().unwrap();
+        let b = r.metrics.as_ref().unwrap();
         let (bt, br) = (b.all.trans_rmse_m * 1e3, b.all.rot_rmse_rad.to_degrees());
         eprintln!("  boxes {bt:.2} mm, {br:.2}°; {} blocks", r.blocks);
         assert_eq!(r.blocks, 2 * 6 + 3);
-        assert_eq!(r.object_poses[0].len(), 2);
-        assert_eq!(r.box_poses[0].len(), 2 + 4);
+        assert_eq!(r.poses[0].len(), 2);
+        assert_eq!(r.shape_poses[0].len(), 2 + 4);
         assert!(deg < 3.0 && mm < 8.0, "chain: {deg}° {mm} mm");
         assert!(bt < 8.0 && br < 4.0, "boxes: {bt} mm {br}°");
         // Lost-box detection: both boxes confident and held throughout.
@@ -689,8 +495,7 @@ mod tests {
                 ),
             ]
         });
-        let mut load = move |f: usize| Ok(render(f));
-        let r = track_robots(&scene, &mut load, &TrackConfig::default(), &mut |_, _| {}).unwrap();
+        let r = track_case(&scene, render, &TrackConfig::default()).unwrap();
         let lost: Vec<[bool; 2]> = r.status.iter().map(|s| [s[0].lost, s[1].lost]).collect();
         assert!(lost[..8].iter().all(|l| l == &[false, false]), "{lost:?}");
         assert!(lost[frames - 1][0], "the jumped box is lost: {lost:?}");
@@ -708,7 +513,7 @@ mod tests {
     #[test]
     fn rough_initial_joints_converge_with_init_iterations() {
         let (mut scene, kin) = scene(chain(), 30, 5);
-        for (q, d) in scene.initial_q.iter_mut().zip([0.6, -0.6, 0.6]) {
+        for (q, d) in scene.scene.initial_q.iter_mut().zip([0.6, -0.6, 0.6]) {
             *q += d;
         }
         let cfg = |init_iterations| TrackConfig {
@@ -727,17 +532,17 @@ mod tests {
 
     #[test]
     fn bad_settings_name_their_field() {
-        let (scene, kin) = scene(chain(), 2, 1);
-        let mut load = |_f: usize| Ok(vec![0.0f32; 640 * 480]);
+        let (mut scene, kin) = scene(chain(), 2, 1);
+        let blank = |_f: usize| vec![0.0f32; 640 * 480];
         let split = TrackConfig {
             blocks: BlockKind::Split,
             ..TrackConfig::default()
         };
-        let e = track_robots(&scene, &mut load, &split, &mut |_, _| {}).unwrap_err();
+        let e = track_case(&scene, blank, &split).unwrap_err();
         assert!(e.to_string().starts_with("blocks:"), "{e}");
-        let mut bad = scene.clone();
-        bad.initial_q.pop();
-        let e = track_robots(&bad, &mut load, &TrackConfig::default(), &mut |_, _| {}).unwrap_err();
+        let q = scene.scene.initial_q.pop();
+        let e = track_case(&scene, blank, &TrackConfig::default()).unwrap_err();
+        scene.scene.initial_q.extend(q);
         assert!(e.to_string().starts_with("initial joints:"), "{e}");
         let full = TrackConfig {
             scoring: ScoringKind::Full,

@@ -34,7 +34,6 @@ use sequence::{Sequence, SequenceRobot};
 use serde::{Deserialize, Serialize};
 use tracker::filter_spec::FilterSpec;
 use tracker::track::{FilterKind, TrackConfig, TrackError};
-use tracker::track_robot::track_robot_sequence;
 
 use crate::experiments::shard::Mode;
 use crate::experiments::store::{Record, Store, StoreError, cell_reader, list, write_atomic};
@@ -355,8 +354,11 @@ pub fn run_arm(
                 .config(),
                 ..TrackConfig::default()
             };
-            let r = track_robot_sequence(seq, &tc, &mut |_, _| {})?;
-            let m = r.metrics.as_ref().expect("the scene has ground truth");
+            let r = tracker::track::track_sequence(seq, &tc, &mut |_, _| {})?;
+            let m = r
+                .joint_metrics
+                .as_ref()
+                .expect("the scene has ground truth");
             let gt: Vec<Vec<f64>> = seq
                 .ground_truth_joints()
                 .expect("ground truth")
