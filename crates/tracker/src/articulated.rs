@@ -8,8 +8,8 @@
 //! link and box poses forward kinematics gives for it; the boxes of every
 //! link of every tree are the boxes the model draws. The likelihood, the
 //! per-particle caches, the occlusion chain and the incremental evaluation
-//! are those of [`RigidModel`] unchanged: `RigidModel<Articulated>` is the
-//! articulated tracker, `RigidModel` (= `RigidModel<FreeBoxes>`) the box
+//! are those of [`DepthModel`] unchanged: `DepthModel<Articulated>` is the
+//! articulated tracker, `DepthModel` (= `DepthModel<FreeBoxes>`) the box
 //! tracker. What differs is only the state layout and the process model.
 //! Scenes mixing free boxes and robots put [`crate::kinematics::FreeBoxes`]
 //! and `Articulated` side by side ([`crate::scene::Scene`]) rather than
@@ -50,9 +50,9 @@ use depth_render::{Camera, Shape};
 use nalgebra::Isometry3;
 use robot::KinematicTree;
 
+use crate::depth_model::{DepthModel, ModelConfig, ModelError, Scoring};
 use crate::kinematics::{Kinematics, PosedBoxes};
 use crate::process::JointProcessConfig;
-use crate::rigid_model::{ModelConfig, ModelError, RigidModel, Scoring};
 
 /// Reflects `x` into `[lo, hi]`: the part beyond a limit is folded back
 /// from it, repeatedly (so any `x` lands inside). Infinite limits do not
@@ -545,13 +545,13 @@ impl Articulated {
     }
 }
 
-impl RigidModel<Articulated> {
+impl DepthModel<Articulated> {
     /// A model of the robots `trees` seen by `camera` (already downsampled),
     /// their joints moved by `config.joints` (`config.process`, the box
     /// process model, is not used), scored along `scoring`. Make the
     /// particles with [`Articulated::state_at`] via
-    /// [`kinematics`](RigidModel::kinematics), their aux data with
-    /// [`RigidModel::initial_aux`].
+    /// [`kinematics`](DepthModel::kinematics), their aux data with
+    /// [`DepthModel::initial_aux`].
     pub fn articulated(
         trees: Vec<KinematicTree>,
         camera: &Camera,
@@ -560,15 +560,15 @@ impl RigidModel<Articulated> {
     ) -> Result<Self, ModelError> {
         let kin = Articulated::new(trees, config.joints)?;
         let shapes = kin.shapes();
-        RigidModel::build(&shapes, camera, config, scoring, kin)
+        DepthModel::build(&shapes, camera, config, scoring, kin)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::depth_model::ParticleCache;
     use crate::likelihood::FrameTerms;
-    use crate::rigid_model::ParticleCache;
     use crate::test_scene::{batch_call, chain, observation, two_arm};
     use cpf::{CoordinateParticleFilter, Criterion, FilterConfig, Model, Scheme};
     use rand::SeedableRng;
@@ -579,8 +579,8 @@ mod tests {
         Camera::KINECT_V1.downsample(8)
     }
 
-    fn model(tree: KinematicTree, scoring: Scoring) -> RigidModel<Articulated> {
-        RigidModel::articulated(vec![tree], &cam(), ModelConfig::default(), scoring).unwrap()
+    fn model(tree: KinematicTree, scoring: Scoring) -> DepthModel<Articulated> {
+        DepthModel::articulated(vec![tree], &cam(), ModelConfig::default(), scoring).unwrap()
     }
 
     fn normals(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {

@@ -1,4 +1,4 @@
-//! The batch-renderer scoring path ([`crate::rigid_model::Scoring::Batch`]):
+//! The batch-renderer scoring path ([`crate::depth_model::Scoring::Batch`]):
 //! every particle's depth image rendered by a [`BatchRenderer`] (normally
 //! wgpu) in one call per block, and scored on the CPU.
 //!
@@ -149,7 +149,7 @@ impl BatchRender {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rigid_model::{ModelConfig, ParticleCache, RigidModel, RigidState, Scoring};
+    use crate::depth_model::{DepthModel, ModelConfig, ParticleCache, RigidState, Scoring};
     use crate::test_scene::{batch_call as scores, jitter, observation, scene, try_batch_call};
     use cpf::Model;
     #[cfg(feature = "wgpu")]
@@ -158,8 +158,8 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
-    fn model(shapes: &[Shape], cam: &Camera, scoring: Scoring) -> RigidModel {
-        RigidModel::new(shapes, cam, ModelConfig::default(), scoring).unwrap()
+    fn model(shapes: &[Shape], cam: &Camera, scoring: Scoring) -> DepthModel {
+        DepthModel::new(shapes, cam, ModelConfig::default(), scoring).unwrap()
     }
 
     /// `parents[i]`'s cache for every particle `i` (as resampling does).

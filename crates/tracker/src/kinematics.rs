@@ -3,7 +3,7 @@
 //! noise coordinates are laid out and how the process model moves it.
 //!
 //! The likelihood, its per-particle caches and the incremental evaluation
-//! ([`crate::rigid_model::RigidModel`]) see a particle only through
+//! ([`crate::depth_model::DepthModel`]) see a particle only through
 //! [`PosedBoxes`]: one camera-from-box pose per rendered box. Two kinds of
 //! scene implement it:
 //!
@@ -21,8 +21,8 @@
 
 use nalgebra::Isometry3;
 
+use crate::depth_model::RigidState;
 use crate::process::{BodyState, NOISE_PER_BODY, ProcessConfig, ProcessStep};
-use crate::rigid_model::RigidState;
 
 /// A particle seen as the boxes it renders.
 pub trait PosedBoxes {

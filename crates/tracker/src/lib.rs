@@ -12,10 +12,10 @@
 //!   (kinematic trees: robots tracked by their joint coordinates, a Wiener
 //!   process per joint reflected at the limits, forward kinematics posing
 //!   the link boxes);
-//! - [`rigid_model`]: the [`cpf::Model`] `RigidModel<K>` of the boxes of any
+//! - [`depth_model`]: the [`cpf::Model`] `DepthModel<K>` of the boxes of any
 //!   [`kinematics::Kinematics`] `K` (one model for boxes and robots: the
 //!   likelihood, caches and incremental evaluation are shared), scored along one
-//!   [`rigid_model::Scoring`] path chosen when it is built: incremental CPU
+//!   [`depth_model::Scoring`] path chosen when it is built: incremental CPU
 //!   (re-render only what a block moved), full CPU, or a batch renderer
 //!   (every particle rendered in one wgpu batch per block, [`batch`]);
 //! - [`team`] runs the per-block particle loops on spinning threads;
@@ -41,6 +41,7 @@
 
 pub mod articulated;
 pub mod batch;
+pub mod depth_model;
 pub mod filter_spec;
 pub mod kinematics;
 pub mod likelihood;
@@ -48,7 +49,6 @@ pub mod metrics;
 pub mod pose;
 pub mod process;
 pub mod recovery;
-pub mod rigid_model;
 pub mod scene;
 mod spans;
 pub mod stream;

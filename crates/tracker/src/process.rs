@@ -349,7 +349,7 @@ impl OcclusionConfig {
 
 /// The model's knobs a user sets by flag (`--process`, `--noise-scale`,
 /// `--p-occlude`, `--p-stay-occluded`), from which the full
-/// [`ModelConfig`](crate::rigid_model::ModelConfig) is made; the pixel
+/// [`ModelConfig`](crate::depth_model::ModelConfig) is made; the pixel
 /// likelihood keeps its published constants.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ModelSettings {
@@ -408,8 +408,8 @@ impl ModelSettings {
     }
 
     /// The model configuration these settings describe.
-    pub fn config(&self) -> crate::rigid_model::ModelConfig {
-        crate::rigid_model::ModelConfig {
+    pub fn config(&self) -> crate::depth_model::ModelConfig {
+        crate::depth_model::ModelConfig {
             process: self.process.config(self.noise_scale),
             occlusion: OcclusionConfig {
                 p_occ_given_vis: self.p_occlude,
@@ -504,7 +504,7 @@ mod tests {
     fn default_settings_are_the_default_model() {
         assert_eq!(
             ModelSettings::default().config(),
-            crate::rigid_model::ModelConfig::default()
+            crate::depth_model::ModelConfig::default()
         );
         let bad = ModelSettings {
             p_stay_occluded: 0.05,

@@ -48,10 +48,10 @@ use depth_render::{Camera, NO_SURFACE, RenderError, Shape};
 use nalgebra::{Isometry3, Translation3, Vector3, Vector6};
 use rand_distr::{Distribution, StandardNormal};
 
+use crate::depth_model::RigidState;
 use crate::likelihood::PixelModel;
 use crate::pose::apply_delta;
 use crate::process::ParamError;
-use crate::rigid_model::RigidState;
 
 /// Settings of lost-track detection and recovery (the defaults are this
 /// project's choices, measured in docs/recovery.md; the authors' tracker

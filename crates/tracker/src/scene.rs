@@ -33,9 +33,9 @@ use nalgebra::Isometry3;
 use robot::KinematicTree;
 
 use crate::articulated::{Articulated, ArticulatedState, JointBlocks};
+use crate::depth_model::{DepthModel, ModelConfig, ModelError, RigidState, Scoring};
 use crate::kinematics::{FreeBoxes, Kinematics, PosedBoxes};
 use crate::process::NOISE_PER_BODY;
-use crate::rigid_model::{ModelConfig, ModelError, RigidModel, RigidState, Scoring};
 
 /// How a scene's free boxes are split into sampling blocks (the robots'
 /// split is a [`JointBlocks`]).
@@ -289,13 +289,13 @@ impl Kinematics for Scene {
     }
 }
 
-impl RigidModel<Scene> {
+impl DepthModel<Scene> {
     /// A model of the free boxes `box_shapes` and the robots `trees` seen by
     /// `camera` (already downsampled), the boxes moved by `config.process`,
     /// the joints by `config.joints`, scored along `scoring`. Make the
     /// particles with [`Scene::state_at`] via
-    /// [`kinematics`](RigidModel::kinematics), their aux data with
-    /// [`RigidModel::initial_aux`].
+    /// [`kinematics`](DepthModel::kinematics), their aux data with
+    /// [`DepthModel::initial_aux`].
     pub fn scene(
         box_shapes: Vec<Shape>,
         trees: Vec<KinematicTree>,
@@ -306,14 +306,14 @@ impl RigidModel<Scene> {
         config.validate()?;
         let kin = Scene::new(box_shapes, trees, &config)?;
         let shapes = kin.shapes();
-        RigidModel::build(&shapes, camera, config, scoring, kin)
+        DepthModel::build(&shapes, camera, config, scoring, kin)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rigid_model::ParticleCache;
+    use crate::depth_model::ParticleCache;
     use crate::test_scene::{chain, observation, scene, two_arm};
     use cpf::{CoordinateParticleFilter, Criterion, FilterConfig, Scheme};
     use rand::SeedableRng;
@@ -321,9 +321,9 @@ mod tests {
     use rand_distr::{Distribution, StandardNormal};
 
     /// The three test boxes and the chain.
-    fn mixed(scoring: Scoring) -> (RigidModel<Scene>, Vec<Isometry3<f64>>) {
+    fn mixed(scoring: Scoring) -> (DepthModel<Scene>, Vec<Isometry3<f64>>) {
         let (shapes, poses, cam) = scene();
-        let m = RigidModel::scene(shapes, vec![chain()], &cam, ModelConfig::default(), scoring)
+        let m = DepthModel::scene(shapes, vec![chain()], &cam, ModelConfig::default(), scoring)
             .unwrap();
         (m, poses)
     }
@@ -443,8 +443,8 @@ mod tests {
         let tree = two_arm();
         let cfg = ModelConfig::default();
         let mut alone =
-            RigidModel::articulated(vec![tree.clone()], &cam, cfg, Scoring::Incremental).unwrap();
-        let mut both = RigidModel::scene(
+            DepthModel::articulated(vec![tree.clone()], &cam, cfg, Scoring::Incremental).unwrap();
+        let mut both = DepthModel::scene(
             Vec::new(),
             vec![tree.clone()],
             &cam,

@@ -12,9 +12,9 @@
 //! for the loop around it ([`track`]).
 //!
 //! **Two models, chosen once.** A scene of boxes alone runs the box model
-//! (`RigidModel<`[`FreeBoxes`](crate::kinematics::FreeBoxes)`>`, with
+//! (`DepthModel<`[`FreeBoxes`](crate::kinematics::FreeBoxes)`>`, with
 //! lost-box detection and, when enabled, recovery); a scene with robots runs
-//! the scene model (`RigidModel<`[`Scene`]`>`: the free boxes' poses and the
+//! the scene model (`DepthModel<`[`Scene`]`>`: the free boxes' poses and the
 //! joints in one state, lost-box detection with the links drawn as
 //! occluders, no recovery). Both are exactly what the box and robot
 //! tracking loops ran before there was a streaming tracker, so the numbers
@@ -45,13 +45,13 @@ use robot::KinematicTree;
 use sequence::{DepthFrames, Sequence};
 
 use crate::articulated::Articulated;
+use crate::depth_model::{DepthModel, ParticleCache, RigidState};
 use crate::kinematics::PosedBoxes;
 use crate::metrics::{MetricsAccumulator, TrackingMetrics};
 use crate::pose::weighted_mean_poses;
 use crate::recovery::{
     EvidenceScratch, LostMonitor, ObjectStatus, Recovery, RecoveryCounts, evidence_of_first,
 };
-use crate::rigid_model::{ParticleCache, RigidModel, RigidState};
 use crate::scene::{Scene, SceneState};
 use crate::track::{
     OCCLUDER_MARGIN, TrackConfig, TrackError, blocks_and_particles, check_config, downsample_depth,
@@ -149,7 +149,7 @@ pub struct Estimate {
 
 /// The box model and its filter, lost-box detection and recovery.
 struct BoxEngine {
-    model: RigidModel,
+    model: DepthModel,
     filter: CoordinateParticleFilter<RigidState, ParticleCache>,
     recovery: Recovery,
 }
@@ -157,7 +157,7 @@ struct BoxEngine {
 /// The scene model (boxes and robots) and its filter, with lost-box
 /// detection for the free boxes.
 struct SceneEngine {
-    model: RigidModel<Scene>,
+    model: DepthModel<Scene>,
     filter: CoordinateParticleFilter<SceneState, ParticleCache>,
     kin: Scene,
     detection: Option<(Rasterizer, LostMonitor, EvidenceScratch)>,
@@ -263,7 +263,7 @@ impl Tracker {
         let (blocks, particles) = blocks_and_particles(config, shapes.len())?;
         let n_blocks = blocks.len();
         let scoring = scoring_of(config)?;
-        let model = RigidModel::new(&shapes, cam, config.model, scoring)?;
+        let model = DepthModel::new(&shapes, cam, config.model, scoring)?;
         let renderer = model.renderer_info();
         let init = RigidState::at_rest(&scene.initial_poses);
         let filter = new_filter(
@@ -302,7 +302,7 @@ impl Tracker {
             ));
         }
         let scoring = scoring_of(config)?;
-        let model = RigidModel::scene(
+        let model = DepthModel::scene(
             scene.box_shapes.clone(),
             scene.robots.clone(),
             cam,

@@ -10,7 +10,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::articulated::{Articulated, reflect};
-use crate::rigid_model::ModelError;
+use crate::depth_model::ModelError;
 
 /// Distance of the background wall behind the scene, metres.
 pub const WALL_DEPTH: f64 = 2.6;

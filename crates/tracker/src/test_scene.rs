@@ -1,4 +1,4 @@
-//! Test fixtures shared by the model tests (`rigid_model`, `batch`):
+//! Test fixtures shared by the model tests (`depth_model`, `batch`):
 //! a small box scene, its noisy observation, pose jitter and one batch call.
 
 use cpf::{Batch, Model};
@@ -7,9 +7,9 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::depth_model::{DepthModel, ParticleCache};
 use crate::kinematics::Kinematics;
 use crate::likelihood::FrameTerms;
-use crate::rigid_model::{ParticleCache, RigidModel};
 
 /// Three boxes in front of a Kinect camera downsampled to 80×60.
 pub fn scene() -> (Vec<Shape>, Vec<Isometry3<f64>>, Camera) {
@@ -86,7 +86,7 @@ pub fn jitter(poses: &[Isometry3<f64>], rng: &mut ChaCha8Rng, s: f64) -> Vec<Iso
 
 /// One `log_likelihoods` call of block `block` (zero noise), returning the scores.
 pub fn batch_call<K: Kinematics>(
-    model: &RigidModel<K>,
+    model: &DepthModel<K>,
     obs: &FrameTerms,
     frame: u64,
     block: usize,
@@ -98,7 +98,7 @@ pub fn batch_call<K: Kinematics>(
 
 /// [`batch_call`], returning the model's error instead of panicking on it.
 pub fn try_batch_call<K: Kinematics>(
-    model: &RigidModel<K>,
+    model: &DepthModel<K>,
     obs: &FrameTerms,
     frame: u64,
     block: usize,

@@ -5,7 +5,7 @@
 //!
 //! For each frame: load and downsample the depth (keep pixel (k·col, k·row),
 //! camera via [`Camera::downsample`]), set the frame interval from the time
-//! stamps, run one CPF (or PF) step with the [`RigidModel`], and take the
+//! stamps, run one CPF (or PF) step with the [`DepthModel`], and take the
 //! weighted mean pose of every box ([`crate::pose::weighted_mean_pose`]).
 //! The first frame is treated as following the initial poses by one nominal
 //! interval, so the filter refines the given poses against it.
@@ -26,10 +26,10 @@ use cpf::{
 use depth_render::{BackendChoice, Camera, Renderer};
 use nalgebra::Isometry3;
 
+use crate::depth_model::{DepthModel, ModelConfig, ParticleCache, Scoring};
 use crate::metrics::TrackingMetrics;
 use crate::process::NOISE_PER_BODY;
 use crate::recovery::{ObjectStatus, RecoveryConfig, RecoveryCounts};
-use crate::rigid_model::{ModelConfig, ParticleCache, RigidModel, Scoring};
 use crate::scene::BoxBlocks;
 use crate::stream::{GroundTruth, TrackScene};
 use sequence::{DepthFrames, Sequence, SequenceError};
@@ -116,7 +116,7 @@ impl BlockKind {
     }
 }
 
-/// Which scoring path the model runs (see [`crate::rigid_model::Scoring`]).
+/// Which scoring path the model runs (see [`crate::depth_model::Scoring`]).
 /// The incremental likelihood runs on the CPU rasteriser only, so there is
 /// no way to ask for it on wgpu.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -246,7 +246,7 @@ pub enum TrackError {
     Sequence(#[from] SequenceError),
     /// The model could not be built.
     #[error(transparent)]
-    Model(#[from] crate::rigid_model::ModelError),
+    Model(#[from] crate::depth_model::ModelError),
     /// The wgpu renderer could not be opened (no adapter, or no device).
     #[error("renderer: {0}")]
     Renderer(#[source] depth_render::RenderError),
@@ -561,7 +561,7 @@ where
 /// or it explains a misplaced box away).
 pub(crate) fn filter_frame<K: crate::kinematics::Kinematics>(
     filter: &mut CoordinateParticleFilter<K::State, ParticleCache>,
-    model: &mut RigidModel<K>,
+    model: &mut DepthModel<K>,
     small: &[f32],
     f: usize,
     interval: Option<f64>,

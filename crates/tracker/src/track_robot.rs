@@ -7,7 +7,7 @@
 //! The tracking loop is [`crate::stream`]'s, shared by every scene
 //! ([`crate::track::track_sequence`] and [`crate::track::track_frames`]
 //! keep every frame); scenes with robots run it with the model of a
-//! [`Scene`](crate::scene::Scene) (`RigidModel<`[`Scene`](crate::scene::Scene)`>`:
+//! [`Scene`](crate::scene::Scene) (`DepthModel<`[`Scene`](crate::scene::Scene)`>`:
 //! the free boxes' poses and the robots' joint coordinates in one state,
 //! every link and box scored by one likelihood). The estimate of a frame is
 //! the importance-weighted mean of each free box's pose and of the joint
@@ -16,7 +16,7 @@
 //! in box scenes, the links counted as occluders.
 
 use crate::articulated::{Articulated, JointBlocks};
-use crate::rigid_model::ModelError;
+use crate::depth_model::ModelError;
 use crate::scene::BoxBlocks;
 use crate::track::{BlockKind, FilterKind, TrackConfig, TrackError};
 

@@ -2,8 +2,8 @@
 //! likelihood with per-particle occlusion, and the incremental evaluation.
 //!
 //! The model is generic over the scene's [`Kinematics`]: what a particle is
-//! and how it moves. `RigidModel` (= `RigidModel<FreeBoxes>`) tracks free
-//! boxes as described below; `RigidModel<`[`crate::articulated::Articulated`]`>`
+//! and how it moves. `DepthModel` (= `DepthModel<FreeBoxes>`) tracks free
+//! boxes as described below; `DepthModel<`[`crate::articulated::Articulated`]`>`
 //! tracks robots by their joints, with everything from the pixel likelihood
 //! down shared: the scoring sees only each particle's box poses
 //! ([`PosedBoxes`]), and a block's moved boxes are those whose pose changed.
@@ -56,7 +56,7 @@
 //! reference; a test checks both agree).
 //!
 //! # Occlusion
-//! Each frame ([`RigidModel::begin_frame`], once before every filter step),
+//! Each frame ([`DepthModel::begin_frame`], once before every filter step),
 //! each particle's occlusion probabilities are propagated through the
 //! two-state chain for the frame interval (the prior), and
 //! after the last block ([`cpf::Model::end_frame`]) replaced by the
@@ -188,7 +188,7 @@ impl RigidState {
 }
 
 /// What one particle was last scored with: its `cpf` aux data (see the
-/// module docs). Make them with [`RigidModel::initial_aux`].
+/// module docs). Make them with [`DepthModel::initial_aux`].
 #[derive(Debug)]
 pub struct ParticleCache {
     isos: Vec<Isometry3<f64>>,
@@ -290,7 +290,7 @@ thread_local! {
 /// The tracking model (see the module docs), for the scene kinematics `K`:
 /// free boxes by default, or kinematic trees
 /// ([`crate::articulated::Articulated`]).
-pub struct RigidModel<K: Kinematics = FreeBoxes> {
+pub struct DepthModel<K: Kinematics = FreeBoxes> {
     shapes: Vec<Shape>,
     halves: Vec<Vector3<f64>>,
     raster: Rasterizer,
@@ -327,10 +327,10 @@ pub enum ModelError {
     Kinematics(#[from] robot::KinematicsError),
 }
 
-impl RigidModel {
+impl DepthModel {
     /// A model for boxes `shapes` seen by `camera` (already downsampled),
     /// scored along `scoring`. Make the particles' aux data with
-    /// [`RigidModel::initial_aux`], and call [`RigidModel::begin_frame`]
+    /// [`DepthModel::initial_aux`], and call [`DepthModel::begin_frame`]
     /// before each filter step.
     pub fn new(
         shapes: &[Shape],
@@ -349,7 +349,7 @@ impl RigidModel {
     }
 }
 
-impl<K: Kinematics> RigidModel<K> {
+impl<K: Kinematics> DepthModel<K> {
     /// A model drawing `shapes` (one per box of a state, in
     /// [`PosedBoxes`] order) whose states move by `kin`.
     pub(crate) fn build(
@@ -373,7 +373,7 @@ impl<K: Kinematics> RigidModel<K> {
             Scoring::Batch(r) => Path::Batch(Box::new(BatchRender::new(r, camera, shapes)?)),
         };
         let (a, b) = config.occlusion.transition(config.process.nominal_dt);
-        Ok(RigidModel {
+        Ok(DepthModel {
             shapes: shapes.to_vec(),
             halves: shapes.iter().map(|s| s.half_extents()).collect(),
             raster,
@@ -966,13 +966,13 @@ impl<K: Kinematics> RigidModel<K> {
             .into());
         }
         if self.chain.epoch() == 0 {
-            return Err("no frame was begun: call RigidModel::begin_frame before each step".into());
+            return Err("no frame was begun: call DepthModel::begin_frame before each step".into());
         }
         Ok(())
     }
 }
 
-impl<K: Kinematics> Model for RigidModel<K> {
+impl<K: Kinematics> Model for DepthModel<K> {
     type State = K::State;
     type Aux = ParticleCache;
     type Observation = FrameTerms;
@@ -1079,12 +1079,12 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
-    fn build(shapes: &[Shape], cam: &Camera, scoring: Scoring) -> RigidModel {
-        RigidModel::new(shapes, cam, ModelConfig::default(), scoring).unwrap()
+    fn build(shapes: &[Shape], cam: &Camera, scoring: Scoring) -> DepthModel {
+        DepthModel::new(shapes, cam, ModelConfig::default(), scoring).unwrap()
     }
 
     /// An incremental and a full model of the same scene.
-    fn both_modes(shapes: &[Shape], cam: &Camera) -> (RigidModel, RigidModel) {
+    fn both_modes(shapes: &[Shape], cam: &Camera) -> (DepthModel, DepthModel) {
         (
             build(shapes, cam, Scoring::Incremental),
             build(shapes, cam, Scoring::Full),
@@ -1092,7 +1092,7 @@ mod tests {
     }
 
     /// Begins a frame of 1/30 s in each model.
-    fn begin(models: [&mut RigidModel; 2]) {
+    fn begin(models: [&mut DepthModel; 2]) {
         for m in models {
             m.begin_frame(1.0 / 30.0);
         }
@@ -1122,7 +1122,7 @@ mod tests {
     /// Ends the frame in both models (incremental, full) for `states` and
     /// asserts that every particle's occlusion posterior is the same.
     fn end_frames_agree(
-        ends: [(&RigidModel, &FrameTerms, &mut Vec<ParticleCache>); 2],
+        ends: [(&DepthModel, &FrameTerms, &mut Vec<ParticleCache>); 2],
         states: &[RigidState],
         what: &str,
     ) {
