@@ -72,32 +72,24 @@ use cpf::{Batch, BoxError, Model};
 use depth_render::pose::RenderPose;
 use depth_render::raster::{PreparedBox, Rasterizer};
 use depth_render::rect::PixelRect;
-use depth_render::{Camera, NO_SURFACE, Renderer, Shape};
+use depth_render::{Camera, NO_SURFACE, Shape};
 use nalgebra::{Isometry3, Vector3};
 
 use crate::batch::BatchRender;
 use crate::kinematics::{FreeBoxes, Kinematics, PosedBoxes};
-use crate::likelihood::{FrameTerms, PixelModel, SUM_LANES, TermTables};
-use crate::process::{BodyState, JointProcessConfig, OcclusionConfig, ParamError, ProcessConfig};
+use crate::likelihood::{FrameTerms, SUM_LANES, TermTables};
 use crate::spans::{Span, union_spans};
 use crate::team::Team;
 use crate::tiles::{OccChain, OccImage, TILE_LEN, TermTile, TiledImage, predict, row_segments};
 
-/// How a model scores its particles: chosen once, when it is built (see
-/// the module docs).
-#[derive(Debug, Default)]
-pub enum Scoring {
-    /// CPU rasteriser; re-render and re-score only what a block changed
-    /// (the default).
-    #[default]
-    Incremental,
-    /// CPU rasteriser; re-render and re-score every object's footprints
-    /// at every evaluation (the reference).
-    Full,
-    /// Every particle's whole image rendered in one batch per block by this
-    /// renderer (normally wgpu), and scored as [`Scoring::Full`] scores.
-    Batch(Renderer),
-}
+mod cache;
+mod settings;
+mod state;
+
+pub use cache::ParticleCache;
+use cache::{Changed, SKIP};
+pub use settings::{ModelConfig, ModelError, Scoring};
+pub use state::RigidState;
 
 /// The scoring path a built model runs (its [`Scoring`], with the batch
 /// renderer's buffers).
@@ -105,175 +97,6 @@ enum Path {
     Incremental,
     Full,
     Batch(Box<BatchRender>),
-}
-
-/// Every parameter of the tracking model.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ModelConfig {
-    /// The process model.
-    pub process: ProcessConfig,
-    /// The per-pixel occlusion chain.
-    pub occlusion: OcclusionConfig,
-    /// The pixel likelihood.
-    pub pixel: PixelModel,
-    /// The joint process model (articulated scenes only).
-    pub joints: JointProcessConfig,
-}
-
-impl ModelConfig {
-    /// Validates every part.
-    pub fn validate(&self) -> Result<(), ParamError> {
-        self.process.validate()?;
-        self.occlusion.validate()?;
-        self.joints.validate()?;
-        self.pixel.validate()
-    }
-}
-
-/// One particle: the state of every box.
-#[derive(Debug, PartialEq)]
-pub struct RigidState {
-    bodies: Vec<BodyState>,
-}
-
-impl Clone for RigidState {
-    fn clone(&self) -> Self {
-        RigidState {
-            bodies: self.bodies.clone(),
-        }
-    }
-
-    /// Reuses `self`'s allocation (resampling copies states into states).
-    fn clone_from(&mut self, src: &Self) {
-        self.bodies.clone_from(&src.bodies);
-    }
-}
-
-impl RigidState {
-    /// Every body at rest at `poses`.
-    pub fn at_rest(poses: &[Isometry3<f64>]) -> Self {
-        RigidState {
-            bodies: poses.iter().map(|p| BodyState::at_rest(*p)).collect(),
-        }
-    }
-
-    /// The bodies, in object order.
-    pub fn bodies(&self) -> &[BodyState] {
-        &self.bodies
-    }
-
-    /// Pose of object `i`.
-    #[inline]
-    pub fn pose(&self, i: usize) -> &Isometry3<f64> {
-        &self.bodies[i].pose
-    }
-
-    /// Body `i`, to change between frames (e.g. a lost box's re-spread,
-    /// [`crate::recovery::respread`]).
-    pub fn body_mut(&mut self, i: usize) -> &mut BodyState {
-        &mut self.bodies[i]
-    }
-
-    /// The bodies, writable (for the process model).
-    pub(crate) fn bodies_mut(&mut self) -> &mut Vec<BodyState> {
-        &mut self.bodies
-    }
-
-    /// Sets every body's velocity to zero (keeping the poses).
-    pub fn stop(&mut self) {
-        for b in &mut self.bodies {
-            b.velocity = nalgebra::Vector6::zeros();
-        }
-    }
-}
-
-/// What one particle was last scored with: its `cpf` aux data (see the
-/// module docs). Make them with [`DepthModel::initial_aux`].
-#[derive(Debug)]
-pub struct ParticleCache {
-    isos: Vec<Isometry3<f64>>,
-    /// Each object projected for drawing at its cached pose.
-    boxes: Vec<PreparedBox>,
-    rects: Vec<Option<PixelRect>>,
-    /// Per-pixel log term and the rendered depth it was computed for
-    /// (incremental scoring only; empty otherwise).
-    pix: TiledImage<TermTile>,
-    /// Per-pixel occlusion probability, tiled copy-on-write, predicted
-    /// lazily (see [`crate::tiles`]).
-    occ: OccImage,
-    loglik: f64,
-    /// Occlusion epoch (frame) the terms and `loglik` were computed in.
-    scored_epoch: u32,
-    /// Whether `isos`/`pix`/`loglik` describe a scored state.
-    scored: bool,
-}
-
-impl Clone for ParticleCache {
-    fn clone(&self) -> Self {
-        ParticleCache {
-            isos: self.isos.clone(),
-            boxes: self.boxes.clone(),
-            rects: self.rects.clone(),
-            pix: self.pix.clone(),
-            occ: self.occ.clone(),
-            loglik: self.loglik,
-            scored_epoch: self.scored_epoch,
-            scored: self.scored,
-        }
-    }
-
-    /// Reuses `self`'s allocations (resampling copies caches into slots
-    /// that already hold one).
-    fn clone_from(&mut self, src: &Self) {
-        self.isos.clone_from(&src.isos);
-        self.boxes.clone_from(&src.boxes);
-        self.rects.clone_from(&src.rects);
-        self.pix.clone_from(&src.pix);
-        self.occ.clone_from(&src.occ);
-        self.loglik = src.loglik;
-        self.scored_epoch = src.scored_epoch;
-        self.scored = src.scored;
-    }
-}
-
-/// The pixels an incremental evaluation re-scores: row-major index, offset
-/// in its cache tile, new rendered depth, occlusion prior, old term and
-/// (after scoring) new term; the runs of the list that lie in one tile
-/// (`(tile, start, end)`: one row segment's changed pixels), and the tiles
-/// those runs lie in, each once.
-#[derive(Debug, Default)]
-struct Changed {
-    idx: Vec<u32>,
-    off: Vec<u16>,
-    depth: Vec<f32>,
-    occ: Vec<f32>,
-    old: Vec<f32>,
-    term: Vec<f32>,
-    runs: Vec<(u32, u32, u32)>,
-    tiles: Vec<u32>,
-}
-
-/// Pixels compared at once when looking for changed ones.
-const SKIP: usize = 8;
-
-// Offsets inside a tile are stored as `u16`.
-const _: () = assert!(crate::tiles::TILE_LEN <= 1 << 16);
-
-impl Changed {
-    /// Makes every per-pixel buffer at least `n` long (contents
-    /// unspecified) and empties the runs and tiles.
-    fn reset(&mut self, n: usize) {
-        if self.idx.len() < n {
-            self.idx.resize(n, 0);
-            self.off.resize(n, 0);
-            self.depth.resize(n, 0.0);
-            self.occ.resize(n, 0.0);
-            self.old.resize(n, 0.0);
-            self.term.resize(n, 0.0);
-        }
-        self.runs.clear();
-        self.tiles.clear();
-    }
 }
 
 thread_local! {
@@ -308,23 +131,6 @@ pub struct DepthModel<K: Kinematics = FreeBoxes> {
     path: Path,
     /// Threads that score particles (as many as the rayon pool has).
     team: Team,
-}
-
-/// Errors building the model.
-#[derive(Debug, thiserror::Error)]
-pub enum ModelError {
-    /// A parameter out of range.
-    #[error(transparent)]
-    Param(#[from] ParamError),
-    /// The camera or a shape is unusable.
-    #[error(transparent)]
-    Render(#[from] depth_render::RenderError),
-    /// Sizes that must agree do not.
-    #[error("{0}")]
-    Mismatch(String),
-    /// Forward kinematics refused the joint values (articulated scenes).
-    #[error(transparent)]
-    Kinematics(#[from] robot::KinematicsError),
 }
 
 impl DepthModel {
