@@ -68,6 +68,37 @@ pub struct RobotDef {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub root_pose: Option<PoseDef>,
     /// Joint vector at the first frame: one value per joint coordinate, in
-    /// the robot's coordinate order, each within its limits.
+    /// the robot's coordinate order, each within its limits. (May be left
+    /// out of a [`SceneDef`] whose joints come from a recording; a sequence
+    /// needs it.)
+    #[serde(default)]
     pub initial_joints: Vec<f64>,
+}
+
+/// A scene description: what a recording (a ROS 2 bag) lacks to become a
+/// sequence — the `objects`, `initial_poses` and `robots` of
+/// `sequence.ron`, with the same names and syntax, and nothing else (no
+/// `camera`, `depth_scale`, `frames` or ground truth: those come from the
+/// recording).
+///
+/// ```ron
+/// (
+///     objects: [(name: "box0", shape: Box(size: (0.10, 0.15, 0.20)))],
+///     initial_poses: [(translation: (0.0, 0.0, 1.2), rotation: (0.0, 0.0, 0.0, 1.0))],
+/// )
+/// ```
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneDef {
+    /// The tracked objects (as in `sequence.ron`).
+    #[serde(default)]
+    pub objects: Vec<ObjectDef>,
+    /// Camera-from-object pose of every object at the first frame (as in
+    /// `sequence.ron`); may be absent when there are no objects.
+    #[serde(default)]
+    pub initial_poses: Vec<PoseDef>,
+    /// The tracked robots (as in `sequence.ron`; description paths relative
+    /// to the scene file).
+    #[serde(default)]
+    pub robots: Vec<RobotDef>,
 }

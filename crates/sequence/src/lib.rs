@@ -101,7 +101,7 @@ use depth_render::{Camera, PoseDef, RenderError};
 use nalgebra::Isometry3;
 
 pub use error::SequenceError;
-pub use file::{FrameDef, ObjectDef, RobotDef, SequenceDef};
+pub use file::{FrameDef, ObjectDef, RobotDef, SceneDef, SequenceDef};
 pub use frames::{DepthFrames, InMemoryFrames};
 pub use robots::SequenceRobot;
 
@@ -118,6 +118,64 @@ enum DepthSource {
     Files(Vec<PathBuf>),
     /// Raw 16-bit values (already quantised by `depth_scale`), one per frame.
     Memory(Vec<Arc<[u16]>>),
+    /// Raw 16-bit values read on demand from elsewhere (a recording).
+    External(Arc<dyn RawDepthSource>),
+}
+
+/// Raw 16-bit depth frames (0 = no reading, metres = value ×
+/// `depth_scale`) read on demand from something other than PNG files, e.g.
+/// a ROS 2 recording ([`Sequence::with_source`]).
+pub trait RawDepthSource: Send + Sync + std::fmt::Debug {
+    /// The raw values of frame `i`, row-major at the camera's size; an
+    /// error names the source and the frame.
+    fn raw_frame(&self, i: usize) -> Result<Vec<u16>, SequenceError>;
+}
+
+/// A scene description file ([`SceneDef`]) read and validated: its objects,
+/// their initial poses and its robots (descriptions loaded from paths
+/// relative to the scene file).
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// The tracked objects.
+    pub objects: Vec<ObjectDef>,
+    /// Camera-from-object at the first frame, in `objects` order.
+    pub initial_poses: Vec<Isometry3<f64>>,
+    /// The robots (their `initial_joints` as the file gives them, possibly empty).
+    pub robots: Vec<SequenceRobot>,
+}
+
+impl Scene {
+    /// Reads the scene file `path` ([`SceneDef`]: `sequence.ron`'s
+    /// `objects`, `initial_poses` and `robots`). Errors name the file and
+    /// the field; the counts are checked here, the rest when the sequence
+    /// is validated.
+    pub fn load(path: &Path) -> Result<Scene, SequenceError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SequenceError::io(path, e))?;
+        let def: SceneDef = ron::from_str(&text).map_err(|e| SequenceError::Parse {
+            path: path.to_path_buf(),
+            source: Box::new(e),
+        })?;
+        let origin = path.display().to_string();
+        let initial_poses = poses_from_defs(&def.initial_poses, "initial_poses", &origin)?;
+        if initial_poses.len() != def.objects.len() {
+            return Err(SequenceError::invalid(
+                &origin,
+                "initial_poses",
+                format!(
+                    "has {} poses but there are {} objects",
+                    initial_poses.len(),
+                    def.objects.len()
+                ),
+            ));
+        }
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let robots = robots_from_defs(&def.robots, dir, &origin)?;
+        Ok(Scene {
+            objects: def.objects,
+            initial_poses,
+            robots,
+        })
+    }
 }
 
 /// A validated depth sequence (see the module docs).
@@ -500,6 +558,23 @@ impl Sequence {
         ))
     }
 
+    /// A sequence whose depth frames come from `source` (raw values on the
+    /// `depth_scale` grid, read on demand); `origin` names it in errors.
+    /// Validates `meta` as [`Sequence::in_memory`] does.
+    pub fn with_source(
+        meta: SequenceMeta,
+        origin: &str,
+        source: Arc<dyn RawDepthSource>,
+    ) -> Result<Sequence, SequenceError> {
+        validate_meta(&meta, origin)?;
+        check_finite_poses(&meta.initial_poses, "initial_poses", origin)?;
+        Ok(Sequence::from_parts(
+            origin.to_string(),
+            meta,
+            DepthSource::External(source),
+        ))
+    }
+
     fn from_parts(origin: String, meta: SequenceMeta, source: DepthSource) -> Sequence {
         Sequence {
             origin,
@@ -597,6 +672,22 @@ impl Sequence {
         }
         match &self.source {
             DepthSource::Memory(raw) => Ok(raw[i].to_vec()),
+            DepthSource::External(src) => {
+                let values = src.raw_frame(i)?;
+                if values.len() != self.camera.pixel_count() {
+                    return Err(SequenceError::depth(
+                        &self.origin,
+                        i,
+                        format!(
+                            "has {} values but the camera is {}×{}",
+                            values.len(),
+                            self.camera.width,
+                            self.camera.height
+                        ),
+                    ));
+                }
+                Ok(values)
+            }
             DepthSource::Files(paths) => {
                 let p = &paths[i];
                 let (w, h, values) = read_u16_png(p).map_err(|e| SequenceError::Depth {
