@@ -16,6 +16,7 @@ mod consistency_cmd;
 #[cfg(test)]
 mod docs_commands;
 mod filter_args;
+mod import_cmd;
 mod lg_cmd;
 mod render_cmd;
 mod simulate_cmd;
@@ -37,6 +38,9 @@ enum Command {
     Simulate(simulate_cmd::Args),
     /// Track the boxes and robots of a recorded depth sequence.
     Track(track_cmd::Args),
+    /// Import a ROS 2 bag or a BOP scene as a sequence directory.
+    #[command(subcommand)]
+    Import(import_cmd::Command),
     /// Render a scene file to a 16-bit depth PNG.
     Render(render_cmd::Args),
     /// Run one of the paper's experiments.
@@ -98,6 +102,7 @@ fn main() {
     let result = match cli.command {
         Command::Simulate(a) => simulate_cmd::run(a),
         Command::Track(a) => track_cmd::run(a),
+        Command::Import(c) => import_cmd::run(c),
         Command::Render(a) => render_cmd::run(a),
         Command::Experiment(Experiment::LinearGaussian(a)) => lg_cmd::run(a),
         Command::Experiment(Experiment::Boxes(a)) => boxes_cmd::run(a),

@@ -77,8 +77,20 @@ pub enum LikelihoodArg {
 /// Flags of `cpf-tracker track`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The sequence directory (holding sequence.ron and the depth PNGs).
+    /// The sequence directory (holding sequence.ron and the depth PNGs), or
+    /// a ROS 2 bag (a rosbag2 directory, or one .mcap or .db3 file; see the
+    /// bag flags and docs/ros.md).
     pub dir: PathBuf,
+    #[command(flatten)]
+    pub bag: crate::import_cmd::BagArgs,
+    /// Also write the estimates as a ROS 2 MCAP for Foxglove or RViz 2: /tf
+    /// (camera → each box and link), /estimates/boxes (markers coloured by
+    /// confidence) and the observed depth, on the recording's time stamps.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub bag_out: Option<PathBuf>,
+    /// Each frame's stamp (ns) and the camera frame, from the input.
+    #[arg(skip)]
+    pub stamps: Option<(Vec<i64>, String)>,
     /// Which filter runs.
     #[arg(long, value_enum, default_value = "cpf")]
     pub filter: FilterArg,
@@ -145,7 +157,7 @@ pub struct Args {
 }
 
 /// Runs the subcommand.
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub fn run(mut args: Args) -> anyhow::Result<()> {
     let scoring = scoring(args.renderer, args.likelihood)?;
     if args.downsample == 0 {
         bail!("--downsample: must be ≥ 1");
@@ -153,7 +165,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.evals == 0 {
         bail!("--evals: must be ≥ 1");
     }
-    let seq = Sequence::load(&args.dir)?;
+    let input = crate::import_cmd::track_input(&args.dir, &args.bag)?;
+    let seq = input.seq;
+    args.stamps = Some((input.stamps, input.frame_id));
     if args.metrics_from >= seq.frame_count() {
         bail!(
             "--metrics-from: {} is not below the sequence's {} frames",
@@ -292,8 +306,21 @@ pub(crate) fn track_streaming(
         what: format!("{}: cannot write", path.display()),
         source: e,
     };
+    let mut bag_out = match (&args.bag_out, &args.stamps) {
+        (Some(path), Some((stamps, frame_id))) => Some(crate::import_cmd::BagOut::create(
+            path,
+            seq,
+            &scene,
+            stamps.clone(),
+            frame_id,
+        )?),
+        _ => None,
+    };
     let mut on_frame = |est: &Estimate, depth: &[f32]| -> Result<(), TrackError> {
         let (f, time) = (est.frame, est.time);
+        if let Some(b) = bag_out.as_mut() {
+            b.frame(est, depth)?;
+        }
         let boxes = scene.box_names.iter().zip(&est.boxes).zip(&est.status);
         for ((name, p), st) in boxes {
             let row = PoseRow::new(f, time, name, p, st.confidence, Some(st.lost as u8));
@@ -340,6 +367,9 @@ pub(crate) fn track_streaming(
     for (w, path) in [Some(poses), joints].into_iter().flatten() {
         w.finish()
             .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    if let Some(b) = bag_out {
+        b.finish()?;
     }
     Ok(run)
 }
