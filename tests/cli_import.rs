@@ -55,10 +55,22 @@ fn image(raw: &[u16], w: u32, h: u32, ns: i64, enc: Enc) -> Image {
     for r in 0..h as usize {
         for &v in &raw[r * w as usize..(r + 1) * w as usize] {
             if enc.float {
-                let m = if v == 0 { f32::NAN } else { (v as f64 * 1e-3) as f32 };
-                data.extend(if enc.big_endian { m.to_be_bytes() } else { m.to_le_bytes() });
+                let m = if v == 0 {
+                    f32::NAN
+                } else {
+                    (v as f64 * 1e-3) as f32
+                };
+                data.extend(if enc.big_endian {
+                    m.to_be_bytes()
+                } else {
+                    m.to_le_bytes()
+                });
             } else {
-                data.extend(if enc.big_endian { v.to_be_bytes() } else { v.to_le_bytes() });
+                data.extend(if enc.big_endian {
+                    v.to_be_bytes()
+                } else {
+                    v.to_le_bytes()
+                });
             }
         }
         data.extend(std::iter::repeat_n(0xAB, enc.pad as usize));
@@ -99,14 +111,18 @@ fn write_bag(seq: &Sequence, path: &Path, kind: StorageKind, dir: bool, enc: Enc
     };
     let img = w.add_topic::<Image>("/camera/depth/image_raw").unwrap();
     let tf = w.add_topic::<TfMessage>("/tf").unwrap();
-    let info = w.add_topic::<CameraInfo>("/camera/depth/camera_info").unwrap();
+    let info = w
+        .add_topic::<CameraInfo>("/camera/depth/camera_info")
+        .unwrap();
     let c = seq.camera();
     for i in 0..seq.frame_count() {
         let ns = stamp(seq.times()[i]);
         let raw = seq.load_frame_raw(i).unwrap();
         w.write(info, ns as u64, &camera_info(seq, ns)).unwrap();
-        w.write(img, ns as u64, &image(&raw, c.width, c.height, ns, enc)).unwrap();
-        w.write(tf, ns as u64 + 1000, &TfMessage::default()).unwrap();
+        w.write(img, ns as u64, &image(&raw, c.width, c.height, ns, enc))
+            .unwrap();
+        w.write(tf, ns as u64 + 1000, &TfMessage::default())
+            .unwrap();
     }
     w.finish().unwrap();
 }
@@ -115,10 +131,18 @@ fn write_bag(seq: &Sequence, path: &Path, kind: StorageKind, dir: bool, enc: Enc
 fn write_scene(seq: &Sequence, path: &Path) {
     let def = SceneDef {
         objects: seq.objects().to_vec(),
-        initial_poses: seq.initial_poses().iter().map(depth_render::PoseDef::from_isometry).collect(),
+        initial_poses: seq
+            .initial_poses()
+            .iter()
+            .map(depth_render::PoseDef::from_isometry)
+            .collect(),
         robots: Vec::new(),
     };
-    std::fs::write(path, ron::ser::to_string_pretty(&def, Default::default()).unwrap()).unwrap();
+    std::fs::write(
+        path,
+        ron::ser::to_string_pretty(&def, Default::default()).unwrap(),
+    )
+    .unwrap();
 }
 
 fn import(bag: &Path, out: &Path, extra: &[&str]) -> Output {
@@ -194,24 +218,50 @@ fn every_bag_layout_imports_and_tracks_like_the_png_sequence() {
                 big_endian: true,
             },
         ),
-        ("sqlite", StorageKind::Db3, true, Enc { float: true, pad: 0, big_endian: true }),
+        (
+            "sqlite",
+            StorageKind::Db3,
+            true,
+            Enc {
+                float: true,
+                pad: 0,
+                big_endian: true,
+            },
+        ),
         ("single.db3", StorageKind::Db3, false, MM),
     ];
     for (name, kind, as_dir, enc) in cases {
         let bag = tmp.path().join(name);
         write_bag(&seq, &bag, kind, as_dir, enc);
         let imported = tmp.path().join(format!("{name}-seq"));
-        let s = ok(&import(&bag, &imported, &["--scene", scene.to_str().unwrap()]));
-        assert!(s.contains(&format!("imported {FRAMES} frames of /camera/depth/image_raw")), "{s}");
+        let s = ok(&import(
+            &bag,
+            &imported,
+            &["--scene", scene.to_str().unwrap()],
+        ));
+        assert!(
+            s.contains(&format!(
+                "imported {FRAMES} frames of /camera/depth/image_raw"
+            )),
+            "{s}"
+        );
         let back = Sequence::load(&imported).unwrap();
         assert_eq!(back.camera(), seq.camera());
         for i in 0..FRAMES {
-            assert_eq!(back.load_frame(i).unwrap(), seq.load_frame(i).unwrap(), "{name} frame {i}");
+            assert_eq!(
+                back.load_frame(i).unwrap(),
+                seq.load_frame(i).unwrap(),
+                "{name} frame {i}"
+            );
         }
         let via_import = track(&imported, &tmp.path().join(format!("{name}-out")), &[]);
         assert_same_tracks(&via_import, &reference);
         // Tracking the bag directly gives exactly the imported sequence's tracks.
-        let direct = track(&bag, &tmp.path().join(format!("{name}-direct")), &["--scene", scene.to_str().unwrap()]);
+        let direct = track(
+            &bag,
+            &tmp.path().join(format!("{name}-direct")),
+            &["--scene", scene.to_str().unwrap()],
+        );
         assert_eq!(direct, via_import, "{name}");
     }
 }
@@ -224,7 +274,19 @@ fn start_duration_and_every_pick_frames_and_times_restart_at_zero() {
     write_bag(&seq, &bag, StorageKind::Mcap(Compression::Zstd), false, MM);
     let out = tmp.path().join("o");
     // Frames at 1/30 s: from 0.03 s on, within 0.1 s, every 2nd: frames 1 and 3.
-    ok(&import(&bag, &out, &["--start", "0.03", "--duration", "0.1", "--every", "2", "--quiet"]));
+    ok(&import(
+        &bag,
+        &out,
+        &[
+            "--start",
+            "0.03",
+            "--duration",
+            "0.1",
+            "--every",
+            "2",
+            "--quiet",
+        ],
+    ));
     let text = read(&out.join("sequence.ron"));
     assert!(text.contains("objects: []"), "{text}");
     let def: sequence::SequenceDef = ron::from_str(&text).unwrap();
@@ -249,7 +311,16 @@ fn bag_out_writes_tf_markers_and_depth_that_decode() {
     write_bag(&seq, &bag, StorageKind::Mcap(Compression::Zstd), false, MM);
     let est = tmp.path().join("est.mcap");
     let out = tmp.path().join("o");
-    track(&bag, &out, &["--scene", scene.to_str().unwrap(), "--bag-out", est.to_str().unwrap()]);
+    track(
+        &bag,
+        &out,
+        &[
+            "--scene",
+            scene.to_str().unwrap(),
+            "--bag-out",
+            est.to_str().unwrap(),
+        ],
+    );
     let bytes = std::fs::read(&est).unwrap();
     let mut counts = std::collections::BTreeMap::<String, usize>::new();
     let mut stamps = Vec::new();
@@ -265,7 +336,10 @@ fn bag_out_writes_tf_markers_and_depth_that_decode() {
                 assert_eq!(def, TfMessage::DEFINITION);
                 let tf: TfMessage = decode(&m.data).unwrap();
                 assert_eq!(tf.transforms.len(), 1);
-                assert_eq!(tf.transforms[0].header.frame_id, "camera_depth_optical_frame");
+                assert_eq!(
+                    tf.transforms[0].header.frame_id,
+                    "camera_depth_optical_frame"
+                );
                 assert_eq!(tf.transforms[0].child_frame_id, seq.objects()[0].name);
                 stamps.push(tf.transforms[0].header.stamp.nanos());
                 assert_eq!(m.log_time as i64, tf.transforms[0].header.stamp.nanos());
@@ -277,7 +351,10 @@ fn bag_out_writes_tf_markers_and_depth_that_decode() {
             }
             "sensor_msgs/msg/Image" => {
                 let img: Image = decode(&m.data).unwrap();
-                assert_eq!((img.width, img.height, img.encoding.as_str()), (seq.camera().width, seq.camera().height, "16UC1"));
+                assert_eq!(
+                    (img.width, img.height, img.encoding.as_str()),
+                    (seq.camera().width, seq.camera().height, "16UC1")
+                );
             }
             "sensor_msgs/msg/CameraInfo" => {
                 let _: CameraInfo = decode(&m.data).unwrap();
@@ -293,14 +370,21 @@ fn bag_out_writes_tf_markers_and_depth_that_decode() {
 }
 
 /// A bag from explicit messages: `(topic, messages)` with images given as `Image`.
-fn custom_bag(path: &Path, images: &[(&str, Image)], info: Option<CameraInfo>, joints: &[JointState]) {
+fn custom_bag(
+    path: &Path,
+    images: &[(&str, Image)],
+    info: Option<CameraInfo>,
+    joints: &[JointState],
+) {
     let mut w = BagWriter::create(path, StorageKind::Mcap(Compression::Zstd)).unwrap();
     let mut ids = Vec::new();
     for (topic, _) in images {
         ids.push(w.add_topic::<Image>(topic).unwrap());
     }
     if let Some(i) = &info {
-        let t = w.add_topic::<CameraInfo>("/camera/depth/camera_info").unwrap();
+        let t = w
+            .add_topic::<CameraInfo>("/camera/depth/camera_info")
+            .unwrap();
         w.write(t, 1, i).unwrap();
     }
     if !joints.is_empty() {
@@ -310,7 +394,8 @@ fn custom_bag(path: &Path, images: &[(&str, Image)], info: Option<CameraInfo>, j
         }
     }
     for (k, (_, img)) in images.iter().enumerate() {
-        w.write(ids[k], img.header.stamp.nanos() as u64, img).unwrap();
+        w.write(ids[k], img.header.stamp.nanos() as u64, img)
+            .unwrap();
     }
     w.finish().unwrap();
 }
@@ -342,7 +427,10 @@ fn assert_import_fails(bag: &Path, extra: &[&str], needles: &[&str]) {
     let out = bag.with_extension("out");
     let o = import(bag, &out, extra);
     assert_one_error_line(&o, needles);
-    assert!(!out.join("sequence.ron").exists(), "nothing finished-looking");
+    assert!(
+        !out.join("sequence.ron").exists(),
+        "nothing finished-looking"
+    );
 }
 
 #[test]
@@ -352,36 +440,80 @@ fn bad_bags_fail_with_one_line_naming_the_file_and_topic() {
     let depth = "/camera/depth/image_raw";
 
     custom_bag(&p("noimage.mcap"), &[], Some(small_info()), &[]);
-    assert_import_fails(&p("noimage.mcap"), &[], &["noimage.mcap", "no sensor_msgs/msg/Image topic"]);
+    assert_import_fails(
+        &p("noimage.mcap"),
+        &[],
+        &["noimage.mcap", "no sensor_msgs/msg/Image topic"],
+    );
 
     custom_bag(
         &p("two.mcap"),
-        &[(depth, small_image("16UC1", 1)), ("/other/depth", small_image("16UC1", 1))],
+        &[
+            (depth, small_image("16UC1", 1)),
+            ("/other/depth", small_image("16UC1", 1)),
+        ],
         Some(small_info()),
         &[],
     );
-    assert_import_fails(&p("two.mcap"), &[], &["two.mcap", "--depth-topic", depth, "/other/depth"]);
+    assert_import_fails(
+        &p("two.mcap"),
+        &[],
+        &["two.mcap", "--depth-topic", depth, "/other/depth"],
+    );
 
-    custom_bag(&p("rgb.mcap"), &[(depth, small_image("rgb8", 1))], Some(small_info()), &[]);
+    custom_bag(
+        &p("rgb.mcap"),
+        &[(depth, small_image("rgb8", 1))],
+        Some(small_info()),
+        &[],
+    );
     assert_import_fails(&p("rgb.mcap"), &[], &["rgb.mcap", depth, "rgb8"]);
-    assert_import_fails(&p("rgb.mcap"), &["--depth-topic", depth], &["rgb.mcap", depth, "`rgb8`"]);
+    assert_import_fails(
+        &p("rgb.mcap"),
+        &["--depth-topic", depth],
+        &["rgb.mcap", depth, "`rgb8`"],
+    );
 
     let mut short = small_image("16UC1", 1);
     short.data.truncate(30);
     custom_bag(&p("short.mcap"), &[(depth, short)], Some(small_info()), &[]);
-    assert_import_fails(&p("short.mcap"), &[], &["short.mcap", depth, "height × step"]);
+    assert_import_fails(
+        &p("short.mcap"),
+        &[],
+        &["short.mcap", depth, "height × step"],
+    );
 
-    custom_bag(&p("noinfo.mcap"), &[(depth, small_image("16UC1", 1))], None, &[]);
-    assert_import_fails(&p("noinfo.mcap"), &[], &["noinfo.mcap", "/camera/depth/camera_info", "CameraInfo"]);
+    custom_bag(
+        &p("noinfo.mcap"),
+        &[(depth, small_image("16UC1", 1))],
+        None,
+        &[],
+    );
+    assert_import_fails(
+        &p("noinfo.mcap"),
+        &[],
+        &["noinfo.mcap", "/camera/depth/camera_info", "CameraInfo"],
+    );
 
     let mut wrong = small_info();
     wrong.width = 8;
-    custom_bag(&p("size.mcap"), &[(depth, small_image("16UC1", 1))], Some(wrong), &[]);
+    custom_bag(
+        &p("size.mcap"),
+        &[(depth, small_image("16UC1", 1))],
+        Some(wrong),
+        &[],
+    );
     assert_import_fails(&p("size.mcap"), &[], &["size.mcap", "8×4", "6×4"]);
 
     // A truncated MCAP (a recording cut off).
     let (_, seq) = sim(tmp.path());
-    write_bag(&seq, &p("cut.mcap"), StorageKind::Mcap(Compression::Zstd), false, MM);
+    write_bag(
+        &seq,
+        &p("cut.mcap"),
+        StorageKind::Mcap(Compression::Zstd),
+        false,
+        MM,
+    );
     let bytes = std::fs::read(p("cut.mcap")).unwrap();
     std::fs::write(p("cut.mcap"), &bytes[..bytes.len() * 2 / 3]).unwrap();
     assert_import_fails(&p("cut.mcap"), &[], &["cut.mcap", "not a readable MCAP"]);
@@ -408,10 +540,28 @@ fn joint_states_give_initial_joints_and_interpolated_ground_truth() {
         ..JointState::default()
     };
     let names = ["yaw", "shoulder", "elbow"];
-    let images = [(depth, small_image("16UC1", 1_000)), (depth, small_image("16UC1", 2_000))];
-    custom_bag(&p(&tmp, "j.mcap"), &images, Some(small_info()), &[js(0, &names, 0.0), js(4_000, &names, 0.4)]);
+    let images = [
+        (depth, small_image("16UC1", 1_000)),
+        (depth, small_image("16UC1", 2_000)),
+    ];
+    custom_bag(
+        &p(&tmp, "j.mcap"),
+        &images,
+        Some(small_info()),
+        &[js(0, &names, 0.0), js(4_000, &names, 0.4)],
+    );
     let out = tmp.path().join("o");
-    ok(&import(&p(&tmp, "j.mcap"), &out, &["--scene", scene.to_str().unwrap(), "--joint-topic", "/joint_states", "--quiet"]));
+    ok(&import(
+        &p(&tmp, "j.mcap"),
+        &out,
+        &[
+            "--scene",
+            scene.to_str().unwrap(),
+            "--joint-topic",
+            "/joint_states",
+            "--quiet",
+        ],
+    ));
     let back = Sequence::load(&out).unwrap();
     assert_eq!(back.robots()[0].initial_joints(), &[0.0; 3]);
     let gt = back.ground_truth_joints().unwrap();
@@ -429,7 +579,12 @@ fn joint_states_give_initial_joints_and_interpolated_ground_truth() {
     );
     assert_import_fails(
         &p(&tmp, "jbad.mcap"),
-        &["--scene", scene.to_str().unwrap(), "--joint-topic", "/joint_states"],
+        &[
+            "--scene",
+            scene.to_str().unwrap(),
+            "--joint-topic",
+            "/joint_states",
+        ],
         &["jbad.mcap", "/joint_states", "`wrist`"],
     );
 }

@@ -17,14 +17,20 @@ use common::{assert_one_error_line, bin, ok};
 fn pose(k: usize, i: usize) -> Isometry3<f64> {
     let rot = UnitQuaternion::from_euler_angles(0.1 * i as f64, 0.2 + k as f64, -0.05 * i as f64);
     Isometry3::from_parts(
-        Translation3::new(0.05 * k as f64 - 0.02, 0.01 * i as f64, 0.9 + 0.1 * k as f64),
+        Translation3::new(
+            0.05 * k as f64 - 0.02,
+            0.01 * i as f64,
+            0.9 + 0.1 * k as f64,
+        ),
         rot,
     )
 }
 
 fn r_t(p: &Isometry3<f64>) -> (Vec<f64>, Vec<f64>) {
     let m = p.rotation.to_rotation_matrix();
-    let r = (0..3).flat_map(|a| (0..3).map(move |b| m[(a, b)])).collect();
+    let r = (0..3)
+        .flat_map(|a| (0..3).map(move |b| m[(a, b)]))
+        .collect();
     let t = p.translation.vector.iter().map(|v| v * 1e3).collect();
     (r, t)
 }
@@ -53,10 +59,19 @@ fn fixture(root: &Path, change_k: bool) {
             .collect();
         gts.insert(i.to_string(), serde_json::Value::Array(row));
         let depth = vec![9000u16; 64 * 48];
-        depth_render::png::write_u16_png(&scene.join(format!("depth/{i:06}.png")), 64, 48, depth).unwrap();
+        depth_render::png::write_u16_png(&scene.join(format!("depth/{i:06}.png")), 64, 48, depth)
+            .unwrap();
     }
-    std::fs::write(scene.join("scene_camera.json"), serde_json::Value::Object(cams).to_string()).unwrap();
-    std::fs::write(scene.join("scene_gt.json"), serde_json::Value::Object(gts).to_string()).unwrap();
+    std::fs::write(
+        scene.join("scene_camera.json"),
+        serde_json::Value::Object(cams).to_string(),
+    )
+    .unwrap();
+    std::fs::write(
+        scene.join("scene_gt.json"),
+        serde_json::Value::Object(gts).to_string(),
+    )
+    .unwrap();
     let diag = (40f64.powi(2) + 60f64.powi(2) + 80f64.powi(2)).sqrt();
     let info = serde_json::json!({
         "1": {"diameter": diag, "min_x": -10.0, "min_y": -30.0, "min_z": -40.0, "size_x": 40.0, "size_y": 60.0, "size_z": 80.0},
@@ -87,8 +102,14 @@ fn a_bop_scene_imports_with_its_ground_truth_and_the_pngs_in_place() {
     assert!(!out.join("sequence.ron").exists());
     let o = import(tmp.path(), &out, &["--objects", "1"]);
     let stdout = ok(&o);
-    assert!(stdout.contains("imported 3 frames of BOP scene 3 with 1 objects"), "{stdout}");
-    assert!(String::from_utf8_lossy(&o.stderr).contains("obj 1: the bounding box's centre is (10.0, 0.0, 0.0) mm"));
+    assert!(
+        stdout.contains("imported 3 frames of BOP scene 3 with 1 objects"),
+        "{stdout}"
+    );
+    assert!(
+        String::from_utf8_lossy(&o.stderr)
+            .contains("obj 1: the bounding box's centre is (10.0, 0.0, 0.0) mm")
+    );
     let seq = Sequence::load(&out).unwrap();
     assert_eq!(seq.camera().fx, 570.0);
     assert_eq!(seq.camera().width, 64);
@@ -100,7 +121,10 @@ fn a_bop_scene_imports_with_its_ground_truth_and_the_pngs_in_place() {
     let centre = Translation3::from(Vector3::new(0.01, 0.0, 0.0));
     for (i, row) in gt.iter().enumerate() {
         let want = pose(0, i) * centre;
-        assert!((row[0].translation.vector - want.translation.vector).norm() < 1e-9, "frame {i}");
+        assert!(
+            (row[0].translation.vector - want.translation.vector).norm() < 1e-9,
+            "frame {i}"
+        );
         assert!(row[0].rotation.angle_to(&want.rotation) < 1e-6, "frame {i}");
     }
     assert_eq!(seq.initial_poses()[0], gt[0][0]);
@@ -120,6 +144,9 @@ fn intrinsics_that_change_within_a_scene_are_an_error() {
     fixture(tmp.path(), true);
     let out = tmp.path().join("seq");
     let o = import(tmp.path(), &out, &["--as-boxes"]);
-    assert_one_error_line(&o, &["scene_camera.json", "\"2\".cam_K", "intrinsics change"]);
+    assert_one_error_line(
+        &o,
+        &["scene_camera.json", "\"2\".cam_K", "intrinsics change"],
+    );
     assert!(!out.join("sequence.ron").exists());
 }

@@ -612,3 +612,114 @@ fn open_db3(path: &Path) -> Result<Storage, BagError> {
         topics,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::{Header, JointState, Time};
+    use crate::write::{BagWriter, Compression, StorageKind};
+
+    fn js(i: i32) -> JointState {
+        JointState {
+            header: Header {
+                stamp: Time { sec: i, nanosec: 0 },
+                frame_id: String::new(),
+            },
+            name: vec!["j".into()],
+            position: vec![i as f64],
+            ..JointState::default()
+        }
+    }
+
+    /// Writes 40 messages on /a and /b through `kind`, reads them back by
+    /// scanning and fetching.
+    fn round_trip(kind: StorageKind, dir: bool) {
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join(if dir {
+            "bag".to_string()
+        } else {
+            match kind {
+                StorageKind::Db3 => "b.db3".to_string(),
+                StorageKind::Mcap(_) => "b.mcap".to_string(),
+            }
+        });
+        let mut w = if dir {
+            BagWriter::create_dir(&path, kind).unwrap()
+        } else {
+            BagWriter::create(&path, kind).unwrap()
+        };
+        let a = w.add_topic::<JointState>("/a").unwrap();
+        let b = w.add_topic::<JointState>("/b").unwrap();
+        for i in 0..40 {
+            w.write(if i % 3 == 0 { b } else { a }, i as u64 * 10, &js(i))
+                .unwrap();
+        }
+        w.finish().unwrap();
+        assert!(is_bag(&path));
+        let bag = Bag::open(&path).unwrap();
+        assert_eq!(bag.topics().len(), 2);
+        assert_eq!(
+            bag.topic("/a").unwrap().type_name,
+            "sensor_msgs/msg/JointState"
+        );
+        let mut got = Vec::new();
+        bag.scan(&["/a"], &mut |m| {
+            assert_eq!(m.topic, "/a");
+            let j: JointState = crate::msg::decode(m.data).unwrap();
+            got.push((j.header.stamp.sec, m.log_time, m.loc));
+            Ok(ControlFlow::Continue(()))
+        })
+        .unwrap();
+        let want: Vec<i32> = (0..40).filter(|i| i % 3 != 0).collect();
+        assert_eq!(got.iter().map(|g| g.0).collect::<Vec<_>>(), want);
+        for (sec, log, loc) in got.iter().rev() {
+            assert_eq!(*log, *sec as u64 * 10);
+            if *loc != MessageLoc::Inline {
+                let j: JointState = crate::msg::decode(&bag.fetch(*loc).unwrap()).unwrap();
+                assert_eq!(j.header.stamp.sec, *sec);
+            }
+        }
+    }
+
+    #[test]
+    fn every_storage_reads_back_what_was_written() {
+        round_trip(StorageKind::Mcap(Compression::None), false);
+        round_trip(StorageKind::Mcap(Compression::Zstd), true);
+        round_trip(StorageKind::Mcap(Compression::Lz4), false);
+        round_trip(StorageKind::Db3, false);
+        round_trip(StorageKind::Db3, true);
+    }
+
+    #[test]
+    fn bad_files_are_named() {
+        let tmp = tempfile::tempdir().unwrap();
+        let p = tmp.path().join("x.mcap");
+        std::fs::write(&p, b"not an mcap at all, not at all").unwrap();
+        let e = Bag::open(&p).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with(&format!("{}: not a readable MCAP", p.display())),
+            "{e}"
+        );
+        let p = tmp.path().join("x.db3");
+        std::fs::write(&p, b"not a database, not at all, no").unwrap();
+        let e = Bag::open(&p).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("x.db3: not a readable rosbag2 SQLite"),
+            "{e}"
+        );
+        let d = tmp.path().join("dir");
+        std::fs::create_dir(&d).unwrap();
+        std::fs::write(
+            d.join(METADATA_FILE),
+            "rosbag2_bagfile_information:\n  storage_identifier: foo\n",
+        )
+        .unwrap();
+        let e = Bag::open(&d).unwrap_err();
+        assert!(e.to_string().contains("storage_identifier"), "{e}");
+        let p = tmp.path().join("x.bag");
+        std::fs::write(&p, b"").unwrap();
+        assert!(Bag::open(&p).unwrap_err().to_string().contains("not a bag"));
+    }
+}

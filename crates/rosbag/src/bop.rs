@@ -30,8 +30,8 @@ use std::path::{Path, PathBuf};
 
 use depth_render::{Camera, PoseDef, Shape};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
-use serde::Deserialize;
 use sequence::{FrameDef, ObjectDef, SEQUENCE_FILE, Sequence, SequenceDef};
+use serde::Deserialize;
 
 use crate::BagError;
 
@@ -112,14 +112,21 @@ fn default_models_info(split: &Path) -> Option<PathBuf> {
 fn gt_pose(e: &GtEntry, path: &Path, what: &str) -> Result<Isometry3<f64>, BagError> {
     let r = Matrix3::from_row_slice(&e.cam_r_m2c);
     if r.iter().chain(&e.cam_t_m2c).any(|v| !v.is_finite()) {
-        return Err(BagError::invalid(path, what, "cam_R_m2c / cam_t_m2c hold a non-finite value"));
+        return Err(BagError::invalid(
+            path,
+            what,
+            "cam_R_m2c / cam_t_m2c hold a non-finite value",
+        ));
     }
     let err = (r.transpose() * r - Matrix3::identity()).abs().max();
     if err > 1e-3 || r.determinant() < 0.0 {
         return Err(BagError::invalid(
             path,
             format!("{what}.cam_R_m2c"),
-            format!("is not a rotation (|RᵀR − I| = {err:.2e}, det = {:.4})", r.determinant()),
+            format!(
+                "is not a rotation (|RᵀR − I| = {err:.2e}, det = {:.4})",
+                r.determinant()
+            ),
         ));
     }
     let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&r));
@@ -131,12 +138,22 @@ fn gt_pose(e: &GtEntry, path: &Path, what: &str) -> Result<Isometry3<f64>, BagEr
 /// module docs). Returns the sequence loaded back and notes to print.
 /// `models_info.json` is looked for, unless given, in `split/../models`,
 /// `split/../models_eval` and `split/models`.
-pub fn import(split: &Path, out: &Path, opts: &ImportOptions) -> Result<(Sequence, Vec<String>), BagError> {
+pub fn import(
+    split: &Path,
+    out: &Path,
+    opts: &ImportOptions,
+) -> Result<(Sequence, Vec<String>), BagError> {
     let scene_dir = split.join(format!("{:06}", opts.scene));
     let cam_path = scene_dir.join("scene_camera.json");
     let gt_path = scene_dir.join("scene_gt.json");
-    let cams = by_id(read_json::<HashMap<String, CameraEntry>>(&cam_path)?, &cam_path)?;
-    let gts = by_id(read_json::<HashMap<String, Vec<GtEntry>>>(&gt_path)?, &gt_path)?;
+    let cams = by_id(
+        read_json::<HashMap<String, CameraEntry>>(&cam_path)?,
+        &cam_path,
+    )?;
+    let gts = by_id(
+        read_json::<HashMap<String, Vec<GtEntry>>>(&gt_path)?,
+        &gt_path,
+    )?;
     let info_path = match &opts.models_info {
         Some(p) => p.clone(),
         None => default_models_info(split).ok_or_else(|| {
@@ -156,20 +173,26 @@ pub fn import(split: &Path, out: &Path, opts: &ImportOptions) -> Result<(Sequenc
             return Err(BagError::invalid(
                 &cam_path,
                 format!("\"{id}\".cam_K"),
-                format!("differs from image {first_id}'s: intrinsics change within the scene, and a sequence has one camera"),
+                format!(
+                    "differs from image {first_id}'s: intrinsics change within the scene, and a sequence has one camera"
+                ),
             ));
         }
         if c.depth_scale != first_cam.depth_scale {
             return Err(BagError::invalid(
                 &cam_path,
                 format!("\"{id}\".depth_scale"),
-                format!("{} differs from image {first_id}'s {}", c.depth_scale, first_cam.depth_scale),
+                format!(
+                    "{} differs from image {first_id}'s {}",
+                    c.depth_scale, first_cam.depth_scale
+                ),
             ));
         }
     }
     let depth_file = |id: u32| scene_dir.join("depth").join(format!("{id:06}.png"));
     let first_png = depth_file(first_id);
-    let (width, height, _) = depth_render::png::read_u16_png(&first_png).map_err(|e| BagError::invalid(&first_png, "depth", e.to_string()))?;
+    let (width, height, _) = depth_render::png::read_u16_png(&first_png)
+        .map_err(|e| BagError::invalid(&first_png, "depth", e.to_string()))?;
     let k = first_cam.cam_k;
     let camera = Camera {
         width,
@@ -179,12 +202,16 @@ pub fn import(split: &Path, out: &Path, opts: &ImportOptions) -> Result<(Sequenc
         cx: k[2],
         cy: k[5],
     };
-    camera
-        .validate()
-        .map_err(|e| BagError::invalid(&cam_path, format!("\"{first_id}\".cam_K"), e.to_string()))?;
+    camera.validate().map_err(|e| {
+        BagError::invalid(&cam_path, format!("\"{first_id}\".cam_K"), e.to_string())
+    })?;
     // The instances of the first image, filtered; every image must list the same.
     let Some(first_gt) = gts.get(&first_id) else {
-        return Err(BagError::invalid(&gt_path, format!("\"{first_id}\""), "missing: the image has no ground truth"));
+        return Err(BagError::invalid(
+            &gt_path,
+            format!("\"{first_id}\""),
+            "missing: the image has no ground truth",
+        ));
     };
     let instances: Vec<usize> = first_gt
         .iter()
@@ -192,11 +219,23 @@ pub fn import(split: &Path, out: &Path, opts: &ImportOptions) -> Result<(Sequenc
         .filter(|(_, e)| opts.objects.is_empty() || opts.objects.contains(&e.obj_id))
         .map(|(i, _)| i)
         .collect();
-    if let Some(missing) = opts.objects.iter().find(|id| !first_gt.iter().any(|e| e.obj_id == **id)) {
-        return Err(BagError::invalid(&gt_path, format!("\"{first_id}\""), format!("object {missing} (--objects) is not in the scene")));
+    if let Some(missing) = opts
+        .objects
+        .iter()
+        .find(|id| !first_gt.iter().any(|e| e.obj_id == **id))
+    {
+        return Err(BagError::invalid(
+            &gt_path,
+            format!("\"{first_id}\""),
+            format!("object {missing} (--objects) is not in the scene"),
+        ));
     }
     if instances.is_empty() {
-        return Err(BagError::invalid(&gt_path, format!("\"{first_id}\""), "has no object"));
+        return Err(BagError::invalid(
+            &gt_path,
+            format!("\"{first_id}\""),
+            "has no object",
+        ));
     }
     let mut notes = Vec::new();
     let mut objects = Vec::new();
@@ -205,21 +244,35 @@ pub fn import(split: &Path, out: &Path, opts: &ImportOptions) -> Result<(Sequenc
     let mut seen: HashMap<u32, usize> = HashMap::new();
     for &i in &instances {
         let id = first_gt[i].obj_id;
-        let m = infos
-            .get(&id.to_string())
-            .ok_or_else(|| BagError::invalid(&info_path, format!("\"{id}\""), "missing: no bounding box for this object"))?;
+        let m = infos.get(&id.to_string()).ok_or_else(|| {
+            BagError::invalid(
+                &info_path,
+                format!("\"{id}\""),
+                "missing: no bounding box for this object",
+            )
+        })?;
         let size = [m.size_x, m.size_y, m.size_z];
         if size.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-            return Err(BagError::invalid(&info_path, format!("\"{id}\".size_x/y/z"), format!("must be > 0, got {size:?}")));
+            return Err(BagError::invalid(
+                &info_path,
+                format!("\"{id}\".size_x/y/z"),
+                format!("must be > 0, got {size:?}"),
+            ));
         }
         let diagonal = (size[0].powi(2) + size[1].powi(2) + size[2].powi(2)).sqrt();
         match m.diameter {
             Some(d) if d >= 0.99 * diagonal => {}
-            Some(d) if !opts.as_boxes => refused.push(format!("obj {id} (diameter {d:.1} mm < box diagonal {diagonal:.1} mm)")),
+            Some(d) if !opts.as_boxes => refused.push(format!(
+                "obj {id} (diameter {d:.1} mm < box diagonal {diagonal:.1} mm)"
+            )),
             None if !opts.as_boxes => refused.push(format!("obj {id} (no diameter)")),
             _ => {}
         }
-        let centre = Vector3::new(m.min_x + size[0] / 2.0, m.min_y + size[1] / 2.0, m.min_z + size[2] / 2.0);
+        let centre = Vector3::new(
+            m.min_x + size[0] / 2.0,
+            m.min_y + size[1] / 2.0,
+            m.min_z + size[2] / 2.0,
+        );
         if centre.norm() > 0.1 && !seen.contains_key(&id) {
             notes.push(format!(
                 "{}: obj {id}: the bounding box's centre is ({:.1}, {:.1}, {:.1}) mm from the model origin; the box is placed there",
@@ -231,7 +284,11 @@ pub fn import(split: &Path, out: &Path, opts: &ImportOptions) -> Result<(Sequenc
         }
         let n = seen.entry(id).or_insert(0);
         *n += 1;
-        let name = if *n == 1 { format!("obj_{id:06}") } else { format!("obj_{id:06}_{n}") };
+        let name = if *n == 1 {
+            format!("obj_{id:06}")
+        } else {
+            format!("obj_{id:06}_{n}")
+        };
         objects.push(ObjectDef {
             name,
             shape: Shape::Box {
@@ -253,20 +310,31 @@ pub fn import(split: &Path, out: &Path, opts: &ImportOptions) -> Result<(Sequenc
     let mut frames = Vec::new();
     let mut truth = Vec::new();
     for &id in cams.keys() {
-        let row = gts
-            .get(&id)
-            .ok_or_else(|| BagError::invalid(&gt_path, format!("\"{id}\""), "missing: the image has no ground truth"))?;
-        if row.len() != first_gt.len() || row.iter().zip(first_gt).any(|(a, b)| a.obj_id != b.obj_id) {
+        let row = gts.get(&id).ok_or_else(|| {
+            BagError::invalid(
+                &gt_path,
+                format!("\"{id}\""),
+                "missing: the image has no ground truth",
+            )
+        })?;
+        if row.len() != first_gt.len()
+            || row.iter().zip(first_gt).any(|(a, b)| a.obj_id != b.obj_id)
+        {
             return Err(BagError::invalid(
                 &gt_path,
                 format!("\"{id}\""),
-                format!("lists other objects than image {first_id}: a sequence tracks the same objects throughout"),
+                format!(
+                    "lists other objects than image {first_id}: a sequence tracks the same objects throughout"
+                ),
             ));
         }
         let poses = instances
             .iter()
             .zip(&offsets)
-            .map(|(&i, off)| gt_pose(&row[i], &gt_path, &format!("\"{id}\"[{i}]")).map(|p| PoseDef::from_isometry(&(p * off))))
+            .map(|(&i, off)| {
+                gt_pose(&row[i], &gt_path, &format!("\"{id}\"[{i}]"))
+                    .map(|p| PoseDef::from_isometry(&(p * off)))
+            })
             .collect::<Result<Vec<_>, _>>()?;
         truth.push(poses);
         let png = depth_file(id);
@@ -291,6 +359,7 @@ pub fn import(split: &Path, out: &Path, opts: &ImportOptions) -> Result<(Sequenc
     Sequence::from_def(&def, out, &path.display().to_string())?;
     let text = ron::ser::to_string_pretty(&def, ron::ser::PrettyConfig::new().depth_limit(2))
         .map_err(|e| BagError::invalid(&path, "sequence", e.to_string()))?;
-    depth_render::atomic::write_atomic(&path, text.as_bytes()).map_err(|e| BagError::io(&path, e))?;
+    depth_render::atomic::write_atomic(&path, text.as_bytes())
+        .map_err(|e| BagError::io(&path, e))?;
     Ok((Sequence::load(out)?, notes))
 }

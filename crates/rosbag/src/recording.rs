@@ -776,3 +776,75 @@ impl DepthFrames for DepthRecording {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::Header;
+
+    fn img(encoding: &str, be: bool, step: u32, data: Vec<u8>) -> Image {
+        Image {
+            header: Header::default(),
+            height: 2,
+            width: 2,
+            encoding: encoding.into(),
+            is_bigendian: be as u8,
+            step,
+            data,
+        }
+    }
+
+    #[test]
+    fn depth_encodings_convert_to_millimetres() {
+        // 16UC1 little-endian with 2 bytes of row padding.
+        let d = vec![1, 0, 2, 0, 9, 9, 3, 0, 0, 1, 9, 9];
+        assert_eq!(image_to_mm(&img("16UC1", false, 6, d)), vec![1, 2, 3, 256]);
+        // mono16 big-endian.
+        let d = vec![0, 1, 0, 2, 0, 3, 1, 0];
+        assert_eq!(image_to_mm(&img("mono16", true, 4, d)), vec![1, 2, 3, 256]);
+        // 32FC1: metres to mm; NaN, 0, negative and too far are no reading.
+        let vals = [1.2344f32, f32::NAN, -1.0, 70.0];
+        let le: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let be: Vec<u8> = vals.iter().flat_map(|v| v.to_be_bytes()).collect();
+        assert_eq!(
+            image_to_mm(&img("32FC1", false, 8, le)),
+            vec![1234, 0, 0, 0]
+        );
+        assert_eq!(image_to_mm(&img("32FC1", true, 8, be)), vec![1234, 0, 0, 0]);
+    }
+
+    #[test]
+    fn image_checks_name_the_topic_and_message() {
+        let p = Path::new("x.mcap");
+        let mut first = None;
+        let e =
+            check_image(&img("rgb8", false, 6, vec![0; 12]), p, "/d", 3, &mut first).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("x.mcap: topic /d: message 3: encoding `rgb8`"),
+            "{e}"
+        );
+        let e =
+            check_image(&img("16UC1", false, 4, vec![0; 7]), p, "/d", 0, &mut first).unwrap_err();
+        assert!(e.to_string().contains("less than height × step"), "{e}");
+        let e =
+            check_image(&img("16UC1", false, 3, vec![0; 8]), p, "/d", 0, &mut first).unwrap_err();
+        assert!(e.to_string().contains("step 3"), "{e}");
+        check_image(&img("16UC1", false, 4, vec![0; 8]), p, "/d", 0, &mut first).unwrap();
+        let e =
+            check_image(&img("32FC1", false, 8, vec![0; 16]), p, "/d", 1, &mut first).unwrap_err();
+        assert!(
+            e.to_string().contains("the first image is 2×2 16UC1"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn joints_interpolate_linearly_and_hold_at_the_ends() {
+        let s = vec![(10, vec![vec![0.0, 1.0]]), (20, vec![vec![1.0, 3.0]])];
+        assert_eq!(interpolate(&s, 5), vec![vec![0.0, 1.0]]);
+        assert_eq!(interpolate(&s, 15), vec![vec![0.5, 2.0]]);
+        assert_eq!(interpolate(&s, 20), vec![vec![1.0, 3.0]]);
+        assert_eq!(interpolate(&s, 25), vec![vec![1.0, 3.0]]);
+    }
+}

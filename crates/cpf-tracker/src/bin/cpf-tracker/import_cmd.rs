@@ -12,7 +12,8 @@ use rayon::prelude::*;
 use rosbag::estimates::{EstimateWriter, FrameEstimate};
 use rosbag::recording::{DEPTH_SCALE, DepthRecording, Selection};
 use sequence::{
-    FrameDef, Scene, Sequence, SequenceDef, SequenceError, SequenceMeta, SequenceWriter, frame_file_name,
+    FrameDef, Scene, Sequence, SequenceDef, SequenceError, SequenceMeta, SequenceWriter,
+    frame_file_name,
 };
 use tracker::stream::{Estimate, TrackScene};
 use tracker::track::TrackError;
@@ -241,8 +242,9 @@ fn import_rosbag(a: RosbagArgs) -> anyhow::Result<()> {
                 ground_truth_joints: None,
             };
             let path = a.out.join(sequence::SEQUENCE_FILE);
-            let text = ron::ser::to_string_pretty(&def, ron::ser::PrettyConfig::new().depth_limit(2))
-                .with_context(|| format!("{}: cannot serialise", path.display()))?;
+            let text =
+                ron::ser::to_string_pretty(&def, ron::ser::PrettyConfig::new().depth_limit(2))
+                    .with_context(|| format!("{}: cannot serialise", path.display()))?;
             depth_render::atomic::write_atomic(&path, text.as_bytes())
                 .with_context(|| format!("{}: cannot write", path.display()))?;
         }
@@ -302,7 +304,10 @@ pub struct TrackInput {
 pub fn track_input(input: &Path, args: &BagArgs) -> anyhow::Result<TrackInput> {
     if !rosbag::bag::is_bag(input) || input.join(sequence::SEQUENCE_FILE).is_file() {
         if let Some(flag) = args.first_given() {
-            bail!("{flag}: only for a ROS 2 bag, and {} is a sequence directory", input.display());
+            bail!(
+                "{flag}: only for a ROS 2 bag, and {} is a sequence directory",
+                input.display()
+            );
         }
         let seq = Sequence::load(input).map_err(|e| match &e {
             SequenceError::Invalid { field, .. } if field == "objects" => anyhow::anyhow!(
@@ -310,7 +315,11 @@ pub fn track_input(input: &Path, args: &BagArgs) -> anyhow::Result<TrackInput> {
             ),
             _ => e.into(),
         })?;
-        let stamps = seq.times().iter().map(|t| (t * 1e9).round() as i64).collect();
+        let stamps = seq
+            .times()
+            .iter()
+            .map(|t| (t * 1e9).round() as i64)
+            .collect();
         return Ok(TrackInput {
             seq,
             stamps,
@@ -345,18 +354,37 @@ pub struct BagOut {
 
 impl BagOut {
     /// Starts `path` for the estimates of `scene` (the sequence `seq`).
-    pub fn create(path: &Path, seq: &Sequence, scene: &TrackScene, stamps: Vec<i64>, frame_id: &str) -> anyhow::Result<BagOut> {
+    pub fn create(
+        path: &Path,
+        seq: &Sequence,
+        scene: &TrackScene,
+        stamps: Vec<i64>,
+        frame_id: &str,
+    ) -> anyhow::Result<BagOut> {
         if path.exists() {
-            std::fs::remove_file(path).with_context(|| format!("{}: cannot replace", path.display()))?;
+            std::fs::remove_file(path)
+                .with_context(|| format!("{}: cannot replace", path.display()))?;
         }
         let mut names = scene.box_names.clone();
         let mut shapes = scene.box_shapes.clone();
         for rb in seq.robots() {
-            names.extend(rb.tree().links().iter().map(|l| format!("{}/{}", rb.name(), l.name)));
+            names.extend(
+                rb.tree()
+                    .links()
+                    .iter()
+                    .map(|l| format!("{}/{}", rb.name(), l.name)),
+            );
             shapes.extend(rb.tree().shapes());
         }
-        let writer = EstimateWriter::create(path, *seq.camera(), frame_id, names, shapes, scene.box_names.len())
-            .with_context(|| format!("--bag-out: {}", path.display()))?;
+        let writer = EstimateWriter::create(
+            path,
+            *seq.camera(),
+            frame_id,
+            names,
+            shapes,
+            scene.box_names.len(),
+        )
+        .with_context(|| format!("--bag-out: {}", path.display()))?;
         Ok(BagOut {
             writer,
             path: path.to_path_buf(),
@@ -371,7 +399,11 @@ impl BagOut {
         poses.extend(est.links.iter().copied());
         let confidences: Vec<Option<f64>> = est.status.iter().map(|s| s.confidence).collect();
         debug_assert_eq!(confidences.len(), self.boxes);
-        let stamp = self.stamps.get(est.frame).copied().unwrap_or((est.time * 1e9) as i64);
+        let stamp = self
+            .stamps
+            .get(est.frame)
+            .copied()
+            .unwrap_or((est.time * 1e9) as i64);
         self.writer
             .write(&FrameEstimate {
                 stamp,
