@@ -425,7 +425,7 @@ mod tests {
             (CameraInfo::DEFINITION, 3),
             (JointState::DEFINITION, 2),
             (TfMessage::DEFINITION, 6),
-            (MarkerArray::DEFINITION, 11),
+            (MarkerArray::DEFINITION, 12),
         ] {
             assert_eq!(def.matches(SEP).count(), deps, "{def}");
             let names: Vec<&str> = def
