@@ -295,8 +295,8 @@ impl Bag {
                         let buf = read_chunk(path, file, chunk)?;
                         for (nth, m) in stream_chunk(path, summary, chunk, &buf)?.enumerate() {
                             let m = m.map_err(|e| BagError::mcap(path, e))?;
-                            if ids.contains(&m.channel.id) {
-                                if f(BagMessage {
+                            if ids.contains(&m.channel.id)
+                                && f(BagMessage {
                                     topic: &m.channel.topic,
                                     log_time: m.log_time,
                                     data: &m.data,
@@ -308,9 +308,8 @@ impl Bag {
                                     },
                                 })?
                                 .is_break()
-                                {
-                                    return Ok(());
-                                }
+                            {
+                                return Ok(());
                             }
                         }
                     }
@@ -318,17 +317,16 @@ impl Bag {
                 Storage::McapLinear { path, bytes } => {
                     for m in mcap::MessageStream::new(bytes).map_err(|e| BagError::mcap(path, e))? {
                         let m = m.map_err(|e| BagError::mcap(path, e))?;
-                        if wanted.contains(&m.channel.topic.as_str()) {
-                            if f(BagMessage {
+                        if wanted.contains(&m.channel.topic.as_str())
+                            && f(BagMessage {
                                 topic: &m.channel.topic,
                                 log_time: m.log_time,
                                 data: &m.data,
                                 loc: MessageLoc::Inline,
                             })?
                             .is_break()
-                            {
-                                return Ok(());
-                            }
+                        {
+                            return Ok(());
                         }
                     }
                 }

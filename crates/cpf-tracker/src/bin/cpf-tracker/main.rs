@@ -37,7 +37,7 @@ enum Command {
     /// Simulate a depth sequence (Kinect-like) with ground truth: moving boxes, or a robot (with --robot; boxes in front of it with --boxes).
     Simulate(simulate_cmd::Args),
     /// Track the boxes and robots of a recorded depth sequence.
-    Track(track_cmd::Args),
+    Track(Box<track_cmd::Args>),
     /// Import a ROS 2 bag or a BOP scene as a sequence directory.
     #[command(subcommand)]
     Import(import_cmd::Command),
@@ -101,7 +101,7 @@ fn main() {
     };
     let result = match cli.command {
         Command::Simulate(a) => simulate_cmd::run(a),
-        Command::Track(a) => track_cmd::run(a),
+        Command::Track(a) => track_cmd::run(*a),
         Command::Import(c) => import_cmd::run(c),
         Command::Render(a) => render_cmd::run(a),
         Command::Experiment(Experiment::LinearGaussian(a)) => lg_cmd::run(a),
