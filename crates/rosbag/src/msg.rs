@@ -92,6 +92,34 @@ pub struct Image {
     pub data: Vec<u8>,
 }
 
+/// The leading fields of a `sensor_msgs/msg/Image` up to the length of
+/// `data` (decoding only these skips copying the pixels, for scanning a
+/// bag). Not a message of its own: decode [`Image`] bytes with it.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+pub struct ImageHead {
+    /// As [`Image::header`].
+    pub header: Header,
+    /// As [`Image::height`].
+    pub height: u32,
+    /// As [`Image::width`].
+    pub width: u32,
+    /// As [`Image::encoding`].
+    pub encoding: String,
+    /// As [`Image::is_bigendian`].
+    pub is_bigendian: u8,
+    /// As [`Image::step`].
+    pub step: u32,
+    /// The length of [`Image::data`].
+    pub data_len: u32,
+}
+
+impl ImageHead {
+    /// Decodes the head of CDR-encoded [`Image`] bytes.
+    pub fn decode(bytes: &[u8]) -> Result<ImageHead, cdr::Error> {
+        cdr::deserialize(bytes)
+    }
+}
+
 /// `sensor_msgs/msg/RegionOfInterest`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct RegionOfInterest {
@@ -459,6 +487,11 @@ mod tests {
         assert_eq!(&bytes[4..12], &[3, 0, 0, 0, 5, 0, 0, 0]);
         assert_eq!(&bytes[12..20], &[4, 0, 0, 0, b'c', b'a', b'm', 0]);
         assert_eq!(decode::<Image>(&bytes).unwrap(), img);
+        let head = ImageHead::decode(&bytes).unwrap();
+        assert_eq!(
+            (head.width, head.step, head.data_len, head.encoding.as_str()),
+            (2, 4, 4, "16UC1")
+        );
         let m = MarkerArray {
             markers: vec![Marker {
                 kind: Marker::CUBE,

@@ -19,7 +19,7 @@ use sequence::{DepthFrames, RawDepthSource, SequenceError, SequenceRobot};
 
 use crate::BagError;
 use crate::bag::{Bag, MessageLoc};
-use crate::msg::{CameraInfo, Image, JointState, RosMessage, decode};
+use crate::msg::{CameraInfo, Image, ImageHead, JointState, RosMessage, decode};
 
 /// Metres per depth unit of an imported recording (millimetres).
 pub const DEPTH_SCALE: f64 = 0.001;
@@ -169,7 +169,8 @@ impl DepthRecording {
             if m.topic == depth_topic {
                 let index = n_img;
                 n_img += 1;
-                let img: Image = decode_at(&file, m.topic, index, m.data)?;
+                let img = ImageHead::decode(m.data)
+                    .map_err(|e| decode_error::<Image>(&file, m.topic, index, e))?;
                 check_image(&img, &file, m.topic, index, &mut first)?;
                 frames.push(FrameRef {
                     stamp: img.header.stamp.nanos(),
@@ -381,7 +382,7 @@ impl DepthRecording {
         let file = self.bag.file_of(f.loc);
         let img: Image = decode_at(file, &self.depth_topic, f.index, &bytes)?;
         let mut first = Some((self.camera.width, self.camera.height, img.encoding.clone()));
-        check_image(&img, file, &self.depth_topic, f.index, &mut first)?;
+        check_image(&head_of(&img), file, &self.depth_topic, f.index, &mut first)?;
         Ok(image_to_mm(&img))
     }
 
@@ -587,7 +588,8 @@ fn find_depth_topic(bag: &Bag) -> Result<String, BagError> {
             .find(|e| e.0 == m.topic && e.1.is_none())
         {
             let file = bag.file_of(m.loc).to_path_buf();
-            let img: Image = decode_at(&file, m.topic, 0, m.data)?;
+            let img = ImageHead::decode(m.data)
+                .map_err(|e| decode_error::<Image>(&file, m.topic, 0, e))?;
             e.1 = Some(img.encoding);
         }
         Ok(if encodings.iter().all(|e| e.1.is_some()) {
@@ -636,19 +638,36 @@ fn decode_at<M: RosMessage>(
     index: usize,
     data: &[u8],
 ) -> Result<M, BagError> {
-    decode(data).map_err(|e| BagError::Decode {
+    decode(data).map_err(|e| decode_error::<M>(file, topic, index, e))
+}
+
+fn decode_error<M: RosMessage>(file: &Path, topic: &str, index: usize, e: cdr::Error) -> BagError {
+    BagError::Decode {
         path: file.to_path_buf(),
         topic: topic.to_string(),
         index,
         type_name: M::TYPE.to_string(),
         source: Box::new(e),
-    })
+    }
+}
+
+/// The [`ImageHead`] of a decoded image.
+fn head_of(img: &Image) -> ImageHead {
+    ImageHead {
+        header: img.header.clone(),
+        height: img.height,
+        width: img.width,
+        encoding: img.encoding.clone(),
+        is_bigendian: img.is_bigendian,
+        step: img.step,
+        data_len: img.data.len() as u32,
+    }
 }
 
 /// Checks one depth image: a depth encoding, the size and encoding of the
 /// first (`first`, set from this one when `None`), `step` and the data length.
 fn check_image(
-    img: &Image,
+    img: &ImageHead,
     file: &Path,
     topic: &str,
     index: usize,
@@ -687,12 +706,10 @@ fn check_image(
     let need = img.height as u64 * img.step as u64;
     // The last row's padding may be left out.
     let least = need - (img.step as u64 - row);
-    if (img.data.len() as u64) < least {
+    if (img.data_len as u64) < least {
         return Err(bad(format!(
             "data has {} bytes, less than height × step = {} × {} = {need}",
-            img.data.len(),
-            img.height,
-            img.step
+            img.data_len, img.height, img.step
         )));
     }
     Ok(())
@@ -817,22 +834,53 @@ mod tests {
     fn image_checks_name_the_topic_and_message() {
         let p = Path::new("x.mcap");
         let mut first = None;
-        let e =
-            check_image(&img("rgb8", false, 6, vec![0; 12]), p, "/d", 3, &mut first).unwrap_err();
+        let e = check_image(
+            &head_of(&img("rgb8", false, 6, vec![0; 12])),
+            p,
+            "/d",
+            3,
+            &mut first,
+        )
+        .unwrap_err();
         assert!(
             e.to_string()
                 .contains("x.mcap: topic /d: message 3: encoding `rgb8`"),
             "{e}"
         );
-        let e =
-            check_image(&img("16UC1", false, 4, vec![0; 7]), p, "/d", 0, &mut first).unwrap_err();
+        let e = check_image(
+            &head_of(&img("16UC1", false, 4, vec![0; 7])),
+            p,
+            "/d",
+            0,
+            &mut first,
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("less than height × step"), "{e}");
-        let e =
-            check_image(&img("16UC1", false, 3, vec![0; 8]), p, "/d", 0, &mut first).unwrap_err();
+        let e = check_image(
+            &head_of(&img("16UC1", false, 3, vec![0; 8])),
+            p,
+            "/d",
+            0,
+            &mut first,
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("step 3"), "{e}");
-        check_image(&img("16UC1", false, 4, vec![0; 8]), p, "/d", 0, &mut first).unwrap();
-        let e =
-            check_image(&img("32FC1", false, 8, vec![0; 16]), p, "/d", 1, &mut first).unwrap_err();
+        check_image(
+            &head_of(&img("16UC1", false, 4, vec![0; 8])),
+            p,
+            "/d",
+            0,
+            &mut first,
+        )
+        .unwrap();
+        let e = check_image(
+            &head_of(&img("32FC1", false, 8, vec![0; 16])),
+            p,
+            "/d",
+            1,
+            &mut first,
+        )
+        .unwrap_err();
         assert!(
             e.to_string().contains("the first image is 2×2 16UC1"),
             "{e}"

@@ -90,9 +90,7 @@ fn temp_beside(path: &Path) -> Result<tempfile::NamedTempFile, BagError> {
         use std::os::unix::fs::PermissionsExt;
         builder.permissions(std::fs::Permissions::from_mode(0o666));
     }
-    builder
-        .tempfile_in(dir)
-        .map_err(|e| BagError::io(path, e))
+    builder.tempfile_in(dir).map_err(|e| BagError::io(path, e))
 }
 
 impl BagWriter {
