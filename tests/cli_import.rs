@@ -164,28 +164,26 @@ fn track(input: &Path, out: &Path, extra: &[&str]) -> String {
     read(&out.join("poses.csv"))
 }
 
-/// poses.csv rows as (frame, object, values): times within 1 ns, poses within 1e-6.
-fn assert_same_tracks(a: &str, b: &str) {
-    let (la, lb): (Vec<&str>, Vec<&str>) = (a.lines().collect(), b.lines().collect());
-    assert_eq!(la.len(), lb.len());
-    assert_eq!(la[0], lb[0]);
-    for (x, y) in la[1..].iter().zip(&lb[1..]) {
-        let (fx, fy): (Vec<&str>, Vec<&str>) = (x.split(',').collect(), y.split(',').collect());
-        assert_eq!((fx[0], fx[2]), (fy[0], fy[2]), "{x} / {y}");
-        let tx: f64 = fx[1].parse().unwrap();
-        let ty: f64 = fy[1].parse().unwrap();
-        assert!((tx - ty).abs() < 1e-9, "{x} / {y}");
-        for k in 3..10 {
-            let (p, q): (f64, f64) = (fx[k].parse().unwrap(), fy[k].parse().unwrap());
-            assert!((p - q).abs() <= 2e-6, "column {k}: {x} / {y}");
-        }
-    }
-}
-
+/// A simulated sequence whose times are put on the nanosecond grid of a
+/// bag's stamps (a particle filter's tracks depend on every bit of the
+/// frame intervals, and 1/30 s is not a whole number of nanoseconds).
 fn sim(tmp: &Path) -> (PathBuf, Sequence) {
+    let raw = tmp.join("sim");
+    simulate(&raw, 1, FRAMES);
+    let sim = Sequence::load(&raw).unwrap();
+    let mut meta = sim.meta();
+    meta.times = meta
+        .times
+        .iter()
+        .map(|&t| (stamp(t) - T0_NS) as f64 * 1e-9)
+        .collect();
     let dir = tmp.join("seq");
-    simulate(&dir, 1, FRAMES);
-    let seq = Sequence::load(&dir).unwrap();
+    let w = sequence::SequenceWriter::create(&dir, meta.camera, meta.depth_scale).unwrap();
+    for i in 0..sim.frame_count() {
+        w.write_raw_frame(i, sim.load_frame_raw(i).unwrap())
+            .unwrap();
+    }
+    let seq = w.finish(&meta).unwrap();
     (dir, seq)
 }
 
@@ -254,8 +252,9 @@ fn every_bag_layout_imports_and_tracks_like_the_png_sequence() {
                 "{name} frame {i}"
             );
         }
+        assert_eq!(back.times(), seq.times());
         let via_import = track(&imported, &tmp.path().join(format!("{name}-out")), &[]);
-        assert_same_tracks(&via_import, &reference);
+        assert_eq!(via_import, reference, "{name}: the PNG sequence's tracks");
         // Tracking the bag directly gives exactly the imported sequence's tracks.
         let direct = track(
             &bag,
