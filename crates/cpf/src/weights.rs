@@ -24,6 +24,7 @@ pub struct Normalised {
 /// both slices are left uniform and `None` is returned: the caller decides
 /// what a degenerate step means. NaN entries must have been removed by the
 /// caller.
+#[inline]
 pub fn normalize(log_w: &mut [f64], w: &mut [f64]) -> Option<Normalised> {
     assert_eq!(log_w.len(), w.len(), "normalize: length mismatch");
     let n = log_w.len();

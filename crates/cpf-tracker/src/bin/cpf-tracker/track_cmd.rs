@@ -8,7 +8,6 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 use clap::ValueEnum;
-use sequence::Sequence;
 use tracker::recovery::RecoveryConfig;
 use tracker::track::{BlockKind, FilterKind, ScoringKind, TrackConfig};
 
@@ -68,8 +67,20 @@ pub enum LikelihoodArg {
 /// Flags of `cpf-tracker track`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The sequence directory (holding sequence.ron and the depth PNGs).
+    /// The sequence directory (holding sequence.ron and the depth PNGs), or
+    /// a ROS 2 bag (a rosbag2 directory, or one .mcap or .db3 file; see the
+    /// bag flags and docs/ros.md).
     pub dir: PathBuf,
+    #[command(flatten)]
+    pub bag: crate::import_cmd::BagArgs,
+    /// Also write the estimates as a ROS 2 MCAP for Foxglove or RViz 2: /tf
+    /// (camera → each box and link), /estimates/boxes (markers coloured by
+    /// confidence) and the observed depth, on the recording's time stamps.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub bag_out: Option<PathBuf>,
+    /// Each frame's stamp (ns) and the camera frame, from the input.
+    #[arg(skip)]
+    pub stamps: Option<(Vec<i64>, String)>,
     /// Which filter runs.
     #[arg(long, value_enum, default_value = "cpf")]
     pub filter: FilterArg,
@@ -136,7 +147,7 @@ pub struct Args {
 }
 
 /// Runs the subcommand.
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub fn run(mut args: Args) -> anyhow::Result<()> {
     let scoring = scoring(args.renderer, args.likelihood)?;
     if args.downsample == 0 {
         bail!("--downsample: must be ≥ 1");
@@ -144,7 +155,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.evals == 0 {
         bail!("--evals: must be ≥ 1");
     }
-    let seq = Sequence::load(&args.dir)?;
+    let input = crate::import_cmd::track_input(&args.dir, &args.bag)?;
+    let seq = input.seq;
+    args.stamps = Some((input.stamps, input.frame_id));
     if args.metrics_from >= seq.frame_count() {
         bail!(
             "--metrics-from: {} is not below the sequence's {} frames",
@@ -193,6 +206,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         out: &args.out,
         overlay: args.overlay,
         quiet: args.quiet,
+        bag_out: match (&args.bag_out, &args.stamps) {
+            (Some(path), Some((stamps, frame_id))) => Some((path, stamps, frame_id)),
+            _ => None,
+        },
     };
     if seq.robots().is_empty() {
         track_boxes(&flags, &seq, &config)

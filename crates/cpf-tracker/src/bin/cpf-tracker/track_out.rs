@@ -30,6 +30,9 @@ pub struct OutputFlags<'a> {
     pub overlay: bool,
     /// No progress bar and no summary line.
     pub quiet: bool,
+    /// `--bag-out`: also write the estimates as a ROS 2 MCAP, with each
+    /// frame's stamp (ns) and the camera frame of the input.
+    pub bag_out: Option<(&'a Path, &'a [i64], &'a str)>,
 }
 
 /// `track` for the boxes of `seq` with `config`: tracks them
@@ -130,8 +133,21 @@ pub fn track_streaming(
         what: format!("{}: cannot write", path.display()),
         source: e,
     };
+    let mut bag_out = match flags.bag_out {
+        Some((path, stamps, frame_id)) => Some(crate::import_cmd::BagOut::create(
+            path,
+            seq,
+            &scene,
+            stamps.to_vec(),
+            frame_id,
+        )?),
+        None => None,
+    };
     let mut on_frame = |est: &Estimate, depth: &[f32]| -> Result<(), TrackError> {
         let (f, time) = (est.frame, est.time);
+        if let Some(b) = bag_out.as_mut() {
+            b.frame(est, depth)?;
+        }
         let boxes = scene.box_names.iter().zip(&est.boxes).zip(&est.status);
         for ((name, p), st) in boxes {
             let row = PoseRow::new(f, time, name, p, st.confidence, Some(st.lost as u8));
@@ -178,6 +194,9 @@ pub fn track_streaming(
     for (w, path) in [Some(poses), joints].into_iter().flatten() {
         w.finish()
             .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    if let Some(b) = bag_out {
+        b.finish()?;
     }
     Ok(run)
 }
