@@ -17,8 +17,9 @@ use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
 /// A temporary file beside `path` (same directory), named as the module
-/// docs say, with the permissions `File::create` would give.
-fn temp_beside(path: &Path) -> io::Result<tempfile::NamedTempFile> {
+/// docs say, with the permissions `File::create` would give: for writers
+/// that stream into a file and persist it themselves (e.g. a ROS 2 bag).
+pub fn temp_beside(path: &Path) -> io::Result<tempfile::NamedTempFile> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),

@@ -72,25 +72,7 @@ impl std::fmt::Debug for BagWriter {
 }
 
 fn temp_beside(path: &Path) -> Result<tempfile::NamedTempFile, BagError> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let prefix = format!(".{name}.");
-    let mut builder = tempfile::Builder::new();
-    builder.prefix(&prefix).suffix(".part");
-    #[cfg(unix)]
-    {
-        // What `File::create` would give (the umask applies), not
-        // tempfile's private 0600: results are for other users to read.
-        use std::os::unix::fs::PermissionsExt;
-        builder.permissions(std::fs::Permissions::from_mode(0o666));
-    }
-    builder.tempfile_in(dir).map_err(|e| BagError::io(path, e))
+    depth_render::atomic::temp_beside(path).map_err(|e| BagError::io(path, e))
 }
 
 impl BagWriter {
