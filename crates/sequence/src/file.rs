@@ -35,7 +35,9 @@ pub struct SequenceDef {
     /// The frames, in time order.
     pub frames: Vec<FrameDef>,
     /// Camera-from-object pose of every object at the first frame, in
-    /// `objects` order.
+    /// `objects` order. May be omitted (or empty): the poses are then
+    /// unknown, and the tracker detects the boxes in the first frame.
+    #[serde(default)]
     pub initial_poses: Vec<QuaternionPoseDef>,
     /// Optional ground truth: one row per frame, one pose per object.
     #[serde(default)]
@@ -94,7 +96,8 @@ pub struct SceneDef {
     #[serde(default)]
     pub objects: Vec<ObjectDef>,
     /// Camera-from-object pose of every object at the first frame (as in
-    /// `sequence.ron`); may be absent when there are no objects.
+    /// `sequence.ron`); may be absent (the poses are then unknown and the
+    /// tracker detects the boxes in the first frame).
     #[serde(default)]
     pub initial_poses: Vec<QuaternionPoseDef>,
     /// The tracked robots (as in `sequence.ron`; description paths relative

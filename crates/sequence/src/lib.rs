@@ -27,6 +27,8 @@
 //!   [`depth_render::scene::QUATERNION_NORM_TOLERANCE`] of 1 is normalised.
 //! - `ground_truth` is optional: one row per frame, one pose per object in
 //!   `objects` order.
+//! - `initial_poses` is optional too: left out (or empty), the first poses
+//!   are unknown and the tracker detects the boxes in the first frame.
 //!
 //! **Robots.** A sequence may also hold articulated robots (and then needs
 //! no boxes: `objects` and `initial_poses` may be empty when `robots` is
@@ -138,7 +140,8 @@ pub trait RawDepthSource: Send + Sync + std::fmt::Debug {
 pub struct Scene {
     /// The tracked objects.
     pub objects: Vec<ObjectDef>,
-    /// Camera-from-object at the first frame, in `objects` order.
+    /// Camera-from-object at the first frame, in `objects` order (empty:
+    /// unknown).
     pub initial_poses: Vec<Isometry3<f64>>,
     /// The robots (their `initial_joints` as the file gives them, possibly empty).
     pub robots: Vec<SequenceRobot>,
@@ -157,12 +160,12 @@ impl Scene {
         })?;
         let origin = path.display().to_string();
         let initial_poses = poses_from_defs(&def.initial_poses, "initial_poses", &origin)?;
-        if initial_poses.len() != def.objects.len() {
+        if !initial_poses.is_empty() && initial_poses.len() != def.objects.len() {
             return Err(SequenceError::invalid(
                 &origin,
                 "initial_poses",
                 format!(
-                    "has {} poses but there are {} objects",
+                    "has {} poses but there are {} objects (list one per object, or leave the field out to detect them)",
                     initial_poses.len(),
                     def.objects.len()
                 ),
@@ -308,11 +311,11 @@ fn validate_meta(meta: &SequenceMeta, path: &str) -> Result<(), SequenceError> {
             ));
         }
     }
-    if meta.initial_poses.len() != meta.objects.len() {
+    if !meta.initial_poses.is_empty() && meta.initial_poses.len() != meta.objects.len() {
         return Err(inv(
             "initial_poses",
             format!(
-                "has {} poses but there are {} objects",
+                "has {} poses but there are {} objects (list one per object, or leave the field out to detect them)",
                 meta.initial_poses.len(),
                 meta.objects.len()
             ),
@@ -615,9 +618,17 @@ impl Sequence {
         &self.times
     }
 
-    /// Camera-from-object poses at the first frame, in `objects` order.
+    /// Camera-from-object poses at the first frame, in `objects` order;
+    /// empty when the sequence does not give them (see
+    /// [`Sequence::has_initial_poses`]).
     pub fn initial_poses(&self) -> &[Isometry3<f64>] {
         &self.initial_poses
+    }
+
+    /// Whether the sequence gives its objects' first poses (`initial_poses`
+    /// listed); without them the tracker has to detect the boxes.
+    pub fn has_initial_poses(&self) -> bool {
+        self.objects.is_empty() || !self.initial_poses.is_empty()
     }
 
     /// Ground truth `[frame][object]`, when the sequence has it.

@@ -246,6 +246,22 @@ fn an_unfinished_write_does_not_look_finished() {
 }
 
 #[test]
+fn initial_poses_may_be_left_out() {
+    let line = "initial_poses: [(translation: (0.0, 0.0, 1.2), rotation: (0.0, 0.0, 0.0, 1.0))],";
+    assert!(EXAMPLE.contains(line));
+    let tmp = tempfile::tempdir().unwrap();
+    write_example(tmp.path(), EXAMPLE);
+    assert!(Sequence::load(tmp.path()).unwrap().has_initial_poses());
+    for without in [EXAMPLE.replace(line, ""), EXAMPLE.replace(line, "initial_poses: [],")] {
+        write_example(tmp.path(), &without);
+        let seq = Sequence::load(tmp.path()).unwrap();
+        assert!(!seq.has_initial_poses());
+        assert!(seq.initial_poses().is_empty());
+        assert_eq!(seq.objects().len(), 1);
+    }
+}
+
+#[test]
 fn bad_sequence_files_name_the_field() {
     let cases: &[(&str, &str, &str)] = &[
         // (replace this, with this, error must contain)
@@ -256,8 +272,8 @@ fn bad_sequence_files_name_the_field() {
         ),
         (
             "initial_poses: [(translation: (0.0, 0.0, 1.2), rotation: (0.0, 0.0, 0.0, 1.0))]",
-            "initial_poses: []",
-            "initial_poses: has 0 poses but there are 1 objects",
+            "initial_poses: [(translation: (0.0, 0.0, 1.2), rotation: (0.0, 0.0, 0.0, 1.0)), (translation: (0.0, 0.0, 1.5), rotation: (0.0, 0.0, 0.0, 1.0))]",
+            "initial_poses: has 2 poses but there are 1 objects",
         ),
         (
             "[(translation: (0.001, 0.0, 1.2), rotation: (0.0, 0.0, 0.0, 1.0))],",
