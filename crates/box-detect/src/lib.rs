@@ -183,7 +183,11 @@ impl DetectConfig {
             return bad("max_pixels", "≥ 1", self.max_pixels.to_string());
         }
         if self.ransac_iterations < 1 {
-            return bad("ransac_iterations", "≥ 1", self.ransac_iterations.to_string());
+            return bad(
+                "ransac_iterations",
+                "≥ 1",
+                self.ransac_iterations.to_string(),
+            );
         }
         let positive = [
             ("plane_tolerance", self.plane_tolerance),
@@ -283,7 +287,12 @@ fn finite(s: f64) -> f64 {
 
 /// Coordinate search on the score: ±step along each translation axis and
 /// about each rotation axis (through the box centre), steps halved thrice.
-fn refine(scorer: &dyn Scorer, object: usize, pose: Isometry3<f64>, score: f64) -> (Isometry3<f64>, f64) {
+fn refine(
+    scorer: &dyn Scorer,
+    object: usize,
+    pose: Isometry3<f64>,
+    score: f64,
+) -> (Isometry3<f64>, f64) {
     let (mut pose, mut score) = (pose, score);
     let mut ts = 0.01;
     let mut rs = 4f64.to_radians();
@@ -349,12 +358,21 @@ pub fn detect(
         (e[0] * e[1], e[1] * e[2])
     };
     let max_face = sizes.iter().map(|s| faces(s).1).fold(0.0, f64::max);
-    let min_face = sizes.iter().map(|s| faces(s).0).fold(f64::INFINITY, f64::min);
+    let min_face = sizes
+        .iter()
+        .map(|s| faces(s).0)
+        .fold(f64::INFINITY, f64::min);
     let bg = match &grid.background {
         Some(b) => segment::learnt_background(&grid, config, b),
         None => segment::ransac_background(&grid, &cloud, config, max_face),
     };
-    let segs = segment::segments(&grid, &cloud, &bg, config, config.min_segment_fraction * min_face);
+    let segs = segment::segments(
+        &grid,
+        &cloud,
+        &bg,
+        config,
+        config.min_segment_fraction * min_face,
+    );
     let frames: Vec<Option<axes::SegmentFrame>> = segs
         .par_iter()
         .map(|s| axes::segment_frame(&grid, &cloud, s))
@@ -396,11 +414,18 @@ pub fn detect(
     let scorer: &dyn Scorer = match scorer {
         Some(s) => s,
         None => {
-            own = DepthScorer::from_grid(grid::Grid::new(frame, config.max_pixels), sizes, config, bg)?;
+            own = DepthScorer::from_grid(
+                grid::Grid::new(frame, config.max_pixels),
+                sizes,
+                config,
+                bg,
+            )?;
             &own
         }
     };
-    cands.par_iter_mut().for_each(|c| c.score = finite(scorer.score(c.object, &c.pose)));
+    cands
+        .par_iter_mut()
+        .for_each(|c| c.score = finite(scorer.score(c.object, &c.pose)));
     cands.retain(|c| c.score > config.min_score);
 
     // Best candidate per (box, segment), refined.

@@ -176,7 +176,8 @@ pub(crate) fn ransac_background(
         let sample: Vec<usize> = cand.iter().copied().step_by(stride).collect();
         let inlier = |i: usize, nrm: &Vector3<f64>, off: f64| {
             let p = &cloud.pts[i];
-            (nrm.dot(p) + off).abs() < plane_tol(cfg, p.z) && nrm.dot(&cloud.normals[i]).abs() > cos_n
+            (nrm.dot(p) + off).abs() < plane_tol(cfg, p.z)
+                && nrm.dot(&cloud.normals[i]).abs() > cos_n
         };
         let mut best: Option<(usize, Vector3<f64>, f64)> = None;
         for _ in 0..cfg.ransac_iterations {
@@ -201,7 +202,11 @@ pub(crate) fn ransac_background(
         };
         // Least-squares refit on all inliers, twice.
         for _ in 0..2 {
-            let ins: Vec<usize> = cand.iter().copied().filter(|&i| inlier(i, &nrm, off)).collect();
+            let ins: Vec<usize> = cand
+                .iter()
+                .copied()
+                .filter(|&i| inlier(i, &nrm, off))
+                .collect();
             if ins.len() < 3 {
                 break;
             }
@@ -218,7 +223,11 @@ pub(crate) fn ransac_background(
             nrm = eig.eigenvectors.column(imin).into_owned();
             off = -nrm.dot(&mean);
         }
-        let ins: Vec<usize> = cand.iter().copied().filter(|&i| inlier(i, &nrm, off)).collect();
+        let ins: Vec<usize> = cand
+            .iter()
+            .copied()
+            .filter(|&i| inlier(i, &nrm, off))
+            .collect();
         let area: f64 = ins
             .iter()
             .map(|&i| pixel_area(grid, &cloud.pts[i], &nrm))
@@ -280,12 +289,9 @@ pub(crate) fn segments(
             if !fg[i] {
                 continue;
             }
-            for j in [
-                (col + 1 < w).then(|| i + 1),
-                (row + 1 < h).then(|| i + w),
-            ]
-            .into_iter()
-            .flatten()
+            for j in [(col + 1 < w).then(|| i + 1), (row + 1 < h).then(|| i + w)]
+                .into_iter()
+                .flatten()
             {
                 if fg[j] && joins(i, j) {
                     let (a, b) = (find(&mut parent, i), find(&mut parent, j));

@@ -492,6 +492,33 @@ impl<S: Clone + Send + Sync, A: Clone + Send + Sync> CoordinateParticleFilter<S,
         &mut self.aux
     }
 
+    /// Multiplies every particle's weight by `exp(delta[i])` and
+    /// renormalises: the importance correction of a proposal other than the
+    /// model's (e.g. particles redrawn from a mixture between frames: add
+    /// `ln p(x) − ln q(x)`). Non-finite `delta` entries give the particle
+    /// weight 0; if every weight would be 0 they are reset to uniform.
+    ///
+    /// # Errors
+    /// If `delta` does not have one entry per particle.
+    pub fn reweight(&mut self, delta: &[f64]) -> Result<(), FilterError> {
+        if delta.len() != self.log_w.len() {
+            return Err(FilterError::DimensionMismatch(format!(
+                "{} weight corrections for {} particles",
+                delta.len(),
+                self.log_w.len()
+            )));
+        }
+        for (lw, d) in self.log_w.iter_mut().zip(delta) {
+            *lw = if d.is_finite() {
+                *lw + d
+            } else {
+                f64::NEG_INFINITY
+            };
+        }
+        crate::weights::normalize(&mut self.log_w, &mut self.w);
+        Ok(())
+    }
+
     /// Normalised weights (sum 1).
     pub fn weights(&self) -> &[f64] {
         &self.w

@@ -697,3 +697,22 @@ fn exact_random_walk_refuses_another_order() {
     }
     assert!(refused);
 }
+
+#[test]
+fn reweight_multiplies_and_renormalises() {
+    let blocks = Blocks::per_coordinate(1).unwrap();
+    let mut f: CoordinateParticleFilter<Vec<f64>> =
+        CoordinateParticleFilter::from_states(FilterConfig::new(blocks), vec![vec![0.0]; 4])
+            .unwrap();
+    f.reweight(&[0.0, 2f64.ln(), f64::NEG_INFINITY, f64::NAN])
+        .unwrap();
+    let w = f.weights();
+    assert!((w[0] - 1.0 / 3.0).abs() < 1e-12, "{w:?}");
+    assert!((w[1] - 2.0 / 3.0).abs() < 1e-12, "{w:?}");
+    assert_eq!((w[2], w[3]), (0.0, 0.0));
+    assert!((f.log_weights()[1] - (2.0f64 / 3.0).ln()).abs() < 1e-12);
+    assert!(f.reweight(&[0.0; 3]).is_err());
+    // Nothing left: uniform again.
+    f.reweight(&[f64::NEG_INFINITY; 4]).unwrap();
+    assert!(f.weights().iter().all(|&w| (w - 0.25).abs() < 1e-12));
+}

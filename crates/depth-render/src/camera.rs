@@ -91,6 +91,16 @@ impl Camera {
         }
     }
 
+    /// The image of `self.downsample(k)` from `image` (row-major, this
+    /// camera's size): pixel `(k·col, k·row)` of it, nothing averaged (a
+    /// depth average across an edge is a surface nobody saw).
+    ///
+    /// # Panics
+    /// If `k == 0` or `image` is not this camera's size.
+    pub fn downsample_image<T: Copy>(&self, image: &[T], k: u32) -> Vec<T> {
+        downsample_image(image, self.width as usize, self.height as usize, k as usize)
+    }
+
     /// Projects a camera-frame point to pixel coordinates (col, row).
     /// Meaningful only for `p.z > 0`.
     pub fn project(&self, p: &Point3<f64>) -> Point2<f64> {
@@ -105,6 +115,24 @@ impl Camera {
             depth,
         )
     }
+}
+
+/// Keeps pixel `(k·col, k·row)` of a `width × height` row-major image; the
+/// result is `ceil(width/k) × ceil(height/k)`, matching
+/// [`Camera::downsample`].
+///
+/// # Panics
+/// If `k == 0` or the image size does not match.
+pub fn downsample_image<T: Copy>(image: &[T], width: usize, height: usize, k: usize) -> Vec<T> {
+    assert!(k > 0, "downsample factor must be > 0");
+    assert_eq!(image.len(), width * height, "image size");
+    let (w, h) = (width.div_ceil(k), height.div_ceil(k));
+    let mut out = Vec::with_capacity(w * h);
+    for row in 0..h {
+        let base = row * k * width;
+        out.extend((0..w).map(|col| image[base + col * k]));
+    }
+    out
 }
 
 #[cfg(test)]

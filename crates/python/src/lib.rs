@@ -473,16 +473,12 @@ fn scene_of(
     robots: &[SequenceRobot],
     initial_poses: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<TrackScene> {
-    let initial = match (initial_poses, boxes.len()) {
-        (Some(p), _) => poses_from(p, "initial_poses", 1)?.1,
-        (None, 0) => Vec::new(),
-        (None, n) => {
-            return Err(value_error(format!(
-                "initial_poses: the tracker needs the {n} boxes' poses at the first frame, an ({n}, 7) array (or ({n}, 4, 4)); there is no box detector to find them"
-            )));
-        }
+    // Without initial poses the boxes are detected in the first frame.
+    let initial = match initial_poses {
+        Some(p) => poses_from(p, "initial_poses", 1)?.1,
+        None => Vec::new(),
     };
-    if initial.len() != boxes.len() {
+    if initial_poses.is_some() && initial.len() != boxes.len() {
         return Err(value_error(format!(
             "initial_poses: {} poses for {} boxes",
             initial.len(),

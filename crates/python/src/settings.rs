@@ -139,6 +139,7 @@ impl RecoveryArgs {
             widen: self.recover_widen,
             search_hidden: self.recover_hidden,
             max_speed: self.recover_max_speed,
+            ..RecoveryConfig::default()
         }
     }
 }

@@ -181,9 +181,18 @@ def test_bad_settings_are_named():
         tracker(evels=3)
 
 
-def test_boxes_need_initial_poses():
-    with pytest.raises(ValueError, match="initial_poses: the tracker needs the 2 boxes' poses"):
-        ct.Tracker(CAM, boxes=BOXES)
+def test_without_initial_poses_the_boxes_are_detected():
+    depth = ct.render_depth(CAM, BOXES, POSES[None])[0]
+    t = ct.Tracker(CAM, boxes=BOXES, evals=600, downsample=2)
+    est = t.step(depth, 0.0)
+    assert est.poses.shape == (2, 7)
+    # Positions within 2 cm (a box's orientation is only defined up to its
+    # symmetries, so it is not compared here).
+    err = np.linalg.norm(est.poses[:, :3] - POSES[:, :3], axis=1)
+    assert (err < 0.02).all(), err
+
+
+def test_initial_poses_must_match_the_boxes():
     with pytest.raises(ValueError, match="initial_poses: 1 poses for 2 boxes"):
         ct.Tracker(CAM, boxes=BOXES, initial_poses=POSES[:1])
     with pytest.raises(ValueError, match="objects: the scene has neither boxes nor robots"):

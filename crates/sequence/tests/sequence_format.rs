@@ -252,7 +252,10 @@ fn initial_poses_may_be_left_out() {
     let tmp = tempfile::tempdir().unwrap();
     write_example(tmp.path(), EXAMPLE);
     assert!(Sequence::load(tmp.path()).unwrap().has_initial_poses());
-    for without in [EXAMPLE.replace(line, ""), EXAMPLE.replace(line, "initial_poses: [],")] {
+    for without in [
+        EXAMPLE.replace(line, ""),
+        EXAMPLE.replace(line, "initial_poses: [],"),
+    ] {
         write_example(tmp.path(), &without);
         let seq = Sequence::load(tmp.path()).unwrap();
         assert!(!seq.has_initial_poses());

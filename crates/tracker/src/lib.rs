@@ -25,6 +25,10 @@
 //!   for robots, with joint and end-effector errors; [`synthetic`]: a small
 //!   robot scene for tests and benchmarks.
 //!
+//! [`acquire`]: boxes placed by the detector (`box_detect`) where their pose
+//! is unknown — at the start of a run without initial poses, and when a box
+//! is lost or long hidden (a mixture proposal about the hypotheses).
+//!
 //! [`filter_spec::FilterSpec`] names a filter and its blocks (`pf`, `cpf`,
 //! `cpf-object`, `cpf-split`, `cpf-limb`) for every caller.
 //!
@@ -39,6 +43,7 @@
 //! the `sequence` crate's job, simulating them `scene-sim`'s, and the
 //! command line, experiments and plots `cpf-tracker`'s.
 
+pub mod acquire;
 pub mod articulated;
 pub mod batch;
 pub mod depth_model;

@@ -23,7 +23,15 @@
 //!
 //! **Search.** A box is searched for while it is lost, or once it has had
 //! no confidence for [`RecoveryConfig::lost_after`] frames (hidden: it may
-//! come out elsewhere). The places it may be are the *unexplained regions*
+//! come out elsewhere), and always while it has never been placed (a run
+//! started without its pose that has not detected it yet).
+//!
+//! With [`SearchMethod::Detect`] (the default) the detector looks for the
+//! searched boxes in the pixels the other boxes do not explain, and a share
+//! of each searched box's particles is drawn about its hypotheses, the
+//! weights corrected for that mixture proposal ([`crate::acquire`]).
+//!
+//! With [`SearchMethod::Regions`] the places it may be are the *unexplained regions*
 //! of the observation ([`unexplained_regions`]): connected pixels in front
 //! of the learnt static background ([`Background`], the farthest depth
 //! seen at each pixel) that no box which is not searched for explains.
@@ -48,10 +56,54 @@ use depth_render::{Camera, NO_SURFACE, RenderError, Shape};
 use nalgebra::{Isometry3, Translation3, Vector3, Vector6};
 use rand_distr::{Distribution, StandardNormal};
 
+use crate::acquire::{
+    AcquireConfig, Components, FullFrame, LikelihoodScorer, detect_boxes, detection_factor,
+    log_correction, normal, search_volume,
+};
 use crate::depth_model::RigidState;
 use crate::likelihood::PixelModel;
 use crate::pose::apply_delta;
 use crate::process::ParamError;
+
+/// How a searched box is looked for (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SearchMethod {
+    /// The detector, and a mixture proposal about its hypotheses.
+    #[default]
+    Detect,
+    /// The nearest unexplained region, every particle redrawn about it.
+    Regions,
+}
+
+impl SearchMethod {
+    /// Both methods.
+    pub const ALL: [SearchMethod; 2] = [SearchMethod::Detect, SearchMethod::Regions];
+
+    /// The flag value.
+    pub fn name(self) -> &'static str {
+        match self {
+            SearchMethod::Detect => "detect",
+            SearchMethod::Regions => "regions",
+        }
+    }
+}
+
+impl std::fmt::Display for SearchMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for SearchMethod {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        SearchMethod::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| format!("unknown search method `{s}` (detect or regions)"))
+    }
+}
 
 /// Settings of lost-track detection and recovery (the defaults are this
 /// project's choices, measured in docs/recovery.md; the authors' tracker
@@ -99,6 +151,8 @@ pub struct RecoveryConfig {
     /// within this speed times the time since the box was last confidently
     /// tracked (plus one frame interval) of where it was then.
     pub max_speed: f64,
+    /// How a searched box is looked for.
+    pub search: SearchMethod,
 }
 
 impl Default for RecoveryConfig {
@@ -122,6 +176,7 @@ impl Default for RecoveryConfig {
             widen: false,
             search_hidden: true,
             max_speed: 1.0,
+            search: SearchMethod::Detect,
         }
     }
 }
@@ -608,6 +663,29 @@ pub struct Recovery {
     counts: RecoveryCounts,
     /// Per box: where and when (seconds) it was last confidently tracked.
     anchor: Vec<(Isometry3<f64>, f64)>,
+    /// Per box: whether it has a pose (given, detected or found); empty
+    /// until the first frame (then all placed unless [`Recovery::set_placed`]).
+    placed: Vec<bool>,
+    acquire: AcquireConfig,
+    /// Prior occlusion probability of a pixel (the hypotheses' scores).
+    occlusion: f64,
+    /// The detection image's rasteriser and what the other boxes cover in
+    /// it ([`SearchMethod::Detect`]).
+    det_raster: Option<Rasterizer>,
+    det_explained: Vec<f32>,
+}
+
+/// What [`Recovery::after_frame`] decided.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AfterFrame {
+    /// Every box's status.
+    pub status: Vec<ObjectStatus>,
+    /// Every box's "has a pose" flag (false: never placed yet, its pose is
+    /// meaningless).
+    pub placed: Vec<bool>,
+    /// The log-weight correction of a mixture proposal, one per particle,
+    /// to apply with [`cpf::CoordinateParticleFilter::reweight`].
+    pub log_weight_correction: Option<Vec<f64>>,
 }
 
 impl Recovery {
@@ -615,6 +693,8 @@ impl Recovery {
     /// resolution) at a nominal frame interval of `nominal_dt` seconds.
     pub fn new(
         config: RecoveryConfig,
+        acquire: AcquireConfig,
+        occlusion: f64,
         camera: &Camera,
         shapes: &[Shape],
         nominal_dt: f64,
@@ -630,7 +710,17 @@ impl Recovery {
             explained: Vec::new(),
             counts: RecoveryCounts::default(),
             anchor: Vec::new(),
+            placed: Vec::new(),
+            acquire,
+            occlusion,
+            det_raster: None,
+            det_explained: Vec::new(),
         })
+    }
+
+    /// The rasteriser of the tracking camera.
+    pub fn rasterizer(&self) -> &Rasterizer {
+        &self.raster
     }
 
     /// What it did so far.
@@ -665,9 +755,10 @@ impl Recovery {
         seed: u64,
         est: &[Isometry3<f64>],
         obs: &[f32],
+        full: FullFrame<'_>,
         pixel: &PixelModel,
         states: &mut [RigidState],
-    ) -> Vec<ObjectStatus> {
+    ) -> AfterFrame {
         let c = self.config;
         self.background.update(obs, pixel);
         let ev = evidence(
@@ -679,29 +770,47 @@ impl Recovery {
             c.agree_sigmas,
             &mut self.scratch,
         );
-        let st = self.monitor.update(&ev);
+        let mut st = self.monitor.update(&ev);
         if self.anchor.is_empty() {
             self.anchor = est.iter().map(|p| (*p, time)).collect();
         }
-        for (a, (p, s)) in self.anchor.iter_mut().zip(est.iter().zip(&st)) {
-            if !s.lost && s.confidence.is_some_and(|v| v >= c.found_above) {
+        if self.placed.is_empty() {
+            self.placed = vec![true; est.len()];
+        }
+        for (j, (a, (p, s))) in self.anchor.iter_mut().zip(est.iter().zip(&st)).enumerate() {
+            if !self.placed[j] && s.confidence.is_some_and(|v| v >= c.found_above) {
+                self.placed[j] = true;
+            }
+            if self.placed[j] && !s.lost && s.confidence.is_some_and(|v| v >= c.found_above) {
                 *a = (*p, time);
             }
         }
-        if !c.enabled {
-            return st;
+        // A box never placed counts as lost until it is found.
+        for (s, &p) in st.iter_mut().zip(&self.placed) {
+            if !p {
+                s.lost = true;
+                s.lost_frames = s.lost_frames.max(1);
+            }
         }
         let searching: Vec<bool> = st
             .iter()
-            .map(|s| s.lost || (c.search_hidden && s.unseen_frames >= c.lost_after))
+            .zip(&self.placed)
+            .map(|(s, &p)| {
+                !p || (c.enabled
+                    && (s.lost || (c.search_hidden && s.unseen_frames >= c.lost_after)))
+            })
             .collect();
         if !searching.contains(&true) {
-            return st;
+            return AfterFrame {
+                status: st,
+                placed: self.placed.clone(),
+                log_weight_correction: None,
+            };
         }
         // What the boxes that are not searched for explain.
         self.explained.resize(obs.len(), NO_SURFACE);
-        let full = self.raster.full_rect();
-        self.raster.clear(full, &mut self.explained);
+        let full_rect = self.raster.full_rect();
+        self.raster.clear(full_rect, &mut self.explained);
         for ((sh, p), _) in self
             .shapes
             .iter()
@@ -709,8 +818,137 @@ impl Recovery {
             .zip(&searching)
             .filter(|(_, s)| !**s)
         {
-            self.raster.draw_box(sh, p, full, &mut self.explained);
+            self.raster.draw_box(sh, p, full_rect, &mut self.explained);
         }
+        let correction = match c.search {
+            SearchMethod::Regions => {
+                self.search_regions(
+                    frame, time, seed, est, obs, pixel, &ev, &st, &searching, states,
+                );
+                None
+            }
+            SearchMethod::Detect => self.search_detect(
+                frame, time, seed, est, obs, full, pixel, &st, &searching, states,
+            ),
+        };
+        AfterFrame {
+            status: st,
+            placed: self.placed.clone(),
+            log_weight_correction: correction,
+        }
+    }
+
+    /// Marks which boxes have a pose to start from (the others are
+    /// searched for from the next frame on, and reported lost until found).
+    pub fn set_placed(&mut self, placed: Vec<bool>) {
+        self.placed = placed;
+    }
+
+    /// The detector's search ([`SearchMethod::Detect`], see the module
+    /// docs): a share of each searched box's particles drawn about its
+    /// hypotheses; returns the log-weight correction per particle.
+    #[allow(clippy::too_many_arguments)]
+    fn search_detect(
+        &mut self,
+        frame: usize,
+        time: f64,
+        seed: u64,
+        est: &[Isometry3<f64>],
+        obs: &[f32],
+        full: FullFrame<'_>,
+        pixel: &PixelModel,
+        st: &[ObjectStatus],
+        searching: &[bool],
+        states: &mut [RigidState],
+    ) -> Option<Vec<f64>> {
+        let c = self.config;
+        let a = self.acquire;
+        let searched: Vec<usize> = (0..est.len()).filter(|&j| searching[j]).collect();
+        let shapes: Vec<Shape> = searched.iter().map(|&j| self.shapes[j]).collect();
+        // The detection image, and what the other boxes cover in it.
+        let k = detection_factor(full.camera, a.search_pixels);
+        let dcam = full.camera.downsample(k);
+        let ddepth = full.camera.downsample_image(full.depth, k);
+        if self.det_raster.as_ref().is_none_or(|r| *r.camera() != dcam) {
+            self.det_raster = Rasterizer::new(&dcam).ok();
+        }
+        let raster = self.det_raster.as_ref()?;
+        self.det_explained.resize(ddepth.len(), NO_SURFACE);
+        let r = raster.full_rect();
+        raster.clear(r, &mut self.det_explained);
+        for (j, (sh, p)) in self.shapes.iter().zip(est).enumerate() {
+            if !searching[j] {
+                raster.draw_box(sh, p, r, &mut self.det_explained);
+            }
+        }
+        let mask: Vec<bool> = self.det_explained.iter().map(|d| d.is_finite()).collect();
+        let scorer = LikelihoodScorer::new(
+            &self.raster,
+            &shapes,
+            obs,
+            &self.explained,
+            *pixel,
+            self.occlusion,
+        );
+        let detection = detect_boxes(
+            &ddepth,
+            &dcam,
+            Some(&mask),
+            &shapes,
+            &a,
+            hash2(respread_key(seed, frame, usize::MAX), 0xDE7EC7),
+            &scorer,
+        )
+        .ok()?;
+        let mut correction = vec![0.0; states.len()];
+        let mut drew = false;
+        for (m, &j) in searched.iter().enumerate() {
+            let comps = Components::of(&detection, m, a.components);
+            let key = respread_key(seed, frame, j);
+            if comps.is_empty() {
+                if st[j].lost && c.widen && self.placed[j] {
+                    let frames = st[j].lost_frames.max(st[j].unseen_frames);
+                    respread(states, j, &est[j], c.spread(frames), key);
+                    self.counts.widened += 1;
+                }
+                continue;
+            }
+            let since = self.anchor.get(j).map_or(0.0, |a| time - a.1) + self.nominal_dt;
+            let volume = search_volume(c.max_speed, since, a.spread.0 * 10.0);
+            for (i, s) in states.iter_mut().enumerate() {
+                let mut rng = CounterRng::new(hash2(key, i as u64));
+                let u: f64 = rand::RngExt::random(&mut rng);
+                let b = s.body_mut(j);
+                if u < a.share {
+                    let pick =
+                        (rand::RngExt::random::<u64>(&mut rng) % comps.poses.len() as u64) as usize;
+                    b.pose = comps.sample(pick, a.spread, || normal(&mut rng));
+                    b.velocity = Vector6::zeros();
+                }
+                correction[i] += log_correction(a.share, volume, comps.density(&b.pose, a.spread));
+            }
+            self.counts.seeded += 1;
+            drew = true;
+        }
+        drew.then_some(correction)
+    }
+
+    /// The region search ([`SearchMethod::Regions`], see the module docs).
+    #[allow(clippy::too_many_arguments)]
+    fn search_regions(
+        &mut self,
+        frame: usize,
+        time: f64,
+        seed: u64,
+        est: &[Isometry3<f64>],
+        obs: &[f32],
+        pixel: &PixelModel,
+        ev: &[Evidence],
+        st: &[ObjectStatus],
+        searching: &[bool],
+        states: &mut [RigidState],
+    ) {
+        let c = self.config;
         let cam = *self.raster.camera();
         let regions = unexplained_regions(
             cam.width as usize,
@@ -773,7 +1011,6 @@ impl Recovery {
                 self.counts.widened += 1;
             }
         }
-        st
     }
 }
 

@@ -37,6 +37,7 @@
 use std::borrow::Cow;
 use std::time::Instant;
 
+use cpf::rng::hash2;
 use cpf::{CoordinateParticleFilter, equal_budget};
 use depth_render::visibility::VisibilityCheck;
 use depth_render::{Camera, Rasterizer, Shape};
@@ -44,6 +45,7 @@ use nalgebra::Isometry3;
 use robot::KinematicTree;
 use sequence::{DepthFrames, Sequence};
 
+use crate::acquire::{FullFrame, place_boxes};
 use crate::articulated::Articulated;
 use crate::depth_model::{DepthModel, ParticleCache, RigidState};
 use crate::kinematics::PosedBoxes;
@@ -68,7 +70,9 @@ pub struct TrackScene {
     pub box_names: Vec<String>,
     /// The free boxes' shapes.
     pub box_shapes: Vec<Shape>,
-    /// The free boxes' camera-from-box poses at the first frame.
+    /// The free boxes' camera-from-box poses at the first frame; empty when
+    /// unknown (the boxes are then detected in the first frame,
+    /// [`crate::acquire::InitMode`]).
     pub initial_poses: Vec<Isometry3<f64>>,
     /// The robots (their root poses place them in the camera frame); empty
     /// for a scene of boxes alone.
@@ -145,6 +149,10 @@ pub struct Estimate {
     pub shape_poses: Vec<Isometry3<f64>>,
     /// Blocks that resampled in this frame's filter step(s).
     pub resamples: usize,
+    /// Each free box: whether it has a pose (given, detected or found
+    /// since); a box not placed yet has a meaningless pose in `boxes` and
+    /// is reported lost.
+    pub placed: Vec<bool>,
 }
 
 /// The box model and its filter, lost-box detection and recovery.
@@ -181,6 +189,8 @@ pub struct Tracker {
     blocks: usize,
     renderer: String,
     prev_time: Option<f64>,
+    /// Whether the boxes are placed by the detector on the first frame.
+    detect_first: bool,
     small: Vec<f32>,
     estimate: Estimate,
     resamples: usize,
@@ -215,12 +225,35 @@ impl Tracker {
                 format!("{} names for {nb} boxes", scene.box_names.len()),
             ));
         }
-        if scene.initial_poses.len() != nb {
+        let given = !scene.initial_poses.is_empty();
+        if given && scene.initial_poses.len() != nb {
             return Err(TrackError::input(
                 "initial_poses",
                 format!("{} initial poses for {nb} boxes", scene.initial_poses.len()),
             ));
         }
+        let detect_first = nb > 0 && config.init.detects(given || nb == 0);
+        if nb > 0 && !given && !detect_first {
+            return Err(TrackError::setting(
+                "init",
+                "the scene gives no initial poses: detect them (--init detect or auto) or list them as `initial_poses`",
+            ));
+        }
+        if detect_first && scene.has_robots() {
+            return Err(TrackError::setting(
+                "init",
+                "detecting the boxes of a scene with robots is not supported: give their `initial_poses`",
+            ));
+        }
+        let mut placeholder;
+        let scene = if detect_first {
+            // Somewhere in view until the first frame places them.
+            placeholder = scene.clone();
+            placeholder.initial_poses = vec![Isometry3::translation(0.0, 0.0, 1.5); nb];
+            &placeholder
+        } else {
+            scene
+        };
         let cam = full_cam.downsample(config.downsample);
         let (engine, shapes, particles, blocks, renderer) = if scene.has_robots() {
             Self::scene_engine(scene, config, &cam)?
@@ -238,6 +271,7 @@ impl Tracker {
             blocks,
             renderer,
             prev_time: None,
+            detect_first,
             small: Vec::new(),
             estimate: Estimate::default(),
             resamples: 0,
@@ -275,6 +309,8 @@ impl Tracker {
         )?;
         let recovery = Recovery::new(
             config.recovery,
+            config.acquire,
+            config.model.occlusion.initial,
             cam,
             &shapes,
             config.model.process.nominal_dt,
@@ -383,13 +419,44 @@ impl Tracker {
         let t0 = Instant::now();
         let est = match &mut self.engine {
             Engine::Boxes(e) => {
+                let full = FullFrame {
+                    depth,
+                    camera: &self.full_cam,
+                };
+                let mut first = *config;
+                if f == 0 && self.detect_first {
+                    let placed = place_boxes(
+                        full,
+                        small,
+                        e.recovery.rasterizer(),
+                        &self.shapes,
+                        config.model.pixel,
+                        config.model.occlusion.initial,
+                        &config.acquire,
+                        hash2(config.seed, 0xDE7EC7),
+                    )
+                    .map_err(|e| TrackError::input_because("frames", e))?;
+                    for s in e.filter.states_mut() {
+                        for (j, p) in placed.iter().enumerate() {
+                            if let Some(p) = p {
+                                let b = s.body_mut(j);
+                                b.pose = *p;
+                                b.velocity = nalgebra::Vector6::zeros();
+                            }
+                        }
+                    }
+                    e.recovery
+                        .set_placed(placed.iter().map(Option::is_some).collect());
+                    first.init_iterations =
+                        first.init_iterations.max(config.acquire.init_iterations);
+                }
                 let report = filter_frame(
                     &mut e.filter,
                     &mut e.model,
                     small,
                     f,
                     interval,
-                    config,
+                    &first,
                     RigidState::stop,
                 )?;
                 let boxes = weighted_mean_poses(
@@ -401,15 +468,22 @@ impl Tracker {
                 .ok_or_else(|| unaveraged(f))?;
                 // Lost-track detection on the estimate, and the re-spread of
                 // lost boxes' particles before the next frame.
-                let status = e.recovery.after_frame(
+                let after = e.recovery.after_frame(
                     f,
                     time,
                     config.seed,
                     &boxes,
                     small,
+                    full,
                     &config.model.pixel,
                     e.filter.states_mut(),
                 );
+                if let Some(c) = &after.log_weight_correction {
+                    e.filter
+                        .reweight(c)
+                        .map_err(|source| TrackError::Filter { frame: f, source })?;
+                }
+                let status = after.status;
                 Estimate {
                     frame: f,
                     time,
@@ -419,6 +493,7 @@ impl Tracker {
                     joints: Vec::new(),
                     links: Vec::new(),
                     resamples: report.resample_count(),
+                    placed: after.placed,
                 }
             }
             Engine::Scene(e) => {
@@ -461,6 +536,7 @@ impl Tracker {
                     links: est.robots().link_poses().to_vec(),
                     shape_poses,
                     resamples: report.resample_count(),
+                    placed: vec![true; self.boxes],
                 }
             }
         };

@@ -26,6 +26,7 @@ use cpf::{
 use depth_render::{BackendChoice, Camera, Renderer};
 use nalgebra::Isometry3;
 
+use crate::acquire::{AcquireConfig, InitMode};
 use crate::depth_model::{DepthModel, ModelConfig, ParticleCache, Scoring};
 use crate::metrics::TrackingMetrics;
 use crate::process::NOISE_PER_BODY;
@@ -178,6 +179,11 @@ pub struct TrackConfig {
     /// Lost-track detection (always) and recovery (when enabled), see
     /// [`crate::recovery`].
     pub recovery: RecoveryConfig,
+    /// Where the boxes start: the given poses or detected ones
+    /// ([`crate::acquire`]).
+    pub init: InitMode,
+    /// Detection at the start and re-acquisition ([`crate::acquire`]).
+    pub acquire: AcquireConfig,
 }
 
 impl Default for TrackConfig {
@@ -197,6 +203,8 @@ impl Default for TrackConfig {
             init_iterations: 0,
             metrics_from: 0,
             recovery: RecoveryConfig::default(),
+            init: InitMode::Auto,
+            acquire: AcquireConfig::default(),
         }
     }
 }
@@ -419,21 +427,14 @@ impl TrackResult {
     }
 }
 
-/// Keeps pixel (k·col, k·row) of a `width × height` image; the result is
-/// `ceil(width/k) × ceil(height/k)`, matching [`Camera::downsample`].
+/// Keeps pixel (k·col, k·row) of a `width × height` depth image; the
+/// result is `ceil(width/k) × ceil(height/k)`, matching [`Camera::downsample`]
+/// ([`depth_render::camera::downsample_image`]).
 ///
 /// # Panics
 /// If `k == 0` or the image size does not match.
 pub fn downsample_depth(depth: &[f32], width: usize, height: usize, k: usize) -> Vec<f32> {
-    assert!(k > 0, "downsample factor must be > 0");
-    assert_eq!(depth.len(), width * height, "depth image size");
-    let (w, h) = (width.div_ceil(k), height.div_ceil(k));
-    let mut out = Vec::with_capacity(w * h);
-    for row in 0..h {
-        let base = row * k * width;
-        out.extend((0..w).map(|col| depth[base + col * k]));
-    }
-    out
+    depth_render::camera::downsample_image(depth, width, height, k)
 }
 
 /// The boxes' sampling blocks: `None` gives the PF's single block, else one

@@ -8,7 +8,8 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 use clap::ValueEnum;
-use tracker::recovery::RecoveryConfig;
+use tracker::acquire::InitMode;
+use tracker::recovery::{RecoveryConfig, SearchMethod};
 use tracker::track::{BlockKind, FilterKind, ScoringKind, TrackConfig};
 
 use crate::track_out::{OutputFlags, track_boxes, track_robots};
@@ -113,6 +114,14 @@ pub struct Args {
     /// the paper) [default: 0].
     #[arg(long)]
     pub init_iterations: Option<usize>,
+    /// Where the boxes start: `given` takes the sequence's initial_poses;
+    /// `detect` finds every box in the first frame by its size (a box the
+    /// first frame does not show is searched for in later ones, its rows of
+    /// poses.csv empty until then), then refines the poses with at least 10
+    /// first-frame iterations; `auto` detects when the sequence gives no
+    /// initial_poses.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub init: InitArg,
     /// Score (metrics.csv, summary.csv) only the frames from this index on,
     /// e.g. 30 to judge a rough initialisation after it converged.
     #[arg(long, default_value_t = 0)]
@@ -200,6 +209,11 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         scoring,
         recovery: args.recovery.config(),
+        init: match args.init {
+            InitArg::Auto => InitMode::Auto,
+            InitArg::Given => InitMode::Given,
+            InitArg::Detect => InitMode::Detect,
+        },
         ..base
     };
     let flags = OutputFlags {
@@ -235,6 +249,28 @@ fn scoring(
     })
 }
 
+/// `--init`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum InitArg {
+    /// The sequence's initial poses when it has them, else detect.
+    Auto,
+    /// The sequence's initial poses.
+    Given,
+    /// Detect the boxes in the first frame.
+    Detect,
+}
+
+/// `--recover-search`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SearchArg {
+    /// The box detector on the pixels the other boxes do not explain; half
+    /// the box's particles drawn about its hypotheses, weights corrected.
+    Detect,
+    /// The nearest unexplained region of a plausible size; every particle
+    /// redrawn about it with the box's last orientation.
+    Regions,
+}
+
 /// `--recover`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OnOff {
@@ -249,12 +285,11 @@ pub enum OnOff {
 #[derive(clap::Args, Clone, Debug)]
 pub struct RecoveryArgs {
     /// Search for lost boxes (confidence below --recover-below for
-    /// --recover-after frames) and for boxes hidden that long: redraw their
-    /// particles about the nearest fitting region of the observation that no
-    /// tracked box explains (see docs/recovery.md). The confidence and lost
-    /// columns of poses.csv are written either way. Off by default: on
-    /// lowers the lost share on fast, hidden and crowded scenes but raises
-    /// the visible-only RMSE on hidden and crowded ones.
+    /// --recover-after frames) and for boxes hidden that long, as
+    /// --recover-search says (see docs/recovery.md). The confidence and lost
+    /// columns of poses.csv are written either way, and a box the first
+    /// frame did not show (--init detect) is searched for whatever this
+    /// flag says.
     #[arg(long, value_enum, default_value = "off")]
     pub recover: OnOff,
     /// A box's confidence below this (0–1) counts towards losing it.
@@ -314,6 +349,9 @@ pub struct RecoveryArgs {
     /// tracked confidently of where it was then.
     #[arg(long, allow_negative_numbers = true, default_value_t = RecoveryConfig::default().max_speed)]
     pub recover_max_speed: f64,
+    /// How a searched box is looked for (see --recover).
+    #[arg(long, value_enum, default_value = "detect")]
+    pub recover_search: SearchArg,
 }
 
 impl RecoveryArgs {
@@ -336,6 +374,10 @@ impl RecoveryArgs {
             widen: self.recover_widen == OnOff::On,
             search_hidden: self.recover_hidden == OnOff::On,
             max_speed: self.recover_max_speed,
+            search: match self.recover_search {
+                SearchArg::Detect => SearchMethod::Detect,
+                SearchArg::Regions => SearchMethod::Regions,
+            },
         }
     }
 }

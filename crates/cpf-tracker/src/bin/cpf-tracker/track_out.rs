@@ -148,9 +148,26 @@ pub fn track_streaming(
         if let Some(b) = bag_out.as_mut() {
             b.frame(est, depth)?;
         }
+        if f == 0 {
+            let missing: Vec<&str> = scene
+                .box_names
+                .iter()
+                .zip(&est.placed)
+                .filter(|(_, p)| !**p)
+                .map(|(n, _)| n.as_str())
+                .collect();
+            if !missing.is_empty() {
+                crate::console::note(format_args!(
+                    "not found in the first frame, searched for in the next ones: {}",
+                    missing.join(", ")
+                ));
+            }
+        }
         let boxes = scene.box_names.iter().zip(&est.boxes).zip(&est.status);
-        for ((name, p), st) in boxes {
-            let row = PoseRow::new(f, time, name, p, st.confidence, Some(st.lost as u8));
+        for (j, ((name, p), st)) in boxes.enumerate() {
+            let placed = est.placed.get(j).copied().unwrap_or(true);
+            let p = placed.then_some(p);
+            let row = PoseRow::maybe(f, time, name, p, st.confidence, Some(st.lost as u8));
             poses.0.write(row).map_err(|e| output(&poses.1, e.into()))?;
         }
         for (name, p) in links.iter().zip(&est.links) {
@@ -254,20 +271,22 @@ pub struct PoseRow<'a> {
     #[serde(serialize_with = "csv_io::display")]
     pub time: f64,
     pub object: &'a str,
-    #[serde(serialize_with = "fixed::<6, _>")]
-    pub tx: f64,
-    #[serde(serialize_with = "fixed::<6, _>")]
-    pub ty: f64,
-    #[serde(serialize_with = "fixed::<6, _>")]
-    pub tz: f64,
-    #[serde(serialize_with = "fixed::<7, _>")]
-    pub qx: f64,
-    #[serde(serialize_with = "fixed::<7, _>")]
-    pub qy: f64,
-    #[serde(serialize_with = "fixed::<7, _>")]
-    pub qz: f64,
-    #[serde(serialize_with = "fixed::<7, _>")]
-    pub qw: f64,
+    // The pose: empty for a box not placed yet (started without its pose
+    // and not detected so far).
+    #[serde(serialize_with = "opt_fixed::<6, _>")]
+    pub tx: Option<f64>,
+    #[serde(serialize_with = "opt_fixed::<6, _>")]
+    pub ty: Option<f64>,
+    #[serde(serialize_with = "opt_fixed::<6, _>")]
+    pub tz: Option<f64>,
+    #[serde(serialize_with = "opt_fixed::<7, _>")]
+    pub qx: Option<f64>,
+    #[serde(serialize_with = "opt_fixed::<7, _>")]
+    pub qy: Option<f64>,
+    #[serde(serialize_with = "opt_fixed::<7, _>")]
+    pub qz: Option<f64>,
+    #[serde(serialize_with = "opt_fixed::<7, _>")]
+    pub qw: Option<f64>,
     /// Agreeing over agreeing plus seen-through pixels of the estimate
     /// (`tracker::recovery`); empty when too few were unoccluded, and for
     /// robot links (no detection for robots yet).
@@ -288,19 +307,31 @@ impl<'a> PoseRow<'a> {
         confidence: Option<f64>,
         lost: Option<u8>,
     ) -> Self {
-        let t = p.translation.vector;
-        let q = p.rotation.quaternion();
+        Self::maybe(frame, time, object, Some(p), confidence, lost)
+    }
+
+    /// As [`PoseRow::new`], the pose fields empty without a pose.
+    pub fn maybe(
+        frame: usize,
+        time: f64,
+        object: &'a str,
+        p: Option<&nalgebra::Isometry3<f64>>,
+        confidence: Option<f64>,
+        lost: Option<u8>,
+    ) -> Self {
+        let t = p.map(|p| p.translation.vector);
+        let q = p.map(|p| *p.rotation.quaternion());
         PoseRow {
             frame,
             time,
             object,
-            tx: t.x,
-            ty: t.y,
-            tz: t.z,
-            qx: q.i,
-            qy: q.j,
-            qz: q.k,
-            qw: q.w,
+            tx: t.map(|t| t.x),
+            ty: t.map(|t| t.y),
+            tz: t.map(|t| t.z),
+            qx: q.map(|q| q.i),
+            qy: q.map(|q| q.j),
+            qz: q.map(|q| q.k),
+            qw: q.map(|q| q.w),
             confidence,
             lost,
         }
