@@ -135,10 +135,26 @@ pub fn detection_factor(camera: &Camera, max_pixels: usize) -> u32 {
     k
 }
 
+/// Half-width, in σ(y) of the pixel model, of "level with the box" for an
+/// observation just outside its outline.
+const EDGE_SIGMAS: f64 = 3.0;
+
+/// Largest share of a hypothesis' outline that may be level with it: a box
+/// standing on a table or against a wall touches them along part of its
+/// outline; one whose outline is level all round is a patch of the surface.
+const MAX_LEVEL_SHARE: f64 = 0.6;
+
+/// Outline pixels needed to judge it.
+const MIN_OUTLINE: usize = 6;
+
 /// Scores a box's pose hypothesis with the tracker's pixel likelihood: the
 /// sum, over the pixels it renders in front of `occluders`, of the log
 /// term of the frame with the box minus that without it (see the module
-/// docs).
+/// docs). A hypothesis whose outline is mostly level with the observation
+/// just outside it (more than 60 % of its outline pixels that are not
+/// hidden by something nearer are within 3σ of the box's depth there) is
+/// impossible: a box is a separate object, with a depth edge along most of
+/// its outline, not a patch of wall.
 pub struct LikelihoodScorer<'a> {
     raster: &'a Rasterizer,
     shapes: &'a [Shape],
@@ -183,19 +199,50 @@ impl Scorer for LikelihoodScorer<'_> {
         let width = self.raster.camera().width as usize;
         let mut own = vec![NO_SURFACE; self.obs.len()];
         self.raster.draw_box(shape, pose, r, &mut own);
+        let height = self.raster.camera().height as usize;
         let mut sum = 0.0;
+        // The silhouette: observed pixels just outside the box, next to one
+        // of its pixels. Behind it (a depth edge) they show a separate
+        // object; level with it, a surface going on past the box's outline
+        // (a patch of wall or table, or a box sunk into one); in front, an
+        // occluder (no evidence either way).
+        let (mut edge, mut level) = (0usize, 0usize);
+        let band = |y: f64| EDGE_SIGMAS * self.pixel.sigma(y);
         for row in r.y0 as usize..=r.y1 as usize {
             for col in r.x0 as usize..=r.x1 as usize {
                 let i = row * width + col;
                 let d = own[i];
-                let e = self.occluders[i];
-                if !d.is_finite() || d >= e {
+                if !d.is_finite() {
                     continue;
                 }
-                let y = self.obs[i] as f64;
-                let without = self.pixel.log_term(y, e as f64, self.occlusion);
-                sum += self.pixel.log_term(y, d as f64, self.occlusion) - without;
+                let e = self.occluders[i];
+                if d < e {
+                    let y = self.obs[i] as f64;
+                    let without = self.pixel.log_term(y, e as f64, self.occlusion);
+                    sum += self.pixel.log_term(y, d as f64, self.occlusion) - without;
+                }
+                let neighbours = [
+                    (col > 0).then(|| i - 1),
+                    (col + 1 < width).then(|| i + 1),
+                    (row > 0).then(|| i - width),
+                    (row + 1 < height).then(|| i + width),
+                ];
+                for n in neighbours.into_iter().flatten() {
+                    let y = self.obs[n] as f64;
+                    if own[n].is_finite() || !self.pixel.is_valid_observation(y) {
+                        continue;
+                    }
+                    // Behind: an edge; in front: an occluder, no evidence.
+                    if y > d as f64 + band(y) {
+                        edge += 1;
+                    } else if y >= d as f64 - band(y) {
+                        level += 1;
+                    }
+                }
             }
+        }
+        if level + edge >= MIN_OUTLINE && level as f64 > MAX_LEVEL_SHARE * (level + edge) as f64 {
+            return f64::NEG_INFINITY;
         }
         sum
     }
