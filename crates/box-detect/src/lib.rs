@@ -57,6 +57,7 @@
 
 mod axes;
 mod error;
+mod fit;
 mod grid;
 mod scorer;
 mod segment;
@@ -285,9 +286,9 @@ fn finite(s: f64) -> f64 {
 /// about each rotation axis (through the box centre), steps halved thrice.
 fn refine(scorer: &dyn Scorer, object: usize, pose: Isometry3<f64>, score: f64) -> (Isometry3<f64>, f64) {
     let (mut pose, mut score) = (pose, score);
-    let mut ts = 0.01;
-    let mut rs = 4f64.to_radians();
-    for _ in 0..4 {
+    let mut ts = 0.004;
+    let mut rs = 2f64.to_radians();
+    for _ in 0..3 {
         for _ in 0..2 {
             let mut improved = false;
             for dof in 0..6 {
@@ -359,6 +360,15 @@ pub fn detect(
         .par_iter()
         .map(|s| axes::segment_frame(&grid, &cloud, s))
         .collect();
+    if std::env::var_os("BD_DEBUG").is_some() {
+        eprintln!("DBG k={} bg={} valid={} segs={}", grid.k, bg.iter().filter(|b| **b).count(), cloud.valid.iter().filter(|b| **b).count(), segs.len());
+        for (s, f) in segs.iter().zip(&frames) {
+            match f {
+                Some(f) => eprintln!("DBG  seg {} px: ext {:.3} {:.3} {:.3} axes {:?}", s.pixels.len(), f.hi[0]-f.lo[0], f.hi[1]-f.lo[1], f.hi[2]-f.lo[2], f.axes.iter().map(|a| format!("{:.2},{:.2},{:.2}", a.x, a.y, a.z)).collect::<Vec<_>>()),
+                None => eprintln!("DBG  seg {} px: no frame", s.pixels.len()),
+            }
+        }
+    }
 
     // A box whose smallest face, at the farthest reading, would still
     // cover more than the whole view cannot be told from the background.
@@ -400,8 +410,27 @@ pub fn detect(
             &own
         }
     };
-    cands.par_iter_mut().for_each(|c| c.score = finite(scorer.score(c.object, &c.pose)));
-    cands.retain(|c| c.score > config.min_score);
+    // Each candidate fitted to its segment's points, then scored.
+    let seg_pts: Vec<Vec<Vector3<f64>>> = segs
+        .iter()
+        .map(|s| {
+            let stride = s.pixels.len().div_ceil(1500).max(1);
+            s.pixels.iter().step_by(stride).map(|&i| cloud.pts[i]).collect()
+        })
+        .collect();
+    cands.par_iter_mut().for_each(|c| {
+        let size = sizes[c.object];
+        let half = Vector3::new(size[0], size[1], size[2]) * 0.5;
+        let z = c.pose.translation.vector.z.max(0.1);
+        let huber = (config.depth_noise * z * z).max(0.002);
+        let p = fit::fit_box(&seg_pts[c.segment], &half, &c.pose, huber);
+        let r = symmetry::canonical(&p.rotation.to_rotation_matrix().into_inner(), size);
+        c.pose = Isometry3::from_parts(p.translation, UnitQuaternion::from_matrix(&r));
+        c.score = finite(scorer.score(c.object, &c.pose));
+    });
+    if std::env::var_os("BD_DEBUG").is_some() {
+        for c in &cands { eprintln!("DBG cand obj {} seg {} score {:.1} t {:.3?}", c.object, c.segment, c.score, c.pose.translation.vector.as_slice()); }
+    }
 
     // Best candidate per (box, segment), refined.
     let mut order: Vec<usize> = (0..cands.len()).collect();
@@ -438,6 +467,19 @@ pub fn detect(
         }
     }
 
+    let best_of_pair: Vec<usize> = {
+        let keep: Vec<bool> = cands.iter().map(|c| c.score > config.min_score).collect();
+        let mut new_index = vec![usize::MAX; keep.len()];
+        let mut n = 0;
+        for (i, &k) in keep.iter().enumerate() {
+            if k {
+                new_index[i] = n;
+                n += 1;
+            }
+        }
+        best_of_pair.iter().filter(|&&i| keep[i]).map(|&i| new_index[i]).collect()
+    };
+    cands.retain(|c| c.score > config.min_score);
     let scale = grid.k as usize * grid.k as usize;
     let hyp = |c: &Candidate| Hypothesis {
         pose: c.pose,

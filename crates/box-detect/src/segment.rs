@@ -218,7 +218,16 @@ pub(crate) fn ransac_background(
             nrm = eig.eigenvectors.column(imin).into_owned();
             off = -nrm.dot(&mean);
         }
-        let ins: Vec<usize> = cand.iter().copied().filter(|&i| inlier(i, &nrm, off)).collect();
+        // The plane's pixels: every valid pixel near it, whatever its
+        // normal (normals blur where a box stands on the plane).
+        let ins: Vec<usize> = (0..n)
+            .filter(|&i| {
+                cloud.valid[i] && !bg[i] && {
+                    let p = &cloud.pts[i];
+                    (nrm.dot(p) + off).abs() < plane_tol(cfg, p.z)
+                }
+            })
+            .collect();
         let area: f64 = ins
             .iter()
             .map(|&i| pixel_area(grid, &cloud.pts[i], &nrm))

@@ -1,6 +1,6 @@
 //! The rotational symmetries of a cuboid and the symmetry-aware pose error.
 
-use nalgebra::{Isometry3, Matrix3, Rotation3};
+use nalgebra::{Isometry3, Matrix3};
 
 /// Relative tolerance under which two edges count as equal.
 const EQUAL_EDGES: f64 = 1e-3;
@@ -70,7 +70,11 @@ pub fn symmetric_error(
     let rel = rt.transpose() * re;
     let angle = box_symmetries(size)
         .iter()
-        .map(|s| Rotation3::from_matrix_unchecked(rel * s).angle())
+        .map(|s| {
+            // acos of the clamped trace: rounding may push it past 3.
+            let c = (((rel * s).trace() - 1.0) * 0.5).clamp(-1.0, 1.0);
+            c.acos()
+        })
         .fold(f64::INFINITY, f64::min);
     (dt, angle)
 }
