@@ -21,8 +21,8 @@
 //! 3. Segments: connected components of the remaining pixels (explained
 //!    pixels removed first); 4-neighbours join unless a depth jump
 //!    (> `discontinuity·z` + 2.5 pixels) or a *concave* crease (normals
-//!    more than `normal_angle` apart and converging — where two boxes
-//!    meet; a box's own edges are convex) separates them.
+//!    converging faster than `concavity` — where two boxes meet; a box's
+//!    own edges are convex) separates them.
 //! 4. Per segment, a box frame: face normals clustered into up to three
 //!    near-orthogonal directions (mean-shift modes) and orthonormalised by
 //!    weighted Procrustes; a single visible face takes its in-plane axes
@@ -116,9 +116,12 @@ pub struct DetectConfig {
     /// Neighbours whose depths differ by more than `discontinuity · z`
     /// (plus 2.5 pixel sizes) are on different surfaces. Default 0.02.
     pub discontinuity: f64,
-    /// Normals further apart than this (degrees) across a concave crease
-    /// split segments. Default 30.
-    pub normal_angle: f64,
+    /// Two pixels the normal window's radius apart whose normals converge
+    /// faster than this (the change of normal along the step between them,
+    /// per unit step: ≈ the sine of the turn) straddle a concave crease —
+    /// where two boxes meet — and the pixels between them split segments.
+    /// A box's own edges are convex. Default 0.2.
+    pub concavity: f64,
     /// Radius of the normal-fitting window at 1 m (metres; 1–4 grid
     /// pixels). Default 0.012.
     pub normal_radius: f64,
@@ -155,7 +158,7 @@ impl Default for DetectConfig {
             plane_area_factor: 3.0,
             background_tolerance: 0.02,
             discontinuity: 0.02,
-            normal_angle: 30.0,
+            concavity: 0.2,
             normal_radius: 0.012,
             min_segment_fraction: 0.1,
             size_tolerance: 0.15,
@@ -202,6 +205,7 @@ impl DetectConfig {
         let non_negative = [
             ("min_segment_fraction", self.min_segment_fraction),
             ("size_tolerance", self.size_tolerance),
+            ("concavity", self.concavity),
             ("occlusion_penalty", self.occlusion_penalty),
         ];
         for (field, v) in non_negative {
@@ -211,7 +215,6 @@ impl DetectConfig {
         }
         for (field, v) in [
             ("plane_normal_angle", self.plane_normal_angle),
-            ("normal_angle", self.normal_angle),
         ] {
             if !(v.is_finite() && v > 0.0 && v < 90.0) {
                 return bad(field, "in (0, 90) degrees", v.to_string());

@@ -32,6 +32,12 @@ pub(crate) fn plane_tol(cfg: &DetectConfig, z: f64) -> f64 {
     cfg.plane_tolerance * z.max(0.5).powi(2)
 }
 
+/// The normal window's radius in grid pixels: `normal_radius` at 1 m, 1 to 4.
+pub(crate) fn normal_window(grid: &Grid, cfg: &DetectConfig) -> usize {
+    let f = grid.camera.fx.min(grid.camera.fy);
+    ((cfg.normal_radius * f).round() as usize).clamp(1, 4)
+}
+
 /// Back-projects the grid and fits a normal per pixel by PCA over its
 /// `(2r+1)²` neighbourhood (neighbours across a depth jump left out).
 pub(crate) fn cloud(grid: &Grid, cfg: &DetectConfig) -> Cloud {
@@ -48,8 +54,7 @@ pub(crate) fn cloud(grid: &Grid, cfg: &DetectConfig) -> Cloud {
             pts.push(p.coords);
         }
     }
-    let f = cam.fx.min(cam.fy);
-    let r = ((cfg.normal_radius * f).round() as isize).clamp(1, 4);
+    let r = normal_window(grid, cfg) as isize;
     let rows: Vec<(Vec<Vector3<f64>>, Vec<f64>)> = (0..h)
         .into_par_iter()
         .map(|row| {
@@ -257,8 +262,7 @@ fn find(parent: &mut [usize], mut i: usize) -> usize {
 }
 
 /// Connected components of foreground pixels: 4-neighbours join unless a
-/// depth jump separates them, or their normals differ by more than
-/// `normal_angle` across a concave crease (where two boxes meet).
+/// depth jump separates them, or a concave crease (where two boxes meet).
 /// Components under `min_area` m² are dropped.
 pub(crate) fn segments(
     grid: &Grid,
@@ -269,34 +273,51 @@ pub(crate) fn segments(
 ) -> Vec<Segment> {
     let (w, h) = (grid.w, grid.h);
     let fg: Vec<bool> = (0..w * h).map(|i| cloud.valid[i] && !bg[i]).collect();
-    let mut parent: Vec<usize> = (0..w * h).collect();
-    let cos_n = cfg.normal_angle.to_radians().cos();
-    let joins = |i: usize, j: usize| -> bool {
+    let r = normal_window(grid, cfg);
+    let no_jump = |i: usize, j: usize, steps: f64| {
         let (p, q) = (cloud.pts[i], cloud.pts[j]);
-        if (p.z - q.z).abs() > jump(grid, cfg, p.z.min(q.z)) {
-            return false;
-        }
-        let (ni, nj) = (cloud.normals[i], cloud.normals[j]);
-        if ni == Vector3::zeros() || nj == Vector3::zeros() || ni.dot(&nj) > cos_n {
-            return true;
-        }
-        // Convex crease (normals diverge): one box; concave: two.
-        (ni - nj).dot(&(p - q)) >= 0.0
+        (p.z - q.z).abs() <= jump(grid, cfg, p.z.min(q.z)) * steps
     };
+    let has_normal = |i: usize| cloud.normals[i] != Vector3::zeros();
+    // Concave creases, tested between pixels r apart (normals blur a
+    // crease over their (2r+1)-pixel window): the pixels between two that
+    // converge form a barrier r+1 pixels wide.
+    let mut crease = vec![false; w * h];
     for row in 0..h {
         for col in 0..w {
             let i = row * w + col;
-            if !fg[i] {
+            if !fg[i] || !has_normal(i) {
                 continue;
             }
-            for j in [
-                (col + 1 < w).then(|| i + 1),
-                (row + 1 < h).then(|| i + w),
-            ]
-            .into_iter()
-            .flatten()
+            for (dc, dr) in [(r, 0), (0, r)] {
+                if col + dc >= w || row + dr >= h {
+                    continue;
+                }
+                let j = (row + dr) * w + col + dc;
+                if !fg[j] || !has_normal(j) || !no_jump(i, j, r as f64) {
+                    continue;
+                }
+                let d = cloud.pts[i] - cloud.pts[j];
+                if (cloud.normals[i] - cloud.normals[j]).dot(&d) < -cfg.concavity * d.norm() {
+                    for s in 0..=r {
+                        crease[(row + s * dr / r) * w + col + s * dc / r] = true;
+                    }
+                }
+            }
+        }
+    }
+    let mut parent: Vec<usize> = (0..w * h).collect();
+    for row in 0..h {
+        for col in 0..w {
+            let i = row * w + col;
+            if !fg[i] || crease[i] {
+                continue;
+            }
+            for j in [(col + 1 < w).then(|| i + 1), (row + 1 < h).then(|| i + w)]
+                .into_iter()
+                .flatten()
             {
-                if fg[j] && joins(i, j) {
+                if fg[j] && !crease[j] && no_jump(i, j, 1.0) {
                     let (a, b) = (find(&mut parent, i), find(&mut parent, j));
                     if a != b {
                         parent[a.max(b)] = a.min(b);
@@ -305,18 +326,68 @@ pub(crate) fn segments(
             }
         }
     }
-    let mut index = vec![usize::MAX; w * h];
+    let mut label = vec![usize::MAX; w * h];
     let mut segs: Vec<Segment> = Vec::new();
-    for i in 0..w * h {
-        if !fg[i] {
-            continue;
+    {
+        let mut index = vec![usize::MAX; w * h];
+        for i in 0..w * h {
+            if !fg[i] || crease[i] {
+                continue;
+            }
+            let root = find(&mut parent, i);
+            if index[root] == usize::MAX {
+                index[root] = segs.len();
+                segs.push(Segment { pixels: Vec::new() });
+            }
+            label[i] = index[root];
         }
-        let root = find(&mut parent, i);
-        if index[root] == usize::MAX {
-            index[root] = segs.len();
-            segs.push(Segment { pixels: Vec::new() });
+    }
+    // Crease pixels rejoin a neighbouring segment whose surface they
+    // continue (no depth jump, normals within ~25°), growing r+1 rings.
+    for _ in 0..=r {
+        let prev = label.clone();
+        for row in 0..h {
+            for col in 0..w {
+                let i = row * w + col;
+                if !crease[i] || prev[i] != usize::MAX {
+                    continue;
+                }
+                let nbrs = [
+                    (col > 0).then(|| i - 1),
+                    (col + 1 < w).then(|| i + 1),
+                    (row > 0).then(|| i - w),
+                    (row + 1 < h).then(|| i + w),
+                ];
+                for j in nbrs.into_iter().flatten() {
+                    if prev[j] != usize::MAX
+                        && no_jump(i, j, 1.0)
+                        && (!has_normal(i) || !has_normal(j) || cloud.normals[i].dot(&cloud.normals[j]) > 0.9)
+                    {
+                        label[i] = prev[j];
+                        break;
+                    }
+                }
+            }
         }
-        segs[index[root]].pixels.push(i);
+    }
+    for (i, &l) in label.iter().enumerate() {
+        if l != usize::MAX {
+            segs[l].pixels.push(i);
+        }
+    }
+    if std::env::var_os("BD_DEBUG").is_some() {
+        let step = (w / 100).max(1);
+        let mut lab = vec![b' '; w * h];
+        for i in 0..w * h {
+            if bg[i] { lab[i] = b'.'; }
+        }
+        for (k, s) in segs.iter().enumerate() {
+            for &i in &s.pixels { lab[i] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZ"[k % 26]; }
+        }
+        for row in (0..h).step_by(step) {
+            let line: String = (0..w).step_by(step).map(|c| lab[row * w + c] as char).collect();
+            eprintln!("DBGMAP {line}");
+        }
     }
     segs.retain(|s| {
         s.pixels.len() >= 4 && {
