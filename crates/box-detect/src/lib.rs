@@ -33,8 +33,9 @@
 //!    shorter than its edge (a partly hidden box) leaves two centres, box
 //!    behind the visible end (the visible face pushed back by the half
 //!    edge) or from the far end.
-//! 6. Every candidate is scored by the [`Scorer`] (default [`DepthScorer`]);
-//!    the best per box and segment are refined by a coordinate search on
+//! 6. Every candidate is fitted to its segment's points (robust Gauss–Newton
+//!    on the box's signed distance) and scored by the [`Scorer`] (default
+//!    [`DepthScorer`]); the best few per box and segment are refined by a coordinate search on
 //!    the score; per box the best [`DetectConfig::max_hypotheses`] distinct
 //!    ones are kept, in the box's canonical symmetric representative.
 //! 7. The joint assignment of boxes to segments (each used at most once)
@@ -136,9 +137,9 @@ pub struct DetectConfig {
     pub depth_noise: f64,
     /// [`DepthScorer`]'s cost of a pixel hidden by an occluder. Default 0.1.
     pub occlusion_penalty: f64,
-    /// Refine the best candidate of each box and segment by a coordinate
-    /// search on the score. Default true.
-    pub refine: bool,
+    /// How many of the best candidates of each box and segment are
+    /// refined by a coordinate search on the score (0 = none). Default 3.
+    pub refine_per_segment: usize,
     /// Hypotheses scoring at or below this are dropped, and a box is left
     /// unassigned rather than given one worth less. Default 0 (the
     /// [`DepthScorer`]'s "explains nothing"); set it to suit another scorer.
@@ -164,7 +165,7 @@ impl Default for DetectConfig {
             size_tolerance: 0.15,
             depth_noise: 0.004,
             occlusion_penalty: 0.1,
-            refine: true,
+            refine_per_segment: 3,
             min_score: 0.0,
         }
     }
@@ -289,9 +290,9 @@ fn finite(s: f64) -> f64 {
 /// about each rotation axis (through the box centre), steps halved thrice.
 fn refine(scorer: &dyn Scorer, object: usize, pose: Isometry3<f64>, score: f64) -> (Isometry3<f64>, f64) {
     let (mut pose, mut score) = (pose, score);
-    let mut ts = 0.004;
-    let mut rs = 2f64.to_radians();
-    for _ in 0..3 {
+    let mut ts = 0.008;
+    let mut rs = 4f64.to_radians();
+    for _ in 0..4 {
         for _ in 0..2 {
             let mut improved = false;
             for dof in 0..6 {
@@ -435,54 +436,56 @@ pub fn detect(
         for c in &cands { eprintln!("DBG cand obj {} seg {} score {:.1} t {:.3?}", c.object, c.segment, c.score, c.pose.translation.vector.as_slice()); }
     }
 
-    // Best candidate per (box, segment), refined.
+    // The best few candidates per (box, segment), refined on the score.
     let mut order: Vec<usize> = (0..cands.len()).collect();
-    order.sort_by(|&a, &b| {
+    let by_pair_then_score = |cands: &[Candidate], a: usize, b: usize| {
         let (ca, cb) = (&cands[a], &cands[b]);
         (ca.object, ca.segment)
             .cmp(&(cb.object, cb.segment))
             .then(cb.score.total_cmp(&ca.score))
             .then(a.cmp(&b))
-    });
-    let mut best_of_pair: Vec<usize> = Vec::new();
-    for (n, &i) in order.iter().enumerate() {
-        if n == 0 || {
-            let p = &cands[order[n - 1]];
-            (p.object, p.segment) != (cands[i].object, cands[i].segment)
-        } {
-            best_of_pair.push(i);
-        }
-    }
-    if config.refine {
-        let refined: Vec<(usize, Isometry3<f64>, f64)> = best_of_pair
-            .par_iter()
-            .map(|&i| {
-                let c = &cands[i];
-                let (p, s) = refine(scorer, c.object, c.pose, c.score);
-                (i, p, s)
-            })
-            .collect();
-        for (i, p, s) in refined {
-            let size = sizes[cands[i].object];
-            let r = symmetry::canonical(&p.rotation.to_rotation_matrix().into_inner(), size);
-            cands[i].pose = Isometry3::from_parts(p.translation, UnitQuaternion::from_matrix(&r));
-            cands[i].score = s;
-        }
-    }
-
-    let best_of_pair: Vec<usize> = {
-        let keep: Vec<bool> = cands.iter().map(|c| c.score > config.min_score).collect();
-        let mut new_index = vec![usize::MAX; keep.len()];
-        let mut n = 0;
-        for (i, &k) in keep.iter().enumerate() {
-            if k {
-                new_index[i] = n;
-                n += 1;
-            }
-        }
-        best_of_pair.iter().filter(|&&i| keep[i]).map(|&i| new_index[i]).collect()
     };
+    order.sort_by(|&a, &b| by_pair_then_score(&cands, a, b));
+    let mut to_refine: Vec<usize> = Vec::new();
+    let mut rank = 0;
+    for (n, &i) in order.iter().enumerate() {
+        let same = n > 0 && {
+            let p = &cands[order[n - 1]];
+            (p.object, p.segment) == (cands[i].object, cands[i].segment)
+        };
+        rank = if same { rank + 1 } else { 0 };
+        if rank < config.refine_per_segment && cands[i].score.is_finite() {
+            to_refine.push(i);
+        }
+    }
+    let refined: Vec<(usize, Isometry3<f64>, f64)> = to_refine
+        .par_iter()
+        .map(|&i| {
+            let c = &cands[i];
+            let (p, s) = refine(scorer, c.object, c.pose, c.score);
+            (i, p, s)
+        })
+        .collect();
+    for (i, p, s) in refined {
+        let size = sizes[cands[i].object];
+        let r = symmetry::canonical(&p.rotation.to_rotation_matrix().into_inner(), size);
+        cands[i].pose = Isometry3::from_parts(p.translation, UnitQuaternion::from_matrix(&r));
+        cands[i].score = s;
+    }
     cands.retain(|c| c.score > config.min_score);
+    let mut order: Vec<usize> = (0..cands.len()).collect();
+    order.sort_by(|&a, &b| by_pair_then_score(&cands, a, b));
+    let best_of_pair: Vec<usize> = order
+        .iter()
+        .enumerate()
+        .filter(|&(n, &i)| {
+            n == 0 || {
+                let p = &cands[order[n - 1]];
+                (p.object, p.segment) != (cands[i].object, cands[i].segment)
+            }
+        })
+        .map(|(_, &i)| i)
+        .collect();
     let scale = grid.k as usize * grid.k as usize;
     let hyp = |c: &Candidate| Hypothesis {
         pose: c.pose,

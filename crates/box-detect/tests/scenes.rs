@@ -36,6 +36,11 @@ fn run(
     (det, truth)
 }
 
+/// `BOX_DETECT_SEED=n` runs only seed n of each loop (to study one case).
+fn only(seed: u64) -> bool {
+    std::env::var("BOX_DETECT_SEED").is_ok_and(|s| s != seed.to_string())
+}
+
 fn bounds(k: u32, kinect: bool) -> (f64, f64) {
     match (k, kinect) {
         (2, false) => (0.01, 3.0),
@@ -49,6 +54,9 @@ fn bounds(k: u32, kinect: bool) -> (f64, f64) {
 fn alone(k: u32, kinect: Option<u64>) {
     let (bt, br) = bounds(k, kinect.is_some());
     for seed in 0..6u64 {
+        if only(seed) {
+            continue;
+        }
         let mut r = rng(seed);
         let sizes = [SIZES[seed as usize]];
         let world = [random_resting(sizes[0], &mut r)];
@@ -79,6 +87,9 @@ fn alone_80_kinect() {
 fn three(k: u32, kinect: Option<u64>) {
     let (bt, br) = bounds(k, kinect.is_some());
     for seed in 0..3u64 {
+        if only(seed) {
+            continue;
+        }
         let mut r = rng(100 + seed);
         let idx = [(seed as usize) % 6, (seed as usize + 2) % 6, (seed as usize + 4) % 6];
         let sizes: Vec<[f64; 3]> = idx.iter().map(|&i| SIZES[i]).collect();
@@ -120,6 +131,9 @@ fn three_80_kinect() {
 fn touching(k: u32, kinect: Option<u64>) {
     let (bt, br) = bounds(k, kinect.is_some());
     for seed in 0..3u64 {
+        if only(seed) {
+            continue;
+        }
         use rand::RngExt;
         let mut r = rng(200 + seed);
         let sizes = [SIZES[(seed as usize) % 6], SIZES[(seed as usize + 1) % 6]];
@@ -194,6 +208,9 @@ fn hidden_scene(seed: u64) -> (Vec<[f64; 3]>, Vec<Isometry3<f64>>, f64) {
 fn hidden(kinect: Option<u64>) {
     let (bt, br) = bounds(2, kinect.is_some());
     for seed in 0..3u64 {
+        if only(seed) {
+            continue;
+        }
         let (sizes, world, f) = hidden_scene(seed);
         assert!((0.35..=0.65).contains(&f), "seed {seed}: visible fraction {f}");
         let (det, truth) = run(&sizes, &world, 2, kinect);

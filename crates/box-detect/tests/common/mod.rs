@@ -156,6 +156,9 @@ pub fn check_assigned(
             .as_ref()
             .unwrap_or_else(|| panic!("{what}: box {b} not assigned; hypotheses {:?}", det.hypotheses[b]));
         let (dt, dr) = symmetric_error(&h.pose, &truth[b], sizes[b]);
+        if std::env::var_os("BD_DEBUG").is_some() {
+            eprintln!("truth {b}: {:.3?} got {:.3?}", truth[b].translation.vector.as_slice(), h.pose.translation.vector.as_slice());
+        }
         let dr = dr.to_degrees();
         eprintln!("{what}: box {b}: {:.1} mm, {:.2}°, score {:.1}", dt * 1e3, dr, h.score);
         assert!(
