@@ -183,3 +183,40 @@ pub fn rot(angle: f64) -> Rotation3<f64> {
 pub fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
 }
+
+/// Twelve different boxes for the crowded scene and the benchmark.
+pub const TWELVE: [[f64; 3]; 12] = [
+    [0.20, 0.14, 0.09],
+    [0.12, 0.26, 0.16],
+    [0.30, 0.10, 0.07],
+    [0.16, 0.16, 0.22],
+    [0.24, 0.18, 0.12],
+    [0.10, 0.08, 0.30],
+    [0.14, 0.11, 0.06],
+    [0.18, 0.22, 0.10],
+    [0.26, 0.15, 0.13],
+    [0.09, 0.13, 0.19],
+    [0.21, 0.08, 0.17],
+    [0.15, 0.28, 0.05],
+];
+
+/// The twelve boxes on a 4×3 grid of the table (0.3 m apart), each with a
+/// seeded random vertical edge, yaw and a little jitter.
+pub fn twelve(seed: u64) -> Vec<Isometry3<f64>> {
+    let mut r = rng(seed);
+    (0..12)
+        .map(|i| {
+            let x = -0.45 + 0.3 * (i % 4) as f64 + r.random_range(-0.02..0.02);
+            let y = 0.75 + 0.3 * (i / 4) as f64 + r.random_range(-0.02..0.02);
+            let size = TWELVE[i];
+            // Keep the footprint within the 0.3 m cell: the longest edge
+            // vertical when the other two would not fit.
+            let mut up = r.random_range(0..3usize);
+            let flat: Vec<f64> = (0..3).filter(|&a| a != up).map(|a| size[a]).collect();
+            if flat[0].hypot(flat[1]) > 0.27 {
+                up = (0..3).max_by(|&a, &b| size[a].total_cmp(&size[b])).unwrap_or(2);
+            }
+            resting(size, up, x, y, r.random_range(0.0..PI))
+        })
+        .collect()
+}
