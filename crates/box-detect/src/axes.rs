@@ -16,6 +16,8 @@ pub(crate) struct SegmentFrame {
     pub hi: [f64; 3],
     /// Grid pixel size at the segment's mean depth (m).
     pub pixel: f64,
+    /// |cos| of the angle between each axis and the line of sight.
+    pub facing: [f64; 3],
 }
 
 /// The dominant direction among `normals` (within ~15°), refined by
@@ -186,7 +188,14 @@ pub(crate) fn segment_frame(grid: &Grid, cloud: &Cloud, seg: &Segment) -> Option
         lo[j] = quantile(&mut t, 0.01) - pad;
         hi[j] = quantile(&mut t, 0.99) + pad;
     }
-    Some(SegmentFrame { axes, lo, hi, pixel })
+    let facing = [0, 1, 2].map(|j| axes[j].dot(&view).abs());
+    Some(SegmentFrame {
+        axes,
+        lo,
+        hi,
+        pixel,
+        facing,
+    })
 }
 
 /// The six permutations of three axes.
@@ -221,7 +230,12 @@ pub(crate) fn candidates(frame: &SegmentFrame, size: [f64; 3], cfg: &DetectConfi
                 options[j].push(mid);
             } else {
                 options[j].push(frame.hi[j] - 0.5 * edge);
-                options[j].push(frame.lo[j] + 0.5 * edge);
+                // Extending towards the camera past the visible end is
+                // only possible across the line of sight (an occluder
+                // beside it), not along it (we would see the near face).
+                if frame.facing[j] < 0.5 {
+                    options[j].push(frame.lo[j] + 0.5 * edge);
+                }
             }
         }
         if !fits {

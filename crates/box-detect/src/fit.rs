@@ -21,9 +21,39 @@ fn moved(pose: &Isometry3<f64>, x: &Vector6<f64>) -> Isometry3<f64> {
     )
 }
 
-/// Fits the box (`half` extents) to `pts` starting from `pose`: iteratively
-/// reweighted Gauss–Newton, Huber weights with scale `huber` (metres),
-/// points further than `4·huber` ignored.
+/// Signed distance and its gradient (box frame).
+fn sdf_grad(q: &Vector3<f64>, h: &Vector3<f64>) -> (f64, Vector3<f64>) {
+    let d = q.abs() - h;
+    let sign = Vector3::new(q.x.signum(), q.y.signum(), q.z.signum());
+    let out = Vector3::new(d.x.max(0.0), d.y.max(0.0), d.z.max(0.0));
+    let n = out.norm();
+    if n > 0.0 {
+        (n, sign.component_mul(&out) / n)
+    } else {
+        let i = d.imax();
+        let mut g = Vector3::zeros();
+        g[i] = sign[i];
+        (d[i], g)
+    }
+}
+
+/// Huber cost of residual `e` with scale `c`, constant beyond `4c`.
+fn huber_cost(e: f64, c: f64) -> f64 {
+    let a = e.abs().min(4.0 * c);
+    if a <= c { 0.5 * a * a } else { c * (a - 0.5 * c) }
+}
+
+/// Total robust cost of `pts` against the box at `pose`.
+fn cost(pts: &[Vector3<f64>], half: &Vector3<f64>, pose: &Isometry3<f64>, c: f64) -> f64 {
+    let rinv = pose.rotation.inverse();
+    let t = pose.translation.vector;
+    pts.iter().map(|p| huber_cost(sdf(&(rinv * (p - t)), half), c)).sum()
+}
+
+/// Fits the box (`half` extents) to `pts` starting from `pose`:
+/// Levenberg–Marquardt on the points' signed distances to the box surface
+/// (analytic Jacobian), Huber weights with scale `huber` (metres), points
+/// further than `4·huber` ignored.
 pub(crate) fn fit_box(
     pts: &[Vector3<f64>],
     half: &Vector3<f64>,
@@ -34,72 +64,51 @@ pub(crate) fn fit_box(
         return *pose;
     }
     let mut pose = *pose;
-    let eps = 1e-6;
-    let mut r0 = Vec::with_capacity(pts.len());
-    let mut r1 = Vec::with_capacity(pts.len());
-    let cost = |r: &[f64]| -> f64 {
-        r.iter()
-            .map(|&e| {
-                let a = e.abs();
-                if a > 4.0 * huber {
-                    4.0 * huber * huber * 2.0
-                } else if a <= huber {
-                    0.5 * e * e
-                } else {
-                    huber * (a - 0.5 * huber)
-                }
-            })
-            .sum()
-    };
-    residuals_at(pts, half, &pose, &mut r0);
-    let mut c0 = cost(&r0);
+    let mut c0 = cost(pts, half, &pose, huber);
     let mut lambda = 1e-3;
-    for _ in 0..20 {
+    for _ in 0..15 {
+        let rot = pose.rotation;
+        let rinv = rot.inverse();
+        let t = pose.translation.vector;
         let mut jtj = Matrix6::zeros();
         let mut jtr = Vector6::zeros();
-        let mut cols: Vec<Vec<f64>> = Vec::with_capacity(6);
-        for k in 0..6 {
-            let mut x = Vector6::zeros();
-            x[k] = eps;
-            residuals_at(pts, half, &moved(&pose, &x), &mut r1);
-            cols.push(r1.iter().zip(&r0).map(|(a, b)| (a - b) / eps).collect());
-        }
-        for (i, &e) in r0.iter().enumerate() {
+        for p in pts {
+            let v = p - t;
+            let (e, g) = sdf_grad(&(rinv * v), half);
             let a = e.abs();
             let w = if a > 4.0 * huber {
-                0.0
+                continue;
             } else if a <= huber {
                 1.0
             } else {
                 huber / a
             };
-            if w == 0.0 {
-                continue;
-            }
-            let j = Vector6::from_fn(|k, _| cols[k][i]);
+            // q = Rᵀ·exp(−ω)(p − t − δt): ∂e/∂δt = −R·g, ∂e/∂ω = (R·g) × v.
+            let rg = rot * g;
+            let jt = -rg;
+            let jw = rg.cross(&v);
+            let j = Vector6::new(jt.x, jt.y, jt.z, jw.x, jw.y, jw.z);
             jtj += w * j * j.transpose();
-            jtr += w * j * e;
+            jtr += w * e * j;
         }
         let mut improved = false;
         for _ in 0..4 {
             let mut a = jtj;
             for k in 0..6 {
-                a[(k, k)] += lambda * (jtj[(k, k)] + 1e-9);
+                a[(k, k)] += lambda * jtj[(k, k)] + 1e-12;
             }
-            let Some(step) = a.cholesky().map(|c| c.solve(&(-jtr))) else {
+            let Some(step) = a.cholesky().map(|ch| ch.solve(&(-jtr))) else {
                 lambda *= 10.0;
                 continue;
             };
             let trial = moved(&pose, &step);
-            residuals_at(pts, half, &trial, &mut r1);
-            let c1 = cost(&r1);
+            let c1 = cost(pts, half, &trial, huber);
             if c1 < c0 {
-                let small = step.fixed_rows::<3>(0).norm() < 1e-5 && step.fixed_rows::<3>(3).norm() < 1e-5;
+                let tiny = step.fixed_rows::<3>(0).norm() < 1e-5 && step.fixed_rows::<3>(3).norm() < 1e-5;
                 pose = trial;
                 c0 = c1;
-                std::mem::swap(&mut r0, &mut r1);
-                lambda = (lambda * 0.3).max(1e-6);
-                improved = !small;
+                lambda = (lambda * 0.3).max(1e-7);
+                improved = !tiny;
                 break;
             }
             lambda *= 10.0;
@@ -109,13 +118,6 @@ pub(crate) fn fit_box(
         }
     }
     pose
-}
-
-fn residuals_at(pts: &[Vector3<f64>], half: &Vector3<f64>, pose: &Isometry3<f64>, out: &mut Vec<f64>) {
-    out.clear();
-    let rinv = pose.rotation.inverse();
-    let t = pose.translation.vector;
-    out.extend(pts.iter().map(|p| sdf(&(rinv * (p - t)), half)));
 }
 
 #[cfg(test)]

@@ -16,8 +16,9 @@
 //! 2. Background: with [`Frame::background`], pixels within
 //!    `background_tolerance·z²` of it (or behind it); without, dominant
 //!    planes found by seeded RANSAC (inliers agree in distance *and*
-//!    normal), removed while a plane covers more than
-//!    `plane_area_factor` times the largest box face.
+//!    normal; support weighted by the area a pixel covers), removed when a
+//!    plane covers more than `plane_area_factor` times the largest box
+//!    face (smaller planes are box faces: kept, and not drawn from again).
 //! 3. Segments: connected components of the remaining pixels (explained
 //!    pixels removed first); 4-neighbours join unless a depth jump
 //!    (> `discontinuity·z` + 2.5 pixels) or a *concave* crease (normals
@@ -102,7 +103,7 @@ pub struct DetectConfig {
     pub max_pixels: usize,
     /// Plane inlier distance at 1 m (RANSAC). Default 0.01 m.
     pub plane_tolerance: f64,
-    /// Largest normal difference of a plane inlier, degrees. Default 25.
+    /// Largest normal difference of a plane inlier, degrees. Default 30.
     pub plane_normal_angle: f64,
     /// RANSAC draws per plane. Default 200.
     pub ransac_iterations: usize,
@@ -127,7 +128,7 @@ pub struct DetectConfig {
     /// pixels). Default 0.012.
     pub normal_radius: f64,
     /// Segments smaller than this fraction of the smallest box face are
-    /// dropped. Default 0.1.
+    /// dropped. Default 0.25.
     pub min_segment_fraction: f64,
     /// How much longer than an edge a visible extent may be (fraction;
     /// plus two pixels), and how much shorter it may be and still be taken
@@ -138,7 +139,7 @@ pub struct DetectConfig {
     /// [`DepthScorer`]'s cost of a pixel hidden by an occluder. Default 0.1.
     pub occlusion_penalty: f64,
     /// How many of the best candidates of each box and segment are
-    /// refined by a coordinate search on the score (0 = none). Default 3.
+    /// refined by a coordinate search on the score (0 = none). Default 2.
     pub refine_per_segment: usize,
     /// Hypotheses scoring at or below this are dropped, and a box is left
     /// unassigned rather than given one worth less. Default 0 (the
@@ -153,7 +154,7 @@ impl Default for DetectConfig {
             max_hypotheses: 8,
             max_pixels: 320 * 240,
             plane_tolerance: 0.01,
-            plane_normal_angle: 25.0,
+            plane_normal_angle: 30.0,
             ransac_iterations: 200,
             max_planes: 4,
             plane_area_factor: 3.0,
@@ -161,11 +162,11 @@ impl Default for DetectConfig {
             discontinuity: 0.02,
             concavity: 0.2,
             normal_radius: 0.012,
-            min_segment_fraction: 0.1,
+            min_segment_fraction: 0.25,
             size_tolerance: 0.15,
             depth_noise: 0.004,
             occlusion_penalty: 0.1,
-            refine_per_segment: 3,
+            refine_per_segment: 2,
             min_score: 0.0,
         }
     }
@@ -287,40 +288,34 @@ fn finite(s: f64) -> f64 {
 }
 
 /// Coordinate search on the score: ±step along each translation axis and
-/// about each rotation axis (through the box centre), steps halved thrice.
+/// about each rotation axis (through the box centre), from 6 mm / 3°,
+/// steps halved twice.
 fn refine(scorer: &dyn Scorer, object: usize, pose: Isometry3<f64>, score: f64) -> (Isometry3<f64>, f64) {
     let (mut pose, mut score) = (pose, score);
-    let mut ts = 0.008;
-    let mut rs = 4f64.to_radians();
-    for _ in 0..4 {
-        for _ in 0..2 {
-            let mut improved = false;
-            for dof in 0..6 {
-                for sign in [1.0, -1.0] {
-                    let mut v = Vector3::zeros();
-                    v[dof % 3] = sign;
-                    let trial = if dof < 3 {
-                        Isometry3::from_parts(
-                            Translation3::from(pose.translation.vector + v * ts),
-                            pose.rotation,
-                        )
-                    } else {
-                        Isometry3::from_parts(
-                            pose.translation,
-                            UnitQuaternion::from_scaled_axis(v * rs) * pose.rotation,
-                        )
-                    };
-                    let s = finite(scorer.score(object, &trial));
-                    if s > score {
-                        pose = trial;
-                        score = s;
-                        improved = true;
-                        break;
-                    }
+    let mut ts = 0.006;
+    let mut rs = 3f64.to_radians();
+    for _ in 0..3 {
+        for dof in 0..6 {
+            for sign in [1.0, -1.0] {
+                let mut v = Vector3::zeros();
+                v[dof % 3] = sign;
+                let trial = if dof < 3 {
+                    Isometry3::from_parts(
+                        Translation3::from(pose.translation.vector + v * ts),
+                        pose.rotation,
+                    )
+                } else {
+                    Isometry3::from_parts(
+                        pose.translation,
+                        UnitQuaternion::from_scaled_axis(v * rs) * pose.rotation,
+                    )
+                };
+                let s = finite(scorer.score(object, &trial));
+                if s > score {
+                    pose = trial;
+                    score = s;
+                    break;
                 }
-            }
-            if !improved {
-                break;
             }
         }
         ts *= 0.5;
@@ -346,6 +341,8 @@ pub fn detect(
     grid::check_frame(frame)?;
     check_sizes(sizes)?;
     config.validate()?;
+    let t0 = std::time::Instant::now();
+    let tick = |what: &str| if std::env::var_os("BD_TIME").is_some() { eprintln!("TIME {what}: {:?}", t0.elapsed()); };
     let grid = grid::Grid::new(frame, config.max_pixels);
     let cloud = segment::cloud(&grid, config);
     let faces = |s: &[f64; 3]| {
@@ -360,6 +357,7 @@ pub fn detect(
         None => segment::ransac_background(&grid, &cloud, config, max_face),
     };
     let segs = segment::segments(&grid, &cloud, &bg, config, config.min_segment_fraction * min_face);
+    tick("segments");
     let frames: Vec<Option<axes::SegmentFrame>> = segs
         .par_iter()
         .map(|s| axes::segment_frame(&grid, &cloud, s))
@@ -418,7 +416,7 @@ pub fn detect(
     let seg_pts: Vec<Vec<Vector3<f64>>> = segs
         .iter()
         .map(|s| {
-            let stride = s.pixels.len().div_ceil(1500).max(1);
+            let stride = s.pixels.len().div_ceil(600).max(1);
             s.pixels.iter().step_by(stride).map(|&i| cloud.pts[i]).collect()
         })
         .collect();
@@ -436,6 +434,7 @@ pub fn detect(
         for c in &cands { eprintln!("DBG cand obj {} seg {} score {:.1} t {:.3?}", c.object, c.segment, c.score, c.pose.translation.vector.as_slice()); }
     }
 
+    tick(&format!("fit+score {} candidates", cands.len()));
     // The best few candidates per (box, segment), refined on the score.
     let mut order: Vec<usize> = (0..cands.len()).collect();
     let by_pair_then_score = |cands: &[Candidate], a: usize, b: usize| {
@@ -472,6 +471,7 @@ pub fn detect(
         cands[i].pose = Isometry3::from_parts(p.translation, UnitQuaternion::from_matrix(&r));
         cands[i].score = s;
     }
+    tick(&format!("refined {}", to_refine.len()));
     cands.retain(|c| c.score > config.min_score);
     let mut order: Vec<usize> = (0..cands.len()).collect();
     order.sort_by(|&a, &b| by_pair_then_score(&cands, a, b));

@@ -170,9 +170,16 @@ pub(crate) fn ransac_background(
     let mut bg = vec![false; n];
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     let cos_n = cfg.plane_normal_angle.to_radians().cos();
-    for _ in 0..cfg.max_planes {
+    // Pixels of planes too small to be background: not background, but
+    // not drawn again either.
+    let mut small = vec![false; n];
+    let mut removed = 0;
+    for _ in 0..2 * cfg.max_planes + 2 {
+        if removed == cfg.max_planes {
+            break;
+        }
         let cand: Vec<usize> = (0..n)
-            .filter(|&i| cloud.valid[i] && !bg[i] && cloud.normals[i] != Vector3::zeros())
+            .filter(|&i| cloud.valid[i] && !bg[i] && !small[i] && cloud.normals[i] != Vector3::zeros())
             .collect();
         if cand.len() < 3 {
             break;
@@ -183,7 +190,7 @@ pub(crate) fn ransac_background(
             let p = &cloud.pts[i];
             (nrm.dot(p) + off).abs() < plane_tol(cfg, p.z) && nrm.dot(&cloud.normals[i]).abs() > cos_n
         };
-        let mut best: Option<(usize, Vector3<f64>, f64)> = None;
+        let mut best: Option<(f64, Vector3<f64>, f64)> = None;
         for _ in 0..cfg.ransac_iterations {
             let a = cand[rng.random_range(0..cand.len())];
             let b = cand[rng.random_range(0..cand.len())];
@@ -196,7 +203,12 @@ pub(crate) fn ransac_background(
             }
             let nrm = nrm / len;
             let off = -nrm.dot(&pa);
-            let count = sample.iter().filter(|&&i| inlier(i, &nrm, off)).count();
+            // Support by area: far planes (a wall) weigh what they cover.
+            let count: f64 = sample
+                .iter()
+                .filter(|&&i| inlier(i, &nrm, off))
+                .map(|&i| cloud.pts[i].z * cloud.pts[i].z)
+                .sum();
             if best.as_ref().is_none_or(|b| count > b.0) {
                 best = Some((count, nrm, off));
             }
@@ -237,11 +249,17 @@ pub(crate) fn ransac_background(
             .iter()
             .map(|&i| pixel_area(grid, &cloud.pts[i], &nrm))
             .sum();
-        if area <= cfg.plane_area_factor * max_face_area {
-            break;
+        if std::env::var_os("BD_DEBUG").is_some() {
+            eprintln!("DBG plane n={:.2?} off={:.3} inliers={} area={:.3} limit={:.3}", nrm.as_slice(), off, ins.len(), area, cfg.plane_area_factor * max_face_area);
         }
+        let target = if area > cfg.plane_area_factor * max_face_area {
+            removed += 1;
+            &mut bg
+        } else {
+            &mut small
+        };
         for i in ins {
-            bg[i] = true;
+            target[i] = true;
         }
     }
     bg

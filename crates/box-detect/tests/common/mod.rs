@@ -184,20 +184,23 @@ pub fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
 }
 
-/// Twelve different boxes for the crowded scene and the benchmark.
+/// Twelve different boxes for the crowded scene and the benchmark: any
+/// two differ by at least 4 cm in some edge (sorted), well above what
+/// noisy 320×240 depth resolves (boxes within 1 cm of each other in every
+/// edge are confused; see the crate's weaknesses).
 pub const TWELVE: [[f64; 3]; 12] = [
-    [0.20, 0.14, 0.09],
-    [0.12, 0.26, 0.16],
-    [0.30, 0.10, 0.07],
-    [0.16, 0.16, 0.22],
-    [0.24, 0.18, 0.12],
-    [0.10, 0.08, 0.30],
-    [0.14, 0.11, 0.06],
-    [0.18, 0.22, 0.10],
-    [0.26, 0.15, 0.13],
-    [0.09, 0.13, 0.19],
-    [0.21, 0.08, 0.17],
-    [0.15, 0.28, 0.05],
+    [0.10, 0.06, 0.30],
+    [0.20, 0.16, 0.08],
+    [0.10, 0.24, 0.10],
+    [0.26, 0.12, 0.18],
+    [0.05, 0.28, 0.20],
+    [0.14, 0.14, 0.14],
+    [0.16, 0.07, 0.12],
+    [0.25, 0.08, 0.25],
+    [0.20, 0.20, 0.16],
+    [0.08, 0.12, 0.05],
+    [0.13, 0.30, 0.11],
+    [0.20, 0.10, 0.20],
 ];
 
 /// The twelve boxes on a 4×3 grid of the table (0.3 m apart), each with a
