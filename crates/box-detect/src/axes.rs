@@ -3,10 +3,10 @@
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 
+use crate::DetectConfig;
 use crate::grid::Grid;
 use crate::segment::{Cloud, Segment};
 use crate::symmetry::canonical;
-use crate::DetectConfig;
 
 /// A segment's box frame: three orthonormal axes, each pointing towards
 /// the camera, and the visible extent of the segment along each.
@@ -76,7 +76,11 @@ fn min_area_axes(pts: &[Vector3<f64>], n: &Vector3<f64>) -> Vector3<f64> {
     };
     let v = n.cross(&u);
     let stride = pts.len().div_ceil(400).max(1);
-    let uv: Vec<(f64, f64)> = pts.iter().step_by(stride).map(|p| (p.dot(&u), p.dot(&v))).collect();
+    let uv: Vec<(f64, f64)> = pts
+        .iter()
+        .step_by(stride)
+        .map(|p| (p.dot(&u), p.dot(&v)))
+        .collect();
     let area = |t: f64| {
         let (c, s) = (t.cos(), t.sin());
         let (mut a0, mut a1, mut b0, mut b1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
@@ -171,7 +175,11 @@ pub(crate) fn segment_frame(grid: &Grid, cloud: &Cloud, seg: &Segment) -> Option
     let centroid: Vector3<f64> = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
     let pixel = grid.pixel_size(centroid.z);
     let view = centroid.normalize();
-    let mut axes = [rot.column(0).into_owned(), rot.column(1).into_owned(), rot.column(2).into_owned()];
+    let mut axes = [
+        rot.column(0).into_owned(),
+        rot.column(1).into_owned(),
+        rot.column(2).into_owned(),
+    ];
     let mut lo = [0.0; 3];
     let mut hi = [0.0; 3];
     let mut t = vec![0.0; pts.len()];
@@ -212,7 +220,11 @@ const PERMS: [[usize; 3]; 6] = [
 /// permutation whose visible extents are not much longer than the edges
 /// they would be; along an axis seen shorter than its edge the box may
 /// extend either way (behind the visible end or from the far one).
-pub(crate) fn candidates(frame: &SegmentFrame, size: [f64; 3], cfg: &DetectConfig) -> Vec<Isometry3<f64>> {
+pub(crate) fn candidates(
+    frame: &SegmentFrame,
+    size: [f64; 3],
+    cfg: &DetectConfig,
+) -> Vec<Isometry3<f64>> {
     let mut out = Vec::new();
     for perm in PERMS {
         // Segment axis j is box axis perm[j].

@@ -40,14 +40,20 @@ fn sdf_grad(q: &Vector3<f64>, h: &Vector3<f64>) -> (f64, Vector3<f64>) {
 /// Huber cost of residual `e` with scale `c`, constant beyond `4c`.
 fn huber_cost(e: f64, c: f64) -> f64 {
     let a = e.abs().min(4.0 * c);
-    if a <= c { 0.5 * a * a } else { c * (a - 0.5 * c) }
+    if a <= c {
+        0.5 * a * a
+    } else {
+        c * (a - 0.5 * c)
+    }
 }
 
 /// Total robust cost of `pts` against the box at `pose`.
 fn cost(pts: &[Vector3<f64>], half: &Vector3<f64>, pose: &Isometry3<f64>, c: f64) -> f64 {
     let rinv = pose.rotation.inverse();
     let t = pose.translation.vector;
-    pts.iter().map(|p| huber_cost(sdf(&(rinv * (p - t)), half), c)).sum()
+    pts.iter()
+        .map(|p| huber_cost(sdf(&(rinv * (p - t)), half), c))
+        .sum()
 }
 
 /// Fits the box (`half` extents) to `pts` starting from `pose`:
@@ -104,7 +110,8 @@ pub(crate) fn fit_box(
             let trial = moved(&pose, &step);
             let c1 = cost(pts, half, &trial, huber);
             if c1 < c0 {
-                let tiny = step.fixed_rows::<3>(0).norm() < 1e-5 && step.fixed_rows::<3>(3).norm() < 1e-5;
+                let tiny =
+                    step.fixed_rows::<3>(0).norm() < 1e-5 && step.fixed_rows::<3>(3).norm() < 1e-5;
                 pose = trial;
                 c0 = c1;
                 lambda = (lambda * 0.3).max(1e-7);
@@ -140,7 +147,14 @@ mod tests {
         );
         // Points on the three faces with normals facing the camera.
         let mut pts = Vec::new();
-        for (axis, sign) in [(0usize, 1.0f64), (1, 1.0), (2, 1.0), (0, -1.0), (1, -1.0), (2, -1.0)] {
+        for (axis, sign) in [
+            (0usize, 1.0f64),
+            (1, 1.0),
+            (2, 1.0),
+            (0, -1.0),
+            (1, -1.0),
+            (2, -1.0),
+        ] {
             let n = truth.rotation * {
                 let mut v = Vector3::zeros();
                 v[axis] = sign;

@@ -189,7 +189,11 @@ impl DetectConfig {
             return bad("max_pixels", "≥ 1", self.max_pixels.to_string());
         }
         if self.ransac_iterations < 1 {
-            return bad("ransac_iterations", "≥ 1", self.ransac_iterations.to_string());
+            return bad(
+                "ransac_iterations",
+                "≥ 1",
+                self.ransac_iterations.to_string(),
+            );
         }
         let positive = [
             ("plane_tolerance", self.plane_tolerance),
@@ -215,9 +219,7 @@ impl DetectConfig {
                 return bad(field, "finite and ≥ 0", v.to_string());
             }
         }
-        for (field, v) in [
-            ("plane_normal_angle", self.plane_normal_angle),
-        ] {
+        for (field, v) in [("plane_normal_angle", self.plane_normal_angle)] {
             if !(v.is_finite() && v > 0.0 && v < 90.0) {
                 return bad(field, "in (0, 90) degrees", v.to_string());
             }
@@ -290,7 +292,12 @@ fn finite(s: f64) -> f64 {
 /// Coordinate search on the score: ±step along each translation axis and
 /// about each rotation axis (through the box centre), from 6 mm / 3°,
 /// steps halved twice.
-fn refine(scorer: &dyn Scorer, object: usize, pose: Isometry3<f64>, score: f64) -> (Isometry3<f64>, f64) {
+fn refine(
+    scorer: &dyn Scorer,
+    object: usize,
+    pose: Isometry3<f64>,
+    score: f64,
+) -> (Isometry3<f64>, f64) {
     let (mut pose, mut score) = (pose, score);
     let mut ts = 0.006;
     let mut rs = 3f64.to_radians();
@@ -341,8 +348,6 @@ pub fn detect(
     grid::check_frame(frame)?;
     check_sizes(sizes)?;
     config.validate()?;
-    let t0 = std::time::Instant::now();
-    let tick = |what: &str| if std::env::var_os("BD_TIME").is_some() { eprintln!("TIME {what}: {:?}", t0.elapsed()); };
     let grid = grid::Grid::new(frame, config.max_pixels);
     let cloud = segment::cloud(&grid, config);
     let faces = |s: &[f64; 3]| {
@@ -351,26 +356,25 @@ pub fn detect(
         (e[0] * e[1], e[1] * e[2])
     };
     let max_face = sizes.iter().map(|s| faces(s).1).fold(0.0, f64::max);
-    let min_face = sizes.iter().map(|s| faces(s).0).fold(f64::INFINITY, f64::min);
+    let min_face = sizes
+        .iter()
+        .map(|s| faces(s).0)
+        .fold(f64::INFINITY, f64::min);
     let bg = match &grid.background {
         Some(b) => segment::learnt_background(&grid, config, b),
         None => segment::ransac_background(&grid, &cloud, config, max_face),
     };
-    let segs = segment::segments(&grid, &cloud, &bg, config, config.min_segment_fraction * min_face);
-    tick("segments");
+    let segs = segment::segments(
+        &grid,
+        &cloud,
+        &bg,
+        config,
+        config.min_segment_fraction * min_face,
+    );
     let frames: Vec<Option<axes::SegmentFrame>> = segs
         .par_iter()
         .map(|s| axes::segment_frame(&grid, &cloud, s))
         .collect();
-    if std::env::var_os("BD_DEBUG").is_some() {
-        eprintln!("DBG k={} bg={} valid={} segs={}", grid.k, bg.iter().filter(|b| **b).count(), cloud.valid.iter().filter(|b| **b).count(), segs.len());
-        for (s, f) in segs.iter().zip(&frames) {
-            match f {
-                Some(f) => eprintln!("DBG  seg {} px: ext {:.3} {:.3} {:.3} axes {:?}", s.pixels.len(), f.hi[0]-f.lo[0], f.hi[1]-f.lo[1], f.hi[2]-f.lo[2], f.axes.iter().map(|a| format!("{:.2},{:.2},{:.2}", a.x, a.y, a.z)).collect::<Vec<_>>()),
-                None => eprintln!("DBG  seg {} px: no frame", s.pixels.len()),
-            }
-        }
-    }
 
     // A box whose smallest face, at the farthest reading, would still
     // cover more than the whole view cannot be told from the background.
@@ -408,7 +412,12 @@ pub fn detect(
     let scorer: &dyn Scorer = match scorer {
         Some(s) => s,
         None => {
-            own = DepthScorer::from_grid(grid::Grid::new(frame, config.max_pixels), sizes, config, bg)?;
+            own = DepthScorer::from_grid(
+                grid::Grid::new(frame, config.max_pixels),
+                sizes,
+                config,
+                bg,
+            )?;
             &own
         }
     };
@@ -417,7 +426,11 @@ pub fn detect(
         .iter()
         .map(|s| {
             let stride = s.pixels.len().div_ceil(600).max(1);
-            s.pixels.iter().step_by(stride).map(|&i| cloud.pts[i]).collect()
+            s.pixels
+                .iter()
+                .step_by(stride)
+                .map(|&i| cloud.pts[i])
+                .collect()
         })
         .collect();
     cands.par_iter_mut().for_each(|c| {
@@ -430,11 +443,7 @@ pub fn detect(
         c.pose = Isometry3::from_parts(p.translation, UnitQuaternion::from_matrix(&r));
         c.score = finite(scorer.score(c.object, &c.pose));
     });
-    if std::env::var_os("BD_DEBUG").is_some() {
-        for c in &cands { eprintln!("DBG cand obj {} seg {} score {:.1} t {:.3?}", c.object, c.segment, c.score, c.pose.translation.vector.as_slice()); }
-    }
 
-    tick(&format!("fit+score {} candidates", cands.len()));
     // The best few candidates per (box, segment), refined on the score.
     let mut order: Vec<usize> = (0..cands.len()).collect();
     let by_pair_then_score = |cands: &[Candidate], a: usize, b: usize| {
@@ -471,7 +480,6 @@ pub fn detect(
         cands[i].pose = Isometry3::from_parts(p.translation, UnitQuaternion::from_matrix(&r));
         cands[i].score = s;
     }
-    tick(&format!("refined {}", to_refine.len()));
     cands.retain(|c| c.score > config.min_score);
     let mut order: Vec<usize> = (0..cands.len()).collect();
     order.sort_by(|&a, &b| by_pair_then_score(&cands, a, b));

@@ -179,7 +179,9 @@ pub(crate) fn ransac_background(
             break;
         }
         let cand: Vec<usize> = (0..n)
-            .filter(|&i| cloud.valid[i] && !bg[i] && !small[i] && cloud.normals[i] != Vector3::zeros())
+            .filter(|&i| {
+                cloud.valid[i] && !bg[i] && !small[i] && cloud.normals[i] != Vector3::zeros()
+            })
             .collect();
         if cand.len() < 3 {
             break;
@@ -188,7 +190,8 @@ pub(crate) fn ransac_background(
         let sample: Vec<usize> = cand.iter().copied().step_by(stride).collect();
         let inlier = |i: usize, nrm: &Vector3<f64>, off: f64| {
             let p = &cloud.pts[i];
-            (nrm.dot(p) + off).abs() < plane_tol(cfg, p.z) && nrm.dot(&cloud.normals[i]).abs() > cos_n
+            (nrm.dot(p) + off).abs() < plane_tol(cfg, p.z)
+                && nrm.dot(&cloud.normals[i]).abs() > cos_n
         };
         let mut best: Option<(f64, Vector3<f64>, f64)> = None;
         for _ in 0..cfg.ransac_iterations {
@@ -218,7 +221,11 @@ pub(crate) fn ransac_background(
         };
         // Least-squares refit on all inliers, twice.
         for _ in 0..2 {
-            let ins: Vec<usize> = cand.iter().copied().filter(|&i| inlier(i, &nrm, off)).collect();
+            let ins: Vec<usize> = cand
+                .iter()
+                .copied()
+                .filter(|&i| inlier(i, &nrm, off))
+                .collect();
             if ins.len() < 3 {
                 break;
             }
@@ -249,9 +256,6 @@ pub(crate) fn ransac_background(
             .iter()
             .map(|&i| pixel_area(grid, &cloud.pts[i], &nrm))
             .sum();
-        if std::env::var_os("BD_DEBUG").is_some() {
-            eprintln!("DBG plane n={:.2?} off={:.3} inliers={} area={:.3} limit={:.3}", nrm.as_slice(), off, ins.len(), area, cfg.plane_area_factor * max_face_area);
-        }
         let target = if area > cfg.plane_area_factor * max_face_area {
             removed += 1;
             &mut bg
@@ -379,7 +383,9 @@ pub(crate) fn segments(
                 for j in nbrs.into_iter().flatten() {
                     if prev[j] != usize::MAX
                         && no_jump(i, j, 1.0)
-                        && (!has_normal(i) || !has_normal(j) || cloud.normals[i].dot(&cloud.normals[j]) > 0.9)
+                        && (!has_normal(i)
+                            || !has_normal(j)
+                            || cloud.normals[i].dot(&cloud.normals[j]) > 0.9)
                     {
                         label[i] = prev[j];
                         break;
@@ -391,20 +397,6 @@ pub(crate) fn segments(
     for (i, &l) in label.iter().enumerate() {
         if l != usize::MAX {
             segs[l].pixels.push(i);
-        }
-    }
-    if std::env::var_os("BD_DEBUG").is_some() {
-        let step = (w / 100).max(1);
-        let mut lab = vec![b' '; w * h];
-        for i in 0..w * h {
-            if bg[i] { lab[i] = b'.'; }
-        }
-        for (k, s) in segs.iter().enumerate() {
-            for &i in &s.pixels { lab[i] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZ"[k % 26]; }
-        }
-        for row in (0..h).step_by(step) {
-            let line: String = (0..w).step_by(step).map(|c| lab[row * w + c] as char).collect();
-            eprintln!("DBGMAP {line}");
         }
     }
     segs.retain(|s| {

@@ -97,11 +97,12 @@ mod tests {
             Translation3::new(0.1, 0.0, 1.0),
             UnitQuaternion::from_euler_angles(0.3, 0.2, 0.1),
         );
-        let half = truth * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI);
+        let half =
+            truth * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI);
         let (dt, dr) = symmetric_error(&half, &truth, [0.1, 0.2, 0.3]);
         assert!(dt < 1e-12 && dr < 1e-9, "{dt} {dr}");
-        let quarter =
-            truth * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
+        let quarter = truth
+            * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
         let (_, dr) = symmetric_error(&quarter, &truth, [0.1, 0.2, 0.3]);
         assert!((dr - std::f64::consts::FRAC_PI_2).abs() < 1e-9, "{dr}");
         let (_, dr) = symmetric_error(&quarter, &truth, [0.2, 0.2, 0.3]);
@@ -113,10 +114,7 @@ mod tests {
         let size = [0.1, 0.2, 0.3];
         let r = UnitQuaternion::from_euler_angles(2.5, -0.4, 1.9);
         let c = canonical(&r.to_rotation_matrix().into_inner(), size);
-        let ci = Isometry3::from_parts(
-            Translation3::identity(),
-            UnitQuaternion::from_matrix(&c),
-        );
+        let ci = Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_matrix(&c));
         let ri = Isometry3::from_parts(Translation3::identity(), r);
         assert!(symmetric_error(&ci, &ri, size).1 < 1e-9);
         assert!(c.trace() >= r.to_rotation_matrix().into_inner().trace() - 1e-12);

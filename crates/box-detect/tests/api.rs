@@ -32,13 +32,18 @@ fn wrong_slice_lengths_name_the_slice() {
         explained: Some(&explained),
         ..frame(&cam, &depth)
     };
-    assert!(err(&f, &[[0.1, 0.1, 0.1]], &DetectConfig::default()).starts_with("explained: 10 values"));
+    assert!(
+        err(&f, &[[0.1, 0.1, 0.1]], &DetectConfig::default()).starts_with("explained: 10 values")
+    );
     let bg = vec![1.0f32; 4801];
     let f = Frame {
         background: Some(&bg),
         ..frame(&cam, &depth)
     };
-    assert!(err(&f, &[[0.1, 0.1, 0.1]], &DetectConfig::default()).starts_with("background: 4801 values"));
+    assert!(
+        err(&f, &[[0.1, 0.1, 0.1]], &DetectConfig::default())
+            .starts_with("background: 4801 values")
+    );
     // The scorer checks the same.
     let f = frame(&cam, &short);
     assert!(DepthScorer::new(&f, &[[0.1, 0.1, 0.1]]).is_err());
@@ -52,16 +57,26 @@ fn bad_sizes_and_config_name_the_field() {
     let c = DetectConfig::default();
     assert_eq!(err(&f, &[], &c), "sizes: no boxes listed");
     assert_eq!(
-        err(&f, &[[0.1, 0.1, 0.1], [0.1, 0.2, 0.3], [0.2, -0.1, 0.3]], &c),
+        err(
+            &f,
+            &[[0.1, 0.1, 0.1], [0.1, 0.2, 0.3], [0.2, -0.1, 0.3]],
+            &c
+        ),
         "sizes: box 2 has edge -0.1"
     );
-    assert_eq!(err(&f, &[[f64::NAN, 0.1, 0.1]], &c), "sizes: box 0 has edge NaN");
+    assert_eq!(
+        err(&f, &[[f64::NAN, 0.1, 0.1]], &c),
+        "sizes: box 0 has edge NaN"
+    );
     assert_eq!(err(&f, &[[0.0, 0.1, 0.1]], &c), "sizes: box 0 has edge 0");
     let bad = DetectConfig {
         max_hypotheses: 0,
         ..c
     };
-    assert_eq!(err(&f, &[[0.1, 0.1, 0.1]], &bad), "max_hypotheses must be ≥ 1, got 0");
+    assert_eq!(
+        err(&f, &[[0.1, 0.1, 0.1]], &bad),
+        "max_hypotheses must be ≥ 1, got 0"
+    );
     let bad = DetectConfig { max_pixels: 0, ..c };
     assert!(err(&f, &[[0.1, 0.1, 0.1]], &bad).starts_with("max_pixels must be"));
     let bad = DetectConfig {
@@ -120,7 +135,10 @@ fn same_seed_same_output_on_any_thread_count() {
     let b = detect(&frame(&cam, &d), &sizes, &c, None).unwrap();
     assert_eq!(a, b);
     // On another thread count too.
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let one = pool.install(|| detect(&frame(&cam, &d), &sizes, &c, None).unwrap());
     assert_eq!(a, one);
     assert!(a.assigned.iter().all(|x| x.is_some()));
@@ -146,7 +164,11 @@ fn hypotheses_are_ranked_capped_and_scored_by_the_given_scorer() {
         assert!(hs.windows(2).all(|w| w[0].score >= w[1].score));
         // The reported score is the scorer's value at the reported pose.
         let s = scorer.score(b, &hs[0].pose);
-        assert!((s - hs[0].score).abs() < 1e-9 * s.abs().max(1.0), "{s} vs {}", hs[0].score);
+        assert!(
+            (s - hs[0].score).abs() < 1e-9 * s.abs().max(1.0),
+            "{s} vs {}",
+            hs[0].score
+        );
         assert!(hs[0].pixels > 0);
     }
     check_assigned(&det, &sizes, &truth, &[0, 1], 0.01, 3.0, "own scorer");

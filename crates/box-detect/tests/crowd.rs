@@ -26,7 +26,14 @@ fn twelve_boxes_kinect() {
             match &det.assigned[b] {
                 Some(h) => {
                     let (dt, dr) = box_detect::symmetric_error(&h.pose, &truth[b], sizes[b]);
-                    eprintln!("seed {seed} box {b}: {:.1} mm {:.2}° truth {:.3?} got {:.3?} score {:.0}", dt * 1e3, dr.to_degrees(), truth[b].translation.vector.as_slice(), h.pose.translation.vector.as_slice(), h.score);
+                    eprintln!(
+                        "seed {seed} box {b}: {:.1} mm {:.2}° truth {:.3?} got {:.3?} score {:.0}",
+                        dt * 1e3,
+                        dr.to_degrees(),
+                        truth[b].translation.vector.as_slice(),
+                        h.pose.translation.vector.as_slice(),
+                        h.score
+                    );
                     if dt < 0.02 && dr.to_degrees() < 5.0 {
                         ok += 1;
                     }
@@ -35,8 +42,14 @@ fn twelve_boxes_kinect() {
                 None => eprintln!("seed {seed} box {b}: unassigned"),
             }
         }
-        eprintln!("seed {seed}: {ok}/12, worst {:.1} mm / {:.2}°", worst.0 * 1e3, worst.1);
-        assert_eq!(ok, 12, "seed {seed}: only {ok} of 12 boxes within 2 cm / 5°");
+        eprintln!(
+            "seed {seed}: {ok}/12, worst {:.1} mm / {:.2}°",
+            worst.0 * 1e3,
+            worst.1
+        );
+        assert_eq!(
+            ok, 12,
+            "seed {seed}: only {ok} of 12 boxes within 2 cm / 5°"
+        );
     }
 }
-

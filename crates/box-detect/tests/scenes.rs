@@ -61,7 +61,15 @@ fn alone(k: u32, kinect: Option<u64>) {
         let sizes = [SIZES[seed as usize]];
         let world = [random_resting(sizes[0], &mut r)];
         let (det, truth) = run(&sizes, &world, k, kinect);
-        check_assigned(&det, &sizes, &truth, &[0], bt, br, &format!("alone k={k} seed={seed}"));
+        check_assigned(
+            &det,
+            &sizes,
+            &truth,
+            &[0],
+            bt,
+            br,
+            &format!("alone k={k} seed={seed}"),
+        );
     }
 }
 
@@ -91,7 +99,11 @@ fn three(k: u32, kinect: Option<u64>) {
             continue;
         }
         let mut r = rng(100 + seed);
-        let idx = [(seed as usize) % 6, (seed as usize + 2) % 6, (seed as usize + 4) % 6];
+        let idx = [
+            (seed as usize) % 6,
+            (seed as usize + 2) % 6,
+            (seed as usize + 4) % 6,
+        ];
         let sizes: Vec<[f64; 3]> = idx.iter().map(|&i| SIZES[i]).collect();
         let xs = [0.3, -0.3, 0.0];
         let world: Vec<Isometry3<f64>> = sizes
@@ -106,7 +118,15 @@ fn three(k: u32, kinect: Option<u64>) {
             })
             .collect();
         let (det, truth) = run(&sizes, &world, k, kinect);
-        check_assigned(&det, &sizes, &truth, &[0, 1, 2], bt, br, &format!("three k={k} seed={seed}"));
+        check_assigned(
+            &det,
+            &sizes,
+            &truth,
+            &[0, 1, 2],
+            bt,
+            br,
+            &format!("three k={k} seed={seed}"),
+        );
     }
 }
 
@@ -145,7 +165,15 @@ fn touching(k: u32, kinect: Option<u64>) {
         let dir = a.rotation * nalgebra::Vector3::x();
         let b = resting(sizes[1], 2, -0.1 + gap * dir.x, 1.0 + gap * dir.y, yaw);
         let (det, truth) = run(&sizes, &[a, b], k, kinect);
-        check_assigned(&det, &sizes, &truth, &[0, 1], bt, br, &format!("touching k={k} seed={seed}"));
+        check_assigned(
+            &det,
+            &sizes,
+            &truth,
+            &[0, 1],
+            bt,
+            br,
+            &format!("touching k={k} seed={seed}"),
+        );
     }
 }
 
@@ -212,7 +240,10 @@ fn hidden(kinect: Option<u64>) {
             continue;
         }
         let (sizes, world, f) = hidden_scene(seed);
-        assert!((0.35..=0.65).contains(&f), "seed {seed}: visible fraction {f}");
+        assert!(
+            (0.35..=0.65).contains(&f),
+            "seed {seed}: visible fraction {f}"
+        );
         let (det, truth) = run(&sizes, &world, 2, kinect);
         check_assigned(
             &det,

@@ -100,7 +100,10 @@ pub fn render(
     poses.extend(truth.iter().copied());
     let full = full_camera();
     let mut d = vec![0.0f32; full.pixel_count()];
-    Rasterizer::new(&full).unwrap().render(&shapes, &poses, &mut d).unwrap();
+    Rasterizer::new(&full)
+        .unwrap()
+        .render(&shapes, &poses, &mut d)
+        .unwrap();
     if let Some(seed) = kinect {
         let sim = KinectSim::new(KinectConfig::default(), full).unwrap();
         d = sim.simulate(&d, seed, 0).unwrap();
@@ -125,7 +128,10 @@ pub fn background_depth(k: u32) -> Vec<f32> {
     let (shapes, poses) = background();
     let full = full_camera();
     let mut d = vec![0.0f32; full.pixel_count()];
-    Rasterizer::new(&full).unwrap().render(&shapes, &poses, &mut d).unwrap();
+    Rasterizer::new(&full)
+        .unwrap()
+        .render(&shapes, &poses, &mut d)
+        .unwrap();
     downsample(&d, &full, k)
 }
 
@@ -152,15 +158,20 @@ pub fn check_assigned(
 ) -> Vec<(f64, f64)> {
     let mut errs = Vec::new();
     for &b in which {
-        let h = det.assigned[b]
-            .as_ref()
-            .unwrap_or_else(|| panic!("{what}: box {b} not assigned; hypotheses {:?}", det.hypotheses[b]));
+        let h = det.assigned[b].as_ref().unwrap_or_else(|| {
+            panic!(
+                "{what}: box {b} not assigned; hypotheses {:?}",
+                det.hypotheses[b]
+            )
+        });
         let (dt, dr) = symmetric_error(&h.pose, &truth[b], sizes[b]);
-        if std::env::var_os("BD_DEBUG").is_some() {
-            eprintln!("truth {b}: {:.3?} got {:.3?}", truth[b].translation.vector.as_slice(), h.pose.translation.vector.as_slice());
-        }
         let dr = dr.to_degrees();
-        eprintln!("{what}: box {b}: {:.1} mm, {:.2}°, score {:.1}", dt * 1e3, dr, h.score);
+        eprintln!(
+            "{what}: box {b}: {:.1} mm, {:.2}°, score {:.1}",
+            dt * 1e3,
+            dr,
+            h.score
+        );
         assert!(
             dt <= max_t && dr <= max_r_deg,
             "{what}: box {b} off by {:.1} mm / {:.2}° (bounds {:.0} mm / {:.0}°)",
@@ -217,7 +228,9 @@ pub fn twelve(seed: u64) -> Vec<Isometry3<f64>> {
             let mut up = r.random_range(0..3usize);
             let flat: Vec<f64> = (0..3).filter(|&a| a != up).map(|a| size[a]).collect();
             if flat[0].hypot(flat[1]) > 0.27 {
-                up = (0..3).max_by(|&a, &b| size[a].total_cmp(&size[b])).unwrap_or(2);
+                up = (0..3)
+                    .max_by(|&a, &b| size[a].total_cmp(&size[b]))
+                    .unwrap_or(2);
             }
             resting(size, up, x, y, r.random_range(0.0..PI))
         })
