@@ -242,10 +242,10 @@ pub(crate) fn candidates(
                 options[j].push(mid);
             } else {
                 options[j].push(frame.hi[j] - 0.5 * edge);
-                // Extending towards the camera past the visible end is
-                // only possible across the line of sight (an occluder
-                // beside it), not along it (we would see the near face).
-                if frame.facing[j] < 0.5 {
+                // Extending towards the camera past the visible end needs
+                // an occluder in front; along an axis close to the line of
+                // sight (|cos| ≥ 0.85) the near face would show: not tried.
+                if frame.facing[j] < 0.85 {
                     options[j].push(frame.lo[j] + 0.5 * edge);
                 }
             }
