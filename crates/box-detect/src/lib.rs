@@ -21,28 +21,50 @@
 //!    face (smaller planes are box faces: kept, and not drawn from again).
 //! 3. Segments: connected components of the remaining pixels (explained
 //!    pixels removed first); 4-neighbours join unless a depth jump
-//!    (> `discontinuity·z` + 2.5 pixels) or a *concave* crease (normals
-//!    converging faster than `concavity` — where two boxes meet; a box's
-//!    own edges are convex) separates them.
+//!    (> `discontinuity·z` + 2.5 pixels) separates them. Concave creases —
+//!    where two boxes meet; a box's own edges are convex — are found
+//!    between pixels one normal window apart (normals blur a crease over
+//!    the window, so neighbouring normals alone leak across it) whose
+//!    normals converge faster than `concavity`; the pixels between form a
+//!    barrier, and rejoin afterwards the segment whose surface they continue.
 //! 4. Per segment, a box frame: face normals clustered into up to three
 //!    near-orthogonal directions (mean-shift modes) and orthonormalised by
 //!    weighted Procrustes; a single visible face takes its in-plane axes
 //!    from the smallest bounding rectangle. Robust (1–99 %) extents along
 //!    the axes, each axis pointing towards the camera.
 //! 5. Candidates: every box × segment × axis permutation whose extents are
-//!    not longer than the edges (by more than `size_tolerance`); an extent
-//!    shorter than its edge (a partly hidden box) leaves two centres, box
-//!    behind the visible end (the visible face pushed back by the half
-//!    edge) or from the far end.
-//! 6. Every candidate is fitted to its segment's points (robust Gauss–Newton
-//!    on the box's signed distance) and scored by the [`Scorer`] (default
-//!    [`DepthScorer`]); the best few per box and segment are refined by a coordinate search on
-//!    the score; per box the best [`DetectConfig::max_hypotheses`] distinct
-//!    ones are kept, in the box's canonical symmetric representative.
+//!    not longer than the edges (by more than `size_tolerance` plus two
+//!    pixels); an extent shorter than its edge (a partly hidden box)
+//!    leaves two centres — the visible face pushed back by the half edge,
+//!    or the box extending from the far end towards the camera (behind an
+//!    occluder; not tried along axes close to the line of sight).
+//! 6. Every candidate is fitted to its segment's points by Levenberg–
+//!    Marquardt on the points' signed distances to the box surface (Huber
+//!    weights; an ICP with exact correspondences) and scored by the
+//!    [`Scorer`] (default [`DepthScorer`]); the best
+//!    [`DetectConfig::refine_per_segment`] per box and segment are refined
+//!    by a coordinate search on the score; per box the best
+//!    [`DetectConfig::max_hypotheses`] distinct ones are kept, each as the
+//!    box's symmetric representative closest to the camera's axes.
 //! 7. The joint assignment of boxes to segments (each used at most once)
 //!    maximises the summed score with the Hungarian method
-//!    (`pathfinding::kuhn_munkres`), with one "unassigned" column per box
-//!    worth [`DetectConfig::min_score`].
+//!    (`pathfinding::kuhn_munkres`, scores scaled to integers), with one
+//!    "unassigned" column per box worth [`DetectConfig::min_score`].
+//!
+//! The geometry proposes, the scorer decides: segments and extents only
+//! have to be good enough to start the fit, and every choice the geometry
+//! cannot make (axis permutation, which way a hidden box extends, which
+//! box a segment is) is left to the score of a rendered box.
+//!
+//! # Limitations
+//! - Boxes that touch with coplanar faces and no crease or depth step
+//!   between them merge into one segment: only one of them is assigned.
+//! - Boxes within about 1 cm of each other in every edge are confused at
+//!   320×240 with sensor noise (the sizes are the only identity).
+//! - A box seen as a small fragment (mostly hidden) may be placed off by
+//!   its hidden extent; its hypotheses still list the alternatives.
+//! - The background must be planar (RANSAC) or learnt; clutter that is
+//!   neither becomes segments the boxes may be assigned to if they fit.
 //!
 //! Everything is deterministic: RANSAC draws from `ChaCha8Rng` seeded by
 //! [`DetectConfig::seed`], and the parallel loops (rayon) only map.
