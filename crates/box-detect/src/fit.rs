@@ -110,8 +110,9 @@ pub(crate) fn fit_box(
             let trial = moved(&pose, &step);
             let c1 = cost(pts, half, &trial, huber);
             if c1 < c0 {
+                // Converged below 0.1 mm / 0.1 mrad.
                 let tiny =
-                    step.fixed_rows::<3>(0).norm() < 1e-5 && step.fixed_rows::<3>(3).norm() < 1e-5;
+                    step.fixed_rows::<3>(0).norm() < 1e-4 && step.fixed_rows::<3>(3).norm() < 1e-4;
                 pose = trial;
                 c0 = c1;
                 lambda = (lambda * 0.3).max(1e-7);

@@ -420,7 +420,18 @@ pub fn detect(
         }
         for (segment, f) in frames.iter().enumerate() {
             let Some(f) = f else { continue };
+            let mut poses: Vec<Isometry3<f64>> = Vec::new();
             for pose in axes::candidates(f, *size, config) {
+                // Equal edges make some permutations the same pose.
+                if poses.iter().any(|p| {
+                    let (dt, dr) = symmetric_error(p, &pose, *size);
+                    dt < 1e-3 && dr < 1e-2
+                }) {
+                    continue;
+                }
+                poses.push(pose);
+            }
+            for pose in poses {
                 cands.push(Candidate {
                     object,
                     segment,
@@ -447,7 +458,7 @@ pub fn detect(
     let seg_pts: Vec<Vec<Vector3<f64>>> = segs
         .iter()
         .map(|s| {
-            let stride = s.pixels.len().div_ceil(600).max(1);
+            let stride = s.pixels.len().div_ceil(300).max(1);
             s.pixels
                 .iter()
                 .step_by(stride)

@@ -121,7 +121,13 @@ impl Scorer for DepthScorer<'_> {
                     let r = r as f64;
                     let e = d as f64 - r;
                     let sigma = self.noise * r.max(0.5).powi(2);
-                    let g = (-0.5 * (e / sigma).powi(2)).exp();
+                    let x = e / sigma;
+                    // exp(−x²/2) < 3e-4 beyond 4σ: taken as 0 (saves the exp).
+                    let g = if x.abs() < 4.0 {
+                        (-0.5 * x * x).exp()
+                    } else {
+                        0.0
+                    };
                     total += if self.background.get(i).copied().unwrap_or(false) {
                         if e.abs() < 3.0 * sigma { 0.0 } else { -1.0 }
                     } else if e >= 0.0 {

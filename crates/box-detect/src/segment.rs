@@ -38,6 +38,35 @@ pub(crate) fn normal_window(grid: &Grid, cfg: &DetectConfig) -> usize {
     ((cfg.normal_radius * f).round() as usize).clamp(1, 4)
 }
 
+/// The smallest eigenvalue of a symmetric 3×3 matrix and its unit
+/// eigenvector, in closed form (trigonometric eigenvalues, the eigenvector
+/// as the best cross product of two rows of `A − λI`); `None` if isotropic.
+pub(crate) fn smallest_eigen(a: &Matrix3<f64>) -> Option<(f64, Vector3<f64>)> {
+    let p1 = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
+    let q = a.trace() / 3.0;
+    let p2 = (a[(0, 0)] - q).powi(2) + (a[(1, 1)] - q).powi(2) + (a[(2, 2)] - q).powi(2) + 2.0 * p1;
+    let p = (p2 / 6.0).sqrt();
+    if !(p > 0.0 && p.is_finite()) {
+        return None;
+    }
+    let b = (a - Matrix3::identity() * q) / p;
+    let r = (b.determinant() * 0.5).clamp(-1.0, 1.0);
+    let phi = r.acos() / 3.0;
+    let lmin = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
+    let m = a - Matrix3::identity() * lmin;
+    let (r0, r1, r2) = (
+        m.row(0).transpose(),
+        m.row(1).transpose(),
+        m.row(2).transpose(),
+    );
+    let cands = [r0.cross(&r1), r0.cross(&r2), r1.cross(&r2)];
+    let best = cands
+        .iter()
+        .max_by(|x, y| x.norm_squared().total_cmp(&y.norm_squared()))?;
+    let n = best.norm();
+    (n > 0.0).then(|| (lmin, best / n))
+}
+
 /// Back-projects the grid and fits a normal per pixel by PCA over its
 /// `(2r+1)²` neighbourhood (neighbours across a depth jump left out).
 pub(crate) fn cloud(grid: &Grid, cfg: &DetectConfig) -> Cloud {
@@ -99,21 +128,16 @@ pub(crate) fn cloud(grid: &Grid, cfg: &DetectConfig) -> Cloud {
                 }
                 let mean = sum / n as f64;
                 let cov = sq / n as f64 - mean * mean.transpose();
-                let eig = SymmetricEigen::new(cov);
-                let (mut imin, mut total) = (0, 0.0);
-                for k in 0..3 {
-                    total += eig.eigenvalues[k].max(0.0);
-                    if eig.eigenvalues[k] < eig.eigenvalues[imin] {
-                        imin = k;
-                    }
-                }
-                let mut nrm: Vector3<f64> = eig.eigenvectors.column(imin).into_owned();
+                let Some((lmin, mut nrm)) = smallest_eigen(&cov) else {
+                    continue;
+                };
+                let total = cov.trace();
                 if nrm.dot(&p) > 0.0 {
                     nrm = -nrm;
                 }
                 ns[col] = nrm;
                 cs[col] = if total > 0.0 {
-                    eig.eigenvalues[imin].max(0.0) / total
+                    lmin.max(0.0) / total
                 } else {
                     1.0
                 };
@@ -417,4 +441,24 @@ pub(crate) fn segments(
         }
     });
     segs
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closed_form_eigen_matches_nalgebra() {
+        let m = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 0.01);
+        let (l, v) = smallest_eigen(&m).unwrap();
+        let e = SymmetricEigen::new(m);
+        let i = e.eigenvalues.imin();
+        assert!(
+            (l - e.eigenvalues[i]).abs() < 1e-9,
+            "{l} {}",
+            e.eigenvalues[i]
+        );
+        assert!(v.dot(&e.eigenvectors.column(i)).abs() > 1.0 - 1e-9);
+        assert!(smallest_eigen(&Matrix3::identity()).is_none());
+    }
 }
