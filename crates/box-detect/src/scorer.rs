@@ -32,6 +32,11 @@ thread_local! {
 ///
 /// The sum is in units of grid pixels; higher is better, and a box that
 /// explains nothing scores ≤ 0.
+///
+/// Background pixels are those of [`Frame::background`] (within
+/// [`DetectConfig::background_tolerance`]); inside [`crate::detect`]
+/// without one, those of the RANSAC planes it removed. A standalone scorer
+/// of a frame without a learnt background knows none.
 pub struct DepthScorer<'a> {
     raster: Rasterizer,
     depth: Vec<f32>,
