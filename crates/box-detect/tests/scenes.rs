@@ -15,8 +15,10 @@
 //!   dropped and shadowed edges, which shorten visible extents.
 //! - Half hidden: the hidden box's extent along one axis is half its edge,
 //!   so its centre along that axis rests on the scorer choosing the side
-//!   it extends to: same bounds, but only 320×240 (at 80×60 the visible
-//!   half is a handful of pixels).
+//!   it extends to: same bounds, at 320×240 (ideal and Kinect) and 80×60
+//!   ideal. Not at 80×60 with Kinect noise: the visible half is a few
+//!   dozen pixels with ragged edges, and one of these three scenes loses
+//!   the hidden box (a known weakness, not a bound we can promise).
 
 mod common;
 
@@ -233,8 +235,8 @@ fn hidden_scene(seed: u64) -> (Vec<[f64; 3]>, Vec<Isometry3<f64>>, f64) {
     (sizes, best.1, best.2)
 }
 
-fn hidden(kinect: Option<u64>) {
-    let (bt, br) = bounds(2, kinect.is_some());
+fn hidden(k: u32, kinect: Option<u64>) {
+    let (bt, br) = bounds(k, kinect.is_some());
     for seed in 0..3u64 {
         if only(seed) {
             continue;
@@ -244,7 +246,7 @@ fn hidden(kinect: Option<u64>) {
             (0.35..=0.65).contains(&f),
             "seed {seed}: visible fraction {f}"
         );
-        let (det, truth) = run(&sizes, &world, 2, kinect);
+        let (det, truth) = run(&sizes, &world, k, kinect);
         check_assigned(
             &det,
             &sizes,
@@ -252,19 +254,24 @@ fn hidden(kinect: Option<u64>) {
             &[0, 1],
             bt,
             br,
-            &format!("hidden {:.0}% visible, seed={seed}", 100.0 * f),
+            &format!("hidden {:.0}% visible, k={k} seed={seed}", 100.0 * f),
         );
     }
 }
 
 #[test]
 fn half_hidden_320_ideal() {
-    hidden(None);
+    hidden(2, None);
 }
 #[test]
 fn half_hidden_320_kinect() {
-    hidden(Some(41));
+    hidden(2, Some(41));
 }
+#[test]
+fn half_hidden_80_ideal() {
+    hidden(8, None);
+}
+
 
 /// With a learnt background instead of RANSAC planes.
 #[test]
