@@ -272,7 +272,6 @@ fn half_hidden_80_ideal() {
     hidden(8, None);
 }
 
-
 /// With a learnt background instead of RANSAC planes.
 #[test]
 fn learnt_background_320_kinect() {
