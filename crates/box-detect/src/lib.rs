@@ -65,6 +65,13 @@
 //!   its hidden extent; its hypotheses still list the alternatives.
 //! - The background must be planar (RANSAC) or learnt; clutter that is
 //!   neither becomes segments the boxes may be assigned to if they fit.
+//!   On a real kitchen recording (one plastic tub modelled as a box, no
+//!   learnt background) the tub was assigned in none of six frames checked
+//!   and was among the hypotheses (within 11 mm / 5°) in one: the box model
+//!   scores below zero at the tub's reference pose, while cupboard and
+//!   counter segments score well. Pass a learnt background there.
+//! - A half-hidden box at 80×60 with sensor noise is a few dozen ragged
+//!   pixels and may be lost.
 //!
 //! Everything is deterministic: RANSAC draws from `ChaCha8Rng` seeded by
 //! [`DetectConfig::seed`], and the parallel loops (rayon) only map.
