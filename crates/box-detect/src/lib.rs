@@ -172,7 +172,9 @@ pub struct DetectConfig {
     pub refine_per_segment: usize,
     /// Hypotheses scoring at or below this are dropped, and a box is left
     /// unassigned rather than given one worth less. Default 0 (the
-    /// [`DepthScorer`]'s "explains nothing"); set it to suit another scorer.
+    /// [`DepthScorer`]'s "explains nothing"); set it to suit another
+    /// scorer — `f64::MIN` keeps every hypothesis and assigns whatever fits
+    /// (for a log-likelihood that is not centred on 0).
     pub min_score: f64,
 }
 
@@ -574,10 +576,22 @@ pub fn detect(
         }
         m
     };
+    // "Unassigned" is worth min_score, or, when every pair beats that by
+    // far (a log-likelihood scorer with min_score = f64::MIN), a little
+    // less than the worst pair: the integer scale then stays fine.
+    let lowest = best_of_pair
+        .iter()
+        .map(|&i| cands[i].score)
+        .fold(f64::INFINITY, f64::min);
+    let unassigned = if lowest.is_finite() {
+        config.min_score.max(lowest - (lowest.abs() + 1.0))
+    } else {
+        config.min_score
+    };
     let top = best_of_pair
         .iter()
         .map(|&i| cands[i].score.abs())
-        .fold(config.min_score.abs(), f64::max)
+        .fold(unassigned.abs(), f64::max)
         .max(1e-12);
     let to_int = |s: f64| (s / top * 1e9).round() as i64;
     let forbidden = -4_000_000_000i64;
@@ -587,7 +601,7 @@ pub fn detect(
             weights.push(pair[b * ns + s].map_or(forbidden, |i| to_int(cands[i].score)));
         }
         for _ in 0..nb {
-            weights.push(to_int(config.min_score));
+            weights.push(to_int(unassigned));
         }
     }
     let mut assigned = vec![None; nb];

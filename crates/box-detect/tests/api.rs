@@ -182,6 +182,20 @@ fn hypotheses_are_ranked_capped_and_scored_by_the_given_scorer() {
     let det = detect(&f, &sizes, &c, Some(&Never)).unwrap();
     assert!(det.assigned.iter().all(|a| a.is_none()));
     assert!(det.hypotheses.iter().all(|h| h.is_empty()));
+    // A log-likelihood-like scorer (large negative values) with
+    // min_score = f64::MIN: the boxes are assigned by its ranking.
+    struct Shifted<'a>(&'a DepthScorer<'a>);
+    impl Scorer for Shifted<'_> {
+        fn score(&self, object: usize, pose: &nalgebra::Isometry3<f64>) -> f64 {
+            self.0.score(object, pose) - 1.0e6
+        }
+    }
+    let c = DetectConfig {
+        min_score: f64::MIN,
+        ..c
+    };
+    let det = detect(&f, &sizes, &c, Some(&Shifted(&scorer))).unwrap();
+    check_assigned(&det, &sizes, &truth, &[0, 1], 0.01, 3.0, "shifted scorer");
 }
 
 #[test]
