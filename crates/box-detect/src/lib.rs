@@ -66,10 +66,12 @@
 //! - The background must be planar (RANSAC) or learnt; clutter that is
 //!   neither becomes segments the boxes may be assigned to if they fit.
 //!   On a real kitchen recording (one plastic tub modelled as a box, no
-//!   learnt background) the tub was assigned in none of six frames checked
-//!   and was among the hypotheses (within 11 mm / 5°) in one: the box model
-//!   scores below zero at the tub's reference pose, while cupboard and
-//!   counter segments score well. Pass a learnt background there.
+//!   learnt background) the tub was assigned (within 1 cm / 5.3°) in one
+//!   of six frames checked and was among the hypotheses in two: the box
+//!   model fits the tub loosely (it can score below zero at the reference
+//!   pose) while cupboard and counter segments score well. Pass a learnt
+//!   background there; a larger `depth_noise` (0.007) found it in two of
+//!   the six, but tells similar simulated boxes apart less well.
 //! - A half-hidden box at 80×60 with sensor noise is a few dozen ragged
 //!   pixels and may be lost.
 //!
@@ -163,7 +165,10 @@ pub struct DetectConfig {
     /// plus two pixels), and how much shorter it may be and still be taken
     /// as the whole edge. Default 0.15.
     pub size_tolerance: f64,
-    /// Depth noise σ at 1 m of [`DepthScorer`]. Default 0.004 m.
+    /// Depth noise σ at 1 m of [`DepthScorer`] (the scale of its fit
+    /// term). Default 0.0055 m: about a Kinect's noise and disparity steps
+    /// plus some room for boxes that are not quite boxes. Larger values
+    /// forgive real objects more and tell similar boxes apart less.
     pub depth_noise: f64,
     /// [`DepthScorer`]'s cost of a pixel hidden by an occluder. Default 0.1.
     pub occlusion_penalty: f64,
@@ -195,7 +200,7 @@ impl Default for DetectConfig {
             normal_radius: 0.012,
             min_segment_fraction: 0.25,
             size_tolerance: 0.15,
-            depth_noise: 0.004,
+            depth_noise: 0.0055,
             occlusion_penalty: 0.1,
             refine_per_segment: 2,
             min_score: 0.0,
