@@ -16,6 +16,8 @@ pub(crate) struct SegmentFrame {
     pub hi: [f64; 3],
     /// Grid pixel size at the segment's mean depth (m).
     pub pixel: f64,
+    /// |cos| of the angle between each axis and the line of sight.
+    pub facing: [f64; 3],
 }
 
 /// The dominant direction among `normals` (within ~15°), refined by
@@ -194,11 +196,13 @@ pub(crate) fn segment_frame(grid: &Grid, cloud: &Cloud, seg: &Segment) -> Option
         lo[j] = quantile(&mut t, 0.01) - pad;
         hi[j] = quantile(&mut t, 0.99) + pad;
     }
+    let facing = [0, 1, 2].map(|j| axes[j].dot(&view).abs());
     Some(SegmentFrame {
         axes,
         lo,
         hi,
         pixel,
+        facing,
     })
 }
 
@@ -238,7 +242,12 @@ pub(crate) fn candidates(
                 options[j].push(mid);
             } else {
                 options[j].push(frame.hi[j] - 0.5 * edge);
-                options[j].push(frame.lo[j] + 0.5 * edge);
+                // Extending towards the camera past the visible end needs
+                // an occluder in front; along an axis close to the line of
+                // sight (|cos| ≥ 0.85) the near face would show: not tried.
+                if frame.facing[j] < 0.85 {
+                    options[j].push(frame.lo[j] + 0.5 * edge);
+                }
             }
         }
         if !fits {

@@ -16,31 +16,64 @@
 //! 2. Background: with [`Frame::background`], pixels within
 //!    `background_tolerance·z²` of it (or behind it); without, dominant
 //!    planes found by seeded RANSAC (inliers agree in distance *and*
-//!    normal), removed while a plane covers more than
-//!    `plane_area_factor` times the largest box face.
+//!    normal; support weighted by the area a pixel covers), removed when a
+//!    plane covers more than `plane_area_factor` times the largest box
+//!    face (smaller planes are box faces: kept, and not drawn from again).
 //! 3. Segments: connected components of the remaining pixels (explained
 //!    pixels removed first); 4-neighbours join unless a depth jump
-//!    (> `discontinuity·z` + 2.5 pixels) or a *concave* crease (normals
-//!    more than `normal_angle` apart and converging — where two boxes
-//!    meet; a box's own edges are convex) separates them.
+//!    (> `discontinuity·z` + 2.5 pixels) separates them. Concave creases —
+//!    where two boxes meet; a box's own edges are convex — are found
+//!    between pixels one normal window apart (normals blur a crease over
+//!    the window, so neighbouring normals alone leak across it) whose
+//!    normals converge faster than `concavity`; the pixels between form a
+//!    barrier, and rejoin afterwards the segment whose surface they continue.
 //! 4. Per segment, a box frame: face normals clustered into up to three
 //!    near-orthogonal directions (mean-shift modes) and orthonormalised by
 //!    weighted Procrustes; a single visible face takes its in-plane axes
 //!    from the smallest bounding rectangle. Robust (1–99 %) extents along
 //!    the axes, each axis pointing towards the camera.
 //! 5. Candidates: every box × segment × axis permutation whose extents are
-//!    not longer than the edges (by more than `size_tolerance`); an extent
-//!    shorter than its edge (a partly hidden box) leaves two centres, box
-//!    behind the visible end (the visible face pushed back by the half
-//!    edge) or from the far end.
-//! 6. Every candidate is scored by the [`Scorer`] (default [`DepthScorer`]);
-//!    the best per box and segment are refined by a coordinate search on
-//!    the score; per box the best [`DetectConfig::max_hypotheses`] distinct
-//!    ones are kept, in the box's canonical symmetric representative.
+//!    not longer than the edges (by more than `size_tolerance` plus two
+//!    pixels); an extent shorter than its edge (a partly hidden box)
+//!    leaves two centres — the visible face pushed back by the half edge,
+//!    or the box extending from the far end towards the camera (behind an
+//!    occluder; not tried along axes close to the line of sight).
+//! 6. Every candidate is fitted to its segment's points by Levenberg–
+//!    Marquardt on the points' signed distances to the box surface (Huber
+//!    weights; an ICP with exact correspondences) and scored by the
+//!    [`Scorer`] (default [`DepthScorer`]); the best
+//!    [`DetectConfig::refine_per_segment`] per box and segment are refined
+//!    by a coordinate search on the score; per box the best
+//!    [`DetectConfig::max_hypotheses`] distinct ones are kept, each as the
+//!    box's symmetric representative closest to the camera's axes.
 //! 7. The joint assignment of boxes to segments (each used at most once)
 //!    maximises the summed score with the Hungarian method
-//!    (`pathfinding::kuhn_munkres`), with one "unassigned" column per box
-//!    worth [`DetectConfig::min_score`].
+//!    (`pathfinding::kuhn_munkres`, scores scaled to integers), with one
+//!    "unassigned" column per box worth [`DetectConfig::min_score`].
+//!
+//! The geometry proposes, the scorer decides: segments and extents only
+//! have to be good enough to start the fit, and every choice the geometry
+//! cannot make (axis permutation, which way a hidden box extends, which
+//! box a segment is) is left to the score of a rendered box.
+//!
+//! # Limitations
+//! - Boxes that touch with coplanar faces and no crease or depth step
+//!   between them merge into one segment: only one of them is assigned.
+//! - Boxes within about 1 cm of each other in every edge are confused at
+//!   320×240 with sensor noise (the sizes are the only identity).
+//! - A box seen as a small fragment (mostly hidden) may be placed off by
+//!   its hidden extent; its hypotheses still list the alternatives.
+//! - The background must be planar (RANSAC) or learnt; clutter that is
+//!   neither becomes segments the boxes may be assigned to if they fit.
+//!   On a real kitchen recording (one plastic tub modelled as a box, no
+//!   learnt background) the tub was assigned (within 1 cm / 5.3°) in one
+//!   of six frames checked and was among the hypotheses in two: the box
+//!   model fits the tub loosely (it can score below zero at the reference
+//!   pose) while cupboard and counter segments score well. Pass a learnt
+//!   background there; a larger `depth_noise` (0.007) found it in two of
+//!   the six, but tells similar simulated boxes apart less well.
+//! - A half-hidden box at 80×60 with sensor noise is a few dozen ragged
+//!   pixels and may be lost.
 //!
 //! Everything is deterministic: RANSAC draws from `ChaCha8Rng` seeded by
 //! [`DetectConfig::seed`], and the parallel loops (rayon) only map.
@@ -57,6 +90,7 @@
 
 mod axes;
 mod error;
+mod fit;
 mod grid;
 mod scorer;
 mod segment;
@@ -100,7 +134,7 @@ pub struct DetectConfig {
     pub max_pixels: usize,
     /// Plane inlier distance at 1 m (RANSAC). Default 0.01 m.
     pub plane_tolerance: f64,
-    /// Largest normal difference of a plane inlier, degrees. Default 25.
+    /// Largest normal difference of a plane inlier, degrees. Default 30.
     pub plane_normal_angle: f64,
     /// RANSAC draws per plane. Default 200.
     pub ransac_iterations: usize,
@@ -115,29 +149,37 @@ pub struct DetectConfig {
     /// Neighbours whose depths differ by more than `discontinuity · z`
     /// (plus 2.5 pixel sizes) are on different surfaces. Default 0.02.
     pub discontinuity: f64,
-    /// Normals further apart than this (degrees) across a concave crease
-    /// split segments. Default 30.
-    pub normal_angle: f64,
+    /// Two pixels the normal window's radius apart whose normals converge
+    /// faster than this (the change of normal along the step between them,
+    /// per unit step: ≈ the sine of the turn) straddle a concave crease —
+    /// where two boxes meet — and the pixels between them split segments.
+    /// A box's own edges are convex. Default 0.2.
+    pub concavity: f64,
     /// Radius of the normal-fitting window at 1 m (metres; 1–4 grid
     /// pixels). Default 0.012.
     pub normal_radius: f64,
     /// Segments smaller than this fraction of the smallest box face are
-    /// dropped. Default 0.1.
+    /// dropped. Default 0.25.
     pub min_segment_fraction: f64,
     /// How much longer than an edge a visible extent may be (fraction;
     /// plus two pixels), and how much shorter it may be and still be taken
     /// as the whole edge. Default 0.15.
     pub size_tolerance: f64,
-    /// Depth noise σ at 1 m of [`DepthScorer`]. Default 0.004 m.
+    /// Depth noise σ at 1 m of [`DepthScorer`] (the scale of its fit
+    /// term). Default 0.0055 m: about a Kinect's noise and disparity steps
+    /// plus some room for boxes that are not quite boxes. Larger values
+    /// forgive real objects more and tell similar boxes apart less.
     pub depth_noise: f64,
     /// [`DepthScorer`]'s cost of a pixel hidden by an occluder. Default 0.1.
     pub occlusion_penalty: f64,
-    /// Refine the best candidate of each box and segment by a coordinate
-    /// search on the score. Default true.
-    pub refine: bool,
+    /// How many of the best candidates of each box and segment are
+    /// refined by a coordinate search on the score (0 = none). Default 2.
+    pub refine_per_segment: usize,
     /// Hypotheses scoring at or below this are dropped, and a box is left
     /// unassigned rather than given one worth less. Default 0 (the
-    /// [`DepthScorer`]'s "explains nothing"); set it to suit another scorer.
+    /// [`DepthScorer`]'s "explains nothing"); set it to suit another
+    /// scorer — `f64::MIN` keeps every hypothesis and assigns whatever fits
+    /// (for a log-likelihood that is not centred on 0).
     pub min_score: f64,
 }
 
@@ -148,19 +190,19 @@ impl Default for DetectConfig {
             max_hypotheses: 8,
             max_pixels: 320 * 240,
             plane_tolerance: 0.01,
-            plane_normal_angle: 25.0,
+            plane_normal_angle: 30.0,
             ransac_iterations: 200,
             max_planes: 4,
             plane_area_factor: 3.0,
             background_tolerance: 0.02,
             discontinuity: 0.02,
-            normal_angle: 30.0,
+            concavity: 0.2,
             normal_radius: 0.012,
-            min_segment_fraction: 0.1,
+            min_segment_fraction: 0.25,
             size_tolerance: 0.15,
-            depth_noise: 0.004,
+            depth_noise: 0.0055,
             occlusion_penalty: 0.1,
-            refine: true,
+            refine_per_segment: 2,
             min_score: 0.0,
         }
     }
@@ -205,6 +247,7 @@ impl DetectConfig {
         let non_negative = [
             ("min_segment_fraction", self.min_segment_fraction),
             ("size_tolerance", self.size_tolerance),
+            ("concavity", self.concavity),
             ("occlusion_penalty", self.occlusion_penalty),
         ];
         for (field, v) in non_negative {
@@ -212,10 +255,7 @@ impl DetectConfig {
                 return bad(field, "finite and ≥ 0", v.to_string());
             }
         }
-        for (field, v) in [
-            ("plane_normal_angle", self.plane_normal_angle),
-            ("normal_angle", self.normal_angle),
-        ] {
+        for (field, v) in [("plane_normal_angle", self.plane_normal_angle)] {
             if !(v.is_finite() && v > 0.0 && v < 90.0) {
                 return bad(field, "in (0, 90) degrees", v.to_string());
             }
@@ -286,7 +326,8 @@ fn finite(s: f64) -> f64 {
 }
 
 /// Coordinate search on the score: ±step along each translation axis and
-/// about each rotation axis (through the box centre), steps halved thrice.
+/// about each rotation axis (through the box centre), from 6 mm / 3°,
+/// steps halved twice.
 fn refine(
     scorer: &dyn Scorer,
     object: usize,
@@ -294,37 +335,30 @@ fn refine(
     score: f64,
 ) -> (Isometry3<f64>, f64) {
     let (mut pose, mut score) = (pose, score);
-    let mut ts = 0.01;
-    let mut rs = 4f64.to_radians();
-    for _ in 0..4 {
-        for _ in 0..2 {
-            let mut improved = false;
-            for dof in 0..6 {
-                for sign in [1.0, -1.0] {
-                    let mut v = Vector3::zeros();
-                    v[dof % 3] = sign;
-                    let trial = if dof < 3 {
-                        Isometry3::from_parts(
-                            Translation3::from(pose.translation.vector + v * ts),
-                            pose.rotation,
-                        )
-                    } else {
-                        Isometry3::from_parts(
-                            pose.translation,
-                            UnitQuaternion::from_scaled_axis(v * rs) * pose.rotation,
-                        )
-                    };
-                    let s = finite(scorer.score(object, &trial));
-                    if s > score {
-                        pose = trial;
-                        score = s;
-                        improved = true;
-                        break;
-                    }
+    let mut ts = 0.006;
+    let mut rs = 3f64.to_radians();
+    for _ in 0..3 {
+        for dof in 0..6 {
+            for sign in [1.0, -1.0] {
+                let mut v = Vector3::zeros();
+                v[dof % 3] = sign;
+                let trial = if dof < 3 {
+                    Isometry3::from_parts(
+                        Translation3::from(pose.translation.vector + v * ts),
+                        pose.rotation,
+                    )
+                } else {
+                    Isometry3::from_parts(
+                        pose.translation,
+                        UnitQuaternion::from_scaled_axis(v * rs) * pose.rotation,
+                    )
+                };
+                let s = finite(scorer.score(object, &trial));
+                if s > score {
+                    pose = trial;
+                    score = s;
+                    break;
                 }
-            }
-            if !improved {
-                break;
             }
         }
         ts *= 0.5;
@@ -400,7 +434,18 @@ pub fn detect(
         }
         for (segment, f) in frames.iter().enumerate() {
             let Some(f) = f else { continue };
+            let mut poses: Vec<Isometry3<f64>> = Vec::new();
             for pose in axes::candidates(f, *size, config) {
+                // Equal edges make some permutations the same pose.
+                if poses.iter().any(|p| {
+                    let (dt, dr) = symmetric_error(p, &pose, *size);
+                    dt < 1e-3 && dr < 1e-2
+                }) {
+                    continue;
+                }
+                poses.push(pose);
+            }
+            for pose in poses {
                 cands.push(Candidate {
                     object,
                     segment,
@@ -423,46 +468,79 @@ pub fn detect(
             &own
         }
     };
-    cands
-        .par_iter_mut()
-        .for_each(|c| c.score = finite(scorer.score(c.object, &c.pose)));
-    cands.retain(|c| c.score > config.min_score);
+    // Each candidate fitted to its segment's points, then scored.
+    let seg_pts: Vec<Vec<Vector3<f64>>> = segs
+        .iter()
+        .map(|s| {
+            let stride = s.pixels.len().div_ceil(300).max(1);
+            s.pixels
+                .iter()
+                .step_by(stride)
+                .map(|&i| cloud.pts[i])
+                .collect()
+        })
+        .collect();
+    cands.par_iter_mut().for_each(|c| {
+        let size = sizes[c.object];
+        let half = Vector3::new(size[0], size[1], size[2]) * 0.5;
+        let z = c.pose.translation.vector.z.max(0.1);
+        let huber = (config.depth_noise * z * z).max(0.002);
+        let p = fit::fit_box(&seg_pts[c.segment], &half, &c.pose, huber);
+        let r = symmetry::canonical(&p.rotation.to_rotation_matrix().into_inner(), size);
+        c.pose = Isometry3::from_parts(p.translation, UnitQuaternion::from_matrix(&r));
+        c.score = finite(scorer.score(c.object, &c.pose));
+    });
 
-    // Best candidate per (box, segment), refined.
+    // The best few candidates per (box, segment), refined on the score.
     let mut order: Vec<usize> = (0..cands.len()).collect();
-    order.sort_by(|&a, &b| {
+    let by_pair_then_score = |cands: &[Candidate], a: usize, b: usize| {
         let (ca, cb) = (&cands[a], &cands[b]);
         (ca.object, ca.segment)
             .cmp(&(cb.object, cb.segment))
             .then(cb.score.total_cmp(&ca.score))
             .then(a.cmp(&b))
-    });
-    let mut best_of_pair: Vec<usize> = Vec::new();
+    };
+    order.sort_by(|&a, &b| by_pair_then_score(&cands, a, b));
+    let mut to_refine: Vec<usize> = Vec::new();
+    let mut rank = 0;
     for (n, &i) in order.iter().enumerate() {
-        if n == 0 || {
+        let same = n > 0 && {
             let p = &cands[order[n - 1]];
-            (p.object, p.segment) != (cands[i].object, cands[i].segment)
-        } {
-            best_of_pair.push(i);
+            (p.object, p.segment) == (cands[i].object, cands[i].segment)
+        };
+        rank = if same { rank + 1 } else { 0 };
+        if rank < config.refine_per_segment && cands[i].score.is_finite() {
+            to_refine.push(i);
         }
     }
-    if config.refine {
-        let refined: Vec<(usize, Isometry3<f64>, f64)> = best_of_pair
-            .par_iter()
-            .map(|&i| {
-                let c = &cands[i];
-                let (p, s) = refine(scorer, c.object, c.pose, c.score);
-                (i, p, s)
-            })
-            .collect();
-        for (i, p, s) in refined {
-            let size = sizes[cands[i].object];
-            let r = symmetry::canonical(&p.rotation.to_rotation_matrix().into_inner(), size);
-            cands[i].pose = Isometry3::from_parts(p.translation, UnitQuaternion::from_matrix(&r));
-            cands[i].score = s;
-        }
+    let refined: Vec<(usize, Isometry3<f64>, f64)> = to_refine
+        .par_iter()
+        .map(|&i| {
+            let c = &cands[i];
+            let (p, s) = refine(scorer, c.object, c.pose, c.score);
+            (i, p, s)
+        })
+        .collect();
+    for (i, p, s) in refined {
+        let size = sizes[cands[i].object];
+        let r = symmetry::canonical(&p.rotation.to_rotation_matrix().into_inner(), size);
+        cands[i].pose = Isometry3::from_parts(p.translation, UnitQuaternion::from_matrix(&r));
+        cands[i].score = s;
     }
-
+    cands.retain(|c| c.score > config.min_score);
+    let mut order: Vec<usize> = (0..cands.len()).collect();
+    order.sort_by(|&a, &b| by_pair_then_score(&cands, a, b));
+    let best_of_pair: Vec<usize> = order
+        .iter()
+        .enumerate()
+        .filter(|&(n, &i)| {
+            n == 0 || {
+                let p = &cands[order[n - 1]];
+                (p.object, p.segment) != (cands[i].object, cands[i].segment)
+            }
+        })
+        .map(|(_, &i)| i)
+        .collect();
     let scale = grid.k as usize * grid.k as usize;
     let hyp = |c: &Candidate| Hypothesis {
         pose: c.pose,
@@ -503,10 +581,22 @@ pub fn detect(
         }
         m
     };
+    // "Unassigned" is worth min_score, or, when every pair beats that by
+    // far (a log-likelihood scorer with min_score = f64::MIN), a little
+    // less than the worst pair: the integer scale then stays fine.
+    let lowest = best_of_pair
+        .iter()
+        .map(|&i| cands[i].score)
+        .fold(f64::INFINITY, f64::min);
+    let unassigned = if lowest.is_finite() {
+        config.min_score.max(lowest - (lowest.abs() + 1.0))
+    } else {
+        config.min_score
+    };
     let top = best_of_pair
         .iter()
         .map(|&i| cands[i].score.abs())
-        .fold(config.min_score.abs(), f64::max)
+        .fold(unassigned.abs(), f64::max)
         .max(1e-12);
     let to_int = |s: f64| (s / top * 1e9).round() as i64;
     let forbidden = -4_000_000_000i64;
@@ -516,7 +606,7 @@ pub fn detect(
             weights.push(pair[b * ns + s].map_or(forbidden, |i| to_int(cands[i].score)));
         }
         for _ in 0..nb {
-            weights.push(to_int(config.min_score));
+            weights.push(to_int(unassigned));
         }
     }
     let mut assigned = vec![None; nb];

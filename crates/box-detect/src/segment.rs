@@ -32,6 +32,41 @@ pub(crate) fn plane_tol(cfg: &DetectConfig, z: f64) -> f64 {
     cfg.plane_tolerance * z.max(0.5).powi(2)
 }
 
+/// The normal window's radius in grid pixels: `normal_radius` at 1 m, 1 to 4.
+pub(crate) fn normal_window(grid: &Grid, cfg: &DetectConfig) -> usize {
+    let f = grid.camera.fx.min(grid.camera.fy);
+    ((cfg.normal_radius * f).round() as usize).clamp(1, 4)
+}
+
+/// The smallest eigenvalue of a symmetric 3×3 matrix and its unit
+/// eigenvector, in closed form (trigonometric eigenvalues, the eigenvector
+/// as the best cross product of two rows of `A − λI`); `None` if isotropic.
+pub(crate) fn smallest_eigen(a: &Matrix3<f64>) -> Option<(f64, Vector3<f64>)> {
+    let p1 = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
+    let q = a.trace() / 3.0;
+    let p2 = (a[(0, 0)] - q).powi(2) + (a[(1, 1)] - q).powi(2) + (a[(2, 2)] - q).powi(2) + 2.0 * p1;
+    let p = (p2 / 6.0).sqrt();
+    if !(p > 0.0 && p.is_finite()) {
+        return None;
+    }
+    let b = (a - Matrix3::identity() * q) / p;
+    let r = (b.determinant() * 0.5).clamp(-1.0, 1.0);
+    let phi = r.acos() / 3.0;
+    let lmin = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
+    let m = a - Matrix3::identity() * lmin;
+    let (r0, r1, r2) = (
+        m.row(0).transpose(),
+        m.row(1).transpose(),
+        m.row(2).transpose(),
+    );
+    let cands = [r0.cross(&r1), r0.cross(&r2), r1.cross(&r2)];
+    let best = cands
+        .iter()
+        .max_by(|x, y| x.norm_squared().total_cmp(&y.norm_squared()))?;
+    let n = best.norm();
+    (n > 0.0).then(|| (lmin, best / n))
+}
+
 /// Back-projects the grid and fits a normal per pixel by PCA over its
 /// `(2r+1)²` neighbourhood (neighbours across a depth jump left out).
 pub(crate) fn cloud(grid: &Grid, cfg: &DetectConfig) -> Cloud {
@@ -48,8 +83,7 @@ pub(crate) fn cloud(grid: &Grid, cfg: &DetectConfig) -> Cloud {
             pts.push(p.coords);
         }
     }
-    let f = cam.fx.min(cam.fy);
-    let r = ((cfg.normal_radius * f).round() as isize).clamp(1, 4);
+    let r = normal_window(grid, cfg) as isize;
     let rows: Vec<(Vec<Vector3<f64>>, Vec<f64>)> = (0..h)
         .into_par_iter()
         .map(|row| {
@@ -94,21 +128,16 @@ pub(crate) fn cloud(grid: &Grid, cfg: &DetectConfig) -> Cloud {
                 }
                 let mean = sum / n as f64;
                 let cov = sq / n as f64 - mean * mean.transpose();
-                let eig = SymmetricEigen::new(cov);
-                let (mut imin, mut total) = (0, 0.0);
-                for k in 0..3 {
-                    total += eig.eigenvalues[k].max(0.0);
-                    if eig.eigenvalues[k] < eig.eigenvalues[imin] {
-                        imin = k;
-                    }
-                }
-                let mut nrm: Vector3<f64> = eig.eigenvectors.column(imin).into_owned();
+                let Some((lmin, mut nrm)) = smallest_eigen(&cov) else {
+                    continue;
+                };
+                let total = cov.trace();
                 if nrm.dot(&p) > 0.0 {
                     nrm = -nrm;
                 }
                 ns[col] = nrm;
                 cs[col] = if total > 0.0 {
-                    eig.eigenvalues[imin].max(0.0) / total
+                    lmin.max(0.0) / total
                 } else {
                     1.0
                 };
@@ -165,9 +194,18 @@ pub(crate) fn ransac_background(
     let mut bg = vec![false; n];
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     let cos_n = cfg.plane_normal_angle.to_radians().cos();
-    for _ in 0..cfg.max_planes {
+    // Pixels of planes too small to be background: not background, but
+    // not drawn again either.
+    let mut small = vec![false; n];
+    let mut removed = 0;
+    for _ in 0..2 * cfg.max_planes + 2 {
+        if removed == cfg.max_planes {
+            break;
+        }
         let cand: Vec<usize> = (0..n)
-            .filter(|&i| cloud.valid[i] && !bg[i] && cloud.normals[i] != Vector3::zeros())
+            .filter(|&i| {
+                cloud.valid[i] && !bg[i] && !small[i] && cloud.normals[i] != Vector3::zeros()
+            })
             .collect();
         if cand.len() < 3 {
             break;
@@ -179,7 +217,7 @@ pub(crate) fn ransac_background(
             (nrm.dot(p) + off).abs() < plane_tol(cfg, p.z)
                 && nrm.dot(&cloud.normals[i]).abs() > cos_n
         };
-        let mut best: Option<(usize, Vector3<f64>, f64)> = None;
+        let mut best: Option<(f64, Vector3<f64>, f64)> = None;
         for _ in 0..cfg.ransac_iterations {
             let a = cand[rng.random_range(0..cand.len())];
             let b = cand[rng.random_range(0..cand.len())];
@@ -192,7 +230,12 @@ pub(crate) fn ransac_background(
             }
             let nrm = nrm / len;
             let off = -nrm.dot(&pa);
-            let count = sample.iter().filter(|&&i| inlier(i, &nrm, off)).count();
+            // Support by area: far planes (a wall) weigh what they cover.
+            let count: f64 = sample
+                .iter()
+                .filter(|&&i| inlier(i, &nrm, off))
+                .map(|&i| cloud.pts[i].z * cloud.pts[i].z)
+                .sum();
             if best.as_ref().is_none_or(|b| count > b.0) {
                 best = Some((count, nrm, off));
             }
@@ -223,20 +266,28 @@ pub(crate) fn ransac_background(
             nrm = eig.eigenvectors.column(imin).into_owned();
             off = -nrm.dot(&mean);
         }
-        let ins: Vec<usize> = cand
-            .iter()
-            .copied()
-            .filter(|&i| inlier(i, &nrm, off))
+        // The plane's pixels: every valid pixel near it, whatever its
+        // normal (normals blur where a box stands on the plane).
+        let ins: Vec<usize> = (0..n)
+            .filter(|&i| {
+                cloud.valid[i] && !bg[i] && {
+                    let p = &cloud.pts[i];
+                    (nrm.dot(p) + off).abs() < plane_tol(cfg, p.z)
+                }
+            })
             .collect();
         let area: f64 = ins
             .iter()
             .map(|&i| pixel_area(grid, &cloud.pts[i], &nrm))
             .sum();
-        if area <= cfg.plane_area_factor * max_face_area {
-            break;
-        }
+        let target = if area > cfg.plane_area_factor * max_face_area {
+            removed += 1;
+            &mut bg
+        } else {
+            &mut small
+        };
         for i in ins {
-            bg[i] = true;
+            target[i] = true;
         }
     }
     bg
@@ -257,8 +308,7 @@ fn find(parent: &mut [usize], mut i: usize) -> usize {
 }
 
 /// Connected components of foreground pixels: 4-neighbours join unless a
-/// depth jump separates them, or their normals differ by more than
-/// `normal_angle` across a concave crease (where two boxes meet).
+/// depth jump separates them, or a concave crease (where two boxes meet).
 /// Components under `min_area` m² are dropped.
 pub(crate) fn segments(
     grid: &Grid,
@@ -269,31 +319,51 @@ pub(crate) fn segments(
 ) -> Vec<Segment> {
     let (w, h) = (grid.w, grid.h);
     let fg: Vec<bool> = (0..w * h).map(|i| cloud.valid[i] && !bg[i]).collect();
-    let mut parent: Vec<usize> = (0..w * h).collect();
-    let cos_n = cfg.normal_angle.to_radians().cos();
-    let joins = |i: usize, j: usize| -> bool {
+    let r = normal_window(grid, cfg);
+    let no_jump = |i: usize, j: usize, steps: f64| {
         let (p, q) = (cloud.pts[i], cloud.pts[j]);
-        if (p.z - q.z).abs() > jump(grid, cfg, p.z.min(q.z)) {
-            return false;
-        }
-        let (ni, nj) = (cloud.normals[i], cloud.normals[j]);
-        if ni == Vector3::zeros() || nj == Vector3::zeros() || ni.dot(&nj) > cos_n {
-            return true;
-        }
-        // Convex crease (normals diverge): one box; concave: two.
-        (ni - nj).dot(&(p - q)) >= 0.0
+        (p.z - q.z).abs() <= jump(grid, cfg, p.z.min(q.z)) * steps
     };
+    let has_normal = |i: usize| cloud.normals[i] != Vector3::zeros();
+    // Concave creases, tested between pixels r apart (normals blur a
+    // crease over their (2r+1)-pixel window): the pixels between two that
+    // converge form a barrier r+1 pixels wide.
+    let mut crease = vec![false; w * h];
     for row in 0..h {
         for col in 0..w {
             let i = row * w + col;
-            if !fg[i] {
+            if !fg[i] || !has_normal(i) {
+                continue;
+            }
+            for (dc, dr) in [(r, 0), (0, r)] {
+                if col + dc >= w || row + dr >= h {
+                    continue;
+                }
+                let j = (row + dr) * w + col + dc;
+                if !fg[j] || !has_normal(j) || !no_jump(i, j, r as f64) {
+                    continue;
+                }
+                let d = cloud.pts[i] - cloud.pts[j];
+                if (cloud.normals[i] - cloud.normals[j]).dot(&d) < -cfg.concavity * d.norm() {
+                    for s in 0..=r {
+                        crease[(row + s * dr / r) * w + col + s * dc / r] = true;
+                    }
+                }
+            }
+        }
+    }
+    let mut parent: Vec<usize> = (0..w * h).collect();
+    for row in 0..h {
+        for col in 0..w {
+            let i = row * w + col;
+            if !fg[i] || crease[i] {
                 continue;
             }
             for j in [(col + 1 < w).then(|| i + 1), (row + 1 < h).then(|| i + w)]
                 .into_iter()
                 .flatten()
             {
-                if fg[j] && joins(i, j) {
+                if fg[j] && !crease[j] && no_jump(i, j, 1.0) {
                     let (a, b) = (find(&mut parent, i), find(&mut parent, j));
                     if a != b {
                         parent[a.max(b)] = a.min(b);
@@ -302,18 +372,56 @@ pub(crate) fn segments(
             }
         }
     }
-    let mut index = vec![usize::MAX; w * h];
+    let mut label = vec![usize::MAX; w * h];
     let mut segs: Vec<Segment> = Vec::new();
-    for i in 0..w * h {
-        if !fg[i] {
-            continue;
+    {
+        let mut index = vec![usize::MAX; w * h];
+        for i in 0..w * h {
+            if !fg[i] || crease[i] {
+                continue;
+            }
+            let root = find(&mut parent, i);
+            if index[root] == usize::MAX {
+                index[root] = segs.len();
+                segs.push(Segment { pixels: Vec::new() });
+            }
+            label[i] = index[root];
         }
-        let root = find(&mut parent, i);
-        if index[root] == usize::MAX {
-            index[root] = segs.len();
-            segs.push(Segment { pixels: Vec::new() });
+    }
+    // Crease pixels rejoin a neighbouring segment whose surface they
+    // continue (no depth jump, normals within ~25°), growing r+1 rings.
+    for _ in 0..=r {
+        let prev = label.clone();
+        for row in 0..h {
+            for col in 0..w {
+                let i = row * w + col;
+                if !crease[i] || prev[i] != usize::MAX {
+                    continue;
+                }
+                let nbrs = [
+                    (col > 0).then(|| i - 1),
+                    (col + 1 < w).then(|| i + 1),
+                    (row > 0).then(|| i - w),
+                    (row + 1 < h).then(|| i + w),
+                ];
+                for j in nbrs.into_iter().flatten() {
+                    if prev[j] != usize::MAX
+                        && no_jump(i, j, 1.0)
+                        && (!has_normal(i)
+                            || !has_normal(j)
+                            || cloud.normals[i].dot(&cloud.normals[j]) > 0.9)
+                    {
+                        label[i] = prev[j];
+                        break;
+                    }
+                }
+            }
         }
-        segs[index[root]].pixels.push(i);
+    }
+    for (i, &l) in label.iter().enumerate() {
+        if l != usize::MAX {
+            segs[l].pixels.push(i);
+        }
     }
     segs.retain(|s| {
         s.pixels.len() >= 4 && {
@@ -333,4 +441,24 @@ pub(crate) fn segments(
         }
     });
     segs
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closed_form_eigen_matches_nalgebra() {
+        let m = Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 0.01);
+        let (l, v) = smallest_eigen(&m).unwrap();
+        let e = SymmetricEigen::new(m);
+        let i = e.eigenvalues.imin();
+        assert!(
+            (l - e.eigenvalues[i]).abs() < 1e-9,
+            "{l} {}",
+            e.eigenvalues[i]
+        );
+        assert!(v.dot(&e.eigenvectors.column(i)).abs() > 1.0 - 1e-9);
+        assert!(smallest_eigen(&Matrix3::identity()).is_none());
+    }
 }
