@@ -26,12 +26,12 @@
 //! come out elsewhere), and always while it has never been placed (a run
 //! started without its pose that has not detected it yet).
 //!
-//! With [`SearchMethod::Detect`] (the default) the detector looks for the
+//! With [`SearchMethod::Detect`] (always for boxes never placed) the detector looks for the
 //! searched boxes in the pixels the other boxes do not explain, and a share
 //! of each searched box's particles is drawn about its hypotheses, the
 //! weights corrected for that mixture proposal ([`crate::acquire`]).
 //!
-//! With [`SearchMethod::Regions`] the places it may be are the *unexplained regions*
+//! With [`SearchMethod::Regions`] (the default otherwise) the places it may be are the *unexplained regions*
 //! of the observation ([`unexplained_regions`]): connected pixels in front
 //! of the learnt static background ([`Background`], the farthest depth
 //! seen at each pixel) that no box which is not searched for explains.
@@ -68,10 +68,13 @@ use crate::process::ParamError;
 /// How a searched box is looked for (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SearchMethod {
-    /// The detector, and a mixture proposal about its hypotheses.
-    #[default]
+    /// The detector, and a mixture proposal about its hypotheses (always
+    /// used for boxes never placed yet).
     Detect,
-    /// The nearest unexplained region, every particle redrawn about it.
+    /// The nearest unexplained region, every particle redrawn about it
+    /// (the default: measured better than the detector on the crowded,
+    /// fast and hidden scenes, docs/detection.md).
+    #[default]
     Regions,
 }
 
@@ -176,7 +179,7 @@ impl Default for RecoveryConfig {
             widen: false,
             search_hidden: true,
             max_speed: 1.0,
-            search: SearchMethod::Detect,
+            search: SearchMethod::Regions,
         }
     }
 }
@@ -820,7 +823,14 @@ impl Recovery {
         {
             self.raster.draw_box(sh, p, full_rect, &mut self.explained);
         }
-        let correction = match c.search {
+        // Boxes never placed have no orientation to re-seed with: the
+        // detector looks for them whatever the method.
+        let method = if searching.iter().zip(&self.placed).any(|(s, p)| *s && !*p) {
+            SearchMethod::Detect
+        } else {
+            c.search
+        };
+        let correction = match method {
             SearchMethod::Regions => {
                 self.search_regions(
                     frame, time, seed, est, obs, pixel, &ev, &st, &searching, states,

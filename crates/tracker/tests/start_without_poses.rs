@@ -50,9 +50,9 @@ fn size(s: &Shape) -> [f64; 3] {
 fn worst(seq: &Sequence, r: &TrackResult, from: usize) -> (f64, f64) {
     let gt = seq.ground_truth().expect("ground truth");
     let mut w: (f64, f64) = (0.0, 0.0);
-    for f in from..r.poses.len() {
+    for (est, truth) in r.poses.iter().zip(gt).skip(from) {
         for (j, o) in seq.objects().iter().enumerate() {
-            let (t, a) = symmetric_error(&r.poses[f][j], &gt[f][j], size(&o.shape));
+            let (t, a) = symmetric_error(&est[j], &truth[j], size(&o.shape));
             w = (w.0.max(t * 1e3), w.1.max(a.to_degrees()));
         }
     }

@@ -349,8 +349,11 @@ pub struct RecoveryArgs {
     /// tracked confidently of where it was then.
     #[arg(long, allow_negative_numbers = true, default_value_t = RecoveryConfig::default().max_speed)]
     pub recover_max_speed: f64,
-    /// How a searched box is looked for (see --recover).
-    #[arg(long, value_enum, default_value = "detect")]
+    /// How a searched box is looked for (see --recover); a box never found
+    /// yet (--init detect) is always looked for by the detector. `regions`
+    /// measured better than `detect` on the crowded, fast and hidden
+    /// scenes (docs/detection.md).
+    #[arg(long, value_enum, default_value = "regions")]
     pub recover_search: SearchArg,
 }
 
