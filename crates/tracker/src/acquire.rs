@@ -3,10 +3,11 @@
 //! has been unseen for a while (re-acquisition, [`crate::recovery`]).
 //!
 //! Both ask the detector ([`box_detect::detect`]) where each box may be,
-//! globally in the frame, and score its hypotheses with the tracker's own
-//! pixel likelihood ([`LikelihoodScorer`]: the log-likelihood ratio of the
-//! frame with the box at the hypothesis against without it, the boxes not
-//! searched for rendered as occluders).
+//! globally in the frame (at up to 320×240, scored by the detector's own
+//! depth scorer, with the boxes not searched for as explained pixels). The
+//! tracker's pixel likelihood at the tracking resolution was tried as the
+//! scorer and measured worse: at 80×60 boxes a centimetre or two apart in
+//! size look alike and swap (docs/detection.md).
 //!
 //! **Re-acquisition is a mixture proposal.** For a searched box, a share
 //! `α` ([`AcquireConfig::share`]) of the particles draws that box's pose
@@ -25,12 +26,10 @@
 use std::str::FromStr;
 
 use box_detect::{DetectConfig, Detection, Frame, Scorer, detect};
-use depth_render::raster::Rasterizer;
-use depth_render::{Camera, NO_SURFACE, Shape};
+use depth_render::{Camera, Shape};
 use nalgebra::{Isometry3, Vector6};
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::likelihood::PixelModel;
 use crate::pose::apply_delta;
 
 /// Where a run's boxes start.
@@ -135,122 +134,10 @@ pub fn detection_factor(camera: &Camera, max_pixels: usize) -> u32 {
     k
 }
 
-/// Half-width, in σ(y) of the pixel model, of "level with the box" for an
-/// observation just outside its outline.
-const EDGE_SIGMAS: f64 = 3.0;
-
-/// Largest share of a hypothesis' outline that may be level with it: a box
-/// standing on a table or against a wall touches them along part of its
-/// outline; one whose outline is level all round is a patch of the surface.
-const MAX_LEVEL_SHARE: f64 = 0.6;
-
-/// Outline pixels needed to judge it.
-const MIN_OUTLINE: usize = 6;
-
-/// Scores a box's pose hypothesis with the tracker's pixel likelihood: the
-/// sum, over the pixels it renders in front of `occluders`, of the log
-/// term of the frame with the box minus that without it (see the module
-/// docs). A hypothesis whose outline is mostly level with the observation
-/// just outside it (more than 60 % of its outline pixels that are not
-/// hidden by something nearer are within 3σ of the box's depth there) is
-/// impossible: a box is a separate object, with a depth edge along most of
-/// its outline, not a patch of wall.
-pub struct LikelihoodScorer<'a> {
-    raster: &'a Rasterizer,
-    shapes: &'a [Shape],
-    obs: &'a [f32],
-    occluders: &'a [f32],
-    pixel: PixelModel,
-    occlusion: f64,
-}
-
-impl<'a> LikelihoodScorer<'a> {
-    /// A scorer of boxes `shapes` (in the detector's order) against the
-    /// observation `obs` at `raster`'s camera, with `occluders` the depth
-    /// rendered by the boxes not searched for ([`NO_SURFACE`] elsewhere)
-    /// and `occlusion` the prior occlusion probability of a pixel.
-    pub fn new(
-        raster: &'a Rasterizer,
-        shapes: &'a [Shape],
-        obs: &'a [f32],
-        occluders: &'a [f32],
-        pixel: PixelModel,
-        occlusion: f64,
-    ) -> Self {
-        LikelihoodScorer {
-            raster,
-            shapes,
-            obs,
-            occluders,
-            pixel,
-            occlusion,
-        }
-    }
-}
-
-impl Scorer for LikelihoodScorer<'_> {
-    fn score(&self, object: usize, pose: &Isometry3<f64>) -> f64 {
-        let Some(shape) = self.shapes.get(object) else {
-            return f64::NEG_INFINITY;
-        };
-        let Some(r) = self.raster.footprint(shape, pose) else {
-            return f64::NEG_INFINITY;
-        };
-        let width = self.raster.camera().width as usize;
-        let mut own = vec![NO_SURFACE; self.obs.len()];
-        self.raster.draw_box(shape, pose, r, &mut own);
-        let height = self.raster.camera().height as usize;
-        let mut sum = 0.0;
-        // The silhouette: observed pixels just outside the box, next to one
-        // of its pixels. Behind it (a depth edge) they show a separate
-        // object; level with it, a surface going on past the box's outline
-        // (a patch of wall or table, or a box sunk into one); in front, an
-        // occluder (no evidence either way).
-        let (mut edge, mut level) = (0usize, 0usize);
-        let band = |y: f64| EDGE_SIGMAS * self.pixel.sigma(y);
-        for row in r.y0 as usize..=r.y1 as usize {
-            for col in r.x0 as usize..=r.x1 as usize {
-                let i = row * width + col;
-                let d = own[i];
-                if !d.is_finite() {
-                    continue;
-                }
-                let e = self.occluders[i];
-                if d < e {
-                    let y = self.obs[i] as f64;
-                    let without = self.pixel.log_term(y, e as f64, self.occlusion);
-                    sum += self.pixel.log_term(y, d as f64, self.occlusion) - without;
-                }
-                let neighbours = [
-                    (col > 0).then(|| i - 1),
-                    (col + 1 < width).then(|| i + 1),
-                    (row > 0).then(|| i - width),
-                    (row + 1 < height).then(|| i + width),
-                ];
-                for n in neighbours.into_iter().flatten() {
-                    let y = self.obs[n] as f64;
-                    if own[n].is_finite() || !self.pixel.is_valid_observation(y) {
-                        continue;
-                    }
-                    // Behind: an edge; in front: an occluder, no evidence.
-                    if y > d as f64 + band(y) {
-                        edge += 1;
-                    } else if y >= d as f64 - band(y) {
-                        level += 1;
-                    }
-                }
-            }
-        }
-        if level + edge >= MIN_OUTLINE && level as f64 > MAX_LEVEL_SHARE * (level + edge) as f64 {
-            return f64::NEG_INFINITY;
-        }
-        sum
-    }
-}
-
 /// Runs the detector on `depth` (at `camera`) for boxes `shapes`, with the
-/// pixels `explained` (or none) left out and `scorer` scoring. The
-/// detector's seed is `seed`.
+/// pixels `explained` (or none) left out and `scorer` scoring (`None`: the
+/// detector's own [`box_detect::DepthScorer`]). The detector's seed is
+/// `seed`.
 pub fn detect_boxes(
     depth: &[f32],
     camera: &Camera,
@@ -258,7 +145,7 @@ pub fn detect_boxes(
     shapes: &[Shape],
     config: &AcquireConfig,
     seed: u64,
-    scorer: &dyn Scorer,
+    scorer: Option<&dyn Scorer>,
 ) -> Result<Detection, box_detect::DetectError> {
     let sizes: Vec<[f64; 3]> = shapes
         .iter()
@@ -276,45 +163,47 @@ pub fn detect_boxes(
         seed,
         ..config.detect
     };
-    detect(&frame, &sizes, &cfg, Some(scorer))
+    detect(&frame, &sizes, &cfg, scorer)
 }
 
 /// The full-resolution frame (the detector looks at it at its own
 /// resolution).
 #[derive(Debug, Clone, Copy)]
 pub struct FullFrame<'a> {
-    /// Depth in metres ([`NO_SURFACE`] = no reading).
+    /// Depth in metres ([`depth_render::NO_SURFACE`] = no reading).
     pub depth: &'a [f32],
     /// Its camera.
     pub camera: &'a Camera,
 }
 
-/// Places boxes `shapes` in the first frame: the detector on `full` (at
-/// most [`AcquireConfig::init_pixels`]), its hypotheses scored against
-/// `small`, the observation at `raster`'s (tracking) camera. Per box, its
-/// pose, or `None` when the frame does not show it.
-#[allow(clippy::too_many_arguments)]
+/// Places boxes `shapes` in the first frame: the detector on `full` at
+/// most [`AcquireConfig::init_pixels`], scored by its own depth scorer
+/// (the tracker's pixel likelihood, tried instead, placed fewer boxes
+/// right: docs/detection.md). Per box, its pose, or `None` when the frame
+/// does not show it.
 pub fn place_boxes(
     full: FullFrame<'_>,
-    small: &[f32],
-    raster: &Rasterizer,
     shapes: &[Shape],
-    pixel: PixelModel,
-    occlusion: f64,
     config: &AcquireConfig,
     seed: u64,
-) -> Result<Vec<Option<Isometry3<f64>>>, box_detect::DetectError> {
+) -> Result<Vec<Option<Isometry3<f64>>>, AcquireError> {
     let k = detection_factor(full.camera, config.init_pixels);
     let dcam = full.camera.downsample(k);
     let depth = full.camera.downsample_image(full.depth, k);
-    let nothing = vec![NO_SURFACE; small.len()];
-    let scorer = LikelihoodScorer::new(raster, shapes, small, &nothing, pixel, occlusion);
-    let detection = detect_boxes(&depth, &dcam, None, shapes, config, seed, &scorer)?;
+    let detection = detect_boxes(&depth, &dcam, None, shapes, config, seed, None)?;
     Ok(detection
         .assigned
         .into_iter()
         .map(|h| h.map(|h| h.pose))
         .collect())
+}
+
+/// Why boxes could not be placed.
+#[derive(Debug, thiserror::Error)]
+pub enum AcquireError {
+    /// The detector refused its input.
+    #[error(transparent)]
+    Detect(#[from] box_detect::DetectError),
 }
 
 /// One searched box's mixture components: camera-from-box poses, equal

@@ -57,8 +57,8 @@ use nalgebra::{Isometry3, Translation3, Vector3, Vector6};
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::acquire::{
-    AcquireConfig, Components, FullFrame, LikelihoodScorer, detect_boxes, detection_factor,
-    log_correction, normal, search_volume,
+    AcquireConfig, Components, FullFrame, detect_boxes, detection_factor, log_correction, normal,
+    search_volume,
 };
 use crate::depth_model::RigidState;
 use crate::likelihood::PixelModel;
@@ -670,8 +670,6 @@ pub struct Recovery {
     /// until the first frame (then all placed unless [`Recovery::set_placed`]).
     placed: Vec<bool>,
     acquire: AcquireConfig,
-    /// Prior occlusion probability of a pixel (the hypotheses' scores).
-    occlusion: f64,
     /// The detection image's rasteriser and what the other boxes cover in
     /// it ([`SearchMethod::Detect`]).
     det_raster: Option<Rasterizer>,
@@ -697,7 +695,6 @@ impl Recovery {
     pub fn new(
         config: RecoveryConfig,
         acquire: AcquireConfig,
-        occlusion: f64,
         camera: &Camera,
         shapes: &[Shape],
         nominal_dt: f64,
@@ -715,15 +712,9 @@ impl Recovery {
             anchor: Vec::new(),
             placed: Vec::new(),
             acquire,
-            occlusion,
             det_raster: None,
             det_explained: Vec::new(),
         })
-    }
-
-    /// The rasteriser of the tracking camera.
-    pub fn rasterizer(&self) -> &Rasterizer {
-        &self.raster
     }
 
     /// What it did so far.
@@ -837,9 +828,9 @@ impl Recovery {
                 );
                 None
             }
-            SearchMethod::Detect => self.search_detect(
-                frame, time, seed, est, obs, full, pixel, &st, &searching, states,
-            ),
+            SearchMethod::Detect => {
+                self.search_detect(frame, time, seed, est, full, &st, &searching, states)
+            }
         };
         AfterFrame {
             status: st,
@@ -864,9 +855,7 @@ impl Recovery {
         time: f64,
         seed: u64,
         est: &[Isometry3<f64>],
-        obs: &[f32],
         full: FullFrame<'_>,
-        pixel: &PixelModel,
         st: &[ObjectStatus],
         searching: &[bool],
         states: &mut [RigidState],
@@ -892,14 +881,6 @@ impl Recovery {
             }
         }
         let mask: Vec<bool> = self.det_explained.iter().map(|d| d.is_finite()).collect();
-        let scorer = LikelihoodScorer::new(
-            &self.raster,
-            &shapes,
-            obs,
-            &self.explained,
-            *pixel,
-            self.occlusion,
-        );
         let detection = detect_boxes(
             &ddepth,
             &dcam,
@@ -907,7 +888,7 @@ impl Recovery {
             &shapes,
             &a,
             hash2(respread_key(seed, frame, usize::MAX), 0xDE7EC7),
-            &scorer,
+            None,
         )
         .ok()?;
         let mut correction = vec![0.0; states.len()];

@@ -310,7 +310,6 @@ impl Tracker {
         let recovery = Recovery::new(
             config.recovery,
             config.acquire,
-            config.model.occlusion.initial,
             cam,
             &shapes,
             config.model.process.nominal_dt,
@@ -427,11 +426,7 @@ impl Tracker {
                 if f == 0 && self.detect_first {
                     let placed = place_boxes(
                         full,
-                        small,
-                        e.recovery.rasterizer(),
                         &self.shapes,
-                        config.model.pixel,
-                        config.model.occlusion.initial,
                         &config.acquire,
                         hash2(config.seed, 0xDE7EC7),
                     )
