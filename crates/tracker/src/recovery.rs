@@ -669,6 +669,8 @@ pub struct Recovery {
     /// Per box: whether it has a pose (given, detected or found); empty
     /// until the first frame (then all placed unless [`Recovery::set_placed`]).
     placed: Vec<bool>,
+    /// Per box never placed: frames in a row it has been confident.
+    confirmed: Vec<usize>,
     acquire: AcquireConfig,
     /// The detection image's rasteriser and what the other boxes cover in
     /// it ([`SearchMethod::Detect`]).
@@ -711,6 +713,7 @@ impl Recovery {
             counts: RecoveryCounts::default(),
             anchor: Vec::new(),
             placed: Vec::new(),
+            confirmed: Vec::new(),
             acquire,
             det_raster: None,
             det_explained: Vec::new(),
@@ -771,9 +774,19 @@ impl Recovery {
         if self.placed.is_empty() {
             self.placed = vec![true; est.len()];
         }
+        self.confirmed.resize(est.len(), 0);
         for (j, (a, (p, s))) in self.anchor.iter_mut().zip(est.iter().zip(&st)).enumerate() {
-            if !self.placed[j] && s.confidence.is_some_and(|v| v >= c.found_above) {
-                self.placed[j] = true;
+            // A box never placed is placed once it has been found
+            // (confident) `lost_after` frames in a row: until then it is
+            // drawn from the detector's hypotheses afresh every frame, so
+            // a first guess from a sliver at the image border does not stick.
+            if !self.placed[j] {
+                if s.confidence.is_some_and(|v| v >= c.found_above) {
+                    self.confirmed[j] += 1;
+                } else {
+                    self.confirmed[j] = 0;
+                }
+                self.placed[j] = self.confirmed[j] >= c.lost_after;
             }
             if self.placed[j] && !s.lost && s.confidence.is_some_and(|v| v >= c.found_above) {
                 *a = (*p, time);
@@ -906,17 +919,20 @@ impl Recovery {
             }
             let since = self.anchor.get(j).map_or(0.0, |a| time - a.1) + self.nominal_dt;
             let volume = search_volume(c.max_speed, since, a.spread.0 * 10.0);
+            // A box never placed has nothing worth keeping: every particle
+            // is drawn about the hypotheses.
+            let share = if self.placed[j] { a.share } else { 1.0 };
             for (i, s) in states.iter_mut().enumerate() {
                 let mut rng = CounterRng::new(hash2(key, i as u64));
                 let u: f64 = rand::RngExt::random(&mut rng);
                 let b = s.body_mut(j);
-                if u < a.share {
+                if u < share {
                     let pick =
                         (rand::RngExt::random::<u64>(&mut rng) % comps.poses.len() as u64) as usize;
                     b.pose = comps.sample(pick, a.spread, || normal(&mut rng));
                     b.velocity = Vector6::zeros();
                 }
-                correction[i] += log_correction(a.share, volume, comps.density(&b.pose, a.spread));
+                correction[i] += log_correction(share, volume, comps.density(&b.pose, a.spread));
             }
             self.counts.seeded += 1;
             drew = true;

@@ -9,11 +9,12 @@
 //! model).
 
 use box_detect::symmetric_error;
-use depth_render::Shape;
+use depth_render::{Rasterizer, Shape};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use scene_sim::{SimConfig, simulate_in_memory};
 use sequence::Sequence;
 use tracker::acquire::InitMode;
-use tracker::stream::{GroundTruth, TrackScene};
+use tracker::stream::{GroundTruth, TrackScene, Tracker};
 use tracker::track::{TrackConfig, TrackResult, track_frames};
 
 fn sequence(boxes: usize, frames: usize, seed: u64) -> Sequence {
@@ -114,4 +115,83 @@ fn detection_does_not_depend_on_the_thread_count() {
         .unwrap()
         .install(|| run_detected(&seq, &cfg));
     assert_eq!(one.poses, two.poses);
+}
+
+/// A wall at 2.5 m, box A still in view, box B sliding in from beyond the
+/// right border at 1.5 cm per frame, 0.45 m/s (rendered at 640×480, ideal
+/// depth).
+fn entering_scene(frames: usize) -> (TrackScene, Vec<Vec<f32>>, Vec<Isometry3<f64>>) {
+    let cam = depth_render::Camera::KINECT_V1;
+    let a = Shape::Box {
+        size: [0.2, 0.15, 0.1],
+    };
+    let b = Shape::Box {
+        size: [0.12, 0.25, 0.08],
+    };
+    let wall = Shape::Box {
+        size: [6.0, 6.0, 0.1],
+    };
+    let pa = Isometry3::from_parts(
+        Translation3::new(-0.25, 0.0, 1.4),
+        UnitQuaternion::from_euler_angles(0.3, 0.4, 0.1),
+    );
+    let raster = Rasterizer::new(&cam).unwrap();
+    let mut depths = Vec::new();
+    let mut truth_b = Vec::new();
+    for f in 0..frames {
+        let pb = Isometry3::from_parts(
+            Translation3::new(0.9 - 0.015 * f as f64, 0.05, 1.3),
+            UnitQuaternion::from_euler_angles(-0.2, 0.5, 0.3),
+        );
+        let mut d = vec![0.0; cam.pixel_count()];
+        raster
+            .render(
+                &[a, b, wall],
+                &[pa, pb, Isometry3::translation(0.0, 0.0, 2.55)],
+                &mut d,
+            )
+            .unwrap();
+        depths.push(d);
+        truth_b.push(pb);
+    }
+    let scene = TrackScene {
+        camera: cam,
+        box_names: vec!["a".into(), "b".into()],
+        box_shapes: vec![a, b],
+        initial_poses: Vec::new(),
+        robots: Vec::new(),
+        initial_q: Vec::new(),
+    };
+    (scene, depths, truth_b)
+}
+
+#[test]
+fn a_box_not_in_the_first_frame_is_found_when_it_comes_into_view() {
+    let (scene, depths, truth_b) = entering_scene(40);
+    let mut t = Tracker::new(&scene, &TrackConfig::default()).unwrap();
+    let mut found = None;
+    for (f, d) in depths.iter().enumerate() {
+        let e = t.step(d, f as f64 / 30.0).unwrap().clone();
+        if f == 0 {
+            assert_eq!(e.placed, vec![true, false], "B is out of view at first");
+            assert!(e.status[1].lost);
+        }
+        if found.is_none() && e.placed[1] {
+            found = Some(f);
+        }
+        if f == depths.len() - 1 {
+            let (dt, da) = symmetric_error(&e.boxes[1], &truth_b[f], [0.12, 0.25, 0.08]);
+            eprintln!(
+                "B placed at frame {found:?}; last frame {:.1} mm, {:.1}°",
+                dt * 1e3,
+                da.to_degrees()
+            );
+            assert!(dt < 0.02 && da.to_degrees() < 10.0, "{dt} {da}");
+        }
+    }
+    // B is wholly in view from frame 14 on (its right edge, ≤ 0.14 m from
+    // its centre, at x < 0.5 m: the view's half-width at its depth is
+    // 0.72 m).
+    let f = found.expect("B found");
+    assert!(f <= 20, "found at frame {f}");
 }
