@@ -35,6 +35,7 @@
 #![forbid(unsafe_code)]
 
 pub mod collision;
+pub mod handheld;
 pub mod joint_motion;
 pub mod layout;
 pub mod motion;
@@ -249,7 +250,12 @@ pub struct SimMotion {
     /// The tracked boxes' shapes.
     pub shapes: Vec<Shape>,
     /// The wall (first) and the table, if any: rendered, not tracked.
+    /// Camera-from-object poses for a still camera; world poses when
+    /// [`SimMotion::views`] is set.
     pub statics: Vec<StaticBox>,
+    /// A moving camera's camera-from-world pose of each frame
+    /// ([`Scenario::Handheld`]); `None` for a still camera.
+    pub views: Option<Vec<Isometry3<f64>>>,
     /// Time of each frame, seconds.
     pub times: Vec<f64>,
     /// Camera-from-box poses, `[frame][box]`.
@@ -292,18 +298,22 @@ impl SimMotion {
         self.poses[f]
             .iter()
             .copied()
-            .chain(self.statics.iter().map(|s| s.pose))
+            .chain(self.statics.iter().map(|s| match &self.views {
+                Some(v) => v[f] * s.pose,
+                None => s.pose,
+            }))
             .collect()
     }
 
     /// The sequence's statistics (speeds, visible fractions), measured with
     /// `camera`.
     pub fn measure(&self, camera: &Camera) -> Result<SequenceStats, SimError> {
-        scenario::measure(
+        scenario::measure_seen(
             self.scenario,
             camera,
             &self.shapes,
             &self.statics,
+            self.views.as_deref(),
             &self.times,
             &self.poses,
         )
@@ -372,13 +382,26 @@ fn scene_seed(seed: u64) -> u64 {
 pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
     cfg.validate()?;
     let mut rng = ChaCha8Rng::seed_from_u64(scene_seed(cfg.seed));
-    let mut statics = layout::environment(&cfg.camera, cfg.table);
     let times: Vec<f64> = (0..cfg.frames).map(|i| i as f64 / cfg.fps).collect();
+    if cfg.scenario == Scenario::Handheld {
+        let h = handheld::simulate(&mut rng, cfg, &times)?;
+        return Ok(SimMotion {
+            poses: h.box_poses(),
+            views: Some(h.views()),
+            shapes: h.shapes,
+            statics: h.statics,
+            times,
+            stats: MotionStats::default(),
+            scenario: cfg.scenario,
+        });
+    }
+    let mut statics = layout::environment(&cfg.camera, cfg.table);
     if let Some((shapes, extra, poses)) = scenario::scripted_motion(&mut rng, cfg, &times)? {
         statics.extend(extra);
         return Ok(SimMotion {
             shapes,
             statics,
+            views: None,
             times,
             poses,
             stats: MotionStats::default(),
@@ -389,6 +412,7 @@ pub fn simulate_motion(cfg: &SimConfig) -> Result<SimMotion, SimError> {
     Ok(SimMotion {
         shapes,
         statics,
+        views: None,
         times,
         poses,
         stats,
@@ -835,6 +859,67 @@ mod tests {
         assert!(st.boxes.iter().any(|b| b.longest_hidden_s >= 0.5));
         let e = simulate_motion(&scenario(Scenario::Hidden, 13, 2, 0)).unwrap_err();
         assert!(e.to_string().starts_with("boxes:"), "{e}");
+    }
+
+    #[test]
+    fn handheld_moves_the_camera_around_a_still_scene() {
+        for seed in 0..3 {
+            let cfg = scenario(Scenario::Handheld, 12, 150, seed);
+            let m = simulate_motion(&cfg).unwrap();
+            assert_eq!(m.poses.len(), 150);
+            let views = m.views.as_ref().expect("a moving camera");
+            // Still in the world: every box's world pose is the same in
+            // every frame, and so are the statics' (they are world poses).
+            for (f, row) in m.poses.iter().enumerate() {
+                let cam = views[f].inverse();
+                for (i, p) in row.iter().enumerate() {
+                    let w0 = views[0].inverse() * m.poses[0][i];
+                    let w = cam * p;
+                    assert!((w.translation.vector - w0.translation.vector).norm() < 1e-9);
+                    assert!(w.rotation.angle_to(&w0.rotation) < 1e-9);
+                }
+            }
+            // No box inside another or inside the table or wall.
+            let world: Vec<_> = m.poses[0].iter().map(|p| views[0].inverse() * p).collect();
+            for i in 0..world.len() {
+                for s in &m.statics {
+                    assert!(!collision::boxes_intersect(
+                        &m.shapes[i],
+                        &world[i],
+                        &s.shape,
+                        &s.pose,
+                        0.0
+                    ));
+                }
+                for j in i + 1..world.len() {
+                    assert!(!collision::boxes_intersect(
+                        &m.shapes[i],
+                        &world[i],
+                        &m.shapes[j],
+                        &world[j],
+                        0.0
+                    ));
+                }
+            }
+            let st = m.measure(&cfg.camera).unwrap();
+            let v = st.camera_speed_mps.expect("camera speeds");
+            let w = st.camera_angular_speed_dps.expect("camera angular speeds");
+            // Pauses pull the median below the moving speed; the hand's
+            // typical speed is in the stated ranges.
+            assert!(v.p90 >= 0.2 && v.p50 <= 0.6, "{v:?}");
+            assert!(w.p90 >= 30.0 && w.p50 <= 110.0, "{w:?}");
+            // Most boxes mostly in view.
+            let mean: f64 = st.boxes.iter().map(|b| b.visible_mean).sum::<f64>() / 12.0;
+            assert!(mean > 0.5, "mean visible {mean}");
+            // Deterministic.
+            assert_eq!(simulate_motion(&cfg).unwrap().poses, m.poses);
+        }
+        // A still camera's stats have no camera fields.
+        let cfg = small(2, 5, 0);
+        let st = simulate_motion(&cfg).unwrap().measure(&cfg.camera).unwrap();
+        assert!(st.camera_speed_mps.is_none());
+        let text = ron::ser::to_string(&st).unwrap();
+        assert!(!text.contains("camera_speed"), "{text}");
     }
 
     #[test]

@@ -27,6 +27,12 @@
 //!   when a nearer box passes in front at the same time) and then visible
 //!   again; in long sequences they cross again every half period. At most
 //!   12 boxes. Scripted like *crowded*.
+//! * **handheld**: a still scene (boxes on a table and on the wall behind
+//!   it) filmed by a camera moving as a hand holds it, 0.2–0.5 m/s and
+//!   30–90°/s typically, with pauses, tremor and shakes, looking at the
+//!   boxes ([`crate::handheld`]). Every box moves in the camera's frame,
+//!   all by the same rigid motion. Its `stats.ron` also reports the
+//!   camera's speeds.
 
 use depth_render::{Camera, Shape};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -86,15 +92,18 @@ pub enum Scenario {
     Fast,
     /// Boxes crossing behind a screen.
     Hidden,
+    /// A still scene filmed by a hand-held, moving camera.
+    Handheld,
 }
 
 impl Scenario {
     /// Every scenario.
-    pub const ALL: [Scenario; 4] = [
+    pub const ALL: [Scenario; 5] = [
         Scenario::Default,
         Scenario::Crowded,
         Scenario::Fast,
         Scenario::Hidden,
+        Scenario::Handheld,
     ];
 
     /// Lower-case name, as in flags and `stats.ron`.
@@ -104,6 +113,7 @@ impl Scenario {
             Scenario::Crowded => "crowded",
             Scenario::Fast => "fast",
             Scenario::Hidden => "hidden",
+            Scenario::Handheld => "handheld",
         }
     }
 
@@ -244,7 +254,7 @@ pub(crate) fn scripted_motion<R: rand::Rng>(
     let mut boxes = match cfg.scenario {
         Scenario::Crowded => crowded(rng, cfg)?,
         Scenario::Hidden => hidden(rng, cfg, times.last().copied().unwrap_or(0.0))?,
-        Scenario::Default | Scenario::Fast => return Ok(None),
+        Scenario::Default | Scenario::Fast | Scenario::Handheld => return Ok(None),
     };
     let statics = match cfg.scenario {
         Scenario::Hidden => vec![StaticBox {
@@ -450,6 +460,14 @@ pub struct SequenceStats {
     pub share_below_30: f64,
     /// Per box.
     pub boxes: Vec<BoxStats>,
+    /// The camera's speed between frames, m/s (*handheld* only; absent
+    /// for a still camera).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_speed_mps: Option<Percentiles>,
+    /// The camera's angular speed between frames, degrees per second
+    /// (*handheld* only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_angular_speed_dps: Option<Percentiles>,
 }
 
 /// Measures `poses` (`[frame][box]`, at `times`) of `shapes` among
@@ -462,19 +480,47 @@ pub fn measure(
     times: &[f64],
     poses: &[Vec<Isometry3<f64>>],
 ) -> Result<SequenceStats, SimError> {
+    measure_seen(scenario, camera, shapes, statics, None, times, poses)
+}
+
+/// [`measure`] for a moving camera too: with `views` (camera-from-world of
+/// each frame) the statics' poses are world poses, seen as `views[f] ·
+/// pose` in frame `f`, and the camera's own speeds are reported
+/// ([`SequenceStats::camera_speed_mps`]).
+pub fn measure_seen(
+    scenario: Scenario,
+    camera: &Camera,
+    shapes: &[Shape],
+    statics: &[StaticBox],
+    views: Option<&[Isometry3<f64>]>,
+    times: &[f64],
+    poses: &[Vec<Isometry3<f64>>],
+) -> Result<SequenceStats, SimError> {
     let mut check =
         VisibilityCheck::reduced(camera).map_err(|e| SimError::Render(e.to_string()))?;
     let n = shapes.len();
     let frames = poses.len();
     let fixed = layout::posed(statics);
     let mut visible = vec![Vec::with_capacity(frames); n];
-    for row in poses {
+    for (f, row) in poses.iter().enumerate() {
         let scene: Vec<(Shape, Isometry3<f64>)> =
             shapes.iter().copied().zip(row.iter().copied()).collect();
-        for (v, f) in visible.iter_mut().zip(check.fractions(&scene, &fixed)) {
-            v.push(f);
+        let seen: Vec<_> = match views {
+            Some(v) => fixed.iter().map(|(s, p)| (*s, v[f] * p)).collect(),
+            None => fixed.clone(),
+        };
+        for (v, x) in visible.iter_mut().zip(check.fractions(&scene, &seen)) {
+            v.push(x);
         }
     }
+    let (camera_speed_mps, camera_angular_speed_dps) = match views {
+        Some(v) => {
+            let centres: Vec<Isometry3<f64>> = v.iter().map(|c| c.inverse()).collect();
+            let (sv, sw) = crate::handheld::speeds(times, &centres);
+            (Some(Percentiles::of(&sv)), Some(Percentiles::of(&sw)))
+        }
+        None => (None, None),
+    };
     let mut all_v = Vec::new();
     let mut all_w = Vec::new();
     let mut boxes = Vec::with_capacity(n);
@@ -521,6 +567,8 @@ pub fn measure(
         angular_speed_dps: Percentiles::of(&all_w),
         share_below_30: below as f64 / (n * frames).max(1) as f64,
         boxes,
+        camera_speed_mps,
+        camera_angular_speed_dps,
     })
 }
 

@@ -54,6 +54,11 @@ pub struct ProcessConfig {
     pub sigma_rotation: f64,
     /// The step the constants refer to, seconds (1/30).
     pub nominal_dt: f64,
+    /// The camera's own motion (`--camera-motion on`): one shared 6-DOF
+    /// body sampled before the boxes that moves every box about the camera
+    /// origin ([`CameraProcess`]); `None` (the default): a still camera,
+    /// every box on its own.
+    pub camera: Option<CameraProcess>,
 }
 
 impl Default for ProcessConfig {
@@ -63,6 +68,127 @@ impl Default for ProcessConfig {
             sigma_translation: 0.0025,
             sigma_rotation: 0.02,
             nominal_dt: 1.0 / 30.0,
+            camera: None,
+        }
+    }
+}
+
+/// The process model of a moving camera: a damped velocity random walk
+/// like a box's (`v' = a·v + σ⊙w` per nominal step, the same scaling with
+/// the frame interval, [`ProcessConfig::step`]), whose pose increment ΔC
+/// moves every box about the camera origin: `box' = ΔC · box` (the
+/// camera-from-object poses of a static scene seen by a camera moving by
+/// C are C⁻¹·box).
+///
+/// The default ([`CameraProcess::HANDHELD`]) keeps the authors' damping
+/// (0.8 per 1/30 s) and sets σ so that the velocity's stationary spread,
+/// σ/√(1 − a²) per axis, is a hand-held camera's typical speed: 0.35 m/s
+/// and 60°/s in norm (the middle of 0.2–0.5 m/s and 30–90°/s), i.e.
+/// 0.2 m/s and 35°/s per axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraProcess {
+    /// Velocity kept per nominal step.
+    pub damping_per_step: f64,
+    /// Std. dev. of the per-step displacement kick per axis, metres.
+    pub sigma_translation: f64,
+    /// Std. dev. of the per-step rotation kick per axis, radians (about
+    /// the camera origin: at 1.5 m, 0.01 rad moves a box by 15 mm).
+    pub sigma_rotation: f64,
+}
+
+impl CameraProcess {
+    /// A hand-held camera (see the type's docs): damping 0.8,
+    /// σ = 0.6 · 0.35/√3 m/s · 1/30 s ≈ 4.0 mm and
+    /// 0.6 · 60°/√3 /s · 1/30 s ≈ 0.0121 rad per axis per step.
+    pub const HANDHELD: CameraProcess = CameraProcess {
+        damping_per_step: 0.8,
+        sigma_translation: 0.6 * 0.35 / 1.732_050_807_568_877_2 / 30.0,
+        sigma_rotation: 0.6 * (60.0 * std::f64::consts::PI / 180.0)
+            / 1.732_050_807_568_877_2
+            / 30.0,
+    };
+
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let d = self.damping_per_step;
+        check(
+            "camera.damping_per_step",
+            d,
+            (0.0..=1.0).contains(&d),
+            "in [0, 1]",
+        )?;
+        let s = self.sigma_translation;
+        check("camera.sigma_translation", s, s >= 0.0, "≥ 0")?;
+        let s = self.sigma_rotation;
+        check("camera.sigma_rotation", s, s >= 0.0, "≥ 0")
+    }
+
+    /// As a box process at the nominal interval `nominal_dt` (for its
+    /// [`ProcessConfig::step`]).
+    pub fn as_process(&self, nominal_dt: f64) -> ProcessConfig {
+        ProcessConfig {
+            damping_per_step: self.damping_per_step,
+            sigma_translation: self.sigma_translation,
+            sigma_rotation: self.sigma_rotation,
+            nominal_dt,
+            camera: None,
+        }
+    }
+}
+
+/// `--camera-motion`: whether the tracker samples the camera's motion as
+/// one block shared by every box ([`ProcessConfig::camera`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CameraMotion {
+    /// A still camera (the default): each box moves on its own.
+    #[default]
+    Off,
+    /// A moving camera: [`CameraProcess::HANDHELD`].
+    On,
+}
+
+impl CameraMotion {
+    /// The flag's value: `on` or `off`.
+    pub fn name(self) -> &'static str {
+        match self {
+            CameraMotion::Off => "off",
+            CameraMotion::On => "on",
+        }
+    }
+
+    /// The camera process it stands for.
+    pub fn process(self) -> Option<CameraProcess> {
+        match self {
+            CameraMotion::Off => None,
+            CameraMotion::On => Some(CameraProcess::HANDHELD),
+        }
+    }
+
+    /// The setting of `process` (`On` for any camera process).
+    pub fn of(process: &ProcessConfig) -> CameraMotion {
+        match process.camera {
+            None => CameraMotion::Off,
+            Some(_) => CameraMotion::On,
+        }
+    }
+}
+
+impl std::fmt::Display for CameraMotion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for CameraMotion {
+    type Err = ParamError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim() {
+            "on" => Ok(CameraMotion::On),
+            "off" => Ok(CameraMotion::Off),
+            _ => Err(ParamError {
+                field: "camera-motion",
+                reason: format!("unknown value {s:?} (expected on or off)"),
+            }),
         }
     }
 }
@@ -141,7 +267,11 @@ impl ProcessConfig {
         let s = self.sigma_rotation;
         check("process.sigma_rotation", s, s >= 0.0, "≥ 0")?;
         let t = self.nominal_dt;
-        check("process.nominal_dt", t, t > 0.0, "> 0")
+        check("process.nominal_dt", t, t > 0.0, "> 0")?;
+        match &self.camera {
+            Some(c) => c.validate(),
+            None => Ok(()),
+        }
     }
 
     /// The paper-era model as a per-frame law: no velocity carried over
@@ -156,6 +286,7 @@ impl ProcessConfig {
             sigma_translation: 0.0027,
             sigma_rotation: 0.041,
             nominal_dt: 1.0 / 30.0,
+            camera: None,
         }
     }
 
@@ -253,6 +384,11 @@ impl BodyState {
             pose,
             velocity: Vector6::zeros(),
         }
+    }
+
+    /// This body with velocity `velocity`.
+    pub fn with_velocity(self, velocity: Vector6<f64>) -> Self {
+        BodyState { velocity, ..self }
     }
 
     /// Propagates over one interval with the standard-normal noise `w`
@@ -527,6 +663,44 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(bad.validate().unwrap_err().field, "noise-scale");
+    }
+
+    #[test]
+    fn camera_motion_parses_and_validates() {
+        assert_eq!("on".parse::<CameraMotion>(), Ok(CameraMotion::On));
+        assert_eq!("off".parse::<CameraMotion>(), Ok(CameraMotion::Off));
+        assert_eq!(
+            "yes".parse::<CameraMotion>().unwrap_err().field,
+            "camera-motion"
+        );
+        assert_eq!(
+            CameraMotion::of(&ProcessConfig::default()),
+            CameraMotion::Off
+        );
+        let on = ProcessConfig {
+            camera: CameraMotion::On.process(),
+            ..ProcessConfig::default()
+        };
+        assert_eq!(CameraMotion::of(&on), CameraMotion::On);
+        assert!(on.validate().is_ok());
+        // The hand-held camera's stationary speed per axis is what the
+        // docs say: 0.35 m/s and 60°/s in norm.
+        let c = CameraProcess::HANDHELD;
+        let k = (1.0 - c.damping_per_step * c.damping_per_step).sqrt();
+        let v = c.sigma_translation / k * 30.0 * 3f64.sqrt();
+        let w = (c.sigma_rotation / k * 30.0 * 3f64.sqrt()).to_degrees();
+        assert!(
+            (v - 0.35).abs() < 1e-9 && (w - 60.0).abs() < 1e-9,
+            "{v} {w}"
+        );
+        let bad = ProcessConfig {
+            camera: Some(CameraProcess {
+                sigma_rotation: f64::NAN,
+                ..c
+            }),
+            ..ProcessConfig::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "camera.sigma_rotation");
     }
 
     #[test]

@@ -186,7 +186,7 @@ impl Scene {
         };
         let (mut list, mut groups) = (Vec::new(), Vec::new());
         if nb > 0 {
-            let b = crate::track::box_blocks(Some(boxes), nb)?;
+            let b = crate::track::box_blocks(Some(boxes), nb, false)?;
             list.extend(b.iter().map(<[usize]>::to_vec));
             groups.extend((0..b.len()).map(|k| b.group(k)));
         }
@@ -304,6 +304,12 @@ impl DepthModel<Scene> {
         scoring: Scoring,
     ) -> Result<Self, ModelError> {
         config.validate()?;
+        if config.process.camera.is_some() {
+            return Err(ModelError::Mismatch(
+                "camera-motion: the camera's motion is tracked in scenes of boxes only, not with robots"
+                    .into(),
+            ));
+        }
         let kin = Scene::new(box_shapes, trees, &config)?;
         let shapes = kin.shapes();
         DepthModel::build(&shapes, camera, config, scoring, kin)

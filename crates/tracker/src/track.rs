@@ -440,22 +440,47 @@ pub fn downsample_depth(depth: &[f32], width: usize, height: usize, k: usize) ->
 /// block per pose coordinate, per box, or per box half (translation, then
 /// rotation), box after box. A reordering (`--order random|auto`) keeps
 /// each box's blocks together: the group of a block is its box.
-pub(crate) fn box_blocks(kind: Option<BoxBlocks>, objects: usize) -> Result<Blocks, FilterError> {
+///
+/// With `camera` (camera motion tracked) the noise has 6 more coordinates
+/// after the boxes' (`6n..6n+6`, [`crate::kinematics::FreeBoxes`]); the
+/// CPFs sample them as ONE block, first (group `n`), so the motion every
+/// box shares is drawn once and each box's blocks then draw only its
+/// residual; the PF's single block holds them too.
+pub(crate) fn box_blocks(
+    kind: Option<BoxBlocks>,
+    objects: usize,
+    camera: bool,
+) -> Result<Blocks, FilterError> {
     let dim = NOISE_PER_BODY * objects;
-    match kind {
+    let boxes = match kind {
         None => Blocks::single(dim),
         Some(BoxBlocks::Coordinate) => Blocks::per_coordinate(dim),
         Some(BoxBlocks::Object) => Blocks::grouped(dim, NOISE_PER_BODY),
         Some(BoxBlocks::Split) => Blocks::grouped(dim, NOISE_PER_BODY / 2),
+    }?;
+    let per_box = (boxes.len() / objects.max(1)).max(1);
+    let mut groups: Vec<usize> = (0..boxes.len()).map(|k| k / per_box).collect();
+    if !camera {
+        return boxes.with_groups(groups);
     }
-    .and_then(|b| {
-        let per_box = (b.len() / objects.max(1)).max(1);
-        let groups = (0..b.len()).map(|k| k / per_box).collect();
-        b.with_groups(groups)
-    })
+    let cam: Vec<usize> = (dim..dim + NOISE_PER_BODY).collect();
+    let list: Vec<Vec<usize>> = match kind {
+        None => vec![(0..dim + NOISE_PER_BODY).collect()],
+        Some(_) => {
+            groups.insert(0, objects);
+            std::iter::once(cam)
+                .chain(boxes.iter().map(<[usize]>::to_vec))
+                .collect()
+        }
+    };
+    if kind.is_none() {
+        groups = vec![0];
+    }
+    Blocks::new(dim + NOISE_PER_BODY, list)?.with_groups(groups)
 }
 
-/// The sampling blocks and particle count for `config` and `objects` boxes.
+/// The sampling blocks and particle count for `config` and `objects` boxes
+/// (with the camera's block when `config.model.process.camera` is set).
 pub fn blocks_and_particles(
     config: &TrackConfig,
     objects: usize,
@@ -472,16 +497,19 @@ pub fn blocks_and_particles(
             ));
         }
     };
-    let blocks = box_blocks(kind, objects).map_err(|e| TrackError::setting_because("blocks", e))?;
+    let camera = config.model.process.camera.is_some();
+    let blocks =
+        box_blocks(kind, objects, camera).map_err(|e| TrackError::setting_because("blocks", e))?;
     let particles = equal_budget(config.evals, &blocks).map_err(|_| {
         TrackError::setting(
             "evals",
             format!(
-                "{} evaluations per frame is fewer than the {} sampling blocks ({} boxes, {} blocks)",
+                "{} evaluations per frame is fewer than the {} sampling blocks ({} boxes, {} blocks{})",
                 config.evals,
                 blocks.len(),
                 objects,
-                config.blocks.name()
+                config.blocks.name(),
+                if camera { ", and the camera's" } else { "" }
             ),
         )
     })?;
@@ -706,5 +734,25 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(blocks_and_particles(&pf, 12).unwrap().1, 2000);
+    }
+
+    #[test]
+    fn camera_motion_adds_one_block_first() {
+        let mut cfg = TrackConfig::default();
+        cfg.model.process.camera = Some(crate::process::CameraProcess::HANDHELD);
+        let (b, n) = blocks_and_particles(&cfg, 12).unwrap();
+        assert_eq!((b.len(), b.dim(), n), (73, 78, 27));
+        assert_eq!(b.block(0), &[72, 73, 74, 75, 76, 77]);
+        assert_eq!((b.group(0), b.group(1), b.group(7)), (12, 0, 1));
+        cfg.blocks = BlockKind::Object;
+        let (b, n) = blocks_and_particles(&cfg, 3).unwrap();
+        assert_eq!((b.len(), b.dim(), n), (4, 24, 500));
+        assert_eq!(b.block(1), &[0, 1, 2, 3, 4, 5]);
+        cfg.filter = FilterKind::Pf;
+        let (b, n) = blocks_and_particles(&cfg, 3).unwrap();
+        assert_eq!((b.len(), b.dim(), n), (1, 24, 2000));
+        // Without it, the blocks of before.
+        let (b, _) = blocks_and_particles(&TrackConfig::default(), 2).unwrap();
+        assert_eq!((b.len(), b.dim(), b.group(6)), (12, 12, 1));
     }
 }

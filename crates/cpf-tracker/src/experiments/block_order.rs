@@ -140,6 +140,7 @@ impl OrderStudyConfig {
             scenario: self.scenario,
             min_visible: self.min_visible,
             model: self.model,
+            camera_motion: tracker::process::CameraMotion::Off,
         }
     }
 

@@ -48,7 +48,7 @@ use cpf::{BlockOrder, Criterion, Scheme};
 use scene_sim::{Scenario, SimConfig, SimError, simulate_sequence};
 use sequence::{SEQUENCE_FILE, Sequence};
 use tracker::filter_spec::FilterSpec;
-use tracker::process::{ModelSettings, NOISE_PER_BODY};
+use tracker::process::{CameraMotion, ModelSettings, NOISE_PER_BODY};
 use tracker::track::{TrackConfig, TrackError, blocks_and_particles, track_sequence};
 
 /// The header of `summary.csv` and of every cell file (the field names of
@@ -185,6 +185,9 @@ pub struct BoxesConfig {
     /// The tracking model's knobs (process model, noise scale, occlusion
     /// chain).
     pub model: ModelSettings,
+    /// Whether every filter also tracks the camera's motion, as one block
+    /// shared by every box (`--camera-motion`).
+    pub camera_motion: CameraMotion,
 }
 
 impl Default for BoxesConfig {
@@ -207,6 +210,7 @@ impl Default for BoxesConfig {
             scenario: Scenario::Default,
             min_visible: SimConfig::default().min_visible,
             model: ModelSettings::default(),
+            camera_motion: CameraMotion::Off,
         }
     }
 }
@@ -304,7 +308,11 @@ impl BoxesConfig {
             scheme: self.scheme,
             criterion: self.criterion,
             order: self.order,
-            model: self.model.config(),
+            model: {
+                let mut m = self.model.config();
+                m.process.camera = self.camera_motion.process();
+                m
+            },
             ..TrackConfig::default()
         }
     }
@@ -497,6 +505,12 @@ struct ParamsFile {
     p_occlude: f64,
     #[serde(default = "store::legacy::p_stay_occluded")]
     p_stay_occluded: f64,
+    #[serde(default = "default_camera_motion")]
+    camera_motion: String,
+}
+
+fn default_camera_motion() -> String {
+    CameraMotion::Off.to_string()
 }
 
 fn default_scenario() -> String {
@@ -538,6 +552,7 @@ impl ParamsFile {
             noise_scale: cfg.model.noise_scale,
             p_occlude: cfg.model.p_occlude,
             p_stay_occluded: cfg.model.p_stay_occluded,
+            camera_motion: cfg.camera_motion.to_string(),
         }
     }
 }
@@ -561,6 +576,7 @@ impl Record for ParamsFile {
             ("noise-scale", self.noise_scale.to_string()),
             ("p-occlude", self.p_occlude.to_string()),
             ("p-stay-occluded", self.p_stay_occluded.to_string()),
+            ("camera-motion", self.camera_motion.clone()),
         ]
     }
 }

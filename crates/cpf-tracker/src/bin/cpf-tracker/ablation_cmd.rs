@@ -61,6 +61,8 @@ pub struct Args {
     resampling: crate::filter_args::ResamplingArgs,
     #[command(flatten)]
     model: crate::filter_args::ModelArgs,
+    #[command(flatten)]
+    camera: crate::filter_args::CameraArgs,
     /// The base is the authors' paper-era settings (see `track --help`)
     /// instead of the tracker's defaults; flags given explicitly override it.
     #[arg(long)]
@@ -114,6 +116,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         scenario: preset.scenario,
         min_visible: args.min_visible,
         model: args.model.settings(preset.model)?,
+        camera_motion: args.camera.camera_motion,
     };
     let cfg = AblationConfig {
         base,

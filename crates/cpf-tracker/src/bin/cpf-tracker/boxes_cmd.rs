@@ -41,6 +41,8 @@ pub struct Args {
     scene: crate::filter_args::SceneArgs,
     #[command(flatten)]
     model: crate::filter_args::ModelArgs,
+    #[command(flatten)]
+    camera: crate::filter_args::CameraArgs,
     /// Filters to compare, comma-separated: pf (bootstrap particle filter),
     /// cpf (one block per coordinate, the paper), cpf-object (one block per
     /// box), cpf-split (two blocks per box: translation, then rotation).
@@ -111,6 +113,7 @@ fn config(args: &Args) -> anyhow::Result<BoxesConfig> {
         scenario: args.scene.scenario,
         min_visible: args.scene.min_visible,
         model: args.model.settings(base.model)?,
+        camera_motion: args.camera.camera_motion,
     })
 }
 

@@ -113,6 +113,37 @@ fn parse_process(s: &str) -> Result<tracker::process::ProcessModel, String> {
         .map_err(|e: tracker::process::ParamError| e.reason)
 }
 
+/// `--camera-motion` (`track` and the box experiments).
+#[derive(clap::Args, Clone, Debug)]
+pub struct CameraArgs {
+    /// Track the camera's own motion: on adds one shared 6-DOF block,
+    /// sampled before the boxes' blocks, that moves every box at once about
+    /// the camera origin (a damped velocity like a box's, sized for a
+    /// hand-held camera: about 0.35 m/s and 60°/s), so each box's blocks
+    /// only sample what it moves on its own; for a hand-held or
+    /// robot-mounted camera. off: a still camera, every box on its own.
+    /// Boxes only, not with robots. See docs/handheld.md [default: off].
+    #[arg(long = "camera-motion", value_name = "on|off", default_value = "off", value_parser = parse_camera_motion)]
+    pub camera_motion: tracker::process::CameraMotion,
+}
+
+impl CameraArgs {
+    /// `model` with the camera process this flag asks for.
+    pub fn apply(
+        &self,
+        mut model: tracker::depth_model::ModelConfig,
+    ) -> tracker::depth_model::ModelConfig {
+        model.process.camera = self.camera_motion.process();
+        model
+    }
+}
+
+/// A clap value parser for `--camera-motion`.
+fn parse_camera_motion(s: &str) -> Result<tracker::process::CameraMotion, String> {
+    s.parse()
+        .map_err(|e: tracker::process::ParamError| e.reason)
+}
+
 /// `--order`.
 #[derive(clap::Args, Clone, Debug)]
 pub struct OrderArgs {
@@ -167,7 +198,8 @@ pub fn parse_filters(items: &[String]) -> anyhow::Result<Vec<tracker::filter_spe
 pub struct SceneArgs {
     /// Kind of simulated scene: default, crowded (two depth layers sweeping
     /// past each other), fast (speed bursts to twice the bounds) or hidden
-    /// (boxes crossing behind a screen); see `cpf-tracker simulate --help`.
+    /// (boxes crossing behind a screen) or handheld (a still scene filmed
+    /// by a moving, hand-held camera); see `cpf-tracker simulate --help`.
     #[arg(long, default_value = "default", value_parser = parse_scenario)]
     pub scenario: scene_sim::Scenario,
     /// The simulator's least visible fraction of every box in every frame,
@@ -179,6 +211,6 @@ pub struct SceneArgs {
 /// A clap value parser for `--scenario`.
 pub fn parse_scenario(s: &str) -> Result<scene_sim::Scenario, String> {
     scene_sim::Scenario::from_name(s.trim()).ok_or_else(|| {
-        format!("unknown scenario {s:?} (expected default, crowded, fast or hidden)")
+        format!("unknown scenario {s:?} (expected default, crowded, fast, hidden or handheld)")
     })
 }

@@ -120,8 +120,12 @@ pub struct Args {
     /// stretches), fast (the default with speed bursts to twice
     /// --max-speed and --max-angular-speed) or hidden (boxes crossing
     /// behind a thin screen, fully hidden for up to about a second; at most
-    /// 12 boxes). crowded and hidden follow a scripted motion and ignore
-    /// --min-visible. Every sequence records its speeds and visible
+    /// 12 boxes) or handheld (still boxes on a table and on the wall behind
+    /// it, filmed by a hand-held camera moving at typically 0.2–0.5 m/s and
+    /// 30–90°/s with pauses and shakes; OUT/stats.ron adds the camera's
+    /// speeds). crowded, hidden and handheld follow a scripted motion and
+    /// ignore --min-visible (handheld also --table, --max-speed and
+    /// --max-angular-speed). Every sequence records its speeds and visible
     /// fractions in OUT/stats.ron. Box sequences only.
     #[arg(long, default_value = "default", value_parser = crate::filter_args::parse_scenario)]
     pub scenario: Scenario,

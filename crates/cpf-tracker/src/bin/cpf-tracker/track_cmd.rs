@@ -97,6 +97,8 @@ pub struct Args {
     #[command(flatten)]
     pub model: crate::filter_args::ModelArgs,
     #[command(flatten)]
+    pub camera: crate::filter_args::CameraArgs,
+    #[command(flatten)]
     pub joints: crate::filter_args::JointArgs,
     #[command(flatten)]
     pub recovery: RecoveryArgs,
@@ -189,10 +191,11 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
         scheme: args.resampling.scheme_or(base.scheme),
         criterion: args.resampling.criterion_or(base.criterion),
         order: args.order.order_or(base.order),
-        model: args
-            .joints
-            .settings(args.model.settings(model_base)?)?
-            .config(),
+        model: args.camera.apply(
+            args.joints
+                .settings(args.model.settings(model_base)?)?
+                .config(),
+        ),
         init_iterations: args.init_iterations.unwrap_or(base.init_iterations),
         metrics_from: args.metrics_from,
         evals: args.evals,
