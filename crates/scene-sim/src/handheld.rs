@@ -333,13 +333,17 @@ fn place<R: rand::Rng>(
                 );
                 Isometry3::from_parts(Translation3::from(c), rot)
             };
-            if layout::is_free(
-                &shape,
-                &pose,
-                statics,
-                placed.iter().copied(),
-                layout::PLACEMENT_CLEARANCE,
-            ) {
+            // Resting on the table or the wall: no clearance from the
+            // statics, the usual one from the other boxes.
+            if layout::is_free(&shape, &pose, statics, [], 0.0)
+                && layout::is_free(
+                    &shape,
+                    &pose,
+                    &[],
+                    placed.iter().copied(),
+                    layout::PLACEMENT_CLEARANCE,
+                )
+            {
                 placed.push((shape, pose));
                 ok = true;
                 break;
