@@ -250,7 +250,13 @@ impl Default for AblationConfig {
                 filters: vec![FilterSpec::Cpf],
                 ..BoxesConfig::default()
             },
-            scenarios: Scenario::ALL.to_vec(),
+            // The still-camera scenes (handheld is asked for by name).
+            scenarios: vec![
+                Scenario::Default,
+                Scenario::Crowded,
+                Scenario::Fast,
+                Scenario::Hidden,
+            ],
             variants: default_variants(),
         }
     }

@@ -17,9 +17,9 @@ pub struct Args {
     /// Boxes in every sequence (6 state dimensions each).
     #[arg(long, default_value_t = 12)]
     boxes: usize,
-    /// Scenes, comma-separated: default, crowded, fast, hidden (see
-    /// `cpf-tracker simulate --help`); one simulated sequence each, shared
-    /// by every variant.
+    /// Scenes, comma-separated: default, crowded, fast, hidden, handheld
+    /// (see `cpf-tracker simulate --help`); one simulated sequence each,
+    /// shared by every variant.
     #[arg(
         long,
         value_delimiter = ',',
