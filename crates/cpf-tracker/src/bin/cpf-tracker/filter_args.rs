@@ -122,7 +122,7 @@ pub struct CameraArgs {
     /// hand-held camera: about 0.35 m/s and 60°/s), so each box's blocks
     /// only sample what it moves on its own; for a hand-held or
     /// robot-mounted camera. off: a still camera, every box on its own.
-    /// Boxes only, not with robots. See docs/handheld.md [default: off].
+    /// Boxes only, not with robots. See docs/handheld.md.
     #[arg(long = "camera-motion", value_name = "on|off", default_value = "off", value_parser = parse_camera_motion)]
     pub camera_motion: tracker::process::CameraMotion,
 }
