@@ -130,6 +130,27 @@ pub fn poses_array<'py>(
     array(py, flat, &shape)
 }
 
+/// As [`poses_array`], with NaN rows for the poses whose `placed` flag is
+/// false (a box not found yet; missing flags count as placed).
+pub fn placed_poses_array<'py>(
+    py: Python<'py>,
+    poses: &[Isometry3<f64>],
+    placed: &[bool],
+    lead: &[usize],
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let flat: Vec<f64> = poses
+        .iter()
+        .enumerate()
+        .flat_map(|(i, p)| match placed.get(i).copied().unwrap_or(true) {
+            true => pose_row(p),
+            false => [f64::NAN; 7],
+        })
+        .collect();
+    let mut shape = lead.to_vec();
+    shape.push(7);
+    array(py, flat, &shape)
+}
+
 /// A numpy array of `shape` holding `data` (row-major).
 pub fn array<'py, T: numpy::Element>(
     py: Python<'py>,

@@ -32,7 +32,9 @@ mod convert;
 mod errors;
 mod settings;
 
-use convert::{array, depth_from, nan_for_no_surface, poses_array, poses_from, value_error};
+use convert::{
+    array, depth_from, nan_for_no_surface, placed_poses_array, poses_array, poses_from, value_error,
+};
 use errors::{to_py, track_error};
 use settings::Settings;
 
@@ -443,7 +445,9 @@ impl PyEstimate {
         Ok(PyEstimate {
             frame: e.frame,
             time: e.time,
-            poses: poses_array(py, &e.boxes, &[n])?.into_any().unbind(),
+            poses: placed_poses_array(py, &e.boxes, &e.placed, &[n])?
+                .into_any()
+                .unbind(),
             confidence: array(py, conf, &[nc])?.into_any().unbind(),
             lost: array(py, lost, &[nl])?.into_any().unbind(),
             joints: array(py, e.joints.clone(), &[e.joints.len()])?
@@ -505,7 +509,7 @@ fn scene_of(
 #[pymethods]
 impl PyTracker {
     /// A tracker of `boxes` (a list of Box, starting at `initial_poses`,
-    /// (N, 7) or (N, 4, 4)) and `robots` (a list of Robot, starting at
+    /// (N, 7) or (N, 4, 4); without them detected in the first frame) and `robots` (a list of Robot, starting at
     /// their initial joints) seen by `camera`. The settings are the flags
     /// of `cpf-tracker track` as keywords (`--resample-when` as
     /// `resample_when`, on/off flags as bools), with the same defaults; the
@@ -665,7 +669,8 @@ impl PySequence {
             })
             .collect()
     }
-    /// The boxes' poses at the first frame, (N, 7); None without boxes.
+    /// The boxes' poses at the first frame, (N, 7); None without boxes or
+    /// when the sequence does not give them.
     #[getter]
     fn initial_poses<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArrayDyn<f64>>>> {
         let p = self.inner.initial_poses();
@@ -833,7 +838,11 @@ fn track<'py>(
     let times: Vec<f64> = rows.iter().map(|e| e.time).collect();
     out.set_item("times", array(py, times, &[f])?)?;
     let poses: Vec<Isometry3<f64>> = rows.iter().flat_map(|e| e.boxes.clone()).collect();
-    out.set_item("poses", poses_array(py, &poses, &[f, n])?)?;
+    let placed: Vec<bool> = rows
+        .iter()
+        .flat_map(|e| (0..e.boxes.len()).map(|j| e.placed.get(j).copied().unwrap_or(true)))
+        .collect();
+    out.set_item("poses", placed_poses_array(py, &poses, &placed, &[f, n])?)?;
     let conf: Vec<f64> = rows
         .iter()
         .flat_map(|e| e.status.iter().map(|s| s.confidence.unwrap_or(f64::NAN)))

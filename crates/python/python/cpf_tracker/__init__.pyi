@@ -115,7 +115,8 @@ class Estimate:
         """The frame's time stamp, seconds."""
     @property
     def poses(self) -> npt.NDArray[np.float64]:
-        """Camera-from-box of every box, (N, 7)."""
+        """Camera-from-box of every box, (N, 7); NaN for a box not found
+        yet (started without its pose)."""
     @property
     def confidence(self) -> npt.NDArray[np.float64]:
         """Each box's confidence (0–1), (N,); NaN where too few of its
@@ -146,7 +147,8 @@ class Tracker:
         **settings: Any,
     ) -> None:
         """A tracker of ``boxes`` starting at ``initial_poses`` ((N, 7) or
-        (N, 4, 4); required with boxes: there is no box detector) and
+        (N, 4, 4); without them the boxes are detected in the first frame
+        by their sizes, and a box not found yet has NaN poses) and
         ``robots`` (starting at their initial joints), seen by ``camera``
         (the full-resolution camera of the frames).
 
