@@ -10,32 +10,9 @@ const EQUAL_EDGES: f64 = 1e-3;
 /// are equal, the signed axis permutations that swap those edges. Always
 /// starts with the identity.
 pub(crate) fn box_symmetries(size: [f64; 3]) -> Vec<Matrix3<f64>> {
-    const PERMS: [[usize; 3]; 6] = [
-        [0, 1, 2],
-        [0, 2, 1],
-        [1, 0, 2],
-        [1, 2, 0],
-        [2, 0, 1],
-        [2, 1, 0],
-    ];
-    let equal = |a: f64, b: f64| (a - b).abs() <= EQUAL_EDGES * a.abs().max(b.abs());
-    let mut out = Vec::new();
-    for p in PERMS {
-        if !(0..3).all(|i| equal(size[p[i]], size[i])) {
-            continue;
-        }
-        for signs in 0..8u32 {
-            let mut m = Matrix3::zeros();
-            for (i, &pi) in p.iter().enumerate() {
-                m[(pi, i)] = if signs & (1 << i) != 0 { -1.0 } else { 1.0 };
-            }
-            if m.determinant() > 0.0 {
-                out.push(m);
-            }
-        }
-    }
-    // The identity first (p = [0,1,2], signs = 0 comes first already).
-    out
+    depth_render::scene::box_symmetries(size, |a, b| {
+        (a - b).abs() <= EQUAL_EDGES * a.abs().max(b.abs())
+    })
 }
 
 /// The representative of `rotation` modulo the box's symmetries that is

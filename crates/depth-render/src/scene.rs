@@ -19,7 +19,7 @@
 
 use std::path::Path;
 
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::camera::Camera;
@@ -37,6 +37,42 @@ pub enum Shape {
         /// Full edge lengths (sx, sy, sz) in metres.
         size: [f64; 3],
     },
+}
+
+/// The proper rotations (box frame) that map a box of full edge lengths
+/// `size` onto itself, the identity first: the signed permutation matrices
+/// of determinant +1 that send every axis to one of equal length
+/// (`equal(a, b)` says whether edges `a` and `b` count as equal) — 4 for
+/// distinct edges, 8 with two equal edges, 24 for a cube. The order is
+/// fixed: axis permutations in lexicographic order, then sign patterns.
+pub fn box_symmetries(size: [f64; 3], equal: impl Fn(f64, f64) -> bool) -> Vec<Matrix3<f64>> {
+    const PERMS: [[usize; 3]; 6] = [
+        [0, 1, 2],
+        [0, 2, 1],
+        [1, 0, 2],
+        [1, 2, 0],
+        [2, 0, 1],
+        [2, 1, 0],
+    ];
+    let mut out = vec![Matrix3::identity()];
+    for perm in PERMS {
+        // Row i has its non-zero entry in column perm[i]: the box's axis
+        // perm[i] is sent to axis i, so their edges must be equal.
+        if !(0..3).all(|i| equal(size[i], size[perm[i]])) {
+            continue;
+        }
+        for signs in 0..8u32 {
+            let mut m = Matrix3::zeros();
+            for i in 0..3 {
+                m[(i, perm[i])] = if signs & (1 << i) != 0 { -1.0 } else { 1.0 };
+            }
+            if m.determinant() < 0.0 || m == Matrix3::identity() {
+                continue;
+            }
+            out.push(m);
+        }
+    }
+    out
 }
 
 impl Shape {
@@ -206,6 +242,29 @@ impl Scene {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn box_symmetries_are_the_rotations_keeping_the_edges() {
+        let exact = |a: f64, b: f64| a == b;
+        for (size, n) in [
+            ([0.1, 0.2, 0.3], 4),
+            ([0.2, 0.2, 0.3], 8),
+            ([0.2, 0.3, 0.2], 8),
+            ([0.2, 0.2, 0.2], 24),
+        ] {
+            let all = box_symmetries(size, exact);
+            assert_eq!(all.len(), n, "{size:?}");
+            assert_eq!(all[0], Matrix3::identity());
+            for (i, m) in all.iter().enumerate() {
+                assert!((m.determinant() - 1.0).abs() < 1e-12);
+                // The edge along each axis equals the edge it came from.
+                let e = Vector3::from(size);
+                let moved = m.abs() * e;
+                assert_eq!(moved, e, "{size:?} {m}");
+                assert!(all[..i].iter().all(|o| o != m), "duplicate");
+            }
+        }
+    }
 
     const EXAMPLE: &str = r#"(
     camera: (width: 640, height: 480, fx: 580.0, fy: 580.0, cx: 320.0, cy: 240.0),

@@ -14,7 +14,7 @@
 //! but were not tracked).
 
 use depth_render::Shape;
-use nalgebra::{Isometry3, Matrix3, Rotation3, UnitQuaternion};
+use nalgebra::{Isometry3, Rotation3, UnitQuaternion};
 
 /// Least visible fraction of a box-frame counted in the visible-only RMSE.
 pub const VISIBLE_FOR_RMSE: f64 = 0.3;
@@ -35,36 +35,10 @@ pub const EQUAL_EDGE_TOLERANCE: f64 = 1e-9;
 /// preserve the edge lengths.
 pub fn symmetry_rotations(shape: &Shape) -> Vec<UnitQuaternion<f64>> {
     let Shape::Box { size } = shape;
-    let perms: [[usize; 3]; 6] = [
-        [0, 1, 2],
-        [0, 2, 1],
-        [1, 0, 2],
-        [1, 2, 0],
-        [2, 0, 1],
-        [2, 1, 0],
-    ];
-    let mut out = vec![UnitQuaternion::identity()];
-    for perm in perms {
-        // Row i of the matrix has its non-zero entry in column perm[i]: the
-        // object's axis perm[i] is sent to axis i, so the edge along i must
-        // equal the edge along perm[i].
-        if (0..3).any(|i| (size[i] - size[perm[i]]).abs() > EQUAL_EDGE_TOLERANCE) {
-            continue;
-        }
-        for signs in 0..8u32 {
-            let mut m = Matrix3::zeros();
-            for i in 0..3 {
-                m[(i, perm[i])] = if signs & (1 << i) != 0 { -1.0 } else { 1.0 };
-            }
-            if m.determinant() < 0.0 || m == Matrix3::identity() {
-                continue;
-            }
-            out.push(UnitQuaternion::from_rotation_matrix(
-                &Rotation3::from_matrix_unchecked(m),
-            ));
-        }
-    }
-    out
+    depth_render::scene::box_symmetries(*size, |a, b| (a - b).abs() <= EQUAL_EDGE_TOLERANCE)
+        .into_iter()
+        .map(|m| UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m)))
+        .collect()
 }
 
 /// |t_est − t_gt| in metres.
