@@ -7,8 +7,9 @@
 use cpf::{BlockOrder, Criterion, Scheme};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
-use tracker::process::{ModelSettings, ProcessModel};
-use tracker::recovery::RecoveryConfig;
+use tracker::acquire::InitMode;
+use tracker::process::{CameraMotion, ModelSettings, ProcessModel};
+use tracker::recovery::{RecoveryConfig, SearchMethod};
 use tracker::track::{BlockKind, FilterKind, ScoringKind, TrackConfig};
 
 use crate::convert::value_error;
@@ -41,6 +42,9 @@ pub const NAMES: &[&str] = &[
     "recover_widen",
     "recover_hidden",
     "recover_max_speed",
+    "recover_search",
+    "camera_motion",
+    "init",
     "paper",
     "init_iterations",
     "metrics_from",
@@ -83,6 +87,7 @@ struct RecoveryArgs {
     recover_widen: bool,
     recover_hidden: bool,
     recover_max_speed: f64,
+    recover_search: SearchMethod,
 }
 
 /// Radians as degrees, rounded to 1e-9 (the CLI's `--help` defaults).
@@ -116,6 +121,7 @@ impl Default for RecoveryArgs {
             recover_widen: false,
             recover_hidden: true,
             recover_max_speed: d.max_speed,
+            recover_search: d.search,
         }
     }
 }
@@ -139,7 +145,7 @@ impl RecoveryArgs {
             widen: self.recover_widen,
             search_hidden: self.recover_hidden,
             max_speed: self.recover_max_speed,
-            ..RecoveryConfig::default()
+            search: self.recover_search,
         }
     }
 }
@@ -159,6 +165,8 @@ pub struct Settings {
     p_stay_occluded: Option<f64>,
     joint_sigma: Option<f64>,
     recovery: RecoveryArgs,
+    camera_motion: CameraMotion,
+    init: InitMode,
     paper: bool,
     init_iterations: Option<usize>,
     /// Score only the frames from this index on ([`crate::track`]).
@@ -185,6 +193,8 @@ impl Default for Settings {
             p_stay_occluded: None,
             joint_sigma: None,
             recovery: RecoveryArgs::default(),
+            camera_motion: CameraMotion::Off,
+            init: InitMode::Auto,
             paper: false,
             init_iterations: None,
             metrics_from: 0,
@@ -349,6 +359,34 @@ impl Settings {
             "recover_widen" => r.recover_widen = on_off(v, key)?,
             "recover_hidden" => r.recover_hidden = on_off(v, key)?,
             "recover_max_speed" => r.recover_max_speed = float(v, key)?,
+            "recover_search" => {
+                r.recover_search = choice(
+                    v,
+                    key,
+                    &[
+                        ("regions", SearchMethod::Regions),
+                        ("detect", SearchMethod::Detect),
+                    ],
+                )?
+            }
+            "camera_motion" => {
+                self.camera_motion = if on_off(v, key)? {
+                    CameraMotion::On
+                } else {
+                    CameraMotion::Off
+                }
+            }
+            "init" => {
+                self.init = choice(
+                    v,
+                    key,
+                    &[
+                        ("auto", InitMode::Auto),
+                        ("given", InitMode::Given),
+                        ("detect", InitMode::Detect),
+                    ],
+                )?
+            }
             "paper" => self.paper = boolean(v, key)?,
             "init_iterations" => self.init_iterations = Some(usize_of(v, key)?),
             "metrics_from" => self.metrics_from = usize_of(v, key)?,
@@ -440,7 +478,12 @@ impl Settings {
             scheme: self.scheme.unwrap_or(base.scheme),
             criterion: self.resample_when.unwrap_or(base.criterion),
             order: self.order.unwrap_or(base.order),
-            model: model.config(),
+            model: {
+                let mut m = model.config();
+                m.process.camera = self.camera_motion.process();
+                m
+            },
+            init: self.init,
             init_iterations: self.init_iterations.unwrap_or(base.init_iterations),
             metrics_from: self.metrics_from,
             evals: self.evals,

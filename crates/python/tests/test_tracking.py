@@ -109,6 +109,8 @@ SETTINGS = [
     {"recover": True, "recover_below": 0.3, "recover_after": 2, "recover_spread_mm": 20,
      "recover_spread_deg": 10, "recover_widen": True, "recover_hidden": False,
      "recover_max_speed": 1.5, "recover_margin_mm": 30, "recover_region_share": 0.4},
+    {"camera_motion": True, "blocks": "object", "recover": True, "recover_search": "detect"},
+    {"init": "detect"},
 ]
 
 

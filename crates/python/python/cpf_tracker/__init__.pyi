@@ -159,7 +159,9 @@ class Tracker:
         ``resample_when`` ("kl:2", "ess:0.5", "always", "never"),
         ``order``, ``process`` ("damped", "paper"), ``noise_scale``,
         ``p_occlude``, ``p_stay_occluded``, ``joint_sigma``, ``recover``
-        (bool) and the ``recover_*`` knobs, ``paper`` (bool),
+        (bool) and the ``recover_*`` knobs (``recover_search``: "regions",
+        "detect"), ``camera_motion`` (bool: a moving camera), ``init``
+        ("auto", "given", "detect"), ``paper`` (bool),
         ``init_iterations``, ``downsample`` (8), ``renderer`` ("auto",
         "cpu", "wgpu"), ``likelihood`` ("incremental", "full"), ``seed``.
 
