@@ -11,6 +11,7 @@ import os
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[3]
@@ -60,8 +61,11 @@ def read_poses_csv(path):
 
 
 def pose_fields(p):
-    """One pose row formatted as the CLI's poses.csv prints it."""
-    return [f"{v:.6f}" for v in p[:3]] + [f"{v:.7f}" for v in p[3:]]
+    """One pose row formatted as the CLI's poses.csv prints it (NaN, a box
+    not found yet, is an empty field there)."""
+    return [("" if np.isnan(v) else f"{v:.6f}") for v in p[:3]] + [
+        ("" if np.isnan(v) else f"{v:.7f}") for v in p[3:]
+    ]
 
 
 def cli_fields(row):
