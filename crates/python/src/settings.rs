@@ -8,7 +8,7 @@ use cpf::{BlockOrder, Criterion, Scheme};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
 use tracker::acquire::InitMode;
-use tracker::process::{CameraMotion, ModelSettings, ProcessModel};
+use tracker::process::{CameraMotion, JointProcess, ModelSettings, ProcessModel};
 use tracker::recovery::{RecoveryConfig, SearchMethod};
 use tracker::track::{BlockKind, FilterKind, ScoringKind, TrackConfig};
 
@@ -27,6 +27,10 @@ pub const NAMES: &[&str] = &[
     "p_occlude",
     "p_stay_occluded",
     "joint_sigma",
+    "joint_process",
+    "pixel_sigma",
+    "pixel_sigma_quad",
+    "tail_weight",
     "recover",
     "recover_below",
     "recover_after",
@@ -164,6 +168,10 @@ pub struct Settings {
     p_occlude: Option<f64>,
     p_stay_occluded: Option<f64>,
     joint_sigma: Option<f64>,
+    joint_process: Option<JointProcess>,
+    pixel_sigma: Option<f64>,
+    pixel_sigma_quad: Option<f64>,
+    tail_weight: Option<f64>,
     recovery: RecoveryArgs,
     camera_motion: CameraMotion,
     init: InitMode,
@@ -192,6 +200,10 @@ impl Default for Settings {
             p_occlude: None,
             p_stay_occluded: None,
             joint_sigma: None,
+            joint_process: None,
+            pixel_sigma: None,
+            pixel_sigma_quad: None,
+            tail_weight: None,
             recovery: RecoveryArgs::default(),
             camera_motion: CameraMotion::Off,
             init: InitMode::Auto,
@@ -344,6 +356,16 @@ impl Settings {
             "p_occlude" => self.p_occlude = Some(float(v, key)?),
             "p_stay_occluded" => self.p_stay_occluded = Some(float(v, key)?),
             "joint_sigma" => self.joint_sigma = Some(float(v, key)?),
+            "joint_process" => {
+                let name = string(v, key)?;
+                self.joint_process = Some(
+                    name.parse::<JointProcess>()
+                        .map_err(|e| value_error(format!("{key}: {}", e.reason)))?,
+                )
+            }
+            "pixel_sigma" => self.pixel_sigma = Some(float(v, key)?),
+            "pixel_sigma_quad" => self.pixel_sigma_quad = Some(float(v, key)?),
+            "tail_weight" => self.tail_weight = Some(float(v, key)?),
             "recover" => r.recover = on_off(v, key)?,
             "recover_below" => r.recover_below = float(v, key)?,
             "recover_after" => r.recover_after = usize_of(v, key)?,
@@ -470,6 +492,13 @@ impl Settings {
         })?;
         let model = validated(ModelSettings {
             joint_sigma: self.joint_sigma.unwrap_or(model.joint_sigma),
+            joint_process: self.joint_process.unwrap_or(model.joint_process),
+            ..model
+        })?;
+        let model = validated(ModelSettings {
+            pixel_sigma: self.pixel_sigma.unwrap_or(model.pixel_sigma),
+            pixel_sigma_quad: self.pixel_sigma_quad.unwrap_or(model.pixel_sigma_quad),
+            tail_weight: self.tail_weight.unwrap_or(model.tail_weight),
             ..model
         })?;
         Ok(TrackConfig {

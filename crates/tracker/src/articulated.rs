@@ -34,6 +34,13 @@
 //! walk it is the exact transition density of the reflected process, so no
 //! weight correction is needed.
 //!
+//! Or ([`JointProcess::Velocity`]) a damped velocity per coordinate, as the
+//! boxes have: `v' = a·v + σ·w/√dt`, `q' = q + v'·dt`, so that the fresh
+//! noise moves a coordinate as far per frame as the Wiener step and the
+//! velocity carries a motion on. A coordinate reflected at a limit has its
+//! velocity reversed (an odd number of folds), as a ball off a wall. The
+//! velocities are part of the state only in this mode.
+//!
 //! # What a block moves
 //! A block's coordinates belong to joints; the links a joint moves are its
 //! child's subtree ([`KinematicTree::update_subtree`]), and their boxes a
@@ -52,7 +59,25 @@ use robot::KinematicTree;
 
 use crate::depth_model::{DepthModel, ModelConfig, ModelError, Scoring};
 use crate::kinematics::{Kinematics, PosedBoxes};
-use crate::process::JointProcessConfig;
+use crate::process::{JointProcess, JointProcessConfig};
+
+/// [`reflect`], and whether the folded value runs the other way (an odd
+/// number of folds: a velocity along `x` is reversed there).
+#[inline]
+pub fn reflect_direction(x: f64, lo: f64, hi: f64) -> (f64, bool) {
+    if (x >= lo && x <= hi) || x.is_nan() {
+        return (x, false);
+    }
+    let flipped = match (lo.is_finite(), hi.is_finite()) {
+        (true, true) => {
+            let w = hi - lo;
+            w > 0.0 && (x - lo).rem_euclid(2.0 * w) > w
+        }
+        (true, false) | (false, true) => true,
+        (false, false) => false,
+    };
+    (reflect(x, lo, hi), flipped)
+}
 
 /// Reflects `x` into `[lo, hi]`: the part beyond a limit is folded back
 /// from it, repeatedly (so any `x` lands inside). Infinite limits do not
@@ -81,11 +106,14 @@ pub fn reflect(x: f64, lo: f64, hi: f64) -> f64 {
     }
 }
 
-/// One particle of an articulated scene: every tree's joint coordinates and
-/// the link and box poses forward kinematics gives for them.
+/// One particle of an articulated scene: every tree's joint coordinates
+/// (and, with [`JointProcess::Velocity`], their velocities) and the link and
+/// box poses forward kinematics gives for them.
 #[derive(Debug, PartialEq)]
 pub struct ArticulatedState {
     q: Vec<f64>,
+    /// Per coordinate, per second; empty for the Wiener process.
+    v: Vec<f64>,
     links: Vec<Isometry3<f64>>,
     boxes: Vec<Isometry3<f64>>,
 }
@@ -94,6 +122,7 @@ impl Clone for ArticulatedState {
     fn clone(&self) -> Self {
         ArticulatedState {
             q: self.q.clone(),
+            v: self.v.clone(),
             links: self.links.clone(),
             boxes: self.boxes.clone(),
         }
@@ -102,6 +131,7 @@ impl Clone for ArticulatedState {
     /// Reuses `self`'s allocations (resampling copies states into states).
     fn clone_from(&mut self, src: &Self) {
         self.q.clone_from(&src.q);
+        self.v.clone_from(&src.v);
         self.links.clone_from(&src.links);
         self.boxes.clone_from(&src.boxes);
     }
@@ -111,6 +141,12 @@ impl ArticulatedState {
     /// Every tree's joint coordinates, tree after tree.
     pub fn joints(&self) -> &[f64] {
         &self.q
+    }
+
+    /// Their velocities per second ([`JointProcess::Velocity`]; empty for
+    /// the Wiener process).
+    pub fn joint_velocities(&self) -> &[f64] {
+        &self.v
     }
 
     /// Camera-from-link of every link, tree after tree.
@@ -173,8 +209,15 @@ pub struct Articulated {
     /// is averaged on the circle and whose errors are wrapped.
     circular: Vec<bool>,
     sigma: Vec<f64>,
-    /// σ·√dt per coordinate for the current interval.
+    /// Per coordinate for the current interval: σ·√dt (Wiener), the
+    /// velocity kick σ/√dt (velocity).
     scale: Vec<f64>,
+    kind: JointProcess,
+    /// The velocity factor per 1/30 s, and for the current interval.
+    damping_per_step: f64,
+    damping: f64,
+    /// The current interval, seconds.
+    dt: f64,
 }
 
 impl Articulated {
@@ -239,6 +282,10 @@ impl Articulated {
             circular,
             scale: sigma.clone(),
             sigma,
+            kind: process.kind,
+            damping_per_step: process.damping_per_step,
+            damping: process.damping_per_step,
+            dt: 1.0 / 30.0,
         };
         kin.set_interval(1.0 / 30.0);
         Ok(kin)
@@ -309,6 +356,10 @@ impl Articulated {
         }
         let mut s = ArticulatedState {
             q: q.to_vec(),
+            v: match self.kind {
+                JointProcess::Wiener => Vec::new(),
+                JointProcess::Velocity => vec![0.0; q.len()],
+            },
             links: Vec::new(),
             boxes: Vec::new(),
         };
@@ -454,10 +505,18 @@ impl Kinematics for Articulated {
     }
 
     fn set_interval(&mut self, dt: f64) {
-        let r = dt.max(0.0).sqrt();
+        let dt = dt.max(0.0);
+        self.dt = dt;
+        let r = match self.kind {
+            JointProcess::Wiener => dt.sqrt(),
+            // σ·√dt of displacement from a kick held for dt.
+            JointProcess::Velocity if dt > 0.0 => 1.0 / dt.sqrt(),
+            JointProcess::Velocity => 0.0,
+        };
         for (s, sigma) in self.scale.iter_mut().zip(&self.sigma) {
             *s = sigma * r;
         }
+        self.damping = self.damping_per_step.powf(dt * 30.0);
     }
 
     fn propagate_into(
@@ -467,14 +526,29 @@ impl Kinematics for Articulated {
         out: &mut ArticulatedState,
     ) {
         out.q.clear();
-        out.q.extend(
-            previous
-                .q
-                .iter()
-                .zip(noise)
-                .enumerate()
-                .map(|(c, (&q, &w))| reflect(q + self.scale[c] * w, self.lower[c], self.upper[c])),
-        );
+        match self.kind {
+            JointProcess::Wiener => {
+                out.v.clear();
+                out.q.extend(
+                    previous
+                        .q
+                        .iter()
+                        .zip(noise)
+                        .enumerate()
+                        .map(|(c, (&q, &w))| {
+                            reflect(q + self.scale[c] * w, self.lower[c], self.upper[c])
+                        }),
+                );
+            }
+            JointProcess::Velocity => {
+                out.v.clear();
+                for (c, &w) in noise.iter().enumerate().take(previous.q.len()) {
+                    let (q, v) = self.velocity_step(c, previous, w);
+                    out.q.push(q);
+                    out.v.push(v);
+                }
+            }
+        }
         let fk = self.pose_all(out);
         debug_assert!(fk.is_ok(), "{fk:?}");
     }
@@ -493,6 +567,18 @@ impl Kinematics for Articulated {
 }
 
 impl Articulated {
+    /// Coordinate `c`'s damped-velocity step from `previous` with noise `w`:
+    /// the new value and velocity (reversed when reflected an odd number of
+    /// times). A state without velocities starts at rest.
+    #[inline]
+    fn velocity_step(&self, c: usize, previous: &ArticulatedState, w: f64) -> (f64, f64) {
+        let v0 = previous.v.get(c).copied().unwrap_or(0.0);
+        let v = self.damping * v0 + self.scale[c] * w;
+        let (q, flipped) =
+            reflect_direction(previous.q[c] + v * self.dt, self.lower[c], self.upper[c]);
+        (q, if flipped { -v } else { v })
+    }
+
     /// [`Kinematics::propagate_block`] for a block whose coordinates are
     /// numbered `shift` past this scene's (the robots' part of a larger
     /// noise vector, [`crate::scene::Scene`]): coordinate `c` of `coords` is
@@ -505,16 +591,26 @@ impl Articulated {
         shift: usize,
         out: &mut ArticulatedState,
     ) {
-        if out.q.len() != previous.q.len() || out.boxes.len() != previous.boxes.len() {
+        if out.q.len() != previous.q.len()
+            || out.boxes.len() != previous.boxes.len()
+            || out.v.len() != previous.v.len()
+        {
             return self.propagate_into(previous, noise, out);
         }
         for &c in coords {
             let c = c - shift;
-            out.q[c] = reflect(
-                previous.q[c] + self.scale[c] * noise[c],
-                self.lower[c],
-                self.upper[c],
-            );
+            match self.kind {
+                JointProcess::Wiener => {
+                    out.q[c] = reflect(
+                        previous.q[c] + self.scale[c] * noise[c],
+                        self.lower[c],
+                        self.upper[c],
+                    );
+                }
+                JointProcess::Velocity => {
+                    (out.q[c], out.v[c]) = self.velocity_step(c, previous, noise[c]);
+                }
+            }
         }
         if let [c] = coords {
             let (t, j) = self.coord_joint[*c - shift];
@@ -667,6 +763,62 @@ mod tests {
     }
 
     #[test]
+    fn reflection_says_when_it_reverses() {
+        assert_eq!(reflect_direction(0.5, 0.0, 1.0), (0.5, false));
+        let (y, f) = reflect_direction(1.2, 0.0, 1.0);
+        assert!((y - 0.8).abs() < 1e-12 && f);
+        let (y, f) = reflect_direction(-0.3, 0.0, 1.0);
+        assert!((y - 0.3).abs() < 1e-12 && f);
+        // Two folds: running the original way again.
+        let (y, f) = reflect_direction(2.3, 0.0, 1.0);
+        assert!((y - 0.3).abs() < 1e-12 && !f);
+        assert_eq!(reflect_direction(-2.0, 0.0, f64::INFINITY), (2.0, true));
+        assert_eq!(
+            reflect_direction(9.0, f64::NEG_INFINITY, f64::INFINITY),
+            (9.0, false)
+        );
+    }
+
+    #[test]
+    fn joint_velocities_carry_on_damped_and_reverse_at_limits() {
+        let cfg = JointProcessConfig {
+            kind: JointProcess::Velocity,
+            ..JointProcessConfig::default()
+        };
+        let mut kin = Articulated::new(vec![chain()], cfg).unwrap();
+        let dt = 1.0 / 30.0;
+        kin.set_interval(dt);
+        let mut prev = kin.state_at(&[0.0, 0.0, 0.0]).unwrap();
+        assert_eq!(prev.joint_velocities(), &[0.0; 3]);
+        prev.v = vec![0.3, 0.0, -0.6];
+        let mut out = prev.clone();
+        // Without noise: v' = 0.8·v, q' = q + v'·dt.
+        kin.propagate_into(&prev, &[0.0; 3], &mut out);
+        for c in 0..3 {
+            assert!((out.v[c] - 0.8 * prev.v[c]).abs() < 1e-15);
+            assert!((out.q[c] - 0.8 * prev.v[c] * dt).abs() < 1e-15);
+        }
+        // The fresh noise alone moves a joint σ·√dt, as the Wiener step.
+        let mut rest = prev.clone();
+        rest.v = vec![0.0; 3];
+        kin.propagate_into(&rest, &[1.0, 0.0, 0.0], &mut out);
+        assert!((out.q[0] - 0.2 * dt.sqrt()).abs() < 1e-12, "{}", out.q[0]);
+        // At a limit the velocity reverses: joint 0's upper limit.
+        let hi = kin.upper[0];
+        let mut near = kin.state_at(&[hi - 0.001, 0.0, 0.0]).unwrap();
+        near.v = vec![0.6, 0.0, 0.0];
+        kin.propagate_into(&near, &[0.0; 3], &mut out);
+        assert!(out.q[0] < hi && out.v[0] < 0.0, "{:?} {:?}", out.q, out.v);
+        // Half the interval: the damping is the square root.
+        kin.set_interval(dt / 2.0);
+        kin.propagate_into(&prev, &[0.0; 3], &mut out);
+        assert!((out.v[0] - 0.8f64.sqrt() * 0.3).abs() < 1e-12);
+        // The Wiener process keeps no velocities.
+        let w = Articulated::new(vec![chain()], JointProcessConfig::default()).unwrap();
+        assert!(w.state_at(&[0.0; 3]).unwrap().joint_velocities().is_empty());
+    }
+
+    #[test]
     fn process_noise_has_variance_dt_sigma_squared() {
         // Far from the limits the reflected walk is the plain Wiener step.
         let mut kin = Articulated::new(vec![chain()], JointProcessConfig::default()).unwrap();
@@ -688,10 +840,21 @@ mod tests {
 
     #[test]
     fn block_propagation_equals_full_propagation() {
-        for tree in [chain(), two_arm()] {
-            let kin = Articulated::new(vec![tree], JointProcessConfig::default()).unwrap();
+        for (tree, process) in [chain(), two_arm()]
+            .into_iter()
+            .flat_map(|t| JointProcess::ALL.map(|p| (t.clone(), p)))
+        {
+            let cfg = JointProcessConfig {
+                kind: process,
+                ..JointProcessConfig::default()
+            };
+            let kin = Articulated::new(vec![tree], cfg).unwrap();
             let d = kin.dof();
-            let prev = kin.state_at(&kin.initial_q()).unwrap();
+            let mut prev = kin.state_at(&kin.initial_q()).unwrap();
+            if process == JointProcess::Velocity {
+                // Moving joints, some fast enough to reflect.
+                prev.v = (0..d).map(|c| 4.0 * ((c as f64) * 1.7).sin()).collect();
+            }
             let mut rng = ChaCha8Rng::seed_from_u64(2);
             let mut noise = vec![0.0; d];
             let mut out = prev.clone();

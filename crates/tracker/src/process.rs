@@ -319,10 +319,58 @@ impl ProcessConfig {
     }
 }
 
-/// The process model of joint coordinates: an independent Wiener process
-/// per coordinate, `q' = q + σ·√dt·w` (variance `dt·σ²`), kept inside the
-/// joint limits by **reflection** at the limits (see
-/// [`crate::articulated::reflect`]).
+/// How joint coordinates move from frame to frame (`--joint-process`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum JointProcess {
+    /// An independent Wiener process per coordinate, `q' = q + σ·√dt·w`:
+    /// the authors' robot tracker (the paper's), and the default.
+    #[default]
+    Wiener,
+    /// A damped velocity per coordinate, as the boxes have:
+    /// `v' = a·v + σ·√dt·w/dt`, `q' = q + v'·dt`, with `a` the damping per
+    /// 1/30 s; the fresh noise moves a coordinate as far per frame as the
+    /// Wiener step, and the velocity carries a joint's motion on.
+    Velocity,
+}
+
+impl JointProcess {
+    /// Every kind, in flag order.
+    pub const ALL: [JointProcess; 2] = [JointProcess::Wiener, JointProcess::Velocity];
+
+    /// The name used in flags and files.
+    pub fn name(self) -> &'static str {
+        match self {
+            JointProcess::Wiener => "wiener",
+            JointProcess::Velocity => "velocity",
+        }
+    }
+}
+
+impl std::fmt::Display for JointProcess {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for JointProcess {
+    type Err = ParamError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let s = s.trim();
+        Self::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| ParamError {
+                field: "joint-process",
+                reason: format!("unknown joint process {s:?} (expected wiener or velocity)"),
+            })
+    }
+}
+
+/// The process model of joint coordinates ([`JointProcess`]): by default an
+/// independent Wiener process per coordinate, `q' = q + σ·√dt·w` (variance
+/// `dt·σ²`), kept inside the joint limits by **reflection** at the limits
+/// (see [`crate::articulated::reflect`]); a damped velocity reflects the
+/// velocity with the coordinate.
 ///
 /// σ = 0.2 rad/√s for rotational coordinates is the authors' value for
 /// every arm and hand joint of their robot tracker (≈ 0.036 rad ≈ 2.1° per
@@ -335,6 +383,11 @@ pub struct JointProcessConfig {
     pub sigma_angle: f64,
     /// σ of linear coordinates (prismatic, a free joint's translation), m/√s.
     pub sigma_linear: f64,
+    /// Wiener or damped velocity.
+    pub kind: JointProcess,
+    /// [`JointProcess::Velocity`]: the velocity factor per 1/30 s, in
+    /// [0, 1] (0.8, the boxes').
+    pub damping_per_step: f64,
 }
 
 impl Default for JointProcessConfig {
@@ -342,17 +395,26 @@ impl Default for JointProcessConfig {
         JointProcessConfig {
             sigma_angle: 0.2,
             sigma_linear: 0.05,
+            kind: JointProcess::Wiener,
+            damping_per_step: 0.8,
         }
     }
 }
 
 impl JointProcessConfig {
-    /// Checks both σ are finite and ≥ 0.
+    /// Checks both σ are finite and ≥ 0 and the damping is in [0, 1].
     pub fn validate(&self) -> Result<(), ParamError> {
         let a = self.sigma_angle;
         check("joints.sigma_angle", a, a >= 0.0, "≥ 0")?;
         let l = self.sigma_linear;
-        check("joints.sigma_linear", l, l >= 0.0, "≥ 0")
+        check("joints.sigma_linear", l, l >= 0.0, "≥ 0")?;
+        let d = self.damping_per_step;
+        check(
+            "joints.damping_per_step",
+            d,
+            (0.0..=1.0).contains(&d),
+            "in [0, 1]",
+        )
     }
 }
 
@@ -484,9 +546,10 @@ impl OcclusionConfig {
 }
 
 /// The model's knobs a user sets by flag (`--process`, `--noise-scale`,
-/// `--p-occlude`, `--p-stay-occluded`), from which the full
-/// [`ModelConfig`](crate::depth_model::ModelConfig) is made; the pixel
-/// likelihood keeps its published constants.
+/// `--p-occlude`, `--p-stay-occluded`, the joints' and the pixel
+/// likelihood's), from which the full
+/// [`ModelConfig`](crate::depth_model::ModelConfig) is made; the rest of
+/// the pixel likelihood keeps its published constants.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ModelSettings {
     /// The process model.
@@ -500,6 +563,16 @@ pub struct ModelSettings {
     /// σ of the joints' Wiener process for rotational coordinates, rad/√s
     /// ([`JointProcessConfig::sigma_angle`]; robots only).
     pub joint_sigma: f64,
+    /// The joints' process model (robots only).
+    pub joint_process: JointProcess,
+    /// The pixel likelihood's σ(y) = `pixel_sigma` + `pixel_sigma_quad`·y²
+    /// (metres; published 0.003) ...
+    pub pixel_sigma: f64,
+    /// ... and its depth factor, per metre (published 0.00142478).
+    pub pixel_sigma_quad: f64,
+    /// The weight of the pixel likelihood's uniform tail, in (0, 1)
+    /// (published 0.01).
+    pub tail_weight: f64,
 }
 
 impl Default for ModelSettings {
@@ -507,12 +580,17 @@ impl Default for ModelSettings {
     /// published occlusion chain (0.1, 0.7).
     fn default() -> Self {
         let occ = OcclusionConfig::default();
+        let pixel = crate::likelihood::PixelModel::default();
         ModelSettings {
             process: ProcessModel::Damped,
             noise_scale: 1.0,
             p_occlude: occ.p_occ_given_vis,
             p_stay_occluded: occ.p_occ_given_occ,
             joint_sigma: JointProcessConfig::default().sigma_angle,
+            joint_process: JointProcess::default(),
+            pixel_sigma: pixel.sigma_const,
+            pixel_sigma_quad: pixel.sigma_quad,
+            tail_weight: pixel.tail_weight,
         }
     }
 }
@@ -523,6 +601,7 @@ impl ModelSettings {
     pub fn paper() -> Self {
         ModelSettings {
             process: ProcessModel::Paper,
+            joint_process: JointProcess::Wiener,
             ..ModelSettings::default()
         }
     }
@@ -537,6 +616,9 @@ impl ModelSettings {
             field: match e.field {
                 "occlusion.p_occ_given_vis" => "p-occlude",
                 "occlusion.p_occ_given_occ" => "p-stay-occluded",
+                "likelihood.sigma_const" => "pixel-sigma",
+                "likelihood.sigma_quad" => "pixel-sigma-quad",
+                "likelihood.tail_weight" => "tail-weight",
                 other => other,
             },
             reason: e.reason,
@@ -554,9 +636,15 @@ impl ModelSettings {
             },
             joints: JointProcessConfig {
                 sigma_angle: self.joint_sigma,
+                kind: self.joint_process,
                 ..JointProcessConfig::default()
             },
-            ..Default::default()
+            pixel: crate::likelihood::PixelModel {
+                sigma_const: self.pixel_sigma,
+                sigma_quad: self.pixel_sigma_quad,
+                tail_weight: self.tail_weight,
+                ..crate::likelihood::PixelModel::default()
+            },
         }
     }
 }

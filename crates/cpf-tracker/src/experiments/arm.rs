@@ -33,6 +33,7 @@ use scene_sim::robot_scene::{RobotSimConfig, simulate_robot_in_memory};
 use sequence::{Sequence, SequenceRobot};
 use serde::{Deserialize, Serialize};
 use tracker::filter_spec::FilterSpec;
+use tracker::process::{JointProcess, ModelSettings};
 use tracker::track::{FilterKind, TrackConfig, TrackError};
 
 use crate::experiments::shard::Mode;
@@ -100,10 +101,50 @@ pub struct ArmConfig {
     /// records: the authors' 0.2 they were made with).
     #[serde(default = "authors_joint_sigma")]
     pub joint_sigma: f64,
+    /// The joints' process model (absent in older records: the Wiener
+    /// process they were made with).
+    #[serde(with = "as_text", default)]
+    pub joint_process: JointProcess,
+    /// Constant part of the pixel depth noise, metres (absent in older
+    /// records: the published 0.003).
+    #[serde(default = "published_pixel_sigma")]
+    pub pixel_sigma: f64,
+    /// Depth factor of the pixel depth noise, per metre (absent: 0.00142478).
+    #[serde(default = "published_pixel_sigma_quad")]
+    pub pixel_sigma_quad: f64,
+    /// Weight of the pixel likelihood's uniform tail (absent: 0.01).
+    #[serde(default = "published_tail_weight")]
+    pub tail_weight: f64,
+}
+
+impl ArmConfig {
+    /// The tracking model these parameters describe.
+    pub fn model(&self) -> ModelSettings {
+        ModelSettings {
+            joint_sigma: self.joint_sigma,
+            joint_process: self.joint_process,
+            pixel_sigma: self.pixel_sigma,
+            pixel_sigma_quad: self.pixel_sigma_quad,
+            tail_weight: self.tail_weight,
+            ..ModelSettings::default()
+        }
+    }
 }
 
 fn authors_joint_sigma() -> f64 {
     0.2
+}
+
+fn published_pixel_sigma() -> f64 {
+    tracker::likelihood::PixelModel::default().sigma_const
+}
+
+fn published_pixel_sigma_quad() -> f64 {
+    tracker::likelihood::PixelModel::default().sigma_quad
+}
+
+fn published_tail_weight() -> f64 {
+    tracker::likelihood::PixelModel::default().tail_weight
 }
 
 fn authors_scheme() -> Scheme {
@@ -147,6 +188,10 @@ impl Record for ArmConfig {
             ("scheme", self.scheme.to_string()),
             ("resample-when", self.criterion.to_string()),
             ("joint-sigma", self.joint_sigma.to_string()),
+            ("joint-process", self.joint_process.to_string()),
+            ("pixel-sigma", self.pixel_sigma.to_string()),
+            ("pixel-sigma-quad", self.pixel_sigma_quad.to_string()),
+            ("tail-weight", self.tail_weight.to_string()),
         ]
     }
 }
@@ -347,11 +392,7 @@ pub fn run_arm(
                 seed: run as u64,
                 scheme: cfg.scheme,
                 criterion: cfg.criterion,
-                model: tracker::process::ModelSettings {
-                    joint_sigma: cfg.joint_sigma,
-                    ..Default::default()
-                }
-                .config(),
+                model: cfg.model().config(),
                 ..TrackConfig::default()
             };
             let r = tracker::track::track_sequence(seq, &tc, &mut |_, _| {})?;

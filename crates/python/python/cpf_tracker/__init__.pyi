@@ -158,7 +158,9 @@ class Tracker:
         "object", "split", "limb"), ``evals``, ``scheme``,
         ``resample_when`` ("kl:2", "ess:0.5", "always", "never"),
         ``order``, ``process`` ("damped", "paper"), ``noise_scale``,
-        ``p_occlude``, ``p_stay_occluded``, ``joint_sigma``, ``recover``
+        ``p_occlude``, ``p_stay_occluded``, ``joint_sigma``,
+        ``joint_process`` ("wiener", "velocity"), ``pixel_sigma``,
+        ``pixel_sigma_quad``, ``tail_weight``, ``recover``
         (bool) and the ``recover_*`` knobs (``recover_search``: "regions",
         "detect"), ``camera_motion`` (bool: a moving camera), ``init``
         ("auto", "given", "detect"), ``paper`` (bool),

@@ -24,6 +24,8 @@ pub struct Args {
     resampling: crate::filter_args::ResamplingArgs,
     #[command(flatten)]
     joints: crate::filter_args::JointArgs,
+    #[command(flatten)]
+    pixel: crate::filter_args::PixelArgs,
     /// The paper's scale and the authors' resampling: 10 runs of 300
     /// frames, multinomial at kl:2; flags given explicitly override it.
     #[arg(long)]
@@ -81,6 +83,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         tracker::track::TrackConfig::default()
     };
+    let model = args.pixel.settings(
+        args.joints
+            .settings(tracker::process::ModelSettings::default())?,
+    )?;
     let cfg = ArmConfig {
         seed: args.seed,
         frames: args.frames.unwrap_or(if args.paper { 300 } else { 60 }),
@@ -91,10 +97,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         filters,
         scheme: args.resampling.scheme_or(preset.scheme),
         criterion: args.resampling.criterion_or(preset.criterion),
-        joint_sigma: args
-            .joints
-            .settings(tracker::process::ModelSettings::default())?
-            .joint_sigma,
+        joint_sigma: model.joint_sigma,
+        joint_process: model.joint_process,
+        pixel_sigma: model.pixel_sigma,
+        pixel_sigma_quad: model.pixel_sigma_quad,
+        tail_weight: model.tail_weight,
     };
     if let Err(e) = cfg.criterion.validate() {
         anyhow::bail!("--resample-when: {e}");

@@ -58,24 +58,76 @@ pub struct ModelArgs {
     pub p_stay_occluded: Option<f64>,
 }
 
-/// The robots' process-model flag (`track`, `experiment arm`).
+/// The robots' process-model flags (`track`, `experiment arm`).
 #[derive(clap::Args, Clone, Debug)]
 pub struct JointArgs {
-    /// Robots: σ of every rotational joint's Wiener process, rad/√s (> 0;
+    /// Robots: σ of every rotational joint's process noise, rad/√s (> 0;
     /// the per-frame spread is σ·√dt, 2.1° at 30 Hz for the default)
     /// [default: 0.2, the authors'].
     #[arg(long, allow_negative_numbers = true)]
     pub joint_sigma: Option<f64>,
+    /// Robots: how joints move from frame to frame. wiener: a random walk
+    /// per joint, q' = q + σ·√dt·w (the authors'); velocity: a damped
+    /// velocity per joint as the boxes have (v' = 0.8·v + kick, the kick
+    /// moving a joint as far per frame as the random walk), reversed when
+    /// a joint reflects off a limit [default: wiener; with --paper wiener].
+    #[arg(long = "joint-process", value_name = "wiener|velocity", value_parser = parse_joint_process)]
+    pub joint_process: Option<tracker::process::JointProcess>,
 }
 
 impl JointArgs {
-    /// `base` with the σ given; validated, an error naming the flag.
+    /// `base` with the σ and process given; validated, an error naming the
+    /// flag.
     pub fn settings(
         &self,
         base: tracker::process::ModelSettings,
     ) -> anyhow::Result<tracker::process::ModelSettings> {
         validated(tracker::process::ModelSettings {
             joint_sigma: self.joint_sigma.unwrap_or(base.joint_sigma),
+            joint_process: self.joint_process.unwrap_or(base.joint_process),
+            ..base
+        })
+    }
+}
+
+/// A clap value parser for `--joint-process`.
+fn parse_joint_process(s: &str) -> Result<tracker::process::JointProcess, String> {
+    s.parse()
+        .map_err(|e: tracker::process::ParamError| e.reason)
+}
+
+/// The pixel likelihood's flags (`track`, `experiment arm`): the depth
+/// noise σ(y) = --pixel-sigma + --pixel-sigma-quad·y² of observed depth y,
+/// and the weight of the uniform tail that bounds what one pixel can cost.
+#[derive(clap::Args, Clone, Debug)]
+pub struct PixelArgs {
+    /// Constant part of the pixel depth noise σ(y), metres (> 0) [default:
+    /// 0.003, the authors' box tracker; their robot tracker used 0.015 with
+    /// --pixel-sigma-quad 0].
+    #[arg(long, allow_negative_numbers = true)]
+    pub pixel_sigma: Option<f64>,
+    /// Depth factor of the pixel depth noise σ(y), per metre (≥ 0; σ grows
+    /// with y²) [default: 0.00142478, the authors' box tracker].
+    #[arg(long, allow_negative_numbers = true)]
+    pub pixel_sigma_quad: Option<f64>,
+    /// Weight of the uniform tail of the pixel likelihood, in (0, 1): the
+    /// share of readings explained by nothing the model draws [default:
+    /// 0.01, the authors'].
+    #[arg(long, allow_negative_numbers = true)]
+    pub tail_weight: Option<f64>,
+}
+
+impl PixelArgs {
+    /// `base` with the pixel-model values given; validated, an error naming
+    /// the flag.
+    pub fn settings(
+        &self,
+        base: tracker::process::ModelSettings,
+    ) -> anyhow::Result<tracker::process::ModelSettings> {
+        validated(tracker::process::ModelSettings {
+            pixel_sigma: self.pixel_sigma.unwrap_or(base.pixel_sigma),
+            pixel_sigma_quad: self.pixel_sigma_quad.unwrap_or(base.pixel_sigma_quad),
+            tail_weight: self.tail_weight.unwrap_or(base.tail_weight),
             ..base
         })
     }

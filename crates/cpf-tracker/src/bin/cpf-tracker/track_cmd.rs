@@ -102,6 +102,8 @@ pub struct Args {
     #[command(flatten)]
     pub joints: crate::filter_args::JointArgs,
     #[command(flatten)]
+    pub pixel: crate::filter_args::PixelArgs,
+    #[command(flatten)]
     pub recovery: RecoveryArgs,
     /// The authors' exact paper-era settings (ICRA 2015): multinomial
     /// resampling at kl:2, fixed block order, the paper-era process model,
@@ -201,8 +203,8 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
         criterion: args.resampling.criterion_or(base.criterion),
         order: args.order.order_or(base.order),
         model: args.camera.apply(
-            args.joints
-                .settings(args.model.settings(model_base)?)?
+            args.pixel
+                .settings(args.joints.settings(args.model.settings(model_base)?)?)?
                 .config(),
         ),
         init_iterations: args.init_iterations.unwrap_or(base.init_iterations),
