@@ -80,9 +80,65 @@ pub struct Joint {
     /// How the joint moves.
     pub kind: JointKind,
     /// Initial values, one per coordinate (empty: each coordinate 0, or the
-    /// nearer limit when 0 lies outside them).
+    /// nearer limit when 0 lies outside them). Must be empty for a mimic
+    /// joint (it has no coordinates).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub initial: Vec<f64>,
+    /// Makes this a **mimic joint**: it follows another joint's value and has
+    /// no coordinate of its own (see [`Mimic`]). In RON,
+    /// `mimic: (joint: "f1_inner", multiplier: 0.344)`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mimic: Option<Mimic>,
+}
+
+impl Joint {
+    /// The joint's number of coordinates in the joint vector: its kind's
+    /// ([`JointKind::dof`]), or 0 for a mimic joint.
+    pub fn dof(&self) -> usize {
+        if self.mimic.is_some() {
+            0
+        } else {
+            self.kind.dof()
+        }
+    }
+}
+
+/// The coupling of a mimic joint (URDF's `<mimic>`): its value is
+/// `multiplier · q(joint) + offset`, where `q(joint)` is the value of the
+/// joint it follows.
+///
+/// Only one-coordinate joints (revolute, continuous, prismatic) can mimic or
+/// be mimicked. The followed joint may itself be a mimic joint: a chain
+/// resolves to the coordinate at its end, with the multipliers and offsets
+/// composed. As in URDF, a mimic joint's own limits are not enforced: its
+/// value is whatever the formula gives (keep them consistent by hand).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Mimic {
+    /// The name of the joint it follows.
+    pub joint: String,
+    /// Factor on the followed joint's value (default 1).
+    #[serde(default = "one")]
+    pub multiplier: f64,
+    /// Added after the factor (default 0; radians or metres, as the mimic
+    /// joint's kind).
+    #[serde(default)]
+    pub offset: f64,
+}
+
+impl Mimic {
+    /// Follows `joint` with multiplier 1 and offset 0.
+    pub fn new(joint: impl Into<String>) -> Self {
+        Mimic {
+            joint: joint.into(),
+            multiplier: 1.0,
+            offset: 0.0,
+        }
+    }
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// How a joint moves its child, in the joint frame.
@@ -201,11 +257,19 @@ pub const MIN_AXIS_NORM: f64 = 1e-9;
 impl RobotDescription {
     /// Parses and validates a RON description; `origin` names the text in
     /// errors (a file path, say).
+    ///
+    /// RON's `implicit_some` extension is on, so an optional field (a joint's
+    /// `mimic`) is written as its value, `mimic: (joint: "a")`; the explicit
+    /// `Some((joint: "a"))` that [`to_ron_string`](Self::to_ron_string)
+    /// writes is read too.
     pub fn from_ron_str(text: &str, origin: &str) -> Result<Self, RobotError> {
-        let desc: RobotDescription = ron::from_str(text).map_err(|source| RobotError::Ron {
-            origin: origin.to_owned(),
-            source: Box::new(source),
-        })?;
+        let desc: RobotDescription = ron::Options::default()
+            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+            .from_str(text)
+            .map_err(|source| RobotError::Ron {
+                origin: origin.to_owned(),
+                source: Box::new(source),
+            })?;
         desc.validate(origin)?;
         Ok(desc)
     }
@@ -250,15 +314,15 @@ impl RobotDescription {
         self.joints.iter().find(|j| j.name == name)
     }
 
-    /// Total number of joint coordinates.
+    /// Total number of joint coordinates (mimic joints have none).
     pub fn dof(&self) -> usize {
-        self.joints.iter().map(|j| j.kind.dof()).sum()
+        self.joints.iter().map(Joint::dof).sum()
     }
 
     /// Checks the description; `origin` names it in errors, together with
     /// the field (see [`RobotError::Invalid`]). Checked item by item (root
-    /// pose, links, joints, tree shape, initial values, groups, points), the
-    /// first failure is reported:
+    /// pose, links, joints, tree shape, mimic joints, initial values, groups,
+    /// points), the first failure is reported:
     ///
     /// - every number (root pose, box sizes and offsets, joint origins, axes,
     ///   limits, initial values, points) is finite;
@@ -268,8 +332,14 @@ impl RobotDescription {
     /// - every joint's parent and child name a link; no link is the child of
     ///   two joints; the joints form no cycle; exactly one link (the root)
     ///   is no joint's child;
+    /// - a mimic joint ([`Mimic`]) has exactly one coordinate by its kind
+    ///   (revolute, continuous, prismatic), a finite multiplier and offset,
+    ///   and follows a known joint that has exactly one coordinate by its
+    ///   kind; mimic joints form no cycle (the joints on it are named); a
+    ///   mimic joint has no initial values;
     /// - initial values are one per coordinate and within the limits;
-    /// - groups name known joints, each at most once; points name known links.
+    /// - groups name known joints, each at most once, none of them a mimic
+    ///   joint (list the joint it follows instead); points name known links.
     pub fn validate(&self, origin: &str) -> Result<(), RobotError> {
         let err = |field: String, problem: Problem| RobotError::invalid(origin, field, problem);
         self.root_pose.check(origin, "root_pose")?;
@@ -385,6 +455,8 @@ impl RobotDescription {
             return Err(err("links".to_owned(), Problem::RootCount(roots)));
         }
 
+        let mimic_roots = self.check_mimics(origin)?;
+
         for joint in &self.joints {
             if joint.initial.is_empty() {
                 continue;
@@ -437,6 +509,15 @@ impl RobotDescription {
                 if !seen.insert(name) {
                     return Err(err(field, Problem::RepeatedJoint(name.clone())));
                 }
+                if let Some(root) = mimic_roots.get(name.as_str()) {
+                    return Err(err(
+                        field,
+                        Problem::MimicInGroup {
+                            joint: name.clone(),
+                            follows: (*root).to_owned(),
+                        },
+                    ));
+                }
             }
         }
 
@@ -461,6 +542,100 @@ impl RobotDescription {
             check_finite(origin, &format!("{field}.xyz"), &point.xyz)?;
         }
         Ok(())
+    }
+}
+
+impl RobotDescription {
+    /// The mimic-joint rules of [`validate`](Self::validate) (after the tree
+    /// shape, before the initial values). Returns, for each mimic joint, the
+    /// name of the coordinate joint its chain ends at.
+    fn check_mimics<'a>(&'a self, origin: &str) -> Result<HashMap<&'a str, &'a str>, RobotError> {
+        let err = |field: String, problem: Problem| RobotError::invalid(origin, field, problem);
+        let index: HashMap<&str, usize> = self
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(j, joint)| (joint.name.as_str(), j))
+            .collect();
+        // source[j]: the joint that joint j follows.
+        let mut source: Vec<Option<usize>> = vec![None; self.joints.len()];
+        for (j, joint) in self.joints.iter().enumerate() {
+            let Some(mimic) = &joint.mimic else {
+                continue;
+            };
+            let field = format!("joint \"{}\".mimic", joint.name);
+            if joint.kind.dof() != 1 {
+                return Err(err(
+                    field,
+                    Problem::MimicKind {
+                        kind: joint.kind.name(),
+                        dof: joint.kind.dof(),
+                    },
+                ));
+            }
+            check_finite(origin, &format!("{field}.multiplier"), &[mimic.multiplier])?;
+            check_finite(origin, &format!("{field}.offset"), &[mimic.offset])?;
+            let Some(&s) = index.get(mimic.joint.as_str()) else {
+                return Err(err(
+                    format!("{field}.joint"),
+                    Problem::UnknownJoint(mimic.joint.clone()),
+                ));
+            };
+            let followed = &self.joints[s].kind;
+            if followed.dof() != 1 {
+                return Err(err(
+                    format!("{field}.joint"),
+                    Problem::MimickedKind {
+                        joint: mimic.joint.clone(),
+                        kind: followed.name(),
+                        dof: followed.dof(),
+                    },
+                ));
+            }
+            if !joint.initial.is_empty() {
+                return Err(err(
+                    format!("joint \"{}\".initial", joint.name),
+                    Problem::MimicInitial(mimic.joint.clone()),
+                ));
+            }
+            source[j] = Some(s);
+        }
+
+        // Each joint follows at most one other, so walking the chain from a
+        // joint either ends at a coordinate joint or runs into a cycle.
+        let mut roots = HashMap::new();
+        for start in 0..self.joints.len() {
+            if source[start].is_none() {
+                continue;
+            }
+            let mut path = vec![start];
+            let mut cur = start;
+            while let Some(s) = source[cur] {
+                if let Some(at) = path.iter().position(|&p| p == s) {
+                    let mut cycle = path[at..].to_vec();
+                    // Start from its first joint in file order, in follow order.
+                    let min = cycle
+                        .iter()
+                        .enumerate()
+                        .min_by_key(|&(_, &j)| j)
+                        .map_or(0, |(k, _)| k);
+                    cycle.rotate_left(min);
+                    return Err(err(
+                        format!("joint \"{}\".mimic.joint", self.joints[cycle[0]].name),
+                        Problem::MimicCycle(
+                            cycle.iter().map(|&j| self.joints[j].name.clone()).collect(),
+                        ),
+                    ));
+                }
+                path.push(s);
+                cur = s;
+            }
+            roots.insert(
+                self.joints[start].name.as_str(),
+                self.joints[cur].name.as_str(),
+            );
+        }
+        Ok(roots)
     }
 }
 

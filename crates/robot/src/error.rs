@@ -165,11 +165,50 @@ pub enum Problem {
         "joint type \"{0}\" is not supported (only fixed, revolute, continuous, prismatic, floating)"
     )]
     UnsupportedJointType(String),
-    /// A URDF joint mimics another one.
+    /// A mimic joint whose kind does not have exactly one coordinate (only
+    /// revolute, continuous and prismatic joints can mimic).
     #[error(
-        "mimic joints are not supported (mimics \"{0}\"); remove <mimic> to treat it as an independent joint"
+        "only a joint with one coordinate (revolute, continuous, prismatic) can mimic another; this one is {kind} ({dof} coordinates)"
     )]
-    Mimic(String),
+    MimicKind {
+        /// The mimic joint's kind name (`fixed`, `free`).
+        kind: &'static str,
+        /// Its kind's number of coordinates.
+        dof: usize,
+    },
+    /// A mimic joint follows a joint whose kind does not have exactly one
+    /// coordinate.
+    #[error(
+        "joint \"{joint}\" is {kind} ({dof} coordinates); only a joint with one coordinate (revolute, continuous, prismatic) can be mimicked"
+    )]
+    MimickedKind {
+        /// The followed joint.
+        joint: String,
+        /// Its kind name.
+        kind: &'static str,
+        /// Its kind's number of coordinates.
+        dof: usize,
+    },
+    /// A mimic joint has initial values (it follows the joint named here and
+    /// has no coordinate of its own).
+    #[error(
+        "a mimic joint has no coordinate of its own, so no initial values (it follows \"{0}\": set that joint's)"
+    )]
+    MimicInitial(String),
+    /// Mimic joints follow each other in a cycle (the joints on it, each
+    /// following the next, the last the first).
+    #[error("the mimic joints form a cycle: {0:?} (each follows the next, the last the first)")]
+    MimicCycle(Vec<String>),
+    /// A group lists a mimic joint, which has no coordinate to sample.
+    #[error(
+        "joint \"{joint}\" is a mimic joint without a coordinate of its own; list \"{follows}\", whose coordinate it follows, instead"
+    )]
+    MimicInGroup {
+        /// The mimic joint.
+        joint: String,
+        /// The coordinate joint at the end of its mimic chain.
+        follows: String,
+    },
 }
 
 /// A kinematics call got buffers of the wrong length.

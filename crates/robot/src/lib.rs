@@ -51,8 +51,10 @@ pub mod tree;
 pub mod urdf;
 
 pub use description::{
-    BoxDef, Joint, JointGroup, JointKind, Link, MIN_AXIS_NORM, NamedPoint, RobotDescription,
+    BoxDef, Joint, JointGroup, JointKind, Link, MIN_AXIS_NORM, Mimic, NamedPoint, RobotDescription,
 };
 pub use error::{KinematicsError, Problem, RobotError};
 pub use pose::RpyPoseDef;
-pub use tree::{KinematicTree, LinkBox, Motion, TreeGroup, TreeJoint, TreeLink, TreePoint};
+pub use tree::{
+    KinematicTree, LinkBox, Motion, TreeGroup, TreeJoint, TreeLink, TreeMimic, TreePoint,
+};

@@ -1,6 +1,6 @@
 //! The kinematic tree built from a description: link order, coordinate
-//! layout, limits, forward kinematics (full and per subtree), box poses and
-//! named points.
+//! layout, limits, mimic joints, forward kinematics (full and per subtree),
+//! box poses and named points.
 
 use std::collections::HashMap;
 use std::ops::Range;
@@ -78,8 +78,49 @@ pub struct TreeJoint {
     pub child: usize,
     /// Parent-from-joint at zero motion.
     pub origin: Isometry3<f64>,
-    /// Its coordinates in the joint vector (empty for fixed joints).
+    /// Its coordinates in the joint vector (empty for fixed and mimic
+    /// joints).
     pub coordinates: Range<usize>,
+    /// For a mimic joint, the coordinate it follows and how (resolved through
+    /// mimic chains); `None` for the others.
+    pub mimic: Option<TreeMimic>,
+    /// The mimic joints that follow this joint, directly or through a chain
+    /// of mimic joints, in ascending index order (empty for most joints).
+    /// Changing this joint's value moves their subtrees too.
+    pub followers: Vec<usize>,
+}
+
+/// How a mimic joint of the tree follows a coordinate: its value is
+/// `multiplier · q[coordinate] + offset`.
+///
+/// For a chain (a follows b, b follows c) the multipliers and offsets are
+/// composed: a's value is `m_a · (m_b · q_c + o_b) + o_a`, stored as
+/// multiplier `m_a · m_b` and offset `m_a · o_b + o_a`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TreeMimic {
+    /// The joint named in the description's [`Mimic`](crate::Mimic) (itself
+    /// possibly a mimic joint).
+    pub joint: usize,
+    /// The coordinate joint at the end of the chain: the joint that owns
+    /// `coordinate`.
+    pub source_joint: usize,
+    /// The coordinate (index into `q`) it follows.
+    pub coordinate: usize,
+    /// The composed multiplier.
+    pub multiplier: f64,
+    /// The composed offset.
+    pub offset: f64,
+}
+
+impl TreeMimic {
+    /// The mimic joint's value for joint vector `q`.
+    ///
+    /// # Panics
+    /// If `q` is shorter than `coordinate + 1`.
+    #[inline]
+    pub fn value(&self, q: &[f64]) -> f64 {
+        self.multiplier * q[self.coordinate] + self.offset
+    }
 }
 
 /// A box of a link, for rendering.
@@ -124,7 +165,8 @@ pub struct TreePoint {
 /// **Joints** keep the description's order, and so does the **joint vector**
 /// `q`: joint `j`'s coordinates are [`joint_coordinates(j)`](Self::joint_coordinates),
 /// one for revolute, continuous and prismatic joints, six for free ones,
-/// none for fixed ones. **Boxes** are numbered link by link (in link order),
+/// none for fixed ones and none for **mimic joints**, which follow another
+/// joint's coordinate ([`TreeJoint::mimic`]). **Boxes** are numbered link by link (in link order),
 /// each link's boxes in file order. All poses are camera-from-frame
 /// (`root_pose` included).
 #[derive(Debug, Clone)]
@@ -134,6 +176,8 @@ pub struct KinematicTree {
     links: Vec<TreeLink>,
     joints: Vec<TreeJoint>,
     boxes: Vec<LinkBox>,
+    moved_links: Vec<Vec<Range<usize>>>,
+    moved_boxes: Vec<Vec<Range<usize>>>,
     coordinate_joint: Vec<usize>,
     coordinate_names: Vec<String>,
     lower: Vec<f64>,
@@ -193,7 +237,7 @@ impl KinematicTree {
         let mut initial = Vec::new();
         for (j, joint) in desc.joints.iter().enumerate() {
             let start = coordinate_joint.len();
-            let dof = joint.kind.dof();
+            let dof = joint.dof();
             for (i, suffix) in FREE_COORDINATES.iter().enumerate().take(dof) {
                 coordinate_joint.push(j);
                 coordinate_names.push(if dof == 1 {
@@ -215,11 +259,60 @@ impl KinematicTree {
             coordinates.push(start..start + dof);
         }
 
+        // Mimic joints: resolve each chain to the coordinate at its end
+        // (validation guarantees it ends, at a one-coordinate joint).
+        let file_joint: HashMap<&str, usize> = desc
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(j, joint)| (joint.name.as_str(), j))
+            .collect();
+        let direct: Vec<Option<usize>> = desc
+            .joints
+            .iter()
+            .map(|joint| {
+                joint
+                    .mimic
+                    .as_ref()
+                    .and_then(|m| file_joint.get(m.joint.as_str()).copied())
+            })
+            .collect();
+        let mut mimics: Vec<Option<TreeMimic>> = vec![None; desc.joints.len()];
+        let mut followers: Vec<Vec<usize>> = vec![Vec::new(); desc.joints.len()];
+        for (j, joint) in desc.joints.iter().enumerate() {
+            let (Some(m), Some(first)) = (&joint.mimic, direct[j]) else {
+                continue;
+            };
+            let (mut multiplier, mut offset) = (m.multiplier, m.offset);
+            let mut cur = first;
+            // At most one step per joint: a longer walk would be a cycle.
+            for _ in 0..desc.joints.len() {
+                followers[cur].push(j);
+                let (Some(next), Some(mm)) = (direct[cur], &desc.joints[cur].mimic) else {
+                    break;
+                };
+                offset += multiplier * mm.offset;
+                multiplier *= mm.multiplier;
+                cur = next;
+            }
+            mimics[j] = Some(TreeMimic {
+                joint: first,
+                source_joint: cur,
+                coordinate: coordinates[cur].start,
+                multiplier,
+                offset,
+            });
+        }
+        for f in &mut followers {
+            f.sort_unstable();
+        }
+
         let joints: Vec<TreeJoint> = desc
             .joints
             .iter()
             .zip(coordinates)
-            .map(|(joint, coordinates)| {
+            .zip(mimics.into_iter().zip(followers))
+            .map(|((joint, coordinates), (mimic, followers))| {
                 let unit = |a: [f64; 3]| Unit::new_normalize(Vector3::from(a));
                 let motion = match joint.kind {
                     JointKind::Fixed => Motion::Fixed,
@@ -237,6 +330,8 @@ impl KinematicTree {
                     child: tree_index[file_link[joint.child.as_str()]],
                     origin: joint.origin.to_isometry(),
                     coordinates,
+                    mimic,
+                    followers,
                 }
             })
             .collect();
@@ -266,6 +361,27 @@ impl KinematicTree {
                 boxes: start..boxes.len(),
                 subtree: t..t + size[t],
             });
+        }
+
+        // What each joint's value moves: its subtree and its followers'.
+        let mut moved_links = Vec::with_capacity(joints.len());
+        let mut moved_boxes = Vec::with_capacity(joints.len());
+        for joint in &joints {
+            let mut ranges: Vec<Range<usize>> = std::iter::once(joint.child)
+                .chain(joint.followers.iter().map(|&f| joints[f].child))
+                .map(|c| links[c].subtree.clone())
+                .collect();
+            ranges.sort_unstable_by_key(|r| (r.start, r.end));
+            let ranges = merge_ranges(ranges);
+            let boxes = merge_ranges(
+                ranges
+                    .iter()
+                    .map(|r| links[r.start].boxes.start..links[r.end - 1].boxes.end)
+                    .filter(|r| !r.is_empty())
+                    .collect(),
+            );
+            moved_links.push(ranges);
+            moved_boxes.push(boxes);
         }
 
         let joint_by_name: HashMap<String, usize> = joints
@@ -310,6 +426,8 @@ impl KinematicTree {
             links,
             joints,
             boxes,
+            moved_links,
+            moved_boxes,
             coordinate_joint,
             coordinate_names,
             lower,
@@ -442,8 +560,22 @@ impl KinematicTree {
                 .all(|(v, (&lo, &hi))| (lo..=hi).contains(v))
     }
 
-    /// The links a joint moves: its child's subtree, as ascending link
-    /// indices (a contiguous run).
+    /// Whether joint `joint` is a mimic joint (it follows another joint's
+    /// coordinate and has none of its own; see [`TreeJoint::mimic`]).
+    ///
+    /// # Panics
+    /// If `joint >= joints().len()`.
+    pub fn is_mimic(&self, joint: usize) -> bool {
+        self.joints[joint].mimic.is_some()
+    }
+
+    /// Joint `joint`'s own subtree: its child link and the child's
+    /// descendants, as ascending link indices (a contiguous run).
+    ///
+    /// These are the links the joint's motion moves *itself*; when other
+    /// joints mimic it, changing its coordinate also moves their subtrees,
+    /// which [`joint_moved_links`](Self::joint_moved_links) includes. The two
+    /// agree for a joint without followers.
     ///
     /// # Panics
     /// If `joint >= joints().len()`.
@@ -451,8 +583,10 @@ impl KinematicTree {
         &self.link_ids[self.links[self.joints[joint].child].subtree.clone()]
     }
 
-    /// The boxes a joint moves (those of its subtree's links): a contiguous
-    /// range of box indices.
+    /// The boxes of [`joint_subtree`](Self::joint_subtree)'s links: a
+    /// contiguous range of box indices (the joint's own subtree; see
+    /// [`joint_moved_boxes`](Self::joint_moved_boxes) for everything a change
+    /// of its coordinate moves).
     ///
     /// # Panics
     /// If `joint >= joints().len()`.
@@ -462,6 +596,70 @@ impl KinematicTree {
             (Some(a), Some(b)) => a.boxes.start..b.boxes.end,
             _ => 0..0,
         }
+    }
+
+    /// Every link that changing joint `joint`'s value moves: its own subtree
+    /// and the subtrees of its [followers](TreeJoint::followers), as sorted,
+    /// disjoint, non-adjacent link ranges (adjacent and nested ones merged).
+    /// For a joint without followers this is the one range of
+    /// [`joint_subtree`](Self::joint_subtree). Precomputed.
+    ///
+    /// # Panics
+    /// If `joint >= joints().len()`.
+    pub fn joint_moved_links(&self, joint: usize) -> &[Range<usize>] {
+        &self.moved_links[joint]
+    }
+
+    /// The boxes of [`joint_moved_links`](Self::joint_moved_links)' links:
+    /// sorted, disjoint, non-adjacent, non-empty box ranges (empty when none
+    /// of those links has a box). For a joint without followers this is
+    /// [`joint_subtree_boxes`](Self::joint_subtree_boxes) (or nothing when
+    /// that is empty). Precomputed.
+    ///
+    /// # Panics
+    /// If `joint >= joints().len()`.
+    pub fn joint_moved_boxes(&self, joint: usize) -> &[Range<usize>] {
+        &self.moved_boxes[joint]
+    }
+
+    /// Every joint's values for joint vector `q`, in joint order, as if no
+    /// joint were a mimic joint: a coordinate joint contributes its
+    /// coordinates (copied from `q`), a mimic joint its value
+    /// `multiplier · q[coordinate] + offset`, a fixed joint nothing. Names in
+    /// [`joint_value_names`](Self::joint_value_names). Equals `q` for a robot
+    /// without mimic joints; for one with, it is the joint vector of the same
+    /// robot with the mimic couplings removed (and so, for example, what a
+    /// URDF consumer that ignores `<mimic>` takes).
+    pub fn joint_values(&self, q: &[f64]) -> Result<Vec<f64>, KinematicsError> {
+        if q.len() != self.dof() {
+            return Err(KinematicsError::JointCount {
+                expected: self.dof(),
+                got: q.len(),
+            });
+        }
+        let mut out = Vec::with_capacity(self.dof());
+        for joint in &self.joints {
+            match &joint.mimic {
+                Some(m) => out.push(m.value(q)),
+                None => out.extend_from_slice(&q[joint.coordinates.clone()]),
+            }
+        }
+        Ok(out)
+    }
+
+    /// The names of [`joint_values`](Self::joint_values)' entries: the
+    /// [`coordinate_names`](Self::coordinate_names) with each mimic joint's
+    /// name in its place in joint order.
+    pub fn joint_value_names(&self) -> Vec<String> {
+        let mut out = Vec::with_capacity(self.dof());
+        for joint in &self.joints {
+            if joint.mimic.is_some() {
+                out.push(joint.name.clone());
+            } else {
+                out.extend_from_slice(&self.coordinate_names[joint.coordinates.clone()]);
+            }
+        }
+        out
     }
 
     /// A zeroed buffer of one pose per link.
@@ -491,15 +689,26 @@ impl KinematicTree {
             None => self.root_pose,
             Some(j) => {
                 let joint = &self.joints[j];
-                link_poses[joint.parent]
-                    * joint.origin
-                    * joint.motion.transform(&q[joint.coordinates.clone()])
+                match &joint.mimic {
+                    None => {
+                        link_poses[joint.parent]
+                            * joint.origin
+                            * joint.motion.transform(&q[joint.coordinates.clone()])
+                    }
+                    Some(m) => {
+                        link_poses[joint.parent]
+                            * joint.origin
+                            * joint.motion.transform(&[m.value(q)])
+                    }
+                }
             }
         }
     }
 
     /// Forward kinematics: camera-from-link for every link (tree order) at
-    /// joint vector `q`. The values of `q` are used as given (not clamped).
+    /// joint vector `q`. The values of `q` are used as given (not clamped);
+    /// a mimic joint moves by `multiplier · q[coordinate] + offset`
+    /// ([`TreeMimic`]), whatever its own limits.
     pub fn forward_kinematics(
         &self,
         q: &[f64],
@@ -519,12 +728,16 @@ impl KinematicTree {
         Ok(poses)
     }
 
-    /// Recomputes only the links that `joint` moves (its subtree), in place.
+    /// Recomputes only the links that `joint`'s value moves, in place: its
+    /// subtree and its followers' ([`joint_moved_links`](Self::joint_moved_links)),
+    /// each link once, in ascending order.
     ///
     /// `link_poses` must hold forward kinematics of a joint vector that
-    /// differs from `q` only in coordinates of `joint` or of joints inside
-    /// its subtree; the result then equals full forward kinematics of `q`.
-    /// Costs one transform per subtree link.
+    /// differs from `q` only in coordinates whose links moved all lie in
+    /// `joint_moved_links(joint)`: `joint`'s own coordinates, or those of
+    /// joints inside its subtree whose followers (if any) are inside it too.
+    /// The result then equals full forward kinematics of `q`. Costs one
+    /// transform per moved link.
     pub fn update_subtree(
         &self,
         joint: usize,
@@ -532,15 +745,17 @@ impl KinematicTree {
         link_poses: &mut [Isometry3<f64>],
     ) -> Result<(), KinematicsError> {
         self.check(q, link_poses)?;
-        let Some(j) = self.joints.get(joint) else {
+        let Some(moved) = self.moved_links.get(joint) else {
             return Err(KinematicsError::Index {
                 what: "joint",
                 index: joint,
                 len: self.joints.len(),
             });
         };
-        for t in self.links[j.child].subtree.clone() {
-            link_poses[t] = self.pose_of(t, q, link_poses);
+        for range in moved {
+            for t in range.clone() {
+                link_poses[t] = self.pose_of(t, q, link_poses);
+            }
         }
         Ok(())
     }
@@ -609,6 +824,18 @@ impl KinematicTree {
         };
         self.link_point(p.link, &p.position, link_poses)
     }
+}
+
+/// Merges sorted (by start) ranges that overlap or touch.
+fn merge_ranges(ranges: Vec<Range<usize>>) -> Vec<Range<usize>> {
+    let mut out: Vec<Range<usize>> = Vec::with_capacity(ranges.len());
+    for r in ranges {
+        match out.last_mut() {
+            Some(last) if r.start <= last.end => last.end = last.end.max(r.end),
+            _ => out.push(r),
+        }
+    }
+    out
 }
 
 /// Coordinate suffixes of a free joint.

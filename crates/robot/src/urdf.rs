@@ -13,23 +13,24 @@
 //!   `floating` → [`JointKind::Free`]; `planar` and `spherical` are errors.
 //!   A revolute joint whose limits are both infinite (URDF ≥ 1.2 with no
 //!   `lower`/`upper`) becomes continuous; any other infinite limit is an
-//!   error. `<mimic>` is an error (the tracker would not honour the
-//!   coupling); remove it to track the joint independently.
+//!   error. `<mimic joint multiplier offset>` makes a mimic joint
+//!   ([`Mimic`]; multiplier 1 and offset 0 when absent), validated like a
+//!   RON one.
 //! - URDF has no camera: `root_pose` is the identity (set it afterwards);
 //!   there are no groups, named points or initial values. Inertia,
 //!   materials, dynamics and velocity/effort limits are ignored.
 //!
 //! **Export** ([`RobotDescription::to_urdf`]) writes links (every box a
 //! `<visual>`), joints with `<origin xyz rpy>`, `<axis>` and `<limit>`
-//! (`effort="0" velocity="0"`: not modelled), continuous and floating joints
-//! as such. Root pose, groups, points and initial values are not written, so
+//! (`effort="0" velocity="0"`: not modelled), `<mimic joint multiplier
+//! offset>`, continuous and floating joints as such. Root pose, groups, points and initial values are not written, so
 //! `from_urdf_str(to_urdf())` gives the same links, joints and forward
 //! kinematics (numbers are written in Rust's shortest round-trip form).
 
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::description::{BoxDef, Joint, JointKind, Link, RobotDescription, read_text};
+use crate::description::{BoxDef, Joint, JointKind, Link, Mimic, RobotDescription, read_text};
 use crate::error::{Problem, RobotError};
 use crate::pose::RpyPoseDef;
 
@@ -88,9 +89,6 @@ impl RobotDescription {
         let mut joints = Vec::with_capacity(robot.joints.len());
         for joint in &robot.joints {
             let field = format!("joint \"{}\"", joint.name);
-            if let Some(mimic) = &joint.mimic {
-                return Err(err(field, Problem::Mimic(mimic.joint.clone())));
-            }
             let axis = joint.axis.xyz.0;
             let (lower, upper) = (joint.limit.lower, joint.limit.upper);
             let kind = match joint.joint_type {
@@ -122,6 +120,11 @@ impl RobotDescription {
                 origin: pose_def(&joint.origin),
                 kind,
                 initial: Vec::new(),
+                mimic: joint.mimic.as_ref().map(|m| Mimic {
+                    joint: m.joint.clone(),
+                    multiplier: m.multiplier.unwrap_or(1.0),
+                    offset: m.offset.unwrap_or(0.0),
+                }),
             });
         }
 
@@ -193,6 +196,15 @@ impl RobotDescription {
                 let _ = writeln!(
                     s,
                     "    <limit lower=\"{lower}\" upper=\"{upper}\" effort=\"0\" velocity=\"0\"/>"
+                );
+            }
+            if let Some(m) = &joint.mimic {
+                let _ = writeln!(
+                    s,
+                    "    <mimic joint=\"{}\" multiplier=\"{}\" offset=\"{}\"/>",
+                    escape(&m.joint),
+                    m.multiplier,
+                    m.offset
                 );
             }
             let _ = writeln!(s, "  </joint>");

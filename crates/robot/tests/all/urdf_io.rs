@@ -162,15 +162,7 @@ fn non_box_geometry_is_a_clear_error() {
 }
 
 #[test]
-fn mimic_planar_and_malformed_urdf_are_errors() {
-    let mimic = r#"<robot name="r"><link name="a"/><link name="b"/><link name="c"/>
-        <joint name="j1" type="revolute"><parent link="a"/><child link="b"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint>
-        <joint name="j2" type="revolute"><parent link="b"/><child link="c"/><limit lower="0" upper="1" effort="1" velocity="1"/>
-            <mimic joint="j1" multiplier="0.33"/></joint></robot>"#;
-    let err = RobotDescription::from_urdf_str(mimic, "m.urdf").unwrap_err();
-    assert_eq!(err.field(), Some("joint \"j2\""));
-    assert_eq!(err.problem(), Some(&Problem::Mimic("j1".into())));
-
+fn planar_and_malformed_urdf_are_errors() {
     let planar = r#"<robot name="r"><link name="a"/><link name="b"/>
         <joint name="p" type="planar"><parent link="a"/><child link="b"/></joint></robot>"#;
     let err = RobotDescription::from_urdf_str(planar, "p.urdf").unwrap_err();

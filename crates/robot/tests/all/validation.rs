@@ -31,6 +31,7 @@ fn revolute(name: &str, parent: &str, child: &str) -> Joint {
             upper: 1.0,
         },
         initial: vec![],
+        mimic: None,
     }
 }
 
