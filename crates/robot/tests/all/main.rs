@@ -3,6 +3,7 @@
 
 mod assets;
 mod kinematics;
+mod mimic;
 mod urdf_io;
 mod validation;
 
