@@ -75,6 +75,18 @@ fn main() -> Result<(), Box<dyn Error>> {
             tree.upper_limits()[c]
         );
     }
+    for joint in tree.joints() {
+        if let Some(m) = &joint.mimic {
+            println!(
+                "mimic {:<18} = {} · {} {:+}  (= {:+.3})",
+                joint.name,
+                m.multiplier,
+                tree.coordinate_names()[m.coordinate],
+                m.offset,
+                m.value(&q)
+            );
+        }
+    }
     for g in tree.groups() {
         println!("group {:<12} coordinates {:?}", g.name, g.coordinates);
     }
