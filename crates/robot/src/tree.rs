@@ -285,7 +285,8 @@ impl KinematicTree {
             };
             let (mut multiplier, mut offset) = (m.multiplier, m.offset);
             let mut cur = first;
-            // At most one step per joint: a longer walk would be a cycle.
+            // A chain visits each joint at most once (validation rules out
+            // cycles), so the joint count bounds the walk.
             for _ in 0..desc.joints.len() {
                 followers[cur].push(j);
                 let (Some(next), Some(mm)) = (direct[cur], &desc.joints[cur].mimic) else {
