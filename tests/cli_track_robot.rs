@@ -273,6 +273,42 @@ fn bad_robot_input_fails_cleanly() {
     let o = track(&seq, &b, &["--evals", "300", "-q", "--joint-sigma", "0.4"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_ne!(read(&a.join("joints.csv")), read(&b.join("joints.csv")));
+    // The joints' velocity process and the pixel model's flags change it too.
+    for (k, flags) in [
+        &["--joint-process", "velocity"][..],
+        &["--pixel-sigma", "0.015", "--pixel-sigma-quad", "0"],
+        &["--tail-weight", "0.05"],
+    ]
+    .iter()
+    .enumerate()
+    {
+        let c = tmp.path().join(format!("c{k}"));
+        let mut args = vec!["--evals", "300", "-q"];
+        args.extend_from_slice(flags);
+        let o = track(&seq, &c, &args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_ne!(
+            read(&a.join("joints.csv")),
+            read(&c.join("joints.csv")),
+            "{flags:?}"
+        );
+    }
+    for (flags, says) in [
+        (
+            &["--joint-process", "ballistic"][..],
+            &["--joint-process", "wiener or velocity"][..],
+        ),
+        (&["--pixel-sigma", "0"], &["--pixel-sigma", "> 0"]),
+        (&["--pixel-sigma", "NaN"], &["--pixel-sigma", "> 0"]),
+        (
+            &["--pixel-sigma-quad", "-0.001"],
+            &["--pixel-sigma-quad", "≥ 0"],
+        ),
+        (&["--tail-weight", "1"], &["--tail-weight", "(0, 1)"]),
+    ] {
+        let o = track(&seq, &out, flags);
+        assert_fails_cleanly(&o, says, &out);
+    }
 
     // One initial joint value too few.
     let file = seq.join("sequence.ron");
@@ -311,6 +347,26 @@ fn simulated_robot_sequences_are_tracked() {
         "{summary}"
     );
     assert!(!out.join("box_metrics.csv").exists());
+
+    // The coupled hands (mimic joints): 22 coordinates, the fingers' outer
+    // joints and finger 2's spread following others.
+    let coupled = tmp.path().join("coupled");
+    let desc_c =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/two_arm_coupled.ron");
+    let o = common::bin()
+        .args(["simulate", "--frames", "4", "--quiet", "--robot"])
+        .arg(&desc_c)
+        .arg("--out")
+        .arg(&coupled)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out_c = tmp.path().join("out-coupled");
+    let o = track(&coupled, &out_c, &["--evals", "300", "-q"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let joints = read(&out_c.join("joints.csv"));
+    assert_eq!(joints.lines().count(), 1 + 4 * 22);
+    assert!(!joints.contains("f1_outer") && joints.contains("f1_inner"));
 
     // With boxes in front of the robot (`simulate --robot … --boxes 2`).
     let mixed = tmp.path().join("mixed");

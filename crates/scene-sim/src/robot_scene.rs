@@ -774,7 +774,7 @@ impl RobotMotion {
             let mut boxes = Vec::new();
             for g in tree.groups().iter().filter(|g| g.name.starts_with(prefix)) {
                 for &j in &g.joints {
-                    boxes.extend(tree.joint_subtree_boxes(j));
+                    boxes.extend(tree.joint_moved_boxes(j).iter().flat_map(|r| r.clone()));
                 }
             }
             boxes.sort_unstable();

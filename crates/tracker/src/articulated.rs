@@ -381,7 +381,9 @@ impl Articulated {
         Ok(())
     }
 
-    /// Recomputes the links and boxes of joint `joint` of tree `t`'s subtree.
+    /// Recomputes the links and boxes that joint `joint` of tree `t` moves:
+    /// its subtree and those of the joints that mimic it
+    /// ([`KinematicTree::joint_moved_boxes`]).
     fn pose_subtree(&self, t: usize, joint: usize, s: &mut ArticulatedState) {
         let (tree, sp) = (&self.trees[t], &self.spans[t]);
         let links = &mut s.links[sp.links.clone()];
@@ -389,10 +391,11 @@ impl Articulated {
         // forward kinematics checks always agree.
         let fk = tree.update_subtree(joint, &s.q[sp.q.clone()], links);
         debug_assert!(fk.is_ok(), "{fk:?}");
-        let boxes = tree.joint_subtree_boxes(joint);
-        for k in boxes {
-            let b = &tree.boxes()[k];
-            s.boxes[sp.boxes.start + k] = links[b.link] * b.offset;
+        for boxes in tree.joint_moved_boxes(joint) {
+            for k in boxes.clone() {
+                let b = &tree.boxes()[k];
+                s.boxes[sp.boxes.start + k] = links[b.link] * b.offset;
+            }
         }
     }
 
@@ -628,13 +631,18 @@ impl Articulated {
         joints.sort_unstable();
         joints.dedup();
         let mut covered: Option<(usize, Range<usize>)> = None;
-        for (t, child, j) in joints {
+        for (t, _, j) in joints {
+            // Inside an ancestor's subtree, and so are the joints mimicking it.
             if let Some((ct, r)) = &covered
                 && *ct == t
-                && r.contains(&child)
+                && self.trees[t]
+                    .joint_moved_links(j)
+                    .iter()
+                    .all(|m| r.start <= m.start && m.end <= r.end)
             {
                 continue;
             }
+            let child = self.trees[t].joints()[j].child;
             self.pose_subtree(t, j, out);
             covered = Some((t, self.trees[t].links()[child].subtree.clone()));
         }
@@ -665,7 +673,7 @@ mod tests {
     use super::*;
     use crate::depth_model::ParticleCache;
     use crate::likelihood::FrameTerms;
-    use crate::test_scene::{batch_call, chain, observation, two_arm};
+    use crate::test_scene::{batch_call, chain, observation, two_arm, two_arm_coupled};
     use cpf::{CoordinateParticleFilter, Criterion, FilterConfig, Model, Scheme};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
@@ -840,7 +848,7 @@ mod tests {
 
     #[test]
     fn block_propagation_equals_full_propagation() {
-        for (tree, process) in [chain(), two_arm()]
+        for (tree, process) in [chain(), two_arm(), two_arm_coupled()]
             .into_iter()
             .flat_map(|t| JointProcess::ALL.map(|p| (t.clone(), p)))
         {
@@ -880,8 +888,10 @@ mod tests {
                     let mut moved = vec![false; out.box_count()];
                     for &c in b {
                         let (t, j) = kin.coord_joint[c];
-                        for k in kin.trees[t].joint_subtree_boxes(j) {
-                            moved[kin.spans[t].boxes.start + k] = true;
+                        for r in kin.trees[t].joint_moved_boxes(j) {
+                            for k in r.clone() {
+                                moved[kin.spans[t].boxes.start + k] = true;
+                            }
                         }
                     }
                     for (k, m) in moved.iter().enumerate() {
@@ -962,6 +972,8 @@ mod tests {
             (chain(), JointBlocks::Coordinate),
             (two_arm(), JointBlocks::Coordinate),
             (two_arm(), JointBlocks::Limb),
+            (two_arm_coupled(), JointBlocks::Coordinate),
+            (two_arm_coupled(), JointBlocks::Limb),
         ] {
             let mut inc = model(tree.clone(), Scoring::Incremental);
             let mut full = model(tree, Scoring::Full);

@@ -164,3 +164,14 @@ pub fn two_arm() -> robot::KinematicTree {
     let desc = robot::RobotDescription::load(std::path::Path::new(path)).unwrap();
     robot::KinematicTree::new(&desc).unwrap()
 }
+
+/// The two-arm robot with coupled hands (`assets/robots/two_arm_coupled.ron`:
+/// finger 2's spread and each outer finger joint mimic another joint).
+pub fn two_arm_coupled() -> robot::KinematicTree {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../assets/robots/two_arm_coupled.ron"
+    );
+    let desc = robot::RobotDescription::load(std::path::Path::new(path)).unwrap();
+    robot::KinematicTree::new(&desc).unwrap()
+}
