@@ -111,6 +111,7 @@ SETTINGS = [
      "recover_max_speed": 1.5, "recover_margin_mm": 30, "recover_region_share": 0.4},
     {"camera_motion": True, "blocks": "object", "recover": True, "recover_search": "detect"},
     {"init": "detect"},
+    {"pixel_sigma": 0.005, "pixel_sigma_quad": 0.001, "tail_weight": 0.02},
 ]
 
 
