@@ -126,6 +126,48 @@ pub const DEFAULT_EYE: [f64; 3] = [1.75, 0.0, 1.05];
 pub const DEFAULT_TARGET: [f64; 3] = [0.25, 0.0, 0.55];
 /// Distance of the wall's front face behind the root (root −x), metres.
 pub const WALL_BEHIND: f64 = 0.6;
+/// Half-width of the region about its initial value where a point-to-point
+/// move takes an arm joint, radians ([`RobotMotionLaw::PointToPoint`]); a
+/// move turns each joint by half to all of it.
+pub const P2P_WIDTH: f64 = 0.7;
+/// Peak joint speed of a point-to-point move, rad/s (60°/s; the leading
+/// joint of each move peaks between 85 % and 100 % of it), at most
+/// [`RobotSimConfig::max_joint_speed`].
+pub const P2P_PEAK_SPEED: f64 = std::f64::consts::PI / 3.0;
+/// Range of the pause before each point-to-point move, seconds.
+pub const P2P_DWELL: (f64, f64) = (0.0, 0.3);
+
+/// How the arm joints move ([`RobotSimConfig::motion`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RobotMotionLaw {
+    /// Every coordinate a bounded sum of sinusoids (the module docs), the
+    /// arms crossing with [`RobotSimConfig::cross`].
+    #[default]
+    Sinusoids,
+    /// Purposeful moves as a manipulator makes them: each arm (each group
+    /// whose name has no `hand`) pauses ([`P2P_DWELL`]), then moves all its
+    /// joints at once to a random target (each joint by half to all of
+    /// [`P2P_WIDTH`], within that width of its initial value and inside
+    /// the limits) along a minimum-jerk profile timed so that the joint
+    /// moving furthest peaks at 85–100 % of
+    /// [`P2P_PEAK_SPEED`]; again and again. The fingers move as with
+    /// sinusoids; the arms do not cross on purpose.
+    PointToPoint,
+}
+
+impl RobotMotionLaw {
+    /// Every law, in flag order.
+    pub const ALL: [RobotMotionLaw; 2] = [RobotMotionLaw::Sinusoids, RobotMotionLaw::PointToPoint];
+
+    /// The name used in flags and files.
+    pub fn name(self) -> &'static str {
+        match self {
+            RobotMotionLaw::Sinusoids => "sinusoids",
+            RobotMotionLaw::PointToPoint => "point-to-point",
+        }
+    }
+}
+
 /// Clearance kept between the free boxes of a mixed scene and the robot's
 /// nearest point, metres (on top of the largest box's half-diagonal).
 pub const ROBOT_CLEARANCE: f64 = 0.02;
@@ -176,6 +218,8 @@ pub struct RobotSimConfig {
     /// is always behind the boxes, so it never hides one). The robot's
     /// links have no such bound: the boxes may hide them.
     pub min_visible: f64,
+    /// How the arm joints move.
+    pub motion: RobotMotionLaw,
 }
 
 impl Default for RobotSimConfig {
@@ -198,6 +242,7 @@ impl Default for RobotSimConfig {
             max_speed: boxes.max_speed,
             max_angular_speed: boxes.max_angular_speed,
             min_visible: boxes.min_visible,
+            motion: RobotMotionLaw::Sinusoids,
         }
     }
 }
@@ -467,7 +512,7 @@ pub fn simulate_robot_motion(
     cfg: &RobotSimConfig,
     robot: &SequenceRobot,
 ) -> Result<RobotMotion, SimError> {
-    let crossing = if cfg.cross {
+    let crossing = if cfg.cross && cfg.motion == RobotMotionLaw::Sinusoids {
         Crossing::of(robot.tree(), cfg.max_joint_speed)
     } else {
         None
@@ -522,10 +567,25 @@ fn generate(
         })
         .collect();
     let times: Vec<f64> = (0..cfg.frames).map(|i| i as f64 / cfg.fps).collect();
+    let moves = match cfg.motion {
+        RobotMotionLaw::Sinusoids => None,
+        RobotMotionLaw::PointToPoint => Some(point_to_point(
+            tree,
+            &initial,
+            cfg.max_joint_speed,
+            times.last().copied().unwrap_or(0.0),
+            &mut rng,
+        )),
+    };
     let joints: Vec<Vec<f64>> = times
         .iter()
         .map(|&t| {
             let mut q: Vec<f64> = motions.iter().map(|m| m.value(t)).collect();
+            if let Some(moves) = &moves {
+                for m in moves {
+                    m.apply(t, &mut q);
+                }
+            }
             if let Some(x) = &crossing {
                 x.apply(t, &mut q);
                 tree.clamp_to_limits(&mut q);
@@ -547,6 +607,132 @@ fn generate(
         motion.boxes = Some(motion.front_boxes(cfg)?);
     }
     Ok(motion)
+}
+
+/// One group's point-to-point moves ([`RobotMotionLaw::PointToPoint`]):
+/// the waypoints of its coordinates and the moves' start times and
+/// durations.
+#[derive(Debug, Clone)]
+struct GroupMoves {
+    coords: Vec<usize>,
+    /// `waypoints[k]`: the group's values before move k (the last one after
+    /// the last move).
+    waypoints: Vec<Vec<f64>>,
+    /// `(start, duration)` of move k, seconds.
+    timing: Vec<(f64, f64)>,
+}
+
+impl GroupMoves {
+    /// Sets the group's coordinates of `q` at time `t`.
+    fn apply(&self, t: f64, q: &mut [f64]) {
+        // The last move started by `t` (or the start).
+        let k = self.timing.partition_point(|&(start, _)| start <= t);
+        let (from, to, s) = match k {
+            0 => (&self.waypoints[0], &self.waypoints[0], 0.0),
+            k => {
+                let (start, dur) = self.timing[k - 1];
+                let tau = ((t - start) / dur).clamp(0.0, 1.0);
+                // Minimum jerk: 10τ³ − 15τ⁴ + 6τ⁵.
+                let s = tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau));
+                (&self.waypoints[k - 1], &self.waypoints[k], s)
+            }
+        };
+        for (i, &c) in self.coords.iter().enumerate() {
+            q[c] = from[i] + (to[i] - from[i]) * s;
+        }
+    }
+}
+
+/// The point-to-point moves of every arm coordinate (every coordinate that
+/// is not a hand's) up to time `end`, grouped by the robot file's groups
+/// (a coordinate in no group moves on its own).
+fn point_to_point(
+    tree: &robot::KinematicTree,
+    initial: &[f64],
+    max_joint_speed: f64,
+    end: f64,
+    rng: &mut ChaCha8Rng,
+) -> Vec<GroupMoves> {
+    use rand::RngExt as _;
+    let mut taken = vec![false; tree.dof()];
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for g in tree.groups() {
+        if g.name.contains("hand") {
+            for &c in &g.coordinates {
+                taken[c] = true;
+            }
+            continue;
+        }
+        let cs: Vec<usize> = g
+            .coordinates
+            .iter()
+            .copied()
+            .filter(|&c| !std::mem::replace(&mut taken[c], true))
+            .collect();
+        if !cs.is_empty() {
+            groups.push(cs);
+        }
+    }
+    groups.extend((0..tree.dof()).filter(|&c| !taken[c]).map(|c| vec![c]));
+    let peak = P2P_PEAK_SPEED.min(max_joint_speed);
+    groups
+        .into_iter()
+        .map(|coords| {
+            let ranges: Vec<(f64, f64)> = coords
+                .iter()
+                .map(|&c| {
+                    let (lo, hi) = (tree.lower_limits()[c], tree.upper_limits()[c]);
+                    sub_range(lo, hi, initial[c], P2P_WIDTH, LIMIT_MARGIN)
+                })
+                .collect();
+            let mut here: Vec<f64> = coords
+                .iter()
+                .zip(&ranges)
+                .map(|(&c, &(m, h))| initial[c].clamp(m - h, m + h))
+                .collect();
+            let mut moves = GroupMoves {
+                coords,
+                waypoints: vec![here.clone()],
+                timing: Vec::new(),
+            };
+            let mut t = 0.0;
+            while t <= end {
+                t += rng.random_range(P2P_DWELL.0..P2P_DWELL.1);
+                // Every joint moves by a similar amount (half to all of the
+                // width), the way that stays inside its range.
+                let target: Vec<f64> = ranges
+                    .iter()
+                    .zip(&here)
+                    .map(|(&(m, h), &x)| {
+                        let d = h * rng.random_range(0.5..1.0);
+                        let d = if rng.random_range(0.0..1.0) < 0.5 {
+                            d
+                        } else {
+                            -d
+                        };
+                        if (x + d - m).abs() <= h {
+                            x + d
+                        } else {
+                            (x - d).clamp(m - h, m + h)
+                        }
+                    })
+                    .collect();
+                let far = here
+                    .iter()
+                    .zip(&target)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                let speed = peak * rng.random_range(0.85..1.0);
+                // Minimum jerk peaks at 1.875 × the mean speed.
+                let dur = (1.875 * far / speed).max(0.2);
+                moves.timing.push((t, dur));
+                moves.waypoints.push(target.clone());
+                here = target;
+                t += dur;
+            }
+            moves
+        })
+        .collect()
 }
 
 /// The RNG seed of the free boxes of a mixed scene for a user seed.
@@ -988,6 +1174,50 @@ mod tests {
     /// The finger-flexion coordinates of the two-arm robot.
     fn fingers(tree: &robot::KinematicTree) -> Vec<usize> {
         (0..tree.dof()).filter(|&c| is_finger(tree, c)).collect()
+    }
+
+    #[test]
+    fn point_to_point_moves_stay_within_their_speed_and_limits() {
+        let robot = two_arm();
+        let tree = robot.tree().clone();
+        let fingers = fingers(&tree);
+        for seed in 0..3 {
+            let c = RobotSimConfig {
+                motion: RobotMotionLaw::PointToPoint,
+                ..cfg(240, seed)
+            };
+            let m = simulate_robot_motion(&c, &robot).unwrap();
+            assert!(m.crossing.is_none(), "no crossing swing");
+            let again = simulate_robot_motion(&c, &robot).unwrap();
+            assert_eq!(m.joints, again.joints, "deterministic");
+            // The fingers move exactly as with sinusoids.
+            let sin = simulate_robot_motion(&cfg(240, seed), &robot).unwrap();
+            let dt = 1.0 / c.fps;
+            let mut speeds = Vec::new();
+            for (f, q) in m.joints.iter().enumerate() {
+                assert!(tree.within_limits(q), "seed {seed} frame {f}: {q:?}");
+                for &k in &fingers {
+                    assert_eq!(q[k], sin.joints[f][k]);
+                }
+                if f > 0 {
+                    for k in (0..tree.dof()).filter(|k| !is_hand(&tree, *k)) {
+                        speeds.push((q[k] - m.joints[f - 1][k]).abs() / dt);
+                    }
+                }
+            }
+            speeds.sort_by(f64::total_cmp);
+            let max = speeds.last().copied().unwrap();
+            let median = speeds[speeds.len() / 2];
+            // Frame differences undershoot the peak speed, never exceed it.
+            assert!(max <= P2P_PEAK_SPEED * 1.001, "seed {seed}: {max}");
+            assert!(max > 0.8 * P2P_PEAK_SPEED, "seed {seed}: {max}");
+            // Moving most of the time: a median of 10–35°/s.
+            assert!(
+                (10f64.to_radians()..35f64.to_radians()).contains(&median),
+                "seed {seed}: median {}°/s",
+                median.to_degrees()
+            );
+        }
     }
 
     #[test]

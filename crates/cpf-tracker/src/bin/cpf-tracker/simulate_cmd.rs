@@ -48,6 +48,16 @@ pub struct Args {
     /// then moves on its own only).
     #[arg(long, requires = "robot")]
     pub no_cross: bool,
+    /// With --robot: how the arm joints move. sinusoids: every joint a
+    /// smooth sum of sinusoids, the arms crossing. point-to-point: each arm
+    /// pauses (up to 0.3 s), then moves all its joints at once to a random
+    /// target (each joint by 0.35–0.7 rad, within 0.7 rad of the
+    /// description's initial value) along a minimum-jerk profile whose
+    /// fastest joint peaks at 51–60°/s (at most --max-joint-speed), as a
+    /// manipulator moves between grasps; the
+    /// fingers move as with sinusoids and the arms do not cross on purpose.
+    #[arg(long, value_name = "sinusoids|point-to-point", default_value = "sinusoids", requires = "robot", value_parser = parse_motion)]
+    pub motion: scene_sim::robot_scene::RobotMotionLaw,
     /// Number of boxes (edges 6–25 cm, distinct within each box) [default:
     /// 3; with --robot: 0]. With --robot the boxes move by the same rules
     /// in a depth slab in front of the robot: centres from 0.8 m to the
@@ -316,6 +326,7 @@ fn run_robot(
         max_joint_speed: args.max_joint_speed.to_radians(),
         max_finger_speed: args.max_finger_speed.to_radians(),
         cross: !args.no_cross,
+        motion: args.motion,
         boxes,
         max_speed: args.max_speed.unwrap_or(defaults.max_speed),
         max_angular_speed: args
@@ -399,4 +410,12 @@ fn parse_init_error(s: &str) -> Result<(f64, f64), String> {
         ));
     }
     Ok((t, r))
+}
+
+/// A clap value parser for `--motion`.
+fn parse_motion(s: &str) -> Result<scene_sim::robot_scene::RobotMotionLaw, String> {
+    scene_sim::robot_scene::RobotMotionLaw::ALL
+        .into_iter()
+        .find(|m| m.name() == s.trim())
+        .ok_or_else(|| format!("unknown motion {s:?} (expected sinusoids or point-to-point)"))
 }
