@@ -490,9 +490,17 @@ impl Settings {
             p_stay_occluded: self.p_stay_occluded.unwrap_or(model_base.p_stay_occluded),
             ..model_base
         })?;
+        let joint_process = self.joint_process.unwrap_or(model.joint_process);
+        let joint_sigma = self
+            .joint_sigma
+            .unwrap_or(if joint_process == model.joint_process {
+                model.joint_sigma
+            } else {
+                joint_process.default_sigma()
+            });
         let model = validated(ModelSettings {
-            joint_sigma: self.joint_sigma.unwrap_or(model.joint_sigma),
-            joint_process: self.joint_process.unwrap_or(model.joint_process),
+            joint_sigma,
+            joint_process,
             ..model
         })?;
         let model = validated(ModelSettings {

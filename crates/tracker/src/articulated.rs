@@ -25,8 +25,8 @@
 //! robot file's groups), one per tree, or one of everything (the PF).
 //!
 //! # Process model
-//! A Wiener process per coordinate, `q' = q + σ·√dt·w`
-//! ([`JointProcessConfig`], σ = 0.2 rad/√s by default, the authors'),
+//! By default the authors' Wiener process per coordinate, `q' = q + σ·√dt·w`
+//! ([`JointProcessConfig::wiener`], σ = 0.2 rad/√s),
 //! kept inside the joint limits by **reflection** ([`reflect`]): the
 //! excess over a limit is folded back inside. Reflection keeps the proposal
 //! a continuous density (clamping would put a point mass on the limit, and
@@ -34,8 +34,8 @@
 //! walk it is the exact transition density of the reflected process, so no
 //! weight correction is needed.
 //!
-//! Or ([`JointProcess::Velocity`]) a damped velocity per coordinate, as the
-//! boxes have: `v' = a·v + σ·w/√dt`, `q' = q + v'·dt`, so that the fresh
+//! Or ([`JointProcess::Velocity`], σ = 0.07 rad/√s by default) a damped
+//! velocity per coordinate, as the boxes have: `v' = a·v + σ·w/√dt`, `q' = q + v'·dt`, so that the fresh
 //! noise moves a coordinate as far per frame as the Wiener step and the
 //! velocity carries a motion on. A coordinate reflected at a limit has its
 //! velocity reversed (an odd number of folds), as a ball off a wall. The
@@ -791,6 +791,7 @@ mod tests {
     fn joint_velocities_carry_on_damped_and_reverse_at_limits() {
         let cfg = JointProcessConfig {
             kind: JointProcess::Velocity,
+            sigma_angle: 0.2,
             ..JointProcessConfig::default()
         };
         let mut kin = Articulated::new(vec![chain()], cfg).unwrap();
@@ -822,14 +823,14 @@ mod tests {
         kin.propagate_into(&prev, &[0.0; 3], &mut out);
         assert!((out.v[0] - 0.8f64.sqrt() * 0.3).abs() < 1e-12);
         // The Wiener process keeps no velocities.
-        let w = Articulated::new(vec![chain()], JointProcessConfig::default()).unwrap();
+        let w = Articulated::new(vec![chain()], JointProcessConfig::wiener()).unwrap();
         assert!(w.state_at(&[0.0; 3]).unwrap().joint_velocities().is_empty());
     }
 
     #[test]
     fn process_noise_has_variance_dt_sigma_squared() {
         // Far from the limits the reflected walk is the plain Wiener step.
-        let mut kin = Articulated::new(vec![chain()], JointProcessConfig::default()).unwrap();
+        let mut kin = Articulated::new(vec![chain()], JointProcessConfig::wiener()).unwrap();
         let dt = 1.0 / 30.0;
         kin.set_interval(dt);
         let prev = kin.state_at(&[0.0, 0.0, 0.0]).unwrap();

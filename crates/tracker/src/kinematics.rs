@@ -11,7 +11,8 @@
 //!   velocity ([`crate::process`]), 6 noise coordinates per box — the box
 //!   experiment, unchanged;
 //! - [`crate::articulated::Articulated`]: kinematic trees (robots) whose
-//!   state is their joint coordinates, a Wiener process on each, and whose
+//!   state is their joint coordinates, a damped velocity or a Wiener
+//!   process on each, and whose
 //!   boxes are posed by forward kinematics.
 //!
 //! Whatever the kinematics, a block moves only the boxes whose pose

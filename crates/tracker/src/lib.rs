@@ -9,8 +9,8 @@
 //!   Rao-Blackwellised occlusion probability per pixel and particle;
 //! - [`kinematics`]: what a particle is made of — [`kinematics::FreeBoxes`]
 //!   (independent boxes, the box experiment) or [`articulated::Articulated`]
-//!   (kinematic trees: robots tracked by their joint coordinates, a Wiener
-//!   process per joint reflected at the limits, forward kinematics posing
+//!   (kinematic trees: robots tracked by their joint coordinates, a damped
+//!   velocity or a Wiener process per joint reflected at the limits, forward kinematics posing
 //!   the link boxes);
 //! - [`depth_model`]: the [`cpf::Model`] `DepthModel<K>` of the boxes of any
 //!   [`kinematics::Kinematics`] `K` (one model for boxes and robots: the

@@ -329,7 +329,10 @@ pub enum JointProcess {
     /// A damped velocity per coordinate, as the boxes have:
     /// `v' = a·v + σ·√dt·w/dt`, `q' = q + v'·dt`, with `a` the damping per
     /// 1/30 s; the fresh noise moves a coordinate as far per frame as the
-    /// Wiener step, and the velocity carries a joint's motion on.
+    /// Wiener step, and the velocity carries a joint's motion on. It
+    /// halved the arm-joint and palm errors of the Wiener process on
+    /// simulated sinusoidal and point-to-point arm motion, but not yet the
+    /// default (see `docs/robots.md`).
     Velocity,
 }
 
@@ -342,6 +345,17 @@ impl JointProcess {
         match self {
             JointProcess::Wiener => "wiener",
             JointProcess::Velocity => "velocity",
+        }
+    }
+
+    /// The default σ of rotational coordinates for this process, rad/√s:
+    /// the authors' 0.2 for the Wiener process, 0.07 for the damped
+    /// velocity (whose carried velocity adds to the fresh kick; 0.07 was
+    /// the best of 0.07, 0.1 and 0.2 measured).
+    pub fn default_sigma(self) -> f64 {
+        match self {
+            JointProcess::Wiener => 0.2,
+            JointProcess::Velocity => 0.07,
         }
     }
 }
@@ -366,11 +380,13 @@ impl std::str::FromStr for JointProcess {
     }
 }
 
-/// The process model of joint coordinates ([`JointProcess`]): by default an
-/// independent Wiener process per coordinate, `q' = q + σ·√dt·w` (variance
-/// `dt·σ²`), kept inside the joint limits by **reflection** at the limits
-/// (see [`crate::articulated::reflect`]); a damped velocity reflects the
-/// velocity with the coordinate.
+/// The process model of joint coordinates ([`JointProcess`]): by default
+/// the authors' independent Wiener process per coordinate,
+/// `q' = q + σ·√dt·w` (variance `dt·σ²`), or a damped velocity per
+/// coordinate (σ = 0.07 rad/√s by default); either kept inside the joint
+/// limits by **reflection** at the limits (see
+/// [`crate::articulated::reflect`]), the velocity reversed with the
+/// coordinate.
 ///
 /// σ = 0.2 rad/√s for rotational coordinates is the authors' value for
 /// every arm and hand joint of their robot tracker (≈ 0.036 rad ≈ 2.1° per
@@ -391,17 +407,28 @@ pub struct JointProcessConfig {
 }
 
 impl Default for JointProcessConfig {
+    /// The tracker's default: the authors' Wiener process, σ = 0.2 rad/√s.
     fn default() -> Self {
-        JointProcessConfig {
-            sigma_angle: 0.2,
-            sigma_linear: 0.05,
-            kind: JointProcess::Wiener,
-            damping_per_step: 0.8,
-        }
+        JointProcessConfig::of(JointProcess::default())
     }
 }
 
 impl JointProcessConfig {
+    /// `kind` with its default σ ([`JointProcess::default_sigma`]).
+    pub fn of(kind: JointProcess) -> Self {
+        JointProcessConfig {
+            sigma_angle: kind.default_sigma(),
+            sigma_linear: 0.05,
+            kind,
+            damping_per_step: 0.8,
+        }
+    }
+
+    /// The authors' Wiener process, σ = 0.2 rad/√s.
+    pub fn wiener() -> Self {
+        JointProcessConfig::of(JointProcess::Wiener)
+    }
+
     /// Checks both σ are finite and ≥ 0 and the damping is in [0, 1].
     pub fn validate(&self) -> Result<(), ParamError> {
         let a = self.sigma_angle;
@@ -560,8 +587,9 @@ pub struct ModelSettings {
     pub p_occlude: f64,
     /// p(occluded | occluded) per 1/30 s.
     pub p_stay_occluded: f64,
-    /// σ of the joints' Wiener process for rotational coordinates, rad/√s
-    /// ([`JointProcessConfig::sigma_angle`]; robots only).
+    /// σ of the joints' process noise for rotational coordinates, rad/√s
+    /// ([`JointProcessConfig::sigma_angle`]; robots only; the default is
+    /// [`JointProcess::default_sigma`] of the default process).
     pub joint_sigma: f64,
     /// The joints' process model (robots only).
     pub joint_process: JointProcess,
@@ -602,6 +630,7 @@ impl ModelSettings {
         ModelSettings {
             process: ProcessModel::Paper,
             joint_process: JointProcess::Wiener,
+            joint_sigma: JointProcess::Wiener.default_sigma(),
             ..ModelSettings::default()
         }
     }

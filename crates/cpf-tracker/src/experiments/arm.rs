@@ -97,13 +97,13 @@ pub struct ArmConfig {
     /// kl:2).
     #[serde(with = "as_text", default = "authors_criterion")]
     pub criterion: Criterion,
-    /// σ of the rotational joints' Wiener process, rad/√s (absent in older
+    /// σ of the rotational joints' process noise, rad/√s (absent in older
     /// records: the authors' 0.2 they were made with).
     #[serde(default = "authors_joint_sigma")]
     pub joint_sigma: f64,
     /// The joints' process model (absent in older records: the Wiener
     /// process they were made with).
-    #[serde(with = "as_text", default)]
+    #[serde(with = "as_text", default = "authors_joint_process")]
     pub joint_process: JointProcess,
     /// Constant part of the pixel depth noise, metres (absent in older
     /// records: the published 0.003).
@@ -133,6 +133,10 @@ impl ArmConfig {
 
 fn authors_joint_sigma() -> f64 {
     0.2
+}
+
+fn authors_joint_process() -> JointProcess {
+    JointProcess::Wiener
 }
 
 fn published_pixel_sigma() -> f64 {

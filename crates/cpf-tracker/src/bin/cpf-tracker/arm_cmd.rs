@@ -26,8 +26,9 @@ pub struct Args {
     joints: crate::filter_args::JointArgs,
     #[command(flatten)]
     pixel: crate::filter_args::PixelArgs,
-    /// The paper's scale and the authors' resampling: 10 runs of 300
-    /// frames, multinomial at kl:2; flags given explicitly override it.
+    /// The paper's scale and the authors' resampling and joint process: 10
+    /// runs of 300 frames, multinomial at kl:2, the Wiener process at σ =
+    /// 0.2; flags given explicitly override it.
     #[arg(long)]
     paper: bool,
     /// Likelihood evaluations per frame, shared equally by the blocks.
@@ -83,10 +84,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         tracker::track::TrackConfig::default()
     };
-    let model = args.pixel.settings(
-        args.joints
-            .settings(tracker::process::ModelSettings::default())?,
-    )?;
+    let model_base = if args.paper {
+        tracker::process::ModelSettings::paper()
+    } else {
+        tracker::process::ModelSettings::default()
+    };
+    let model = args.pixel.settings(args.joints.settings(model_base)?)?;
     let cfg = ArmConfig {
         seed: args.seed,
         frames: args.frames.unwrap_or(if args.paper { 300 } else { 60 }),

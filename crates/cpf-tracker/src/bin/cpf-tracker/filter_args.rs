@@ -62,15 +62,18 @@ pub struct ModelArgs {
 #[derive(clap::Args, Clone, Debug)]
 pub struct JointArgs {
     /// Robots: σ of every rotational joint's process noise, rad/√s (> 0;
-    /// the per-frame spread is σ·√dt, 2.1° at 30 Hz for the default)
-    /// [default: 0.2, the authors'].
+    /// the fresh noise moves a joint σ·√dt per frame: 0.8° at 30 Hz for
+    /// 0.07, 2.1° for 0.2) [default: 0.2, the authors', with the wiener
+    /// process; 0.07 with --joint-process velocity].
     #[arg(long, allow_negative_numbers = true)]
     pub joint_sigma: Option<f64>,
     /// Robots: how joints move from frame to frame. wiener: a random walk
     /// per joint, q' = q + σ·√dt·w (the authors'); velocity: a damped
     /// velocity per joint as the boxes have (v' = 0.8·v + kick, the kick
     /// moving a joint as far per frame as the random walk), reversed when
-    /// a joint reflects off a limit [default: wiener; with --paper wiener].
+    /// a joint reflects off a limit; it halved the arm-joint and palm
+    /// errors on simulated two-arm sequences (docs/robots.md) [default:
+    /// wiener].
     #[arg(long = "joint-process", value_name = "wiener|velocity", value_parser = parse_joint_process)]
     pub joint_process: Option<tracker::process::JointProcess>,
 }
@@ -82,9 +85,19 @@ impl JointArgs {
         &self,
         base: tracker::process::ModelSettings,
     ) -> anyhow::Result<tracker::process::ModelSettings> {
+        let joint_process = self.joint_process.unwrap_or(base.joint_process);
+        // An unset σ is the base's for the base's process, else the
+        // process's own default.
+        let joint_sigma = self
+            .joint_sigma
+            .unwrap_or(if joint_process == base.joint_process {
+                base.joint_sigma
+            } else {
+                joint_process.default_sigma()
+            });
         validated(tracker::process::ModelSettings {
-            joint_sigma: self.joint_sigma.unwrap_or(base.joint_sigma),
-            joint_process: self.joint_process.unwrap_or(base.joint_process),
+            joint_sigma,
+            joint_process,
             ..base
         })
     }
@@ -265,4 +278,42 @@ pub fn parse_scenario(s: &str) -> Result<scene_sim::Scenario, String> {
     scene_sim::Scenario::from_name(s.trim()).ok_or_else(|| {
         format!("unknown scenario {s:?} (expected default, crowded, fast, hidden or handheld)")
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tracker::process::{JointProcess, ModelSettings};
+
+    #[test]
+    fn an_unset_joint_sigma_is_the_chosen_process_default() {
+        let args = |sigma, process| JointArgs {
+            joint_sigma: sigma,
+            joint_process: process,
+        };
+        let base = ModelSettings::default();
+        let s = args(None, None).settings(base).unwrap();
+        assert_eq!(
+            (s.joint_process, s.joint_sigma),
+            (JointProcess::Wiener, 0.2)
+        );
+        let s = args(None, Some(JointProcess::Velocity))
+            .settings(base)
+            .unwrap();
+        assert_eq!(
+            (s.joint_process, s.joint_sigma),
+            (JointProcess::Velocity, 0.07)
+        );
+        let s = args(Some(0.3), Some(JointProcess::Velocity))
+            .settings(base)
+            .unwrap();
+        assert_eq!(s.joint_sigma, 0.3);
+        let s = args(None, None).settings(ModelSettings::paper()).unwrap();
+        assert_eq!(
+            (s.joint_process, s.joint_sigma),
+            (JointProcess::Wiener, 0.2)
+        );
+        let e = args(Some(-1.0), None).settings(base).unwrap_err();
+        assert!(e.to_string().starts_with("--joint-sigma:"), "{e}");
+    }
 }
