@@ -571,7 +571,7 @@ fn generate(
         RobotMotionLaw::Sinusoids => None,
         RobotMotionLaw::PointToPoint => Some(point_to_point(
             tree,
-            &initial,
+            initial,
             cfg.max_joint_speed,
             times.last().copied().unwrap_or(0.0),
             &mut rng,
