@@ -87,3 +87,45 @@ fn tiny_arm_experiment_writes_its_outputs_and_resumes() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--joint-sigma"));
 }
+
+#[test]
+fn another_robot_and_motion_law() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("coupled");
+    let robot =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/robots/two_arm_coupled.ron");
+    let args = [
+        "--runs",
+        "1",
+        "--frames",
+        "3",
+        "--evals",
+        "300",
+        "--no-kinect",
+        "-q",
+        "--filters",
+        "cpf",
+        "--motion",
+        "point-to-point",
+        "--robot",
+    ];
+    let mut all: Vec<&str> = args.to_vec();
+    let r = robot.to_str().unwrap();
+    all.push(r);
+    ok(&arm(&all, &out));
+    let md = read(&out.join("summary.md"));
+    assert!(md.starts_with("Robot two_arm_coupled, 22 joints"), "{md}");
+    assert!(md.contains("point-to-point"), "{md}");
+    let cell = read(&out.join("cells").join("cpf-run0.csv"));
+    assert_eq!(cell.lines().filter(|l| l.starts_with("joint,")).count(), 22);
+    let params = read(&out.join("params.ron"));
+    assert!(params.contains("point-to-point"), "{params}");
+
+    // A robot file that cannot be read: one line naming it, nothing written.
+    let bad = tmp.path().join("bad");
+    let mut b: Vec<&str> = args.to_vec();
+    b.push("/no/such/robot.ron");
+    let o = arm(&b, &bad);
+    common::assert_one_error_line(&o, &["/no/such/robot.ron"]);
+    assert!(!bad.join("params.ron").exists());
+}

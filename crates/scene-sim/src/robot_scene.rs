@@ -168,6 +168,22 @@ impl RobotMotionLaw {
     }
 }
 
+impl std::fmt::Display for RobotMotionLaw {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for RobotMotionLaw {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|m| m.name() == s.trim())
+            .ok_or_else(|| format!("unknown motion {s:?} (expected sinusoids or point-to-point)"))
+    }
+}
+
 /// Clearance kept between the free boxes of a mixed scene and the robot's
 /// nearest point, metres (on top of the largest box's half-diagonal).
 pub const ROBOT_CLEARANCE: f64 = 0.02;

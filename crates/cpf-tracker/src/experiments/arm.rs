@@ -1,6 +1,8 @@
 //! The articulated experiment: PF vs CPF with one block per
 //! joint vs CPF with one block per limb, at the same likelihood budget,
-//! tracking the 30 joints of the two-arm robot (`assets/robots/two_arm.ron`).
+//! tracking the 30 joints of the two-arm robot (`assets/robots/two_arm.ron`),
+//! or the joints of another robot ([`ArmConfig::robot`]), moved by the
+//! simulator's sinusoids or point-to-point moves ([`ArmConfig::motion`]).
 //!
 //! **The sequence.** One simulated sequence per experiment: the
 //! simulator's robot sequence (`scene_sim::robot_scene`, what `cpf-tracker
@@ -29,7 +31,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use cpf::{Criterion, Scheme};
-use scene_sim::robot_scene::{RobotSimConfig, simulate_robot_in_memory};
+use scene_sim::robot_scene::{RobotMotionLaw, RobotSimConfig, simulate_robot_in_memory};
 use sequence::{Sequence, SequenceRobot};
 use serde::{Deserialize, Serialize};
 use tracker::filter_spec::FilterSpec;
@@ -115,6 +117,13 @@ pub struct ArmConfig {
     /// Weight of the pixel likelihood's uniform tail (absent: 0.01).
     #[serde(default = "published_tail_weight")]
     pub tail_weight: f64,
+    /// The robot description simulated and tracked (absent: the shipped
+    /// two-arm robot, `assets/robots/two_arm.ron`).
+    #[serde(default)]
+    pub robot: Option<PathBuf>,
+    /// How the simulator moves the arm joints (absent: sinusoids).
+    #[serde(with = "as_text", default)]
+    pub motion: RobotMotionLaw,
 }
 
 impl ArmConfig {
@@ -196,6 +205,13 @@ impl Record for ArmConfig {
             ("pixel-sigma", self.pixel_sigma.to_string()),
             ("pixel-sigma-quad", self.pixel_sigma_quad.to_string()),
             ("tail-weight", self.tail_weight.to_string()),
+            (
+                "robot",
+                self.robot
+                    .as_ref()
+                    .map_or("two_arm".into(), |p| p.display().to_string()),
+            ),
+            ("motion", self.motion.to_string()),
         ]
     }
 }
@@ -263,9 +279,35 @@ fn simulate(cfg: &ArmConfig) -> Result<Sequence, ArmError> {
         } else {
             None
         },
+        motion: cfg.motion,
         ..RobotSimConfig::default()
     };
-    Ok(simulate_robot_in_memory(&sim, &two_arm()?, &|_, _| {})?)
+    Ok(simulate_robot_in_memory(&sim, &robot_of(cfg)?, &|_, _| {})?)
+}
+
+/// The robot of `cfg`: its description file, or the shipped two-arm robot.
+fn robot_of(cfg: &ArmConfig) -> Result<SequenceRobot, robot::RobotError> {
+    match &cfg.robot {
+        None => two_arm(),
+        Some(path) => {
+            let name = robot::RobotDescription::load(path)?.name;
+            SequenceRobot::from_file(name, path, None, Vec::new())
+        }
+    }
+}
+
+/// "name c0–c1, …" over the robot's groups (coordinate index ranges), for
+/// the per-joint plot.
+fn group_ranges(tree: &robot::KinematicTree) -> String {
+    let parts: Vec<String> = tree
+        .groups()
+        .iter()
+        .filter_map(|g| {
+            let (lo, hi) = (g.coordinates.iter().min()?, g.coordinates.iter().max()?);
+            Some(format!("{lo}–{hi} {}", g.name.replace('_', " ")))
+        })
+        .collect();
+    parts.join(", ")
 }
 
 /// Per-frame RMSE over every rotational joint, degrees.
@@ -362,6 +404,8 @@ pub fn run_arm(
             reason: "runs, frames and filters must not be empty".into(),
         });
     }
+    // A robot file that cannot be read fails before anything is written.
+    robot_of(cfg)?;
     let store = Store {
         dir: out,
         experiment: "arm",
@@ -452,6 +496,9 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
 }
 
 fn write_summaries(cfg: &ArmConfig, out: &Path, cells: &[ArmCell]) -> Result<(), ArmError> {
+    let robot = robot_of(cfg)?;
+    let tree = robot.tree();
+    let dof = tree.dof();
     let mut csv = String::from("filter,blocks,run,joint_rmse_deg,ee_rmse_mm,ms_per_frame\n");
     for c in cells {
         let _ = writeln!(
@@ -466,7 +513,8 @@ fn write_summaries(cfg: &ArmConfig, out: &Path, cells: &[ArmCell]) -> Result<(),
         );
     }
     let mut md = format!(
-        "Two-arm robot, 30 joints, {} frames, {} runs, {} evaluations per frame, {}×{} observations{}; mean ± sample std over runs.\n\n| filter | blocks | joint RMSE (deg) | end effector RMSE (mm) | ms/frame |\n|---|---|---:|---:|---:|\n",
+        "Robot {}, {dof} joints, {} frames, {} runs, {} evaluations per frame, {}×{} observations{}{}; mean ± sample std over runs.\n\n| filter | blocks | joint RMSE (deg) | end effector RMSE (mm) | ms/frame |\n|---|---|---:|---:|---:|\n",
+        tree.name(),
         cfg.frames,
         cfg.runs,
         cfg.evals,
@@ -476,6 +524,10 @@ fn write_summaries(cfg: &ArmConfig, out: &Path, cells: &[ArmCell]) -> Result<(),
             ", the simulator's robot sequence with the Kinect model"
         } else {
             ", the simulator's robot sequence, ideal depth"
+        },
+        match cfg.motion {
+            RobotMotionLaw::Sinusoids => "",
+            RobotMotionLaw::PointToPoint => ", point-to-point arm moves",
         }
     );
     let mut over_time = Vec::new();
@@ -512,7 +564,7 @@ fn write_summaries(cfg: &ArmConfig, out: &Path, cells: &[ArmCell]) -> Result<(),
     line_plot(
         &out.join("joint_rmse_over_time.png"),
         &LinePlot {
-            title: "Joint RMSE over time (30 joints, mean ± std over runs)".into(),
+            title: format!("Joint RMSE over time ({dof} joints, mean ± std over runs)"),
             x_label: "frame".into(),
             y_label: "joint RMSE (deg)".into(),
             x: (0..cfg.frames).map(|f| f as f64).collect(),
@@ -524,12 +576,10 @@ fn write_summaries(cfg: &ArmConfig, out: &Path, cells: &[ArmCell]) -> Result<(),
     line_plot(
         &out.join("per_joint.png"),
         &LinePlot {
-            title:
-                "RMSE per joint (0–6 left arm, 7–14 left hand, 15–21 right arm, 22–29 right hand)"
-                    .into(),
+            title: format!("RMSE per joint ({})", group_ranges(tree)),
             x_label: "joint index".into(),
             y_label: "RMSE (deg)".into(),
-            x: (0..30).map(|j| j as f64).collect(),
+            x: (0..dof).map(|j| j as f64).collect(),
             log_x: false,
             series: per_joint,
         },

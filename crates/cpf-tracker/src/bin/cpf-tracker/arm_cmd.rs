@@ -26,6 +26,17 @@ pub struct Args {
     joints: crate::filter_args::JointArgs,
     #[command(flatten)]
     pixel: crate::filter_args::PixelArgs,
+    /// The robot to simulate and track: a robot description (RON, or URDF
+    /// for .urdf), e.g. assets/robots/two_arm_coupled.ron (the hands
+    /// coupled as a BarrettHand's) [default: the shipped two-arm robot,
+    /// assets/robots/two_arm.ron].
+    #[arg(long, value_name = "FILE")]
+    robot: Option<std::path::PathBuf>,
+    /// How the simulator moves the arm joints: sinusoids (smooth, the arms
+    /// crossing) or point-to-point (pauses and minimum-jerk moves peaking
+    /// at 51–60°/s; see simulate --help).
+    #[arg(long, value_name = "sinusoids|point-to-point", default_value = "sinusoids", value_parser = parse_motion)]
+    motion: scene_sim::robot_scene::RobotMotionLaw,
     /// The paper's scale and the authors' resampling and joint process: 10
     /// runs of 300 frames, multinomial at kl:2, the Wiener process at σ =
     /// 0.2; flags given explicitly override it.
@@ -105,6 +116,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         pixel_sigma: model.pixel_sigma,
         pixel_sigma_quad: model.pixel_sigma_quad,
         tail_weight: model.tail_weight,
+        robot: args.robot.clone(),
+        motion: args.motion,
     };
     if let Err(e) = cfg.criterion.validate() {
         anyhow::bail!("--resample-when: {e}");
@@ -147,4 +160,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// A clap value parser for `--motion`.
+fn parse_motion(s: &str) -> Result<scene_sim::robot_scene::RobotMotionLaw, String> {
+    s.parse()
 }

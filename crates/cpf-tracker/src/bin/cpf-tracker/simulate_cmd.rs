@@ -414,8 +414,5 @@ fn parse_init_error(s: &str) -> Result<(f64, f64), String> {
 
 /// A clap value parser for `--motion`.
 fn parse_motion(s: &str) -> Result<scene_sim::robot_scene::RobotMotionLaw, String> {
-    scene_sim::robot_scene::RobotMotionLaw::ALL
-        .into_iter()
-        .find(|m| m.name() == s.trim())
-        .ok_or_else(|| format!("unknown motion {s:?} (expected sinusoids or point-to-point)"))
+    s.parse()
 }
