@@ -490,19 +490,7 @@ impl Settings {
             p_stay_occluded: self.p_stay_occluded.unwrap_or(model_base.p_stay_occluded),
             ..model_base
         })?;
-        let joint_process = self.joint_process.unwrap_or(model.joint_process);
-        let joint_sigma = self
-            .joint_sigma
-            .unwrap_or(if joint_process == model.joint_process {
-                model.joint_sigma
-            } else {
-                joint_process.default_sigma()
-            });
-        let model = validated(ModelSettings {
-            joint_sigma,
-            joint_process,
-            ..model
-        })?;
+        let model = validated(model.with_joints(self.joint_process, self.joint_sigma))?;
         let model = validated(ModelSettings {
             pixel_sigma: self.pixel_sigma.unwrap_or(model.pixel_sigma),
             pixel_sigma_quad: self.pixel_sigma_quad.unwrap_or(model.pixel_sigma_quad),

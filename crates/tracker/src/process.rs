@@ -654,6 +654,24 @@ impl ModelSettings {
         })
     }
 
+    /// These settings with the joints' process and σ given (flags or
+    /// keywords), each unset one kept; an unset σ with another process than
+    /// these settings' is that process's own default
+    /// ([`JointProcess::default_sigma`]). Not validated.
+    pub fn with_joints(self, process: Option<JointProcess>, sigma: Option<f64>) -> ModelSettings {
+        let joint_process = process.unwrap_or(self.joint_process);
+        let joint_sigma = sigma.unwrap_or(if joint_process == self.joint_process {
+            self.joint_sigma
+        } else {
+            joint_process.default_sigma()
+        });
+        ModelSettings {
+            joint_process,
+            joint_sigma,
+            ..self
+        }
+    }
+
     /// The model configuration these settings describe.
     pub fn config(&self) -> crate::depth_model::ModelConfig {
         crate::depth_model::ModelConfig {

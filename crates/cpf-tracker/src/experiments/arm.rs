@@ -270,7 +270,7 @@ pub fn two_arm() -> Result<SequenceRobot, robot::RobotError> {
 }
 
 /// The simulated sequence of `cfg` (the simulator's defaults otherwise).
-fn simulate(cfg: &ArmConfig) -> Result<Sequence, ArmError> {
+fn simulate(cfg: &ArmConfig, robot: &SequenceRobot) -> Result<Sequence, ArmError> {
     let sim = RobotSimConfig {
         frames: cfg.frames,
         seed: cfg.seed,
@@ -282,7 +282,7 @@ fn simulate(cfg: &ArmConfig) -> Result<Sequence, ArmError> {
         motion: cfg.motion,
         ..RobotSimConfig::default()
     };
-    Ok(simulate_robot_in_memory(&sim, &robot_of(cfg)?, &|_, _| {})?)
+    Ok(simulate_robot_in_memory(&sim, robot, &|_, _| {})?)
 }
 
 /// The robot of `cfg`: its description file, or the shipped two-arm robot.
@@ -405,7 +405,7 @@ pub fn run_arm(
         });
     }
     // A robot file that cannot be read fails before anything is written.
-    robot_of(cfg)?;
+    let robot = robot_of(cfg)?;
     let store = Store {
         dir: out,
         experiment: "arm",
@@ -428,7 +428,7 @@ pub fn run_arm(
             done.push(c);
         } else if mode.computes(i) {
             if sim.is_none() {
-                sim = Some(simulate(cfg)?);
+                sim = Some(simulate(cfg, &robot)?);
             }
             let seq = sim.as_ref().expect("simulated above");
             let (filter, blocks) = f.kinds();
@@ -479,7 +479,7 @@ pub fn run_arm(
                 ),
             });
         }
-        write_summaries(cfg, out, &done)?;
+        write_summaries(cfg, &robot, out, &done)?;
     }
     Ok(done)
 }
@@ -495,8 +495,12 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
     (m, s)
 }
 
-fn write_summaries(cfg: &ArmConfig, out: &Path, cells: &[ArmCell]) -> Result<(), ArmError> {
-    let robot = robot_of(cfg)?;
+fn write_summaries(
+    cfg: &ArmConfig,
+    robot: &SequenceRobot,
+    out: &Path,
+    cells: &[ArmCell],
+) -> Result<(), ArmError> {
     let tree = robot.tree();
     let dof = tree.dof();
     let mut csv = String::from("filter,blocks,run,joint_rmse_deg,ee_rmse_mm,ms_per_frame\n");

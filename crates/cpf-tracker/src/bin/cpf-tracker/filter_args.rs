@@ -85,21 +85,7 @@ impl JointArgs {
         &self,
         base: tracker::process::ModelSettings,
     ) -> anyhow::Result<tracker::process::ModelSettings> {
-        let joint_process = self.joint_process.unwrap_or(base.joint_process);
-        // An unset σ is the base's for the base's process, else the
-        // process's own default.
-        let joint_sigma = self
-            .joint_sigma
-            .unwrap_or(if joint_process == base.joint_process {
-                base.joint_sigma
-            } else {
-                joint_process.default_sigma()
-            });
-        validated(tracker::process::ModelSettings {
-            joint_sigma,
-            joint_process,
-            ..base
-        })
+        validated(base.with_joints(self.joint_process, self.joint_sigma))
     }
 }
 
