@@ -206,16 +206,6 @@ pub(crate) fn segment_frame(grid: &Grid, cloud: &Cloud, seg: &Segment) -> Option
     })
 }
 
-/// The six permutations of three axes.
-const PERMS: [[usize; 3]; 6] = [
-    [0, 1, 2],
-    [0, 2, 1],
-    [1, 0, 2],
-    [1, 2, 0],
-    [2, 0, 1],
-    [2, 1, 0],
-];
-
 /// Candidate poses of a box of `size` explaining the segment: every axis
 /// permutation whose visible extents are not much longer than the edges
 /// they would be; along an axis seen shorter than its edge the box may
@@ -226,7 +216,7 @@ pub(crate) fn candidates(
     cfg: &DetectConfig,
 ) -> Vec<Isometry3<f64>> {
     let mut out = Vec::new();
-    for perm in PERMS {
+    for perm in depth_render::scene::AXIS_PERMUTATIONS {
         // Segment axis j is box axis perm[j].
         let mut options: [Vec<f64>; 3] = Default::default();
         let mut fits = true;

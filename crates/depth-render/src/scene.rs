@@ -39,6 +39,16 @@ pub enum Shape {
     },
 }
 
+/// The six permutations of three axes, in lexicographic order.
+pub const AXIS_PERMUTATIONS: [[usize; 3]; 6] = [
+    [0, 1, 2],
+    [0, 2, 1],
+    [1, 0, 2],
+    [1, 2, 0],
+    [2, 0, 1],
+    [2, 1, 0],
+];
+
 /// The proper rotations (box frame) that map a box of full edge lengths
 /// `size` onto itself, the identity first: the signed permutation matrices
 /// of determinant +1 that send every axis to one of equal length
@@ -46,16 +56,8 @@ pub enum Shape {
 /// distinct edges, 8 with two equal edges, 24 for a cube. The order is
 /// fixed: axis permutations in lexicographic order, then sign patterns.
 pub fn box_symmetries(size: [f64; 3], equal: impl Fn(f64, f64) -> bool) -> Vec<Matrix3<f64>> {
-    const PERMS: [[usize; 3]; 6] = [
-        [0, 1, 2],
-        [0, 2, 1],
-        [1, 0, 2],
-        [1, 2, 0],
-        [2, 0, 1],
-        [2, 1, 0],
-    ];
     let mut out = vec![Matrix3::identity()];
-    for perm in PERMS {
+    for perm in AXIS_PERMUTATIONS {
         // Row i has its non-zero entry in column perm[i]: the box's axis
         // perm[i] is sent to axis i, so their edges must be equal.
         if !(0..3).all(|i| equal(size[i], size[perm[i]])) {

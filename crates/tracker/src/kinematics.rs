@@ -194,30 +194,20 @@ impl Kinematics for FreeBoxes {
             return self.propagate_into(previous, noise, out);
         }
         let n = previous.bodies().len();
-        if self.camera.is_some() {
-            if coords.iter().any(|&c| c >= n * NOISE_PER_BODY) || out.camera().is_none() {
-                return self.propagate_into(previous, noise, out);
-            }
-            let delta = out
-                .camera()
-                .map(|c| c.pose)
-                .unwrap_or_else(Isometry3::identity);
-            let prev: &[BodyState] = previous.bodies();
-            let bodies = out.bodies_mut();
-            let mut last = usize::MAX;
-            for &c in coords {
-                let j = c / NOISE_PER_BODY;
-                if j == last {
-                    continue;
+        // With camera motion, each box's step is composed with the
+        // particle's current camera increment ΔC.
+        let delta = match self.camera {
+            None => None,
+            Some(_) => {
+                if coords.iter().any(|&c| c >= n * NOISE_PER_BODY) {
+                    return self.propagate_into(previous, noise, out);
                 }
-                last = j;
-                let w = &noise[j * NOISE_PER_BODY..(j + 1) * NOISE_PER_BODY];
-                let mut nb = prev[j].propagate(&self.step, w);
-                nb.pose = delta * nb.pose;
-                bodies[j] = nb;
+                match out.camera() {
+                    Some(c) => Some(c.pose),
+                    None => return self.propagate_into(previous, noise, out),
+                }
             }
-            return;
-        }
+        };
         let prev: &[BodyState] = previous.bodies();
         let bodies = out.bodies_mut();
         let mut last = usize::MAX;
@@ -228,7 +218,11 @@ impl Kinematics for FreeBoxes {
             }
             last = j;
             let w = &noise[j * NOISE_PER_BODY..(j + 1) * NOISE_PER_BODY];
-            bodies[j] = prev[j].propagate(&self.step, w);
+            let mut nb = prev[j].propagate(&self.step, w);
+            if let Some(d) = &delta {
+                nb.pose = d * nb.pose;
+            }
+            bodies[j] = nb;
         }
     }
 
