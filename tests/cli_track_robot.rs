@@ -278,6 +278,7 @@ fn bad_robot_input_fails_cleanly() {
         &["--joint-process", "velocity"][..],
         &["--pixel-sigma", "0.015", "--pixel-sigma-quad", "0"],
         &["--tail-weight", "0.05"],
+        &["--fine", "auto"],
     ]
     .iter()
     .enumerate()
@@ -305,6 +306,15 @@ fn bad_robot_input_fails_cleanly() {
             &["--pixel-sigma-quad", "≥ 0"],
         ),
         (&["--tail-weight", "1"], &["--tail-weight", "(0, 1)"]),
+        (
+            &["--fine", "auto", "--fine-weight", "0"],
+            &["--fine-weight", "> 0"],
+        ),
+        (
+            &["--fine", "auto", "--fine-max-area", "NaN"],
+            &["--fine-max-area", "> 0"],
+        ),
+        (&["--fine", "on"], &["--fine", "off or auto"]),
     ] {
         let o = track(&seq, &out, flags);
         assert_fails_cleanly(&o, says, &out);

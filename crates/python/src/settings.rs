@@ -8,6 +8,7 @@ use cpf::{BlockOrder, Criterion, Scheme};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
 use tracker::acquire::InitMode;
+use tracker::fine::{FineConfig, FineMode};
 use tracker::process::{CameraMotion, JointProcess, ModelSettings, ProcessModel};
 use tracker::recovery::{RecoveryConfig, SearchMethod};
 use tracker::track::{BlockKind, FilterKind, ScoringKind, TrackConfig};
@@ -31,6 +32,10 @@ pub const NAMES: &[&str] = &[
     "pixel_sigma",
     "pixel_sigma_quad",
     "tail_weight",
+    "fine",
+    "fine_downsample",
+    "fine_weight",
+    "fine_max_area",
     "recover",
     "recover_below",
     "recover_after",
@@ -172,6 +177,7 @@ pub struct Settings {
     pixel_sigma: Option<f64>,
     pixel_sigma_quad: Option<f64>,
     tail_weight: Option<f64>,
+    fine: FineConfig,
     recovery: RecoveryArgs,
     camera_motion: CameraMotion,
     init: InitMode,
@@ -204,6 +210,7 @@ impl Default for Settings {
             pixel_sigma: None,
             pixel_sigma_quad: None,
             tail_weight: None,
+            fine: FineConfig::default(),
             recovery: RecoveryArgs::default(),
             camera_motion: CameraMotion::Off,
             init: InitMode::Auto,
@@ -366,6 +373,21 @@ impl Settings {
             "pixel_sigma" => self.pixel_sigma = Some(float(v, key)?),
             "pixel_sigma_quad" => self.pixel_sigma_quad = Some(float(v, key)?),
             "tail_weight" => self.tail_weight = Some(float(v, key)?),
+            "fine" => {
+                let name = string(v, key)?;
+                self.fine.mode = name
+                    .parse::<FineMode>()
+                    .map_err(|e| value_error(format!("{key}: {e}")))?
+            }
+            "fine_downsample" => {
+                let k = usize_of(v, key)?;
+                self.fine.downsample = u32::try_from(k)
+                    .ok()
+                    .filter(|&k| k >= 1)
+                    .ok_or_else(|| value_error(format!("{key}: {k} is not a whole number ≥ 1")))?
+            }
+            "fine_weight" => self.fine.weight = Some(float(v, key)?),
+            "fine_max_area" => self.fine.max_area = float(v, key)?,
             "recover" => r.recover = on_off(v, key)?,
             "recover_below" => r.recover_below = float(v, key)?,
             "recover_after" => r.recover_after = usize_of(v, key)?,
@@ -516,6 +538,7 @@ impl Settings {
             seed: self.seed,
             scoring,
             recovery: self.recovery.config(),
+            fine: self.fine,
             ..base
         })
     }

@@ -186,8 +186,10 @@ def test_more_recovery_settings_give_the_cli_tracks(cli, three_boxes, tmp_path):
 
 @pytest.mark.parametrize("settings", [{}, {"blocks": "limb", "joint_sigma": 0.3},
                                       {"joint_process": "velocity", "pixel_sigma": 0.015,
-                                       "pixel_sigma_quad": 0.0, "tail_weight": 0.05}],
-                         ids=["defaults", "limb,joint_sigma", "velocity,pixel model"])
+                                       "pixel_sigma_quad": 0.0, "tail_weight": 0.05},
+                                      {"fine": "auto", "fine_weight": 0.1, "fine_max_area": 20}],
+                         ids=["defaults", "limb,joint_sigma", "velocity,pixel model",
+                              "fine regions"])
 def test_robot_tracks_as_the_cli(cli, tmp_path, settings):
     seq_dir = tmp_path / "robot"
     cli("simulate", "--robot", REPO / "assets" / "robots" / "two_arm.ron", "--frames", 4,

@@ -318,6 +318,12 @@ impl Articulated {
         self.spans[t].links.clone()
     }
 
+    /// Tree `t`'s boxes among the robots' boxes ([`Articulated::shapes`]
+    /// order).
+    pub fn tree_boxes(&self, t: usize) -> Range<usize> {
+        self.spans[t].boxes.clone()
+    }
+
     /// Every box's shape, tree after tree (what the model draws).
     pub fn shapes(&self) -> Vec<Shape> {
         self.trees.iter().flat_map(|t| t.shapes()).collect()

@@ -29,6 +29,10 @@
 //! is unknown — at the start of a run without initial poses, and when a box
 //! is lost or long hidden (a mixture proposal about the hypotheses).
 //!
+//! [`fine`]: finer observations where a robot's links are small (a region
+//! about each hand scored at a finer resolution too, as views of the
+//! model, [`depth_model::ViewSpec`]).
+//!
 //! [`filter_spec::FilterSpec`] names a filter and its blocks (`pf`, `cpf`,
 //! `cpf-object`, `cpf-split`, `cpf-limb`) for every caller.
 //!
@@ -48,6 +52,7 @@ pub mod articulated;
 pub mod batch;
 pub mod depth_model;
 pub mod filter_spec;
+pub mod fine;
 pub mod kinematics;
 pub mod likelihood;
 pub mod metrics;

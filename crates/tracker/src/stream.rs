@@ -48,6 +48,7 @@ use sequence::{DepthFrames, Sequence};
 use crate::acquire::{FullFrame, place_boxes};
 use crate::articulated::Articulated;
 use crate::depth_model::{DepthModel, ParticleCache, RigidState};
+use crate::fine::FineRegions;
 use crate::kinematics::PosedBoxes;
 use crate::metrics::{MetricsAccumulator, TrackingMetrics};
 use crate::pose::weighted_mean_poses;
@@ -169,6 +170,10 @@ struct SceneEngine {
     filter: CoordinateParticleFilter<SceneState, ParticleCache>,
     kin: Scene,
     detection: Option<(Rasterizer, LostMonitor, EvidenceScratch)>,
+    /// The robot groups observed at a finer resolution too, and every
+    /// box's pose in the previous estimate (where their regions go).
+    fine: FineRegions,
+    previous: Vec<Isometry3<f64>>,
 }
 
 /// The model a scene runs (see the module docs).
@@ -362,6 +367,8 @@ impl Tracker {
             .state_at(&scene.initial_poses, &scene.initial_q)
             .map_err(|e| TrackError::input_because("initial joints", e))?;
         let renderer = model.renderer_info();
+        let previous: Vec<Isometry3<f64>> =
+            (0..init.box_count()).map(|i| *init.box_pose(i)).collect();
         let filter = new_filter(
             config,
             blocks,
@@ -370,6 +377,7 @@ impl Tracker {
             model.initial_aux(particles),
         )?;
         let shapes = kin.shapes();
+        let fine = FineRegions::select(&kin, &previous, cam, &config.fine);
         let nb = scene.box_shapes.len();
         // Lost-box detection, as in box scenes (the links count as occluders).
         let detection = match nb {
@@ -385,6 +393,8 @@ impl Tracker {
             filter,
             kin,
             detection,
+            fine,
+            previous,
         }));
         Ok((engine, shapes, particles, n_blocks, renderer))
     }
@@ -492,6 +502,17 @@ impl Tracker {
                 }
             }
             Engine::Scene(e) => {
+                if !e.fine.is_empty() {
+                    let views = e.fine.views(
+                        &self.shapes,
+                        &e.previous,
+                        &self.full_cam,
+                        depth,
+                        config.downsample,
+                        &config.fine,
+                    );
+                    e.model.set_views(views)?;
+                }
                 // Rough initial joints (and poses) are annealed as for boxes.
                 let report = filter_frame(
                     &mut e.filter,
@@ -509,6 +530,7 @@ impl Tracker {
                 let est = e.kin.state_at(&boxes, &q)?;
                 let shape_poses: Vec<Isometry3<f64>> =
                     (0..self.shapes.len()).map(|i| *est.box_pose(i)).collect();
+                e.previous.clone_from(&shape_poses);
                 let status = match e.detection.as_mut() {
                     Some((raster, monitor, scratch)) => monitor.update(&evidence_of_first(
                         raster,

@@ -175,3 +175,19 @@ pub fn two_arm_coupled() -> robot::KinematicTree {
     let desc = robot::RobotDescription::load(std::path::Path::new(path)).unwrap();
     robot::KinematicTree::new(&desc).unwrap()
 }
+
+/// The two-arm robot alone in a scene at its initial joints: the scene,
+/// every box's pose, and the tracking camera (Kinect at 80×60).
+pub fn two_arm_scene_for_fine() -> (crate::scene::Scene, Vec<Isometry3<f64>>, Camera) {
+    use crate::kinematics::PosedBoxes;
+    let scene = crate::scene::Scene::new(
+        Vec::new(),
+        vec![two_arm()],
+        &crate::depth_model::ModelConfig::default(),
+    )
+    .unwrap();
+    let q = scene.robots().initial_q();
+    let state = scene.state_at(&[], &q).unwrap();
+    let poses = (0..state.box_count()).map(|i| *state.box_pose(i)).collect();
+    (scene, poses, Camera::KINECT_V1.downsample(8))
+}

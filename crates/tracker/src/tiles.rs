@@ -274,6 +274,43 @@ impl OccImage {
         }
     }
 
+    /// A `width × height` image holding `values` (row-major) as the
+    /// posterior of epoch 0.
+    ///
+    /// # Panics
+    /// If `values` is not `width × height` long.
+    pub(crate) fn from_values(width: usize, height: usize, values: &[f32]) -> Self {
+        assert_eq!(values.len(), width * height, "occlusion image size");
+        let mut occ = OccImage::new(width, height, 0.0);
+        for y in 0..height {
+            row_segments(
+                occ.img.tiles_x,
+                y,
+                0,
+                width.saturating_sub(1),
+                |k, off, a, b| {
+                    occ.img.tile_mut(k)[off..=off + (b - a)]
+                        .copy_from_slice(&values[y * width + a..=y * width + b]);
+                },
+            );
+        }
+        occ
+    }
+
+    /// Pixel `i`'s (row-major) posterior of epoch `to`, predicted from
+    /// its tile's epoch without changing the image (its stored value when
+    /// the tile is at `to` or later).
+    pub(crate) fn value_at(&self, i: usize, to: u32, chain: &OccChain) -> f32 {
+        let (x, y) = (i % self.width, i / self.width);
+        let k = (y / TILE_H) * self.img.tiles_x + x / TILE_W;
+        let mut o = self.img.tile(k)[(y % TILE_H) * TILE_W + x % TILE_W];
+        for e in self.stamp[k] + 1..=to {
+            let (a, b) = chain.prediction_into(e);
+            o = predict(a, b, o);
+        }
+        o
+    }
+
     /// The stored values, row-major (as of each tile's own epoch: call
     /// [`Self::advance_all`] first for the current one).
     pub(crate) fn to_vec(&self) -> Vec<f32> {

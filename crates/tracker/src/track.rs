@@ -28,6 +28,7 @@ use nalgebra::Isometry3;
 
 use crate::acquire::{AcquireConfig, InitMode};
 use crate::depth_model::{DepthModel, ModelConfig, ParticleCache, Scoring};
+use crate::fine::FineConfig;
 use crate::metrics::TrackingMetrics;
 use crate::process::NOISE_PER_BODY;
 use crate::recovery::{ObjectStatus, RecoveryConfig, RecoveryCounts};
@@ -184,6 +185,9 @@ pub struct TrackConfig {
     pub init: InitMode,
     /// Detection at the start and re-acquisition ([`crate::acquire`]).
     pub acquire: AcquireConfig,
+    /// Finer observations where a robot's links are small
+    /// ([`crate::fine`]; off by default).
+    pub fine: FineConfig,
 }
 
 impl Default for TrackConfig {
@@ -205,6 +209,7 @@ impl Default for TrackConfig {
             recovery: RecoveryConfig::default(),
             init: InitMode::Auto,
             acquire: AcquireConfig::default(),
+            fine: FineConfig::default(),
         }
     }
 }
@@ -537,6 +542,10 @@ pub(crate) fn check_config(config: &TrackConfig, full_cam: &Camera) -> Result<()
         ));
     }
     config.model.validate().map_err(TrackError::parameter)?;
+    config
+        .fine
+        .validate()
+        .map_err(|(flag, reason)| TrackError::setting(flag, reason))?;
     Ok(())
 }
 

@@ -160,7 +160,9 @@ class Tracker:
         ``order``, ``process`` ("damped", "paper"), ``noise_scale``,
         ``p_occlude``, ``p_stay_occluded``, ``joint_sigma``,
         ``joint_process`` ("wiener", "velocity"), ``pixel_sigma``,
-        ``pixel_sigma_quad``, ``tail_weight``, ``recover``
+        ``pixel_sigma_quad``, ``tail_weight``, ``fine`` ("off", "auto":
+        robot hands scored at a finer resolution too),
+        ``fine_downsample``, ``fine_weight``, ``fine_max_area``, ``recover``
         (bool) and the ``recover_*`` knobs (``recover_search``: "regions",
         "detect"), ``camera_motion`` (bool: a moving camera), ``init``
         ("auto", "given", "detect"), ``paper`` (bool),

@@ -28,6 +28,12 @@ pub struct ParticleCache {
     pub(super) scored_epoch: u32,
     /// Whether `isos`/`pix`/`loglik` describe a scored state.
     pub(super) scored: bool,
+    /// The particle's caches of the model's finer views (one per view, in
+    /// the model's order; empty when it has none), valid for the views of
+    /// frame `views_frame` only: views are placed anew every frame.
+    pub(super) views: Vec<ParticleCache>,
+    /// The model's views' frame the caches in `views` belong to.
+    pub(super) views_frame: u64,
 }
 
 impl Clone for ParticleCache {
@@ -41,6 +47,8 @@ impl Clone for ParticleCache {
             loglik: self.loglik,
             scored_epoch: self.scored_epoch,
             scored: self.scored,
+            views: self.views.clone(),
+            views_frame: self.views_frame,
         }
     }
 
@@ -55,6 +63,8 @@ impl Clone for ParticleCache {
         self.loglik = src.loglik;
         self.scored_epoch = src.scored_epoch;
         self.scored = src.scored;
+        self.views.clone_from(&src.views);
+        self.views_frame = src.views_frame;
     }
 }
 

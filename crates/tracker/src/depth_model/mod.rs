@@ -67,6 +67,7 @@
 //! while a frame touches only the tiles near the boxes.
 
 use std::cell::RefCell;
+use std::sync::Arc;
 
 use cpf::{Batch, BoxError, Model};
 use depth_render::pose::RenderPose;
@@ -85,11 +86,14 @@ use crate::tiles::{OccChain, OccImage, TILE_LEN, TermTile, TiledImage, predict, 
 mod cache;
 mod settings;
 mod state;
+mod views;
 
 pub use cache::ParticleCache;
 use cache::{Changed, SKIP};
 pub use settings::{ModelConfig, ModelError, Scoring};
 pub use state::RigidState;
+use views::View;
+pub use views::ViewSpec;
 
 /// The scoring path a built model runs (its [`Scoring`], with the batch
 /// renderer's buffers).
@@ -129,8 +133,15 @@ pub struct DepthModel<K: Kinematics = FreeBoxes> {
     /// up with it lazily.
     chain: OccChain,
     path: Path,
-    /// Threads that score particles (as many as the rayon pool has).
-    team: Team,
+    /// Threads that score particles (as many as the rayon pool has; a
+    /// model's finer views share it).
+    team: Arc<Team>,
+    /// Parts of the image scored at a finer resolution as well (set each
+    /// frame, [`DepthModel::set_views`]; none by default).
+    views: Vec<View<K>>,
+    /// Counts the calls of [`DepthModel::set_views`]: the particles' view
+    /// caches of an older count are stale.
+    views_frame: u64,
 }
 
 impl DepthModel {
@@ -191,7 +202,9 @@ impl<K: Kinematics> DepthModel<K> {
             occ_transition: (a as f32, b as f32),
             chain: OccChain::default(),
             path,
-            team: Team::like_rayon(),
+            team: Arc::new(Team::like_rayon()),
+            views: Vec::new(),
+            views_frame: 0,
         })
     }
 
@@ -229,6 +242,8 @@ impl<K: Kinematics> DepthModel<K> {
             loglik: 0.0,
             scored_epoch: 0,
             scored: false,
+            views: Vec::new(),
+            views_frame: 0,
         };
         vec![cache; n]
     }
@@ -827,14 +842,16 @@ impl<K: Kinematics> Model for DepthModel<K> {
         let (first, states) = (batch.block == 0, batch.states);
         match &self.path {
             Path::Incremental => self.for_each_particle(batch.aux, out, |i, cache| {
-                if first || !cache.scored || cache.scored_epoch != epoch {
+                let whole = if first || !cache.scored || cache.scored_epoch != epoch {
                     self.score_first(cache, &states[i], obs, chain)
                 } else {
                     self.score_incremental(cache, &states[i], obs, chain)
-                }
+                };
+                whole + self.score_views(cache, &states[i])
             }),
             Path::Full => self.for_each_particle(batch.aux, out, |i, cache| {
                 self.score_full(cache, &states[i], obs, chain, None)
+                    + self.score_views(cache, &states[i])
             }),
             Path::Batch(r) => r.render_chunks(states, |range, tiles| {
                 let px = self.width * self.height;
@@ -843,6 +860,7 @@ impl<K: Kinematics> Model for DepthModel<K> {
                 self.for_each_particle(caches, out, |j, cache| {
                     let depth = &tiles[j * px..(j + 1) * px];
                     self.score_full(cache, &states[j], obs, chain, Some(depth))
+                        + self.score_views(cache, &states[j])
                 });
             })?,
         }

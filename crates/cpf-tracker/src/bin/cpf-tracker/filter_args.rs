@@ -132,6 +132,54 @@ impl PixelArgs {
     }
 }
 
+/// The finer observations of small robot links (`track`, `experiment arm`).
+#[derive(clap::Args, Clone, Debug)]
+pub struct FineArgs {
+    /// Robots: also score a region about each robot group whose links are
+    /// small in the image (a hand's fingers cover a few pixels at 80×60)
+    /// at a finer resolution, placed every frame from the previous
+    /// estimate. auto: the groups whose every link covers at most
+    /// --fine-max-area tracking pixels in the first frame; off: the whole
+    /// image at the tracking resolution only [default: off].
+    #[arg(long, value_name = "off|auto", value_parser = parse_fine_mode)]
+    pub fine: Option<tracker::fine::FineMode>,
+    /// Downsampling of the full image in the fine regions (≥ 1) [default:
+    /// a quarter of --downsample, at least 1: 2 for 8, i.e. 320×240 pixels
+    /// from 640×480].
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
+    pub fine_downsample: Option<u32>,
+    /// Factor of a fine region's log-likelihood (> 0) [default: the ratio
+    /// of a fine pixel's area to a tracking pixel's, (fine / tracking
+    /// downsample)², so a region counts as much as the tracking pixels it
+    /// covers].
+    #[arg(long, value_name = "W", allow_negative_numbers = true)]
+    pub fine_weight: Option<f64>,
+    /// Largest area of a link's box, in tracking pixels (bounding
+    /// rectangle, first frame), for its group to get a fine region (> 0)
+    /// [default: 40].
+    #[arg(long, value_name = "PIXELS", allow_negative_numbers = true)]
+    pub fine_max_area: Option<f64>,
+}
+
+impl FineArgs {
+    /// `base` with the values given (validated with the rest of the
+    /// tracking settings, errors naming the flag).
+    pub fn config(&self, base: tracker::fine::FineConfig) -> tracker::fine::FineConfig {
+        tracker::fine::FineConfig {
+            mode: self.fine.unwrap_or(base.mode),
+            downsample: self.fine_downsample.unwrap_or(base.downsample),
+            weight: self.fine_weight.or(base.weight),
+            max_area: self.fine_max_area.unwrap_or(base.max_area),
+            ..base
+        }
+    }
+}
+
+/// A clap value parser for `--fine`.
+fn parse_fine_mode(s: &str) -> Result<tracker::fine::FineMode, String> {
+    s.parse()
+}
+
 /// `s` if it validates, else an error naming the flag.
 fn validated(
     s: tracker::process::ModelSettings,

@@ -104,6 +104,8 @@ pub struct Args {
     #[command(flatten)]
     pub pixel: crate::filter_args::PixelArgs,
     #[command(flatten)]
+    pub fine: crate::filter_args::FineArgs,
+    #[command(flatten)]
     pub recovery: RecoveryArgs,
     /// The authors' exact paper-era settings (ICRA 2015): multinomial
     /// resampling at kl:2, fixed block order, the paper-era process model,
@@ -219,6 +221,7 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
             InitArg::Given => InitMode::Given,
             InitArg::Detect => InitMode::Detect,
         },
+        fine: args.fine.config(base.fine),
         ..base
     };
     let flags = OutputFlags {
