@@ -279,6 +279,7 @@ fn bad_robot_input_fails_cleanly() {
         &["--pixel-sigma", "0.015", "--pixel-sigma-quad", "0"],
         &["--tail-weight", "0.05"],
         &["--fine", "auto"],
+        &["--blocks", "coupled"],
     ]
     .iter()
     .enumerate()

@@ -345,6 +345,7 @@ impl Settings {
                         ("object", BlockKind::Object),
                         ("split", BlockKind::Split),
                         ("limb", BlockKind::Limb),
+                        ("coupled", BlockKind::Coupled),
                     ],
                 )?
             }

@@ -169,6 +169,10 @@ def test_bad_settings_are_named():
         tracker(noise_scale=-1.0)
     with pytest.raises(ValueError, match="^blocks: limb blocks need a robot"):
         tracker(blocks="limb")
+    with pytest.raises(ValueError, match="^blocks: coupled blocks need a robot"):
+        tracker(blocks="coupled")
+    with pytest.raises(ValueError, match="^fine_weight: 0 is not a finite number > 0"):
+        tracker(fine="auto", fine_weight=0.0)
     with pytest.raises(ValueError, match="^evals: 5 evaluations per frame is fewer than the 12"):
         ct.Tracker(CAM, boxes=BOXES, initial_poses=POSES, evals=5)
     with pytest.raises(ValueError, match="^recover_below:"):

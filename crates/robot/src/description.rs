@@ -31,6 +31,12 @@ pub struct RobotDescription {
     /// Named groups of joints (e.g. limbs), for sampling blocks.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub groups: Vec<JointGroup>,
+    /// Joints that move in coupled combinations and are best sampled
+    /// together (e.g. a shoulder's three axes, a finger's two joints):
+    /// disjoint groups, the blocks of `--blocks coupled` (every joint in
+    /// none is a block of its own).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub coupled: Vec<JointGroup>,
     /// Named points in link frames (end effectors, fingertips).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub points: Vec<NamedPoint>,
@@ -489,34 +495,41 @@ impl RobotDescription {
             }
         }
 
-        let mut group_names: HashSet<&str> = HashSet::new();
-        for (g, group) in self.groups.iter().enumerate() {
-            if group.name.is_empty() {
-                return Err(err(format!("groups[{g}].name"), Problem::EmptyName));
-            }
-            if !group_names.insert(&group.name) {
-                return Err(err(
-                    format!("groups[{g}].name"),
-                    Problem::DuplicateName(group.name.clone()),
-                ));
-            }
-            let mut seen: HashSet<&str> = HashSet::new();
-            for (k, name) in group.joints.iter().enumerate() {
-                let field = format!("group \"{}\".joints[{k}]", group.name);
-                if !joint_names.contains(name.as_str()) {
-                    return Err(err(field, Problem::UnknownJoint(name.clone())));
+        // Groups may overlap; coupled groups are blocks, so disjoint.
+        for (list, key, label, disjoint) in [
+            (&self.groups, "groups", "group", false),
+            (&self.coupled, "coupled", "coupled", true),
+        ] {
+            let mut group_names: HashSet<&str> = HashSet::new();
+            let mut in_block: HashSet<&str> = HashSet::new();
+            for (g, group) in list.iter().enumerate() {
+                if group.name.is_empty() {
+                    return Err(err(format!("{key}[{g}].name"), Problem::EmptyName));
                 }
-                if !seen.insert(name) {
-                    return Err(err(field, Problem::RepeatedJoint(name.clone())));
-                }
-                if let Some(root) = mimic_roots.get(name.as_str()) {
+                if !group_names.insert(&group.name) {
                     return Err(err(
-                        field,
-                        Problem::MimicInGroup {
-                            joint: name.clone(),
-                            follows: (*root).to_owned(),
-                        },
+                        format!("{key}[{g}].name"),
+                        Problem::DuplicateName(group.name.clone()),
                     ));
+                }
+                let mut seen: HashSet<&str> = HashSet::new();
+                for (k, name) in group.joints.iter().enumerate() {
+                    let field = format!("{label} \"{}\".joints[{k}]", group.name);
+                    if !joint_names.contains(name.as_str()) {
+                        return Err(err(field, Problem::UnknownJoint(name.clone())));
+                    }
+                    if !seen.insert(name) || (disjoint && !in_block.insert(name)) {
+                        return Err(err(field, Problem::RepeatedJoint(name.clone())));
+                    }
+                    if let Some(root) = mimic_roots.get(name.as_str()) {
+                        return Err(err(
+                            field,
+                            Problem::MimicInGroup {
+                                joint: name.clone(),
+                                follows: (*root).to_owned(),
+                            },
+                        ));
+                    }
                 }
             }
         }

@@ -154,7 +154,7 @@ pub enum Problem {
         /// The upper limit.
         upper: f64,
     },
-    /// A group lists the same joint twice.
+    /// A group lists the same joint twice (or coupled groups share one).
     #[error("joint \"{0}\" is listed twice")]
     RepeatedJoint(String),
     /// A URDF link uses a geometry other than `<box>`.

@@ -184,6 +184,7 @@ pub struct KinematicTree {
     upper: Vec<f64>,
     initial: Vec<f64>,
     groups: Vec<TreeGroup>,
+    coupled: Vec<TreeGroup>,
     points: Vec<TreePoint>,
     link_ids: Vec<usize>,
     link_by_name: HashMap<String, usize>,
@@ -395,22 +396,24 @@ impl KinematicTree {
             .enumerate()
             .map(|(t, link)| (link.name.clone(), t))
             .collect();
-        let groups = desc
-            .groups
-            .iter()
-            .map(|g| {
-                let js: Vec<usize> = g.joints.iter().map(|name| joint_by_name[name]).collect();
-                let coordinates = js
-                    .iter()
-                    .flat_map(|&j| joints[j].coordinates.clone())
-                    .collect();
-                TreeGroup {
-                    name: g.name.clone(),
-                    joints: js,
-                    coordinates,
-                }
-            })
-            .collect();
+        let tree_groups = |list: &[crate::description::JointGroup]| -> Vec<TreeGroup> {
+            list.iter()
+                .map(|g| {
+                    let js: Vec<usize> = g.joints.iter().map(|name| joint_by_name[name]).collect();
+                    let coordinates = js
+                        .iter()
+                        .flat_map(|&j| joints[j].coordinates.clone())
+                        .collect();
+                    TreeGroup {
+                        name: g.name.clone(),
+                        joints: js,
+                        coordinates,
+                    }
+                })
+                .collect()
+        };
+        let groups = tree_groups(&desc.groups);
+        let coupled = tree_groups(&desc.coupled);
         let points = desc
             .points
             .iter()
@@ -435,6 +438,7 @@ impl KinematicTree {
             upper,
             initial,
             groups,
+            coupled,
             points,
             link_ids: (0..n).collect(),
             link_by_name,
@@ -475,6 +479,12 @@ impl KinematicTree {
     /// The boxes' shapes, in [`boxes`](Self::boxes) order (what a renderer takes).
     pub fn shapes(&self) -> Vec<Shape> {
         self.boxes.iter().map(|b| b.shape).collect()
+    }
+
+    /// The coupled groups (the blocks of `--blocks coupled`), in
+    /// description order; disjoint.
+    pub fn coupled(&self) -> &[TreeGroup] {
+        &self.coupled
     }
 
     /// The named groups, in description order.

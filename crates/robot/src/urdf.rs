@@ -134,6 +134,7 @@ impl RobotDescription {
             links,
             joints,
             groups: Vec::new(),
+            coupled: Vec::new(),
             points: Vec::new(),
         };
         desc.validate(origin)?;

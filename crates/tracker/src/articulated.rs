@@ -182,6 +182,10 @@ pub enum JointBlocks {
     /// file's order; a coordinate in several groups goes with the first, and
     /// a tree's coordinates in no group form one more block.
     Limb,
+    /// One block per coupled group of the robot file (e.g. a shoulder's
+    /// three axes, a finger's two joints), in the file's order, and one
+    /// block per coordinate in none; every robot must declare some.
+    Coupled,
     /// One block per tree.
     Object,
     /// One block of everything: the bootstrap PF.
@@ -438,6 +442,35 @@ impl Articulated {
                     if !rest.is_empty() {
                         blocks.push(rest);
                     }
+                }
+                Blocks::new(d, blocks)
+            }
+            JointBlocks::Coupled => {
+                let mut blocks = Vec::new();
+                for (tree, sp) in self.trees.iter().zip(&self.spans) {
+                    if tree.coupled().is_empty() && !sp.q.is_empty() {
+                        return Err(FilterError::InvalidBlocks(format!(
+                            "robot {:?} declares no coupled joints (a `coupled` list in its description)",
+                            tree.name()
+                        )));
+                    }
+                    let mut taken = vec![false; sp.q.len()];
+                    let mut tree_blocks: Vec<Vec<usize>> = Vec::new();
+                    for g in tree.coupled() {
+                        for &c in &g.coordinates {
+                            taken[c] = true;
+                        }
+                        tree_blocks.push(g.coordinates.iter().map(|&c| sp.q.start + c).collect());
+                    }
+                    tree_blocks.extend(
+                        (0..sp.q.len())
+                            .filter(|&c| !taken[c])
+                            .map(|c| vec![sp.q.start + c]),
+                    );
+                    // In the order of the coordinates (a shoulder, then its
+                    // elbow, wrist and hand), whatever the file's order.
+                    tree_blocks.sort_by_key(|b| b.iter().copied().min());
+                    blocks.extend(tree_blocks);
                 }
                 Blocks::new(d, blocks)
             }
@@ -933,6 +966,34 @@ mod tests {
             (&[0usize, 1][..], &[2usize][..])
         );
         assert_eq!(limb.block(2)[0], 3);
+        // The chain declares no coupled joints: refused, naming it.
+        let e = kin.blocks(JointBlocks::Coupled).unwrap_err().to_string();
+        assert!(e.contains("chain") && e.contains("coupled"), "{e}");
+    }
+
+    /// Coupled blocks: the robot file's coupled groups and every other
+    /// coordinate alone, in coordinate order, each coordinate once.
+    #[test]
+    fn coupled_blocks_follow_the_robot_file() {
+        let kin = Articulated::new(vec![two_arm()], JointProcessConfig::default()).unwrap();
+        let b = kin.blocks(JointBlocks::Coupled).unwrap();
+        // Per arm: shoulder (3), elbow, wrist (3), the spreads, three
+        // fingers (2 each).
+        assert_eq!(b.len(), 14);
+        assert_eq!(b.block(0), &[0, 1, 2]);
+        assert_eq!(b.block(1), &[3]);
+        assert_eq!(b.block(2), &[4, 5, 6]);
+        let mut all: Vec<usize> = (0..b.len()).flat_map(|k| b.block(k).to_vec()).collect();
+        all.sort_unstable();
+        assert_eq!(all, (0..30).collect::<Vec<_>>());
+        // The coupled hand: its mimic joints already couple the fingers, so
+        // its 4 coordinates are sampled one by one.
+        let kin = Articulated::new(vec![two_arm_coupled()], JointProcessConfig::default()).unwrap();
+        let b = kin.blocks(JointBlocks::Coupled).unwrap();
+        assert_eq!(b.len(), 14);
+        assert_eq!(b.block(3).len(), 1);
+        let starts: Vec<usize> = (0..b.len()).map(|k| b.block(k)[0]).collect();
+        assert!(starts.windows(2).all(|w| w[0] < w[1]), "{starts:?}");
     }
 
     /// What a block moves on the two-arm robot: a finger's outer joint one

@@ -1,6 +1,7 @@
 //! One name per filter: [`FilterSpec`], the filter and its sampling blocks
 //! as the experiments, the Python package and the result files name them
-//! (`pf`, `cpf`, `cpf-object`, `cpf-split`, `cpf-limb`), parsed once.
+//! (`pf`, `cpf`, `cpf-object`, `cpf-split`, `cpf-limb`, `cpf-coupled`),
+//! parsed once.
 
 use std::fmt;
 use std::str::FromStr;
@@ -24,16 +25,20 @@ pub enum FilterSpec {
     /// CPF with one block per limb of a robot (each group of the robot
     /// file: each arm, each hand; robots only).
     CpfLimb,
+    /// CPF with one block per coupled group of a robot file (a shoulder's
+    /// three axes, a finger's two joints; robots only).
+    CpfCoupled,
 }
 
 impl FilterSpec {
     /// Every filter, in output order.
-    pub const ALL: [FilterSpec; 5] = [
+    pub const ALL: [FilterSpec; 6] = [
         FilterSpec::Pf,
         FilterSpec::Cpf,
         FilterSpec::CpfObject,
         FilterSpec::CpfSplit,
         FilterSpec::CpfLimb,
+        FilterSpec::CpfCoupled,
     ];
 
     /// The name in flags and files.
@@ -44,6 +49,7 @@ impl FilterSpec {
             FilterSpec::CpfObject => "cpf-object",
             FilterSpec::CpfSplit => "cpf-split",
             FilterSpec::CpfLimb => "cpf-limb",
+            FilterSpec::CpfCoupled => "cpf-coupled",
         }
     }
 
@@ -56,6 +62,7 @@ impl FilterSpec {
             FilterSpec::CpfObject => (FilterKind::Cpf, BlockKind::Object),
             FilterSpec::CpfSplit => (FilterKind::Cpf, BlockKind::Split),
             FilterSpec::CpfLimb => (FilterKind::Cpf, BlockKind::Limb),
+            FilterSpec::CpfCoupled => (FilterKind::Cpf, BlockKind::Coupled),
         }
     }
 
@@ -68,6 +75,7 @@ impl FilterSpec {
             (FilterKind::Cpf, BlockKind::Object) => FilterSpec::CpfObject,
             (FilterKind::Cpf, BlockKind::Split) => FilterSpec::CpfSplit,
             (FilterKind::Cpf, BlockKind::Limb) => FilterSpec::CpfLimb,
+            (FilterKind::Cpf, BlockKind::Coupled) => FilterSpec::CpfCoupled,
         }
     }
 
@@ -79,6 +87,7 @@ impl FilterSpec {
             FilterSpec::CpfObject => 3,
             FilterSpec::CpfSplit => 4,
             FilterSpec::CpfLimb => 5,
+            FilterSpec::CpfCoupled => 6,
         }
     }
 

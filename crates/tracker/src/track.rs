@@ -104,6 +104,9 @@ pub enum BlockKind {
     /// Robots only: one block per limb (each group of the robot file: each
     /// arm, each hand; see [`crate::articulated::JointBlocks::Limb`]).
     Limb,
+    /// Robots only: one block per coupled group of the robot file (see
+    /// [`crate::articulated::JointBlocks::Coupled`]); boxes per coordinate.
+    Coupled,
 }
 
 impl BlockKind {
@@ -114,6 +117,7 @@ impl BlockKind {
             BlockKind::Object => "object",
             BlockKind::Split => "split",
             BlockKind::Limb => "limb",
+            BlockKind::Coupled => "coupled",
         }
     }
 }
@@ -496,10 +500,13 @@ pub fn blocks_and_particles(
         (FilterKind::Cpf, BlockKind::Coordinate) => Some(BoxBlocks::Coordinate),
         (FilterKind::Cpf, BlockKind::Object) => Some(BoxBlocks::Object),
         (FilterKind::Cpf, BlockKind::Split) => Some(BoxBlocks::Split),
-        (FilterKind::Cpf, BlockKind::Limb) => {
+        (FilterKind::Cpf, b @ (BlockKind::Limb | BlockKind::Coupled)) => {
             return Err(TrackError::setting(
                 "blocks",
-                "limb blocks need a robot; this sequence has only boxes",
+                format!(
+                    "{} blocks need a robot; this sequence has only boxes",
+                    b.name()
+                ),
             ));
         }
     };

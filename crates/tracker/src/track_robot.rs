@@ -54,11 +54,12 @@ pub fn joint_blocks(config: &TrackConfig) -> Result<JointBlocks, TrackError> {
         (FilterKind::Pf, _) => JointBlocks::Single,
         (FilterKind::Cpf, BlockKind::Coordinate) => JointBlocks::Coordinate,
         (FilterKind::Cpf, BlockKind::Limb) => JointBlocks::Limb,
+        (FilterKind::Cpf, BlockKind::Coupled) => JointBlocks::Coupled,
         (FilterKind::Cpf, BlockKind::Object) => JointBlocks::Object,
         (FilterKind::Cpf, BlockKind::Split) => {
             return Err(TrackError::setting(
                 "blocks",
-                "split blocks are for boxes; robots take coordinate, limb or object",
+                "split blocks are for boxes; robots take coordinate, limb, coupled or object",
             ));
         }
     })
@@ -71,7 +72,7 @@ pub fn scene_blocks(config: &TrackConfig) -> Result<Option<(BoxBlocks, JointBloc
     let joints = joint_blocks(config)?;
     Ok(match joints {
         JointBlocks::Single => None,
-        JointBlocks::Coordinate => Some((BoxBlocks::Coordinate, joints)),
+        JointBlocks::Coordinate | JointBlocks::Coupled => Some((BoxBlocks::Coordinate, joints)),
         JointBlocks::Limb | JointBlocks::Object => Some((BoxBlocks::Object, joints)),
     })
 }

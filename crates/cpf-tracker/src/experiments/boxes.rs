@@ -343,7 +343,7 @@ pub fn blocks_of(filter: FilterSpec, boxes: usize) -> usize {
         FilterSpec::Cpf => NOISE_PER_BODY * boxes,
         FilterSpec::CpfSplit => 2 * boxes,
         FilterSpec::CpfObject => boxes,
-        FilterSpec::CpfLimb => 0,
+        FilterSpec::CpfLimb | FilterSpec::CpfCoupled => 0,
     }
 }
 

@@ -155,7 +155,7 @@ class Tracker:
         The settings are the flags of ``cpf-tracker track`` as keywords,
         with the same defaults and the same meaning (``SETTINGS`` lists
         them): ``filter`` ("cpf", "pf"), ``blocks`` ("coordinate",
-        "object", "split", "limb"), ``evals``, ``scheme``,
+        "object", "split", "limb", "coupled"), ``evals``, ``scheme``,
         ``resample_when`` ("kl:2", "ess:0.5", "always", "never"),
         ``order``, ``process`` ("damped", "paper"), ``noise_scale``,
         ``p_occlude``, ``p_stay_occluded``, ``joint_sigma``,

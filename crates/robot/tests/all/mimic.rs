@@ -95,6 +95,7 @@ fn plain() -> RobotDescription {
             ),
         ],
         groups: vec![],
+        coupled: vec![],
         points: vec![],
     }
 }

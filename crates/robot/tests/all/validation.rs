@@ -50,6 +50,16 @@ fn valid() -> RobotDescription {
             name: "arm".into(),
             joints: vec!["j1".into(), "j2".into()],
         }],
+        coupled: vec![
+            JointGroup {
+                name: "pair".into(),
+                joints: vec!["j1".into(), "j2".into()],
+            },
+            JointGroup {
+                name: "single".into(),
+                joints: vec!["j3".into()],
+            },
+        ],
         points: vec![NamedPoint {
             name: "tip".into(),
             link: "b".into(),
@@ -281,6 +291,24 @@ fn each_bad_input_names_its_field_and_problem() {
             |d| d.groups[0].joints.push("j1".into()),
             "group \"arm\".joints[2]",
             |p| *p == Problem::RepeatedJoint("j1".into()),
+        ),
+        (
+            "coupled groups share a joint",
+            |d| d.coupled[1].joints.push("j2".into()),
+            "coupled \"single\".joints[1]",
+            |p| *p == Problem::RepeatedJoint("j2".into()),
+        ),
+        (
+            "coupled group with unknown joint",
+            |d| d.coupled[0].joints.push("elbow".into()),
+            "coupled \"pair\".joints[2]",
+            |p| *p == Problem::UnknownJoint("elbow".into()),
+        ),
+        (
+            "coupled group without a name",
+            |d| d.coupled[0].name.clear(),
+            "coupled[0].name",
+            |p| *p == Problem::EmptyName,
         ),
         (
             "duplicate group",

@@ -36,6 +36,10 @@ pub enum BlocksArg {
     /// With robots: one block per limb (each group of the robot file: each
     /// arm, each hand), and one per box beside them.
     Limb,
+    /// With robots: one block per coupled group of the robot file (joints
+    /// that move together: a shoulder's or a wrist's three axes, a finger's
+    /// two joints), one per other joint, and boxes per coordinate.
+    Coupled,
 }
 
 /// `--renderer`.
@@ -200,6 +204,7 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
             BlocksArg::Object => BlockKind::Object,
             BlocksArg::Split => BlockKind::Split,
             BlocksArg::Limb => BlockKind::Limb,
+            BlocksArg::Coupled => BlockKind::Coupled,
         },
         scheme: args.resampling.scheme_or(base.scheme),
         criterion: args.resampling.criterion_or(base.criterion),
