@@ -22,6 +22,7 @@
 //! as a heat map, variants × scenarios).
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use cpf::{Criterion, Scheme};
 use indicatif::ProgressBar;
@@ -30,9 +31,12 @@ use serde::Serialize;
 use tracker::process::{ModelSettings, ProcessModel};
 
 use crate::csv_io::{self, fixed, opt_fixed};
-use crate::experiments::boxes::{self, BoxesConfig, BoxesError, CellRow};
-use crate::experiments::shard::Mode;
-use crate::experiments::store;
+use crate::experiments::boxes::{
+    self, BoxesConfig, BoxesError, BoxesExperiment, BoxesFamily, BoxesStudy, CellRow,
+};
+use crate::experiments::shard::{Mode, ShardError};
+use crate::experiments::store::{self, StoreError};
+use crate::experiments::{self, Incomplete};
 use crate::plot::{self, Heatmap, PlotError};
 use tracker::filter_spec::FilterSpec;
 
@@ -85,6 +89,15 @@ pub enum AblationError {
     /// The plot could not be drawn.
     #[error(transparent)]
     Plot(#[from] PlotError),
+    /// A store error outside the box experiments.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// `--shard` / `--merge` misused.
+    #[error(transparent)]
+    Shard(#[from] ShardError),
+    /// Cells are missing.
+    #[error(transparent)]
+    Incomplete(#[from] Incomplete),
 }
 
 /// One setting of the knobs: the changes it makes to the base.
@@ -365,10 +378,10 @@ pub struct AblationRow {
 }
 
 impl AblationRow {
-    fn of(scenario: Scenario, variant: &Variant, c: &CellRow) -> Self {
+    fn of(scenario: Scenario, variant: &str, c: &CellRow) -> Self {
         AblationRow {
             scenario: scenario.to_string(),
-            variant: variant.name.clone(),
+            variant: variant.to_string(),
             filter: c.filter.name(),
             run: c.run,
             trans_rmse_mm: c.trans_rmse_mm,
@@ -381,50 +394,93 @@ impl AblationRow {
     }
 }
 
+/// The study as a [`BoxesStudy`]: its configuration; the members are its
+/// (scenario, variant) box experiments ([`AblationConfig::experiment`]).
+#[derive(Debug)]
+pub struct Ablation {
+    cfg: AblationConfig,
+}
+
+impl BoxesStudy for Ablation {
+    type Label = (Scenario, String);
+    type Error = AblationError;
+    type Summary = (Vec<AblationRow>, Vec<PathBuf>);
+
+    const NAME: &'static str = "ablation";
+
+    fn outputs(&self) -> &'static [&'static str] {
+        &OUTPUT_FILES
+    }
+
+    fn member_error((scenario, variant): &(Scenario, String), source: BoxesError) -> AblationError {
+        AblationError::Boxes {
+            scenario: *scenario,
+            variant: variant.clone(),
+            source: Box::new(source),
+        }
+    }
+
+    fn prefix((scenario, variant): &(Scenario, String), index: usize, count: usize) -> String {
+        format!("[{}/{count}] {scenario}, {variant}", index + 1)
+    }
+
+    fn summarise(
+        &self,
+        out: &Path,
+        members: &[(&(Scenario, String), &[CellRow])],
+    ) -> Result<Self::Summary, AblationError> {
+        let rows: Vec<AblationRow> = members
+            .iter()
+            .flat_map(|((scenario, variant), cells)| {
+                cells.iter().map(|c| AblationRow::of(*scenario, variant, c))
+            })
+            .collect();
+        let written = write_outputs(&self.cfg, &rows, out)?;
+        Ok((rows, written))
+    }
+}
+
+impl AblationConfig {
+    /// The study in `out` as one [`Experiment`](crate::experiments::Experiment)
+    /// (validated): one box experiment per (scenario, variant) in
+    /// `out/<scenario>/<variant>/`, the variants of a scenario sharing its
+    /// sequence.
+    pub fn experiment(&self, out: &Path) -> Result<BoxesFamily<Ablation>, AblationError> {
+        self.validate()?;
+        let shared = Arc::default();
+        let mut members = Vec::with_capacity(self.scenarios.len() * self.variants.len());
+        for &scenario in &self.scenarios {
+            for variant in &self.variants {
+                let label = (scenario, variant.name.clone());
+                let exp = BoxesExperiment::sharing(
+                    self.boxes_config(scenario, variant),
+                    self.sequences_dir(out, scenario),
+                    Arc::clone(&shared),
+                )
+                .map_err(|e| Ablation::member_error(&label, e))?;
+                members.push((label, AblationConfig::sub_dir(out, scenario, variant), exp));
+            }
+        }
+        Ok(BoxesFamily {
+            study: Ablation { cfg: self.clone() },
+            members,
+        })
+    }
+}
+
 /// Runs every (scenario, variant) box experiment (resuming finished cells)
-/// and writes the outputs; returns the rows and the files written.
-/// `progress` is handed to each box experiment in turn.
+/// and writes the outputs ([`experiments::run`] over
+/// [`AblationConfig::experiment`]); returns the rows and the files written.
+/// `progress` is one bar for the whole study.
 pub fn run(
     cfg: &AblationConfig,
     out: &Path,
     force: bool,
     progress: &ProgressBar,
 ) -> Result<(Vec<AblationRow>, Vec<PathBuf>), AblationError> {
-    cfg.validate()?;
-    let mut rows = Vec::new();
-    let total = cfg.scenarios.len() * cfg.variants.len();
-    for (k, &scenario) in cfg.scenarios.iter().enumerate() {
-        let sequences = cfg.sequences_dir(out, scenario);
-        for (j, variant) in cfg.variants.iter().enumerate() {
-            progress.set_prefix(format!(
-                "[{}/{total}] {scenario}, {}",
-                k * cfg.variants.len() + j + 1,
-                variant.name
-            ));
-            let dir = AblationConfig::sub_dir(out, scenario, variant);
-            let outcome = boxes::run_mode_sharing(
-                &cfg.boxes_config(scenario, variant),
-                &dir,
-                &sequences,
-                Mode::All,
-                force,
-                progress,
-            )
-            .map_err(|source| AblationError::Boxes {
-                scenario,
-                variant: variant.name.clone(),
-                source: Box::new(source),
-            })?;
-            rows.extend(
-                outcome
-                    .rows
-                    .iter()
-                    .map(|c| AblationRow::of(scenario, variant, c)),
-            );
-        }
-    }
-    let written = write_outputs(cfg, &rows, out)?;
-    Ok((rows, written))
+    let exp = cfg.experiment(out)?;
+    let outcome = experiments::run(&exp, out, Mode::All, force, progress)?;
+    Ok(outcome.summary.unwrap_or_default())
 }
 
 /// Mean ± std of one (scenario, variant, filter) over its runs.

@@ -31,6 +31,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use cpf::{Criterion, Scheme};
+use indicatif::ProgressBar;
 use scene_sim::robot_scene::{RobotMotionLaw, RobotSimConfig, simulate_robot_in_memory};
 use sequence::{Sequence, SequenceRobot};
 use serde::{Deserialize, Serialize};
@@ -38,8 +39,9 @@ use tracker::filter_spec::FilterSpec;
 use tracker::process::{JointProcess, ModelSettings};
 use tracker::track::{FilterKind, TrackConfig, TrackError};
 
-use crate::experiments::shard::Mode;
+use crate::experiments::shard::{Mode, ShardError};
 use crate::experiments::store::{Record, Store, StoreError, cell_reader, list, write_atomic};
+use crate::experiments::{self, Experiment, Incomplete, Shared};
 use crate::plot::{LinePlot, PlotError, Series, line_plot};
 
 /// The files the experiment writes besides its cells.
@@ -242,6 +244,12 @@ pub enum ArmError {
     /// A plot.
     #[error(transparent)]
     Plot(#[from] PlotError),
+    /// `--shard` / `--merge` misused.
+    #[error(transparent)]
+    Shard(#[from] ShardError),
+    /// A merge found cells missing: nothing was written.
+    #[error(transparent)]
+    Incomplete(#[from] Incomplete),
 }
 
 /// One finished cell.
@@ -325,7 +333,8 @@ fn cell_path(out: &Path, f: FilterSpec, run: usize) -> PathBuf {
     out.join(CELLS).join(format!("{}-run{run}.csv", f.name()))
 }
 
-fn write_cell(path: &Path, c: &ArmCell) -> Result<(), StoreError> {
+/// The contents of a cell file.
+fn cell_bytes(c: &ArmCell) -> Vec<u8> {
     let mut s = format!("{CELL_HEADER}\n");
     let _ = writeln!(
         s,
@@ -338,7 +347,7 @@ fn write_cell(path: &Path, c: &ArmCell) -> Result<(), StoreError> {
     for (f, v) in c.per_frame_deg.iter().enumerate() {
         let _ = writeln!(s, "frame,{f},{v:.6},,");
     }
-    write_atomic(path, s.as_bytes())
+    s.into_bytes()
 }
 
 fn bad_cell(path: &Path, reason: impl Into<String>) -> StoreError {
@@ -349,13 +358,9 @@ fn bad_cell(path: &Path, reason: impl Into<String>) -> StoreError {
     }
 }
 
-fn read_cell(path: &Path, f: FilterSpec, run: usize) -> Result<Option<ArmCell>, StoreError> {
-    let bytes = match std::fs::read(path) {
-        Ok(b) => b,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(crate::experiments::store::io_err(path)(e)),
-    };
-    let mut reader = cell_reader(path, &bytes, CELL_HEADER)?;
+/// Parses the contents `bytes` of the cell file `path` of (`f`, `run`).
+fn parse_cell(path: &Path, bytes: &[u8], f: FilterSpec, run: usize) -> Result<ArmCell, StoreError> {
+    let mut reader = cell_reader(path, bytes, CELL_HEADER)?;
     let mut cell = ArmCell {
         filter: f,
         run,
@@ -385,103 +390,152 @@ fn read_cell(path: &Path, f: FilterSpec, run: usize) -> Result<Option<ArmCell>, 
     if cell.joint_rmse_deg.is_nan() {
         return Err(bad_cell(path, "has no summary row"));
     }
-    Ok(Some(cell))
+    Ok(cell)
 }
 
-/// Runs the experiment into `out` (see the module docs): computes the
-/// missing cells `mode` asks for, then (unless a shard) writes the
-/// summaries. `progress(done, total)` after each cell.
+/// The experiment as an [`Experiment`]: its configuration, its robot (read
+/// once, before anything is written) and the simulated sequence every cell
+/// tracks (simulated in memory when the first cell needs it).
+#[derive(Debug)]
+pub struct ArmExperiment {
+    cfg: ArmConfig,
+    robot: SequenceRobot,
+    sequence: Shared<(), Sequence>,
+}
+
+impl ArmExperiment {
+    /// The experiment of `cfg`: checked, and its robot read (a robot file
+    /// that cannot be read fails before anything is written).
+    pub fn new(cfg: ArmConfig) -> Result<ArmExperiment, ArmError> {
+        if cfg.runs == 0 || cfg.frames == 0 || cfg.filters.is_empty() {
+            return Err(ArmError::Config {
+                field: "runs",
+                reason: "runs, frames and filters must not be empty".into(),
+            });
+        }
+        let robot = robot_of(&cfg)?;
+        Ok(ArmExperiment {
+            cfg,
+            robot,
+            sequence: Shared::default(),
+        })
+    }
+}
+
+impl Experiment for ArmExperiment {
+    type Params = ArmConfig;
+    type Key = (FilterSpec, usize);
+    type Cell = ArmCell;
+    type Summary = Vec<PathBuf>;
+    type Error = ArmError;
+
+    /// The summaries use the cells as computed (a resumed run, the values
+    /// its files hold).
+    const READ_BACK: bool = false;
+
+    fn store<'a>(&'a self, out: &'a Path) -> Store<'a> {
+        Store {
+            dir: out,
+            experiment: "arm",
+            leftovers: &[CELLS],
+            outputs: &OUTPUT_FILES,
+        }
+    }
+
+    fn params(&self) -> ArmConfig {
+        self.cfg.clone()
+    }
+
+    fn cells(&self) -> Vec<(FilterSpec, usize)> {
+        let runs = self.cfg.runs;
+        self.cfg
+            .filters
+            .iter()
+            .flat_map(|&f| (0..runs).map(move |r| (f, r)))
+            .collect()
+    }
+
+    fn cell_path(&self, out: &Path, &(f, run): &(FilterSpec, usize)) -> PathBuf {
+        cell_path(out, f, run)
+    }
+
+    fn decode(
+        &self,
+        path: &Path,
+        bytes: &[u8],
+        &(f, run): &(FilterSpec, usize),
+    ) -> Result<ArmCell, ArmError> {
+        Ok(parse_cell(path, bytes, f, run)?)
+    }
+
+    fn encode(&self, _: &Path, _: &(FilterSpec, usize), c: &ArmCell) -> Result<Vec<u8>, ArmError> {
+        Ok(cell_bytes(c))
+    }
+
+    fn compute(
+        &self,
+        _: &Path,
+        &(f, run): &(FilterSpec, usize),
+        progress: &ProgressBar,
+    ) -> Result<ArmCell, ArmError> {
+        let cfg = &self.cfg;
+        let seq = self
+            .sequence
+            .get_or_try_build(&(), || simulate(cfg, &self.robot))?;
+        let (filter, blocks) = f.kinds();
+        let tc = TrackConfig {
+            filter,
+            blocks,
+            evals: cfg.evals,
+            downsample: cfg.downsample,
+            seed: run as u64,
+            scheme: cfg.scheme,
+            criterion: cfg.criterion,
+            model: cfg.model().config(),
+            ..TrackConfig::default()
+        };
+        let r = tracker::track::track_sequence(&seq, &tc, &mut |_, _| {})?;
+        let m = r
+            .joint_metrics
+            .as_ref()
+            .expect("the scene has ground truth");
+        let gt: Vec<Vec<f64>> = seq
+            .ground_truth_joints()
+            .expect("ground truth")
+            .iter()
+            .map(|row| row.concat())
+            .collect();
+        progress.inc(1);
+        Ok(ArmCell {
+            filter: f,
+            run,
+            joint_rmse_deg: m.joint_rmse_rad.to_degrees(),
+            ee_rmse_mm: m.ee_rmse_m.unwrap_or(f64::NAN) * 1e3,
+            ms_per_frame: r.ms_per_frame(),
+            per_joint_deg: m.joints.iter().map(|j| j.rmse.to_degrees()).collect(),
+            per_frame_deg: per_frame_rmse(&r.joints, &gt),
+        })
+    }
+
+    fn summarise(&self, out: &Path, cells: &[ArmCell]) -> Result<Vec<PathBuf>, ArmError> {
+        write_summaries(&self.cfg, &self.robot, out, cells)?;
+        Ok(OUTPUT_FILES.iter().map(|f| out.join(f)).collect())
+    }
+}
+
+/// Runs the experiment into `out` (see the module docs and
+/// [`experiments::run`]): computes the missing cells `mode` asks for, then
+/// (unless a shard) writes the summaries. `progress` counts the cells this
+/// call computes. Returns the cells (for a shard, those it owns).
 pub fn run_arm(
     cfg: &ArmConfig,
     out: &Path,
     mode: Mode,
     force: bool,
-    progress: &mut dyn FnMut(usize, usize),
+    progress: &ProgressBar,
 ) -> Result<Vec<ArmCell>, ArmError> {
-    if cfg.runs == 0 || cfg.frames == 0 || cfg.filters.is_empty() {
-        return Err(ArmError::Config {
-            field: "runs",
-            reason: "runs, frames and filters must not be empty".into(),
-        });
-    }
-    // A robot file that cannot be read fails before anything is written.
-    let robot = robot_of(cfg)?;
-    let store = Store {
-        dir: out,
-        experiment: "arm",
-        leftovers: &[CELLS],
-        outputs: &OUTPUT_FILES,
-    };
-    store.prepare(cfg, force)?;
-    std::fs::create_dir_all(out.join(CELLS))
-        .map_err(crate::experiments::store::io_err(&out.join(CELLS)))?;
-    let cells: Vec<(FilterSpec, usize)> = cfg
-        .filters
-        .iter()
-        .flat_map(|&f| (0..cfg.runs).map(move |r| (f, r)))
-        .collect();
-    let mut sim: Option<Sequence> = None;
-    let mut done = Vec::new();
-    for (i, &(f, run)) in cells.iter().enumerate() {
-        let path = cell_path(out, f, run);
-        if let Some(c) = read_cell(&path, f, run)? {
-            done.push(c);
-        } else if mode.computes(i) {
-            if sim.is_none() {
-                sim = Some(simulate(cfg, &robot)?);
-            }
-            let seq = sim.as_ref().expect("simulated above");
-            let (filter, blocks) = f.kinds();
-            let tc = TrackConfig {
-                filter,
-                blocks,
-                evals: cfg.evals,
-                downsample: cfg.downsample,
-                seed: run as u64,
-                scheme: cfg.scheme,
-                criterion: cfg.criterion,
-                model: cfg.model().config(),
-                ..TrackConfig::default()
-            };
-            let r = tracker::track::track_sequence(seq, &tc, &mut |_, _| {})?;
-            let m = r
-                .joint_metrics
-                .as_ref()
-                .expect("the scene has ground truth");
-            let gt: Vec<Vec<f64>> = seq
-                .ground_truth_joints()
-                .expect("ground truth")
-                .iter()
-                .map(|row| row.concat())
-                .collect();
-            let c = ArmCell {
-                filter: f,
-                run,
-                joint_rmse_deg: m.joint_rmse_rad.to_degrees(),
-                ee_rmse_mm: m.ee_rmse_m.unwrap_or(f64::NAN) * 1e3,
-                ms_per_frame: r.ms_per_frame(),
-                per_joint_deg: m.joints.iter().map(|j| j.rmse.to_degrees()).collect(),
-                per_frame_deg: per_frame_rmse(&r.joints, &gt),
-            };
-            write_cell(&path, &c)?;
-            done.push(c);
-        }
-        progress(i + 1, cells.len());
-    }
-    if mode.summarises() {
-        if done.len() != cells.len() {
-            return Err(ArmError::Config {
-                field: "merge",
-                reason: format!(
-                    "{} of the {} cells are missing",
-                    cells.len() - done.len(),
-                    cells.len()
-                ),
-            });
-        }
-        write_summaries(cfg, &robot, out, &done)?;
-    }
-    Ok(done)
+    let exp = ArmExperiment::new(cfg.clone())?;
+    Ok(experiments::run(&exp, out, mode, force, progress)?.cells)
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {

@@ -23,9 +23,14 @@ use scene_sim::Scenario;
 use serde::Serialize;
 
 use crate::csv_io::{self, fixed};
-use crate::experiments::boxes::{self, BoxesConfig, BoxesError, CellRow};
+use crate::experiments::boxes::{
+    self, BoxesConfig, BoxesError, BoxesExperiment, BoxesFamily, BoxesStudy, CellRow,
+};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
+use crate::experiments::shard::{Mode, ShardError};
 use crate::experiments::store;
+use crate::experiments::store::StoreError;
+use crate::experiments::{self, Incomplete};
 use crate::plot::{self, PlotError, TransRotText};
 use tracker::filter_spec::FilterSpec;
 
@@ -66,6 +71,15 @@ pub enum OrderStudyError {
     /// Drawing the plot failed.
     #[error(transparent)]
     Plot(#[from] PlotError),
+    /// A store error outside the box experiments.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// `--shard` / `--merge` misused.
+    #[error(transparent)]
+    Shard(#[from] ShardError),
+    /// Cells are missing.
+    #[error(transparent)]
+    Incomplete(#[from] Incomplete),
 }
 
 /// The study's grid.
@@ -220,36 +234,90 @@ impl OrderRow {
     }
 }
 
+/// The study as a [`BoxesStudy`]: its configuration; the members are its
+/// (seed, order) box experiments ([`OrderStudyConfig::experiment`]).
+#[derive(Debug)]
+pub struct OrderStudy {
+    cfg: OrderStudyConfig,
+}
+
+impl BoxesStudy for OrderStudy {
+    type Label = (u64, BlockOrder);
+    type Error = OrderStudyError;
+    type Summary = (Vec<OrderRow>, Vec<PathBuf>);
+
+    const NAME: &'static str = "block-order";
+
+    fn outputs(&self) -> &'static [&'static str] {
+        &OUTPUT_FILES
+    }
+
+    fn member_error(&(seed, order): &(u64, BlockOrder), source: BoxesError) -> OrderStudyError {
+        OrderStudyError::Boxes {
+            seed,
+            order,
+            source,
+        }
+    }
+
+    fn prefix((seed, order): &(u64, BlockOrder), index: usize, count: usize) -> String {
+        format!("[{}/{count}] seed {seed}, order {order}", index + 1)
+    }
+
+    fn summarise(
+        &self,
+        out: &Path,
+        members: &[(&(u64, BlockOrder), &[CellRow])],
+    ) -> Result<Self::Summary, OrderStudyError> {
+        let rows: Vec<OrderRow> = members
+            .iter()
+            .flat_map(|&(&(seed, order), cells)| {
+                cells.iter().map(move |c| OrderRow::of(order, seed, c))
+            })
+            .collect();
+        let written = write_outputs(&self.cfg, &rows, out)?;
+        Ok((rows, written))
+    }
+}
+
+impl OrderStudyConfig {
+    /// The study in `out` as one [`Experiment`](crate::experiments::Experiment)
+    /// (validated): one box experiment per (seed, order) in
+    /// `out/seed<S>-<order>/`, each with its own sequence.
+    pub fn experiment(&self, out: &Path) -> Result<BoxesFamily<OrderStudy>, OrderStudyError> {
+        self.validate()?;
+        let mut members = Vec::with_capacity(self.seeds.len() * self.orders.len());
+        for &seed in &self.seeds {
+            for &order in &self.orders {
+                let exp = BoxesExperiment::new(self.boxes_config(seed, order))
+                    .map_err(|e| OrderStudy::member_error(&(seed, order), e))?;
+                members.push((
+                    (seed, order),
+                    OrderStudyConfig::sub_dir(out, seed, order),
+                    exp,
+                ));
+            }
+        }
+        Ok(BoxesFamily {
+            study: OrderStudy { cfg: self.clone() },
+            members,
+        })
+    }
+}
+
 /// Runs every (seed, order) box experiment (resuming finished cells) and
-/// writes the outputs; returns the rows and the files written. `progress`
-/// is handed to each box experiment in turn (it restarts for each).
+/// writes the outputs ([`experiments::run`] over
+/// [`OrderStudyConfig::experiment`]); returns the rows and the files
+/// written. `progress` is one bar for the whole study.
 pub fn run(
     cfg: &OrderStudyConfig,
     out: &Path,
     force: bool,
     progress: &ProgressBar,
 ) -> Result<(Vec<OrderRow>, Vec<PathBuf>), OrderStudyError> {
-    cfg.validate()?;
-    let mut rows = Vec::new();
-    let total = cfg.seeds.len() * cfg.orders.len();
-    for (k, &seed) in cfg.seeds.iter().enumerate() {
-        for (j, &order) in cfg.orders.iter().enumerate() {
-            let dir = OrderStudyConfig::sub_dir(out, seed, order);
-            progress.set_prefix(format!(
-                "[{}/{total}] seed {seed}, order {order}",
-                k * cfg.orders.len() + j + 1
-            ));
-            let outcome = boxes::run(&cfg.boxes_config(seed, order), &dir, force, progress)
-                .map_err(|source| OrderStudyError::Boxes {
-                    seed,
-                    order,
-                    source,
-                })?;
-            rows.extend(outcome.rows.iter().map(|c| OrderRow::of(order, seed, c)));
-        }
-    }
-    let written = write_outputs(cfg, &rows, out)?;
-    Ok((rows, written))
+    let exp = cfg.experiment(out)?;
+    let outcome = experiments::run(&exp, out, Mode::All, force, progress)?;
+    Ok(outcome.summary.unwrap_or_default())
 }
 
 /// Mean ± std of one (filter, order) over every seed and run, and its

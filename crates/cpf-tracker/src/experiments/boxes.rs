@@ -35,6 +35,8 @@
 //! dropped). A sequence under its final name is therefore always complete.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use indicatif::ProgressBar;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -43,6 +45,7 @@ use crate::csv_io::{self, fixed, opt_fixed};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
 use crate::experiments::shard::{self, Mode, Published, ShardError};
 use crate::experiments::store::{self, Record, Store, StoreError};
+use crate::experiments::{self, Experiment, Incomplete, Shared};
 use crate::plot::{self, PlotError, TransRotLine, TransRotText};
 use cpf::{BlockOrder, Criterion, Scheme};
 use scene_sim::{Scenario, SimConfig, SimError, simulate_sequence};
@@ -116,20 +119,8 @@ pub enum BoxesError {
     #[error(transparent)]
     Shard(#[from] ShardError),
     /// A merge found cells missing: nothing was written.
-    #[error(
-        "merge: {missing} of {total} cells are missing from {} (first: {first}); finish the shards that compute them, or rerun without --merge to compute them here",
-        cells.display()
-    )]
-    Incomplete {
-        /// The `cells/` directory.
-        cells: PathBuf,
-        /// Cells missing.
-        missing: usize,
-        /// Cells in the grid.
-        total: usize,
-        /// The file name of the first missing cell, in grid order.
-        first: String,
-    },
+    #[error(transparent)]
+    Incomplete(#[from] Incomplete),
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> BoxesError + '_ {
@@ -478,7 +469,7 @@ pub struct BoxesOutcome {
 
 /// The on-disk form of the parameters (`DIR/params.ron`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct ParamsFile {
+pub struct ParamsFile {
     boxes: Vec<usize>,
     runs: usize,
     frames: usize,
@@ -596,33 +587,6 @@ fn store_in(out: &Path) -> Store<'_> {
         outputs: &OUTPUT_FILES,
     }
 }
-
-/// Checks `DIR/params.ron` against `cfg` and writes it if missing or
-/// different ([`Store::prepare`]). Without `force`, a recorded run with
-/// other parameters is an error naming the first field that differs, and
-/// leftovers of an unrecorded run (`cells/`, `sequences/` without
-/// `params.ron`) are an error too. With `force`, those leftovers are
-/// deleted and the run starts over. Safe for several shards at once.
-fn prepare_dir(cfg: &BoxesConfig, out: &Path, force: bool) -> Result<(), BoxesError> {
-    let store = store_in(out);
-    if let Some(old) = old_cell(&out.join("cells")) {
-        if !force {
-            return Err(StoreError::BadFile {
-                path: old,
-                message: "was written by an older version, without the visible-only columns \
-                          (use --force to start over, or another --out)"
-                    .into(),
-            }
-            .into());
-        }
-        store.remove_leftovers()?;
-        store.remove_outputs()?;
-    }
-    store.prepare(&ParamsFile::of(cfg), force)?;
-    let cells = out.join("cells");
-    std::fs::create_dir_all(&cells).map_err(io_err(&cells))
-}
-
 /// A cell file under `cells` with the header of an older version, if any.
 fn old_cell(cells: &Path) -> Option<PathBuf> {
     std::fs::read_dir(cells)
@@ -630,35 +594,6 @@ fn old_cell(cells: &Path) -> Option<PathBuf> {
         .flatten()
         .map(|e| e.path())
         .find(|p| std::fs::read(p).is_ok_and(|b| is_old_cell(&b)))
-}
-
-/// Reads a finished cell file, checking it belongs to this cell.
-fn read_cell(
-    path: &Path,
-    boxes: usize,
-    filter: FilterSpec,
-    run: usize,
-) -> Result<CellRow, BoxesError> {
-    let bytes = std::fs::read(path).map_err(io_err(path))?;
-    let row = parse_cell(path, &bytes)?;
-    if (row.boxes, row.filter, row.run) != (boxes, filter, run)
-        || row.dims != NOISE_PER_BODY * boxes
-        || row.blocks != blocks_of(filter, boxes)
-    {
-        return Err(StoreError::Cell {
-            path: path.to_path_buf(),
-            reason: format!(
-                "holds the cell ({} boxes, {}, run {}), not ({boxes} boxes, {}, run {run})",
-                row.boxes,
-                row.filter.name(),
-                row.run,
-                filter.name()
-            ),
-            source: None,
-        }
-        .into());
-    }
-    Ok(row)
 }
 
 /// Loads the finished sequence in `dir` if it matches `sim`, else `None`.
@@ -697,12 +632,13 @@ pub fn cell_index(cfg: &BoxesConfig, box_index: usize, filter_index: usize, run:
     (box_index * cfg.filters.len() + filter_index) * cfg.runs + run
 }
 
-/// Runs the grid into `out` as `mode` asks (see the module docs): every
-/// missing cell and the outputs ([`Mode::All`], as [`run`]); only a shard's
-/// missing cells and no outputs ([`Mode::Shard`]); or only the outputs, from
-/// the cells present ([`Mode::Merge`]: an error naming how many cells are
-/// missing, and writing nothing, unless all are there). `force` is refused
-/// with a shard (another shard may be using the store) and with a merge.
+/// Runs the grid into `out` as `mode` asks (see the module docs and
+/// [`experiments::run`]): every missing cell and the outputs
+/// ([`Mode::All`], as [`run`]); only a shard's missing cells and no outputs
+/// ([`Mode::Shard`]); or only the outputs, from the cells present
+/// ([`Mode::Merge`]: an error naming how many cells are missing, and
+/// writing nothing, unless all are there). `force` is refused with a shard
+/// (another shard may be using the store) and with a merge.
 pub fn run_mode(
     cfg: &BoxesConfig,
     out: &Path,
@@ -710,163 +646,447 @@ pub fn run_mode(
     force: bool,
     progress: &ProgressBar,
 ) -> Result<BoxesOutcome, BoxesError> {
-    run_mode_sharing(cfg, out, out, mode, force, progress)
+    let exp = BoxesExperiment::new(cfg.clone())?;
+    let outcome = experiments::run(&exp, out, mode, force, progress)?;
+    Ok(BoxesOutcome {
+        rows: outcome.cells,
+        computed: outcome.computed,
+        skipped: outcome.skipped,
+        simulated: exp.simulated.load(Ordering::Relaxed),
+        reused_sequences: exp.reused.load(Ordering::Relaxed),
+        left_to_others: outcome.left_to_others,
+        written: outcome.summary.unwrap_or_default(),
+    })
 }
 
-/// [`run_mode`] with the sequences kept under `sequences` instead of `out`
-/// (`sequences/sequences/<n>boxes`), so that several experiments on the
-/// same scenes (the ablation's variants) simulate each scene once. A
-/// sequence found there is used if it matches; `force` does not delete it.
-pub fn run_mode_sharing(
-    cfg: &BoxesConfig,
-    out: &Path,
-    sequences: &Path,
-    mode: Mode,
-    force: bool,
-    progress: &ProgressBar,
-) -> Result<BoxesOutcome, BoxesError> {
-    mode.check_force(force)?;
-    cfg.validate()?;
-    let cells_dir = out.join("cells");
-    if mode == Mode::Merge {
-        // Read-only: the record must match; nothing is written but the outputs.
-        store_in(out).recorded(&ParamsFile::of(cfg))?;
-    } else {
-        prepare_dir(cfg, out, force)?;
+/// One cell of the grid: (box count, filter, run), with the box count's
+/// index in [`BoxesConfig::boxes`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CellKey {
+    /// The box count's index in [`BoxesConfig::boxes`].
+    pub box_index: usize,
+    /// Box count.
+    pub boxes: usize,
+    /// The filter.
+    pub filter: FilterSpec,
+    /// Run index.
+    pub run: usize,
+}
+
+/// The box experiment as an [`Experiment`]: a validated configuration,
+/// where its sequences live, and the sequence its cells share (simulated
+/// or loaded once per box count, kept while its cells are tracked).
+#[derive(Debug)]
+pub struct BoxesExperiment {
+    cfg: BoxesConfig,
+    /// Where `sequences/<n>boxes` lives; `None`: in the store itself.
+    sequences: Option<PathBuf>,
+    /// The sequence of the current box count (shared by the experiments of
+    /// one family, see [`BoxesExperiment::sharing`]).
+    sequence: Arc<Shared<PathBuf, Sequence>>,
+    /// Sequences simulated so far.
+    pub simulated: AtomicUsize,
+    /// Finished sequences found on disk so far.
+    pub reused: AtomicUsize,
+}
+
+impl BoxesExperiment {
+    /// The experiment of `cfg` (validated), its sequences in its store.
+    pub fn new(cfg: BoxesConfig) -> Result<BoxesExperiment, BoxesError> {
+        cfg.validate()?;
+        Ok(BoxesExperiment {
+            cfg,
+            sequences: None,
+            sequence: Arc::default(),
+            simulated: AtomicUsize::new(0),
+            reused: AtomicUsize::new(0),
+        })
     }
 
-    // Which cells are done, which this run computes, and which sequences
-    // those need.
-    let mut todo = 0usize;
-    let mut missing = Vec::new();
-    let mut need_seq = vec![false; cfg.boxes.len()];
-    for (bi, &n) in cfg.boxes.iter().enumerate() {
-        for (fi, &f) in cfg.filters.iter().enumerate() {
-            for r in 0..cfg.runs {
-                let name = cell_file_name(n, f, r);
-                if cells_dir.join(&name).is_file() {
-                    continue;
-                }
-                if mode.computes(cell_index(cfg, bi, fi, r)) {
-                    todo += 1;
-                    need_seq[bi] = true;
-                } else {
-                    missing.push(name);
-                }
-            }
-        }
+    /// The experiment of `cfg` with its sequences under `sequences`
+    /// (`sequences/sequences/<n>boxes`) instead of its store, so that
+    /// several experiments on the same scenes (the ablation's variants)
+    /// simulate each scene once; `shared` is the in-memory slot they share
+    /// (one sequence at a time). A sequence found there is used if it
+    /// matches; `force` does not delete it.
+    pub fn sharing(
+        cfg: BoxesConfig,
+        sequences: PathBuf,
+        shared: Arc<Shared<PathBuf, Sequence>>,
+    ) -> Result<BoxesExperiment, BoxesError> {
+        Ok(BoxesExperiment {
+            sequences: Some(sequences),
+            sequence: shared,
+            ..BoxesExperiment::new(cfg)?
+        })
     }
-    if mode == Mode::Merge && !missing.is_empty() {
-        return Err(BoxesError::Incomplete {
-            cells: cells_dir,
-            missing: missing.len(),
-            total: cfg.cell_count(),
-            first: missing.swap_remove(0),
-        });
-    }
-    let seq_total = need_seq.iter().filter(|&&b| b).count();
-    progress.set_length(((todo + seq_total) * cfg.frames) as u64);
-    progress.set_position(0);
 
-    // A shard starts at its own box count, so that shards starting together
-    // mostly simulate different sequences (the results do not depend on the
-    // order: every cell has its own seed, and rows are kept in grid order).
-    let first = match mode {
-        Mode::Shard(s) => (s.index() - 1) % cfg.boxes.len(),
-        _ => 0,
-    };
-    let mut slots: Vec<Option<CellRow>> = vec![None; cfg.cell_count()];
-    let (mut computed, mut skipped, mut simulated, mut reused) = (0, 0, 0, 0);
-    for bi in (0..cfg.boxes.len()).map(|k| (first + k) % cfg.boxes.len()) {
-        let n = cfg.boxes[bi];
-        let seq = if need_seq[bi] {
-            let sim = cfg.sim_config(n);
-            let dir = sequence_dir(sequences, n);
-            progress.set_message(format!("simulating {n} boxes"));
-            let seq = match obtain_sequence(&sim, &dir)? {
+    /// The configuration.
+    pub fn config(&self) -> &BoxesConfig {
+        &self.cfg
+    }
+
+    /// The directory of the sequence of `boxes` boxes for the store `out`.
+    fn sequence_dir(&self, out: &Path, boxes: usize) -> PathBuf {
+        sequence_dir(self.sequences.as_deref().unwrap_or(out), boxes)
+    }
+
+    /// The sequence of `boxes` boxes: kept in memory, found on disk, or
+    /// simulated (see [`obtain_sequence`]); the frames count on `progress`
+    /// unless it was in memory.
+    fn sequence(
+        &self,
+        out: &Path,
+        boxes: usize,
+        progress: &ProgressBar,
+    ) -> Result<Arc<Sequence>, BoxesError> {
+        let dir = self.sequence_dir(out, boxes);
+        self.sequence.get_or_try_build(&dir, || {
+            progress.set_message(format!("simulating {boxes} boxes"));
+            let seq = match obtain_sequence(&self.cfg.sim_config(boxes), &dir)? {
                 Published::Built(seq) => {
-                    simulated += 1;
+                    self.simulated.fetch_add(1, Ordering::Relaxed);
                     seq
                 }
                 Published::Found(seq) => {
-                    reused += 1;
+                    self.reused.fetch_add(1, Ordering::Relaxed);
                     seq
                 }
             };
-            progress.inc(cfg.frames as u64);
-            Some(seq)
-        } else {
-            None
-        };
-        for (fi, &f) in cfg.filters.iter().enumerate() {
-            for r in 0..cfg.runs {
-                let index = cell_index(cfg, bi, fi, r);
-                if let Mode::Shard(s) = mode
-                    && !s.owns(index)
-                {
-                    // Another shard's cell: not read, not computed.
-                    continue;
-                }
-                let name = cell_file_name(n, f, r);
-                let path = cells_dir.join(&name);
-                if path.is_file() {
-                    slots[index] = Some(read_cell(&path, n, f, r)?);
-                    skipped += 1;
-                    continue;
-                }
-                if !mode.computes(index) {
-                    // A merge checked every cell above: this one vanished since.
-                    return Err(BoxesError::Incomplete {
-                        cells: cells_dir,
-                        missing: 1,
-                        total: cfg.cell_count(),
-                        first: name,
-                    });
-                }
-                let Some(seq) = seq.as_ref() else {
-                    // Unreachable: a missing cell marks its sequence needed.
-                    return Err(StoreError::BadFile {
-                        path,
-                        message: "disappeared while the experiment ran".into(),
-                    }
-                    .into());
-                };
-                progress.set_message(format!(
-                    "{n} boxes, {}, run {}/{}",
-                    f.name(),
-                    r + 1,
-                    cfg.runs
-                ));
-                let row = track_cell(cfg, seq, n, f, r, progress)?;
-                let bytes = csv_io::to_csv([&row]).map_err(|e| StoreError::Cell {
-                    path: path.clone(),
-                    reason: e.to_string(),
-                    source: Some(e),
-                })?;
-                write_atomic(&path, &bytes)?;
-                // Keep the file's precision, so that a resumed run aggregates
-                // exactly the numbers a fresh one does.
-                slots[index] = Some(parse_cell(&path, &bytes)?);
-                computed += 1;
+            progress.inc(self.cfg.frames as u64);
+            Ok(seq)
+        })
+    }
+
+    /// The frames `todo` counts on the progress bar: every cell's, and
+    /// every sequence it needs once (`seq` names a cell's sequence).
+    fn work<'a, K: 'a>(
+        &self,
+        todo: impl IntoIterator<Item = &'a K>,
+        seq: impl Fn(&K) -> (PathBuf, usize),
+    ) -> (usize, Vec<(PathBuf, usize)>) {
+        let mut seqs: Vec<(PathBuf, usize)> = Vec::new();
+        let mut cells = 0;
+        for k in todo {
+            cells += 1;
+            let s = seq(k);
+            if !seqs.contains(&s) {
+                seqs.push(s);
             }
         }
+        (cells, seqs)
     }
-    let rows: Vec<CellRow> = slots.into_iter().flatten().collect();
-    let written = if mode.summarises() {
-        progress.set_message("writing the summary");
-        write_outputs(cfg, &rows, out)?
-    } else {
+}
+
+impl Experiment for BoxesExperiment {
+    type Params = ParamsFile;
+    type Key = CellKey;
+    type Cell = CellRow;
+    type Summary = Vec<PathBuf>;
+    type Error = BoxesError;
+
+    fn store<'a>(&'a self, out: &'a Path) -> Store<'a> {
+        store_in(out)
+    }
+
+    fn params(&self) -> ParamsFile {
+        ParamsFile::of(&self.cfg)
+    }
+
+    fn cells(&self) -> Vec<CellKey> {
+        let cfg = &self.cfg;
+        let mut keys = Vec::with_capacity(cfg.cell_count());
+        for (box_index, &boxes) in cfg.boxes.iter().enumerate() {
+            for &filter in &cfg.filters {
+                for run in 0..cfg.runs {
+                    keys.push(CellKey {
+                        box_index,
+                        boxes,
+                        filter,
+                        run,
+                    });
+                }
+            }
+        }
+        keys
+    }
+
+    fn cell_path(&self, out: &Path, k: &CellKey) -> PathBuf {
+        out.join("cells")
+            .join(cell_file_name(k.boxes, k.filter, k.run))
+    }
+
+    /// Checks `DIR/params.ron` against the configuration and writes it if
+    /// missing or different ([`Store::prepare`]); cells of an older version
+    /// (without the visible-only columns) are refused, or with `force`
+    /// deleted with the rest of the store. Safe for several shards at once.
+    fn prepare(&self, out: &Path, mode: Mode, force: bool) -> Result<(), BoxesError> {
+        let store = store_in(out);
+        if mode != Mode::Merge
+            && let Some(old) = old_cell(&out.join("cells"))
+        {
+            if !force {
+                return Err(StoreError::BadFile {
+                    path: old,
+                    message: "was written by an older version, without the visible-only columns \
+                              (use --force to start over, or another --out)"
+                        .into(),
+                }
+                .into());
+            }
+            store.remove_leftovers()?;
+            store.remove_outputs()?;
+        }
+        experiments::prepare_store(&store, &self.params(), &out.join("cells"), mode, force)?;
+        Ok(())
+    }
+
+    /// Parses a finished cell file, checking it belongs to this cell.
+    fn decode(&self, path: &Path, bytes: &[u8], k: &CellKey) -> Result<CellRow, BoxesError> {
+        let row = parse_cell(path, bytes)?;
+        let (boxes, filter, run) = (k.boxes, k.filter, k.run);
+        if (row.boxes, row.filter, row.run) != (boxes, filter, run)
+            || row.dims != NOISE_PER_BODY * boxes
+            || row.blocks != blocks_of(filter, boxes)
+        {
+            return Err(StoreError::Cell {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "holds the cell ({} boxes, {}, run {}), not ({boxes} boxes, {}, run {run})",
+                    row.boxes,
+                    row.filter.name(),
+                    row.run,
+                    filter.name()
+                ),
+                source: None,
+            }
+            .into());
+        }
+        Ok(row)
+    }
+
+    fn encode(&self, path: &Path, _: &CellKey, row: &CellRow) -> Result<Vec<u8>, BoxesError> {
+        csv_io::to_csv([row]).map_err(|e| cell_error(path, e))
+    }
+
+    fn compute(
+        &self,
+        out: &Path,
+        k: &CellKey,
+        progress: &ProgressBar,
+    ) -> Result<CellRow, BoxesError> {
+        let seq = self.sequence(out, k.boxes, progress)?;
+        progress.set_message(format!(
+            "{} boxes, {}, run {}/{}",
+            k.boxes,
+            k.filter.name(),
+            k.run + 1,
+            self.cfg.runs
+        ));
+        track_cell(&self.cfg, &seq, k.boxes, k.filter, k.run, progress)
+    }
+
+    fn summarise(&self, out: &Path, rows: &[CellRow]) -> Result<Vec<PathBuf>, BoxesError> {
+        write_outputs(&self.cfg, rows, out)
+    }
+
+    /// One bar for the grid, counted in frames: each cell's, and each
+    /// sequence it needs once.
+    fn plan(&self, todo: &[&CellKey], progress: &ProgressBar) {
+        let (cells, seqs) = self.work(todo.iter().copied(), |k| (PathBuf::new(), k.boxes));
+        progress.set_length(((cells + seqs.len()) * self.cfg.frames) as u64);
+        progress.set_position(0);
+    }
+
+    /// A shard starts at its own box count, so that shards starting
+    /// together mostly simulate different sequences (the results do not
+    /// depend on the order: every cell has its own seed).
+    fn schedule(&self, keys: &[CellKey], todo: &mut [usize], mode: Mode) {
+        let n = self.cfg.boxes.len();
+        let first = match mode {
+            Mode::Shard(s) => (s.index() - 1) % n,
+            _ => 0,
+        };
+        todo.sort_by_key(|&i| ((keys[i].box_index + n - first) % n, i));
+    }
+}
+
+/// A cell that cannot be serialised.
+fn cell_error(path: &Path, e: csv::Error) -> BoxesError {
+    StoreError::Cell {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+        source: Some(e),
+    }
+    .into()
+}
+
+/// A study made of several box experiments (the ablation's variants, the
+/// block-order study's orders): what it labels each member with, how it
+/// names a member's errors, and its own summary over every member's rows.
+/// [`BoxesFamily`] runs it as one [`Experiment`].
+pub trait BoxesStudy: Sync {
+    /// What names a member (e.g. scenario and variant).
+    type Label: Sync;
+    /// The study's error.
+    type Error: From<StoreError> + From<ShardError> + From<Incomplete> + Send;
+    /// What its summary returns.
+    type Summary;
+
+    /// The study's subcommand (e.g. `ablation`).
+    const NAME: &'static str;
+
+    /// The summary files the study writes into its output directory.
+    fn outputs(&self) -> &'static [&'static str];
+
+    /// A member's error, naming the member.
+    fn member_error(label: &Self::Label, source: BoxesError) -> Self::Error;
+
+    /// The progress bar's prefix while member `index` of `count` runs.
+    fn prefix(label: &Self::Label, index: usize, count: usize) -> String;
+
+    /// Writes the study's summary into `out` from every member's rows
+    /// (members in order, each with its cells in grid order).
+    fn summarise(
+        &self,
+        out: &Path,
+        members: &[(&Self::Label, &[CellRow])],
+    ) -> Result<Self::Summary, Self::Error>;
+}
+
+/// A [`BoxesStudy`] run as one [`Experiment`]: each member a box experiment
+/// in its own store, the cells numbered member by member, members' sequences
+/// shared where they live in one directory ([`BoxesExperiment::sharing`]).
+/// The summary writes every member's own summary into its store, then the
+/// study's.
+#[derive(Debug)]
+pub struct BoxesFamily<S: BoxesStudy> {
+    /// The study.
+    pub study: S,
+    /// The members: label, store directory and experiment.
+    pub members: Vec<(S::Label, PathBuf, BoxesExperiment)>,
+}
+
+/// The record of a [`BoxesFamily`]: none of its own (every member keeps
+/// its own `params.ron`).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct NoRecord;
+
+impl Record for NoRecord {
+    fn fields(&self) -> Vec<(&'static str, String)> {
         Vec::new()
-    };
-    Ok(BoxesOutcome {
-        rows,
-        computed,
-        skipped,
-        simulated,
-        reused_sequences: reused,
-        left_to_others: if mode.summarises() { 0 } else { missing.len() },
-        written,
-    })
+    }
+}
+
+impl<S: BoxesStudy> BoxesFamily<S> {
+    fn member(&self, m: usize) -> &(S::Label, PathBuf, BoxesExperiment) {
+        &self.members[m]
+    }
+
+    fn wrap<T>(&self, m: usize, r: Result<T, BoxesError>) -> Result<T, S::Error> {
+        r.map_err(|e| S::member_error(&self.members[m].0, e))
+    }
+}
+
+impl<S: BoxesStudy> Experiment for BoxesFamily<S> {
+    type Params = NoRecord;
+    type Key = (usize, CellKey);
+    type Cell = CellRow;
+    type Summary = S::Summary;
+    type Error = S::Error;
+
+    fn store<'a>(&'a self, out: &'a Path) -> Store<'a> {
+        Store {
+            dir: out,
+            experiment: S::NAME,
+            leftovers: &[],
+            outputs: self.study.outputs(),
+        }
+    }
+
+    fn params(&self) -> NoRecord {
+        NoRecord
+    }
+
+    fn cells(&self) -> Vec<(usize, CellKey)> {
+        self.members
+            .iter()
+            .enumerate()
+            .flat_map(|(m, (_, _, exp))| exp.cells().into_iter().map(move |k| (m, k)))
+            .collect()
+    }
+
+    fn cells_dir(&self, out: &Path) -> PathBuf {
+        out.to_path_buf()
+    }
+
+    fn cell_path(&self, _: &Path, (m, k): &(usize, CellKey)) -> PathBuf {
+        let (_, dir, exp) = self.member(*m);
+        exp.cell_path(dir, k)
+    }
+
+    /// Prepares every member's store.
+    fn prepare(&self, _: &Path, mode: Mode, force: bool) -> Result<(), S::Error> {
+        for (m, (_, dir, exp)) in self.members.iter().enumerate() {
+            self.wrap(m, exp.prepare(dir, mode, force))?;
+        }
+        Ok(())
+    }
+
+    fn decode(
+        &self,
+        path: &Path,
+        bytes: &[u8],
+        (m, k): &(usize, CellKey),
+    ) -> Result<CellRow, S::Error> {
+        self.wrap(*m, self.member(*m).2.decode(path, bytes, k))
+    }
+
+    fn encode(
+        &self,
+        path: &Path,
+        (m, k): &(usize, CellKey),
+        row: &CellRow,
+    ) -> Result<Vec<u8>, S::Error> {
+        self.wrap(*m, self.member(*m).2.encode(path, k, row))
+    }
+
+    fn compute(
+        &self,
+        _: &Path,
+        (m, k): &(usize, CellKey),
+        progress: &ProgressBar,
+    ) -> Result<CellRow, S::Error> {
+        let (label, dir, exp) = self.member(*m);
+        progress.set_prefix(S::prefix(label, *m, self.members.len()));
+        self.wrap(*m, exp.compute(dir, k, progress))
+    }
+
+    fn summarise(&self, out: &Path, cells: &[CellRow]) -> Result<S::Summary, S::Error> {
+        let mut rest = cells;
+        let mut members = Vec::with_capacity(self.members.len());
+        for (m, (label, dir, exp)) in self.members.iter().enumerate() {
+            let (mine, others) = rest.split_at(exp.cfg.cell_count().min(rest.len()));
+            self.wrap(m, exp.summarise(dir, mine))?;
+            members.push((label, mine));
+            rest = others;
+        }
+        self.study.summarise(out, &members)
+    }
+
+    /// One bar for every member, counted in frames: each cell's, and each
+    /// sequence it needs once.
+    fn plan(&self, todo: &[&(usize, CellKey)], progress: &ProgressBar) {
+        let Some((_, _, first)) = self.members.first() else {
+            return;
+        };
+        let (cells, seqs) = first.work(todo.iter().copied(), |(m, k)| {
+            let (_, dir, exp) = self.member(*m);
+            (exp.sequence_dir(dir, k.boxes), k.boxes)
+        });
+        progress.set_length(((cells + seqs.len()) * first.cfg.frames) as u64);
+        progress.set_position(0);
+    }
 }
 
 /// The finished sequence in `dir` if it matches `sim`, else one simulated
@@ -1367,12 +1587,12 @@ mod tests {
             assert!(!dir.path().join(name).exists(), "{name}");
         }
         match run_mode(&cfg, dir.path(), Mode::Merge, false, &hidden) {
-            Err(BoxesError::Incomplete {
+            Err(BoxesError::Incomplete(Incomplete {
                 missing: 5,
                 total: 6,
                 first,
                 ..
-            }) => assert_eq!(first, cell_file_name(1, FilterSpec::Cpf, 0)),
+            })) => assert_eq!(first, cell_file_name(1, FilterSpec::Cpf, 0)),
             r => panic!("expected 5 of 6 missing, got {r:?}"),
         }
         // A half-written sequence left by an older, in-place writer is

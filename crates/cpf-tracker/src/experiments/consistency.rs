@@ -73,7 +73,9 @@ use cpf::{BlockOrder, Criterion, Scheme};
 use crate::csv_io::{self, display, fixed};
 use crate::experiments::boxes::{DEFAULT_FILTERS, filter_lines};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
+use crate::experiments::shard::{Mode, ShardError};
 use crate::experiments::store::{self, Record, Store, StoreError};
+use crate::experiments::{self, Experiment, Incomplete};
 use crate::plot::{self, PlotError, TransRotText};
 use sequence::{Sequence, SequenceDef, SequenceError};
 use tracker::filter_spec::FilterSpec;
@@ -174,6 +176,12 @@ pub enum ConsistencyError {
     /// Drawing the plot failed.
     #[error(transparent)]
     Plot(#[from] PlotError),
+    /// `--shard` / `--merge` misused.
+    #[error(transparent)]
+    Shard(#[from] ShardError),
+    /// Runs are missing.
+    #[error(transparent)]
+    Incomplete(#[from] Incomplete),
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ConsistencyError + '_ {
@@ -568,7 +576,7 @@ fn parse_run(
 
 /// The on-disk form of the parameters (`DIR/params.ron`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct ParamsFile {
+pub struct ParamsFile {
     sequences: Vec<String>,
     runs: usize,
     filters: Vec<String>,
@@ -655,16 +663,10 @@ fn check_out(out: &Path) -> Result<(), ConsistencyError> {
 /// first field that differs, and a `runs/` without `params.ron` is an error
 /// too. With `force`, `runs/` is deleted and the run starts over. The
 /// summaries are deleted either way: they are rewritten at the end.
-fn prepare_dir(cfg: &ConsistencyConfig, out: &Path, force: bool) -> Result<(), ConsistencyError> {
+fn prepare_dir(store: &Store<'_>, want: &ParamsFile, force: bool) -> Result<(), ConsistencyError> {
+    let out = store.dir;
     check_out(out)?;
-    let want = ParamsFile::of(cfg);
-    let store = Store {
-        dir: out,
-        experiment: "consistency",
-        leftovers: &[RUNS_DIR],
-        outputs: &OUTPUT_FILES,
-    };
-    let start_over = match store.recorded(&want) {
+    let start_over = match store.recorded(want) {
         Ok(_) => false,
         Err(e) if force && e.starts_over() => true,
         Err(e) => return Err(e.into()),
@@ -675,7 +677,7 @@ fn prepare_dir(cfg: &ConsistencyConfig, out: &Path, force: bool) -> Result<(), C
         store.remove_leftovers()?;
     }
     // Always (re)written, even when it records these parameters already.
-    store.write_params(&want, None)?;
+    store.write_params(want, None)?;
     let runs_dir = out.join(RUNS_DIR);
     std::fs::create_dir_all(&runs_dir).map_err(io_err(&runs_dir))
 }
@@ -706,8 +708,181 @@ pub struct ConsistencyOutcome {
     pub written: Vec<PathBuf>,
 }
 
-/// Runs the experiment into `out` (see the module docs), resuming an
-/// earlier run with the same configuration, and writes the outputs.
+/// One run of the experiment: (sequence index, filter, run).
+pub type RunKey = (usize, FilterSpec, usize);
+
+/// The experiment as an [`Experiment`]: its configuration and its
+/// sequences (loaded without ground truth), one cell per run.
+#[derive(Debug)]
+pub struct ConsistencyExperiment {
+    cfg: ConsistencyConfig,
+    seqs: Vec<Sequence>,
+}
+
+impl ConsistencyExperiment {
+    /// The experiment of `cfg`: validated, and every sequence loaded and
+    /// checked ([`load_sequences`]) before anything is created.
+    pub fn new(cfg: ConsistencyConfig) -> Result<ConsistencyExperiment, ConsistencyError> {
+        cfg.validate()?;
+        let seqs = load_sequences(&cfg)?;
+        Ok(ConsistencyExperiment { cfg, seqs })
+    }
+
+    /// The object names of sequence `i`.
+    fn names(&self, i: usize) -> Vec<&str> {
+        self.seqs[i]
+            .objects()
+            .iter()
+            .map(|o| o.name.as_str())
+            .collect()
+    }
+}
+
+impl Experiment for ConsistencyExperiment {
+    type Params = ParamsFile;
+    type Key = RunKey;
+    type Cell = Trajectory;
+    type Summary = (Vec<SequenceInfo>, Vec<DeviationRow>, Vec<PathBuf>);
+    type Error = ConsistencyError;
+
+    const UNIT: &'static str = "runs";
+
+    fn store<'a>(&'a self, out: &'a Path) -> Store<'a> {
+        Store {
+            dir: out,
+            experiment: "consistency",
+            leftovers: &[RUNS_DIR],
+            outputs: &OUTPUT_FILES,
+        }
+    }
+
+    fn params(&self) -> ParamsFile {
+        ParamsFile::of(&self.cfg)
+    }
+
+    fn cells(&self) -> Vec<RunKey> {
+        let cfg = &self.cfg;
+        (0..self.seqs.len())
+            .flat_map(|i| {
+                cfg.filters
+                    .iter()
+                    .flat_map(move |&f| (0..cfg.runs).map(move |r| (i, f, r)))
+            })
+            .collect()
+    }
+
+    fn cells_dir(&self, out: &Path) -> PathBuf {
+        out.join(RUNS_DIR)
+    }
+
+    fn cell_path(&self, out: &Path, &(i, f, r): &RunKey) -> PathBuf {
+        out.join(RUNS_DIR).join(run_file_name(i, f, r))
+    }
+
+    /// Checks `DIR/params.ron` and (re)writes it; the summaries are deleted
+    /// first, as they are rewritten at the end (see `prepare_dir`).
+    fn prepare(&self, out: &Path, _: Mode, force: bool) -> Result<(), ConsistencyError> {
+        prepare_dir(&self.store(out), &self.params(), force)
+    }
+
+    fn decode(
+        &self,
+        path: &Path,
+        bytes: &[u8],
+        &(i, _, _): &RunKey,
+    ) -> Result<Trajectory, ConsistencyError> {
+        parse_run(path, bytes, self.seqs[i].frame_count(), &self.names(i))
+    }
+
+    fn encode(
+        &self,
+        path: &Path,
+        &(i, _, _): &RunKey,
+        poses: &Trajectory,
+    ) -> Result<Vec<u8>, ConsistencyError> {
+        run_csv(path, poses, &self.names(i))
+    }
+
+    fn compute(
+        &self,
+        _: &Path,
+        &(i, f, r): &RunKey,
+        progress: &ProgressBar,
+    ) -> Result<Trajectory, ConsistencyError> {
+        let dir = &self.cfg.sequences[i];
+        progress.set_message(format!(
+            "{}, {}, run {}/{}",
+            dir.display(),
+            f.name(),
+            r + 1,
+            self.cfg.runs
+        ));
+        let tc = self.cfg.track_config(f, i, r);
+        let result =
+            track_sequence(&self.seqs[i], &tc, &mut |_, _| progress.inc(1)).map_err(|source| {
+                ConsistencyError::Track {
+                    dir: dir.clone(),
+                    filter: f.name(),
+                    run: r,
+                    source,
+                }
+            })?;
+        Ok(result.poses)
+    }
+
+    /// Counted in frames: each run its sequence's.
+    fn plan(&self, todo: &[&RunKey], progress: &ProgressBar) {
+        let frames: usize = todo.iter().map(|k| self.seqs[k.0].frame_count()).sum();
+        progress.set_length(frames as u64);
+        progress.set_position(0);
+    }
+
+    /// Per sequence, the reference over every run and each run's
+    /// deviation from it; then [`write_outputs`].
+    fn summarise(
+        &self,
+        out: &Path,
+        runs: &[Trajectory],
+    ) -> Result<Self::Summary, ConsistencyError> {
+        let keys = self.cells();
+        let mut rows = Vec::with_capacity(keys.len());
+        let mut infos = Vec::with_capacity(self.seqs.len());
+        for (i, (seq, dir)) in self.seqs.iter().zip(&self.cfg.sequences).enumerate() {
+            let name = dir.display().to_string();
+            let names = self.names(i);
+            let shapes: Vec<Shape> = seq.objects().iter().map(|o| o.shape).collect();
+            let mine: Vec<(&RunKey, &Trajectory)> =
+                keys.iter().zip(runs).filter(|(k, _)| k.0 == i).collect();
+            let all: Vec<&Trajectory> = mine.iter().map(|(_, t)| *t).collect();
+            let refs = reference(&all, &shapes).map_err(|(frame, j)| ConsistencyError::Mean {
+                dir: dir.clone(),
+                frame,
+                object: names[j].to_string(),
+            })?;
+            for (&(_, f, r), t) in mine {
+                let (trans_dev_mm, rot_dev_deg) = deviation(t, &refs, &shapes);
+                rows.push(DeviationRow {
+                    sequence: name.clone(),
+                    filter: f,
+                    run: r,
+                    trans_dev_mm,
+                    rot_dev_deg,
+                });
+            }
+            infos.push(SequenceInfo {
+                name,
+                frames: seq.frame_count(),
+                boxes: shapes.len(),
+            });
+        }
+        let written = write_outputs(&self.cfg, &infos, &rows, out)?;
+        Ok((infos, rows, written))
+    }
+}
+
+/// Runs the experiment into `out` (see the module docs and
+/// [`experiments::run`]), resuming an earlier run with the same
+/// configuration, and writes the outputs.
 ///
 /// Everything about the input (the configuration and every sequence) is
 /// checked before anything is created. `progress` is one bar for the whole
@@ -720,91 +895,14 @@ pub fn run(
     force: bool,
     progress: &ProgressBar,
 ) -> Result<ConsistencyOutcome, ConsistencyError> {
-    cfg.validate()?;
-    let seqs = load_sequences(cfg)?;
-    prepare_dir(cfg, out, force)?;
-    let runs_dir = out.join(RUNS_DIR);
-
-    let mut todo = 0usize;
-    for (i, seq) in seqs.iter().enumerate() {
-        for &f in &cfg.filters {
-            for r in 0..cfg.runs {
-                if !runs_dir.join(run_file_name(i, f, r)).is_file() {
-                    todo += seq.frame_count();
-                }
-            }
-        }
-    }
-    progress.set_length(todo as u64);
-    progress.set_position(0);
-
-    let mut rows = Vec::with_capacity(cfg.run_count());
-    let mut infos = Vec::with_capacity(seqs.len());
-    let (mut tracked, mut reused) = (0, 0);
-    for (i, (seq, dir)) in seqs.iter().zip(&cfg.sequences).enumerate() {
-        let name = dir.display().to_string();
-        let names: Vec<&str> = seq.objects().iter().map(|o| o.name.as_str()).collect();
-        let shapes: Vec<Shape> = seq.objects().iter().map(|o| o.shape).collect();
-        let frames = seq.frame_count();
-        let mut trajectories: Vec<(FilterSpec, usize, Trajectory)> = Vec::new();
-        for &f in &cfg.filters {
-            for r in 0..cfg.runs {
-                let path = runs_dir.join(run_file_name(i, f, r));
-                if path.is_file() {
-                    let bytes = std::fs::read(&path).map_err(io_err(&path))?;
-                    trajectories.push((f, r, parse_run(&path, &bytes, frames, &names)?));
-                    reused += 1;
-                    continue;
-                }
-                progress.set_message(format!("{name}, {}, run {}/{}", f.name(), r + 1, cfg.runs));
-                let tc = cfg.track_config(f, i, r);
-                let result =
-                    track_sequence(seq, &tc, &mut |_, _| progress.inc(1)).map_err(|source| {
-                        ConsistencyError::Track {
-                            dir: dir.clone(),
-                            filter: f.name(),
-                            run: r,
-                            source,
-                        }
-                    })?;
-                let bytes = run_csv(&path, &result.poses, &names)?;
-                // Read back what was written, so that a resumed run averages
-                // exactly the numbers a fresh one does.
-                let poses = parse_run(&path, &bytes, frames, &names)?;
-                write_atomic(&path, &bytes)?;
-                trajectories.push((f, r, poses));
-                tracked += 1;
-            }
-        }
-        let all: Vec<&Trajectory> = trajectories.iter().map(|(_, _, t)| t).collect();
-        let refs = reference(&all, &shapes).map_err(|(frame, j)| ConsistencyError::Mean {
-            dir: dir.clone(),
-            frame,
-            object: names[j].to_string(),
-        })?;
-        for (f, r, t) in &trajectories {
-            let (trans_dev_mm, rot_dev_deg) = deviation(t, &refs, &shapes);
-            rows.push(DeviationRow {
-                sequence: name.clone(),
-                filter: *f,
-                run: *r,
-                trans_dev_mm,
-                rot_dev_deg,
-            });
-        }
-        infos.push(SequenceInfo {
-            name,
-            frames,
-            boxes: shapes.len(),
-        });
-    }
-    progress.set_message("writing the summary");
-    let written = write_outputs(cfg, &infos, &rows, out)?;
+    let exp = ConsistencyExperiment::new(cfg.clone())?;
+    let outcome = experiments::run(&exp, out, Mode::All, force, progress)?;
+    let (sequences, rows, written) = outcome.summary.unwrap_or_default();
     Ok(ConsistencyOutcome {
-        sequences: infos,
+        sequences,
         rows,
-        tracked,
-        reused,
+        tracked: outcome.computed,
+        reused: outcome.skipped,
         written,
     })
 }

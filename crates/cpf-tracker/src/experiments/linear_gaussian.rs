@@ -40,6 +40,7 @@ use serde::{Deserialize, Serialize};
 use crate::csv_io::{self, display, fixed};
 use crate::experiments::shard::{Mode, ShardError};
 use crate::experiments::store::{self, Record, Store, StoreError};
+use crate::experiments::{self, Experiment, Incomplete};
 use crate::plot::{self, Heatmap, LinePlot, PlotError, Series};
 
 /// What can go wrong in the study.
@@ -67,21 +68,9 @@ pub enum LgError {
     /// `--shard` / `--merge` misused (a bad value, or with `--force`).
     #[error(transparent)]
     Shard(#[from] ShardError),
-    /// A merge found cells missing: nothing was written.
-    #[error(
-        "merge: {missing} of {total} trajectories are missing from {} (first: {first}); finish the shards that compute them, or rerun without --merge to compute them here",
-        cells.display()
-    )]
-    Incomplete {
-        /// The `cells/` directory.
-        cells: PathBuf,
-        /// Cells (trajectories) missing.
-        missing: usize,
-        /// Cells in the grid.
-        total: usize,
-        /// The file name of the first missing cell, in grid order.
-        first: String,
-    },
+    /// A merge found trajectories missing: nothing was written.
+    #[error(transparent)]
+    Incomplete(#[from] Incomplete),
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> LgError + '_ {
@@ -381,11 +370,11 @@ pub(crate) fn stats(values: &[f64]) -> ErrorStats {
 }
 
 /// One trajectory of the grid: (dim index, rho index, run).
-type Job = (usize, usize, usize);
+pub type Job = (usize, usize, usize);
 
 /// The per-step errors of one trajectory, per filter in [`FilterKind::ALL`]
 /// order.
-type Trajectory = [Vec<f64>; 4];
+pub type Trajectory = [Vec<f64>; 4];
 
 /// The index of a trajectory in grid order (see the module docs), which
 /// decides the shard that owns it.
@@ -569,7 +558,7 @@ fn parse_cell(
 /// The on-disk form of the parameters (`DIR/params.ron`): every field of
 /// [`LgConfig`], the scheme and criterion as their flag values.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct ParamsFile {
+pub struct ParamsFile {
     dims: Vec<usize>,
     rhos: Vec<f64>,
     runs: usize,
@@ -621,23 +610,6 @@ fn store_in(out: &Path) -> Store<'_> {
     }
 }
 
-/// Checks `DIR/params.ron` against `cfg` and writes it if missing or
-/// different; with `force`, a store of other (or unknown) parameters is
-/// deleted (`cells/` and the outputs) and the run starts over
-/// ([`Store::prepare`]). Safe for several shards at once (same
-/// parameters): the record is written atomically.
-fn prepare_dir(cfg: &LgConfig, out: &Path, force: bool) -> Result<(), LgError> {
-    store_in(out).prepare(&ParamsFile::of(cfg), force)?;
-    let cells = out.join("cells");
-    std::fs::create_dir_all(&cells).map_err(io_err(&cells))
-}
-
-/// Reads a finished cell file.
-fn read_cell(path: &Path, steps: usize, id: (usize, f64, usize)) -> Result<Trajectory, LgError> {
-    let bytes = std::fs::read(path).map_err(io_err(path))?;
-    parse_cell(path, &bytes, steps, id)
-}
-
 /// What [`run_in`] did.
 #[derive(Debug, Clone)]
 pub struct LgOutcome {
@@ -653,11 +625,98 @@ pub struct LgOutcome {
     pub written: Vec<PathBuf>,
 }
 
+/// The study as an [`Experiment`]: one cell per trajectory (D, ρ, run),
+/// computed in parallel, largest dimensions first.
+#[derive(Debug)]
+pub struct LgExperiment {
+    cfg: LgConfig,
+}
+
+impl LgExperiment {
+    /// The experiment of `cfg` (validated).
+    pub fn new(cfg: LgConfig) -> Result<LgExperiment, LgError> {
+        cfg.validate()?;
+        Ok(LgExperiment { cfg })
+    }
+
+    /// (D, ρ, run) of a trajectory.
+    fn id(&self, &(di, ri, run): &Job) -> (usize, f64, usize) {
+        (self.cfg.dims[di], self.cfg.rhos[ri], run)
+    }
+}
+
+impl Experiment for LgExperiment {
+    type Params = ParamsFile;
+    type Key = Job;
+    type Cell = Trajectory;
+    type Summary = (LgResults, Vec<PathBuf>);
+    type Error = LgError;
+
+    const UNIT: &'static str = "trajectories";
+    const PARALLEL: bool = true;
+
+    fn store<'a>(&'a self, out: &'a Path) -> Store<'a> {
+        store_in(out)
+    }
+
+    fn params(&self) -> ParamsFile {
+        ParamsFile::of(&self.cfg)
+    }
+
+    fn cells(&self) -> Vec<Job> {
+        all_jobs(&self.cfg)
+    }
+
+    fn cell_path(&self, out: &Path, job: &Job) -> PathBuf {
+        let (d, rho, run) = self.id(job);
+        out.join("cells").join(cell_file_name(d, rho, run))
+    }
+
+    fn decode(&self, path: &Path, bytes: &[u8], job: &Job) -> Result<Trajectory, LgError> {
+        parse_cell(path, bytes, self.cfg.steps, self.id(job))
+    }
+
+    fn encode(&self, path: &Path, job: &Job, e: &Trajectory) -> Result<Vec<u8>, LgError> {
+        let (d, rho, run) = self.id(job);
+        cell_bytes(d, rho, run, e).map_err(|err| {
+            StoreError::Cell {
+                path: path.to_path_buf(),
+                reason: err.to_string(),
+                source: Some(err),
+            }
+            .into()
+        })
+    }
+
+    fn compute(&self, _: &Path, job: &Job, progress: &ProgressBar) -> Result<Trajectory, LgError> {
+        let (d, rho, run) = self.id(job);
+        let e = run_one(&self.cfg, d, rho, run)?;
+        progress.inc(1);
+        Ok(e)
+    }
+
+    fn summarise(
+        &self,
+        out: &Path,
+        trajectories: &[Trajectory],
+    ) -> Result<(LgResults, Vec<PathBuf>), LgError> {
+        let results = aggregate(&self.cfg, trajectories);
+        let written = write_outputs(&results, out)?;
+        Ok((results, written))
+    }
+
+    /// Largest dimensions first, for load balance.
+    fn schedule(&self, keys: &[Job], todo: &mut [usize], _: Mode) {
+        todo.sort_by_key(|&i| (std::cmp::Reverse(self.cfg.dims[keys[i].0]), i));
+    }
+}
+
 /// Runs the grid into the cell store `out` as `mode` asks (see the module
-/// docs), resuming an earlier run with the same configuration, and (unless
-/// a shard) writes the outputs ([`write_outputs`]), byte for byte those of
-/// [`run`]. `progress` counts the trajectories this call computes (its
-/// length is set here). `force` is refused with a shard and with a merge.
+/// docs and [`experiments::run`]), resuming an earlier run with the same
+/// configuration, and (unless a shard) writes the outputs
+/// ([`write_outputs`]), byte for byte those of [`run`]. `progress` counts
+/// the trajectories this call computes (its length is set here). `force`
+/// is refused with a shard and with a merge.
 pub fn run_in(
     cfg: &LgConfig,
     out: &Path,
@@ -665,96 +724,16 @@ pub fn run_in(
     force: bool,
     progress: &ProgressBar,
 ) -> Result<LgOutcome, LgError> {
-    mode.check_force(force)?;
-    cfg.validate()?;
-    let cells_dir = out.join("cells");
-    if mode == Mode::Merge {
-        // Read-only: the record must match; nothing is written but the outputs.
-        store_in(out).recorded(&ParamsFile::of(cfg))?;
-    } else {
-        prepare_dir(cfg, out, force)?;
-    }
-    let total = cfg.dims.len() * cfg.rhos.len() * cfg.runs;
-    let id = |(di, ri, run): Job| (cfg.dims[di], cfg.rhos[ri], run);
-    let name = |job: Job| {
-        let (d, rho, run) = id(job);
-        cell_file_name(d, rho, run)
-    };
-    let (mut present, mut todo, mut missing) = (Vec::new(), Vec::new(), Vec::new());
-    for job in all_jobs(cfg) {
-        let computes = mode.computes(cell_index(cfg, job.0, job.1, job.2));
-        if cells_dir.join(name(job)).is_file() {
-            // A shard reads back only its own cells (to check them).
-            if computes || mode.summarises() {
-                present.push(job);
-            }
-        } else if computes {
-            todo.push(job);
-        } else {
-            missing.push(job);
-        }
-    }
-    if mode == Mode::Merge
-        && let Some(&first) = missing.first()
-    {
-        return Err(LgError::Incomplete {
-            cells: cells_dir,
-            missing: missing.len(),
-            total,
-            first: name(first),
-        });
-    }
-    progress.set_length(todo.len() as u64);
-    progress.set_position(0);
-    let mut slots: Vec<Option<Trajectory>> = vec![None; total];
-    for &job in &present {
-        let path = cells_dir.join(name(job));
-        slots[cell_index(cfg, job.0, job.1, job.2)] = Some(read_cell(&path, cfg.steps, id(job))?);
-    }
-    let computed = todo.len();
-    let done = compute(cfg, todo, &|job, e| {
-        let (d, rho, run) = id(job);
-        let path = cells_dir.join(name(job));
-        let bytes = cell_bytes(d, rho, run, &e).map_err(|err| StoreError::Cell {
-            path: path.clone(),
-            reason: err.to_string(),
-            source: Some(err),
-        })?;
-        depth_render::atomic::write_atomic(&path, &bytes).map_err(io_err(&path))?;
-        // Keep the file's precision (exact: Rust prints an f64 so that it
-        // reads back the same), so that a resumed or merged run aggregates
-        // exactly the numbers a fresh one does.
-        let e = parse_cell(&path, &bytes, cfg.steps, (d, rho, run))?;
-        progress.inc(1);
-        Ok(e)
-    })?;
-    for (i, e) in done {
-        slots[i] = Some(e);
-    }
-    let mut outcome = LgOutcome {
-        results: None,
-        computed,
-        skipped: present.len(),
-        left_to_others: missing.len(),
-        written: Vec::new(),
-    };
-    if !mode.summarises() {
-        return Ok(outcome);
-    }
-    let trajectories: Vec<Trajectory> = slots.into_iter().flatten().collect();
-    if trajectories.len() != total {
-        // Unreachable: every cell was read or computed above.
-        return Err(LgError::Incomplete {
-            cells: cells_dir,
-            missing: total - trajectories.len(),
-            total,
-            first: "(unknown)".into(),
-        });
-    }
-    let results = aggregate(cfg, &trajectories);
-    outcome.written = write_outputs(&results, out)?;
-    outcome.results = Some(results);
-    Ok(outcome)
+    let exp = LgExperiment::new(cfg.clone())?;
+    let outcome = experiments::run(&exp, out, mode, force, progress)?;
+    let (results, written) = outcome.summary.unzip();
+    Ok(LgOutcome {
+        results,
+        computed: outcome.computed,
+        skipped: outcome.skipped,
+        left_to_others: outcome.left_to_others,
+        written: written.unwrap_or_default(),
+    })
 }
 
 /// One row of `summary.csv`: `dim,rho,filter,rmse_mean,rmse_std`.
@@ -1137,12 +1116,12 @@ mod tests {
         assert!(s1.results.is_none() && s1.written.is_empty());
         assert!(!dir.path().join("summary.csv").exists());
         match run_in(&cfg, dir.path(), Mode::Merge, false, &hidden) {
-            Err(LgError::Incomplete {
+            Err(LgError::Incomplete(Incomplete {
                 missing: 5,
                 total: 8,
                 first,
                 ..
-            }) => {
+            })) => {
                 assert_eq!(first, "d1_rho0_run1.csv")
             }
             other => panic!("expected 5 of 8 missing, got {other:?}"),

@@ -134,20 +134,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "arm {bar:40} {pos}/{len} runs {elapsed} (eta {eta})",
     );
     let t0 = Instant::now();
-    let cells = {
-        let bar = bar.clone();
-        run_arm(
-            &cfg,
-            &args.out,
-            mode,
-            args.force,
-            &mut move |done, total| {
-                bar.set_length(total as u64);
-                bar.set_position(done as u64);
-            },
-        )?
-    };
+    let cells = run_arm(&cfg, &args.out, mode, args.force, &bar);
     bar.finish_and_clear();
+    let cells = cells?;
     if !args.quiet {
         crate::console::say(format_args!(
             "arm: {} runs in {:.1} s",

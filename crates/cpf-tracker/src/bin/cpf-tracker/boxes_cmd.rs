@@ -151,7 +151,7 @@ fn flag_error(e: BoxesError) -> anyhow::Error {
         BoxesError::Invalid { field, message } => anyhow::anyhow!("--{field}: {message}"),
         BoxesError::Store(StoreError::Mismatch { .. })
         | BoxesError::Shard(_)
-        | BoxesError::Incomplete { .. } => {
+        | BoxesError::Incomplete(_) => {
             anyhow::anyhow!("--{e}")
         }
         BoxesError::Simulate {

@@ -111,7 +111,7 @@ fn flag_error(e: LgError) -> anyhow::Error {
         LgError::Invalid { field, message } => anyhow::anyhow!("--{field}: {message}"),
         LgError::Store(StoreError::Mismatch { .. })
         | LgError::Shard(_)
-        | LgError::Incomplete { .. } => {
+        | LgError::Incomplete(_) => {
             anyhow::anyhow!("--{e}")
         }
         other => anyhow::Error::new(other),
