@@ -140,6 +140,32 @@ impl ArmConfig {
             ..ModelSettings::default()
         }
     }
+
+    /// Checks the fields; the error names the flag ([`ArmError::Config`]).
+    pub fn validate(&self) -> Result<(), ArmError> {
+        let bad = |field, reason: &str| {
+            Err(ArmError::Config {
+                field,
+                reason: reason.into(),
+            })
+        };
+        if self.downsample == 0 {
+            return bad("downsample", "must be ≥ 1");
+        }
+        if let Err(e) = self.criterion.validate() {
+            return bad("resample-when", &e.to_string());
+        }
+        if self.frames == 0 {
+            return bad("frames", "must be ≥ 1");
+        }
+        if self.runs == 0 {
+            return bad("runs", "must be ≥ 1");
+        }
+        if self.filters.is_empty() {
+            return bad("filters", "the list is empty");
+        }
+        Ok(())
+    }
 }
 
 fn authors_joint_sigma() -> f64 {
@@ -404,15 +430,11 @@ pub struct ArmExperiment {
 }
 
 impl ArmExperiment {
-    /// The experiment of `cfg`: checked, and its robot read (a robot file
-    /// that cannot be read fails before anything is written).
+    /// The experiment of `cfg`: checked ([`ArmConfig::validate`]), and its
+    /// robot read (a robot file that cannot be read fails before anything
+    /// is written).
     pub fn new(cfg: ArmConfig) -> Result<ArmExperiment, ArmError> {
-        if cfg.runs == 0 || cfg.frames == 0 || cfg.filters.is_empty() {
-            return Err(ArmError::Config {
-                field: "runs",
-                reason: "runs, frames and filters must not be empty".into(),
-            });
-        }
+        cfg.validate()?;
         let robot = robot_of(&cfg)?;
         Ok(ArmExperiment {
             cfg,

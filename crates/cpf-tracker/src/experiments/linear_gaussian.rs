@@ -129,6 +129,9 @@ impl LgConfig {
         if self.rhos.is_empty() {
             return bad("rhos", "the list is empty".into());
         }
+        if let Some(r) = self.rhos.iter().find(|r| !r.is_finite()) {
+            return bad("rhos", format!("{r} is not a finite number"));
+        }
         if self.runs == 0 {
             return bad("runs", "must be at least 1".into());
         }

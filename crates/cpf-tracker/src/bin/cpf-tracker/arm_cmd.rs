@@ -87,9 +87,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             })
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
-    if args.downsample == 0 {
-        anyhow::bail!("--downsample: must be ≥ 1");
-    }
     let preset = if args.paper {
         tracker::track::TrackConfig::paper()
     } else {
@@ -119,15 +116,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         robot: args.robot.clone(),
         motion: args.motion,
     };
-    if let Err(e) = cfg.criterion.validate() {
-        anyhow::bail!("--resample-when: {e}");
-    }
-    if cfg.frames == 0 {
-        anyhow::bail!("--frames: must be ≥ 1");
-    }
-    if cfg.runs == 0 {
-        anyhow::bail!("--runs: must be ≥ 1");
-    }
+    cfg.validate().map_err(|e| anyhow::anyhow!("--{e}"))?;
     let mode = crate::common::mode(args.shard.as_deref(), args.merge, args.force)?;
     let bar = crate::common::progress_bar(
         args.quiet,

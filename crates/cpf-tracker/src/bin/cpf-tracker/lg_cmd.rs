@@ -66,9 +66,6 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let mode = crate::common::mode(args.shard.as_deref(), args.merge, args.force)?;
     let rhos: Vec<f64> = parse_list("rhos", &args.rhos)?;
-    if let Some(r) = rhos.iter().find(|r| !r.is_finite()) {
-        anyhow::bail!("--rhos: {r} is not a finite number");
-    }
     let config = LgConfig {
         dims: parse_list("dims", &args.dims)?,
         rhos,
