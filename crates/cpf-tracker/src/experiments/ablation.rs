@@ -27,10 +27,9 @@ use std::sync::Arc;
 use cpf::{Criterion, Scheme};
 use indicatif::ProgressBar;
 use scene_sim::Scenario;
-use serde::Serialize;
 use tracker::process::{ModelSettings, ProcessModel};
 
-use crate::csv_io::{self, fixed, opt_fixed};
+use crate::csv_io;
 use crate::experiments::boxes::{
     self, BoxesConfig, BoxesError, BoxesExperiment, BoxesFamily, BoxesStudy, CellRow,
 };
@@ -38,6 +37,7 @@ use crate::experiments::shard::{Mode, ShardError};
 use crate::experiments::store::{self, StoreError};
 use crate::experiments::{self, Incomplete};
 use crate::plot::{self, Heatmap, PlotError};
+use crate::rows::VariantRun;
 use tracker::filter_spec::FilterSpec;
 
 /// The files [`write_outputs`] writes, relative to the output directory.
@@ -346,51 +346,19 @@ impl AblationConfig {
     }
 }
 
-/// One row of `summary.csv`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct AblationRow {
-    /// The scenario.
-    pub scenario: String,
-    /// The variant's name.
-    pub variant: String,
-    /// The filter.
-    pub filter: &'static str,
-    /// Run index.
-    pub run: usize,
-    /// Translation RMSE over every box-frame, mm.
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub trans_rmse_mm: f64,
-    /// Rotation RMSE over every box-frame, degrees.
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub rot_rmse_deg: f64,
-    /// Translation RMSE where a box is at least 30 % visible, mm.
-    #[serde(serialize_with = "opt_fixed::<4, _>")]
-    pub visible_trans_rmse_mm: Option<f64>,
-    /// Rotation RMSE where a box is at least 30 % visible, degrees.
-    #[serde(serialize_with = "opt_fixed::<4, _>")]
-    pub visible_rot_rmse_deg: Option<f64>,
-    /// Share of the ≥ 50 %-visible box-frames off by more than 30 mm.
-    #[serde(serialize_with = "opt_fixed::<4, _>")]
-    pub lost_share: Option<f64>,
-    /// Tracking time per frame, ms (machine-dependent).
-    #[serde(serialize_with = "fixed::<3, _>")]
-    pub ms_per_frame: f64,
-}
+/// One row of `summary.csv` ([`crate::rows`]).
+pub use crate::rows::AblationRow;
 
-impl AblationRow {
-    fn of(scenario: Scenario, variant: &str, c: &CellRow) -> Self {
-        AblationRow {
+/// The row of run `c` of a (scenario, variant).
+fn ablation_row(scenario: Scenario, variant: &str, c: &CellRow) -> AblationRow {
+    AblationRow {
+        key: VariantRun {
             scenario: scenario.to_string(),
             variant: variant.to_string(),
-            filter: c.filter.name(),
-            run: c.run,
-            trans_rmse_mm: c.trans_rmse_mm,
-            rot_rmse_deg: c.rot_rmse_deg,
-            visible_trans_rmse_mm: c.visible_trans_rmse_mm,
-            visible_rot_rmse_deg: c.visible_rot_rmse_deg,
-            lost_share: c.lost_share,
-            ms_per_frame: c.ms_per_frame,
-        }
+            filter: c.key.filter.name(),
+            run: c.key.run,
+        },
+        metrics: c.metrics,
     }
 }
 
@@ -432,7 +400,7 @@ impl BoxesStudy for Ablation {
         let rows: Vec<AblationRow> = members
             .iter()
             .flat_map(|((scenario, variant), cells)| {
-                cells.iter().map(|c| AblationRow::of(*scenario, variant, c))
+                cells.iter().map(|c| ablation_row(*scenario, variant, c))
             })
             .collect();
         let written = write_outputs(&self.cfg, &rows, out)?;
@@ -516,7 +484,9 @@ pub fn aggregate(cfg: &AblationConfig, rows: &[AblationRow]) -> Vec<AblationAggr
                 let cell: Vec<&AblationRow> = rows
                     .iter()
                     .filter(|r| {
-                        r.scenario == scenario && r.variant == v.name && r.filter == f.name()
+                        r.key.scenario == scenario
+                            && r.key.variant == v.name
+                            && r.key.filter == f.name()
                     })
                     .collect();
                 if cell.is_empty() {
@@ -529,12 +499,12 @@ pub fn aggregate(cfg: &AblationConfig, rows: &[AblationRow]) -> Vec<AblationAggr
                     scenario: scenario.clone(),
                     variant: v.name.clone(),
                     filter: f.name(),
-                    trans_mm: stats(&|r| Some(r.trans_rmse_mm)),
-                    rot_deg: stats(&|r| Some(r.rot_rmse_deg)),
-                    visible_trans_mm: stats(&|r| r.visible_trans_rmse_mm),
-                    visible_rot_deg: stats(&|r| r.visible_rot_rmse_deg),
-                    lost_share: stats(&|r| r.lost_share),
-                    ms_per_frame: cell.iter().map(|r| r.ms_per_frame).sum::<f64>()
+                    trans_mm: stats(&|r| Some(r.metrics.trans_rmse_mm)),
+                    rot_deg: stats(&|r| Some(r.metrics.rot_rmse_deg)),
+                    visible_trans_mm: stats(&|r| r.metrics.visible_trans_rmse_mm),
+                    visible_rot_deg: stats(&|r| r.metrics.visible_rot_rmse_deg),
+                    lost_share: stats(&|r| r.metrics.lost_share),
+                    ms_per_frame: cell.iter().map(|r| r.metrics.ms_per_frame).sum::<f64>()
                         / cell.len() as f64,
                 });
             }

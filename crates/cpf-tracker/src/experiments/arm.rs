@@ -39,10 +39,12 @@ use tracker::filter_spec::FilterSpec;
 use tracker::process::{JointProcess, ModelSettings};
 use tracker::track::{FilterKind, TrackConfig, TrackError};
 
+use crate::csv_io;
 use crate::experiments::shard::{Mode, ShardError};
 use crate::experiments::store::{Record, Store, StoreError, cell_reader, list, write_atomic};
 use crate::experiments::{self, Experiment, Incomplete, Shared};
 use crate::plot::{LinePlot, PlotError, Series, line_plot};
+use crate::rows::{ArmCellRow, ArmSummaryRow};
 
 /// The files the experiment writes besides its cells.
 pub const OUTPUT_FILES: [&str; 4] = [
@@ -359,21 +361,37 @@ fn cell_path(out: &Path, f: FilterSpec, run: usize) -> PathBuf {
     out.join(CELLS).join(format!("{}-run{run}.csv", f.name()))
 }
 
-/// The contents of a cell file.
-fn cell_bytes(c: &ArmCell) -> Vec<u8> {
-    let mut s = format!("{CELL_HEADER}\n");
-    let _ = writeln!(
-        s,
-        "summary,0,{:.6},{:.6},{:.3}",
-        c.joint_rmse_deg, c.ee_rmse_mm, c.ms_per_frame
-    );
-    for (j, v) in c.per_joint_deg.iter().enumerate() {
-        let _ = writeln!(s, "joint,{j},{v:.6},,");
-    }
-    for (f, v) in c.per_frame_deg.iter().enumerate() {
-        let _ = writeln!(s, "frame,{f},{v:.6},,");
-    }
-    s.into_bytes()
+/// The contents of a cell file ([`ArmCellRow`]s: the summary, then a row
+/// per joint and per frame).
+fn cell_bytes(path: &Path, c: &ArmCell) -> Result<Vec<u8>, StoreError> {
+    let summary = ArmCellRow {
+        kind: "summary",
+        index: 0,
+        joint_rmse_deg: c.joint_rmse_deg,
+        ee_rmse_mm: Some(c.ee_rmse_mm),
+        ms_per_frame: Some(c.ms_per_frame),
+    };
+    let series = |kind, values: &[f64]| {
+        let rows = values
+            .iter()
+            .enumerate()
+            .map(move |(index, &v)| ArmCellRow {
+                kind,
+                index,
+                joint_rmse_deg: v,
+                ee_rmse_mm: None,
+                ms_per_frame: None,
+            });
+        rows.collect::<Vec<_>>()
+    };
+    let rows = std::iter::once(summary)
+        .chain(series("joint", &c.per_joint_deg))
+        .chain(series("frame", &c.per_frame_deg));
+    csv_io::to_csv(rows).map_err(|e| StoreError::Cell {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+        source: Some(e),
+    })
 }
 
 fn bad_cell(path: &Path, reason: impl Into<String>) -> StoreError {
@@ -490,8 +508,13 @@ impl Experiment for ArmExperiment {
         Ok(parse_cell(path, bytes, f, run)?)
     }
 
-    fn encode(&self, _: &Path, _: &(FilterSpec, usize), c: &ArmCell) -> Result<Vec<u8>, ArmError> {
-        Ok(cell_bytes(c))
+    fn encode(
+        &self,
+        path: &Path,
+        _: &(FilterSpec, usize),
+        c: &ArmCell,
+    ) -> Result<Vec<u8>, ArmError> {
+        Ok(cell_bytes(path, c)?)
     }
 
     fn compute(
@@ -579,19 +602,16 @@ fn write_summaries(
 ) -> Result<(), ArmError> {
     let tree = robot.tree();
     let dof = tree.dof();
-    let mut csv = String::from("filter,blocks,run,joint_rmse_deg,ee_rmse_mm,ms_per_frame\n");
-    for c in cells {
-        let _ = writeln!(
-            csv,
-            "{},{},{},{:.4},{:.4},{:.3}",
-            c.filter.name(),
-            blocks_name(c.filter),
-            c.run,
-            c.joint_rmse_deg,
-            c.ee_rmse_mm,
-            c.ms_per_frame
-        );
-    }
+    let rows = cells.iter().map(|c| ArmSummaryRow {
+        filter: c.filter,
+        blocks: blocks_name(c.filter),
+        run: c.run,
+        joint_rmse_deg: c.joint_rmse_deg,
+        ee_rmse_mm: c.ee_rmse_mm,
+        ms_per_frame: c.ms_per_frame,
+    });
+    let csv_path = out.join("summary.csv");
+    csv_io::write_csv(&csv_path, rows).map_err(crate::experiments::store::io_err(&csv_path))?;
     let mut md = format!(
         "Robot {}, {dof} joints, {} frames, {} runs, {} evaluations per frame, {}×{} observations{}{}; mean ± sample std over runs.\n\n| filter | blocks | joint RMSE (deg) | end effector RMSE (mm) | ms/frame |\n|---|---|---:|---:|---:|\n",
         tree.name(),
@@ -639,7 +659,6 @@ fn write_summaries(
         over_time.push(series(&|c| &c.per_frame_deg));
         per_joint.push(series(&|c| &c.per_joint_deg));
     }
-    write_atomic(&out.join("summary.csv"), csv.as_bytes())?;
     write_atomic(&out.join("summary.md"), md.as_bytes())?;
     line_plot(
         &out.join("joint_rmse_over_time.png"),

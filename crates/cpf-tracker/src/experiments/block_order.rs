@@ -20,9 +20,8 @@ use std::path::{Path, PathBuf};
 use cpf::{BlockOrder, Criterion, Scheme};
 use indicatif::ProgressBar;
 use scene_sim::Scenario;
-use serde::Serialize;
 
-use crate::csv_io::{self, fixed};
+use crate::csv_io;
 use crate::experiments::boxes::{
     self, BoxesConfig, BoxesError, BoxesExperiment, BoxesFamily, BoxesStudy, CellRow,
 };
@@ -193,44 +192,19 @@ impl OrderStudyConfig {
     }
 }
 
-/// One row of `summary.csv`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct OrderRow {
-    /// The block order.
-    #[serde(serialize_with = "order_name")]
-    pub order: BlockOrder,
-    /// The filter.
-    pub filter: &'static str,
-    /// The sequence seed.
-    pub seed: u64,
-    /// Run index on that sequence.
-    pub run: usize,
-    /// Translation RMSE, mm.
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub trans_rmse_mm: f64,
-    /// Rotation RMSE, degrees.
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub rot_rmse_deg: f64,
-    /// Tracking time per frame, ms (machine-dependent).
-    #[serde(serialize_with = "fixed::<3, _>")]
-    pub ms_per_frame: f64,
-}
+/// One row of `summary.csv` ([`crate::rows`]).
+pub use crate::rows::OrderRow;
 
-fn order_name<S: serde::Serializer>(o: &BlockOrder, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_str(o.name())
-}
-
-impl OrderRow {
-    fn of(order: BlockOrder, seed: u64, cell: &CellRow) -> Self {
-        OrderRow {
-            order,
-            filter: cell.filter.name(),
-            seed,
-            run: cell.run,
-            trans_rmse_mm: cell.trans_rmse_mm,
-            rot_rmse_deg: cell.rot_rmse_deg,
-            ms_per_frame: cell.ms_per_frame,
-        }
+/// The row of run `cell` of a (seed, order).
+fn order_row(order: BlockOrder, seed: u64, cell: &CellRow) -> OrderRow {
+    OrderRow {
+        order,
+        filter: cell.key.filter.name(),
+        seed,
+        run: cell.key.run,
+        trans_rmse_mm: cell.metrics.trans_rmse_mm,
+        rot_rmse_deg: cell.metrics.rot_rmse_deg,
+        ms_per_frame: cell.metrics.ms_per_frame,
     }
 }
 
@@ -272,7 +246,7 @@ impl BoxesStudy for OrderStudy {
         let rows: Vec<OrderRow> = members
             .iter()
             .flat_map(|&(&(seed, order), cells)| {
-                cells.iter().map(move |c| OrderRow::of(order, seed, c))
+                cells.iter().map(move |c| order_row(order, seed, c))
             })
             .collect();
         let written = write_outputs(&self.cfg, &rows, out)?;

@@ -39,14 +39,15 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use indicatif::ProgressBar;
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use serde::{Deserialize, Serialize};
 
-use crate::csv_io::{self, fixed, opt_fixed};
+use crate::csv_io;
 use crate::experiments::linear_gaussian::{self, ErrorStats};
 use crate::experiments::shard::{self, Mode, Published, ShardError};
 use crate::experiments::store::{self, Record, Store, StoreError};
 use crate::experiments::{self, Experiment, Incomplete, Shared};
 use crate::plot::{self, PlotError, TransRotLine, TransRotText};
+use crate::rows::{BoxCell, BoxMetrics};
 use cpf::{BlockOrder, Criterion, Scheme};
 use scene_sim::{Scenario, SimConfig, SimError, simulate_sequence};
 use sequence::{SEQUENCE_FILE, Sequence};
@@ -350,54 +351,23 @@ pub fn track_seed(seed: u64, boxes: usize, filter: FilterSpec, run: usize) -> u6
 }
 
 /// One row of `summary.csv` (and the one row of a cell file): the result
-/// of one (boxes, filter, run) cell. In the files the metrics have fixed
-/// decimals (4, 4 and 3), so equal results give equal text.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CellRow {
-    /// Box count.
-    pub boxes: usize,
-    /// State dimensions, 6·boxes.
-    pub dims: usize,
-    /// The filter.
-    #[serde(serialize_with = "filter_name", deserialize_with = "filter_from_name")]
-    pub filter: FilterSpec,
-    /// Sampling blocks per frame.
-    pub blocks: usize,
-    /// Run index (0-based).
-    pub run: usize,
-    /// Translation RMSE over every frame and box, millimetres.
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub trans_rmse_mm: f64,
-    /// Rotation RMSE over every frame and box, degrees (box symmetries
-    /// factored out).
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub rot_rmse_deg: f64,
-    /// Translation RMSE over the box-frames at least 30 % visible
-    /// ([`tracker::metrics::VISIBLE_FOR_RMSE`]), mm; empty when none is.
-    #[serde(serialize_with = "opt_fixed::<4, _>")]
-    pub visible_trans_rmse_mm: Option<f64>,
-    /// Rotation RMSE over the same box-frames, degrees.
-    #[serde(serialize_with = "opt_fixed::<4, _>")]
-    pub visible_rot_rmse_deg: Option<f64>,
-    /// Share of the box-frames at least 50 % visible that are off by more
-    /// than 30 mm ([`tracker::metrics::TrackingMetrics::lost`]); empty when
-    /// none is that visible.
-    #[serde(serialize_with = "opt_fixed::<4, _>")]
-    pub lost_share: Option<f64>,
-    /// Tracking time per frame, milliseconds (machine-dependent).
-    #[serde(serialize_with = "fixed::<3, _>")]
-    pub ms_per_frame: f64,
-}
+/// of one (boxes, filter, run) cell ([`crate::rows`]).
+pub use crate::rows::CellRow;
 
-/// Serialises a filter as its [`FilterSpec::name`] (CSV columns).
-pub(crate) fn filter_name<S: Serializer>(f: &FilterSpec, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_str(f.name())
-}
-
-fn filter_from_name<'de, D: Deserializer<'de>>(d: D) -> Result<FilterSpec, D::Error> {
-    let name = String::deserialize(d)?;
-    box_filter(&name).ok_or_else(|| serde::de::Error::custom(format!("unknown filter {name:?}")))
-}
+/// A cell file's row, field by field (in [`CSV_HEADER`] order).
+type CellFields = (
+    usize,
+    usize,
+    String,
+    usize,
+    usize,
+    f64,
+    f64,
+    Option<f64>,
+    Option<f64>,
+    Option<f64>,
+    f64,
+);
 
 /// Parses the contents of a cell file (`bytes`, read from `path`): the
 /// header [`CSV_HEADER`], then one row with finite metrics.
@@ -417,21 +387,33 @@ fn parse_cell(path: &Path, bytes: &[u8]) -> Result<CellRow, BoxesError> {
         ));
     }
     let mut reader = store::cell_reader(path, bytes, CSV_HEADER)?;
-    let row: CellRow = match reader.deserialize().next() {
-        Some(Ok(row)) => row,
-        Some(Err(e)) => return Err(bad(e.to_string(), Some(e))),
-        None => return Err(bad("has no row after the header".into(), None)),
+    let (boxes, dims, filter, blocks, run, t, r, vt, vr, lost, ms): CellFields =
+        match reader.deserialize().next() {
+            Some(Ok(fields)) => fields,
+            Some(Err(e)) => return Err(bad(e.to_string(), Some(e))),
+            None => return Err(bad("has no row after the header".into(), None)),
+        };
+    let Some(filter) = box_filter(&filter) else {
+        return Err(bad(format!("unknown filter {filter:?}"), None));
     };
-    let optional = [
-        row.visible_trans_rmse_mm,
-        row.visible_rot_rmse_deg,
-        row.lost_share,
-    ];
-    if ![row.trans_rmse_mm, row.rot_rmse_deg, row.ms_per_frame]
-        .iter()
-        .chain(optional.iter().flatten())
-        .all(|v| v.is_finite())
-    {
+    let row = CellRow {
+        key: BoxCell {
+            boxes,
+            dims,
+            filter,
+            blocks,
+            run,
+        },
+        metrics: BoxMetrics {
+            trans_rmse_mm: t,
+            rot_rmse_deg: r,
+            visible_trans_rmse_mm: vt,
+            visible_rot_rmse_deg: vr,
+            lost_share: lost,
+            ms_per_frame: ms,
+        },
+    };
+    if !row.metrics.is_finite() {
         return Err(bad("a metric is not a finite number".into(), None));
     }
     Ok(row)
@@ -845,17 +827,18 @@ impl Experiment for BoxesExperiment {
     fn decode(&self, path: &Path, bytes: &[u8], k: &CellKey) -> Result<CellRow, BoxesError> {
         let row = parse_cell(path, bytes)?;
         let (boxes, filter, run) = (k.boxes, k.filter, k.run);
-        if (row.boxes, row.filter, row.run) != (boxes, filter, run)
-            || row.dims != NOISE_PER_BODY * boxes
-            || row.blocks != blocks_of(filter, boxes)
+        let have = &row.key;
+        if (have.boxes, have.filter, have.run) != (boxes, filter, run)
+            || have.dims != NOISE_PER_BODY * boxes
+            || have.blocks != blocks_of(filter, boxes)
         {
             return Err(StoreError::Cell {
                 path: path.to_path_buf(),
                 reason: format!(
                     "holds the cell ({} boxes, {}, run {}), not ({boxes} boxes, {}, run {run})",
-                    row.boxes,
-                    row.filter.name(),
-                    row.run,
+                    have.boxes,
+                    have.filter.name(),
+                    have.run,
                     filter.name()
                 ),
                 source: None,
@@ -1130,19 +1113,14 @@ fn track_cell(
         .as_ref()
         .ok_or_else(|| wrap(TrackError::input("sequence", "has no ground truth")))?;
     Ok(CellRow {
-        boxes,
-        dims: NOISE_PER_BODY * boxes,
-        filter,
-        blocks: result.blocks,
-        run,
-        trans_rmse_mm: metrics.all.trans_rmse_m * 1e3,
-        rot_rmse_deg: metrics.all.rot_rmse_rad.to_degrees(),
-        visible_trans_rmse_mm: (metrics.visible.samples > 0)
-            .then_some(metrics.visible.trans_rmse_m * 1e3),
-        visible_rot_rmse_deg: (metrics.visible.samples > 0)
-            .then_some(metrics.visible.rot_rmse_rad.to_degrees()),
-        lost_share: (metrics.lost.visible > 0).then(|| metrics.lost.share()),
-        ms_per_frame: result.ms_per_frame(),
+        key: BoxCell {
+            boxes,
+            dims: NOISE_PER_BODY * boxes,
+            filter,
+            blocks: result.blocks,
+            run,
+        },
+        metrics: BoxMetrics::of(metrics, result.ms_per_frame()),
     })
 }
 
@@ -1180,27 +1158,31 @@ pub fn aggregate(cfg: &BoxesConfig, rows: &[CellRow]) -> Vec<Aggregate> {
         for &f in &cfg.filters {
             let cell: Vec<&CellRow> = rows
                 .iter()
-                .filter(|r| r.boxes == n && r.filter == f)
+                .filter(|r| r.key.boxes == n && r.key.filter == f)
                 .collect();
             if cell.is_empty() {
                 continue;
             }
-            let t: Vec<f64> = cell.iter().map(|r| r.trans_rmse_mm).collect();
-            let a: Vec<f64> = cell.iter().map(|r| r.rot_rmse_deg).collect();
-            let ms = cell.iter().map(|r| r.ms_per_frame).sum::<f64>() / cell.len() as f64;
+            let t: Vec<f64> = cell.iter().map(|r| r.metrics.trans_rmse_mm).collect();
+            let a: Vec<f64> = cell.iter().map(|r| r.metrics.rot_rmse_deg).collect();
+            let ms = cell.iter().map(|r| r.metrics.ms_per_frame).sum::<f64>() / cell.len() as f64;
             let particles = blocks_and_particles(&cfg.track_config(f, n, 0), n)
                 .map(|(_, p)| p)
                 .unwrap_or(0);
             out.push(Aggregate {
                 boxes: n,
                 filter: f,
-                blocks: cell[0].blocks,
+                blocks: cell[0].key.blocks,
                 particles,
                 trans_mm: linear_gaussian::stats(&t),
                 rot_deg: linear_gaussian::stats(&a),
-                visible_trans_mm: optional_stats(cell.iter().map(|r| r.visible_trans_rmse_mm)),
-                visible_rot_deg: optional_stats(cell.iter().map(|r| r.visible_rot_rmse_deg)),
-                lost_share: optional_stats(cell.iter().map(|r| r.lost_share)),
+                visible_trans_mm: optional_stats(
+                    cell.iter().map(|r| r.metrics.visible_trans_rmse_mm),
+                ),
+                visible_rot_deg: optional_stats(
+                    cell.iter().map(|r| r.metrics.visible_rot_rmse_deg),
+                ),
+                lost_share: optional_stats(cell.iter().map(|r| r.metrics.lost_share)),
                 ms_per_frame: ms,
                 runs: cell.len(),
             });
@@ -1447,17 +1429,21 @@ mod tests {
     #[test]
     fn csv_rows_round_trip_and_budgets_match_the_paper() {
         let row = CellRow {
-            boxes: 12,
-            dims: 72,
-            filter: FilterSpec::CpfObject,
-            blocks: 12,
-            run: 2,
-            trans_rmse_mm: 3.25,
-            rot_rmse_deg: 1.5,
-            visible_trans_rmse_mm: Some(3.0),
-            visible_rot_rmse_deg: None,
-            lost_share: Some(0.125),
-            ms_per_frame: 4.0,
+            key: BoxCell {
+                boxes: 12,
+                dims: 72,
+                filter: FilterSpec::CpfObject,
+                blocks: 12,
+                run: 2,
+            },
+            metrics: BoxMetrics {
+                trans_rmse_mm: 3.25,
+                rot_rmse_deg: 1.5,
+                visible_trans_rmse_mm: Some(3.0),
+                visible_rot_rmse_deg: None,
+                lost_share: Some(0.125),
+                ms_per_frame: 4.0,
+            },
         };
         let bytes = csv_io::to_csv([&row]).unwrap();
         assert_eq!(
@@ -1518,9 +1504,10 @@ mod tests {
         assert_eq!((a.computed, a.skipped, a.simulated), (6, 0, 2));
         assert_eq!(a.rows.len(), 6);
         for r in &a.rows {
-            assert_eq!(r.dims, 6 * r.boxes);
-            assert_eq!(r.blocks, blocks_of(r.filter, r.boxes));
-            assert!(r.trans_rmse_mm.is_finite() && r.trans_rmse_mm >= 0.0);
+            assert_eq!(r.key.dims, 6 * r.key.boxes);
+            assert_eq!(r.key.blocks, blocks_of(r.key.filter, r.key.boxes));
+            let t = r.metrics.trans_rmse_mm;
+            assert!(t.is_finite() && t >= 0.0);
         }
         for name in OUTPUT_FILES {
             assert!(dir.path().join(name).is_file(), "{name}");
@@ -1547,7 +1534,10 @@ mod tests {
         let strip = |rows: &[CellRow]| -> Vec<CellRow> {
             rows.iter()
                 .map(|r| CellRow {
-                    ms_per_frame: 0.0,
+                    metrics: BoxMetrics {
+                        ms_per_frame: 0.0,
+                        ..r.metrics
+                    },
                     ..r.clone()
                 })
                 .collect()

@@ -70,13 +70,14 @@ use serde::{Deserialize, Serialize};
 
 use cpf::{BlockOrder, Criterion, Scheme};
 
-use crate::csv_io::{self, display, fixed};
+use crate::csv_io;
 use crate::experiments::boxes::{DEFAULT_FILTERS, filter_lines};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
 use crate::experiments::shard::{Mode, ShardError};
 use crate::experiments::store::{self, Record, Store, StoreError};
 use crate::experiments::{self, Experiment, Incomplete};
 use crate::plot::{self, PlotError, TransRotText};
+use crate::rows::RunPoseRow;
 use sequence::{Sequence, SequenceDef, SequenceError};
 use tracker::filter_spec::FilterSpec;
 use tracker::metrics::{rotation_error, symmetry_rotations};
@@ -429,46 +430,8 @@ pub fn deviation(run: &Trajectory, reference: &Trajectory, shapes: &[Shape]) -> 
     ((t2 / n).sqrt() * 1e3, (r2 / n).sqrt().to_degrees())
 }
 
-/// One row of `summary.csv`: the deviation of one run. In the file the
-/// metrics have 4 decimals, so equal results give equal text.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct DeviationRow {
-    /// The sequence directory as given.
-    pub sequence: String,
-    /// The filter.
-    #[serde(serialize_with = "crate::experiments::boxes::filter_name")]
-    pub filter: FilterSpec,
-    /// Run index (0-based).
-    pub run: usize,
-    /// Translation RMSE against the reference over every frame and box, mm.
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub trans_dev_mm: f64,
-    /// Rotation RMSE against the reference over every frame and box,
-    /// degrees (box symmetries factored out).
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub rot_dev_deg: f64,
-}
-
-/// One row of a run file: one object's estimated pose in one frame.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct PoseRow {
-    frame: usize,
-    object: String,
-    #[serde(serialize_with = "display")]
-    tx: f64,
-    #[serde(serialize_with = "display")]
-    ty: f64,
-    #[serde(serialize_with = "display")]
-    tz: f64,
-    #[serde(serialize_with = "display")]
-    qx: f64,
-    #[serde(serialize_with = "display")]
-    qy: f64,
-    #[serde(serialize_with = "display")]
-    qz: f64,
-    #[serde(serialize_with = "display")]
-    qw: f64,
-}
+/// One row of `summary.csv`: the deviation of one run ([`crate::rows`]).
+pub use crate::rows::DeviationRow;
 
 /// The run file's text for `poses` of the objects `names`.
 fn run_csv(path: &Path, poses: &Trajectory, names: &[&str]) -> Result<Vec<u8>, ConsistencyError> {
@@ -476,7 +439,7 @@ fn run_csv(path: &Path, poses: &Trajectory, names: &[&str]) -> Result<Vec<u8>, C
         row.iter().zip(names).map(move |(p, name)| {
             let t = p.translation.vector;
             let q = p.rotation.quaternion();
-            PoseRow {
+            RunPoseRow {
                 frame: f,
                 object: name.to_string(),
                 tx: t.x,
@@ -520,7 +483,7 @@ fn parse_run(
         ));
     }
     let mut out: Trajectory = Vec::with_capacity(frames);
-    let mut rows = reader.deserialize::<PoseRow>();
+    let mut rows = reader.deserialize::<RunPoseRow>();
     for f in 0..frames {
         let mut poses = Vec::with_capacity(names.len());
         for name in names {

@@ -37,11 +37,12 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::csv_io::{self, display, fixed};
+use crate::csv_io;
 use crate::experiments::shard::{Mode, ShardError};
 use crate::experiments::store::{self, Record, Store, StoreError};
 use crate::experiments::{self, Experiment, Incomplete};
 use crate::plot::{self, Heatmap, LinePlot, PlotError, Series};
+use crate::rows::LgStepRow;
 
 /// What can go wrong in the study.
 #[derive(Debug, thiserror::Error)]
@@ -469,24 +470,6 @@ pub const CELL_HEADER: &str = "dim,rho,run,step,kalman,pf,cpf_exact,cpf_approx";
 /// The name of the parameter record inside the output directory.
 pub use crate::experiments::store::PARAMS_FILE;
 
-/// One row of a cell file (see [`CELL_HEADER`]).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct CellStep {
-    dim: usize,
-    #[serde(serialize_with = "display")]
-    rho: f64,
-    run: usize,
-    step: usize,
-    #[serde(serialize_with = "display")]
-    kalman: f64,
-    #[serde(serialize_with = "display")]
-    pf: f64,
-    #[serde(serialize_with = "display")]
-    cpf_exact: f64,
-    #[serde(serialize_with = "display")]
-    cpf_approx: f64,
-}
-
 /// The file name of a cell under `DIR/cells/`: `d<D>_rho<ρ>_run<r>.csv`,
 /// ρ as Rust prints it (`0`, `0.5`, `-0.1`).
 pub fn cell_file_name(dim: usize, rho: f64, run: usize) -> String {
@@ -495,7 +478,7 @@ pub fn cell_file_name(dim: usize, rho: f64, run: usize) -> String {
 
 /// The contents of the cell file of one trajectory.
 fn cell_bytes(dim: usize, rho: f64, run: usize, e: &Trajectory) -> Result<Vec<u8>, csv::Error> {
-    csv_io::to_csv((0..e[0].len()).map(|step| CellStep {
+    csv_io::to_csv((0..e[0].len()).map(|step| LgStepRow {
         dim,
         rho,
         run,
@@ -526,7 +509,7 @@ fn parse_cell(
     };
     let mut reader = store::cell_reader(path, bytes, CELL_HEADER)?;
     let mut e: Trajectory = std::array::from_fn(|_| Vec::with_capacity(steps));
-    for (k, row) in reader.deserialize::<CellStep>().enumerate() {
+    for (k, row) in reader.deserialize::<LgStepRow>().enumerate() {
         let row = row.map_err(|err| bad(err.to_string(), Some(err)))?;
         if (row.dim, row.rho.to_bits(), row.run, row.step) != (dim, rho.to_bits(), run, k) {
             return Err(bad(
@@ -739,23 +722,8 @@ pub fn run_in(
     })
 }
 
-/// One row of `summary.csv`: `dim,rho,filter,rmse_mean,rmse_std`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SummaryRow {
-    /// State dimension.
-    pub dim: usize,
-    /// Observation correlation.
-    #[serde(serialize_with = "display")]
-    pub rho: f64,
-    /// The filter's name ([`FilterKind::name`]).
-    pub filter: &'static str,
-    /// Mean RMS error (6 decimals in the file).
-    #[serde(serialize_with = "fixed::<6, _>")]
-    pub rmse_mean: f64,
-    /// Standard deviation of the RMS error (6 decimals in the file).
-    #[serde(serialize_with = "fixed::<6, _>")]
-    pub rmse_std: f64,
-}
+/// One row of `summary.csv` ([`crate::rows`]).
+pub use crate::rows::LgSummaryRow as SummaryRow;
 
 /// The rows of `summary.csv`: one per cell and filter.
 pub fn summary_rows(results: &LgResults) -> Vec<SummaryRow> {
@@ -777,21 +745,8 @@ pub fn summary_rows(results: &LgResults) -> Vec<SummaryRow> {
         .collect()
 }
 
-/// One row of `p_better.csv`: `dim,rho,exact,approx`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct PBetterRow {
-    /// State dimension.
-    pub dim: usize,
-    /// Observation correlation.
-    #[serde(serialize_with = "display")]
-    pub rho: f64,
-    /// P(err_cpf_exact < err_pf) (4 decimals in the file).
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub exact: f64,
-    /// P(err_cpf_approx < err_pf) (4 decimals in the file).
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub approx: f64,
-}
+/// One row of `p_better.csv` ([`crate::rows`]).
+pub use crate::rows::PBetterRow;
 
 /// The rows of `p_better.csv`: one per cell.
 pub fn p_better_rows(results: &LgResults) -> Vec<PBetterRow> {
