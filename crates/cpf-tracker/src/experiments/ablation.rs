@@ -13,7 +13,9 @@
 //! `OUT/<scenario>/<variant>/` (resumable like every box experiment); the
 //! variants of one scenario share its simulated sequence
 //! (`OUT/sequences/<scenario>-seed<S>/`), and run k of every variant has the
-//! same tracking seed, so variants differ only by their knobs.
+//! same tracking seed, so variants differ only by their knobs. The study
+//! runs as one experiment ([`AblationConfig::experiment`], a
+//! [`BoxesFamily`] of those box experiments).
 //!
 //! Outputs: `summary.csv`
 //! (`scenario,variant,filter,run,trans_rmse_mm,rot_rmse_deg,visible_trans_rmse_mm,visible_rot_rmse_deg,lost_share,ms_per_frame`),
@@ -349,19 +351,6 @@ impl AblationConfig {
 /// One row of `summary.csv` ([`crate::rows`]).
 pub use crate::rows::AblationRow;
 
-/// The row of run `c` of a (scenario, variant).
-fn ablation_row(scenario: Scenario, variant: &str, c: &CellRow) -> AblationRow {
-    AblationRow {
-        key: VariantRun {
-            scenario: scenario.to_string(),
-            variant: variant.to_string(),
-            filter: c.key.filter.name(),
-            run: c.key.run,
-        },
-        metrics: c.metrics,
-    }
-}
-
 /// The study as a [`BoxesStudy`]: its configuration; the members are its
 /// (scenario, variant) box experiments ([`AblationConfig::experiment`]).
 #[derive(Debug)]
@@ -371,14 +360,11 @@ pub struct Ablation {
 
 impl BoxesStudy for Ablation {
     type Label = (Scenario, String);
+    type Row = AblationRow;
     type Error = AblationError;
-    type Summary = (Vec<AblationRow>, Vec<PathBuf>);
 
     const NAME: &'static str = "ablation";
-
-    fn outputs(&self) -> &'static [&'static str] {
-        &OUTPUT_FILES
-    }
+    const OUTPUTS: &'static [&'static str] = &OUTPUT_FILES;
 
     fn member_error((scenario, variant): &(Scenario, String), source: BoxesError) -> AblationError {
         AblationError::Boxes {
@@ -392,19 +378,24 @@ impl BoxesStudy for Ablation {
         format!("[{}/{count}] {scenario}, {variant}", index + 1)
     }
 
-    fn summarise(
+    fn row((scenario, variant): &(Scenario, String), c: &CellRow) -> AblationRow {
+        AblationRow {
+            key: VariantRun {
+                scenario: scenario.to_string(),
+                variant: variant.clone(),
+                filter: c.key.filter.name(),
+                run: c.key.run,
+            },
+            metrics: c.metrics,
+        }
+    }
+
+    fn write_outputs(
         &self,
         out: &Path,
-        members: &[(&(Scenario, String), &[CellRow])],
-    ) -> Result<Self::Summary, AblationError> {
-        let rows: Vec<AblationRow> = members
-            .iter()
-            .flat_map(|((scenario, variant), cells)| {
-                cells.iter().map(|c| ablation_row(*scenario, variant, c))
-            })
-            .collect();
-        let written = write_outputs(&self.cfg, &rows, out)?;
-        Ok((rows, written))
+        rows: &[AblationRow],
+    ) -> Result<Vec<PathBuf>, AblationError> {
+        write_outputs(&self.cfg, rows, out)
     }
 }
 

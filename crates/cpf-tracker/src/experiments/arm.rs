@@ -17,7 +17,8 @@
 //! cell is `OUT/cells/<filter>-run<k>.csv` (written atomically), so an
 //! interrupted experiment resumes where it stopped (`OUT/params.ron`
 //! records the parameters, as for `experiment boxes`), and `--shard K/N`,
-//! `--merge` split the cells over processes.
+//! `--merge` split the cells over processes ([`ArmExperiment`], driven by
+//! [`experiments::run`]).
 //!
 //! **Outputs.** `summary.csv`
 //! (`filter,blocks,run,joint_rmse_deg,ee_rmse_mm,ms_per_frame`; joint RMSE

@@ -9,6 +9,8 @@
 //! depend on the order, so the runs of two orders on one sequence draw the
 //! same process noise and differ only in how the filter orders, weighs and
 //! resamples: [`summary_md`] compares them pairwise as well as in the mean.
+//! The study runs as one experiment ([`OrderStudyConfig::experiment`], a
+//! [`BoxesFamily`] of those box experiments).
 //!
 //! Outputs: `summary.csv` (`order,filter,seed,run,trans_rmse_mm,rot_rmse_deg,ms_per_frame`),
 //! `summary.md` (mean ± std per filter and order, the ratio to `fixed`, and
@@ -195,19 +197,6 @@ impl OrderStudyConfig {
 /// One row of `summary.csv` ([`crate::rows`]).
 pub use crate::rows::OrderRow;
 
-/// The row of run `cell` of a (seed, order).
-fn order_row(order: BlockOrder, seed: u64, cell: &CellRow) -> OrderRow {
-    OrderRow {
-        order,
-        filter: cell.key.filter.name(),
-        seed,
-        run: cell.key.run,
-        trans_rmse_mm: cell.metrics.trans_rmse_mm,
-        rot_rmse_deg: cell.metrics.rot_rmse_deg,
-        ms_per_frame: cell.metrics.ms_per_frame,
-    }
-}
-
 /// The study as a [`BoxesStudy`]: its configuration; the members are its
 /// (seed, order) box experiments ([`OrderStudyConfig::experiment`]).
 #[derive(Debug)]
@@ -217,14 +206,11 @@ pub struct OrderStudy {
 
 impl BoxesStudy for OrderStudy {
     type Label = (u64, BlockOrder);
+    type Row = OrderRow;
     type Error = OrderStudyError;
-    type Summary = (Vec<OrderRow>, Vec<PathBuf>);
 
     const NAME: &'static str = "block-order";
-
-    fn outputs(&self) -> &'static [&'static str] {
-        &OUTPUT_FILES
-    }
+    const OUTPUTS: &'static [&'static str] = &OUTPUT_FILES;
 
     fn member_error(&(seed, order): &(u64, BlockOrder), source: BoxesError) -> OrderStudyError {
         OrderStudyError::Boxes {
@@ -238,19 +224,24 @@ impl BoxesStudy for OrderStudy {
         format!("[{}/{count}] seed {seed}, order {order}", index + 1)
     }
 
-    fn summarise(
+    fn row(&(seed, order): &(u64, BlockOrder), cell: &CellRow) -> OrderRow {
+        OrderRow {
+            order,
+            filter: cell.key.filter.name(),
+            seed,
+            run: cell.key.run,
+            trans_rmse_mm: cell.metrics.trans_rmse_mm,
+            rot_rmse_deg: cell.metrics.rot_rmse_deg,
+            ms_per_frame: cell.metrics.ms_per_frame,
+        }
+    }
+
+    fn write_outputs(
         &self,
         out: &Path,
-        members: &[(&(u64, BlockOrder), &[CellRow])],
-    ) -> Result<Self::Summary, OrderStudyError> {
-        let rows: Vec<OrderRow> = members
-            .iter()
-            .flat_map(|&(&(seed, order), cells)| {
-                cells.iter().map(move |c| order_row(order, seed, c))
-            })
-            .collect();
-        let written = write_outputs(&self.cfg, &rows, out)?;
-        Ok((rows, written))
+        rows: &[OrderRow],
+    ) -> Result<Vec<PathBuf>, OrderStudyError> {
+        write_outputs(&self.cfg, rows, out)
     }
 }
 

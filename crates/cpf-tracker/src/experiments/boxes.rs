@@ -33,6 +33,10 @@
 //! temporary directory beside `sequences/<n>boxes/` and renamed into place
 //! ([`shard::build_dir_atomically`]; when two shards race, one copy is
 //! dropped). A sequence under its final name is therefore always complete.
+//!
+//! The experiment is a [`BoxesExperiment`] driven by [`experiments::run`]
+//! (which [`run_mode`] wraps); studies made of several box experiments run
+//! them as one [`BoxesFamily`] ([`BoxesStudy`]).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -739,25 +743,13 @@ impl BoxesExperiment {
             Ok(seq)
         })
     }
+}
 
-    /// The frames `todo` counts on the progress bar: every cell's, and
-    /// every sequence it needs once (`seq` names a cell's sequence).
-    fn work<'a, K: 'a>(
-        &self,
-        todo: impl IntoIterator<Item = &'a K>,
-        seq: impl Fn(&K) -> (PathBuf, usize),
-    ) -> (usize, Vec<(PathBuf, usize)>) {
-        let mut seqs: Vec<(PathBuf, usize)> = Vec::new();
-        let mut cells = 0;
-        for k in todo {
-            cells += 1;
-            let s = seq(k);
-            if !seqs.contains(&s) {
-                seqs.push(s);
-            }
-        }
-        (cells, seqs)
-    }
+/// Sets `progress` up for `cells` cells of `frames` frames that need
+/// `sequences` sequences (each counts its frames once).
+fn count_frames(progress: &ProgressBar, cells: usize, sequences: usize, frames: usize) {
+    progress.set_length(((cells + sequences) * frames) as u64);
+    progress.set_position(0);
 }
 
 impl Experiment for BoxesExperiment {
@@ -876,9 +868,10 @@ impl Experiment for BoxesExperiment {
     /// One bar for the grid, counted in frames: each cell's, and each
     /// sequence it needs once.
     fn plan(&self, todo: &[&CellKey], progress: &ProgressBar) {
-        let (cells, seqs) = self.work(todo.iter().copied(), |k| (PathBuf::new(), k.boxes));
-        progress.set_length(((cells + seqs.len()) * self.cfg.frames) as u64);
-        progress.set_position(0);
+        let mut seqs: Vec<usize> = todo.iter().map(|k| k.boxes).collect();
+        seqs.sort_unstable();
+        seqs.dedup();
+        count_frames(progress, todo.len(), seqs.len(), self.cfg.frames);
     }
 
     /// A shard starts at its own box count, so that shards starting
@@ -906,21 +899,20 @@ fn cell_error(path: &Path, e: csv::Error) -> BoxesError {
 
 /// A study made of several box experiments (the ablation's variants, the
 /// block-order study's orders): what it labels each member with, how it
-/// names a member's errors, and its own summary over every member's rows.
-/// [`BoxesFamily`] runs it as one [`Experiment`].
+/// names a member's errors, its row for each cell and its own summary of
+/// those rows. [`BoxesFamily`] runs it as one [`Experiment`].
 pub trait BoxesStudy: Sync {
     /// What names a member (e.g. scenario and variant).
     type Label: Sync;
+    /// A row of the study's `summary.csv`.
+    type Row;
     /// The study's error.
     type Error: From<StoreError> + From<ShardError> + From<Incomplete> + Send;
-    /// What its summary returns.
-    type Summary;
 
     /// The study's subcommand (e.g. `ablation`).
     const NAME: &'static str;
-
     /// The summary files the study writes into its output directory.
-    fn outputs(&self) -> &'static [&'static str];
+    const OUTPUTS: &'static [&'static str];
 
     /// A member's error, naming the member.
     fn member_error(label: &Self::Label, source: BoxesError) -> Self::Error;
@@ -928,13 +920,12 @@ pub trait BoxesStudy: Sync {
     /// The progress bar's prefix while member `index` of `count` runs.
     fn prefix(label: &Self::Label, index: usize, count: usize) -> String;
 
-    /// Writes the study's summary into `out` from every member's rows
-    /// (members in order, each with its cells in grid order).
-    fn summarise(
-        &self,
-        out: &Path,
-        members: &[(&Self::Label, &[CellRow])],
-    ) -> Result<Self::Summary, Self::Error>;
+    /// The study's row of the cell `cell` of the member `label`.
+    fn row(label: &Self::Label, cell: &CellRow) -> Self::Row;
+
+    /// Writes the study's summary into `out` from every row (members in
+    /// order, each with its cells in grid order); returns the files.
+    fn write_outputs(&self, out: &Path, rows: &[Self::Row]) -> Result<Vec<PathBuf>, Self::Error>;
 }
 
 /// A [`BoxesStudy`] run as one [`Experiment`]: each member a box experiment
@@ -975,7 +966,8 @@ impl<S: BoxesStudy> Experiment for BoxesFamily<S> {
     type Params = NoRecord;
     type Key = (usize, CellKey);
     type Cell = CellRow;
-    type Summary = S::Summary;
+    /// The study's rows and the files written.
+    type Summary = (Vec<S::Row>, Vec<PathBuf>);
     type Error = S::Error;
 
     fn store<'a>(&'a self, out: &'a Path) -> Store<'a> {
@@ -983,7 +975,7 @@ impl<S: BoxesStudy> Experiment for BoxesFamily<S> {
             dir: out,
             experiment: S::NAME,
             leftovers: &[],
-            outputs: self.study.outputs(),
+            outputs: S::OUTPUTS,
         }
     }
 
@@ -1045,30 +1037,33 @@ impl<S: BoxesStudy> Experiment for BoxesFamily<S> {
         self.wrap(*m, exp.compute(dir, k, progress))
     }
 
-    fn summarise(&self, out: &Path, cells: &[CellRow]) -> Result<S::Summary, S::Error> {
+    fn summarise(&self, out: &Path, cells: &[CellRow]) -> Result<Self::Summary, S::Error> {
         let mut rest = cells;
-        let mut members = Vec::with_capacity(self.members.len());
+        let mut rows = Vec::with_capacity(cells.len());
         for (m, (label, dir, exp)) in self.members.iter().enumerate() {
             let (mine, others) = rest.split_at(exp.cfg.cell_count().min(rest.len()));
             self.wrap(m, exp.summarise(dir, mine))?;
-            members.push((label, mine));
+            rows.extend(mine.iter().map(|c| S::row(label, c)));
             rest = others;
         }
-        self.study.summarise(out, &members)
+        let written = self.study.write_outputs(out, &rows)?;
+        Ok((rows, written))
     }
 
     /// One bar for every member, counted in frames: each cell's, and each
     /// sequence it needs once.
     fn plan(&self, todo: &[&(usize, CellKey)], progress: &ProgressBar) {
-        let Some((_, _, first)) = self.members.first() else {
-            return;
-        };
-        let (cells, seqs) = first.work(todo.iter().copied(), |(m, k)| {
-            let (_, dir, exp) = self.member(*m);
-            (exp.sequence_dir(dir, k.boxes), k.boxes)
-        });
-        progress.set_length(((cells + seqs.len()) * first.cfg.frames) as u64);
-        progress.set_position(0);
+        let mut seqs: Vec<PathBuf> = todo
+            .iter()
+            .map(|(m, k)| {
+                let (_, dir, exp) = self.member(*m);
+                exp.sequence_dir(dir, k.boxes)
+            })
+            .collect();
+        seqs.sort_unstable();
+        seqs.dedup();
+        let frames = self.members.first().map_or(0, |(_, _, exp)| exp.cfg.frames);
+        count_frames(progress, todo.len(), seqs.len(), frames);
     }
 }
 

@@ -59,7 +59,8 @@
 //! (`Path::display`), which is unambiguous because the same directory may
 //! not be listed twice (two spellings of one directory are refused too);
 //! `summary.md` and the plot also give each sequence's index in the list.
-//! Every file is written atomically ([`depth_render::atomic`]).
+//! Every file is written atomically ([`depth_render::atomic`]). [`run`] is
+//! [`experiments::run`] over [`ConsistencyExperiment`], one cell per run.
 
 use std::path::{Path, PathBuf};
 

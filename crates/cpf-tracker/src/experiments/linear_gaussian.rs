@@ -22,7 +22,8 @@
 //! writes no summary; [`Mode::Merge`] computes nothing and writes the
 //! summary from the cells present, or fails with [`LgError::Incomplete`]
 //! (writing nothing) when some are missing. Shards may write into one
-//! directory at the same time.
+//! directory at the same time. [`run_in`] is [`experiments::run`] over
+//! [`LgExperiment`].
 
 use std::path::{Path, PathBuf};
 
