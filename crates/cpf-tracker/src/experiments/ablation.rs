@@ -413,7 +413,7 @@ impl AblationConfig {
                 let label = (scenario, variant.name.clone());
                 let exp = BoxesExperiment::sharing(
                     self.boxes_config(scenario, variant),
-                    self.sequences_dir(out, scenario),
+                    Some(self.sequences_dir(out, scenario)),
                     Arc::clone(&shared),
                 )
                 .map_err(|e| Ablation::member_error(&label, e))?;

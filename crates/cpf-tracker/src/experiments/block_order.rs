@@ -18,6 +18,7 @@
 //! (mean ± standard error per order, one line per filter).
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use cpf::{BlockOrder, Criterion, Scheme};
 use indicatif::ProgressBar;
@@ -248,14 +249,21 @@ impl BoxesStudy for OrderStudy {
 impl OrderStudyConfig {
     /// The study in `out` as one [`Experiment`](crate::experiments::Experiment)
     /// (validated): one box experiment per (seed, order) in
-    /// `out/seed<S>-<order>/`, each with its own sequence.
+    /// `out/seed<S>-<order>/`, each with its own sequence (kept in memory
+    /// while its cells are tracked).
     pub fn experiment(&self, out: &Path) -> Result<BoxesFamily<OrderStudy>, OrderStudyError> {
         self.validate()?;
+        // One sequence in memory at a time between the members.
+        let shared = Arc::default();
         let mut members = Vec::with_capacity(self.seeds.len() * self.orders.len());
         for &seed in &self.seeds {
             for &order in &self.orders {
-                let exp = BoxesExperiment::new(self.boxes_config(seed, order))
-                    .map_err(|e| OrderStudy::member_error(&(seed, order), e))?;
+                let exp = BoxesExperiment::sharing(
+                    self.boxes_config(seed, order),
+                    None,
+                    Arc::clone(&shared),
+                )
+                .map_err(|e| OrderStudy::member_error(&(seed, order), e))?;
                 members.push((
                     (seed, order),
                     OrderStudyConfig::sub_dir(out, seed, order),

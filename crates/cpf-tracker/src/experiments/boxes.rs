@@ -690,18 +690,19 @@ impl BoxesExperiment {
     }
 
     /// The experiment of `cfg` with its sequences under `sequences`
-    /// (`sequences/sequences/<n>boxes`) instead of its store, so that
-    /// several experiments on the same scenes (the ablation's variants)
-    /// simulate each scene once; `shared` is the in-memory slot they share
-    /// (one sequence at a time). A sequence found there is used if it
-    /// matches; `force` does not delete it.
+    /// (`sequences/sequences/<n>boxes`) instead of its store (`None`: in its
+    /// store), so that several experiments on the same scenes (the
+    /// ablation's variants) simulate each scene once; `shared` is the
+    /// in-memory slot the experiments of one family share, so that they
+    /// hold one sequence at a time between them. A sequence found there is
+    /// used if it matches; `force` does not delete it.
     pub fn sharing(
         cfg: BoxesConfig,
-        sequences: PathBuf,
+        sequences: Option<PathBuf>,
         shared: Arc<Shared<PathBuf, Sequence>>,
     ) -> Result<BoxesExperiment, BoxesError> {
         Ok(BoxesExperiment {
-            sequences: Some(sequences),
+            sequences,
             sequence: shared,
             ..BoxesExperiment::new(cfg)?
         })
