@@ -129,3 +129,46 @@ fn another_robot_and_motion_law() {
     common::assert_one_error_line(&o, &["/no/such/robot.ron"]);
     assert!(!bad.join("params.ron").exists());
 }
+
+#[test]
+fn shards_then_merge_and_a_merge_with_cells_missing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("arm");
+    let args = [
+        "--runs",
+        "1",
+        "--frames",
+        "3",
+        "--evals",
+        "300",
+        "--no-kinect",
+        "-q",
+        "--filters",
+        "pf,cpf-limb",
+    ];
+    let with = |extra: &[&'static str]| [args.as_slice(), extra].concat();
+    // Shard 1/2 owns cell 0 (pf, run 0): no summary.
+    ok(&arm(&with(&["--shard", "1/2"]), &out));
+    assert!(out.join("cells").join("pf-run0.csv").is_file());
+    assert!(!out.join("cells").join("cpf-limb-run0.csv").exists());
+    assert!(!out.join("summary.csv").exists());
+    // A merge with the other shard's cell missing: one line naming the
+    // flag, the count and the first missing cell; nothing written.
+    let o = arm(&with(&["--merge"]), &out);
+    common::assert_fails_cleanly(
+        &o,
+        &["--merge: 1 of 2 cells are missing", "cpf-limb-run0.csv"],
+        &out,
+    );
+    ok(&arm(&with(&["--shard", "2/2"]), &out));
+    ok(&arm(&with(&["--merge"]), &out));
+    let summary = read(&out.join("summary.csv"));
+    assert_eq!(summary.lines().count(), 3, "{summary}");
+    // The merged summary is the one-process run's (timing aside).
+    let one = tmp.path().join("one");
+    ok(&arm(&args, &one));
+    assert_eq!(
+        without_last_column(&read(&one.join("summary.csv")), ','),
+        without_last_column(&summary, ',')
+    );
+}

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use cpf_tracker::experiments::arm::{ArmConfig, OUTPUT_FILES, arm_filter, run_arm};
+use cpf_tracker::experiments::arm::{ArmConfig, ArmError, OUTPUT_FILES, arm_filter, run_arm};
 
 /// Flags of `experiment arm`. The defaults (3 runs × 3 filters, 60 frames)
 /// take a few minutes on 2 cores; `--paper` runs 10 runs of 300 frames.
@@ -125,7 +125,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let cells = run_arm(&cfg, &args.out, mode, args.force, &bar);
     bar.finish_and_clear();
-    let cells = cells?;
+    let cells = cells.map_err(|e| match e {
+        // As every experiment's merge: the line names the flag.
+        ArmError::Incomplete(_) => anyhow::anyhow!("--{e}"),
+        other => anyhow::Error::new(other),
+    })?;
     if !args.quiet {
         crate::console::say(format_args!(
             "arm: {} runs in {:.1} s",
