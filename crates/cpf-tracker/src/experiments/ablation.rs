@@ -13,7 +13,9 @@
 //! `OUT/<scenario>/<variant>/` (resumable like every box experiment); the
 //! variants of one scenario share its simulated sequence
 //! (`OUT/sequences/<scenario>-seed<S>/`), and run k of every variant has the
-//! same tracking seed, so variants differ only by their knobs.
+//! same tracking seed, so variants differ only by their knobs. The study
+//! runs as one experiment ([`AblationConfig::experiment`], a
+//! [`BoxesFamily`] of those box experiments).
 //!
 //! Outputs: `summary.csv`
 //! (`scenario,variant,filter,run,trans_rmse_mm,rot_rmse_deg,visible_trans_rmse_mm,visible_rot_rmse_deg,lost_share,ms_per_frame`),
@@ -22,18 +24,22 @@
 //! as a heat map, variants × scenarios).
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use cpf::{Criterion, Scheme};
 use indicatif::ProgressBar;
 use scene_sim::Scenario;
-use serde::Serialize;
 use tracker::process::{ModelSettings, ProcessModel};
 
-use crate::csv_io::{self, fixed, opt_fixed};
-use crate::experiments::boxes::{self, BoxesConfig, BoxesError, CellRow};
-use crate::experiments::shard::Mode;
-use crate::experiments::store;
+use crate::csv_io;
+use crate::experiments::boxes::{
+    self, BoxesConfig, BoxesError, BoxesExperiment, BoxesFamily, BoxesStudy, CellRow,
+};
+use crate::experiments::shard::{Mode, ShardError};
+use crate::experiments::store::{self, StoreError};
+use crate::experiments::{self, Incomplete};
 use crate::plot::{self, Heatmap, PlotError};
+use crate::rows::VariantRun;
 use tracker::filter_spec::FilterSpec;
 
 /// The files [`write_outputs`] writes, relative to the output directory.
@@ -85,6 +91,15 @@ pub enum AblationError {
     /// The plot could not be drawn.
     #[error(transparent)]
     Plot(#[from] PlotError),
+    /// A store error outside the box experiments.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// `--shard` / `--merge` misused.
+    #[error(transparent)]
+    Shard(#[from] ShardError),
+    /// Cells are missing.
+    #[error(transparent)]
+    Incomplete(#[from] Incomplete),
 }
 
 /// One setting of the knobs: the changes it makes to the base.
@@ -333,98 +348,98 @@ impl AblationConfig {
     }
 }
 
-/// One row of `summary.csv`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct AblationRow {
-    /// The scenario.
-    pub scenario: String,
-    /// The variant's name.
-    pub variant: String,
-    /// The filter.
-    pub filter: &'static str,
-    /// Run index.
-    pub run: usize,
-    /// Translation RMSE over every box-frame, mm.
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub trans_rmse_mm: f64,
-    /// Rotation RMSE over every box-frame, degrees.
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub rot_rmse_deg: f64,
-    /// Translation RMSE where a box is at least 30 % visible, mm.
-    #[serde(serialize_with = "opt_fixed::<4, _>")]
-    pub visible_trans_rmse_mm: Option<f64>,
-    /// Rotation RMSE where a box is at least 30 % visible, degrees.
-    #[serde(serialize_with = "opt_fixed::<4, _>")]
-    pub visible_rot_rmse_deg: Option<f64>,
-    /// Share of the ≥ 50 %-visible box-frames off by more than 30 mm.
-    #[serde(serialize_with = "opt_fixed::<4, _>")]
-    pub lost_share: Option<f64>,
-    /// Tracking time per frame, ms (machine-dependent).
-    #[serde(serialize_with = "fixed::<3, _>")]
-    pub ms_per_frame: f64,
+/// One row of `summary.csv` ([`crate::rows`]).
+pub use crate::rows::AblationRow;
+
+/// The study as a [`BoxesStudy`]: its configuration; the members are its
+/// (scenario, variant) box experiments ([`AblationConfig::experiment`]).
+#[derive(Debug)]
+pub struct Ablation {
+    cfg: AblationConfig,
 }
 
-impl AblationRow {
-    fn of(scenario: Scenario, variant: &Variant, c: &CellRow) -> Self {
-        AblationRow {
-            scenario: scenario.to_string(),
-            variant: variant.name.clone(),
-            filter: c.filter.name(),
-            run: c.run,
-            trans_rmse_mm: c.trans_rmse_mm,
-            rot_rmse_deg: c.rot_rmse_deg,
-            visible_trans_rmse_mm: c.visible_trans_rmse_mm,
-            visible_rot_rmse_deg: c.visible_rot_rmse_deg,
-            lost_share: c.lost_share,
-            ms_per_frame: c.ms_per_frame,
+impl BoxesStudy for Ablation {
+    type Label = (Scenario, String);
+    type Row = AblationRow;
+    type Error = AblationError;
+
+    const NAME: &'static str = "ablation";
+    const OUTPUTS: &'static [&'static str] = &OUTPUT_FILES;
+
+    fn member_error((scenario, variant): &(Scenario, String), source: BoxesError) -> AblationError {
+        AblationError::Boxes {
+            scenario: *scenario,
+            variant: variant.clone(),
+            source: Box::new(source),
         }
+    }
+
+    fn prefix((scenario, variant): &(Scenario, String), index: usize, count: usize) -> String {
+        format!("[{}/{count}] {scenario}, {variant}", index + 1)
+    }
+
+    fn row((scenario, variant): &(Scenario, String), c: &CellRow) -> AblationRow {
+        AblationRow {
+            key: VariantRun {
+                scenario: scenario.to_string(),
+                variant: variant.clone(),
+                filter: c.key.filter.name(),
+                run: c.key.run,
+            },
+            metrics: c.metrics,
+        }
+    }
+
+    fn write_outputs(
+        &self,
+        out: &Path,
+        rows: &[AblationRow],
+    ) -> Result<Vec<PathBuf>, AblationError> {
+        write_outputs(&self.cfg, rows, out)
+    }
+}
+
+impl AblationConfig {
+    /// The study in `out` as one [`Experiment`](crate::experiments::Experiment)
+    /// (validated): one box experiment per (scenario, variant) in
+    /// `out/<scenario>/<variant>/`, the variants of a scenario sharing its
+    /// sequence.
+    pub fn experiment(&self, out: &Path) -> Result<BoxesFamily<Ablation>, AblationError> {
+        self.validate()?;
+        let shared = Arc::default();
+        let mut members = Vec::with_capacity(self.scenarios.len() * self.variants.len());
+        for &scenario in &self.scenarios {
+            for variant in &self.variants {
+                let label = (scenario, variant.name.clone());
+                let exp = BoxesExperiment::sharing(
+                    self.boxes_config(scenario, variant),
+                    Some(self.sequences_dir(out, scenario)),
+                    Arc::clone(&shared),
+                )
+                .map_err(|e| Ablation::member_error(&label, e))?;
+                members.push((label, AblationConfig::sub_dir(out, scenario, variant), exp));
+            }
+        }
+        Ok(BoxesFamily {
+            study: Ablation { cfg: self.clone() },
+            members,
+        })
     }
 }
 
 /// Runs every (scenario, variant) box experiment (resuming finished cells)
-/// and writes the outputs; returns the rows and the files written.
-/// `progress` is handed to each box experiment in turn.
+/// and writes the outputs ([`experiments::run`] over
+/// [`AblationConfig::experiment`]); returns the rows and the files written.
+/// `progress` is one bar for the whole study.
 pub fn run(
     cfg: &AblationConfig,
     out: &Path,
     force: bool,
     progress: &ProgressBar,
 ) -> Result<(Vec<AblationRow>, Vec<PathBuf>), AblationError> {
-    cfg.validate()?;
-    let mut rows = Vec::new();
-    let total = cfg.scenarios.len() * cfg.variants.len();
-    for (k, &scenario) in cfg.scenarios.iter().enumerate() {
-        let sequences = cfg.sequences_dir(out, scenario);
-        for (j, variant) in cfg.variants.iter().enumerate() {
-            progress.set_prefix(format!(
-                "[{}/{total}] {scenario}, {}",
-                k * cfg.variants.len() + j + 1,
-                variant.name
-            ));
-            let dir = AblationConfig::sub_dir(out, scenario, variant);
-            let outcome = boxes::run_mode_sharing(
-                &cfg.boxes_config(scenario, variant),
-                &dir,
-                &sequences,
-                Mode::All,
-                force,
-                progress,
-            )
-            .map_err(|source| AblationError::Boxes {
-                scenario,
-                variant: variant.name.clone(),
-                source: Box::new(source),
-            })?;
-            rows.extend(
-                outcome
-                    .rows
-                    .iter()
-                    .map(|c| AblationRow::of(scenario, variant, c)),
-            );
-        }
-    }
-    let written = write_outputs(cfg, &rows, out)?;
-    Ok((rows, written))
+    let exp = cfg.experiment(out)?;
+    let outcome = experiments::run(&exp, out, Mode::All, force, progress)?;
+    Ok(outcome.summary.unwrap_or_default())
 }
 
 /// Mean ± std of one (scenario, variant, filter) over its runs.
@@ -460,7 +475,9 @@ pub fn aggregate(cfg: &AblationConfig, rows: &[AblationRow]) -> Vec<AblationAggr
                 let cell: Vec<&AblationRow> = rows
                     .iter()
                     .filter(|r| {
-                        r.scenario == scenario && r.variant == v.name && r.filter == f.name()
+                        r.key.scenario == scenario
+                            && r.key.variant == v.name
+                            && r.key.filter == f.name()
                     })
                     .collect();
                 if cell.is_empty() {
@@ -473,12 +490,12 @@ pub fn aggregate(cfg: &AblationConfig, rows: &[AblationRow]) -> Vec<AblationAggr
                     scenario: scenario.clone(),
                     variant: v.name.clone(),
                     filter: f.name(),
-                    trans_mm: stats(&|r| Some(r.trans_rmse_mm)),
-                    rot_deg: stats(&|r| Some(r.rot_rmse_deg)),
-                    visible_trans_mm: stats(&|r| r.visible_trans_rmse_mm),
-                    visible_rot_deg: stats(&|r| r.visible_rot_rmse_deg),
-                    lost_share: stats(&|r| r.lost_share),
-                    ms_per_frame: cell.iter().map(|r| r.ms_per_frame).sum::<f64>()
+                    trans_mm: stats(&|r| Some(r.metrics.trans_rmse_mm)),
+                    rot_deg: stats(&|r| Some(r.metrics.rot_rmse_deg)),
+                    visible_trans_mm: stats(&|r| r.metrics.visible_trans_rmse_mm),
+                    visible_rot_deg: stats(&|r| r.metrics.visible_rot_rmse_deg),
+                    lost_share: stats(&|r| r.metrics.lost_share),
+                    ms_per_frame: cell.iter().map(|r| r.metrics.ms_per_frame).sum::<f64>()
                         / cell.len() as f64,
                 });
             }

@@ -9,6 +9,8 @@
 //! depend on the order, so the runs of two orders on one sequence draw the
 //! same process noise and differ only in how the filter orders, weighs and
 //! resamples: [`summary_md`] compares them pairwise as well as in the mean.
+//! The study runs as one experiment ([`OrderStudyConfig::experiment`], a
+//! [`BoxesFamily`] of those box experiments).
 //!
 //! Outputs: `summary.csv` (`order,filter,seed,run,trans_rmse_mm,rot_rmse_deg,ms_per_frame`),
 //! `summary.md` (mean ± std per filter and order, the ratio to `fixed`, and
@@ -16,16 +18,21 @@
 //! (mean ± standard error per order, one line per filter).
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use cpf::{BlockOrder, Criterion, Scheme};
 use indicatif::ProgressBar;
 use scene_sim::Scenario;
-use serde::Serialize;
 
-use crate::csv_io::{self, fixed};
-use crate::experiments::boxes::{self, BoxesConfig, BoxesError, CellRow};
+use crate::csv_io;
+use crate::experiments::boxes::{
+    self, BoxesConfig, BoxesError, BoxesExperiment, BoxesFamily, BoxesStudy, CellRow,
+};
 use crate::experiments::linear_gaussian::{self, ErrorStats};
+use crate::experiments::shard::{Mode, ShardError};
 use crate::experiments::store;
+use crate::experiments::store::StoreError;
+use crate::experiments::{self, Incomplete};
 use crate::plot::{self, PlotError, TransRotText};
 use tracker::filter_spec::FilterSpec;
 
@@ -66,6 +73,15 @@ pub enum OrderStudyError {
     /// Drawing the plot failed.
     #[error(transparent)]
     Plot(#[from] PlotError),
+    /// A store error outside the box experiments.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// `--shard` / `--merge` misused.
+    #[error(transparent)]
+    Shard(#[from] ShardError),
+    /// Cells are missing.
+    #[error(transparent)]
+    Incomplete(#[from] Incomplete),
 }
 
 /// The study's grid.
@@ -179,77 +195,102 @@ impl OrderStudyConfig {
     }
 }
 
-/// One row of `summary.csv`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct OrderRow {
-    /// The block order.
-    #[serde(serialize_with = "order_name")]
-    pub order: BlockOrder,
-    /// The filter.
-    pub filter: &'static str,
-    /// The sequence seed.
-    pub seed: u64,
-    /// Run index on that sequence.
-    pub run: usize,
-    /// Translation RMSE, mm.
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub trans_rmse_mm: f64,
-    /// Rotation RMSE, degrees.
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub rot_rmse_deg: f64,
-    /// Tracking time per frame, ms (machine-dependent).
-    #[serde(serialize_with = "fixed::<3, _>")]
-    pub ms_per_frame: f64,
+/// One row of `summary.csv` ([`crate::rows`]).
+pub use crate::rows::OrderRow;
+
+/// The study as a [`BoxesStudy`]: its configuration; the members are its
+/// (seed, order) box experiments ([`OrderStudyConfig::experiment`]).
+#[derive(Debug)]
+pub struct OrderStudy {
+    cfg: OrderStudyConfig,
 }
 
-fn order_name<S: serde::Serializer>(o: &BlockOrder, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_str(o.name())
-}
+impl BoxesStudy for OrderStudy {
+    type Label = (u64, BlockOrder);
+    type Row = OrderRow;
+    type Error = OrderStudyError;
 
-impl OrderRow {
-    fn of(order: BlockOrder, seed: u64, cell: &CellRow) -> Self {
+    const NAME: &'static str = "block-order";
+    const OUTPUTS: &'static [&'static str] = &OUTPUT_FILES;
+
+    fn member_error(&(seed, order): &(u64, BlockOrder), source: BoxesError) -> OrderStudyError {
+        OrderStudyError::Boxes {
+            seed,
+            order,
+            source,
+        }
+    }
+
+    fn prefix((seed, order): &(u64, BlockOrder), index: usize, count: usize) -> String {
+        format!("[{}/{count}] seed {seed}, order {order}", index + 1)
+    }
+
+    fn row(&(seed, order): &(u64, BlockOrder), cell: &CellRow) -> OrderRow {
         OrderRow {
             order,
-            filter: cell.filter.name(),
+            filter: cell.key.filter.name(),
             seed,
-            run: cell.run,
-            trans_rmse_mm: cell.trans_rmse_mm,
-            rot_rmse_deg: cell.rot_rmse_deg,
-            ms_per_frame: cell.ms_per_frame,
+            run: cell.key.run,
+            trans_rmse_mm: cell.metrics.trans_rmse_mm,
+            rot_rmse_deg: cell.metrics.rot_rmse_deg,
+            ms_per_frame: cell.metrics.ms_per_frame,
         }
+    }
+
+    fn write_outputs(
+        &self,
+        out: &Path,
+        rows: &[OrderRow],
+    ) -> Result<Vec<PathBuf>, OrderStudyError> {
+        write_outputs(&self.cfg, rows, out)
+    }
+}
+
+impl OrderStudyConfig {
+    /// The study in `out` as one [`Experiment`](crate::experiments::Experiment)
+    /// (validated): one box experiment per (seed, order) in
+    /// `out/seed<S>-<order>/`, each with its own sequence (kept in memory
+    /// while its cells are tracked).
+    pub fn experiment(&self, out: &Path) -> Result<BoxesFamily<OrderStudy>, OrderStudyError> {
+        self.validate()?;
+        // One sequence in memory at a time between the members.
+        let shared = Arc::default();
+        let mut members = Vec::with_capacity(self.seeds.len() * self.orders.len());
+        for &seed in &self.seeds {
+            for &order in &self.orders {
+                let exp = BoxesExperiment::sharing(
+                    self.boxes_config(seed, order),
+                    None,
+                    Arc::clone(&shared),
+                )
+                .map_err(|e| OrderStudy::member_error(&(seed, order), e))?;
+                members.push((
+                    (seed, order),
+                    OrderStudyConfig::sub_dir(out, seed, order),
+                    exp,
+                ));
+            }
+        }
+        Ok(BoxesFamily {
+            study: OrderStudy { cfg: self.clone() },
+            members,
+        })
     }
 }
 
 /// Runs every (seed, order) box experiment (resuming finished cells) and
-/// writes the outputs; returns the rows and the files written. `progress`
-/// is handed to each box experiment in turn (it restarts for each).
+/// writes the outputs ([`experiments::run`] over
+/// [`OrderStudyConfig::experiment`]); returns the rows and the files
+/// written. `progress` is one bar for the whole study.
 pub fn run(
     cfg: &OrderStudyConfig,
     out: &Path,
     force: bool,
     progress: &ProgressBar,
 ) -> Result<(Vec<OrderRow>, Vec<PathBuf>), OrderStudyError> {
-    cfg.validate()?;
-    let mut rows = Vec::new();
-    let total = cfg.seeds.len() * cfg.orders.len();
-    for (k, &seed) in cfg.seeds.iter().enumerate() {
-        for (j, &order) in cfg.orders.iter().enumerate() {
-            let dir = OrderStudyConfig::sub_dir(out, seed, order);
-            progress.set_prefix(format!(
-                "[{}/{total}] seed {seed}, order {order}",
-                k * cfg.orders.len() + j + 1
-            ));
-            let outcome = boxes::run(&cfg.boxes_config(seed, order), &dir, force, progress)
-                .map_err(|source| OrderStudyError::Boxes {
-                    seed,
-                    order,
-                    source,
-                })?;
-            rows.extend(outcome.rows.iter().map(|c| OrderRow::of(order, seed, c)));
-        }
-    }
-    let written = write_outputs(cfg, &rows, out)?;
-    Ok((rows, written))
+    let exp = cfg.experiment(out)?;
+    let outcome = experiments::run(&exp, out, Mode::All, force, progress)?;
+    Ok(outcome.summary.unwrap_or_default())
 }
 
 /// Mean ± std of one (filter, order) over every seed and run, and its

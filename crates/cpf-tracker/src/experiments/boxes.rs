@@ -33,17 +33,25 @@
 //! temporary directory beside `sequences/<n>boxes/` and renamed into place
 //! ([`shard::build_dir_atomically`]; when two shards race, one copy is
 //! dropped). A sequence under its final name is therefore always complete.
+//!
+//! The experiment is a [`BoxesExperiment`] driven by [`experiments::run`]
+//! (which [`run_mode`] wraps); studies made of several box experiments run
+//! them as one [`BoxesFamily`] ([`BoxesStudy`]).
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use indicatif::ProgressBar;
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use serde::{Deserialize, Serialize};
 
-use crate::csv_io::{self, fixed, opt_fixed};
+use crate::csv_io;
 use crate::experiments::linear_gaussian::{self, ErrorStats};
 use crate::experiments::shard::{self, Mode, Published, ShardError};
 use crate::experiments::store::{self, Record, Store, StoreError};
+use crate::experiments::{self, Experiment, Incomplete, Shared};
 use crate::plot::{self, PlotError, TransRotLine, TransRotText};
+use crate::rows::{BoxCell, BoxMetrics};
 use cpf::{BlockOrder, Criterion, Scheme};
 use scene_sim::{Scenario, SimConfig, SimError, simulate_sequence};
 use sequence::{SEQUENCE_FILE, Sequence};
@@ -116,20 +124,8 @@ pub enum BoxesError {
     #[error(transparent)]
     Shard(#[from] ShardError),
     /// A merge found cells missing: nothing was written.
-    #[error(
-        "merge: {missing} of {total} cells are missing from {} (first: {first}); finish the shards that compute them, or rerun without --merge to compute them here",
-        cells.display()
-    )]
-    Incomplete {
-        /// The `cells/` directory.
-        cells: PathBuf,
-        /// Cells missing.
-        missing: usize,
-        /// Cells in the grid.
-        total: usize,
-        /// The file name of the first missing cell, in grid order.
-        first: String,
-    },
+    #[error(transparent)]
+    Incomplete(#[from] Incomplete),
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> BoxesError + '_ {
@@ -359,54 +355,23 @@ pub fn track_seed(seed: u64, boxes: usize, filter: FilterSpec, run: usize) -> u6
 }
 
 /// One row of `summary.csv` (and the one row of a cell file): the result
-/// of one (boxes, filter, run) cell. In the files the metrics have fixed
-/// decimals (4, 4 and 3), so equal results give equal text.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CellRow {
-    /// Box count.
-    pub boxes: usize,
-    /// State dimensions, 6·boxes.
-    pub dims: usize,
-    /// The filter.
-    #[serde(serialize_with = "filter_name", deserialize_with = "filter_from_name")]
-    pub filter: FilterSpec,
-    /// Sampling blocks per frame.
-    pub blocks: usize,
-    /// Run index (0-based).
-    pub run: usize,
-    /// Translation RMSE over every frame and box, millimetres.
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub trans_rmse_mm: f64,
-    /// Rotation RMSE over every frame and box, degrees (box symmetries
-    /// factored out).
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub rot_rmse_deg: f64,
-    /// Translation RMSE over the box-frames at least 30 % visible
-    /// ([`tracker::metrics::VISIBLE_FOR_RMSE`]), mm; empty when none is.
-    #[serde(serialize_with = "opt_fixed::<4, _>")]
-    pub visible_trans_rmse_mm: Option<f64>,
-    /// Rotation RMSE over the same box-frames, degrees.
-    #[serde(serialize_with = "opt_fixed::<4, _>")]
-    pub visible_rot_rmse_deg: Option<f64>,
-    /// Share of the box-frames at least 50 % visible that are off by more
-    /// than 30 mm ([`tracker::metrics::TrackingMetrics::lost`]); empty when
-    /// none is that visible.
-    #[serde(serialize_with = "opt_fixed::<4, _>")]
-    pub lost_share: Option<f64>,
-    /// Tracking time per frame, milliseconds (machine-dependent).
-    #[serde(serialize_with = "fixed::<3, _>")]
-    pub ms_per_frame: f64,
-}
+/// of one (boxes, filter, run) cell ([`crate::rows`]).
+pub use crate::rows::CellRow;
 
-/// Serialises a filter as its [`FilterSpec::name`] (CSV columns).
-pub(crate) fn filter_name<S: Serializer>(f: &FilterSpec, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_str(f.name())
-}
-
-fn filter_from_name<'de, D: Deserializer<'de>>(d: D) -> Result<FilterSpec, D::Error> {
-    let name = String::deserialize(d)?;
-    box_filter(&name).ok_or_else(|| serde::de::Error::custom(format!("unknown filter {name:?}")))
-}
+/// A cell file's row, field by field (in [`CSV_HEADER`] order).
+type CellFields = (
+    usize,
+    usize,
+    String,
+    usize,
+    usize,
+    f64,
+    f64,
+    Option<f64>,
+    Option<f64>,
+    Option<f64>,
+    f64,
+);
 
 /// Parses the contents of a cell file (`bytes`, read from `path`): the
 /// header [`CSV_HEADER`], then one row with finite metrics.
@@ -426,21 +391,33 @@ fn parse_cell(path: &Path, bytes: &[u8]) -> Result<CellRow, BoxesError> {
         ));
     }
     let mut reader = store::cell_reader(path, bytes, CSV_HEADER)?;
-    let row: CellRow = match reader.deserialize().next() {
-        Some(Ok(row)) => row,
-        Some(Err(e)) => return Err(bad(e.to_string(), Some(e))),
-        None => return Err(bad("has no row after the header".into(), None)),
+    let (boxes, dims, filter, blocks, run, t, r, vt, vr, lost, ms): CellFields =
+        match reader.deserialize().next() {
+            Some(Ok(fields)) => fields,
+            Some(Err(e)) => return Err(bad(e.to_string(), Some(e))),
+            None => return Err(bad("has no row after the header".into(), None)),
+        };
+    let Some(filter) = box_filter(&filter) else {
+        return Err(bad(format!("unknown filter {filter:?}"), None));
     };
-    let optional = [
-        row.visible_trans_rmse_mm,
-        row.visible_rot_rmse_deg,
-        row.lost_share,
-    ];
-    if ![row.trans_rmse_mm, row.rot_rmse_deg, row.ms_per_frame]
-        .iter()
-        .chain(optional.iter().flatten())
-        .all(|v| v.is_finite())
-    {
+    let row = CellRow {
+        key: BoxCell {
+            boxes,
+            dims,
+            filter,
+            blocks,
+            run,
+        },
+        metrics: BoxMetrics {
+            trans_rmse_mm: t,
+            rot_rmse_deg: r,
+            visible_trans_rmse_mm: vt,
+            visible_rot_rmse_deg: vr,
+            lost_share: lost,
+            ms_per_frame: ms,
+        },
+    };
+    if !row.metrics.is_finite() {
         return Err(bad("a metric is not a finite number".into(), None));
     }
     Ok(row)
@@ -478,7 +455,7 @@ pub struct BoxesOutcome {
 
 /// The on-disk form of the parameters (`DIR/params.ron`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct ParamsFile {
+pub struct ParamsFile {
     boxes: Vec<usize>,
     runs: usize,
     frames: usize,
@@ -596,33 +573,6 @@ fn store_in(out: &Path) -> Store<'_> {
         outputs: &OUTPUT_FILES,
     }
 }
-
-/// Checks `DIR/params.ron` against `cfg` and writes it if missing or
-/// different ([`Store::prepare`]). Without `force`, a recorded run with
-/// other parameters is an error naming the first field that differs, and
-/// leftovers of an unrecorded run (`cells/`, `sequences/` without
-/// `params.ron`) are an error too. With `force`, those leftovers are
-/// deleted and the run starts over. Safe for several shards at once.
-fn prepare_dir(cfg: &BoxesConfig, out: &Path, force: bool) -> Result<(), BoxesError> {
-    let store = store_in(out);
-    if let Some(old) = old_cell(&out.join("cells")) {
-        if !force {
-            return Err(StoreError::BadFile {
-                path: old,
-                message: "was written by an older version, without the visible-only columns \
-                          (use --force to start over, or another --out)"
-                    .into(),
-            }
-            .into());
-        }
-        store.remove_leftovers()?;
-        store.remove_outputs()?;
-    }
-    store.prepare(&ParamsFile::of(cfg), force)?;
-    let cells = out.join("cells");
-    std::fs::create_dir_all(&cells).map_err(io_err(&cells))
-}
-
 /// A cell file under `cells` with the header of an older version, if any.
 fn old_cell(cells: &Path) -> Option<PathBuf> {
     std::fs::read_dir(cells)
@@ -630,35 +580,6 @@ fn old_cell(cells: &Path) -> Option<PathBuf> {
         .flatten()
         .map(|e| e.path())
         .find(|p| std::fs::read(p).is_ok_and(|b| is_old_cell(&b)))
-}
-
-/// Reads a finished cell file, checking it belongs to this cell.
-fn read_cell(
-    path: &Path,
-    boxes: usize,
-    filter: FilterSpec,
-    run: usize,
-) -> Result<CellRow, BoxesError> {
-    let bytes = std::fs::read(path).map_err(io_err(path))?;
-    let row = parse_cell(path, &bytes)?;
-    if (row.boxes, row.filter, row.run) != (boxes, filter, run)
-        || row.dims != NOISE_PER_BODY * boxes
-        || row.blocks != blocks_of(filter, boxes)
-    {
-        return Err(StoreError::Cell {
-            path: path.to_path_buf(),
-            reason: format!(
-                "holds the cell ({} boxes, {}, run {}), not ({boxes} boxes, {}, run {run})",
-                row.boxes,
-                row.filter.name(),
-                row.run,
-                filter.name()
-            ),
-            source: None,
-        }
-        .into());
-    }
-    Ok(row)
 }
 
 /// Loads the finished sequence in `dir` if it matches `sim`, else `None`.
@@ -697,12 +618,13 @@ pub fn cell_index(cfg: &BoxesConfig, box_index: usize, filter_index: usize, run:
     (box_index * cfg.filters.len() + filter_index) * cfg.runs + run
 }
 
-/// Runs the grid into `out` as `mode` asks (see the module docs): every
-/// missing cell and the outputs ([`Mode::All`], as [`run`]); only a shard's
-/// missing cells and no outputs ([`Mode::Shard`]); or only the outputs, from
-/// the cells present ([`Mode::Merge`]: an error naming how many cells are
-/// missing, and writing nothing, unless all are there). `force` is refused
-/// with a shard (another shard may be using the store) and with a merge.
+/// Runs the grid into `out` as `mode` asks (see the module docs and
+/// [`experiments::run`]): every missing cell and the outputs
+/// ([`Mode::All`], as [`run`]); only a shard's missing cells and no outputs
+/// ([`Mode::Shard`]); or only the outputs, from the cells present
+/// ([`Mode::Merge`]: an error naming how many cells are missing, and
+/// writing nothing, unless all are there). `force` is refused with a shard
+/// (another shard may be using the store) and with a merge.
 pub fn run_mode(
     cfg: &BoxesConfig,
     out: &Path,
@@ -710,163 +632,440 @@ pub fn run_mode(
     force: bool,
     progress: &ProgressBar,
 ) -> Result<BoxesOutcome, BoxesError> {
-    run_mode_sharing(cfg, out, out, mode, force, progress)
+    let exp = BoxesExperiment::new(cfg.clone())?;
+    let outcome = experiments::run(&exp, out, mode, force, progress)?;
+    Ok(BoxesOutcome {
+        rows: outcome.cells,
+        computed: outcome.computed,
+        skipped: outcome.skipped,
+        simulated: exp.simulated.load(Ordering::Relaxed),
+        reused_sequences: exp.reused.load(Ordering::Relaxed),
+        left_to_others: outcome.left_to_others,
+        written: outcome.summary.unwrap_or_default(),
+    })
 }
 
-/// [`run_mode`] with the sequences kept under `sequences` instead of `out`
-/// (`sequences/sequences/<n>boxes`), so that several experiments on the
-/// same scenes (the ablation's variants) simulate each scene once. A
-/// sequence found there is used if it matches; `force` does not delete it.
-pub fn run_mode_sharing(
-    cfg: &BoxesConfig,
-    out: &Path,
-    sequences: &Path,
-    mode: Mode,
-    force: bool,
-    progress: &ProgressBar,
-) -> Result<BoxesOutcome, BoxesError> {
-    mode.check_force(force)?;
-    cfg.validate()?;
-    let cells_dir = out.join("cells");
-    if mode == Mode::Merge {
-        // Read-only: the record must match; nothing is written but the outputs.
-        store_in(out).recorded(&ParamsFile::of(cfg))?;
-    } else {
-        prepare_dir(cfg, out, force)?;
+/// One cell of the grid: (box count, filter, run), with the box count's
+/// index in [`BoxesConfig::boxes`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CellKey {
+    /// The box count's index in [`BoxesConfig::boxes`].
+    pub box_index: usize,
+    /// Box count.
+    pub boxes: usize,
+    /// The filter.
+    pub filter: FilterSpec,
+    /// Run index.
+    pub run: usize,
+}
+
+/// The box experiment as an [`Experiment`]: a validated configuration,
+/// where its sequences live, and the sequence its cells share (simulated
+/// or loaded once per box count, kept while its cells are tracked).
+#[derive(Debug)]
+pub struct BoxesExperiment {
+    cfg: BoxesConfig,
+    /// Where `sequences/<n>boxes` lives; `None`: in the store itself.
+    sequences: Option<PathBuf>,
+    /// The sequence of the current box count (shared by the experiments of
+    /// one family, see [`BoxesExperiment::sharing`]).
+    sequence: Arc<Shared<PathBuf, Sequence>>,
+    /// Sequences simulated so far.
+    pub simulated: AtomicUsize,
+    /// Finished sequences found on disk so far.
+    pub reused: AtomicUsize,
+}
+
+impl BoxesExperiment {
+    /// The experiment of `cfg` (validated), its sequences in its store.
+    pub fn new(cfg: BoxesConfig) -> Result<BoxesExperiment, BoxesError> {
+        cfg.validate()?;
+        Ok(BoxesExperiment {
+            cfg,
+            sequences: None,
+            sequence: Arc::default(),
+            simulated: AtomicUsize::new(0),
+            reused: AtomicUsize::new(0),
+        })
     }
 
-    // Which cells are done, which this run computes, and which sequences
-    // those need.
-    let mut todo = 0usize;
-    let mut missing = Vec::new();
-    let mut need_seq = vec![false; cfg.boxes.len()];
-    for (bi, &n) in cfg.boxes.iter().enumerate() {
-        for (fi, &f) in cfg.filters.iter().enumerate() {
-            for r in 0..cfg.runs {
-                let name = cell_file_name(n, f, r);
-                if cells_dir.join(&name).is_file() {
-                    continue;
-                }
-                if mode.computes(cell_index(cfg, bi, fi, r)) {
-                    todo += 1;
-                    need_seq[bi] = true;
-                } else {
-                    missing.push(name);
-                }
-            }
-        }
+    /// The experiment of `cfg` with its sequences under `sequences`
+    /// (`sequences/sequences/<n>boxes`) instead of its store (`None`: in its
+    /// store), so that several experiments on the same scenes (the
+    /// ablation's variants) simulate each scene once; `shared` is the
+    /// in-memory slot the experiments of one family share, so that they
+    /// hold one sequence at a time between them. A sequence found there is
+    /// used if it matches; `force` does not delete it.
+    pub fn sharing(
+        cfg: BoxesConfig,
+        sequences: Option<PathBuf>,
+        shared: Arc<Shared<PathBuf, Sequence>>,
+    ) -> Result<BoxesExperiment, BoxesError> {
+        Ok(BoxesExperiment {
+            sequences,
+            sequence: shared,
+            ..BoxesExperiment::new(cfg)?
+        })
     }
-    if mode == Mode::Merge && !missing.is_empty() {
-        return Err(BoxesError::Incomplete {
-            cells: cells_dir,
-            missing: missing.len(),
-            total: cfg.cell_count(),
-            first: missing.swap_remove(0),
-        });
-    }
-    let seq_total = need_seq.iter().filter(|&&b| b).count();
-    progress.set_length(((todo + seq_total) * cfg.frames) as u64);
-    progress.set_position(0);
 
-    // A shard starts at its own box count, so that shards starting together
-    // mostly simulate different sequences (the results do not depend on the
-    // order: every cell has its own seed, and rows are kept in grid order).
-    let first = match mode {
-        Mode::Shard(s) => (s.index() - 1) % cfg.boxes.len(),
-        _ => 0,
-    };
-    let mut slots: Vec<Option<CellRow>> = vec![None; cfg.cell_count()];
-    let (mut computed, mut skipped, mut simulated, mut reused) = (0, 0, 0, 0);
-    for bi in (0..cfg.boxes.len()).map(|k| (first + k) % cfg.boxes.len()) {
-        let n = cfg.boxes[bi];
-        let seq = if need_seq[bi] {
-            let sim = cfg.sim_config(n);
-            let dir = sequence_dir(sequences, n);
-            progress.set_message(format!("simulating {n} boxes"));
-            let seq = match obtain_sequence(&sim, &dir)? {
+    /// The configuration.
+    pub fn config(&self) -> &BoxesConfig {
+        &self.cfg
+    }
+
+    /// The directory of the sequence of `boxes` boxes for the store `out`.
+    fn sequence_dir(&self, out: &Path, boxes: usize) -> PathBuf {
+        sequence_dir(self.sequences.as_deref().unwrap_or(out), boxes)
+    }
+
+    /// The sequence of `boxes` boxes: kept in memory, found on disk, or
+    /// simulated (see [`obtain_sequence`]); the frames count on `progress`
+    /// unless it was in memory.
+    fn sequence(
+        &self,
+        out: &Path,
+        boxes: usize,
+        progress: &ProgressBar,
+    ) -> Result<Arc<Sequence>, BoxesError> {
+        let dir = self.sequence_dir(out, boxes);
+        self.sequence.get_or_try_build(&dir, || {
+            progress.set_message(format!("simulating {boxes} boxes"));
+            let seq = match obtain_sequence(&self.cfg.sim_config(boxes), &dir)? {
                 Published::Built(seq) => {
-                    simulated += 1;
+                    self.simulated.fetch_add(1, Ordering::Relaxed);
                     seq
                 }
                 Published::Found(seq) => {
-                    reused += 1;
+                    self.reused.fetch_add(1, Ordering::Relaxed);
                     seq
                 }
             };
-            progress.inc(cfg.frames as u64);
-            Some(seq)
-        } else {
-            None
-        };
-        for (fi, &f) in cfg.filters.iter().enumerate() {
-            for r in 0..cfg.runs {
-                let index = cell_index(cfg, bi, fi, r);
-                if let Mode::Shard(s) = mode
-                    && !s.owns(index)
-                {
-                    // Another shard's cell: not read, not computed.
-                    continue;
-                }
-                let name = cell_file_name(n, f, r);
-                let path = cells_dir.join(&name);
-                if path.is_file() {
-                    slots[index] = Some(read_cell(&path, n, f, r)?);
-                    skipped += 1;
-                    continue;
-                }
-                if !mode.computes(index) {
-                    // A merge checked every cell above: this one vanished since.
-                    return Err(BoxesError::Incomplete {
-                        cells: cells_dir,
-                        missing: 1,
-                        total: cfg.cell_count(),
-                        first: name,
+            progress.inc(self.cfg.frames as u64);
+            Ok(seq)
+        })
+    }
+}
+
+/// Sets `progress` up for `cells` cells of `frames` frames that need
+/// `sequences` sequences (each counts its frames once).
+fn count_frames(progress: &ProgressBar, cells: usize, sequences: usize, frames: usize) {
+    progress.set_length(((cells + sequences) * frames) as u64);
+    progress.set_position(0);
+}
+
+impl Experiment for BoxesExperiment {
+    type Params = ParamsFile;
+    type Key = CellKey;
+    type Cell = CellRow;
+    type Summary = Vec<PathBuf>;
+    type Error = BoxesError;
+
+    fn store<'a>(&'a self, out: &'a Path) -> Store<'a> {
+        store_in(out)
+    }
+
+    fn params(&self) -> ParamsFile {
+        ParamsFile::of(&self.cfg)
+    }
+
+    fn cells(&self) -> Vec<CellKey> {
+        let cfg = &self.cfg;
+        let mut keys = Vec::with_capacity(cfg.cell_count());
+        for (box_index, &boxes) in cfg.boxes.iter().enumerate() {
+            for &filter in &cfg.filters {
+                for run in 0..cfg.runs {
+                    keys.push(CellKey {
+                        box_index,
+                        boxes,
+                        filter,
+                        run,
                     });
                 }
-                let Some(seq) = seq.as_ref() else {
-                    // Unreachable: a missing cell marks its sequence needed.
-                    return Err(StoreError::BadFile {
-                        path,
-                        message: "disappeared while the experiment ran".into(),
-                    }
-                    .into());
-                };
-                progress.set_message(format!(
-                    "{n} boxes, {}, run {}/{}",
-                    f.name(),
-                    r + 1,
-                    cfg.runs
-                ));
-                let row = track_cell(cfg, seq, n, f, r, progress)?;
-                let bytes = csv_io::to_csv([&row]).map_err(|e| StoreError::Cell {
-                    path: path.clone(),
-                    reason: e.to_string(),
-                    source: Some(e),
-                })?;
-                write_atomic(&path, &bytes)?;
-                // Keep the file's precision, so that a resumed run aggregates
-                // exactly the numbers a fresh one does.
-                slots[index] = Some(parse_cell(&path, &bytes)?);
-                computed += 1;
             }
         }
+        keys
     }
-    let rows: Vec<CellRow> = slots.into_iter().flatten().collect();
-    let written = if mode.summarises() {
-        progress.set_message("writing the summary");
-        write_outputs(cfg, &rows, out)?
-    } else {
+
+    fn cell_path(&self, out: &Path, k: &CellKey) -> PathBuf {
+        out.join("cells")
+            .join(cell_file_name(k.boxes, k.filter, k.run))
+    }
+
+    /// Checks `DIR/params.ron` against the configuration and writes it if
+    /// missing or different ([`Store::prepare`]); cells of an older version
+    /// (without the visible-only columns) are refused, or with `force`
+    /// deleted with the rest of the store. Safe for several shards at once.
+    fn prepare(&self, out: &Path, mode: Mode, force: bool) -> Result<(), BoxesError> {
+        let store = store_in(out);
+        if mode != Mode::Merge
+            && let Some(old) = old_cell(&out.join("cells"))
+        {
+            if !force {
+                return Err(StoreError::BadFile {
+                    path: old,
+                    message: "was written by an older version, without the visible-only columns \
+                              (use --force to start over, or another --out)"
+                        .into(),
+                }
+                .into());
+            }
+            store.remove_leftovers()?;
+            store.remove_outputs()?;
+        }
+        experiments::prepare_store(&store, &self.params(), &out.join("cells"), mode, force)?;
+        Ok(())
+    }
+
+    /// Parses a finished cell file, checking it belongs to this cell.
+    fn decode(&self, path: &Path, bytes: &[u8], k: &CellKey) -> Result<CellRow, BoxesError> {
+        let row = parse_cell(path, bytes)?;
+        let (boxes, filter, run) = (k.boxes, k.filter, k.run);
+        let have = &row.key;
+        if (have.boxes, have.filter, have.run) != (boxes, filter, run)
+            || have.dims != NOISE_PER_BODY * boxes
+            || have.blocks != blocks_of(filter, boxes)
+        {
+            return Err(StoreError::Cell {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "holds the cell ({} boxes, {}, run {}), not ({boxes} boxes, {}, run {run})",
+                    have.boxes,
+                    have.filter.name(),
+                    have.run,
+                    filter.name()
+                ),
+                source: None,
+            }
+            .into());
+        }
+        Ok(row)
+    }
+
+    fn encode(&self, path: &Path, _: &CellKey, row: &CellRow) -> Result<Vec<u8>, BoxesError> {
+        csv_io::to_csv([row]).map_err(|e| cell_error(path, e))
+    }
+
+    fn compute(
+        &self,
+        out: &Path,
+        k: &CellKey,
+        progress: &ProgressBar,
+    ) -> Result<CellRow, BoxesError> {
+        let seq = self.sequence(out, k.boxes, progress)?;
+        progress.set_message(format!(
+            "{} boxes, {}, run {}/{}",
+            k.boxes,
+            k.filter.name(),
+            k.run + 1,
+            self.cfg.runs
+        ));
+        track_cell(&self.cfg, &seq, k.boxes, k.filter, k.run, progress)
+    }
+
+    fn summarise(&self, out: &Path, rows: &[CellRow]) -> Result<Vec<PathBuf>, BoxesError> {
+        write_outputs(&self.cfg, rows, out)
+    }
+
+    /// One bar for the grid, counted in frames: each cell's, and each
+    /// sequence it needs once.
+    fn plan(&self, todo: &[&CellKey], progress: &ProgressBar) {
+        let mut seqs: Vec<usize> = todo.iter().map(|k| k.boxes).collect();
+        seqs.sort_unstable();
+        seqs.dedup();
+        count_frames(progress, todo.len(), seqs.len(), self.cfg.frames);
+    }
+
+    /// A shard starts at its own box count, so that shards starting
+    /// together mostly simulate different sequences (the results do not
+    /// depend on the order: every cell has its own seed).
+    fn schedule(&self, keys: &[CellKey], todo: &mut [usize], mode: Mode) {
+        let n = self.cfg.boxes.len();
+        let first = match mode {
+            Mode::Shard(s) => (s.index() - 1) % n,
+            _ => 0,
+        };
+        todo.sort_by_key(|&i| ((keys[i].box_index + n - first) % n, i));
+    }
+}
+
+/// A cell that cannot be serialised.
+fn cell_error(path: &Path, e: csv::Error) -> BoxesError {
+    StoreError::Cell {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+        source: Some(e),
+    }
+    .into()
+}
+
+/// A study made of several box experiments (the ablation's variants, the
+/// block-order study's orders): what it labels each member with, how it
+/// names a member's errors, its row for each cell and its own summary of
+/// those rows. [`BoxesFamily`] runs it as one [`Experiment`].
+pub trait BoxesStudy: Sync {
+    /// What names a member (e.g. scenario and variant).
+    type Label: Sync;
+    /// A row of the study's `summary.csv`.
+    type Row;
+    /// The study's error.
+    type Error: From<StoreError> + From<ShardError> + From<Incomplete> + Send;
+
+    /// The study's subcommand (e.g. `ablation`).
+    const NAME: &'static str;
+    /// The summary files the study writes into its output directory.
+    const OUTPUTS: &'static [&'static str];
+
+    /// A member's error, naming the member.
+    fn member_error(label: &Self::Label, source: BoxesError) -> Self::Error;
+
+    /// The progress bar's prefix while member `index` of `count` runs.
+    fn prefix(label: &Self::Label, index: usize, count: usize) -> String;
+
+    /// The study's row of the cell `cell` of the member `label`.
+    fn row(label: &Self::Label, cell: &CellRow) -> Self::Row;
+
+    /// Writes the study's summary into `out` from every row (members in
+    /// order, each with its cells in grid order); returns the files.
+    fn write_outputs(&self, out: &Path, rows: &[Self::Row]) -> Result<Vec<PathBuf>, Self::Error>;
+}
+
+/// A [`BoxesStudy`] run as one [`Experiment`]: each member a box experiment
+/// in its own store, the cells numbered member by member, members' sequences
+/// shared where they live in one directory ([`BoxesExperiment::sharing`]).
+/// The summary writes every member's own summary into its store, then the
+/// study's.
+#[derive(Debug)]
+pub struct BoxesFamily<S: BoxesStudy> {
+    /// The study.
+    pub study: S,
+    /// The members: label, store directory and experiment.
+    pub members: Vec<(S::Label, PathBuf, BoxesExperiment)>,
+}
+
+/// The record of a [`BoxesFamily`]: none of its own (every member keeps
+/// its own `params.ron`).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct NoRecord;
+
+impl Record for NoRecord {
+    fn fields(&self) -> Vec<(&'static str, String)> {
         Vec::new()
-    };
-    Ok(BoxesOutcome {
-        rows,
-        computed,
-        skipped,
-        simulated,
-        reused_sequences: reused,
-        left_to_others: if mode.summarises() { 0 } else { missing.len() },
-        written,
-    })
+    }
+}
+
+impl<S: BoxesStudy> BoxesFamily<S> {
+    fn member(&self, m: usize) -> &(S::Label, PathBuf, BoxesExperiment) {
+        &self.members[m]
+    }
+
+    fn wrap<T>(&self, m: usize, r: Result<T, BoxesError>) -> Result<T, S::Error> {
+        r.map_err(|e| S::member_error(&self.members[m].0, e))
+    }
+}
+
+impl<S: BoxesStudy> Experiment for BoxesFamily<S> {
+    type Params = NoRecord;
+    type Key = (usize, CellKey);
+    type Cell = CellRow;
+    /// The study's rows and the files written.
+    type Summary = (Vec<S::Row>, Vec<PathBuf>);
+    type Error = S::Error;
+
+    fn store<'a>(&'a self, out: &'a Path) -> Store<'a> {
+        Store {
+            dir: out,
+            experiment: S::NAME,
+            leftovers: &[],
+            outputs: S::OUTPUTS,
+        }
+    }
+
+    fn params(&self) -> NoRecord {
+        NoRecord
+    }
+
+    fn cells(&self) -> Vec<(usize, CellKey)> {
+        self.members
+            .iter()
+            .enumerate()
+            .flat_map(|(m, (_, _, exp))| exp.cells().into_iter().map(move |k| (m, k)))
+            .collect()
+    }
+
+    fn cells_dir(&self, out: &Path) -> PathBuf {
+        out.to_path_buf()
+    }
+
+    fn cell_path(&self, _: &Path, (m, k): &(usize, CellKey)) -> PathBuf {
+        let (_, dir, exp) = self.member(*m);
+        exp.cell_path(dir, k)
+    }
+
+    /// Prepares every member's store.
+    fn prepare(&self, _: &Path, mode: Mode, force: bool) -> Result<(), S::Error> {
+        for (m, (_, dir, exp)) in self.members.iter().enumerate() {
+            self.wrap(m, exp.prepare(dir, mode, force))?;
+        }
+        Ok(())
+    }
+
+    fn decode(
+        &self,
+        path: &Path,
+        bytes: &[u8],
+        (m, k): &(usize, CellKey),
+    ) -> Result<CellRow, S::Error> {
+        self.wrap(*m, self.member(*m).2.decode(path, bytes, k))
+    }
+
+    fn encode(
+        &self,
+        path: &Path,
+        (m, k): &(usize, CellKey),
+        row: &CellRow,
+    ) -> Result<Vec<u8>, S::Error> {
+        self.wrap(*m, self.member(*m).2.encode(path, k, row))
+    }
+
+    fn compute(
+        &self,
+        _: &Path,
+        (m, k): &(usize, CellKey),
+        progress: &ProgressBar,
+    ) -> Result<CellRow, S::Error> {
+        let (label, dir, exp) = self.member(*m);
+        progress.set_prefix(S::prefix(label, *m, self.members.len()));
+        self.wrap(*m, exp.compute(dir, k, progress))
+    }
+
+    fn summarise(&self, out: &Path, cells: &[CellRow]) -> Result<Self::Summary, S::Error> {
+        let mut rest = cells;
+        let mut rows = Vec::with_capacity(cells.len());
+        for (m, (label, dir, exp)) in self.members.iter().enumerate() {
+            let (mine, others) = rest.split_at(exp.cfg.cell_count().min(rest.len()));
+            self.wrap(m, exp.summarise(dir, mine))?;
+            rows.extend(mine.iter().map(|c| S::row(label, c)));
+            rest = others;
+        }
+        let written = self.study.write_outputs(out, &rows)?;
+        Ok((rows, written))
+    }
+
+    /// One bar for every member, counted in frames: each cell's, and each
+    /// sequence it needs once.
+    fn plan(&self, todo: &[&(usize, CellKey)], progress: &ProgressBar) {
+        let mut seqs: Vec<PathBuf> = todo
+            .iter()
+            .map(|(m, k)| {
+                let (_, dir, exp) = self.member(*m);
+                exp.sequence_dir(dir, k.boxes)
+            })
+            .collect();
+        seqs.sort_unstable();
+        seqs.dedup();
+        let frames = self.members.first().map_or(0, |(_, _, exp)| exp.cfg.frames);
+        count_frames(progress, todo.len(), seqs.len(), frames);
+    }
 }
 
 /// The finished sequence in `dir` if it matches `sim`, else one simulated
@@ -910,19 +1109,14 @@ fn track_cell(
         .as_ref()
         .ok_or_else(|| wrap(TrackError::input("sequence", "has no ground truth")))?;
     Ok(CellRow {
-        boxes,
-        dims: NOISE_PER_BODY * boxes,
-        filter,
-        blocks: result.blocks,
-        run,
-        trans_rmse_mm: metrics.all.trans_rmse_m * 1e3,
-        rot_rmse_deg: metrics.all.rot_rmse_rad.to_degrees(),
-        visible_trans_rmse_mm: (metrics.visible.samples > 0)
-            .then_some(metrics.visible.trans_rmse_m * 1e3),
-        visible_rot_rmse_deg: (metrics.visible.samples > 0)
-            .then_some(metrics.visible.rot_rmse_rad.to_degrees()),
-        lost_share: (metrics.lost.visible > 0).then(|| metrics.lost.share()),
-        ms_per_frame: result.ms_per_frame(),
+        key: BoxCell {
+            boxes,
+            dims: NOISE_PER_BODY * boxes,
+            filter,
+            blocks: result.blocks,
+            run,
+        },
+        metrics: BoxMetrics::of(metrics, result.ms_per_frame()),
     })
 }
 
@@ -960,27 +1154,31 @@ pub fn aggregate(cfg: &BoxesConfig, rows: &[CellRow]) -> Vec<Aggregate> {
         for &f in &cfg.filters {
             let cell: Vec<&CellRow> = rows
                 .iter()
-                .filter(|r| r.boxes == n && r.filter == f)
+                .filter(|r| r.key.boxes == n && r.key.filter == f)
                 .collect();
             if cell.is_empty() {
                 continue;
             }
-            let t: Vec<f64> = cell.iter().map(|r| r.trans_rmse_mm).collect();
-            let a: Vec<f64> = cell.iter().map(|r| r.rot_rmse_deg).collect();
-            let ms = cell.iter().map(|r| r.ms_per_frame).sum::<f64>() / cell.len() as f64;
+            let t: Vec<f64> = cell.iter().map(|r| r.metrics.trans_rmse_mm).collect();
+            let a: Vec<f64> = cell.iter().map(|r| r.metrics.rot_rmse_deg).collect();
+            let ms = cell.iter().map(|r| r.metrics.ms_per_frame).sum::<f64>() / cell.len() as f64;
             let particles = blocks_and_particles(&cfg.track_config(f, n, 0), n)
                 .map(|(_, p)| p)
                 .unwrap_or(0);
             out.push(Aggregate {
                 boxes: n,
                 filter: f,
-                blocks: cell[0].blocks,
+                blocks: cell[0].key.blocks,
                 particles,
                 trans_mm: linear_gaussian::stats(&t),
                 rot_deg: linear_gaussian::stats(&a),
-                visible_trans_mm: optional_stats(cell.iter().map(|r| r.visible_trans_rmse_mm)),
-                visible_rot_deg: optional_stats(cell.iter().map(|r| r.visible_rot_rmse_deg)),
-                lost_share: optional_stats(cell.iter().map(|r| r.lost_share)),
+                visible_trans_mm: optional_stats(
+                    cell.iter().map(|r| r.metrics.visible_trans_rmse_mm),
+                ),
+                visible_rot_deg: optional_stats(
+                    cell.iter().map(|r| r.metrics.visible_rot_rmse_deg),
+                ),
+                lost_share: optional_stats(cell.iter().map(|r| r.metrics.lost_share)),
                 ms_per_frame: ms,
                 runs: cell.len(),
             });
@@ -1227,17 +1425,21 @@ mod tests {
     #[test]
     fn csv_rows_round_trip_and_budgets_match_the_paper() {
         let row = CellRow {
-            boxes: 12,
-            dims: 72,
-            filter: FilterSpec::CpfObject,
-            blocks: 12,
-            run: 2,
-            trans_rmse_mm: 3.25,
-            rot_rmse_deg: 1.5,
-            visible_trans_rmse_mm: Some(3.0),
-            visible_rot_rmse_deg: None,
-            lost_share: Some(0.125),
-            ms_per_frame: 4.0,
+            key: BoxCell {
+                boxes: 12,
+                dims: 72,
+                filter: FilterSpec::CpfObject,
+                blocks: 12,
+                run: 2,
+            },
+            metrics: BoxMetrics {
+                trans_rmse_mm: 3.25,
+                rot_rmse_deg: 1.5,
+                visible_trans_rmse_mm: Some(3.0),
+                visible_rot_rmse_deg: None,
+                lost_share: Some(0.125),
+                ms_per_frame: 4.0,
+            },
         };
         let bytes = csv_io::to_csv([&row]).unwrap();
         assert_eq!(
@@ -1298,9 +1500,10 @@ mod tests {
         assert_eq!((a.computed, a.skipped, a.simulated), (6, 0, 2));
         assert_eq!(a.rows.len(), 6);
         for r in &a.rows {
-            assert_eq!(r.dims, 6 * r.boxes);
-            assert_eq!(r.blocks, blocks_of(r.filter, r.boxes));
-            assert!(r.trans_rmse_mm.is_finite() && r.trans_rmse_mm >= 0.0);
+            assert_eq!(r.key.dims, 6 * r.key.boxes);
+            assert_eq!(r.key.blocks, blocks_of(r.key.filter, r.key.boxes));
+            let t = r.metrics.trans_rmse_mm;
+            assert!(t.is_finite() && t >= 0.0);
         }
         for name in OUTPUT_FILES {
             assert!(dir.path().join(name).is_file(), "{name}");
@@ -1327,7 +1530,10 @@ mod tests {
         let strip = |rows: &[CellRow]| -> Vec<CellRow> {
             rows.iter()
                 .map(|r| CellRow {
-                    ms_per_frame: 0.0,
+                    metrics: BoxMetrics {
+                        ms_per_frame: 0.0,
+                        ..r.metrics
+                    },
                     ..r.clone()
                 })
                 .collect()
@@ -1367,12 +1573,12 @@ mod tests {
             assert!(!dir.path().join(name).exists(), "{name}");
         }
         match run_mode(&cfg, dir.path(), Mode::Merge, false, &hidden) {
-            Err(BoxesError::Incomplete {
+            Err(BoxesError::Incomplete(Incomplete {
                 missing: 5,
                 total: 6,
                 first,
                 ..
-            }) => assert_eq!(first, cell_file_name(1, FilterSpec::Cpf, 0)),
+            })) => assert_eq!(first, cell_file_name(1, FilterSpec::Cpf, 0)),
             r => panic!("expected 5 of 6 missing, got {r:?}"),
         }
         // A half-written sequence left by an older, in-place writer is

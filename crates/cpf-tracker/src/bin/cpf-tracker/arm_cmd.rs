@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use cpf_tracker::experiments::arm::{ArmConfig, OUTPUT_FILES, arm_filter, run_arm};
+use cpf_tracker::experiments::arm::{ArmConfig, ArmError, OUTPUT_FILES, arm_filter, run_arm};
 
 /// Flags of `experiment arm`. The defaults (3 runs × 3 filters, 60 frames)
 /// take a few minutes on 2 cores; `--paper` runs 10 runs of 300 frames.
@@ -87,9 +87,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             })
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
-    if args.downsample == 0 {
-        anyhow::bail!("--downsample: must be ≥ 1");
-    }
     let preset = if args.paper {
         tracker::track::TrackConfig::paper()
     } else {
@@ -119,35 +116,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         robot: args.robot.clone(),
         motion: args.motion,
     };
-    if let Err(e) = cfg.criterion.validate() {
-        anyhow::bail!("--resample-when: {e}");
-    }
-    if cfg.frames == 0 {
-        anyhow::bail!("--frames: must be ≥ 1");
-    }
-    if cfg.runs == 0 {
-        anyhow::bail!("--runs: must be ≥ 1");
-    }
+    cfg.validate().map_err(|e| anyhow::anyhow!("--{e}"))?;
     let mode = crate::common::mode(args.shard.as_deref(), args.merge, args.force)?;
     let bar = crate::common::progress_bar(
         args.quiet,
         "arm {bar:40} {pos}/{len} runs {elapsed} (eta {eta})",
     );
     let t0 = Instant::now();
-    let cells = {
-        let bar = bar.clone();
-        run_arm(
-            &cfg,
-            &args.out,
-            mode,
-            args.force,
-            &mut move |done, total| {
-                bar.set_length(total as u64);
-                bar.set_position(done as u64);
-            },
-        )?
-    };
+    let cells = run_arm(&cfg, &args.out, mode, args.force, &bar);
     bar.finish_and_clear();
+    let cells = cells.map_err(|e| match e {
+        // As every experiment's merge: the line names the flag.
+        ArmError::Incomplete(_) => anyhow::anyhow!("--{e}"),
+        other => anyhow::Error::new(other),
+    })?;
     if !args.quiet {
         crate::console::say(format_args!(
             "arm: {} runs in {:.1} s",
