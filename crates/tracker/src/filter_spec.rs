@@ -143,7 +143,7 @@ mod tests {
         let e = "cpf-joint".parse::<FilterSpec>().unwrap_err();
         assert_eq!(
             e.to_string(),
-            "unknown filter \"cpf-joint\" (expected one of pf, cpf, cpf-object, cpf-split, cpf-limb)"
+            "unknown filter \"cpf-joint\" (expected one of pf, cpf, cpf-object, cpf-split, cpf-limb, cpf-coupled)"
         );
         let words: std::collections::HashSet<u64> =
             FilterSpec::ALL.iter().map(|f| f.seed_word()).collect();

@@ -32,7 +32,8 @@ use crate::depth_model::ViewSpec;
 use crate::scene::Scene;
 
 /// Whether the finer regions are used (see the module docs).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum FineMode {
     /// The whole image at the tracking resolution only.
     #[default]
@@ -63,7 +64,7 @@ impl std::str::FromStr for FineMode {
 }
 
 /// The finer regions' settings (see the module docs).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FineConfig {
     /// Whether regions are used.
     pub mode: FineMode,

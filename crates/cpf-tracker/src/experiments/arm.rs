@@ -37,6 +37,7 @@ use scene_sim::robot_scene::{RobotMotionLaw, RobotSimConfig, simulate_robot_in_m
 use sequence::{Sequence, SequenceRobot};
 use serde::{Deserialize, Serialize};
 use tracker::filter_spec::FilterSpec;
+use tracker::fine::{FineConfig, FineMode};
 use tracker::process::{JointProcess, ModelSettings};
 use tracker::track::{FilterKind, TrackConfig, TrackError};
 
@@ -64,7 +65,12 @@ const CELL_HEADER: &str = "kind,index,joint_rmse_deg,ee_rmse_mm,ms_per_frame";
 
 /// The filters of the experiment: the PF, the CPF per joint (the paper)
 /// and per limb.
-pub const ARM_FILTERS: [FilterSpec; 3] = [FilterSpec::Pf, FilterSpec::Cpf, FilterSpec::CpfLimb];
+pub const ARM_FILTERS: [FilterSpec; 4] = [
+    FilterSpec::Pf,
+    FilterSpec::Cpf,
+    FilterSpec::CpfLimb,
+    FilterSpec::CpfCoupled,
+];
 
 /// The arm filter of this name, if it is one of [`ARM_FILTERS`].
 pub fn arm_filter(name: &str) -> Option<FilterSpec> {
@@ -129,6 +135,15 @@ pub struct ArmConfig {
     /// How the simulator moves the arm joints (absent: sinusoids).
     #[serde(with = "as_text", default)]
     pub motion: RobotMotionLaw,
+    /// The hands' finer observations (absent, and not recorded, when
+    /// off).
+    #[serde(default, skip_serializing_if = "fine_is_off")]
+    pub fine: FineConfig,
+}
+
+/// Whether `fine` is off (then not recorded in `params.ron`).
+fn fine_is_off(fine: &FineConfig) -> bool {
+    fine.mode == FineMode::Off
 }
 
 impl ArmConfig {
@@ -166,6 +181,9 @@ impl ArmConfig {
         }
         if self.filters.is_empty() {
             return bad("filters", "the list is empty");
+        }
+        if let Err((flag, reason)) = self.fine.validate() {
+            return bad(flag, &reason);
         }
         Ok(())
     }
@@ -221,7 +239,7 @@ mod as_text {
 impl Record for ArmConfig {
     fn fields(&self) -> Vec<(&'static str, String)> {
         let names: Vec<&str> = self.filters.iter().map(|f| f.name()).collect();
-        vec![
+        let mut rows = vec![
             ("seed", self.seed.to_string()),
             ("frames", self.frames.to_string()),
             ("runs", self.runs.to_string()),
@@ -243,7 +261,18 @@ impl Record for ArmConfig {
                     .map_or("two_arm".into(), |p| p.display().to_string()),
             ),
             ("motion", self.motion.to_string()),
-        ]
+        ];
+        if !fine_is_off(&self.fine) {
+            let f = &self.fine;
+            rows.push(("fine", f.mode.to_string()));
+            rows.push((
+                "fine-downsample",
+                f.downsample_for(self.downsample).to_string(),
+            ));
+            rows.push(("fine-weight", f.weight_for(self.downsample).to_string()));
+            rows.push(("fine-max-area", f.max_area.to_string()));
+        }
+        rows
     }
 }
 
@@ -538,6 +567,7 @@ impl Experiment for ArmExperiment {
             scheme: cfg.scheme,
             criterion: cfg.criterion,
             model: cfg.model().config(),
+            fine: cfg.fine,
             ..TrackConfig::default()
         };
         let r = tracker::track::track_sequence(&seq, &tc, &mut |_, _| {})?;

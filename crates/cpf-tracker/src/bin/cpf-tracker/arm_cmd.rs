@@ -26,6 +26,8 @@ pub struct Args {
     joints: crate::filter_args::JointArgs,
     #[command(flatten)]
     pixel: crate::filter_args::PixelArgs,
+    #[command(flatten)]
+    fine: crate::filter_args::FineArgs,
     /// The robot to simulate and track: a robot description (RON, or URDF
     /// for .urdf), e.g. assets/robots/two_arm_coupled.ron (the hands
     /// coupled as a BarrettHand's) [default: the shipped two-arm robot,
@@ -46,7 +48,9 @@ pub struct Args {
     #[arg(long, default_value_t = 2000)]
     evals: usize,
     /// Filters, comma-separated: pf, cpf (one block per joint), cpf-limb
-    /// (one block per arm and per hand).
+    /// (one block per arm and per hand), cpf-coupled (one block per
+    /// coupled group of the robot file: shoulder, elbow, wrist, spreads,
+    /// fingers).
     #[arg(long, value_delimiter = ',', default_value = "pf,cpf,cpf-limb")]
     filters: Vec<String>,
     /// Keep every k-th pixel of the 640×480 depth images.
@@ -83,7 +87,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .map(|s| {
             arm_filter(s.trim()).ok_or_else(|| {
-                anyhow::anyhow!("--filters: unknown filter {s:?} (pf, cpf, cpf-limb)")
+                anyhow::anyhow!("--filters: unknown filter {s:?} (pf, cpf, cpf-limb, cpf-coupled)")
             })
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
@@ -115,6 +119,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         tail_weight: model.tail_weight,
         robot: args.robot.clone(),
         motion: args.motion,
+        // Settings of the regions are not recorded while they are off.
+        fine: match args.fine.config(Default::default()) {
+            f if f.mode == tracker::fine::FineMode::Off => Default::default(),
+            f => f,
+        },
     };
     cfg.validate().map_err(|e| anyhow::anyhow!("--{e}"))?;
     let mode = crate::common::mode(args.shard.as_deref(), args.merge, args.force)?;
