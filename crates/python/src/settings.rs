@@ -8,8 +8,9 @@ use cpf::{BlockOrder, Criterion, Scheme};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
 use tracker::acquire::InitMode;
+use tracker::depth_model::ModelSettings;
 use tracker::fine::{FineConfig, FineMode};
-use tracker::process::{CameraMotion, JointProcess, ModelSettings, ProcessModel};
+use tracker::process::{CameraMotion, JointProcess, ProcessModel};
 use tracker::recovery::{RecoveryConfig, SearchMethod};
 use tracker::track::{BlockKind, FilterKind, ScoringKind, TrackConfig};
 

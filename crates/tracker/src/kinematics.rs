@@ -22,8 +22,8 @@
 
 use nalgebra::Isometry3;
 
-use crate::depth_model::RigidState;
 use crate::process::{BodyState, NOISE_PER_BODY, ProcessConfig, ProcessStep};
+use crate::rigid_state::RigidState;
 
 /// A particle seen as the boxes it renders.
 pub trait PosedBoxes {

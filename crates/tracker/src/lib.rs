@@ -59,6 +59,7 @@ pub mod metrics;
 pub mod pose;
 pub mod process;
 pub mod recovery;
+mod rigid_state;
 pub mod scene;
 mod spans;
 pub mod stream;

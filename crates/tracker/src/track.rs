@@ -230,7 +230,7 @@ impl TrackConfig {
         TrackConfig {
             filter: FilterKind::Cpf,
             blocks: BlockKind::Coordinate,
-            model: crate::process::ModelSettings::paper().config(),
+            model: crate::depth_model::ModelSettings::paper().config(),
             scheme: Scheme::Multinomial,
             criterion: Criterion::KlAbove(2.0),
             order: BlockOrder::Fixed,

@@ -29,7 +29,8 @@ use std::sync::Arc;
 use cpf::{Criterion, Scheme};
 use indicatif::ProgressBar;
 use scene_sim::Scenario;
-use tracker::process::{ModelSettings, ProcessModel};
+use tracker::depth_model::ModelSettings;
+use tracker::process::ProcessModel;
 
 use crate::csv_io;
 use crate::experiments::boxes::{

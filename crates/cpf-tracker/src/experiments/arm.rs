@@ -36,9 +36,10 @@ use indicatif::ProgressBar;
 use scene_sim::robot_scene::{RobotMotionLaw, RobotSimConfig, simulate_robot_in_memory};
 use sequence::{Sequence, SequenceRobot};
 use serde::{Deserialize, Serialize};
+use tracker::depth_model::ModelSettings;
 use tracker::filter_spec::FilterSpec;
 use tracker::fine::{FineConfig, FineMode};
-use tracker::process::{JointProcess, ModelSettings};
+use tracker::process::JointProcess;
 use tracker::track::{FilterKind, TrackConfig, TrackError};
 
 use crate::csv_io;

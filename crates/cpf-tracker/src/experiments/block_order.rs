@@ -113,7 +113,7 @@ pub struct OrderStudyConfig {
     /// The simulator's least visible fraction of every box (0: off).
     pub min_visible: f64,
     /// The tracking model's knobs.
-    pub model: tracker::process::ModelSettings,
+    pub model: tracker::depth_model::ModelSettings,
 }
 
 impl Default for OrderStudyConfig {

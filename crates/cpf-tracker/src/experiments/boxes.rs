@@ -55,8 +55,9 @@ use crate::rows::{BoxCell, BoxMetrics};
 use cpf::{BlockOrder, Criterion, Scheme};
 use scene_sim::{Scenario, SimConfig, SimError, simulate_sequence};
 use sequence::{SEQUENCE_FILE, Sequence};
+use tracker::depth_model::ModelSettings;
 use tracker::filter_spec::FilterSpec;
-use tracker::process::{CameraMotion, ModelSettings, NOISE_PER_BODY};
+use tracker::process::{CameraMotion, NOISE_PER_BODY};
 use tracker::track::{TrackConfig, TrackError, blocks_and_particles, track_sequence};
 
 /// The header of `summary.csv` and of every cell file (the field names of

@@ -212,7 +212,7 @@ pub struct ConsistencyConfig {
     /// Block order of the CPFs.
     pub order: BlockOrder,
     /// The tracking model's knobs.
-    pub model: tracker::process::ModelSettings,
+    pub model: tracker::depth_model::ModelSettings,
 }
 
 impl Default for ConsistencyConfig {
@@ -229,7 +229,7 @@ impl Default for ConsistencyConfig {
             scheme: TrackConfig::default().scheme,
             criterion: TrackConfig::default().criterion,
             order: TrackConfig::default().order,
-            model: tracker::process::ModelSettings::default(),
+            model: tracker::depth_model::ModelSettings::default(),
         }
     }
 }

@@ -85,13 +85,13 @@ use crate::tiles::{OccChain, OccImage, TILE_LEN, TermTile, TiledImage, predict, 
 
 mod cache;
 mod settings;
-mod state;
+
 mod views;
 
+pub use crate::rigid_state::RigidState;
 pub use cache::ParticleCache;
 use cache::{Changed, SKIP};
-pub use settings::{ModelConfig, ModelError, Scoring};
-pub use state::RigidState;
+pub use settings::{ModelConfig, ModelError, ModelSettings, Scoring};
 use views::View;
 pub use views::ViewSpec;
 

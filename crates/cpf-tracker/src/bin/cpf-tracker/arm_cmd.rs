@@ -97,9 +97,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         tracker::track::TrackConfig::default()
     };
     let model_base = if args.paper {
-        tracker::process::ModelSettings::paper()
+        tracker::depth_model::ModelSettings::paper()
     } else {
-        tracker::process::ModelSettings::default()
+        tracker::depth_model::ModelSettings::default()
     };
     let model = args.pixel.settings(args.joints.settings(model_base)?)?;
     let cfg = ArmConfig {

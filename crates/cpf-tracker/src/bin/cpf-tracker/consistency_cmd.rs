@@ -70,7 +70,7 @@ fn config(args: &Args) -> anyhow::Result<ConsistencyConfig> {
             scheme: p.scheme,
             criterion: p.criterion,
             order: p.order,
-            model: tracker::process::ModelSettings::paper(),
+            model: tracker::depth_model::ModelSettings::paper(),
             ..ConsistencyConfig::default()
         }
     } else {

@@ -83,8 +83,8 @@ impl JointArgs {
     /// flag.
     pub fn settings(
         &self,
-        base: tracker::process::ModelSettings,
-    ) -> anyhow::Result<tracker::process::ModelSettings> {
+        base: tracker::depth_model::ModelSettings,
+    ) -> anyhow::Result<tracker::depth_model::ModelSettings> {
         validated(base.with_joints(self.joint_process, self.joint_sigma))
     }
 }
@@ -121,9 +121,9 @@ impl PixelArgs {
     /// the flag.
     pub fn settings(
         &self,
-        base: tracker::process::ModelSettings,
-    ) -> anyhow::Result<tracker::process::ModelSettings> {
-        validated(tracker::process::ModelSettings {
+        base: tracker::depth_model::ModelSettings,
+    ) -> anyhow::Result<tracker::depth_model::ModelSettings> {
+        validated(tracker::depth_model::ModelSettings {
             pixel_sigma: self.pixel_sigma.unwrap_or(base.pixel_sigma),
             pixel_sigma_quad: self.pixel_sigma_quad.unwrap_or(base.pixel_sigma_quad),
             tail_weight: self.tail_weight.unwrap_or(base.tail_weight),
@@ -182,8 +182,8 @@ fn parse_fine_mode(s: &str) -> Result<tracker::fine::FineMode, String> {
 
 /// `s` if it validates, else an error naming the flag.
 fn validated(
-    s: tracker::process::ModelSettings,
-) -> anyhow::Result<tracker::process::ModelSettings> {
+    s: tracker::depth_model::ModelSettings,
+) -> anyhow::Result<tracker::depth_model::ModelSettings> {
     s.validate()
         .map_err(|e| anyhow::anyhow!("--{}: {}", e.field, e.reason))?;
     Ok(s)
@@ -194,9 +194,9 @@ impl ModelArgs {
     /// error naming the flag.
     pub fn settings(
         &self,
-        base: tracker::process::ModelSettings,
-    ) -> anyhow::Result<tracker::process::ModelSettings> {
-        validated(tracker::process::ModelSettings {
+        base: tracker::depth_model::ModelSettings,
+    ) -> anyhow::Result<tracker::depth_model::ModelSettings> {
+        validated(tracker::depth_model::ModelSettings {
             process: self.process.unwrap_or(base.process),
             noise_scale: self.noise_scale.unwrap_or(base.noise_scale),
             p_occlude: self.p_occlude.unwrap_or(base.p_occlude),
@@ -317,7 +317,8 @@ pub fn parse_scenario(s: &str) -> Result<scene_sim::Scenario, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tracker::process::{JointProcess, ModelSettings};
+    use tracker::depth_model::ModelSettings;
+    use tracker::process::JointProcess;
 
     #[test]
     fn an_unset_joint_sigma_is_the_chosen_process_default() {

@@ -190,9 +190,9 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
         TrackConfig::default()
     };
     let model_base = if args.paper {
-        tracker::process::ModelSettings::paper()
+        tracker::depth_model::ModelSettings::paper()
     } else {
-        tracker::process::ModelSettings::default()
+        tracker::depth_model::ModelSettings::default()
     };
     let config = TrackConfig {
         filter: match args.filter {
