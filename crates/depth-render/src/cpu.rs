@@ -6,7 +6,7 @@ use std::cell::RefCell;
 use rayon::prelude::*;
 
 use crate::NO_SURFACE;
-use crate::backend::{BackendInfo, BatchRenderer, check_batch};
+use crate::batch::{BackendInfo, BatchRenderer, check_batch};
 use crate::camera::Camera;
 use crate::error::RenderError;
 use crate::pose::RenderPose;

@@ -28,7 +28,7 @@ use std::sync::{Arc, Mutex};
 use bytemuck::{Pod, Zeroable};
 
 use crate::NO_SURFACE;
-use crate::backend::{Backend, BackendInfo, BatchRenderer, check_batch};
+use crate::batch::{Backend, BackendInfo, BatchRenderer, check_batch};
 use crate::camera::Camera;
 use crate::error::RenderError;
 use crate::geometry::BOX_TRIANGLES;

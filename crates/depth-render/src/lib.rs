@@ -41,6 +41,7 @@
 
 pub mod atomic;
 pub mod backend;
+pub mod batch;
 pub mod camera;
 pub mod cpu;
 pub mod error;
