@@ -73,7 +73,11 @@
 //!
 //! [`Sequence::load`] validates `sequence.ron` eagerly (counts, times,
 //! quaternions, scale, that every frame file exists); the PNG contents
-//! (16-bit, size) are checked lazily by [`Sequence::load_frame`].
+//! (16-bit, size) are checked lazily by [`Sequence::load_frame`]. It reads
+//! the file one frame entry at a time, never holding its text whole;
+//! [`Sequence::load_streaming`] also leaves the ground truth in the file, to
+//! be read one frame at a time ([`GroundTruthFile`]), so that nothing per
+//! frame is kept but the times.
 //! [`Sequence::save`] and [`SequenceWriter`] write atomically
 //! ([`depth_render::atomic`]), `sequence.ron` last, so a
 //! half-written directory never looks like a finished sequence.
@@ -92,6 +96,7 @@
 mod error;
 mod file;
 mod frames;
+mod load;
 mod robots;
 
 use std::collections::HashSet;
@@ -105,6 +110,7 @@ use nalgebra::Isometry3;
 pub use error::SequenceError;
 pub use file::{FrameDef, ObjectDef, RobotDef, SceneDef, SequenceDef};
 pub use frames::{DepthFrames, InMemoryFrames};
+pub use load::{GroundTruthFile, GroundTruthRow, GroundTruthRows};
 pub use robots::SequenceRobot;
 
 /// The name of the sequence description inside a sequence directory.
@@ -118,6 +124,9 @@ const MEMORY: &str = "<memory>";
 enum DepthSource {
     /// PNG files: the full path of each frame's image.
     Files(Vec<PathBuf>),
+    /// PNG files named as [`SequenceWriter`] names them: frame `i` is
+    /// `dir/`[`frame_file_name`]`(i)` (nothing kept per frame).
+    Numbered(PathBuf),
     /// Raw 16-bit values (already quantised by `depth_scale`), one per frame.
     Memory(Vec<Arc<[u16]>>),
     /// Raw 16-bit values read on demand from elsewhere (a recording).
@@ -458,7 +467,42 @@ impl Sequence {
     /// Reads and validates `dir/sequence.ron`: parses it, checks every field
     /// (see the module docs) and that every frame's PNG exists. Errors name
     /// the file and the field.
+    ///
+    /// A long sequence's description is read through a small buffer, one
+    /// frame at a time: neither its text nor a [`SequenceDef`] of all its
+    /// frames is held, only the validated sequence (its times and ground
+    /// truth; the frames' PNG paths too when they are not named by
+    /// [`frame_file_name`]). A file that cannot be read that way (a RON
+    /// extension, an error) is read whole, as [`Sequence::from_def`] does,
+    /// so the result and the errors are the same either way.
     pub fn load(dir: &Path) -> Result<Sequence, SequenceError> {
+        let path = dir.join(SEQUENCE_FILE);
+        if let Some(s) = load::streamed(&path, dir, &path.display().to_string(), true) {
+            return Ok(s.seq);
+        }
+        Sequence::load_whole(dir)
+    }
+
+    /// [`Sequence::load`] that leaves the ground truth in the file, so that
+    /// nothing is kept per frame but the times: the sequence comes back
+    /// without ground truth and the ground truth, validated, as a
+    /// [`GroundTruthFile`] to read one frame at a time. A file that cannot
+    /// be streamed ([`Sequence::load`]) is read whole, its ground truth then
+    /// in the sequence (and `None` beside it). Errors are
+    /// [`Sequence::load`]'s.
+    pub fn load_streaming(
+        dir: &Path,
+    ) -> Result<(Sequence, Option<GroundTruthFile>), SequenceError> {
+        let path = dir.join(SEQUENCE_FILE);
+        if let Some(s) = load::streamed(&path, dir, &path.display().to_string(), false) {
+            return Ok((s.seq, s.truth));
+        }
+        Ok((Sequence::load_whole(dir)?, None))
+    }
+
+    /// [`Sequence::load`] by parsing the whole text into a [`SequenceDef`]
+    /// and validating it ([`Sequence::from_def`]).
+    fn load_whole(dir: &Path) -> Result<Sequence, SequenceError> {
         let path = dir.join(SEQUENCE_FILE);
         let text = std::fs::read_to_string(&path).map_err(|e| SequenceError::io(&path, e))?;
         let def: SequenceDef = ron::from_str(&text).map_err(|e| SequenceError::Parse {
@@ -699,27 +743,44 @@ impl Sequence {
                 }
                 Ok(values)
             }
-            DepthSource::Files(paths) => {
-                let p = &paths[i];
-                let (w, h, values) = read_u16_png(p).map_err(|e| SequenceError::Depth {
-                    path: p.display().to_string(),
-                    frame: i,
-                    // The PNG module's message already starts with the path.
-                    reason: e.reason(),
-                    source: Some(Box::new(e)),
-                })?;
-                if (w, h) != (self.camera.width, self.camera.height) {
-                    return Err(SequenceError::depth(
-                        p.display().to_string(),
-                        i,
-                        format!(
-                            "image is {w}×{h} but the camera is {}×{}",
-                            self.camera.width, self.camera.height
-                        ),
-                    ));
-                }
-                Ok(values)
+            DepthSource::Files(paths) => self.read_png(i, &paths[i]),
+            DepthSource::Numbered(dir) => self.read_png(i, &dir.join(frame_file_name(i))),
+        }
+    }
+
+    /// The raw values of frame `i` from the PNG file `p`, checked to be
+    /// 16-bit grey of the camera's size.
+    fn read_png(&self, i: usize, p: &Path) -> Result<Vec<u16>, SequenceError> {
+        let (w, h, values) = read_u16_png(p).map_err(|e| SequenceError::Depth {
+            path: p.display().to_string(),
+            frame: i,
+            // The PNG module's message already starts with the path.
+            reason: e.reason(),
+            source: Some(Box::new(e)),
+        })?;
+        if (w, h) != (self.camera.width, self.camera.height) {
+            return Err(SequenceError::depth(
+                p.display().to_string(),
+                i,
+                format!(
+                    "image is {w}×{h} but the camera is {}×{}",
+                    self.camera.width, self.camera.height
+                ),
+            ));
+        }
+        Ok(values)
+    }
+
+    /// The PNG file of frame `i` (`i < frame_count()`), for a sequence
+    /// whose frames are files; `None` for frames in memory or from another
+    /// source.
+    pub fn frame_path(&self, i: usize) -> Option<PathBuf> {
+        match &self.source {
+            DepthSource::Files(paths) => paths.get(i).cloned(),
+            DepthSource::Numbered(dir) => {
+                (i < self.frame_count()).then(|| dir.join(frame_file_name(i)))
             }
+            DepthSource::Memory(_) | DepthSource::External(_) => None,
         }
     }
 
