@@ -2,7 +2,9 @@
 //! frame and returns that frame's [`Estimate`] — for every scene, boxes
 //! alone, robots alone, or robots with free boxes beside them — and
 //! [`track`], the one per-frame loop of a whole run over any
-//! [`DepthFrames`], with ground-truth metrics accumulated around the steps.
+//! [`DepthFrames`], with ground-truth metrics accumulated around the steps
+//! ([`track_rows`]: the same loop with the ground truth read one frame at a
+//! time, e.g. from a long sequence's file).
 //!
 //! **The scene** ([`TrackScene`]) is what is tracked and where it starts:
 //! the full-resolution camera, the free boxes (names, shapes, initial
@@ -125,6 +127,87 @@ impl<'a> GroundTruth<'a> {
                 .ground_truth_joints()
                 .map(|gt| Cow::Owned(gt.iter().map(|row| row.concat()).collect())),
         }
+    }
+}
+
+/// Ground truth handed to the frame loop one frame at a time, in frame
+/// order ([`track_rows`]): a [`GroundTruth`] in memory, or a long
+/// sequence's ground truth read from its file row by row
+/// ([`sequence::GroundTruthRows`]), so that none of it is held whole.
+pub trait TruthRows: Send {
+    /// Whether there are the free boxes' poses.
+    fn has_poses(&self) -> bool;
+    /// Whether there are the robots' joints.
+    fn has_joints(&self) -> bool;
+    /// Frame `f`'s truth (called for `f` = 0, 1, … in turn), appended to
+    /// `poses` (the free boxes', scene order) and `joints` (the robots'
+    /// joint vector, tree after tree); each left empty where it is missing.
+    fn row(
+        &mut self,
+        f: usize,
+        poses: &mut Vec<Isometry3<f64>>,
+        joints: &mut Vec<f64>,
+    ) -> Result<(), TrackError>;
+}
+
+/// A [`GroundTruth`] in memory as [`TruthRows`] (its counts checked by
+/// [`track`] before the loop).
+struct MemoryRows<'t, 'a>(&'t GroundTruth<'a>);
+
+impl TruthRows for MemoryRows<'_, '_> {
+    fn has_poses(&self) -> bool {
+        self.0.poses.is_some()
+    }
+
+    fn has_joints(&self) -> bool {
+        self.0.joints.is_some()
+    }
+
+    fn row(
+        &mut self,
+        f: usize,
+        poses: &mut Vec<Isometry3<f64>>,
+        joints: &mut Vec<f64>,
+    ) -> Result<(), TrackError> {
+        if let Some(gt) = self.0.poses {
+            poses.extend_from_slice(&gt[f]);
+        }
+        if let Some(gq) = &self.0.joints {
+            joints.extend_from_slice(&gq[f]);
+        }
+        Ok(())
+    }
+}
+
+/// A sequence's ground truth read from its file ([`Sequence::load_streaming`]).
+impl TruthRows for sequence::GroundTruthRows {
+    fn has_poses(&self) -> bool {
+        self.file().has_poses()
+    }
+
+    fn has_joints(&self) -> bool {
+        self.file().has_joints()
+    }
+
+    fn row(
+        &mut self,
+        f: usize,
+        poses: &mut Vec<Isometry3<f64>>,
+        joints: &mut Vec<f64>,
+    ) -> Result<(), TrackError> {
+        let row = self.next_row()?.ok_or_else(|| {
+            TrackError::input(
+                "ground_truth",
+                format!("has no row for frame {f}: the file ends before"),
+            )
+        })?;
+        if let Some(p) = row.poses {
+            poses.extend(p);
+        }
+        for q in row.joints.iter().flatten() {
+            joints.extend_from_slice(q);
+        }
+        Ok(())
     }
 }
 
@@ -682,6 +765,36 @@ pub fn track(
             "the frames' camera is not the scene's",
         ));
     }
+    check_truth(scene, truth, frames.frame_count())?;
+    track_rows(
+        frames,
+        scene,
+        &mut MemoryRows(truth),
+        config,
+        on_frame,
+        progress,
+    )
+}
+
+/// [`track`] with the ground truth read one frame at a time ([`TruthRows`],
+/// e.g. from a long sequence's file, [`Sequence::load_streaming`]): nothing
+/// per frame is held. A row that does not fit the scene (the number of box
+/// poses, of joint values) stops the run with an error, as does one that
+/// cannot be read.
+pub fn track_rows(
+    frames: &dyn DepthFrames,
+    scene: &TrackScene,
+    truth: &mut dyn TruthRows,
+    config: &TrackConfig,
+    on_frame: &mut OnFrame<'_>,
+    progress: &mut Progress<'_>,
+) -> Result<RunSummary, TrackError> {
+    if frames.camera() != &scene.camera {
+        return Err(TrackError::input(
+            "camera",
+            "the frames' camera is not the scene's",
+        ));
+    }
     let n = frames.frame_count();
     let mut load = |f: usize| -> Result<Vec<f32>, TrackError> { Ok(frames.frame(f)?) };
     // Run the frame loop on a rayon worker (see `track_sequence`).
@@ -706,7 +819,7 @@ pub(crate) type Load<'a> = dyn FnMut(usize) -> Result<Vec<f32>, TrackError> + Se
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run_frames(
     scene: &TrackScene,
-    truth: &GroundTruth<'_>,
+    truth: &mut dyn TruthRows,
     config: &TrackConfig,
     n: usize,
     time: &(dyn Fn(usize) -> f64 + Sync),
@@ -714,49 +827,42 @@ pub(crate) fn run_frames(
     on_frame: &mut OnFrame<'_>,
     progress: &mut Progress<'_>,
 ) -> Result<RunSummary, TrackError> {
-    check_truth(scene, truth, n)?;
     let mut tracker = Tracker::new(scene, config)?;
     let nb = tracker.box_count();
-    if let (Some(gt), Some(robots)) = (&truth.joints, tracker.robots())
-        && let Some((f, q)) = gt.iter().enumerate().find(|(_, q)| q.len() != robots.dof())
-    {
-        return Err(TrackError::input(
-            "ground_truth",
-            format!(
-                "frame {f} has {} joint values, the robots have {}",
-                q.len(),
-                robots.dof()
-            ),
-        ));
-    }
     // The boxes' metrics: visible fractions from the ground truth at the
     // tracking resolution (the true links, where the joints are known, and
     // anything nearer than a box in the observation count as occluders).
-    let mut box_metrics = match (truth.poses, nb) {
-        (Some(_), 1..) => Some((
+    let mut box_metrics = match (truth.has_poses(), nb) {
+        (true, 1..) => Some((
             MetricsAccumulator::new(&scene.box_shapes),
             VisibilityCheck::new(tracker.camera()).map_err(TrackError::Renderer)?,
         )),
         _ => None,
     };
-    let mut joint_metrics = match (&truth.joints, tracker.robots()) {
-        (Some(_), Some(robots)) => Some(JointMetricsAccumulator::new(robots)),
+    let mut joint_metrics = match (truth.has_joints(), tracker.robots()) {
+        (true, Some(robots)) => Some(JointMetricsAccumulator::new(robots)),
         _ => None,
     };
+    let (has_poses, has_joints) = (truth.has_poses(), truth.has_joints());
+    let (mut gt, mut gq) = (Vec::new(), Vec::new());
     for f in 0..n {
         let depth = load(f)?;
         tracker.step(&depth, time(f))?;
+        gt.clear();
+        gq.clear();
+        truth.row(f, &mut gt, &mut gq)?;
+        check_row(f, &gt, &gq, has_poses, has_joints, nb, tracker.robots())?;
         let scored = f >= config.metrics_from;
-        if let (Some((acc, check)), Some(gt), true) = (box_metrics.as_mut(), truth.poses, scored) {
+        if let (Some((acc, check)), true, true) = (box_metrics.as_mut(), has_poses, scored) {
             let mut posed: Vec<(Shape, Isometry3<f64>)> = scene
                 .box_shapes
                 .iter()
                 .copied()
-                .zip(gt[f].iter().copied())
+                .zip(gt.iter().copied())
                 .collect();
-            if let (Some(gq), Some(robots)) = (&truth.joints, tracker.robots()) {
+            if let (true, Some(robots)) = (has_joints, tracker.robots()) {
                 let links = robots
-                    .state_at(&gq[f])
+                    .state_at(&gq)
                     .map_err(|e| TrackError::frame_input_because("ground_truth", f, e))?;
                 posed.extend(
                     tracker.shapes()[nb..]
@@ -769,11 +875,11 @@ pub(crate) fn run_frames(
                 .fractions_observed(&posed, tracker.observation(), OCCLUDER_MARGIN)
                 .map_err(TrackError::Renderer)?;
             let est = tracker.estimate().map_or(&[][..], |e| &e.boxes[..]);
-            acc.add_frame_visible(est, &gt[f], &visible[..nb]);
+            acc.add_frame_visible(est, &gt, &visible[..nb]);
         }
-        if let (Some(acc), Some(gq), true) = (joint_metrics.as_mut(), &truth.joints, scored) {
+        if let (Some(acc), true, true) = (joint_metrics.as_mut(), has_joints, scored) {
             let est = tracker.estimate().map_or(&[][..], |e| &e.joints[..]);
-            acc.add_frame(f, est, &gq[f])?;
+            acc.add_frame(f, est, &gq)?;
         }
         if let Some(est) = tracker.estimate() {
             on_frame(est, &depth)?;
@@ -794,7 +900,43 @@ pub(crate) fn run_frames(
     })
 }
 
-/// Checks that `truth` has one row per frame (of `n`) and one pose per box.
+/// Checks frame `f`'s truth against the scene: one pose per box (where
+/// there are poses), one value per joint coordinate (where there are joints).
+fn check_row(
+    f: usize,
+    gt: &[Isometry3<f64>],
+    gq: &[f64],
+    has_poses: bool,
+    has_joints: bool,
+    nb: usize,
+    robots: Option<&Articulated>,
+) -> Result<(), TrackError> {
+    if has_poses && gt.len() != nb {
+        return Err(TrackError::input(
+            "ground_truth",
+            format!(
+                "frame {f} has {} box poses, the scene has {nb} boxes",
+                gt.len()
+            ),
+        ));
+    }
+    if let (true, Some(robots)) = (has_joints, robots)
+        && gq.len() != robots.dof()
+    {
+        return Err(TrackError::input(
+            "ground_truth",
+            format!(
+                "frame {f} has {} joint values, the robots have {}",
+                gq.len(),
+                robots.dof()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks that `truth` has one row per frame (of `n`), one pose per box and
+/// one value per joint coordinate of the scene's robots.
 fn check_truth(scene: &TrackScene, truth: &GroundTruth<'_>, n: usize) -> Result<(), TrackError> {
     if let Some(gt) = &truth.joints
         && gt.len() != n
@@ -802,6 +944,18 @@ fn check_truth(scene: &TrackScene, truth: &GroundTruth<'_>, n: usize) -> Result<
         return Err(TrackError::input(
             "ground_truth",
             format!("{} ground-truth frames for {n} frames", gt.len()),
+        ));
+    }
+    let dof: usize = scene.robots.iter().map(KinematicTree::dof).sum();
+    if let (Some(gt), true) = (&truth.joints, scene.has_robots())
+        && let Some((f, q)) = gt.iter().enumerate().find(|(_, q)| q.len() != dof)
+    {
+        return Err(TrackError::input(
+            "ground_truth",
+            format!(
+                "frame {f} has {} joint values, the robots have {dof}",
+                q.len()
+            ),
         ));
     }
     if let Some(gt) = truth.poses {
@@ -915,6 +1069,15 @@ mod tests {
         let scene = TrackScene::from_sequence(&seq);
         // The sequence's decoded frames, held in memory as another source.
         let memory = InMemoryFrames::read_all(&seq).unwrap();
+        // Saved, and loaded with its ground truth left in the file.
+        let dir = tempfile::tempdir().unwrap();
+        seq.save(dir.path()).unwrap();
+        let (saved, truth_file) = Sequence::load_streaming(dir.path()).unwrap();
+        let truth_file = truth_file.expect("the ground truth stays in the file");
+        assert!(saved.ground_truth().is_none());
+        // (Its ground truth went through the file's text: compare with the
+        // saved copy loaded whole.)
+        let loaded = Sequence::load(dir.path()).unwrap();
         for recover in [false, true] {
             let cfg = TrackConfig {
                 evals: 240,
@@ -951,6 +1114,33 @@ mod tests {
             assert_eq!(streamed, batch.poses);
             assert_eq!(run.box_metrics, batch.metrics);
             assert_eq!(run.resamples, batch.resamples);
+            // And so does the run over the saved copy, its ground truth
+            // read from the file one row at a time.
+            let mut from_file = Vec::new();
+            let run = track_rows(
+                &saved,
+                &scene,
+                &mut truth_file.rows().unwrap(),
+                &cfg,
+                &mut |e, _| {
+                    from_file.push(e.boxes.clone());
+                    Ok(())
+                },
+                &mut |_, _| {},
+            )
+            .unwrap();
+            assert_eq!(from_file, batch.poses);
+            let whole = track(
+                &loaded,
+                &scene,
+                &GroundTruth::from_sequence(&loaded),
+                &cfg,
+                &mut |_, _| Ok(()),
+                &mut |_, _| {},
+            )
+            .unwrap();
+            assert!(run.box_metrics.is_some());
+            assert_eq!(run.box_metrics, whole.box_metrics);
         }
     }
 
