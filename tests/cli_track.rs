@@ -270,6 +270,57 @@ fn corrupt_frame_mid_sequence_leaves_no_finished_output() {
     assert!(left.is_empty(), "temporary files left: {left:?}");
 }
 
+/// A bad ground-truth row (a NaN, a row missing, a row cut short) ends the
+/// run before anything is written: exit code 2, one line naming
+/// `sequence.ron` and the row.
+#[test]
+fn bad_ground_truth_rows_exit_2_naming_the_file_and_row() {
+    let tmp = tempfile::tempdir().unwrap();
+    let seq = seq_dir(&tmp);
+    let path = seq.join("sequence.ron");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let (head, rows) = text.split_once("ground_truth: Some([\n").unwrap();
+    let mut lines: Vec<String> = rows.lines().map(str::to_string).collect();
+    assert!(
+        lines[2].trim_start().starts_with("[(translation: ("),
+        "{}",
+        lines[2]
+    );
+    let with = |lines: &[String]| format!("{head}ground_truth: Some([\n{}\n", lines.join("\n"));
+    // Row 2's first x NaN.
+    let nan = {
+        let mut l = lines.clone();
+        let (a, b) = l[2].split_once("[(translation: (").unwrap();
+        let rest = b.split_once(", ").unwrap().1;
+        l[2] = format!("{a}[(translation: (NaN, {rest}");
+        l
+    };
+    // Row 1 with its first pose only.
+    let short = {
+        let mut l = lines.clone();
+        let cut = l[1].find("), (").unwrap();
+        l[1] = format!("{}],", &l[1][..cut + 1]);
+        l
+    };
+    lines.remove(5);
+    for (bad, needle) in [
+        (with(&nan), "sequence.ron: ground_truth[2][0]"),
+        (
+            with(&lines),
+            "sequence.ron: ground_truth: has 5 rows but there are 6 frames",
+        ),
+        (
+            with(&short),
+            "sequence.ron: ground_truth[1]: has 1 poses but there are 2 objects",
+        ),
+    ] {
+        std::fs::write(&path, bad).unwrap();
+        let out = tmp.path().join("out");
+        let o = track(&seq, &out, &["--evals", "120"]);
+        assert_fails_cleanly(&o, needle, &out);
+    }
+}
+
 /// A reader that closes stdout before the summary line is printed
 /// (`cpf-tracker track … | head -0`) ends the run with code 0 and no panic,
 /// and the files are all written.

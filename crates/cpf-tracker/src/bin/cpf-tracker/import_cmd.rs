@@ -12,8 +12,8 @@ use rayon::prelude::*;
 use rosbag::estimates::{EstimateWriter, FrameEstimate};
 use rosbag::recording::{DEPTH_SCALE, DepthRecording, Selection};
 use sequence::{
-    FrameDef, Scene, Sequence, SequenceDef, SequenceError, SequenceMeta, SequenceWriter,
-    frame_file_name,
+    FrameDef, GroundTruthFile, Scene, Sequence, SequenceDef, SequenceError, SequenceMeta,
+    SequenceWriter, frame_file_name,
 };
 use tracker::stream::{Estimate, TrackScene};
 use tracker::track::TrackError;
@@ -298,6 +298,9 @@ pub struct TrackInput {
     pub stamps: Vec<i64>,
     /// The camera's frame id.
     pub frame_id: String,
+    /// A sequence directory's ground truth, left in its file to be read
+    /// frame by frame (`None`: none, or it is in `seq`).
+    pub truth: Option<GroundTruthFile>,
 }
 
 /// The sequence `track` tracks: `input` is a sequence directory or a bag.
@@ -309,7 +312,7 @@ pub fn track_input(input: &Path, args: &BagArgs) -> anyhow::Result<TrackInput> {
                 input.display()
             );
         }
-        let seq = Sequence::load(input).map_err(|e| match &e {
+        let (seq, truth) = Sequence::load_streaming(input).map_err(|e| match &e {
             SequenceError::Invalid { field, .. } if field == "objects" => anyhow::anyhow!(
                 "{e}: describe the objects in sequence.ron (as in a scene file, see docs/ros.md), or import the recording again with --scene SCENE.ron"
             ),
@@ -324,6 +327,7 @@ pub fn track_input(input: &Path, args: &BagArgs) -> anyhow::Result<TrackInput> {
             seq,
             stamps,
             frame_id: "camera".into(),
+            truth,
         });
     }
     let opened = open_bag(input, args)?;
@@ -341,6 +345,7 @@ pub fn track_input(input: &Path, args: &BagArgs) -> anyhow::Result<TrackInput> {
         seq,
         stamps,
         frame_id,
+        truth: None,
     })
 }
 

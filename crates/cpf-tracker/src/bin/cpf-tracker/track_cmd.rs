@@ -170,6 +170,7 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
     }
     let input = crate::import_cmd::track_input(&args.dir, &args.bag)?;
     let seq = input.seq;
+    let truth = input.truth;
     args.stamps = Some((input.stamps, input.frame_id));
     if args.metrics_from >= seq.frame_count() {
         bail!(
@@ -229,6 +230,7 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
             (Some(path), Some((stamps, frame_id))) => Some((path, stamps, frame_id)),
             _ => None,
         },
+        truth: truth.as_ref(),
     };
     if seq.robots().is_empty() {
         track_boxes(&flags, &seq, &config)

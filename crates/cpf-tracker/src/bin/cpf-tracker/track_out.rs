@@ -15,7 +15,7 @@ use anyhow::Context;
 use cpf_tracker::csv_io::{self, CsvStream, fixed, opt_fixed};
 use cpf_tracker::overlay::{draw_overlay, write_png_atomic};
 use indicatif::{ProgressBar, ProgressStyle};
-use sequence::Sequence;
+use sequence::{GroundTruthFile, Sequence};
 use serde::Serialize;
 use tracker::metrics::TrackingMetrics;
 use tracker::stream::{Estimate, GroundTruth, RunSummary, TrackScene};
@@ -33,6 +33,9 @@ pub struct OutputFlags<'a> {
     /// `--bag-out`: also write the estimates as a ROS 2 MCAP, with each
     /// frame's stamp (ns) and the camera frame of the input.
     pub bag_out: Option<(&'a Path, &'a [i64], &'a str)>,
+    /// The sequence's ground truth when it is left in its file (read one
+    /// frame at a time); `None`: the sequence's own, if any.
+    pub truth: Option<&'a GroundTruthFile>,
 }
 
 /// `track` for the boxes of `seq` with `config`: tracks them
@@ -197,14 +200,25 @@ pub fn track_streaming(
     let bar = frame_bar(flags.quiet, seq.frame_count());
     let run = {
         let bar = bar.clone();
-        tracker::stream::track(
-            seq,
-            &scene,
-            &GroundTruth::from_sequence(seq),
-            config,
-            &mut on_frame,
-            &mut move |done, _| bar.set_position(done as u64),
-        )
+        let mut progress = move |done, _| bar.set_position(done as u64);
+        match flags.truth {
+            Some(file) => tracker::stream::track_rows(
+                seq,
+                &scene,
+                &mut file.rows()?,
+                config,
+                &mut on_frame,
+                &mut progress,
+            ),
+            None => tracker::stream::track(
+                seq,
+                &scene,
+                &GroundTruth::from_sequence(seq),
+                config,
+                &mut on_frame,
+                &mut progress,
+            ),
+        }
     }
     .map_err(flagged)?;
     bar.finish_and_clear();
