@@ -74,7 +74,8 @@
 //! [`Sequence::load`] validates `sequence.ron` eagerly (counts, times,
 //! quaternions, scale, that every frame file exists); the PNG contents
 //! (16-bit, size) are checked lazily by [`Sequence::load_frame`]. It reads
-//! the file one frame entry at a time, never holding its text whole;
+//! the file one frame entry at a time, never holding its text whole (a file
+//! it cannot read so, e.g. one with a RON extension, is read whole);
 //! [`Sequence::load_streaming`] also leaves the ground truth in the file, to
 //! be read one frame at a time ([`GroundTruthFile`]), so that nothing per
 //! frame is kept but the times.
