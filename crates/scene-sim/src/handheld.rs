@@ -231,7 +231,7 @@ pub fn speeds(times: &[f64], poses: &[Isometry3<f64>]) -> (Vec<f64>, Vec<f64>) {
 }
 
 fn median(v: &[f64]) -> f64 {
-    crate::scenario::Percentiles::of(v).p50
+    crate::percentiles::Percentiles::of(v).p50
 }
 
 /// A *handheld* scene: boxes and statics in the world, the camera's path.

@@ -39,6 +39,7 @@ pub mod handheld;
 pub mod joint_motion;
 pub mod layout;
 pub mod motion;
+pub mod percentiles;
 pub mod robot_scene;
 pub mod scenario;
 pub use depth_render::visibility;

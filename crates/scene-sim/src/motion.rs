@@ -15,8 +15,6 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::RngExt;
 
-use crate::scenario::Bursts;
-
 /// Sinusoids per coordinate.
 pub const TERMS: usize = 3;
 
@@ -132,6 +130,78 @@ impl BoxMotion {
             Translation3::from(pose.translation.vector + dp),
             pose.rotation * UnitQuaternion::from_scaled_axis(dr),
         )
+    }
+}
+
+/// The most a burst multiplies a box's smooth velocity by (so that a box
+/// that was nearly still does not shoot off).
+pub const MAX_BOOST: f64 = 8.0;
+
+/// Mean time between the bursts of one box in *fast*, seconds.
+pub const BURST_INTERVAL: f64 = 2.0;
+
+/// Duration of one *fast* burst (a raised-cosine pulse), seconds.
+pub const BURST_DURATION: f64 = 0.5;
+
+/// Speed bursts of one box in *fast*: a gain on its smooth motion.
+#[derive(Debug, Clone, Default)]
+pub struct Bursts {
+    /// Centre times of the bursts, seconds.
+    centres: Vec<f64>,
+    /// Peak speed (m/s) and angular speed (rad/s) of a burst.
+    peak: (f64, f64),
+}
+
+impl Bursts {
+    /// Random burst times over `[0, duration]`: exponential gaps of mean
+    /// [`BURST_INTERVAL`].
+    pub fn random<R: rand::Rng>(rng: &mut R, duration: f64, peak: (f64, f64)) -> Self {
+        let mut centres = Vec::new();
+        let mut t = rng.random_range(0.0..BURST_INTERVAL);
+        while t < duration + BURST_DURATION {
+            centres.push(t);
+            let u: f64 = rng.random_range(f64::EPSILON..1.0);
+            t += BURST_DURATION - BURST_INTERVAL * u.ln();
+        }
+        Bursts { centres, peak }
+    }
+
+    /// The factors on the smooth linear and angular velocity at time `t`,
+    /// whose magnitudes are `speed` and `angular`: 1 outside the bursts;
+    /// inside, blended (raised cosine) towards the factor that makes the
+    /// speed the burst's peak (never slowing a box down, at most
+    /// [`MAX_BOOST`]).
+    pub fn factors(&self, t: f64, speed: f64, angular: f64) -> (f64, f64) {
+        let p = self.pulse(t);
+        if p == 0.0 {
+            return (1.0, 1.0);
+        }
+        let boost = |v: f64, peak: f64| {
+            let full = if v > 0.0 {
+                (peak / v).min(MAX_BOOST)
+            } else {
+                1.0
+            };
+            1.0 + p * (full.max(1.0) - 1.0)
+        };
+        (boost(speed, self.peak.0), boost(angular, self.peak.1))
+    }
+
+    /// The burst envelope at time `t`: 0 outside the bursts, 1 at a
+    /// burst's centre.
+    pub fn pulse(&self, t: f64) -> f64 {
+        let half = 0.5 * BURST_DURATION;
+        self.centres
+            .iter()
+            .map(|&c| {
+                let d = (t - c).abs();
+                if d < half {
+                    0.5 * (1.0 + (std::f64::consts::PI * d / half).cos())
+                } else {
+                    0.0
+                }
+            })
+            .fold(0.0, f64::max)
     }
 }
 

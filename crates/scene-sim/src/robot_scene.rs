@@ -83,7 +83,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::joint_motion::{JointMotion, sub_range};
 use crate::layout::StaticBox;
-use crate::scenario::Percentiles;
+use crate::percentiles::Percentiles;
 use crate::visibility::VisibilityCheck;
 use crate::{Progress, RenderJob, SimError};
 use sequence::{Sequence, SequenceMeta, SequenceRobot, SequenceWriter};
