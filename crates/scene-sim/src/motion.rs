@@ -208,6 +208,28 @@ impl Bursts {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bursts_reach_their_peak_at_their_centres_only() {
+        let b = Bursts {
+            centres: vec![1.0],
+            peak: (0.6, 3.0),
+        };
+        // At the centre the factor makes the speed the peak.
+        let (kl, ka) = b.factors(1.0, 0.2, 1.0);
+        assert!((kl - 3.0).abs() < 1e-12 && (ka - 3.0).abs() < 1e-12);
+        // Never slower, never more than MAX_BOOST.
+        assert_eq!(b.factors(1.0, 0.9, 4.0), (1.0, 1.0));
+        assert_eq!(b.factors(1.0, 0.01, 0.0).0, MAX_BOOST);
+        assert_eq!(b.factors(1.0 + BURST_DURATION, 0.2, 1.0), (1.0, 1.0));
+        let (k, _) = b.factors(1.1, 0.2, 1.0);
+        assert!(k > 1.0 && k < 3.0);
+        use rand::SeedableRng as _;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let r = Bursts::random(&mut rng, 20.0, (0.6, 3.0));
+        assert!(r.centres.len() >= 4, "{:?}", r.centres);
+    }
+
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 

@@ -8,7 +8,7 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-use crate::track::{BlockKind, FilterKind};
+use crate::config::{BlockKind, FilterKind};
 
 /// A filter and its blocks, by one name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

@@ -28,8 +28,8 @@
 use depth_render::{Camera, Shape};
 use nalgebra::{Isometry3, Point3};
 
+use crate::articulated::Articulated;
 use crate::depth_model::ViewSpec;
-use crate::scene::Scene;
 
 /// Whether the finer regions are used (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -180,11 +180,15 @@ impl FineRegions {
         FineRegions::default()
     }
 
-    /// The groups of `kin`'s robots whose boxes are small at `poses` (the
-    /// scene's boxes' first poses) seen by `camera` (the tracking camera):
-    /// see the module docs. None when `config.mode` is off.
+    /// The groups of `robots` whose boxes are small at `poses` seen by
+    /// `camera` (the tracking camera): see the module docs. `poses` are the
+    /// first poses of every box of a scene whose first `free_boxes` boxes
+    /// are free (the [`crate::scene::Scene`] order: free boxes, then the
+    /// robots' boxes); the groups' box indices are in that order. None when
+    /// `config.mode` is off.
     pub fn select(
-        kin: &Scene,
+        robots: &Articulated,
+        free_boxes: usize,
         poses: &[Isometry3<f64>],
         camera: &Camera,
         config: &FineConfig,
@@ -192,15 +196,14 @@ impl FineRegions {
         if config.mode == FineMode::Off {
             return FineRegions::none();
         }
-        let shapes = kin.shapes();
+        let shapes = robots.shapes();
         let area = |b: usize| {
-            projected_rect(camera, &shapes[b], &poses[b])
+            projected_rect(camera, &shapes[b - free_boxes], &poses[b])
                 .map(|r| (r[2] - r[0]).max(0.0) * (r[3] - r[1]).max(0.0))
         };
         let mut groups = Vec::new();
-        let robots = kin.robots();
         for (t, tree) in robots.trees().iter().enumerate() {
-            let offset = kin.box_count() + robots.tree_boxes(t).start;
+            let offset = free_boxes + robots.tree_boxes(t).start;
             for g in tree.groups() {
                 // What the group's joints move (judged small or not), and
                 // the links they hang from (in the region too: a hand's
@@ -398,11 +401,17 @@ mod tests {
             mode: FineMode::Auto,
             ..FineConfig::default()
         };
-        let regions = FineRegions::select(&scene, &poses, &cam, &cfg);
+        let regions = FineRegions::select(scene.robots(), scene.box_count(), &poses, &cam, &cfg);
         let names: Vec<&str> = regions.groups().iter().map(|g| g.name.as_str()).collect();
         assert_eq!(names.len(), 2, "{names:?}");
         assert!(names.iter().all(|n| n.ends_with("hand")), "{names:?}");
-        let off = FineRegions::select(&scene, &poses, &cam, &FineConfig::default());
+        let off = FineRegions::select(
+            scene.robots(),
+            scene.box_count(),
+            &poses,
+            &cam,
+            &FineConfig::default(),
+        );
         assert!(off.is_empty());
     }
 }

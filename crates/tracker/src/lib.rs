@@ -50,6 +50,7 @@
 pub mod acquire;
 pub mod articulated;
 pub mod batch;
+pub mod config;
 pub mod depth_model;
 pub mod filter_spec;
 pub mod fine;

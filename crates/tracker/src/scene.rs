@@ -33,21 +33,10 @@ use nalgebra::Isometry3;
 use robot::KinematicTree;
 
 use crate::articulated::{Articulated, ArticulatedState, JointBlocks};
+pub use crate::config::BoxBlocks;
 use crate::depth_model::{DepthModel, ModelConfig, ModelError, RigidState, Scoring};
 use crate::kinematics::{FreeBoxes, Kinematics, PosedBoxes};
 use crate::process::NOISE_PER_BODY;
-
-/// How a scene's free boxes are split into sampling blocks (the robots'
-/// split is a [`JointBlocks`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum BoxBlocks {
-    /// One block per pose coordinate (6 per box).
-    Coordinate,
-    /// One block per box.
-    Object,
-    /// Two blocks per box: translation, then rotation.
-    Split,
-}
 
 /// One particle of a [`Scene`]: the free boxes, then the robots.
 #[derive(Debug, PartialEq)]
@@ -177,7 +166,7 @@ impl Scene {
     /// `robots` kind; `None` for both gives the PF's single block. Every
     /// block is its own group except a box's blocks, which share the box's
     /// (a reordering keeps them together, as for box scenes:
-    /// [`crate::track::box_blocks`] lays them out).
+    /// [`crate::config::box_blocks`] lays them out).
     pub fn blocks(&self, split: Option<(BoxBlocks, JointBlocks)>) -> Result<Blocks, FilterError> {
         let (nb, shift) = (self.box_count(), self.shift());
         let dim = shift + self.robots.dof();
@@ -186,7 +175,7 @@ impl Scene {
         };
         let (mut list, mut groups) = (Vec::new(), Vec::new());
         if nb > 0 {
-            let b = crate::track::box_blocks(Some(boxes), nb, false)?;
+            let b = crate::config::box_blocks(Some(boxes), nb, false)?;
             list.extend(b.iter().map(<[usize]>::to_vec));
             groups.extend((0..b.len()).map(|k| b.group(k)));
         }
@@ -493,7 +482,7 @@ mod tests {
         q[0] += 0.05;
         q[3] -= 0.05;
         let depth = crate::synthetic::render_depth(&ka, &q, &Camera::KINECT_V1).unwrap();
-        let small = crate::track::downsample_depth(&depth, 640, 480, 8);
+        let small = crate::config::downsample_depth(&depth, 640, 480, 8);
         for _ in 0..2 {
             alone.begin_frame(1.0 / 30.0);
             both.begin_frame(1.0 / 30.0);

@@ -49,6 +49,10 @@ use sequence::{DepthFrames, Sequence};
 
 use crate::acquire::{FullFrame, place_boxes};
 use crate::articulated::Articulated;
+use crate::config::{
+    OCCLUDER_MARGIN, TrackConfig, TrackError, blocks_and_particles, check_config, downsample_depth,
+    filter_frame, new_filter, scoring_of,
+};
 use crate::depth_model::{DepthModel, ParticleCache, RigidState};
 use crate::fine::FineRegions;
 use crate::kinematics::PosedBoxes;
@@ -58,10 +62,6 @@ use crate::recovery::{
     EvidenceScratch, LostMonitor, ObjectStatus, Recovery, RecoveryCounts, evidence_of_first,
 };
 use crate::scene::{Scene, SceneState};
-use crate::track::{
-    OCCLUDER_MARGIN, TrackConfig, TrackError, blocks_and_particles, check_config, downsample_depth,
-    filter_frame, new_filter, scoring_of,
-};
 use crate::track_robot::{JointMetrics, JointMetricsAccumulator, scene_blocks};
 
 /// What a run tracks and where it starts (see the module docs).
@@ -460,7 +460,7 @@ impl Tracker {
             model.initial_aux(particles),
         )?;
         let shapes = kin.shapes();
-        let fine = FineRegions::select(&kin, &previous, cam, &config.fine);
+        let fine = FineRegions::select(kin.robots(), kin.box_count(), &previous, cam, &config.fine);
         let nb = scene.box_shapes.len();
         // Lost-box detection, as in box scenes (the links count as occluders).
         let detection = match nb {

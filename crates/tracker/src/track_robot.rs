@@ -16,9 +16,9 @@
 //! in box scenes, the links counted as occluders.
 
 use crate::articulated::{Articulated, JointBlocks};
+use crate::config::BoxBlocks;
+use crate::config::{BlockKind, FilterKind, TrackConfig, TrackError};
 use crate::depth_model::ModelError;
-use crate::scene::BoxBlocks;
-use crate::track::{BlockKind, FilterKind, TrackConfig, TrackError};
 
 /// Error of one joint coordinate or one end effector over a run.
 #[derive(Debug, Clone, PartialEq)]
