@@ -36,7 +36,7 @@ pub trait PosedBoxes {
 /// The state layout and process model of a tracked scene (see the module
 /// docs). The methods mirror those of [`cpf::Model`] that do not involve
 /// the likelihood.
-pub trait Kinematics: Send + Sync {
+pub trait Kinematics: Send + Sync + 'static {
     /// One particle's state.
     type State: PosedBoxes + Clone + Send + Sync;
 

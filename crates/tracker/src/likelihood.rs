@@ -64,16 +64,22 @@ impl PixelModel {
     pub fn validate(&self) -> Result<(), ParamError> {
         let bad = |field, v: f64, what: &str| ParamError {
             field,
+            flag: None,
             reason: format!("must be {what}, got {v}"),
         };
         if !(self.sigma_const.is_finite() && self.sigma_const > 0.0) {
-            return Err(bad("likelihood.sigma_const", self.sigma_const, "> 0"));
+            return Err(
+                bad("likelihood.sigma_const", self.sigma_const, "> 0").with_flag("pixel-sigma")
+            );
         }
         if !(self.sigma_quad.is_finite() && self.sigma_quad >= 0.0) {
-            return Err(bad("likelihood.sigma_quad", self.sigma_quad, "≥ 0"));
+            return Err(
+                bad("likelihood.sigma_quad", self.sigma_quad, "≥ 0").with_flag("pixel-sigma-quad")
+            );
         }
         if !(self.tail_weight > 0.0 && self.tail_weight < 1.0) {
-            return Err(bad("likelihood.tail_weight", self.tail_weight, "in (0, 1)"));
+            return Err(bad("likelihood.tail_weight", self.tail_weight, "in (0, 1)")
+                .with_flag("tail-weight"));
         }
         if !(self.max_depth.is_finite() && self.max_depth > 0.0) {
             return Err(bad("likelihood.max_depth", self.max_depth, "> 0"));

@@ -26,8 +26,21 @@ pub const NOISE_PER_BODY: usize = 6;
 pub struct ParamError {
     /// Which parameter.
     pub field: &'static str,
+    /// The command-line flag that sets it, where one does (e.g.
+    /// `p-occlude` for `occlusion.p_occ_given_vis`).
+    pub flag: Option<&'static str>,
     /// What is wrong.
     pub reason: String,
+}
+
+impl ParamError {
+    /// The error with the flag that sets its parameter.
+    pub fn with_flag(self, flag: &'static str) -> Self {
+        ParamError {
+            flag: Some(flag),
+            ..self
+        }
+    }
 }
 
 pub(crate) fn check(field: &'static str, v: f64, ok: bool, what: &str) -> Result<(), ParamError> {
@@ -36,6 +49,7 @@ pub(crate) fn check(field: &'static str, v: f64, ok: bool, what: &str) -> Result
     } else {
         Err(ParamError {
             field,
+            flag: None,
             reason: format!("must be {what}, got {v}"),
         })
     }
@@ -187,6 +201,7 @@ impl std::str::FromStr for CameraMotion {
             "off" => Ok(CameraMotion::Off),
             _ => Err(ParamError {
                 field: "camera-motion",
+                flag: None,
                 reason: format!("unknown value {s:?} (expected on or off)"),
             }),
         }
@@ -247,6 +262,7 @@ impl std::str::FromStr for ProcessModel {
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         ProcessModel::from_name(s.trim()).ok_or_else(|| ParamError {
             field: "process",
+            flag: None,
             reason: format!("unknown process model {s:?} (expected damped or paper)"),
         })
     }
@@ -375,6 +391,7 @@ impl std::str::FromStr for JointProcess {
             .find(|m| m.name() == s)
             .ok_or_else(|| ParamError {
                 field: "joint-process",
+                flag: None,
                 reason: format!("unknown joint process {s:?} (expected wiener or velocity)"),
             })
     }
@@ -532,14 +549,16 @@ impl OcclusionConfig {
             a,
             (0.0..=1.0).contains(&a),
             "in [0, 1]",
-        )?;
+        )
+        .map_err(|e| e.with_flag("p-occlude"))?;
         let b = self.p_occ_given_occ;
         check(
             "occlusion.p_occ_given_occ",
             b,
             (0.0..=1.0).contains(&b),
             "in [0, 1]",
-        )?;
+        )
+        .map_err(|e| e.with_flag("p-stay-occluded"))?;
         let i = self.initial;
         check(
             "occlusion.initial",
@@ -556,6 +575,7 @@ impl OcclusionConfig {
             b > a,
             "> p_occ_given_vis (a non-oscillating chain)",
         )
+        .map_err(|e| e.with_flag("p-stay-occluded"))
     }
 
     /// `(p(occ | vis), p(occ | occ))` over an interval `dt` (≥ 0).

@@ -190,6 +190,7 @@ impl RecoveryConfig {
     pub fn validate(&self) -> Result<(), ParamError> {
         let bad = |field, v: f64, what: &str| ParamError {
             field,
+            flag: None,
             reason: format!("must be {what}, got {v}"),
         };
         let pos = |v: f64| v.is_finite() && v > 0.0;

@@ -82,8 +82,10 @@ use crate::likelihood::{FrameTerms, SUM_LANES, TermTables};
 use crate::spans::{Span, union_spans};
 use crate::team::Team;
 use crate::tiles::{OccChain, OccImage, TILE_LEN, TermTile, TiledImage, predict, row_segments};
+use scoring::{Batched, Full, Incremental, ScoringPath};
 
 mod cache;
+mod scoring;
 mod settings;
 
 mod views;
@@ -94,14 +96,6 @@ use cache::{Changed, SKIP};
 pub use settings::{ModelConfig, ModelError, ModelSettings, Scoring};
 use views::View;
 pub use views::ViewSpec;
-
-/// The scoring path a built model runs (its [`Scoring`], with the batch
-/// renderer's buffers).
-enum Path {
-    Incremental,
-    Full,
-    Batch(Box<BatchRender>),
-}
 
 thread_local! {
     /// Per-thread depth scratch image (reused, never shrunk).
@@ -132,7 +126,8 @@ pub struct DepthModel<K: Kinematics = FreeBoxes> {
     /// One occlusion prediction per frame begun: the caches' tiles catch
     /// up with it lazily.
     chain: OccChain,
-    path: Path,
+    /// How the particles are scored ([`scoring`]).
+    path: Box<dyn ScoringPath<K>>,
     /// Threads that score particles (as many as the rayon pool has; a
     /// model's finer views share it).
     team: Arc<Team>,
@@ -184,10 +179,10 @@ impl<K: Kinematics> DepthModel<K> {
             return Err(ModelError::Mismatch("there are no objects to track".into()));
         }
         let raster = Rasterizer::new(camera)?;
-        let path = match scoring {
-            Scoring::Incremental => Path::Incremental,
-            Scoring::Full => Path::Full,
-            Scoring::Batch(r) => Path::Batch(Box::new(BatchRender::new(r, camera, shapes)?)),
+        let path: Box<dyn ScoringPath<K>> = match scoring {
+            Scoring::Incremental => Box::new(Incremental),
+            Scoring::Full => Box::new(Full),
+            Scoring::Batch(r) => Box::new(Batched(BatchRender::new(r, camera, shapes)?)),
         };
         let (a, b) = config.occlusion.transition(config.process.nominal_dt);
         Ok(DepthModel {
@@ -211,15 +206,12 @@ impl<K: Kinematics> DepthModel<K> {
     /// What renders the likelihood's depth images: `"cpu rasteriser"`, or
     /// the batch renderer's backend and adapter.
     pub fn renderer_info(&self) -> String {
-        match &self.path {
-            Path::Batch(b) => b.info().to_string(),
-            Path::Incremental | Path::Full => "cpu rasteriser".into(),
-        }
+        self.path.info()
     }
 
     /// Whether the model scores incrementally.
     pub fn is_incremental(&self) -> bool {
-        matches!(self.path, Path::Incremental)
+        self.path.incremental()
     }
 
     /// The aux data of `n` particles: caches that have scored nothing,
@@ -837,34 +829,8 @@ impl<K: Kinematics> Model for DepthModel<K> {
         out: &mut [f64],
     ) -> Result<(), BoxError> {
         self.check_batch(obs, batch.states, batch.aux, out)?;
-        let chain = &self.chain;
-        let epoch = chain.epoch();
-        let (first, states) = (batch.block == 0, batch.states);
-        match &self.path {
-            Path::Incremental => self.for_each_particle(batch.aux, out, |i, cache| {
-                let whole = if first || !cache.scored || cache.scored_epoch != epoch {
-                    self.score_first(cache, &states[i], obs, chain)
-                } else {
-                    self.score_incremental(cache, &states[i], obs, chain)
-                };
-                whole + self.score_views(cache, &states[i])
-            }),
-            Path::Full => self.for_each_particle(batch.aux, out, |i, cache| {
-                self.score_full(cache, &states[i], obs, chain, None)
-                    + self.score_views(cache, &states[i])
-            }),
-            Path::Batch(r) => r.render_chunks(states, |range, tiles| {
-                let px = self.width * self.height;
-                let (caches, out) = (&mut batch.aux[range.clone()], &mut out[range.clone()]);
-                let states = &states[range];
-                self.for_each_particle(caches, out, |j, cache| {
-                    let depth = &tiles[j * px..(j + 1) * px];
-                    self.score_full(cache, &states[j], obs, chain, Some(depth))
-                        + self.score_views(cache, &states[j])
-                });
-            })?,
-        }
-        Ok(())
+        self.path
+            .score_batch(self, obs, batch.states, batch.aux, out, batch.block == 0)
     }
 
     fn end_frame(
@@ -875,22 +841,7 @@ impl<K: Kinematics> Model for DepthModel<K> {
     ) -> Result<(), BoxError> {
         let mut scratch = vec![0.0; states.len()];
         self.check_batch(obs, states, aux, &scratch)?;
-        match &self.path {
-            Path::Incremental | Path::Full => {
-                self.for_each_particle(aux, &mut scratch, |i, cache| {
-                    self.posterior(cache, &states[i], obs, None)
-                })
-            }
-            Path::Batch(r) => r.render_chunks(states, |range, tiles| {
-                let px = self.width * self.height;
-                let (caches, out) = (&mut aux[range.clone()], &mut scratch[range.clone()]);
-                let states = &states[range];
-                self.for_each_particle(caches, out, |j, cache| {
-                    self.posterior(cache, &states[j], obs, Some(&tiles[j * px..(j + 1) * px]))
-                });
-            })?,
-        }
-        Ok(())
+        self.path.end_frame(self, obs, states, aux, &mut scratch)
     }
 }
 

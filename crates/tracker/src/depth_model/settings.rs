@@ -136,16 +136,10 @@ impl ModelSettings {
         check("noise-scale", s, s > 0.0, "> 0")?;
         let j = self.joint_sigma;
         check("joint-sigma", j, j > 0.0, "> 0")?;
+        // The error names the flag that sets the parameter.
         self.config().validate().map_err(|e| ParamError {
-            field: match e.field {
-                "occlusion.p_occ_given_vis" => "p-occlude",
-                "occlusion.p_occ_given_occ" => "p-stay-occluded",
-                "likelihood.sigma_const" => "pixel-sigma",
-                "likelihood.sigma_quad" => "pixel-sigma-quad",
-                "likelihood.tail_weight" => "tail-weight",
-                other => other,
-            },
-            reason: e.reason,
+            field: e.flag.unwrap_or(e.field),
+            ..e
         })
     }
 

@@ -24,7 +24,8 @@ use std::sync::Arc;
 use depth_render::Camera;
 use depth_render::raster::Rasterizer;
 
-use super::{DepthModel, ModelError, ParticleCache, Path};
+use super::scoring::{Full, Incremental, ScoringPath};
+use super::{DepthModel, ModelError, ParticleCache};
 use crate::kinematics::Kinematics;
 use crate::likelihood::FrameTerms;
 use crate::tiles::{OccChain, OccImage};
@@ -96,9 +97,9 @@ impl<K: Kinematics + Clone> DepthModel<K> {
                 occ_transition: self.occ_transition,
                 chain,
                 path: if self.is_incremental() {
-                    Path::Incremental
+                    Box::new(Incremental) as Box<dyn ScoringPath<K>>
                 } else {
-                    Path::Full
+                    Box::new(Full)
                 },
                 team: Arc::clone(&self.team),
                 views: Vec::new(),
@@ -152,13 +153,9 @@ impl<K: Kinematics> DepthModel<K> {
         let mut total = 0.0;
         for (v, vc) in self.views.iter().zip(cache.views.iter_mut()) {
             let m = &v.model;
-            let ll = match m.path {
-                Path::Incremental if vc.scored => {
-                    m.score_incremental(vc, state, &v.terms, &m.chain)
-                }
-                Path::Incremental => m.score_first(vc, state, &v.terms, &m.chain),
-                Path::Full | Path::Batch(_) => m.score_full(vc, state, &v.terms, &m.chain, None),
-            };
+            let ll = m
+                .path
+                .score_one(m, vc, state, &v.terms, &m.chain, !vc.scored);
             total += v.weight * ll;
         }
         total
